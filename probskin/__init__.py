@@ -1,0 +1,30 @@
+"""probskin: knee angles from skin markers, corrected for the soft-tissue artefact, with bands.
+
+The names a notebook needs are re-exported here and load lazily, so ``import probskin``
+stays cheap and the command line starts fast.
+"""
+
+from __future__ import annotations
+
+import importlib
+
+__version__ = "0.1.0"
+
+_EXPORTS = {
+    "MarkerTrial": "probskin.io.markers",
+    "read_markers": "probskin.io.markers",
+    "KneeModel": "probskin.io.model",
+    "load_model": "probskin.io.model",
+    "Calibration": "probskin.calibration",
+    "calibrate": "probskin.calibration",
+    "ShapeModel": "probskin.shapes",
+    "knee_angles": "probskin.kinematics",
+}
+
+__all__ = sorted(_EXPORTS) + ["__version__"]
+
+
+def __getattr__(name):
+    if name in _EXPORTS:
+        return getattr(importlib.import_module(_EXPORTS[name]), name)
+    raise AttributeError(f"module 'probskin' has no attribute {name!r}")

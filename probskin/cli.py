@@ -1,0 +1,120 @@
+"""The ``probskin`` command line: each subcommand parses, calls the library, writes files.
+
+Exit code 0 on success, 2 on bad input with one plain sentence on stderr (no traceback).
+Heavy libraries load inside the subcommand that needs them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from probskin import conventions as cv
+
+
+class _Parser(argparse.ArgumentParser):
+    """Argument errors as one sentence and exit code 2."""
+
+    def error(self, message):
+        raise _UsageError(f"{self.prog}: {message}.")
+
+
+class _UsageError(Exception):
+    pass
+
+
+def _deg(a) -> list[float]:
+    return [float(x) for x in np.rad2deg(a)]
+
+
+# --------------------------------------------------------------------------- info
+def _cmd_info(args) -> int:
+    from probskin.calibration import calibrate
+    from probskin.io.model import load_model
+
+    model = load_model(args.model)
+    cals = calibrate(model)
+    if args.json:
+        out = {
+            "model": str(model.path),
+            "side": model.side,
+            "calibrations": {
+                name: {
+                    **dict(zip(cv.ANGLE_NAMES, _deg(cal.angles))),
+                    "residual_mm": cal.residual_mm,
+                    "frames": cal.n_frames,
+                    "source": cal.source,
+                }
+                for name, cal in cals.items()
+            },
+        }
+        print(json.dumps(out, indent=2))
+        return 0
+    print(f"model {model.path} ({model.side} leg)")
+    print(f"  thigh cluster: {', '.join(model.segments['thigh'])}")
+    print(f"  shank cluster: {', '.join(model.segments['shank'])}")
+    print(f"  {'posture':<20} {'frames':>6} {'resid mm':>9} {'flex':>7} {'add':>7} {'int rot':>7}")
+    for name, cal in cals.items():
+        f, a, r = _deg(cal.angles)
+        print(f"  {name:<20} {cal.n_frames:>6d} {cal.residual_mm:>9.2f} {f:>7.1f} {a:>7.1f} {r:>7.1f}")
+    return 0
+
+
+# --------------------------------------------------------------------------- simulate
+def _cmd_simulate(args) -> int:
+    from probskin.simulate import SimOptions, simulate_study
+
+    options = SimOptions(side=args.side, landmarks=args.landmarks, sta=args.sta, noise_mm=args.noise_mm)
+    folders = simulate_study(Path(args.out), args.subjects, args.seed, options)
+    for folder in folders:
+        print(folder)
+    return 0
+
+
+def _build_parser() -> argparse.ArgumentParser:
+    from probskin import __version__
+
+    p = _Parser(prog="probskin", description=__doc__.splitlines()[0])
+    p.add_argument("--version", action="version", version=f"probskin {__version__}")
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    q = sub.add_parser("info", help="validate a model file and report its calibrated postures")
+    q.add_argument("model", help="model file (TOML)")
+    q.add_argument("--json", action="store_true", help="machine-readable output (degrees, mm)")
+    q.set_defaults(run=_cmd_info)
+
+    q = sub.add_parser("simulate", help="write simulated subjects (model, statics, trials, truth)")
+    q.add_argument("out", help="output folder")
+    q.add_argument("--subjects", type=int, default=1)
+    q.add_argument("--seed", type=int, default=0)
+    q.add_argument("--side", choices=cv.SIDES, default="right")
+    q.add_argument("--landmarks", choices=("palpated", "skin"), default="palpated")
+    q.add_argument(
+        "--sta", choices=("realistic", "zero", "linear_flexion", "linear_internal_rotation", "bilinear"),
+        default="realistic",
+    )
+    q.add_argument("--noise-mm", type=float, default=0.3)
+    q.set_defaults(run=_cmd_simulate)
+    return p
+
+
+def main(argv=None) -> int:
+    """Run the command line; returns the exit code."""
+    parser = _build_parser()
+    try:
+        args = parser.parse_args(argv)
+        return args.run(args)
+    except (_UsageError, ValueError) as err:
+        print(str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__, file=sys.stderr)
+        return 2
+    except OSError as err:
+        print(f"Expected a readable and writable path, got {err.filename or ''}: {err.strerror}.", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())
