@@ -54,6 +54,32 @@ MIN_LANDMARK_DISTANCE_M = 5e-3
 MIN_AXIS_SINE = 0.05
 
 MM_PER_M = 1000.0
+#: Length units accepted in marker files, and how many of each make a metre.
+UNITS_PER_M = {"mm": MM_PER_M, "cm": MM_PER_M / 10, "m": 1.0}
+
+
+def units_per_metre(unit: str, where: str) -> float:
+    """How many ``unit`` make a metre (``"mm"``, ``"cm"`` or ``"m"``, any case).
+
+    Parameters
+    ----------
+    unit : str
+        The unit as written in a file.
+    where : str
+        The file and field, for the error message.
+
+    Raises
+    ------
+    ValueError
+        If the unit is not a length unit probskin accepts.
+    """
+    try:
+        return UNITS_PER_M[unit.strip().lower()]
+    except KeyError:
+        raise ValueError(
+            f"Expected length units {', '.join(UNITS_PER_M)} in {where}, got {unit!r}; "
+            "convert the file to one of these units."
+        ) from None
 
 
 def side_sign(side: str) -> float:

@@ -1,0 +1,361 @@
+"""Tests of probskin.io.trc: round trips, the real OpenSim files, and every refused file."""
+
+import re
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from hypothesis.extra import numpy as hnp
+
+from _paths import REAL_DATA, real_file
+from probskin.io.markers import MarkerTrial, read_markers
+from probskin.io.trc import read_trc, write_trc
+
+GAIT = "gait2354_subject01"
+LABELS = ("RLE", "R.Knee.Med", "LLE", "L.Knee.Med", "Top Head")
+FIRST_DATA_LINE = 7  # five header lines and a blank line
+
+
+def _trial(n_frames=20, labels=LABELS, first_frame=1, seed=0):
+    rng = np.random.default_rng(seed)
+    positions = rng.uniform(-2.0, 2.0, (n_frames, len(labels), 3))
+    positions[rng.random((n_frames, len(labels))) < 0.2] = np.nan
+    return MarkerTrial.from_arrays(labels, positions, 100.0, first_frame=first_frame, source="test")
+
+
+def _assert_same(read: MarkerTrial, trial: MarkerTrial, atol=1e-9):
+    assert read.labels == trial.labels
+    assert read.rate_hz == trial.rate_hz
+    np.testing.assert_array_equal(read.frame_numbers, trial.frame_numbers)
+    np.testing.assert_allclose(read.time_s, trial.time_s, rtol=0, atol=1e-9)
+    np.testing.assert_array_equal(np.isnan(read.positions_m), np.isnan(trial.positions_m))
+    np.testing.assert_allclose(read.positions_m, trial.positions_m, rtol=0, atol=atol, equal_nan=True)
+
+
+def _written(tmp_path, **kwargs) -> Path:
+    path = tmp_path / "trial.trc"
+    write_trc(path, _trial(**kwargs))
+    return path
+
+
+def _edit(path: Path, edit) -> Path:
+    """Rewrite ``path`` with ``edit(lines)`` applied to its lines (0-based list)."""
+    lines = path.read_text(encoding="utf-8").split("\n")
+    edit(lines)
+    path.write_text("\n".join(lines), encoding="utf-8")
+    return path
+
+
+def _set_field(lines, lineno, column, value):
+    fields = lines[lineno - 1].split("\t")
+    fields[column - 1] = value
+    lines[lineno - 1] = "\t".join(fields)
+
+
+def _set_header(lines, key, value):
+    _set_field(lines, 3, lines[1].split("\t").index(key) + 1, value)
+
+
+# --- round trips -------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("units", ["mm", "cm", "m"])
+def test_round_trip_keeps_labels_rate_frames_time_positions_and_gaps(tmp_path, units):
+    trial = _trial(first_frame=5)
+    path = tmp_path / "trial.trc"
+    write_trc(path, trial, units=units)
+    assert path.read_text().split("\n")[2].split("\t")[4] == units
+    read = read_trc(path)
+    _assert_same(read, trial)
+    assert read.source == str(path)
+    assert not read.positions_m.flags.writeable
+
+
+def test_method_and_read_markers_dispatch(tmp_path):
+    trial = _trial()
+    path = tmp_path / "trial.trc"
+    trial.to_trc(path, units="m")
+    _assert_same(MarkerTrial.from_trc(path), trial)
+    _assert_same(read_markers(path), trial)
+
+
+def test_written_file_looks_like_opensim(tmp_path):
+    path = tmp_path / "trial.trc"
+    write_trc(path, _trial(n_frames=3, labels=("A", "B")))
+    lines = path.read_text().split("\n")
+    assert lines[0] == "PathFileType\t4\t(X/Y/Z)\ttrial.trc"
+    assert lines[2].split("\t") == ["100", "100", "3", "2", "mm", "100", "1", "3"]
+    assert lines[3] == "Frame#\tTime\tA\t\t\tB\t\t\t"
+    assert lines[4] == "\t\tX1\tY1\tZ1\tX2\tY2\tZ2\t"
+    assert lines[5] == ""
+    assert lines[6].startswith("1\t0.000000000\t")
+
+
+def test_no_temporary_file_is_left(tmp_path):
+    write_trc(tmp_path / "trial.trc", _trial())
+    assert [p.name for p in tmp_path.iterdir()] == ["trial.trc"]
+
+
+_labels = st.lists(
+    st.text(st.characters(exclude_categories=("C", "Zl", "Zp")), min_size=1, max_size=10)
+    .map(str.strip)
+    .filter(lambda s: s and s.isprintable()),
+    min_size=1,
+    max_size=5,
+    unique=True,
+)
+
+
+@st.composite
+def _trials(draw):
+    labels = draw(_labels)
+    n_frames = draw(st.integers(1, 6))
+    values = draw(
+        hnp.arrays(float, (n_frames, len(labels), 3), elements=st.floats(-100.0, 100.0, width=64))
+    )
+    gaps = draw(hnp.arrays(bool, (n_frames, len(labels))))
+    values[gaps] = np.nan
+    rate = draw(st.sampled_from([1.0, 50.0, 59.94, 60.0, 100.0, 120.0, 250.0, 1000.0]))
+    first = draw(st.integers(0, 10_000))
+    return MarkerTrial.from_arrays(labels, values, rate, first_frame=first)
+
+
+@settings(max_examples=60, deadline=None)
+@given(trial=_trials(), units=st.sampled_from(["mm", "m"]))
+def test_round_trip_property(trial, units):
+    with tempfile.TemporaryDirectory() as folder:
+        path = Path(folder) / "t.trc"
+        write_trc(path, trial, units=units)
+        _assert_same(read_trc(path), trial)
+
+
+# --- reading quirks that are allowed ----------------------------------------------------
+
+
+def test_crlf_line_endings_and_trailing_blank_rows(tmp_path):
+    trial = _trial()
+    path = tmp_path / "trial.trc"
+    write_trc(path, trial)
+    path.write_bytes(path.read_bytes().replace(b"\n", b"\r\n") + b"\r\n\t\t\r\n\r\n")
+    _assert_same(read_trc(path), trial)
+
+
+def test_partial_coordinates_and_nan_are_gaps(tmp_path):
+    trial = _trial(seed=1)
+    path = tmp_path / "trial.trc"
+    write_trc(path, trial)
+
+    def edit(lines):
+        _set_field(lines, FIRST_DATA_LINE, 3, "")  # only X of marker 1, frame 1
+        _set_field(lines, FIRST_DATA_LINE + 1, 7, "NaN")  # only Y of marker 2, frame 2
+
+    read = read_trc(_edit(path, edit))
+    assert np.isnan(read.positions_m[0, 0]).all()
+    assert np.isnan(read.positions_m[1, 1]).all()
+
+
+def test_time_comes_from_frame_numbers_not_the_rounded_column(tmp_path):
+    path = _written(tmp_path, first_frame=3)
+
+    def edit(lines):
+        for k in range(1, 20):
+            _set_field(lines, FIRST_DATA_LINE + k, 2, "9.9")
+        _set_field(lines, FIRST_DATA_LINE, 2, "0.5")
+
+    read = read_trc(_edit(path, edit))
+    np.testing.assert_allclose(read.time_s, 0.5 + np.arange(20) / 100.0, rtol=0, atol=1e-12)
+    assert read.frame_numbers[0] == 3
+
+
+@pytest.mark.parametrize("units, factor", [("MM", 1e-3), ("cm", 1e-2), ("M", 1.0)])
+def test_units_are_case_insensitive(tmp_path, units, factor):
+    path = tmp_path / "trial.trc"
+    write_trc(path, _trial(), units="m")
+    read = read_trc(_edit(path, lambda lines: _set_header(lines, "Units", units)))
+    np.testing.assert_allclose(read.positions_m, _trial().positions_m * factor, rtol=0, atol=1e-12)
+
+
+# --- the real OpenSim files ------------------------------------------------------------
+
+
+@real_file(f"{GAIT}/subject01_static.trc")
+def test_real_static_trial():
+    trial = read_trc(REAL_DATA / GAIT / "subject01_static.trc")
+    assert (trial.rate_hz, trial.n_frames, trial.n_markers) == (60.0, 300, 49)
+    assert trial.labels[:3] == ("R.ASIS", "L.ASIS", "V.Sacral")
+    assert {"R.Knee.Lat", "R.Knee.Med", "R.Ankle.Lat", "R.Ankle.Med"} <= set(trial.labels)
+    # frame 1 of R.ASIS is 608.664310 1072.713130 157.442150 mm in the file
+    np.testing.assert_allclose(trial.marker("R.ASIS")[0], [0.60866431, 1.07271313, 0.15744215], rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(trial.frame_numbers, np.arange(1, 301))
+    assert not np.isnan(trial.positions_m).any()
+
+
+@real_file(f"{GAIT}/subject01_walk1.trc")
+def test_real_walking_trial():
+    trial = read_trc(REAL_DATA / GAIT / "subject01_walk1.trc")
+    assert (trial.rate_hz, trial.n_frames, trial.n_markers) == (60.0, 151, 41)
+    assert trial.time_s[1] - trial.time_s[0] == pytest.approx(1 / 60, abs=1e-12)  # the file says 0.017
+    assert trial.time_s[-1] == pytest.approx(2.5, abs=1e-12)
+    assert "R.Knee.Lat" not in trial.labels  # landmarks are only in the static trial
+
+
+# --- refused files ---------------------------------------------------------------------
+
+
+def test_missing_file(tmp_path):
+    with pytest.raises(ValueError, match=r"Expected a TRC file at .*nothere\.trc, got no such file"):
+        read_trc(tmp_path / "nothere.trc")
+
+
+def test_empty_file(tmp_path):
+    path = tmp_path / "empty.trc"
+    path.write_text("\n\n")
+    with pytest.raises(ValueError, match=r"empty\.trc, got an empty file"):
+        read_trc(path)
+
+
+def test_missing_header_lines(tmp_path):
+    path = _edit(_written(tmp_path), lambda lines: lines.__delitem__(slice(3, None)))
+    with pytest.raises(ValueError, match=r"Expected 5 header lines in .*trial\.trc, got 3"):
+        read_trc(path)
+
+
+def test_not_a_trc_file(tmp_path):
+    path = _edit(_written(tmp_path), lambda lines: lines.__setitem__(0, "Hello"))
+    with pytest.raises(ValueError, match=r"line 1 of .*trial\.trc to start with 'PathFileType'"):
+        read_trc(path)
+
+
+def test_missing_label_line(tmp_path):
+    path = _edit(_written(tmp_path), lambda lines: lines.__delitem__(3))
+    with pytest.raises(ValueError, match=r"line 4 of .*trial\.trc to start with 'Frame#' and 'Time'"):
+        read_trc(path)
+
+
+def test_missing_header_field(tmp_path):
+    path = _edit(_written(tmp_path), lambda lines: _set_header(lines, "Units", ""))
+    with pytest.raises(ValueError, match=r"Expected a Units field on lines 2-3 of .*trial\.trc"):
+        read_trc(path)
+
+
+def test_truncated_file_states_both_counts(tmp_path):
+    path = _edit(_written(tmp_path), lambda lines: lines.__delitem__(slice(-6, None)))
+    with pytest.raises(ValueError, match=r"Expected 20 data rows in .*trial\.trc \(NumFrames on line 3\), got 15; .*truncated"):
+        read_trc(path)
+
+
+def test_more_rows_than_numframes(tmp_path):
+    path = _edit(_written(tmp_path), lambda lines: _set_header(lines, "NumFrames", "19"))
+    with pytest.raises(ValueError, match=r"Expected 19 data rows .*, got 20; correct NumFrames"):
+        read_trc(path)
+
+
+@pytest.mark.parametrize("value", ["-3", "2.5", "many"])
+def test_bad_numframes(tmp_path, value):
+    path = _edit(_written(tmp_path), lambda lines: _set_header(lines, "NumFrames", value))
+    with pytest.raises(ValueError, match=rf"Expected NumFrames on line 3 of .*trial\.trc to be an integer.*got '{value}'"):
+        read_trc(path)
+
+
+def test_non_numeric_value_names_line_column_and_marker(tmp_path):
+    path = _edit(_written(tmp_path), lambda lines: _set_field(lines, FIRST_DATA_LINE + 2, 7, "1.2.3"))
+    with pytest.raises(
+        ValueError, match=r"Expected a number for marker 'R\.Knee\.Med' Y at line 9, column 7 of .*trial\.trc, got '1\.2\.3'"
+    ):
+        read_trc(path)
+
+
+@pytest.mark.parametrize("value", ["inf", "-Infinity"])
+def test_infinite_value_is_refused(tmp_path, value):
+    path = _edit(_written(tmp_path), lambda lines: _set_field(lines, FIRST_DATA_LINE, 5, value))
+    with pytest.raises(ValueError, match=r"marker 'RLE' Z at line 7, column 5"):
+        read_trc(path)
+
+
+def test_non_numeric_time(tmp_path):
+    path = _edit(_written(tmp_path), lambda lines: _set_field(lines, FIRST_DATA_LINE + 1, 2, "noon"))
+    with pytest.raises(ValueError, match=r"Expected a number for Time at line 8, column 2"):
+        read_trc(path)
+
+
+@pytest.mark.parametrize("value", ["x", "1.5", ""])
+def test_bad_frame_number(tmp_path, value):
+    path = _edit(_written(tmp_path), lambda lines: _set_field(lines, FIRST_DATA_LINE + 1, 1, value))
+    with pytest.raises(ValueError, match=r"Expected an integer frame number at line 8, column 1"):
+        read_trc(path)
+
+
+def test_non_consecutive_frames(tmp_path):
+    path = _edit(_written(tmp_path), lambda lines: _set_field(lines, FIRST_DATA_LINE + 1, 1, "7"))
+    with pytest.raises(ValueError, match=r"Expected frame number 2 at line 8 of .*trial\.trc, got 7"):
+        read_trc(path)
+
+
+def test_nummarkers_disagrees_with_labels(tmp_path):
+    path = _edit(_written(tmp_path), lambda lines: _set_header(lines, "NumMarkers", "4"))
+    with pytest.raises(ValueError, match=r"Expected 4 marker labels on line 4 of .*trial\.trc \(NumMarkers on line 3\), got 5"):
+        read_trc(path)
+
+
+def test_empty_label_in_the_middle(tmp_path):
+    path = _edit(_written(tmp_path), lambda lines: _set_field(lines, 4, 6, ""))
+    with pytest.raises(ValueError, match=r"Expected a marker label in column 6 of line 4 of .*trial\.trc"):
+        read_trc(path)
+
+
+def test_duplicate_labels_name_the_file(tmp_path):
+    path = _edit(_written(tmp_path), lambda lines: _set_field(lines, 4, 6, "RLE"))
+    with pytest.raises(ValueError, match=r"unique marker labels in .*trial\.trc, got 'RLE' twice"):
+        read_trc(path)
+
+
+@pytest.mark.parametrize("change", ["drop", "extra", "blank"])
+def test_row_with_wrong_number_of_fields(tmp_path, change):
+    def edit(lines):
+        row = FIRST_DATA_LINE + 3 - 1
+        if change == "drop":
+            lines[row] = lines[row].rsplit("\t", 3)[0]
+        elif change == "extra":
+            lines[row] += "1.0\t"
+        else:
+            lines[row] = ""
+
+    path = _edit(_written(tmp_path), edit)
+    with pytest.raises(ValueError, match=r"Expected 17 tab-separated fields .* at line 10 of .*trial\.trc, got \d+"):
+        read_trc(path)
+
+
+@pytest.mark.parametrize("value", ["0", "-60", "fast", "nan"])
+def test_data_rate_not_positive(tmp_path, value):
+    path = _edit(_written(tmp_path), lambda lines: _set_header(lines, "DataRate", value))
+    with pytest.raises(ValueError, match=rf"Expected DataRate on line 3 of .*trial\.trc to be a positive number \(Hz\), got '{value}'"):
+        read_trc(path)
+
+
+def test_unsupported_units_name_file_unit_and_accepted_ones(tmp_path):
+    path = _edit(_written(tmp_path), lambda lines: _set_header(lines, "Units", "in"))
+    with pytest.raises(ValueError, match=r"Expected length units mm, cm, m in the Units field on line 3 of .*trial\.trc, got 'in'"):
+        read_trc(path)
+
+
+# --- refused writes --------------------------------------------------------------------
+
+
+def test_write_refuses_unknown_units(tmp_path):
+    with pytest.raises(ValueError, match=re.escape("Expected length units mm, cm, m in the units argument of write_trc, got 'ft'")):
+        write_trc(tmp_path / "t.trc", _trial(), units="ft")
+    assert not any(tmp_path.iterdir())
+
+
+@pytest.mark.parametrize("label", ["A\tB", " A", "A\n", ""])
+def test_write_refuses_labels_that_would_not_read_back(tmp_path, label):
+    with pytest.raises(ValueError, match=r"Expected marker labels without surrounding whitespace"):
+        write_trc(tmp_path / "t.trc", _trial(labels=("X", label)))
+
+
+def test_write_refuses_an_empty_trial(tmp_path):
+    with pytest.raises(ValueError, match=r"at least one frame"):
+        write_trc(tmp_path / "t.trc", _trial(n_frames=0))
