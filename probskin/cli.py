@@ -64,6 +64,64 @@ def _cmd_info(args) -> int:
     return 0
 
 
+# --------------------------------------------------------------------------- estimate
+def _split_names(text: str | None) -> list[str] | None:
+    if text is None:
+        return None
+    names = [t.strip() for t in text.split(",") if t.strip()]
+    if not names:
+        raise ValueError(f"Expected posture names separated by commas in --calibrations, got {text!r}.")
+    return names
+
+
+def _load_inputs(args):
+    """Model, calibrations (named, or the model's first for rigid methods) and the trial."""
+    from probskin.calibration import calibrate
+    from probskin.io.markers import read_markers
+    from probskin.io.model import load_model
+
+    model = load_model(args.model)
+    names = _split_names(args.calibrations)
+    if names is None:
+        if args.method == "proposed":
+            raise ValueError(
+                "Expected --calibrations with two or four postures for --method proposed, got none; "
+                f"the model has {', '.join(model.calibration_names)}."
+            )
+        names = list(model.calibration_names[:1])
+    for name in names:
+        model.calibration(name)  # unknown posture: did-you-mean error before any work
+    trial = read_markers(args.trial)
+    return model, list(calibrate(model, names).values()), trial
+
+
+def _prepare_out(path: str) -> Path:
+    out = Path(path)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        probe = out / ".probskin-write-test"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as err:
+        raise ValueError(f"Expected a writable output folder at {out}, got an error: {err.strerror}.") from None
+    return out
+
+
+def _cmd_estimate(args) -> int:
+    from probskin.estimation import estimate
+
+    out = _prepare_out(args.out)
+    model, cals, trial = _load_inputs(args)
+    result = estimate(trial, cals, method=args.method, delta=args.delta, solver=args.solver, progress=True)
+    paths = result.save(out, formats=("csv", args.format) if args.format != "csv" else ("csv",))
+    s = result.summary()
+    print(
+        f"{args.method} ({s['shape']}: {', '.join(s['calibrations'])}) on {trial.source}: "
+        f"{s['n_frames_estimated']}/{s['n_frames']} frames estimated; wrote {paths['angles']}"
+    )
+    return 0
+
+
 # --------------------------------------------------------------------------- simulate
 def _cmd_simulate(args) -> int:
     from probskin.simulate import SimOptions, simulate_study
@@ -86,6 +144,17 @@ def _build_parser() -> argparse.ArgumentParser:
     q.add_argument("model", help="model file (TOML)")
     q.add_argument("--json", action="store_true", help="machine-readable output (degrees, mm)")
     q.set_defaults(run=_cmd_info)
+
+    q = sub.add_parser("estimate", help="knee angles of a trial by one method")
+    q.add_argument("model", help="model file (TOML)")
+    q.add_argument("trial", help="motion trial (.trc or .c3d)")
+    q.add_argument("--method", choices=("local", "lu", "proposed"), required=True)
+    q.add_argument("--calibrations", help="postures A,B (linear) or A,B,C,D (bilinear); local/lu use the first")
+    q.add_argument("--delta", choices=cv.ANGLE_NAMES, help="angle driving a two-posture shape")
+    q.add_argument("--solver", choices=("lm", "ipopt"), default="lm")
+    q.add_argument("--format", choices=("csv", "mot"), default="csv", help="mot: also write an OpenSim .mot")
+    q.add_argument("--out", required=True, help="output folder")
+    q.set_defaults(run=_cmd_estimate)
 
     q = sub.add_parser("simulate", help="write simulated subjects (model, statics, trials, truth)")
     q.add_argument("out", help="output folder")

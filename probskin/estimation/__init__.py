@@ -1,0 +1,222 @@
+"""Estimators of thigh and shank poses and knee angles from cluster markers.
+
+- ``local``: each segment fitted rigidly to one calibration's cluster shape (no joint).
+- ``lu``: Lu & O'Connor's global optimisation — both segments at once, rigid shapes from one
+  calibration, the knee centre coincident in both segments (a spherical knee), segment
+  weights 1/ε_k from the rigid fits.
+- ``proposed``: Moltedo & Sakka's double-calibration global method — shapes interpolated
+  between two postures along one knee angle δ (linear) or four postures over flexion ×
+  internal rotation (bilinear), with λ computed from the current pose inside the model and
+  the knee centre coincident at its interpolated local positions.
+
+``lu`` and ``proposed`` solve the same CasADi model (:mod:`probskin.estimation.problem`);
+Lu's is the special case of a rigid shape.
+
+References
+----------
+Lu TW, O'Connor JJ (1999). Bone position estimation from skin marker co-ordinates using global
+optimisation with joint constraints. J Biomech 32:129-134.
+Moltedo M, Sakka S. Improving skin artifacts compensation for knee flexion/extension and knee
+internal/external rotation.
+"""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+import numpy as np
+
+from probskin import conventions as cv
+from probskin.calibration import Calibration
+from probskin.estimation.problem import Layout, frame_parameters, shape_parameters
+from probskin.estimation.result import EstimateResult
+from probskin.estimation.solve import CONVERGED, TOO_FEW, solve_frames
+from probskin.io.markers import MarkerTrial
+from probskin.kinematics import fit_rigid, knee_angles, transform_points
+from probskin.provenance import provenance
+from probskin.shapes import ShapeModel
+
+METHODS = ("local", "lu", "proposed")
+#: Floor of the per-marker rigid-fit residual in the weights 1/ε_k (m²): (0.1 mm)², so a
+#: perfect fit cannot divide by zero.
+RESIDUAL_FLOOR_M2 = 1e-8
+#: Frames solved per batch (memory stays small and the progress bar moves on long trials).
+CHUNK = 2000
+
+__all__ = ["estimate", "EstimateResult", "METHODS", "initial_poses"]
+
+
+def _observed(trial: MarkerTrial, labels) -> np.ndarray:
+    return trial.select([*labels["thigh"], *labels["shank"]])
+
+
+def initial_poses(observed: np.ndarray, calibrations: Sequence[Calibration]) -> dict:
+    """Per segment, the rigid fit of every calibration's shape; keep the lowest residual (eq. 7).
+
+    Parameters
+    ----------
+    observed : ndarray, shape (n_frames, n_thigh + n_shank, 3), m
+    calibrations : sequence of Calibration
+
+    Returns
+    -------
+    dict
+        Per segment ``{"R", "t", "residual", "n_visible", "valid", "best"}``; ``best`` is the
+        index of the calibration whose shape fitted best in each frame.
+    """
+    n_th = len(calibrations[0].labels["thigh"])
+    parts = {"thigh": observed[:, :n_th], "shank": observed[:, n_th:]}
+    out = {}
+    for seg, obs in parts.items():
+        fits = [fit_rigid(cal.local[seg], obs) for cal in calibrations]
+        res = np.stack([np.where(f.valid, f.residual, np.inf) for f in fits])
+        best = np.argmin(res, axis=0)
+        pick = lambda name: np.stack([getattr(f, name) for f in fits])[best, np.arange(obs.shape[0])]  # noqa: E731
+        out[seg] = {
+            "R": pick("R"), "t": pick("t"), "residual": pick("residual"),
+            "n_visible": fits[0].n_visible, "valid": fits[0].valid, "best": best,
+        }
+    return out
+
+
+def _segment_rms_mm(sq: np.ndarray, observed: np.ndarray, n_th: int) -> np.ndarray:
+    vis = np.all(np.isfinite(observed), axis=-1)
+    out = []
+    for sl in (slice(0, n_th), slice(n_th, None)):
+        n = vis[:, sl].sum(axis=1)
+        out.append(np.sqrt(np.where(vis[:, sl], sq[:, sl], 0).sum(axis=1) / np.maximum(n, 1)) * cv.MM_PER_M)
+    rms = np.stack(out, axis=1)
+    return np.where(np.isfinite(sq).all(axis=1, keepdims=True), rms, np.nan)
+
+
+def estimate(
+    trial: MarkerTrial,
+    calibrations: Sequence[Calibration],
+    method: str = "proposed",
+    delta: str | None = None,
+    solver: str = "lm",
+    progress: bool = False,
+) -> EstimateResult:
+    """Estimate per-frame poses and knee angles of a trial.
+
+    Parameters
+    ----------
+    trial : MarkerTrial
+        The motion; cluster labels must be present (gaps are allowed).
+    calibrations : sequence of Calibration
+        ``local`` and ``lu`` use the first; ``proposed`` needs two (linear) or four (bilinear).
+    method : {"local", "lu", "proposed"}
+    delta : {"flexion", "adduction", "internal_rotation"}, optional
+        Angle driving a two-posture shape model; default the one that differs most.
+    solver : {"lm", "ipopt"}
+        See :func:`probskin.estimation.solve.solve_frames`.
+    progress : bool
+        Show a progress bar (tqdm) on long trials.
+
+    Returns
+    -------
+    EstimateResult
+
+    Raises
+    ------
+    ValueError
+        On an unknown method, a wrong number of calibrations, or a cluster label absent from
+        the trial.
+    """
+    if method not in METHODS:
+        raise ValueError(f"Expected method to be one of {', '.join(METHODS)}, got {method!r}.")
+    calibrations = list(calibrations)
+    if not calibrations:
+        raise ValueError("Expected at least one calibration, got none.")
+    if method == "proposed":
+        if len(calibrations) not in (2, 4):
+            raise ValueError(
+                f"Expected two or four calibrations for the proposed method, got {len(calibrations)}; "
+                "name them with --calibrations A,B or A,B,C,D."
+            )
+        shape = ShapeModel.from_calibrations(calibrations, delta=delta)
+    else:
+        shape = ShapeModel.rigid(calibrations[0])
+        calibrations = calibrations[:1]
+    labels = calibrations[0].labels
+    n_th = len(labels["thigh"])
+    observed = _observed(trial, labels)
+    init = initial_poses(observed, calibrations)
+    th, sh = init["thigh"], init["shank"]
+    valid = th["valid"] & sh["valid"]
+    n = trial.n_frames
+    n_visible = np.stack([th["n_visible"], sh["n_visible"]], axis=1)
+
+    if method == "local":
+        R_th, t_th, R_sh, t_sh = th["R"], th["t"], sh["R"], sh["t"]
+        angles = knee_angles(R_th, R_sh, shape.side)
+        sq = np.concatenate(
+            [
+                np.sum((observed[:, :n_th] - transform_points(R_th, t_th, calibrations[0].local["thigh"])) ** 2, -1),
+                np.sum((observed[:, n_th:] - transform_points(R_sh, t_sh, calibrations[0].local["shank"])) ** 2, -1),
+            ],
+            axis=1,
+        )
+        kjc_th = np.einsum("fij,j->fi", R_th, calibrations[0].knee_centre["thigh"]) + t_th
+        kjc_sh = np.einsum("fij,j->fi", R_sh, calibrations[0].knee_centre["shank"]) + t_sh
+        mismatch = np.linalg.norm(kjc_th - kjc_sh, axis=1) * cv.MM_PER_M
+        lam = np.zeros((n, 0))
+        status = np.where(valid, CONVERGED, TOO_FEW)
+    else:
+        floor = RESIDUAL_FLOOR_M2
+        weights = np.stack(
+            [1.0 / np.maximum(th["residual"], th["n_visible"] * floor),
+             1.0 / np.maximum(sh["residual"], sh["n_visible"] * floor)],
+            axis=1,
+        )
+        weights = np.where(np.isfinite(weights), weights, 0.0)
+        eye = np.broadcast_to(np.eye(3), (n, 3, 3))
+        R0_th = np.where(valid[:, None, None], th["R"], eye)
+        R0_sh = np.where(valid[:, None, None], sh["R"], eye)
+        # start the shared knee centre midway between the two segments' rigid-fit estimates
+        t0 = np.where(valid[:, None], 0.5 * (th["t"] + sh["t"]), 0.0)
+        x0 = np.concatenate([np.zeros((n, 3)), t0, np.zeros((n, 3))], axis=1)
+        layout = Layout(shape.kind, n_th, len(labels["shank"]))
+        pf = frame_parameters(observed, weights, R0_th, R0_sh)
+        ps = shape_parameters(shape)
+        chunks = range(0, n, CHUNK)
+        if progress and n > CHUNK:
+            from tqdm import tqdm
+
+            chunks = tqdm(chunks, desc=f"{method} ({shape.kind})", unit="chunk")
+        parts = [
+            solve_frames(layout, x0[i : i + CHUNK], pf[:, i : i + CHUNK], ps, valid[i : i + CHUNK], solver)
+            for i in chunks
+        ]
+        cat = lambda name: np.concatenate([getattr(p, name) for p in parts])  # noqa: E731
+        R_th, t_th, R_sh, t_sh = cat("R_thigh"), cat("t_thigh"), cat("R_shank"), cat("t_shank")
+        angles, lam, sq, status = cat("angles"), cat("lam"), cat("sq"), cat("status")
+        J = shape.knee_centre
+        lam_list = [lam[:, i] for i in range(shape.n_lambda)]
+        kjc_th = np.einsum("fij,fj->fi", R_th, np.broadcast_to(J("thigh", lam_list), (n, 3))) + t_th
+        kjc_sh = np.einsum("fij,fj->fi", R_sh, np.broadcast_to(J("shank", lam_list), (n, 3))) + t_sh
+        mismatch = np.linalg.norm(kjc_th - kjc_sh, axis=1) * cv.MM_PER_M
+
+    return EstimateResult(
+        method=method,
+        shape_kind=shape.kind,
+        calibrations=shape.calibration_names,
+        delta=shape.delta,
+        side=shape.side,
+        frame_numbers=trial.frame_numbers,
+        time_s=trial.time_s,
+        R_lab_thigh=R_th,
+        R_lab_shank=R_sh,
+        t_thigh=t_th,
+        t_shank=t_sh,
+        angles=angles,
+        lam=lam,
+        rms_mm=_segment_rms_mm(sq, observed, n_th),
+        knee_mismatch_mm=mismatch,
+        n_visible=n_visible,
+        status=status,
+        provenance=provenance(
+            {"trial": trial.source, **{f"calibration:{c.name}": c.source for c in calibrations}},
+            options={"method": method, "shape": shape.kind, "delta": list(shape.delta), "solver": solver},
+        ),
+    )

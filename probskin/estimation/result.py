@@ -1,0 +1,177 @@
+"""The result of estimating one trial: poses, knee angles, λ, residuals, status, provenance."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from types import MappingProxyType
+from typing import Mapping
+
+import numpy as np
+
+from probskin import conventions as cv
+
+
+@dataclass(frozen=True)
+class EstimateResult:
+    """Per-frame estimates of one trial by one method.
+
+    Attributes
+    ----------
+    method : {"local", "lu", "proposed"}
+    shape_kind : {"rigid", "linear", "bilinear"}
+    calibrations : tuple of str
+        Postures used, in order.
+    delta : tuple of str
+        Angles driving λ (empty for rigid shapes).
+    side : {"right", "left"}
+    frame_numbers : ndarray, shape (n_frames,), int
+    time_s : ndarray, shape (n_frames,), s
+    R_lab_thigh, R_lab_shank : ndarray, shape (n_frames, 3, 3)
+        Anatomical frame orientations (NaN where the frame could not be estimated).
+    t_thigh, t_shank : ndarray, shape (n_frames, 3), m
+        Anatomical frame origins (the knee joint centre seen from each segment).
+    angles : ndarray, shape (n_frames, 3), rad
+        Flexion, adduction, internal rotation.
+    lam : ndarray, shape (n_frames, n_lambda)
+        Interpolation weights.
+    rms_mm : ndarray, shape (n_frames, 2), mm
+        Marker RMS residual of the thigh and the shank.
+    knee_mismatch_mm : ndarray, shape (n_frames,), mm
+        Distance between the knee centre seen from the thigh and from the shank (≈ 0 for lu
+        and proposed, which constrain it).
+    n_visible : ndarray, shape (n_frames, 2), int
+        Markers seen per segment.
+    status : ndarray of str, shape (n_frames,)
+        ``converged``, ``converged_after_retry``, ``too_few_markers`` or ``failed: <reason>``.
+    provenance : Mapping[str, object]
+        Versions, inputs and their hashes, options.
+    """
+
+    method: str
+    shape_kind: str
+    calibrations: tuple[str, ...]
+    delta: tuple[str, ...]
+    side: str
+    frame_numbers: np.ndarray
+    time_s: np.ndarray
+    R_lab_thigh: np.ndarray
+    R_lab_shank: np.ndarray
+    t_thigh: np.ndarray
+    t_shank: np.ndarray
+    angles: np.ndarray
+    lam: np.ndarray
+    rms_mm: np.ndarray
+    knee_mismatch_mm: np.ndarray
+    n_visible: np.ndarray
+    status: np.ndarray
+    provenance: Mapping[str, object] = field(default_factory=dict)
+
+    def __post_init__(self):
+        for name in (
+            "frame_numbers", "time_s", "R_lab_thigh", "R_lab_shank", "t_thigh", "t_shank", "angles", "lam",
+            "rms_mm", "knee_mismatch_mm", "n_visible", "status",
+        ):
+            arr = np.array(getattr(self, name))
+            arr.flags.writeable = False
+            object.__setattr__(self, name, arr)
+        object.__setattr__(self, "provenance", MappingProxyType(dict(self.provenance)))
+
+    @property
+    def n_frames(self) -> int:
+        return self.angles.shape[0]
+
+    @property
+    def ok(self) -> np.ndarray:
+        """Frames with finite angles, shape (n_frames,) bool."""
+        return np.all(np.isfinite(self.angles), axis=1)
+
+    @property
+    def angles_deg(self) -> np.ndarray:
+        """Knee angles in degrees, shape (n_frames, 3)."""
+        return np.rad2deg(self.angles)
+
+    def angle(self, name: str) -> np.ndarray:
+        """One knee angle by name (``conventions.ANGLE_NAMES``), rad, shape (n_frames,)."""
+        return self.angles[:, cv.ANGLE_NAMES.index(name)]
+
+    def columns(self) -> dict[str, np.ndarray]:
+        """The DESIGN ``angles.csv`` columns: frame, time (s) and the three angles (degrees)."""
+        deg = self.angles_deg
+        return {
+            "frame": self.frame_numbers,
+            "time": self.time_s,
+            **{name: deg[:, i] for i, name in enumerate(cv.ANGLE_NAMES)},
+        }
+
+    def residual_columns(self) -> dict[str, np.ndarray]:
+        """Per-frame residuals, visibility, λ and solver status."""
+        cols = {
+            "frame": self.frame_numbers,
+            "time": self.time_s,
+            "thigh_rms_mm": self.rms_mm[:, 0],
+            "shank_rms_mm": self.rms_mm[:, 1],
+            "knee_mismatch_mm": self.knee_mismatch_mm,
+            "thigh_markers": self.n_visible[:, 0],
+            "shank_markers": self.n_visible[:, 1],
+        }
+        for i in range(self.lam.shape[1]):
+            cols[f"lambda_{self.delta[i]}"] = self.lam[:, i]
+        cols["status"] = self.status
+        return cols
+
+    def summary(self) -> dict:
+        """Counts of frame outcomes and median residuals, for ``result.json`` and reports."""
+        statuses, counts = np.unique(self.status, return_counts=True)
+        ok = self.ok
+        return {
+            "method": self.method,
+            "shape": self.shape_kind,
+            "calibrations": list(self.calibrations),
+            "delta": list(self.delta),
+            "side": self.side,
+            "n_frames": self.n_frames,
+            "n_frames_estimated": int(ok.sum()),
+            "status_counts": {str(s): int(c) for s, c in zip(statuses, counts)},
+            "median_rms_mm": {
+                seg: (float(np.median(self.rms_mm[ok, i])) if ok.any() else None)
+                for i, seg in enumerate(cv.SEGMENTS)
+            },
+            "max_knee_mismatch_mm": float(np.max(self.knee_mismatch_mm[ok])) if ok.any() else None,
+        }
+
+    def save(self, folder, formats=("csv",)) -> dict[str, str]:
+        """Write ``angles.csv``, ``residuals.csv``, ``result.json`` (and ``angles.mot``) atomically.
+
+        Parameters
+        ----------
+        folder : path
+            Created if needed.
+        formats : sequence of {"csv", "mot"}
+
+        Returns
+        -------
+        dict of role to written path
+        """
+        from pathlib import Path
+
+        from probskin.io.tables import write_csv, write_json, write_mot
+
+        folder = Path(folder)
+        folder.mkdir(parents=True, exist_ok=True)
+        paths = {
+            "angles": folder / "angles.csv",
+            "residuals": folder / "residuals.csv",
+            "result": folder / "result.json",
+        }
+        write_csv(paths["angles"], self.columns())
+        write_csv(paths["residuals"], self.residual_columns())
+        if "mot" in formats:
+            paths["mot"] = folder / "angles.mot"
+            deg = self.angles_deg
+            write_mot(
+                paths["mot"], self.time_s,
+                {f"knee_{name}": deg[:, i] for i, name in enumerate(cv.ANGLE_NAMES)},
+                name=f"probskin {self.method}",
+            )
+        write_json(paths["result"], {"summary": self.summary(), "provenance": self.provenance})
+        return {k: str(v) for k, v in paths.items()}

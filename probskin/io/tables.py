@@ -1,0 +1,71 @@
+"""Result tables: CSV with fixed leading columns, OpenSim MOT, and JSON, all written atomically."""
+
+from __future__ import annotations
+
+import json
+import os
+from typing import Mapping
+
+import numpy as np
+
+from probskin.io.atomic import write_text
+
+
+def _cell(v) -> str:
+    if isinstance(v, (str, np.str_)):
+        return str(v)
+    if isinstance(v, (int, np.integer)):
+        return str(int(v))
+    v = float(v)
+    return "" if not np.isfinite(v) else f"{v:.6f}"
+
+
+def write_csv(path: str | os.PathLike, columns: Mapping[str, np.ndarray]) -> None:
+    """Write equal-length columns as CSV (header line, NaN as an empty field), atomically.
+
+    Floats are written with 6 decimals, so the same values give byte-identical files.
+    """
+    names = list(columns)
+    data = [np.asarray(columns[k]) for k in names]
+    n = {len(d) for d in data}
+    if len(n) > 1:
+        raise ValueError(f"Expected columns of equal length, got lengths {sorted(n)}.")
+    lines = [",".join(names)]
+    lines += [",".join(_cell(d[i]) for d in data) for i in range(n.pop() if n else 0)]
+    write_text(path, "\n".join(lines) + "\n")
+
+
+def write_mot(path: str | os.PathLike, time_s: np.ndarray, columns: Mapping[str, np.ndarray], name: str) -> None:
+    """Write an OpenSim motion file (``.mot``, degrees), atomically.
+
+    Parameters
+    ----------
+    time_s : ndarray, shape (n_frames,), s
+    columns : Mapping[str, ndarray of shape (n_frames,)]
+        Coordinates in degrees; NaN is written as ``nan`` (OpenSim reads it).
+    name : str
+        The motion's name in the header.
+    """
+    names = ["time", *columns]
+    data = [np.asarray(time_s, float), *[np.asarray(c, float) for c in columns.values()]]
+    header = [
+        name, "version=1", f"nRows={len(data[0])}", f"nColumns={len(names)}", "inDegrees=yes", "endheader",
+        "\t".join(names),
+    ]
+    rows = ["\t".join(f"{v:.8f}" if np.isfinite(v) else "nan" for v in row) for row in zip(*data)]
+    write_text(path, "\n".join(header + rows) + "\n")
+
+
+def write_json(path: str | os.PathLike, obj) -> None:
+    """Write ``obj`` as indented JSON (keys in insertion order), atomically."""
+    write_text(path, json.dumps(obj, indent=2, default=_json_default) + "\n")
+
+
+def _json_default(o):
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, np.generic):
+        return o.item()
+    if isinstance(o, Mapping):
+        return dict(o)
+    raise TypeError(f"Object of type {type(o).__name__} is not JSON serialisable")
