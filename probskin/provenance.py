@@ -8,6 +8,7 @@ from __future__ import annotations
 import hashlib
 import os
 import platform
+from functools import lru_cache
 from importlib import metadata
 from pathlib import Path
 from typing import Mapping
@@ -24,15 +25,20 @@ def file_sha256(path: str | os.PathLike) -> str:
     return h.hexdigest()
 
 
-def versions() -> dict[str, str]:
-    """Versions of Python, probskin and its main dependencies (without importing them)."""
+@lru_cache(maxsize=1)
+def _versions() -> tuple:
     out = {"python": platform.python_version()}
     for name in ("probskin",) + DEPENDENCIES:
         try:
             out[name] = metadata.version(name)
         except metadata.PackageNotFoundError:
             out[name] = "not installed"
-    return out
+    return tuple(out.items())
+
+
+def versions() -> dict[str, str]:
+    """Versions of Python, probskin and its main dependencies (without importing them)."""
+    return dict(_versions())
 
 
 def provenance(inputs: Mapping[str, str] = (), seed: int | None = None, options: Mapping | None = None) -> dict:

@@ -78,13 +78,58 @@ class FrameSolution:
     iterations: np.ndarray
 
 
+@lru_cache(maxsize=None)
+def _mapped(F: ca.Function, n: int):
+    """``F`` mapped over ``n`` frames (the shape parameters shared), with zero-copy buffers."""
+    return F.map(f"{F.name()}_map{n}", "serial", n, [2], [])
+
+
+def _bucket(n: int) -> int:
+    """Round a frame count up to a power of two, so few mapped functions are ever built."""
+    return 1 << max(0, int(n - 1).bit_length())
+
+
+def evaluate_frames(F: ca.Function, x: np.ndarray, pf: np.ndarray, ps: np.ndarray) -> list[np.ndarray]:
+    """Evaluate a per-frame CasADi function for N frames in one call.
+
+    Parameters
+    ----------
+    F : casadi.Function
+        Inputs ``(x, pf, ps)``; dense outputs.
+    x : ndarray, shape (N, n_x)
+    pf : ndarray, shape (n_frame_param, N)
+    ps : ndarray, shape (n_shape_param,)
+
+    Returns
+    -------
+    list of ndarray
+        One per output, shape (N, n_cols, n_rows) of each output's per-frame (n_rows × n_cols)
+        value; vector outputs have n_cols = 1.
+    """
+    n = x.shape[0]
+    nb = _bucket(n)
+    pad = nb - n
+    xb = np.ascontiguousarray(np.concatenate([x, np.repeat(x[-1:], pad, 0)]) if pad else x, dtype=float)
+    pfb = np.ascontiguousarray((np.concatenate([pf, np.repeat(pf[:, -1:], pad, 1)], 1) if pad else pf).T, dtype=float)
+    psb = np.ascontiguousarray(ps, dtype=float)
+    buf, run = _mapped(F, nb).buffer()
+    buf.set_arg(0, memoryview(xb))
+    buf.set_arg(1, memoryview(pfb))
+    buf.set_arg(2, memoryview(psb))
+    outs = []
+    for i in range(F.n_out()):
+        rows, cols = F.size1_out(i), F.size2_out(i)
+        out = np.empty((nb, cols, rows))
+        buf.set_res(i, memoryview(out))
+        outs.append(out)
+    run()
+    return [o[:n] for o in outs]
+
+
 def _evaluate(F: ca.Function, x: np.ndarray, pf: np.ndarray, ps: np.ndarray, n_x: int):
-    """Residuals (N, m) and Jacobians (N, m, n_x) of N frames in one CasADi call."""
-    r, J = F(x.T, pf, ps)
-    r = r.full().T
-    J = J.full()  # m x (n_x * N): frame blocks side by side
-    m = J.shape[0]
-    return r, J.reshape(m, -1, n_x).transpose(1, 0, 2)
+    """Residuals (N, m) and Jacobians (N, m, n_x) of N frames."""
+    r, J = evaluate_frames(F, x, pf, ps)
+    return r[:, 0, :], J.transpose(0, 2, 1)
 
 
 def levenberg_marquardt(layout: Layout, x0: np.ndarray, pf: np.ndarray, ps: np.ndarray):
