@@ -1,0 +1,103 @@
+"""Write simulated subjects to disk: TRC trials, the model file, truth tables and provenance.
+
+A subject folder holds ``model.toml``, ``static_<posture>.trc`` for each posture,
+``<trial>.trc`` for each trial, ``truth_<trial>.csv`` (``frame,time,flexion,adduction,
+internal_rotation``; s and degrees), ``truth_postures.csv`` (``posture,flexion,adduction,
+internal_rotation``; degrees, the mean over the posture's frames) and ``subject.json``
+(options, seed and every parameter).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+
+from probskin.conventions import ANGLE_NAMES
+from probskin.io.atomic import write_text
+from probskin.io.model import write_model
+from probskin.io.trc import write_trc
+from probskin.simulate.protocol import POSTURES, TRIALS
+from probskin.simulate.subject import SimOptions, Subject
+
+
+def _csv(header: list[str], rows) -> str:
+    return "\n".join([",".join(header), *(",".join(row) for row in rows)]) + "\n"
+
+
+def _degrees(angles: np.ndarray) -> list[str]:
+    return [f"{v:.9f}" for v in np.rad2deg(angles)]
+
+
+def write_subject(folder: str | os.PathLike, subject: Subject, rng: np.random.Generator) -> dict[str, Path]:
+    """Simulate every posture and trial of a subject and write its folder.
+
+    Parameters
+    ----------
+    folder : path-like
+        Created if missing; files in it are overwritten.
+    subject : Subject
+    rng : numpy Generator
+        Draws the sway, drift and noise: postures in :data:`POSTURES` order, then trials in
+        :data:`TRIALS` order.
+
+    Returns
+    -------
+    dict of str to Path
+        Keyed by file stem: ``"model"``, ``"subject"``, ``"truth_postures"``,
+        ``"static_<posture>"``, ``"<trial>"`` and ``"truth_<trial>"``.
+    """
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    paths: dict[str, Path] = {}
+    posture_rows = []
+    for posture in POSTURES:
+        rec = subject.record(posture, rng)
+        paths[f"static_{posture}"] = path = folder / f"static_{posture}.trc"
+        write_trc(path, rec.trial)
+        posture_rows.append([posture, *_degrees(rec.angles.mean(axis=0))])
+    for trial in TRIALS:
+        rec = subject.record(trial, rng)
+        paths[trial] = path = folder / f"{trial}.trc"
+        write_trc(path, rec.trial)
+        rows = ([str(frame), f"{time:.9f}", *_degrees(a)]
+                for frame, time, a in zip(rec.trial.frame_numbers, rec.trial.time_s, rec.angles, strict=True))
+        paths[f"truth_{trial}"] = path = folder / f"truth_{trial}.csv"
+        write_text(path, _csv(["frame", "time", *ANGLE_NAMES], rows))
+    paths["truth_postures"] = path = folder / "truth_postures.csv"
+    write_text(path, _csv(["posture", *ANGLE_NAMES], posture_rows))
+    paths["model"] = path = folder / "model.toml"
+    write_model(path, subject.model(folder))
+    seq = rng.bit_generator.seed_seq
+    provenance = {**subject.to_dict(), "recording_seed": {
+        "entropy": getattr(seq, "entropy", None), "spawn_key": list(getattr(seq, "spawn_key", ())),
+        "order": "postures in POSTURES order, then trials in TRIALS order"}}
+    paths["subject"] = path = folder / "subject.json"
+    write_text(path, json.dumps(provenance, indent=1) + "\n")
+    return paths
+
+
+def simulate_study(out: str | os.PathLike, n_subjects: int, seed: int,
+                   options: SimOptions = SimOptions()) -> list[Path]:
+    """Simulate ``n_subjects`` subjects into ``out/subject_01``, ``out/subject_02``, ...
+
+    Subject k draws its parameters (:meth:`Subject.random`) and then its recordings
+    (:func:`write_subject`) from ``np.random.default_rng(seed).spawn(n_subjects)[k - 1]``, so it
+    is the same whatever ``n_subjects`` is.
+
+    Returns
+    -------
+    list of Path
+        The subject folders.
+    """
+    if n_subjects < 1:
+        raise ValueError(f"Expected at least one subject, got {n_subjects}.")
+    out = Path(out)
+    folders = []
+    for k, rng in enumerate(np.random.default_rng(seed).spawn(n_subjects), start=1):
+        folder = out / f"subject_{k:02d}"
+        write_subject(folder, Subject.random(rng, options), rng)
+        folders.append(folder)
+    return folders
