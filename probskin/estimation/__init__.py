@@ -185,7 +185,7 @@ def estimate(
 
             chunks = tqdm(chunks, desc=f"{method} ({shape.kind})", unit="chunk")
         parts = [
-            solve_frames(layout, x0[i : i + CHUNK], pf[:, i : i + CHUNK], ps, valid[i : i + CHUNK], solver)
+            solve_frames(layout, x0[i : i + CHUNK], pf[i : i + CHUNK], ps, valid[i : i + CHUNK], solver)
             for i in chunks
         ]
         cat = lambda name: np.concatenate([getattr(p, name) for p in parts])  # noqa: E731

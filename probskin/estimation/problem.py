@@ -141,8 +141,9 @@ def frame_parameters(
 
     Returns
     -------
-    ndarray, shape (n_frame_param, n_frames)
-        Column-major per frame, as CasADi's mapped functions expect.
+    ndarray, shape (n_frames, n_frame_param)
+        One row per frame (C order), which is the column-major layout CasADi's mapped
+        functions read.
     """
     vis = np.all(np.isfinite(observed), axis=-1)
     obs = np.where(vis[..., None], observed, 0.0)
@@ -157,7 +158,7 @@ def frame_parameters(
             np.swapaxes(R0_shank, 1, 2).reshape(n, 9),
         ],
         axis=1,
-    ).T
+    )
 
 
 def _split_shape(layout: Layout, ps):
@@ -267,3 +268,62 @@ def frame_model(layout: Layout) -> tuple[ca.Function, ca.Function]:
         {"cse": True},
     )
     return residual, full
+
+
+LIKELIHOODS = ("gaussian", "student_t")
+
+
+@lru_cache(maxsize=None)
+def log_posterior_model(layout: Layout, likelihood: str = "gaussian") -> tuple[ca.Function, ca.Function]:
+    """Per-frame log posterior built on :func:`frame_model`'s marker model.
+
+    With segment weights w_k = 1/σ_k² in ``pf`` and ``ps`` extended by (ν, c_ν):
+
+    - Gaussian marker likelihood, per visible marker j of segment k:
+      ℓ_j = -½ w_k ‖e_j‖² + (3/2) log w_k - (3/2) log 2π;
+    - Student-t (3-D, ν degrees of freedom, scale σ_k):
+      ℓ_j = c_ν + (3/2) log w_k - (ν+3)/2 · log(1 + w_k ‖e_j‖²/ν), with
+      c_ν = lnΓ((ν+3)/2) - lnΓ(ν/2) - (3/2) ln(νπ) computed by the caller;
+    - λ prior (free λ only): N(λ(δ(R)), τ²) per component;
+    - rotation prior: uniform on SO(3), i.e. the chart's Haar density -2 log(1 + ‖a‖²/4)
+      per segment; translations flat.
+
+    Gaps contribute nothing.
+
+    Returns
+    -------
+    logp : casadi.Function
+        ``(x, pf, ps_post) -> (logp, loglik[n_markers], angles[3], lam[n_lambda])``.
+    derivatives : casadi.Function
+        ``(x, pf, ps_post) -> (logp, grad[n_x], hess[n_x, n_x])``.
+    """
+    if likelihood not in LIKELIHOODS:
+        raise ValueError(f"Expected likelihood to be one of {', '.join(LIKELIHOODS)}, got {likelihood!r}.")
+    full = frame_model(layout)[1]
+    x = ca.SX.sym("x", layout.n_x)
+    pf = ca.SX.sym("pf", layout.n_frame_param)
+    ps = ca.SX.sym("ps", layout.n_shape_param + 2)
+    n_th, n = layout.n_thigh, layout.n_markers
+    _, angles, lam, lam_pose, _, sq = full(x, pf, ps[: layout.n_shape_param])
+    nu, c_nu = ps[layout.n_shape_param], ps[layout.n_shape_param + 1]
+    tau = ps[layout.n_shape_param - 1]
+    vis = pf[3 * n : 4 * n]
+    w = ca.vertcat(ca.repmat(pf[4 * n], n_th, 1), ca.repmat(pf[4 * n + 1], n - n_th, 1))
+    if likelihood == "gaussian":
+        ll = -0.5 * w * sq + 1.5 * ca.log(w) - 1.5 * np.log(2 * np.pi)
+    else:
+        ll = c_nu + 1.5 * ca.log(w) - (nu + 3) / 2 * ca.log(1 + w * sq / nu)
+    ll = ll * vis
+    logp = ca.sum1(ll)
+    if layout.free_lambda and layout.n_lambda:
+        z = (lam - lam_pose) / tau
+        logp += ca.sum1(-0.5 * z**2 - ca.log(tau) - 0.5 * np.log(2 * np.pi))
+    for a in (x[0:3], x[6:9]):
+        logp += -2 * ca.log(1 + ca.dot(a, a) / 4)
+    name = f"logpost_{layout.kind}_{n_th}_{layout.n_shank}_{int(layout.free_lambda)}_{likelihood}"
+    density = ca.Function(name, [x, pf, ps], [logp, ll, angles, lam], ["x", "pf", "ps"],
+                          ["logp", "loglik", "angles", "lam"], {"cse": True})
+    hess, grad = ca.hessian(logp, x)
+    derivatives = ca.Function(f"{name}_d", [x, pf, ps], [logp, grad, ca.densify(hess)], ["x", "pf", "ps"],
+                              ["logp", "grad", "hess"], {"cse": True})
+    return density, derivatives

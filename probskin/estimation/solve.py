@@ -78,15 +78,21 @@ class FrameSolution:
     iterations: np.ndarray
 
 
-@lru_cache(maxsize=None)
+#: Largest number of frames evaluated by one mapped function; bigger sets are split. Building
+#: a map costs time roughly in proportion to its size, so maps stay small and are reused.
+MAX_MAP = 512
+
+
+@lru_cache(maxsize=256)
 def _mapped(F: ca.Function, n: int):
-    """``F`` mapped over ``n`` frames (the shape parameters shared), with zero-copy buffers."""
-    return F.map(f"{F.name()}_map{n}", "serial", n, [2], [])
+    """``F`` mapped over ``n`` frames (the shape parameters shared) and its buffer."""
+    mapped = F.map(f"{F.name()}_map{n}", "serial", n, [2], [])
+    return mapped, mapped.buffer()
 
 
 def _bucket(n: int) -> int:
-    """Round a frame count up to a power of two, so few mapped functions are ever built."""
-    return 1 << max(0, int(n - 1).bit_length())
+    """Round a frame count up: powers of two to 32, then multiples of 32 (little padding)."""
+    return 1 << max(0, int(n - 1).bit_length()) if n <= 32 else -(-n // 32) * 32
 
 
 def evaluate_frames(F: ca.Function, x: np.ndarray, pf: np.ndarray, ps: np.ndarray) -> list[np.ndarray]:
@@ -97,7 +103,9 @@ def evaluate_frames(F: ca.Function, x: np.ndarray, pf: np.ndarray, ps: np.ndarra
     F : casadi.Function
         Inputs ``(x, pf, ps)``; dense outputs.
     x : ndarray, shape (N, n_x)
-    pf : ndarray, shape (n_frame_param, N)
+    pf : ndarray, shape (M, n_frame_param)
+        Per-frame parameters; M divides N and row ``j % M`` serves point ``j`` (so many points
+        of the same frames, e.g. all walkers, share one parameter table).
     ps : ndarray, shape (n_shape_param,)
 
     Returns
@@ -106,24 +114,28 @@ def evaluate_frames(F: ca.Function, x: np.ndarray, pf: np.ndarray, ps: np.ndarra
         One per output, shape (N, n_cols, n_rows) of each output's per-frame (n_rows × n_cols)
         value; vector outputs have n_cols = 1.
     """
-    n = x.shape[0]
-    nb = _bucket(n)
-    pad = nb - n
-    xb = np.ascontiguousarray(np.concatenate([x, np.repeat(x[-1:], pad, 0)]) if pad else x, dtype=float)
-    pfb = np.ascontiguousarray((np.concatenate([pf, np.repeat(pf[:, -1:], pad, 1)], 1) if pad else pf).T, dtype=float)
+    n, m = x.shape[0], pf.shape[0]
+    if n % m:
+        raise ValueError(f"Expected the number of points ({n}) to be a multiple of the frames ({m}).")
+    outs = [np.empty((n, F.size2_out(i), F.size1_out(i))) for i in range(F.n_out())]
     psb = np.ascontiguousarray(ps, dtype=float)
-    buf, run = _mapped(F, nb).buffer()
-    buf.set_arg(0, memoryview(xb))
-    buf.set_arg(1, memoryview(pfb))
-    buf.set_arg(2, memoryview(psb))
-    outs = []
-    for i in range(F.n_out()):
-        rows, cols = F.size1_out(i), F.size2_out(i)
-        out = np.empty((nb, cols, rows))
-        buf.set_res(i, memoryview(out))
-        outs.append(out)
-    run()
-    return [o[:n] for o in outs]
+    for start in range(0, n, MAX_MAP):
+        stop = min(start + MAX_MAP, n)
+        nb = _bucket(stop - start)
+        rows = np.arange(start, start + nb).clip(max=stop - 1)
+        xb = np.ascontiguousarray(x[rows], dtype=float)
+        pfb = np.ascontiguousarray(pf[rows % m], dtype=float)
+        res = [np.empty((nb,) + o.shape[1:]) for o in outs]
+        _, (buf, run) = _mapped(F, nb)
+        buf.set_arg(0, memoryview(xb))
+        buf.set_arg(1, memoryview(pfb))
+        buf.set_arg(2, memoryview(psb))
+        for i, r in enumerate(res):
+            buf.set_res(i, memoryview(r))
+        run()
+        for o, r in zip(outs, res):
+            o[start:stop] = r[: stop - start]
+    return outs
 
 
 def _evaluate(F: ca.Function, x: np.ndarray, pf: np.ndarray, ps: np.ndarray, n_x: int):
@@ -139,7 +151,7 @@ def levenberg_marquardt(layout: Layout, x0: np.ndarray, pf: np.ndarray, ps: np.n
     ----------
     layout : Layout
     x0 : ndarray, shape (n_frames, n_x)
-    pf : ndarray, shape (n_frame_param, n_frames)
+    pf : ndarray, shape (n_frames, n_frame_param)
     ps : ndarray, shape (n_shape_param,)
 
     Returns
@@ -170,7 +182,7 @@ def levenberg_marquardt(layout: Layout, x0: np.ndarray, pf: np.ndarray, ps: np.n
         damp = mu[active, None, None] * (H * eye + 1e-12 * eye)
         step = -np.linalg.solve(H + damp, g[..., None])[..., 0]
         x_try = x[active] + step
-        r_try, J_try = _evaluate(F, x_try, pf[:, active], ps, n_x)
+        r_try, J_try = _evaluate(F, x_try, pf[active], ps, n_x)
         cost_try = np.sum(r_try * r_try, axis=1)
         old = cost[active]
         better = np.isfinite(cost_try) & (cost_try <= old)
@@ -216,7 +228,7 @@ def solve_frames(
     layout : Layout
     x0 : ndarray, shape (n_frames, n_x)
         Initial guesses (chart coordinates relative to the reference rotations in ``pf``).
-    pf : ndarray, shape (n_frame_param, n_frames)
+    pf : ndarray, shape (n_frames, n_frame_param)
     ps : ndarray, shape (n_shape_param,)
     valid : ndarray of bool, shape (n_frames,)
     solver : {"lm", "ipopt"}
@@ -236,7 +248,7 @@ def solve_frames(
     iterations = np.zeros(n, int)
     idx = np.flatnonzero(valid)
     if idx.size and solver == "lm":
-        xs, cs, ok, it = levenberg_marquardt(layout, x0[idx], pf[:, idx], ps)
+        xs, cs, ok, it = levenberg_marquardt(layout, x0[idx], pf[idx], ps)
         x[idx], cost[idx], iterations[idx] = xs, cs, it
         status[idx] = np.where(ok, CONVERGED, "not_converged")
         retry = idx[~ok]
@@ -246,7 +258,7 @@ def solve_frames(
         # another start: the previous frame's solution (a warm start), then the frame's own guess
         starts = [x[k - 1]] if k > 0 and np.all(np.isfinite(x[k - 1])) else []
         starts.append(x0[k])
-        results = [ipopt_frame(layout, start, pf[:, k], ps) for start in starts]
+        results = [ipopt_frame(layout, start, pf[k], ps) for start in starts]
         good = [res for res in results if res[2] in IPOPT_ACCEPTED and np.isfinite(res[1])]
         if good:
             best = min(good, key=lambda res: res[1])
@@ -269,9 +281,9 @@ def _finish(layout, x, pf, ps, cost, status, iterations) -> FrameSolution:
     sq = np.full((n, n_m), np.nan)
     if ok.any():
         F = frame_model(layout)[1]
-        out = F.call({"x": x[ok].T, "pf": pf[:, ok], "ps": ps})
-        R0_th = pf[4 * n_m + 2 : 4 * n_m + 11, ok].T.reshape(-1, 3, 3).transpose(0, 2, 1)
-        R0_sh = pf[4 * n_m + 11 : 4 * n_m + 20, ok].T.reshape(-1, 3, 3).transpose(0, 2, 1)
+        out = F.call({"x": x[ok].T, "pf": pf[ok].T, "ps": ps})
+        R0_th = pf[ok, 4 * n_m + 2 : 4 * n_m + 11].reshape(-1, 3, 3).transpose(0, 2, 1)
+        R0_sh = pf[ok, 4 * n_m + 11 : 4 * n_m + 20].reshape(-1, 3, 3).transpose(0, 2, 1)
         R_th[ok] = R0_th @ cayley_numpy(x[ok, 0:3])
         R_sh[ok] = R0_sh @ cayley_numpy(x[ok, 6:9])
         t_sh[ok] = np.array(out["t_shank"]).T

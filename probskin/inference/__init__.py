@@ -1,0 +1,182 @@
+"""Posterior sampling of per-frame poses and interpolation weights, with knee-angle bands.
+
+:func:`sample` runs the deterministic estimator (the seed method with two or four postures,
+Lu's model with one), builds each frame's log posterior (:mod:`.posterior`), finds its MAP
+and Laplace approximation, and samples all frames with one emcee ``EnsembleSampler`` per
+block of frames (:mod:`.ensemble`, moves in :mod:`.moves`). Blocks are independent and seeded
+from one ``numpy.random.SeedSequence``, so the result does not depend on ``jobs``.
+
+References
+----------
+Foreman-Mackey D et al. (2013). emcee: the MCMC hammer. PASP 125:306-312.
+Vehtari A, Gelman A, Simpson D, Carpenter B, Bürkner PC (2021). Rank-normalization,
+folding, and localization: an improved R-hat. Bayesian Analysis 16:667-718.
+"""
+
+from __future__ import annotations
+
+import warnings
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from probskin.calibration import Calibration
+from probskin.estimation import estimate
+from probskin.inference.ensemble import SamplingWarning, sample_frames
+from probskin.inference.posterior import build_posterior, noise_sigma
+from probskin.io.markers import MarkerTrial
+from probskin.shapes import ShapeModel
+
+#: Frames per independent sampler: bounds memory and is the unit of parallel work.
+FRAMES_PER_BLOCK = 100
+#: Draws kept per walker after convergence (evenly thinned).
+MAX_DRAWS = 100
+#: Default prior width of λ about λ(δ(R)); see docs/uncertainty.md.
+DEFAULT_TAU = 0.1
+
+__all__ = ["SamplerSettings", "sample", "SamplingWarning", "DEFAULT_TAU"]
+
+
+@dataclass(frozen=True)
+class SamplerSettings:
+    """How to sample.
+
+    Attributes
+    ----------
+    tau : float
+        Prior standard deviation of λ about λ(δ(R)); τ → 0 is the seed's deterministic model.
+    likelihood : {"gaussian", "student_t"}
+    nu : float
+        Student-t degrees of freedom.
+    n_walkers : int or None
+        Walkers per frame (default from the dimension).
+    min_tau_multiple : float
+        Chains at least this many autocorrelation times long.
+    max_steps : int
+        Cap on production steps per block.
+    seed : int
+    jobs : int
+        Processes for the blocks of frames.
+    """
+
+    tau: float = DEFAULT_TAU
+    likelihood: str = "gaussian"
+    nu: float = 4.0
+    n_walkers: int | None = None
+    min_tau_multiple: float = 50.0
+    max_steps: int = 6000
+    seed: int = 0
+    jobs: int = 1
+
+
+def _sample_block(task):
+    posterior_args, seed, settings = task
+    post = build_posterior(**posterior_args)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", SamplingWarning)
+        chains = sample_frames(
+            post.log_prob, post.center, post.chol, seed=seed, n_walkers=settings.n_walkers,
+            min_tau_multiple=settings.min_tau_multiple, max_steps=settings.max_steps,
+        )
+    keep = np.unique(np.linspace(0, chains.samples.shape[1] - 1, min(MAX_DRAWS, chains.samples.shape[1])).astype(int))
+    samples = chains.samples[:, keep]
+    derived = post.evaluate(samples, outputs=("logp", "loglik", "angles", "lam"))
+    return {
+        "samples": samples,
+        "lp": derived["logp"],
+        "loglik": derived["loglik"],
+        "angles": derived["angles"],
+        "lam": derived["lam"],
+        "tau": chains.tau,
+        "acceptance": chains.acceptance,
+        "reached": chains.reached,
+        "n_steps": chains.n_steps,
+        "thin": chains.thin * (keep[1] - keep[0] if keep.size > 1 else 1),
+        "center": post.center,
+        "chol": post.chol,
+        "pf": post.pf,
+        "warnings": [str(w.message) for w in caught],
+    }
+
+
+def sample(
+    trial: MarkerTrial,
+    calibrations: Sequence[Calibration],
+    settings: SamplerSettings = SamplerSettings(),
+    ci: float = 0.9,
+    delta: str | None = None,
+    progress: bool = False,
+):
+    """Posterior of every frame's knee angles.
+
+    Parameters
+    ----------
+    trial : MarkerTrial
+    calibrations : sequence of Calibration
+        One (rigid shape: a posterior for Lu's model), two (linear) or four (bilinear).
+    settings : SamplerSettings
+    ci : float
+        Credible mass of the reported bands, in (0, 1).
+    delta : str, optional
+        Driving angle of a two-posture model.
+    progress : bool
+        A progress bar over blocks of frames.
+
+    Returns
+    -------
+    probskin.inference.result.PosteriorResult
+    """
+    from probskin.inference.result import assemble
+
+    if not 0.0 < ci < 1.0:
+        raise ValueError(f"Expected a credible mass --ci strictly between 0 and 1, got {ci}.")
+    calibrations = list(calibrations)
+    if len(calibrations) not in (1, 2, 4):
+        raise ValueError(f"Expected one, two or four calibrations, got {len(calibrations)}.")
+    method = "lu" if len(calibrations) == 1 else "proposed"
+    map_result = estimate(trial, calibrations, method=method, delta=delta)
+    shape = ShapeModel.from_calibrations(calibrations, delta=delta)
+    sigma = noise_sigma(map_result, calibrations)
+    observed = trial.select([*shape.labels["thigh"], *shape.labels["shank"]])
+    ok_idx = np.flatnonzero(map_result.ok)
+    blocks = [ok_idx[i : i + FRAMES_PER_BLOCK] for i in range(0, ok_idx.size, FRAMES_PER_BLOCK)]
+    seeds = np.random.SeedSequence(settings.seed).generate_state(max(len(blocks), 1))
+    tasks = []
+    for block, seed in zip(blocks, seeds):
+        mask = np.zeros(trial.n_frames, bool)
+        mask[block] = True
+        sub = _subset(map_result, mask)
+        tasks.append((
+            dict(estimate=sub, observed=observed[mask], shape=shape, sigma=sigma, tau=settings.tau,
+                 likelihood=settings.likelihood, nu=settings.nu),
+            int(seed), settings,
+        ))
+    if settings.jobs > 1 and len(tasks) > 1:
+        with ProcessPoolExecutor(min(settings.jobs, len(tasks))) as pool:
+            it = pool.map(_sample_block, tasks)
+            parts = list(_progress(it, len(tasks), progress))
+    else:
+        parts = list(_progress(map(_sample_block, tasks), len(tasks), progress))
+    for part in parts:
+        for message in part["warnings"]:
+            warnings.warn(message, SamplingWarning, stacklevel=2)
+    return assemble(trial, map_result, shape, sigma, settings, ci, blocks, parts, observed)
+
+
+def _progress(iterable, total, enabled):
+    if not enabled:
+        return iterable
+    from tqdm import tqdm
+
+    return tqdm(iterable, total=total, desc="sampling", unit="block")
+
+
+def _subset(result, mask):
+    """The frames ``mask`` of an EstimateResult, as a new EstimateResult."""
+    from dataclasses import replace
+
+    fields = ("frame_numbers", "time_s", "R_lab_thigh", "R_lab_shank", "t_thigh", "t_shank", "angles", "lam",
+              "rms_mm", "knee_mismatch_mm", "n_visible", "status")
+    return replace(result, **{f: getattr(result, f)[mask] for f in fields})

@@ -1,0 +1,216 @@
+"""The per-frame knee posterior: noise model, MAP, Laplace approximation and evaluation.
+
+Per frame the unknowns are θ = (a_thigh, t_thigh, a_shank[, λ]): the thigh and shank
+rotations in a Cayley chart about a reference rotation (the MAP), the thigh translation, and
+the interpolation weights; the shank translation follows from the knee-centre coincidence.
+The log density is :func:`probskin.estimation.problem.log_posterior_model` — the same CasADi
+expression serves the MAP (Newton iterations on its exact gradient and Hessian), the
+Laplace covariance, and the sampler (evaluated for all walkers and frames in one call).
+
+Noise model. The marker residual of segment k has standard deviation σ_k per coordinate,
+estimated as the larger of (a) the calibration scatter (how still the markers were during
+the postures) and (b) the pooled residual of the deterministic fit to this trial,
+√(Σ‖e‖² / (3 N_obs − 6 N_frames)), which carries the part of the artefact the shape model
+does not explain.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from probskin.calibration import Calibration
+from probskin.estimation import EstimateResult
+from probskin.estimation.problem import (
+    N_POSE,
+    Layout,
+    cayley_numpy,
+    frame_parameters,
+    log_posterior_model,
+    shape_parameters,
+)
+from probskin.estimation.solve import evaluate_frames
+from probskin.inference.moves import student_t_constant
+from probskin.shapes import ShapeModel
+
+NEWTON_ITERATIONS = 30
+#: Relative jitter added to a Hessian that is not negative definite at the MAP.
+HESSIAN_JITTER = 1e-9
+
+
+def noise_sigma(estimate: EstimateResult, calibrations: Sequence[Calibration]) -> np.ndarray:
+    """Per-segment marker noise σ_k (m, per coordinate), shape (2,) for thigh and shank.
+
+    The larger of the calibration scatter and the pooled residual of the deterministic fit.
+    """
+    ok = estimate.ok
+    out = []
+    for i, seg in enumerate(("thigh", "shank")):
+        n_vis = estimate.n_visible[ok, i]
+        ss = np.sum((estimate.rms_mm[ok, i] / 1000.0) ** 2 * n_vis)
+        dof = max(3 * n_vis.sum() - 6 * ok.sum(), 1)
+        sigma_fit = np.sqrt(ss / dof) if ok.any() else 0.0
+        scatter = [cal.scatter_mm[lab] for cal in calibrations for lab in cal.labels[seg]]
+        sigma_cal = np.sqrt(np.mean(np.square(scatter)) / 3) / 1000.0
+        out.append(max(sigma_fit, sigma_cal, 1e-5))
+    return np.array(out)
+
+
+@dataclass(frozen=True)
+class FramePosterior:
+    """The knee posterior of a set of frames, ready to evaluate and sample.
+
+    Attributes
+    ----------
+    layout : Layout
+    likelihood : {"gaussian", "student_t"}
+    pf : ndarray, shape (n_frames, n_frame_param)
+        Per-frame parameters; the chart references are the MAP rotations.
+    ps : ndarray
+        Shape, τ and likelihood parameters.
+    center : ndarray, shape (n_frames, d)
+        MAP in the chart about itself (rotation coordinates zero).
+    chol : ndarray, shape (n_frames, d, d)
+        Lower Cholesky factor of the Laplace covariance.
+    """
+
+    layout: Layout
+    likelihood: str
+    pf: np.ndarray
+    ps: np.ndarray
+    center: np.ndarray
+    chol: np.ndarray
+
+    @property
+    def n_frames(self) -> int:
+        return self.pf.shape[0]
+
+    @property
+    def d(self) -> int:
+        return self.layout.n_x
+
+    def _functions(self):
+        return log_posterior_model(self.layout, self.likelihood)
+
+    def evaluate(self, theta: np.ndarray, outputs=("logp",)) -> dict[str, np.ndarray]:
+        """Evaluate the density at ``theta`` (..., n_frames, d) for all leading indices.
+
+        Returns a dict of the requested outputs (``logp``, ``loglik``, ``angles``, ``lam``),
+        each of shape ``theta.shape[:-1] + (k,)`` (``logp`` without the last axis).
+        """
+        density = self._functions()[0]
+        lead = theta.shape[:-2]
+        names = density.name_out()
+        res = evaluate_frames(density, theta.reshape(-1, self.d), self.pf, self.ps)
+        out = {}
+        for name in outputs:
+            v = res[names.index(name)][:, 0, :]
+            shape = lead + (self.n_frames,) + ((v.shape[1],) if name != "logp" else ())
+            out[name] = v.reshape(shape)
+        return out
+
+    def log_prob(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Log density and knee angles: theta (W, n_frames, d) -> (W, n_frames), (W, n_frames, 3).
+
+        The log density is -inf where it is not finite.
+        """
+        out = self.evaluate(theta, outputs=("logp", "angles"))
+        lp = out["logp"]
+        return np.where(np.isfinite(lp), lp, -np.inf), out["angles"]
+
+
+def _newton(layout, likelihood, x, pf, ps):
+    """Maximise the log density frame by frame (damped Newton, vectorised); returns x, H."""
+    deriv = log_posterior_model(layout, likelihood)[1]
+    n, d = x.shape
+    lp, g, H = evaluate_frames(deriv, x, pf, ps)
+    lp, g, H = lp[:, 0, 0], g[:, 0, :], H
+    mu = np.full(n, 1e-6)
+    active = np.isfinite(lp)
+    eye = np.eye(d)
+    for _ in range(NEWTON_ITERATIONS):
+        idx = np.flatnonzero(active)
+        if idx.size == 0:
+            break
+        A = -H[idx] + mu[idx, None, None] * (np.abs(np.diagonal(-H[idx], axis1=1, axis2=2))[:, :, None] * eye + eye * 1e-12)
+        step = np.linalg.solve(A, g[idx][..., None])[..., 0]
+        xt = x[idx] + step
+        lpt, gt, Ht = evaluate_frames(deriv, xt, pf[idx], ps)
+        lpt = lpt[:, 0, 0]
+        better = np.isfinite(lpt) & (lpt >= lp[idx])
+        acc = idx[better]
+        x[acc], lp[acc], g[acc], H[acc] = xt[better], lpt[better], gt[better, 0, :], Ht[better]
+        mu[idx] = np.where(better, np.maximum(mu[idx] / 10, 1e-12), mu[idx] * 10)
+        small = np.max(np.abs(step), axis=1) < 1e-10
+        active[idx[(better & small) | (mu[idx] > 1e8)]] = False
+    return x, H
+
+
+def build_posterior(
+    estimate: EstimateResult,
+    observed: np.ndarray,
+    shape: ShapeModel,
+    sigma: np.ndarray,
+    tau: float,
+    likelihood: str = "gaussian",
+    nu: float = 4.0,
+) -> FramePosterior:
+    """MAP and Laplace approximation of every estimated frame, seeded by a deterministic fit.
+
+    Parameters
+    ----------
+    estimate : EstimateResult
+        The seed method's (or Lu's) MAP; only its frames with finite angles are used.
+    observed : ndarray, shape (n_frames, n_markers, 3), m
+        Cluster markers (thigh then shank) of the same frames as ``estimate``.
+    shape : ShapeModel
+    sigma : ndarray, shape (2,), m
+        Per-segment noise.
+    tau : float
+        Prior standard deviation of λ about λ(δ(R)) (ignored for rigid shapes).
+    likelihood : {"gaussian", "student_t"}
+    nu : float
+        Student-t degrees of freedom.
+
+    Returns
+    -------
+    FramePosterior
+        Over the frames where ``estimate.ok``.
+    """
+    ok = estimate.ok
+    layout = Layout(shape.kind, len(shape.labels["thigh"]), len(shape.labels["shank"]), free_lambda=shape.n_lambda > 0)
+    ps = np.concatenate([shape_parameters(shape, tau=max(tau, 1e-9)), [nu, student_t_constant(nu, 3)]])
+    n = int(ok.sum())
+    weights = np.broadcast_to(1.0 / sigma**2, (n, 2))
+    R_th, R_sh = estimate.R_lab_thigh[ok], estimate.R_lab_shank[ok]
+    x0 = np.concatenate([np.zeros((n, 3)), estimate.t_thigh[ok], np.zeros((n, 3)), estimate.lam[ok]], axis=1)
+    pf = frame_parameters(observed[ok], weights, R_th, R_sh)
+    x, _ = _newton(layout, likelihood, x0, pf, ps)
+    # re-centre the rotation charts on the MAP, then take the Laplace approximation there
+    R_th = R_th @ cayley_numpy(x[:, 0:3])
+    R_sh = R_sh @ cayley_numpy(x[:, 6:9])
+    center = x.copy()
+    center[:, 0:3] = 0.0
+    center[:, 6:9] = 0.0
+    pf = frame_parameters(observed[ok], weights, R_th, R_sh)
+    deriv = log_posterior_model(layout, likelihood)[1]
+    H = evaluate_frames(deriv, center, pf, ps)[2]
+    negH = -0.5 * (H + np.swapaxes(H, 1, 2))
+    chol = np.empty_like(negH)
+    for f in range(n):
+        jitter = 0.0
+        while True:
+            try:
+                L = np.linalg.cholesky(negH[f] + jitter * np.eye(layout.n_x))
+                break
+            except np.linalg.LinAlgError:
+                jitter = max(jitter * 10, HESSIAN_JITTER * np.abs(negH[f]).max())
+        # covariance = (LLᵀ)^-1: its Cholesky factor is the inverse transpose, lower-triangularised
+        cov = np.linalg.inv(L @ L.T)
+        chol[f] = np.linalg.cholesky(0.5 * (cov + cov.T))
+    return FramePosterior(layout=layout, likelihood=likelihood, pf=pf, ps=ps, center=center, chol=chol)
+
+
+__all__ = ["noise_sigma", "FramePosterior", "build_posterior", "N_POSE"]

@@ -1,0 +1,156 @@
+"""Posterior sampling: exact on known posteriors, consistent with the CasADi model, reproducible."""
+
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from probskin import conventions as cv
+from probskin.calibration import Calibration
+from probskin.estimation.problem import cayley_numpy
+from probskin.inference import SamplerSettings, sample
+from probskin.inference.ensemble import sample_frames
+from probskin.inference.posterior import build_posterior, noise_sigma
+from probskin.inference.result import load_posterior
+from probskin.io.markers import MarkerTrial
+from probskin.shapes import ShapeModel
+from probskin.simulate import SimOptions, Subject
+
+
+def _gaussian_frames(n_frames=40, d=5, seed=0):
+    rng = np.random.default_rng(seed)
+    mu = rng.normal(size=(n_frames, d))
+    A = rng.normal(size=(n_frames, d, d))
+    cov = A @ A.transpose(0, 2, 1) / d + 0.1 * np.eye(d)
+    prec = np.linalg.inv(cov)
+
+    def log_prob(theta):
+        z = theta - mu
+        return -0.5 * np.einsum("wfi,fij,wfj->wf", z, prec, z), theta[..., :1] ** 2
+
+    return mu, cov, log_prob
+
+
+def _check_moments(chains, mu, cov, z_rms_max=1.3, z_max=4.5, cov_tol=0.12):
+    S = chains.samples.reshape(-1, *mu.shape)
+    ess = S.shape[0] / chains.tau * chains.thin  # τ-based effective sample size per frame
+    m = S.mean(axis=0)
+    z = (m - mu) / np.sqrt(np.diagonal(cov, axis1=1, axis2=2) / ess[:, None])
+    assert np.sqrt(np.mean(z**2)) < z_rms_max and np.abs(z).max() < z_max
+    c = np.einsum("nfi,nfj->fij", S - m, S - m) / S.shape[0]
+    assert np.abs(c - cov).max() / np.abs(cov).max() < cov_tol
+
+
+@pytest.mark.parametrize("independence_weight, proposal_scale", [(0.8, 0.6), (0.8, 1.7), (0.0, 1.0)])
+def test_multiframe_sampler_matches_known_gaussian_posteriors(independence_weight, proposal_scale):
+    # the independence proposal is deliberately mis-scaled: Metropolis-Hastings must correct it;
+    # weight 0 runs the per-frame differential-evolution move alone
+    mu, cov, log_prob = _gaussian_frames()
+    chol = np.linalg.cholesky(cov) * proposal_scale
+    chains = sample_frames(log_prob, mu + 0.2, chol, seed=3, independence_weight=independence_weight,
+                           n_walkers=16, max_steps=20000)
+    assert chains.reached.all()
+    _check_moments(chains, mu, cov)
+    # derived quantities ride along with their own draws
+    np.testing.assert_allclose(chains.aux[..., 0], chains.samples[..., 0] ** 2)
+
+
+def test_sampler_is_reproducible_per_seed():
+    mu, cov, log_prob = _gaussian_frames(n_frames=5, d=3)
+    chol = np.linalg.cholesky(cov)
+    a = sample_frames(log_prob, mu, chol, seed=7, max_steps=400)
+    b = sample_frames(log_prob, mu, chol, seed=7, max_steps=400)
+    c = sample_frames(log_prob, mu, chol, seed=8, max_steps=400)
+    np.testing.assert_array_equal(a.samples, b.samples)
+    assert not np.array_equal(a.samples, c.samples)
+
+
+@pytest.fixture(scope="module")
+def rotation_case():
+    rng = np.random.default_rng(11)
+    subject = Subject.random(rng, SimOptions())
+    model = subject.model(Path("unused"))
+    cals = [Calibration.from_static(subject.static(p, rng), model, p) for p in ("internal", "external")]
+    motion, truth = subject.motion("rotation_2s", rng)
+    short = MarkerTrial.from_arrays(motion.labels, motion.positions_m[:40], motion.rate_hz, source="short.trc")
+    return cals, short, truth[:40]
+
+
+def test_casadi_density_matches_an_independent_numpy_likelihood(rotation_case):
+    from probskin.estimation import estimate
+
+    cals, trial, _ = rotation_case
+    est = estimate(trial, cals)
+    shape = ShapeModel.from_calibrations(cals)
+    sigma = noise_sigma(est, cals)
+    observed = trial.select([*shape.labels["thigh"], *shape.labels["shank"]])
+    post = build_posterior(est, observed, shape, sigma, tau=0.1)
+    rng = np.random.default_rng(0)
+    theta = post.center + 0.01 * rng.normal(size=post.center.shape)
+    out = post.evaluate(theta[None], outputs=("logp", "loglik", "angles", "lam"))
+    n_m = post.layout.n_markers
+    R0_th = post.pf[:, 4 * n_m + 2 : 4 * n_m + 11].reshape(-1, 3, 3).transpose(0, 2, 1)
+    R0_sh = post.pf[:, 4 * n_m + 11 : 4 * n_m + 20].reshape(-1, 3, 3).transpose(0, 2, 1)
+    R_th, R_sh = R0_th @ cayley_numpy(theta[:, 0:3]), R0_sh @ cayley_numpy(theta[:, 6:9])
+    lam = theta[:, 9:10]
+    p_th = shape.local_points("thigh", [lam[:, 0]])
+    p_sh = shape.local_points("shank", [lam[:, 0]])
+    t_th = theta[:, 3:6]
+    t_sh = t_th  # local knee centres are zero in both segments
+    pred = np.concatenate([np.einsum("fij,fmj->fmi", R_th, p_th) + t_th[:, None],
+                           np.einsum("fij,fmj->fmi", R_sh, p_sh) + t_sh[:, None]], axis=1)
+    sq = np.sum((observed - pred) ** 2, axis=-1)
+    w = np.concatenate([np.full(len(shape.labels["thigh"]), sigma[0] ** -2), np.full(len(shape.labels["shank"]), sigma[1] ** -2)])
+    ll = -0.5 * w * sq + 1.5 * np.log(w) - 1.5 * np.log(2 * np.pi)
+    np.testing.assert_allclose(out["loglik"][0], ll, rtol=1e-9, atol=1e-9)
+    from probskin.kinematics import knee_angles
+
+    angles = knee_angles(R_th, R_sh, "right")
+    np.testing.assert_allclose(out["angles"][0], angles, atol=1e-12)
+    lam_pose = shape.lambda_from_angles(angles)
+    prior = -0.5 * ((lam - lam_pose) / 0.1) ** 2 - np.log(0.1) - 0.5 * np.log(2 * np.pi)
+    haar = sum(-2 * np.log(1 + np.sum(theta[:, s] ** 2, 1) / 4) for s in (slice(0, 3), slice(6, 9)))
+    np.testing.assert_allclose(out["logp"][0], ll.sum(1) + prior[:, 0] + haar, rtol=1e-10)
+
+
+def test_sample_end_to_end_bands_and_datatree(rotation_case, tmp_path):
+    cals, trial, truth = rotation_case
+    result = sample(trial, cals, SamplerSettings(seed=2), ci=0.9)
+    assert result.frame_ok.mean() >= 0.95
+    inside = (truth >= result.lower) & (truth <= result.upper)
+    assert inside[result.frame_ok].mean() > 0.7
+    assert np.all(result.lower[result.frame_ok] <= result.median[result.frame_ok])
+    paths = result.save(tmp_path)
+    dt = load_posterior(paths["posterior"])
+    for group in ("posterior", "log_likelihood", "sample_stats", "observed_data", "constant_data"):
+        assert group in dt.children
+    assert dict(dt["posterior"]["flexion"].sizes)["frame"] == 40
+    assert dt["log_likelihood"]["markers"].dims == ("chain", "draw", "frame", "marker")
+    np.testing.assert_allclose(np.median(dt["posterior"]["internal_rotation"], axis=(0, 1)),
+                               np.rad2deg(result.median[:, 2]), atol=1e-3)
+    again = sample(trial, cals, SamplerSettings(seed=2), ci=0.9)
+    np.testing.assert_array_equal(again.median, result.median)
+
+
+def test_gappy_frames_get_wider_bands(rotation_case):
+    cals, trial, _ = rotation_case
+    pos = np.array(trial.positions_m)
+    shank = [trial.index(lab) for lab in cals[0].labels["shank"]]
+    pos[20:30, shank[:3]] = np.nan  # three of six shank markers missing
+    gappy = MarkerTrial.from_arrays(trial.labels, pos, trial.rate_hz, source="gappy.trc")
+    result = sample(gappy, cals, SamplerSettings(seed=4))
+    width = result.upper - result.lower
+    ok = result.frame_ok
+    gap = np.zeros(trial.n_frames, bool)
+    gap[20:30] = True
+    assert np.nanmedian(width[gap & ok, 2]) > 1.1 * np.nanmedian(width[~gap & ok, 2])
+
+
+def test_single_calibration_gives_a_lu_posterior_and_bad_ci_is_refused(rotation_case):
+    cals, trial, _ = rotation_case
+    short = MarkerTrial.from_arrays(trial.labels, trial.positions_m[:8], trial.rate_hz, source="s.trc")
+    result = sample(short, cals[:1], SamplerSettings(seed=1))
+    assert result.datatree["posterior"].sizes["frame"] == 8 and "lambda" not in result.datatree["posterior"]
+    with pytest.raises(ValueError, match="strictly between 0 and 1, got 1.5"):
+        sample(short, cals, ci=1.5)
