@@ -1,0 +1,92 @@
+"""The command line in-process: outputs, columns, exit codes and one-sentence errors."""
+
+import csv
+import json
+
+import numpy as np
+import pytest
+
+from probskin.cli import main
+
+
+@pytest.fixture(scope="module")
+def subject(tmp_path_factory):
+    out = tmp_path_factory.mktemp("sim")
+    assert main(["simulate", str(out), "--subjects", "1", "--seed", "4"]) == 0
+    return out / "subject_01"
+
+
+def _rows(path):
+    with open(path, newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+def test_info_json_reproduces_true_posture_angles(subject, capsys):
+    assert main(["info", str(subject / "model.toml"), "--json"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    truth = {r["posture"]: r for r in _rows(subject / "truth_postures.csv")}
+    assert set(info["calibrations"]) == set(truth)
+    for name, cal in info["calibrations"].items():
+        for angle in ("flexion", "adduction", "internal_rotation"):
+            assert abs(cal[angle] - float(truth[name][angle])) < 0.1, (name, angle)
+        assert cal["residual_mm"] < 1.0
+
+
+def test_estimate_writes_the_contract_columns_and_mot(subject, tmp_path, capsys):
+    out = tmp_path / "est"
+    code = main(["estimate", str(subject / "model.toml"), str(subject / "rotation_4s.trc"), "--method", "proposed",
+                 "--calibrations", "internal,external", "--format", "mot", "--out", str(out)])
+    assert code == 0
+    rows = _rows(out / "angles.csv")
+    assert list(rows[0]) == ["frame", "time", "flexion", "adduction", "internal_rotation"]
+    truth = _rows(subject / "truth_rotation_4s.csv")
+    err = [abs(float(a["internal_rotation"]) - float(t["internal_rotation"])) for a, t in zip(rows, truth)]
+    assert len(rows) == 200 and np.sqrt(np.mean(np.square(err))) < 3.0
+    assert (out / "angles.mot").read_text().splitlines()[4] == "inDegrees=yes"
+    res = _rows(out / "residuals.csv")
+    assert {"thigh_rms_mm", "shank_rms_mm", "knee_mismatch_mm", "status"} <= set(res[0])
+    summary = json.loads((out / "result.json").read_text())
+    assert summary["summary"]["n_frames_estimated"] == 200
+    assert summary["provenance"]["inputs"]["trial"]["sha256"]
+
+
+def test_estimate_is_byte_reproducible(subject, tmp_path):
+    for name in ("a", "b"):
+        assert main(["estimate", str(subject / "model.toml"), str(subject / "flexion_2s.trc"), "--method", "lu",
+                     "--out", str(tmp_path / name)]) == 0
+    assert (tmp_path / "a" / "angles.csv").read_bytes() == (tmp_path / "b" / "angles.csv").read_bytes()
+
+
+def test_sample_writes_bands_posterior_and_diagnostics(subject, tmp_path):
+    out = tmp_path / "post"
+    code = main(["sample", str(subject / "model.toml"), str(subject / "flexion_2s.trc"), "--calibrations",
+                 "extended,flexed", "--ci", "0.8", "--seed", "3", "--out", str(out)])
+    assert code == 0
+    rows = _rows(out / "angles.csv")
+    for angle in ("flexion", "adduction", "internal_rotation"):
+        lo, mid, hi = (np.array([float(r[k] or "nan") for r in rows]) for k in (f"{angle}_lower", angle, f"{angle}_upper"))
+        ok = np.isfinite(lo)
+        assert ok.mean() > 0.9 and np.all(lo[ok] <= mid[ok]) and np.all(mid[ok] <= hi[ok])
+    diag = json.loads((out / "diagnostics.json").read_text())
+    assert diag["ci"] == 0.8 and diag["provenance"]["seed"] == 3
+    assert (out / "posterior.nc").stat().st_size > 0
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["estimate", "{m}", "{t}", "--method", "proposed", "--out", "{o}"], "Expected --calibrations with two or four"),
+        (["estimate", "{m}", "{t}", "--method", "lu", "--calibrations", "extnded", "--out", "{o}"], "did you mean 'extended'"),
+        (["estimate", "{m}", "{t}", "--method", "kalman", "--out", "{o}"], "invalid choice: 'kalman'"),
+        (["estimate", "{m}", "{d}/missing.trc", "--method", "lu", "--out", "{o}"], "no such file"),
+        (["sample", "{m}", "{t}", "--ci", "1.2", "--out", "{o}"], "--ci strictly between 0 and 1, got 1.2"),
+        (["estimate", "{m}", "{t}", "--method", "lu", "--bogus", "--out", "{o}"], "unrecognized arguments: --bogus"),
+        (["estimate", "{m}", "{t}", "--method", "lu", "--out", "/proc/forbidden/out"], "writable output folder"),
+    ],
+)
+def test_bad_input_gives_one_sentence_and_exit_2(subject, tmp_path, capsys, argv, message):
+    fill = {"m": str(subject / "model.toml"), "t": str(subject / "flexion_2s.trc"), "o": str(tmp_path / "o"),
+            "d": str(subject)}
+    assert main([a.format(**fill) for a in argv]) == 2
+    err = capsys.readouterr().err.strip()
+    assert message in err and len(err.splitlines()) == 1 and "Traceback" not in err
