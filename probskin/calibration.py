@@ -4,6 +4,15 @@ For one posture (Moltedo & Sakka, section III): average the posture's frames, bu
 anatomical frames from the landmarks (recipes in :mod:`probskin.conventions`), and express
 each segment's cluster markers and the knee joint centre in that segment's frame.
 
+The model's virtual points (a regressed hip joint centre, midpoints, aliases) are added to
+each trial read here (:func:`with_virtual_points`, :func:`read_trial`), so that calibration
+and estimation see them as extra marker labels.
+
+A posture should be held still: :meth:`Calibration.from_static` measures the cluster
+markers' speed over the frames averaged and warns (:class:`QuasiStaticWarning`) when its 95th
+percentile exceeds :data:`QUASI_STATIC_SPEED_MM_S`, which happens when a window of a motion
+trial is used as a calibration.
+
 With probskin's frame recipes both frames have their origin at the knee joint centre, so the
 local knee centre is the zero vector in both segments at every posture: the coincidence
 constraint of eq. 10 reduces to ``t_thigh = t_shank`` and the tibio-femoral translation is
@@ -20,20 +29,163 @@ bones during movement: anatomical frame definition and determination. Clin Biome
 
 from __future__ import annotations
 
+import difflib
+import os
 import warnings
 from dataclasses import dataclass
 from types import MappingProxyType
-from typing import Mapping
+from typing import Iterable, Mapping
 
 import numpy as np
 
 from probskin import conventions as cv
 from probskin.io.markers import MarkerTrial, read_markers
-from probskin.io.model import KneeModel
+from probskin.io.model import KneeModel, VirtualPoint
 from probskin.kinematics import knee_angles
+from probskin.kinematics.virtual import hip_joint_centre, midpoint
 
 #: A calibrated flexion below this (rad) means the side or the lateral/medial labels are swapped.
 MIN_PLAUSIBLE_FLEXION = np.deg2rad(-20.0)
+#: Above this 95th-percentile cluster-marker speed (mm/s) a posture is not quasi-static. Quiet
+#: standing moves thigh and shank markers by a few mm/s (4 mm/s in the gait2354 standing
+#: static), and marker noise adds an apparent speed of about 7 mm/s at 0.3 mm and 20 mm/s at
+#: 1 mm over the baseline below; walking moves them by about 240 mm/s (gait2354 walk) to
+#: 1200 mm/s (walking2) even in its quietest tenth of a second.
+QUASI_STATIC_SPEED_MM_S = 50.0
+#: Percentile of the per-frame, per-marker speeds compared with the threshold.
+QUASI_STATIC_PERCENTILE = 95.0
+#: Speeds are central differences over this baseline (s), which averages out marker noise
+#: while quiet-standing sway (below 1 Hz) passes.
+SPEED_BASELINE_S = 0.2
+
+
+class QuasiStaticWarning(UserWarning):
+    """A calibration posture moved more than a quasi-static posture should."""
+
+
+def marker_speed(trial: MarkerTrial, labels: Iterable[str]) -> np.ndarray:
+    """Speed of markers by central differences over :data:`SPEED_BASELINE_S`.
+
+    Parameters
+    ----------
+    trial : MarkerTrial
+    labels : iterable of str
+
+    Returns
+    -------
+    ndarray, shape (n_frames, n_labels), m/s
+        NaN at the trial's ends (within half a baseline, shortened for trials under one
+        baseline), where either end of a difference is a gap, and everywhere in a trial of
+        fewer than three frames.
+    """
+    positions = trial.select(list(labels))
+    n = trial.n_frames
+    half = min(max(1, int(0.5 * SPEED_BASELINE_S * trial.rate_hz + 0.5)), (n - 1) // 2)
+    speed = np.full(positions.shape[:2], np.nan)
+    if half >= 1:
+        step = positions[2 * half :] - positions[: n - 2 * half]
+        speed[half : n - half] = np.linalg.norm(step, axis=-1) * trial.rate_hz / (2 * half)
+    return speed
+
+
+def quasi_static_speed_mm_s(trial: MarkerTrial, labels: Iterable[str]) -> float:
+    """The :data:`QUASI_STATIC_PERCENTILE` percentile of :func:`marker_speed`, mm/s (NaN if none)."""
+    speed = marker_speed(trial, labels)
+    finite = speed[np.isfinite(speed)]
+    return float(np.percentile(finite, QUASI_STATIC_PERCENTILE) * cv.MM_PER_M) if finite.size else float("nan")
+
+
+def _required_virtual(model: KneeModel, labels: Iterable[str]) -> set[str]:
+    """Virtual points needed, directly or through other virtual points, for ``labels``."""
+    required = set(labels)
+    for point in reversed(model.virtual.values()):
+        if point.name in required:
+            required.update(point.inputs)
+    return required & set(model.virtual)
+
+
+def _virtual_positions(point: VirtualPoint, trial: MarkerTrial) -> np.ndarray:
+    inputs = trial.select(point.inputs)
+    if point.kind == "midpoint":
+        return midpoint(inputs)
+    if point.kind == "marker":
+        return inputs[:, 0]
+    mid_psis = inputs[:, 2] if len(point.inputs) == 3 else midpoint(inputs[:, 2:4])
+    try:
+        return hip_joint_centre(point.method, inputs[:, 0], inputs[:, 1], mid_psis, point.side)
+    except ValueError as err:
+        raise ValueError(f"In virtual point {point.name!r} on {trial.source or 'the trial'}: {err}") from None
+
+
+def with_virtual_points(trial: MarkerTrial, model: KneeModel, required: Iterable[str] = ()) -> MarkerTrial:
+    """The trial with the model's virtual points added as marker columns, in file order.
+
+    A point whose inputs are not all labels of the trial (markers or points added before it)
+    is left out, unless it is needed for ``required``. A point already in the trial with the
+    same positions (the trial was completed before) is kept as it is.
+
+    Parameters
+    ----------
+    trial : MarkerTrial
+    model : KneeModel
+    required : iterable of str
+        Labels that must be available afterwards; their virtual points (and those these
+        use) must be computable.
+
+    Returns
+    -------
+    MarkerTrial
+        A new trial (``trial`` itself if nothing was added).
+
+    Raises
+    ------
+    ValueError
+        If a needed point has an input the trial lacks, a point's name is a marker of the
+        trial with other positions, or pelvis markers are degenerate.
+    """
+    needed = _required_virtual(model, required)
+    where = trial.source or "the trial"
+    for point in model.virtual.values():
+        missing = next((label for label in point.inputs if label not in trial.labels), None)
+        if missing is not None:
+            if point.name in needed:
+                close = difflib.get_close_matches(missing, trial.labels, n=3, cutoff=0.5)
+                hint = f" Closest labels: {', '.join(close)}." if close else ""
+                raise ValueError(
+                    f"Expected marker {missing!r}, an input of virtual point {point.name!r}, in {where}, "
+                    f"but it has no such label.{hint}"
+                )
+            continue
+        positions = _virtual_positions(point, trial)
+        if point.name in trial.labels:
+            if not np.array_equal(trial.marker(point.name), positions, equal_nan=True):
+                raise ValueError(
+                    f"Expected virtual point {point.name!r} of {model.path or 'the model'} not to be a marker "
+                    f"of {where}, got a marker of that name; rename the virtual point."
+                )
+            continue
+        trial = trial.with_markers([point.name], positions[:, None, :])
+    return trial
+
+
+def read_trial(path: str | os.PathLike, model: KneeModel) -> MarkerTrial:
+    """Read a marker file (TRC or C3D) and add the model's virtual points whose inputs it has.
+
+    Parameters
+    ----------
+    path : str or path-like
+    model : KneeModel
+
+    Returns
+    -------
+    MarkerTrial
+
+    Raises
+    ------
+    ValueError
+        As :func:`probskin.io.markers.read_markers` and :func:`with_virtual_points`.
+    """
+    return with_virtual_points(read_markers(path), model)
 
 
 def _readonly(a: np.ndarray) -> np.ndarray:
@@ -72,6 +224,9 @@ class Calibration:
         Frames averaged.
     source : str
         The file (and window) the posture was read from.
+    speed_mm_s : float
+        95th-percentile speed of the cluster markers over the frames averaged, mm/s
+        (:func:`quasi_static_speed_mm_s`); NaN for fewer than three frames.
     """
 
     name: str
@@ -87,10 +242,13 @@ class Calibration:
     residual_mm: float
     n_frames: int
     source: str
+    speed_mm_s: float = float("nan")
 
     @classmethod
     def from_static(cls, trial: MarkerTrial, model: KneeModel, name: str) -> "Calibration":
         """Calibrate one posture from its static trial.
+
+        The model's virtual points are added to the trial first (:func:`with_virtual_points`).
 
         Parameters
         ----------
@@ -107,13 +265,21 @@ class Calibration:
         Raises
         ------
         ValueError
-            If a landmark or cluster label is absent, a needed marker has only gaps, the
-            landmarks are degenerate, or the posture's angles are implausible for the side.
+            If a landmark or cluster label is absent (or an input of the virtual point that
+            stands for it), a needed marker has only gaps, the landmarks are degenerate, or the
+            posture's angles are implausible for the side.
+
+        Warns
+        -----
+        QuasiStaticWarning
+            If the cluster markers' 95th-percentile speed exceeds
+            :data:`QUASI_STATIC_SPEED_MM_S`: the frames are not a held posture.
         """
         where = f"calibration {name!r} ({trial.source or 'static trial'})"
         labels = {seg: tuple(model.segments[seg]) for seg in cv.SEGMENTS}
         landmark_labels = model.landmark_labels
         needed = list(dict.fromkeys([*landmark_labels.values(), *labels["thigh"], *labels["shank"]]))
+        trial = with_virtual_points(trial, model, required=needed)
         positions = trial.select(needed)  # raises with the closest labels if one is missing
         visible = np.all(np.isfinite(positions), axis=-1)
         for j, label in enumerate(needed):
@@ -155,6 +321,16 @@ class Calibration:
             )
         cluster = [needed.index(lab) for lab in (*labels["thigh"], *labels["shank"])]
         cdev = dev[:, cluster][visible[:, cluster]]
+        speed = quasi_static_speed_mm_s(trial, (*labels["thigh"], *labels["shank"]))
+        if speed > QUASI_STATIC_SPEED_MM_S:
+            warnings.warn(
+                QuasiStaticWarning(
+                    f"Calibration {name!r} ({trial.source or 'static trial'}) is not quasi-static: its "
+                    f"cluster markers move at {speed:.0f} mm/s ({QUASI_STATIC_PERCENTILE:.0f}th percentile), "
+                    f"above {QUASI_STATIC_SPEED_MM_S:.0f} mm/s, so choose frames where the subject holds still."
+                ),
+                stacklevel=2,
+            )
         return cls(
             name=name,
             side=model.side,
@@ -169,6 +345,7 @@ class Calibration:
             residual_mm=float(np.sqrt(np.mean(cdev**2)) * cv.MM_PER_M),
             n_frames=trial.n_frames,
             source=trial.source,
+            speed_mm_s=speed,
         )
 
     @classmethod

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from probskin.io.model import CalibrationSource, KneeModel, load_model, parse_model, write_model
+from probskin.io.model import CalibrationSource, KneeModel, VirtualPoint, load_model, parse_model, write_model
 
 VALID = """\
 side = "right"
@@ -187,6 +187,113 @@ BAD = [
 
 @pytest.mark.parametrize("text, message", BAD)
 def test_bad_model_names_the_file_and_field(tmp_path, text, message):
+    path = _model_file(tmp_path, text)
+    with pytest.raises(ValueError, match=message) as info:
+        load_model(path)
+    assert str(path) in str(info.value)
+    assert re.match(r"Expected ", str(info.value))
+
+
+# --- virtual points --------------------------------------------------------------------
+
+VIRTUAL = """
+[virtual.RHJC]
+method = "harrington2007"
+right_asis = "RASI"
+left_asis = "LASI"
+sacrum = "SACR"
+
+[virtual.LHJC]
+method = "bell1990"
+right_asis = "RASI"
+left_asis = "LASI"
+right_psis = "RPSI"
+left_psis = "LPSI"
+side = "left"
+
+[virtual.KNEE_MID]
+midpoint = ["RLE", "RME"]
+
+[virtual."R.Knee.Alias"]
+marker = "KNEE_MID"
+"""
+
+
+def test_model_without_virtual_points_has_an_empty_table(tmp_path):
+    model = load_model(_model_file(tmp_path))
+    assert dict(model.virtual) == {}
+
+
+def test_virtual_points_are_parsed_in_file_order(tmp_path):
+    model = load_model(_model_file(tmp_path, VALID + VIRTUAL))
+    assert list(model.virtual) == ["RHJC", "LHJC", "KNEE_MID", "R.Knee.Alias"]
+    assert model.virtual["RHJC"] == VirtualPoint("RHJC", "regression", ("RASI", "LASI", "SACR"), "harrington2007", "right")
+    lhjc = model.virtual["LHJC"]
+    assert (lhjc.method, lhjc.side, lhjc.inputs) == ("bell1990", "left", ("RASI", "LASI", "RPSI", "LPSI"))
+    assert lhjc.posterior_keys == ("right_psis", "left_psis")
+    assert model.virtual["KNEE_MID"] == VirtualPoint("KNEE_MID", "midpoint", ("RLE", "RME"))
+    assert model.virtual["R.Knee.Alias"] == VirtualPoint("R.Knee.Alias", "marker", ("KNEE_MID",))
+    with pytest.raises(TypeError):
+        model.virtual["X"] = model.virtual["RHJC"]
+
+
+def test_regression_side_defaults_to_the_model_side(tmp_path):
+    text = _with('side = "right"', 'side = "left"') + VIRTUAL
+    model = load_model(_model_file(tmp_path, text))
+    assert model.virtual["RHJC"].side == "left"
+    assert model.virtual["LHJC"].side == "left"
+
+
+@pytest.mark.parametrize("destination", ["subject/model.toml", "elsewhere/copy.toml"])
+def test_write_and_load_keep_virtual_points(tmp_path, destination):
+    model = load_model(_model_file(tmp_path, VALID + VIRTUAL))
+    out = tmp_path / destination
+    out.parent.mkdir(parents=True, exist_ok=True)
+    write_model(out, model)
+    again = load_model(out)
+    assert again == model
+    assert list(again.virtual) == list(model.virtual)
+    assert '[virtual."R.Knee.Alias"]' in out.read_text()
+
+
+def _virtual(body: str) -> str:
+    return VALID + textwrap.dedent(body)
+
+
+BAD_VIRTUAL = [
+    ('[virtual.RHJC]\nmethd = "harrington2007"\n', r"in virtual\.RHJC of .*unknown key 'methd'; did you mean 'method'\?"),
+    ('[virtual.RHJC]\nmethod = "harington2007"\nright_asis = "A"\nleft_asis = "B"\nsacrum = "C"\n',
+     r"Expected virtual\.RHJC\.method in .* to be 'harrington2007' or 'bell1990', got 'harington2007' \(str\); did you mean 'harrington2007'"),
+    ('[virtual.RHJC]\nmethod = "harrington2007"\nleft_asis = "B"\nsacrum = "C"\n', r"Expected virtual\.RHJC\.right_asis in .*, got no such key"),
+    ('[virtual.RHJC]\nmethod = "harrington2007"\nright_asis = "A"\nleft_asis = "B"\n',
+     r"Expected either virtual\.RHJC\.sacrum or both virtual\.RHJC\.right_psis and virtual\.RHJC\.left_psis in .*, got neither"),
+    ('[virtual.RHJC]\nmethod = "harrington2007"\nright_asis = "A"\nleft_asis = "B"\nsacrum = "C"\nright_psis = "D"\n',
+     r"Expected either virtual\.RHJC\.sacrum .*got both"),
+    ('[virtual.RHJC]\nmethod = "harrington2007"\nright_asis = "A"\nleft_asis = "B"\nleft_psis = "D"\n',
+     r"Expected either virtual\.RHJC\.sacrum .*got only virtual\.RHJC\.left_psis"),
+    ('[virtual.RHJC]\nmethod = "bell1990"\nright_asis = "A"\nleft_asis = "B"\nsacrum = "C"\nside = "both"\n',
+     r"Expected virtual\.RHJC\.side in .* to be 'right' or 'left', got 'both'"),
+    ('[virtual.RHJC]\nmethod = "bell1990"\nright_asis = 3\nleft_asis = "B"\nsacrum = "C"\n',
+     r"Expected virtual\.RHJC\.right_asis in .* to be a marker label \(a non-empty string\), got 3 \(int\)"),
+    ('[virtual.M]\nmidpoint = ["A"]\n', r"Expected virtual\.M\.midpoint in .* to be 2 or more markers, got 1"),
+    ('[virtual.M]\nmidpoint = "A"\n', r"Expected virtual\.M\.midpoint in .* to be a list of marker labels, got 'A' \(str\)"),
+    ('[virtual.M]\nmidpoint = ["A", "A"]\n', r"Expected virtual\.M\.midpoint in .* to be distinct markers, got 'A' twice"),
+    ('[virtual.M]\nmidpoint = ["A", "B"]\nsacrum = "C"\n', r"in virtual\.M of .*unknown key 'sacrum'; allowed keys are midpoint\."),
+    ('[virtual.M]\nmidpoint = ["A", "B"]\nmarker = "C"\n', r"Expected exactly one of virtual\.M\.method, virtual\.M\.midpoint, virtual\.M\.marker in .*, got virtual\.M\.midpoint and virtual\.M\.marker"),
+    ('[virtual.M]\nside = "right"\n', r"Expected exactly one of virtual\.M\.method.*, got none"),
+    ('[virtual.M]\nmarker = ""\n', r"Expected virtual\.M\.marker in .* to be a marker label"),
+    ('[virtual]\nM = 3\n', r"Expected virtual\.M in .* to be a table, got 3 \(int\); write it as \[virtual\.M\]"),
+    ('virtual = 3\n', r"Expected virtual in .* to be a table, got 3 \(int\)"),
+    ('[virtual.R.HJC]\nmarker = "A"\n', r'got the table \'HJC\'; a virtual point whose name has a dot must be quoted, e\.g\. \[virtual\."R\.HJC"\]'),
+    ('[virtual.M]\nmarker = "M"\n', r"Expected the inputs of virtual\.M in .* to be markers or earlier virtual points, got the point itself"),
+    ('[virtual.A]\nmarker = "B"\n[virtual.B]\nmarker = "RLE"\n',
+     r"Expected the inputs of virtual\.A in .*, got virtual point 'B', defined after it; move \[virtual\.B\] above it"),
+]
+
+
+@pytest.mark.parametrize("body, message", BAD_VIRTUAL)
+def test_bad_virtual_table_names_the_file_and_field(tmp_path, body, message):
+    text = VALID.replace('side = "right"', 'side = "right"\n' + body) if body.startswith("virtual =") else _virtual(body)
     path = _model_file(tmp_path, text)
     with pytest.raises(ValueError, match=message) as info:
         load_model(path)

@@ -125,6 +125,44 @@ class MarkerTrial:
         """Positions of several markers in the given order, shape (n_frames, len(labels), 3), m."""
         return self.positions_m[:, [self.index(label) for label in labels]]
 
+    def with_markers(self, labels, positions_m) -> "MarkerTrial":
+        """A new trial with extra marker columns appended (virtual points, for example).
+
+        Parameters
+        ----------
+        labels : sequence of str, length k
+            New labels, none already in the trial.
+        positions_m : array_like, shape (n_frames, k, 3), m
+            NaN marks a gap.
+
+        Returns
+        -------
+        MarkerTrial
+            Same rate, time, frame numbers and source; this trial is unchanged.
+
+        Raises
+        ------
+        ValueError
+            If a label is already in the trial or the positions have the wrong shape.
+        """
+        labels = tuple(str(label) for label in labels)
+        clash = next((label for label in labels if label in self._index), None)
+        if clash is not None:
+            raise ValueError(
+                f"Expected new marker labels for {self.source or 'the trial'}, got {clash!r}, "
+                "which it already has; rename the new marker."
+            )
+        positions = np.asarray(positions_m, dtype=float)
+        if positions.shape != (self.n_frames, len(labels), 3):
+            raise ValueError(
+                f"Expected positions of shape ({self.n_frames}, {len(labels)}, 3) for the new markers "
+                f"of {self.source or 'the trial'}, got {positions.shape}."
+            )
+        return MarkerTrial(
+            self.labels + labels, self.rate_hz, np.concatenate([self.positions_m, positions], axis=1),
+            self.time_s, self.frame_numbers, self.source,
+        )
+
     def window(self, first: int, last: int) -> "MarkerTrial":
         """Frames ``first``..``last`` (1-based frame numbers as in the file, inclusive)."""
         lo, hi = int(self.frame_numbers[0]), int(self.frame_numbers[-1])

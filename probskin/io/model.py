@@ -15,6 +15,15 @@ A model file is TOML (see ``DESIGN.md``, section "Model file")::
     [calibrations]
     extended = "static_extended.trc"
     flexed   = { file = "motion.trc", frames = [1, 40] }
+    [virtual.RHJC]                       # optional: points computed per frame from markers
+    method = "harrington2007"            # or "bell1990"
+    right_asis = "RASI"
+    left_asis  = "LASI"
+    sacrum     = "SACR"                  # or right_psis = ..., left_psis = ...
+    [virtual.KNEE_MID]
+    midpoint = ["RLE", "RME"]
+    [virtual.ALIAS]
+    marker = "RLE"
 
 :func:`parse_model` validates the parsed table and is where every rule lives;
 :func:`load_model` reads a file and :func:`write_model` writes one back. Calibration files
@@ -42,12 +51,56 @@ from probskin.conventions import (
 )
 from probskin.io.atomic import write_text
 
-#: Keys of the top-level table, in the order they are written. A later ``virtual`` table
-#: (points such as a regressed hip joint centre) joins here with its own parser.
-TOP_LEVEL_KEYS = ("side", "landmarks", "segments", "calibrations")
+#: Keys of the top-level table, in the order they are written; all but ``virtual`` required.
+TOP_LEVEL_KEYS = ("side", "landmarks", "segments", "calibrations", "virtual")
+REQUIRED_TOP_LEVEL_KEYS = TOP_LEVEL_KEYS[:4]
 LANDMARK_KEYS = DISTAL_THIGH_LANDMARKS + SHANK_LANDMARKS + PROXIMAL_THIGH_LANDMARKS
 CALIBRATION_KEYS = ("file", "frames")
 MIN_SEGMENT_MARKERS = 3
+
+#: Hip joint centre regressions a ``[virtual.NAME]`` table may name in ``method``
+#: (computed by :mod:`probskin.kinematics.virtual`).
+VIRTUAL_METHODS = ("harrington2007", "bell1990")
+#: The key that says what kind of virtual point a table is, by kind.
+VIRTUAL_KIND_KEYS = {"regression": "method", "midpoint": "midpoint", "marker": "marker"}
+#: Keys of a regression table, in the order they are written.
+REGRESSION_KEYS = ("method", "right_asis", "left_asis", "sacrum", "right_psis", "left_psis", "side")
+VIRTUAL_KEYS = {"regression": REGRESSION_KEYS, "midpoint": ("midpoint",), "marker": ("marker",)}
+MIN_MIDPOINT_MARKERS = 2
+
+
+@dataclass(frozen=True)
+class VirtualPoint:
+    """A point computed per frame from markers, usable wherever a marker label is.
+
+    Attributes
+    ----------
+    name : str
+        The point's label, the key in ``[virtual]``.
+    kind : {"regression", "midpoint", "marker"}
+        A hip joint centre regression, the mean of two or more markers, or an alias.
+    inputs : tuple of str
+        Labels read, markers or earlier virtual points. For a regression: right ASIS, left
+        ASIS, then either the sacrum (three labels) or the right and left PSIS (four).
+    method : str or None
+        For a regression, one of :data:`VIRTUAL_METHODS`.
+    side : {"right", "left"} or None
+        For a regression, which hip.
+    """
+
+    name: str
+    kind: str
+    inputs: tuple[str, ...]
+    method: str | None = None
+    side: str | None = None
+
+    def __post_init__(self):
+        object.__setattr__(self, "inputs", tuple(self.inputs))
+
+    @property
+    def posterior_keys(self) -> tuple[str, ...]:
+        """A regression's posterior pelvis keys: ``("sacrum",)`` or ``("right_psis", "left_psis")``."""
+        return ("sacrum",) if len(self.inputs) == 3 else ("right_psis", "left_psis")
 
 
 @dataclass(frozen=True)
@@ -84,6 +137,9 @@ class KneeModel:
         ``"thigh"`` and ``"shank"`` to their cluster marker labels.
     calibrations : Mapping[str, CalibrationSource], read-only
         Static postures by name, in file order.
+    virtual : Mapping[str, VirtualPoint], read-only
+        Virtual points by name, in file order (each may use the earlier ones); empty if the
+        file has no ``[virtual]`` table.
     path : Path or None
         The model file, if read from one; not part of equality.
     """
@@ -92,6 +148,7 @@ class KneeModel:
     landmarks: Mapping[str, str]
     segments: Mapping[str, tuple[str, ...]]
     calibrations: Mapping[str, CalibrationSource]
+    virtual: Mapping[str, VirtualPoint] = field(default_factory=dict)
     path: Path | None = field(default=None, compare=False)
 
     def __post_init__(self):
@@ -99,6 +156,7 @@ class KneeModel:
         segments = {name: tuple(labels) for name, labels in self.segments.items()}
         object.__setattr__(self, "segments", MappingProxyType(segments))
         object.__setattr__(self, "calibrations", MappingProxyType(dict(self.calibrations)))
+        object.__setattr__(self, "virtual", MappingProxyType(dict(self.virtual)))
 
     @property
     def proximal_landmark(self) -> str:
@@ -270,6 +328,94 @@ def _parse_calibrations(fields: _Fields, data: Any, base_dir: Path) -> dict[str,
     return {key: _parse_calibration(fields, key, value, base_dir) for key, value in data.items()}
 
 
+def _parse_regression(fields: _Fields, key: str, data: dict, default_side: str) -> VirtualPoint:
+    name = f"virtual.{key}"
+    method = data["method"]
+    if method not in VIRTUAL_METHODS:
+        close = difflib.get_close_matches(str(method), VIRTUAL_METHODS, n=1)
+        hint = f"did you mean {close[0]!r}" if close else "name one of these"
+        raise fields.error(f"{name}.method", " or ".join(map(repr, VIRTUAL_METHODS)), _describe(method), hint)
+    fields.keys(data, name, REGRESSION_KEYS, ("right_asis", "left_asis"))
+    has_sacrum = "sacrum" in data
+    psis = [k for k in ("right_psis", "left_psis") if k in data]
+    if has_sacrum == bool(psis) or (psis and len(psis) != 2):
+        got = "both" if has_sacrum and psis else f"only {name}.{psis[0]}" if len(psis) == 1 else "neither"
+        raise ValueError(
+            f"Expected either {name}.sacrum or both {name}.right_psis and {name}.left_psis in "
+            f"{fields.source}, got {got}; give the sacral marker (used as the mid-PSIS point) "
+            "or the two PSIS markers."
+        )
+    posterior = ("sacrum",) if has_sacrum else ("right_psis", "left_psis")
+    inputs = tuple(fields.label(data[k], f"{name}.{k}") for k in ("right_asis", "left_asis", *posterior))
+    side = data.get("side", default_side)
+    if side not in SIDES:
+        expected = " or ".join(map(repr, SIDES))
+        advice = "say which hip, or leave it out for the model's side"
+        raise fields.error(f"{name}.side", expected, _describe(side), advice)
+    return VirtualPoint(key, "regression", inputs, method, side)
+
+
+def _parse_label_list(fields: _Fields, value: Any, name: str) -> tuple[str, ...]:
+    if not isinstance(value, list):
+        raise fields.error(name, "a list of marker labels", _describe(value), 'write it as ["A", "B"]')
+    labels = tuple(fields.label(label, name) for label in value)
+    if len(labels) < MIN_MIDPOINT_MARKERS:
+        raise fields.error(name, f"{MIN_MIDPOINT_MARKERS} or more markers", len(labels), "list the markers to average")
+    duplicate = next((label for k, label in enumerate(labels) if label in labels[:k]), None)
+    if duplicate is not None:
+        raise fields.error(name, "distinct markers", f"{duplicate!r} twice", "list each marker once")
+    return labels
+
+
+def _parse_virtual_point(fields: _Fields, key: str, data: Any, default_side: str) -> VirtualPoint:
+    name = f"virtual.{key}"
+    if not isinstance(data, dict):
+        raise fields.error(name, "a table", _describe(data), f"write it as [virtual.{_toml_key(key)}]")
+    every = tuple(dict.fromkeys(k for keys in VIRTUAL_KEYS.values() for k in keys))
+    for sub, value in data.items():
+        if sub not in every and isinstance(value, dict):
+            raise ValueError(
+                f"Expected only known keys in {name} of {fields.source}, got the table {sub!r}; "
+                f'a virtual point whose name has a dot must be quoted, e.g. [virtual."{key}.{sub}"].'
+            )
+    fields.keys(data, name, every, ())
+    kinds = [kind for kind, kind_key in VIRTUAL_KIND_KEYS.items() if kind_key in data]
+    if len(kinds) != 1:
+        keys = ", ".join(f"{name}.{k}" for k in VIRTUAL_KIND_KEYS.values())
+        got = "none" if not kinds else " and ".join(f"{name}.{VIRTUAL_KIND_KEYS[k]}" for k in kinds)
+        raise ValueError(
+            f"Expected exactly one of {keys} in {fields.source}, got {got}; "
+            "say whether the point is a hip centre regression, a midpoint or an alias."
+        )
+    kind = kinds[0]
+    if kind == "regression":
+        return _parse_regression(fields, key, data, default_side)
+    fields.keys(data, name, VIRTUAL_KEYS[kind], ())
+    if kind == "midpoint":
+        return VirtualPoint(key, kind, _parse_label_list(fields, data["midpoint"], f"{name}.midpoint"))
+    return VirtualPoint(key, kind, (fields.label(data["marker"], f"{name}.marker"),))
+
+
+def _parse_virtual(fields: _Fields, data: Any, default_side: str) -> dict[str, VirtualPoint]:
+    data = fields.table(data, "virtual")
+    points = {key: _parse_virtual_point(fields, key, value, default_side) for key, value in data.items()}
+    names = list(points)
+    for k, point in enumerate(points.values()):
+        later = next((label for label in point.inputs if label in names[k:]), None)
+        if later == point.name:
+            raise ValueError(
+                f"Expected the inputs of virtual.{point.name} in {fields.source} to be markers or "
+                "earlier virtual points, got the point itself; name the markers it is computed from."
+            )
+        if later is not None:
+            raise ValueError(
+                f"Expected the inputs of virtual.{point.name} in {fields.source} to be markers or "
+                f"earlier virtual points, got virtual point {later!r}, defined after it; "
+                f"move [virtual.{_toml_key(later)}] above it."
+            )
+    return points
+
+
 def parse_model(data: dict, *, base_dir: Path, source: str) -> KneeModel:
     """Validate a parsed model table and build the model.
 
@@ -292,7 +438,9 @@ def parse_model(data: dict, *, base_dir: Path, source: str) -> KneeModel:
     ValueError
         Naming the model and the field: unknown or missing keys, wrong types, a side other
         than right/left, not exactly one proximal landmark, a segment with fewer than three
-        markers or a duplicate, a marker in both segments, or a bad frame window.
+        markers or a duplicate, a marker in both segments, a bad frame window, or a bad
+        ``[virtual]`` table (an unknown method or key, missing pelvis markers, a midpoint of
+        fewer than two markers, an input defined later in the file).
     """
     fields = _Fields(source)
     if not isinstance(data, dict):
@@ -300,12 +448,14 @@ def parse_model(data: dict, *, base_dir: Path, source: str) -> KneeModel:
             f"Expected the model in {source} to be a table with keys {', '.join(TOP_LEVEL_KEYS)}, "
             f"got {type(data).__name__}; pass the table that tomllib parsed."
         )
-    fields.keys(data, "the top level", TOP_LEVEL_KEYS, TOP_LEVEL_KEYS)
+    fields.keys(data, "the top level", TOP_LEVEL_KEYS, REQUIRED_TOP_LEVEL_KEYS)
+    side = _parse_side(fields, data["side"])
     return KneeModel(
-        side=_parse_side(fields, data["side"]),
+        side=side,
         landmarks=_parse_landmarks(fields, data["landmarks"]),
         segments=_parse_segments(fields, data["segments"]),
         calibrations=_parse_calibrations(fields, data["calibrations"], Path(base_dir)),
+        virtual=_parse_virtual(fields, data["virtual"], side) if "virtual" in data else {},
     )
 
 
@@ -392,4 +542,19 @@ def write_model(path: str | os.PathLike, model: KneeModel) -> None:
         else:
             first, last = source.frames
             lines.append(f"{_toml_key(name)} = {{ file = {file}, frames = [{first}, {last}] }}")
+    for point in model.virtual.values():
+        lines += ["", f"[virtual.{_toml_key(point.name)}]", *_virtual_lines(point)]
     write_text(path, "\n".join(lines) + "\n")
+
+
+def _virtual_lines(point: VirtualPoint) -> list[str]:
+    if point.kind == "regression":
+        keys = ("right_asis", "left_asis", *point.posterior_keys)
+        return [
+            f"method = {_toml_string(point.method)}",
+            *(f"{key} = {_toml_string(label)}" for key, label in zip(keys, point.inputs)),
+            f"side = {_toml_string(point.side)}",
+        ]
+    if point.kind == "midpoint":
+        return [f"midpoint = [{', '.join(_toml_string(label) for label in point.inputs)}]"]
+    return [f"marker = {_toml_string(point.inputs[0])}"]

@@ -1,0 +1,162 @@
+"""Knee flexion of OpenSim's Gait2354 subject01 walk by probskin, against OpenSim's IK.
+
+Calibrates the right knee from the standing static (``model.toml``: the hip centre is a
+Harrington regression on R.ASIS, L.ASIS and V.Sacral), estimates the walk by ``local`` and
+``lu``, and compares knee flexion with OpenSim's ``subject01_walk1_ik.mot`` (its
+``knee_angle_r`` is negative in flexion) over the .mot's time range, 0.4-1.6 s. Two
+flexions are compared: probskin's anatomical flexion, whose zero is the landmark frames'
+alignment, and the same relative to the standing static (minus the static's flexion), whose
+zero is the standing posture. See ``docs/real-data.md`` for the numbers and why they differ.
+
+Run from a checkout whose shared data folder sits beside the repository::
+
+    python examples/gait2354/run.py [--out out/gait2354]
+
+Prints RMSE, bias and correlation per method and writes ``flexion.png`` and each method's
+``angles.csv`` to the output folder (``out/`` is git-ignored). Exit code 2 when the shared
+data folder is absent.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from probskin.calibration import calibrate, read_trial
+from probskin.estimation import estimate
+from probskin.io.model import load_model
+from probskin.io.mot import read_mot
+
+HERE = Path(__file__).resolve().parent
+REPOSITORY = HERE.parents[1]
+DATA = REPOSITORY.parent / "shared" / "data" / "real" / "gait2354_subject01"
+WALK = "subject01_walk1.trc"
+REFERENCE = "subject01_walk1_ik.mot"
+METHODS = ("local", "lu")
+
+
+@dataclass(frozen=True)
+class Agreement:
+    """Flexion of one method against the reference over the reference's times (degrees)."""
+
+    method: str
+    zero: str
+    rmse_deg: float
+    bias_deg: float
+    correlation: float
+
+
+def agreement(method: str, zero: str, flexion_deg: np.ndarray, reference_deg: np.ndarray) -> Agreement:
+    """RMSE, mean difference (probskin − OpenSim) and Pearson correlation of two curves."""
+    error = flexion_deg - reference_deg
+    return Agreement(
+        method, zero, float(np.sqrt(np.mean(error**2))), float(np.mean(error)),
+        float(np.corrcoef(flexion_deg, reference_deg)[0, 1]),
+    )
+
+
+@dataclass(frozen=True)
+class Comparison:
+    """probskin against OpenSim on the walk.
+
+    Attributes
+    ----------
+    time_s : ndarray, shape (n,), s
+        The reference's times.
+    reference_deg : ndarray, shape (n,)
+        OpenSim's flexion (−knee_angle_r), degrees.
+    curves : dict of (method, zero) to ndarray, shape (n,)
+        probskin's flexion at the reference's times, degrees; zero ``"anatomical"`` or
+        ``"standing"``.
+    results : dict of method to EstimateResult
+    agreements : list of Agreement
+    standing_flexion_deg : float
+        The standing static's anatomical flexion.
+    """
+
+    time_s: np.ndarray
+    reference_deg: np.ndarray
+    curves: dict
+    results: dict
+    agreements: list
+    standing_flexion_deg: float
+
+
+def compare() -> Comparison:
+    """Calibrate from the standing static, estimate the walk by each method, compare."""
+    model = load_model(HERE / "model.toml")
+    (standing,) = calibrate(model).values()
+    trial = read_trial(DATA / WALK, model)
+    mot = read_mot(DATA / REFERENCE)
+    time, reference = mot.time_s, -mot.columns["knee_angle_r"]
+    standing_deg = float(np.rad2deg(standing.angles[0]))
+    results, curves, agreements = {}, {}, []
+    for method in METHODS:
+        result = estimate(trial, [standing], method=method)
+        ok = result.ok
+        flexion = np.interp(time, result.time_s[ok], result.angles_deg[ok, 0], left=np.nan, right=np.nan)
+        results[method] = result
+        for zero, curve in (("anatomical", flexion), ("standing", flexion - standing_deg)):
+            curves[method, zero] = curve
+            agreements.append(agreement(method, zero, curve, reference))
+    # --- posterior bands: to be added when `probskin sample` lands (issue 8) --------------------
+    # The sampler (`probskin.inference.sample(trial, calibrations, settings, ci=0.9)`, CLI
+    # `probskin sample`) is not wired in yet: when it is released, call it here on `trial`
+    # with `[standing]`, keep its per-frame flexion band and shade it in `plot`. Nothing is faked.
+    return Comparison(time, reference, curves, results, agreements, standing_deg)
+
+
+def plot(path: Path, comparison: Comparison) -> None:
+    """Both flexion curves of each method beside OpenSim's, saved as a PNG."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(8, 4.5), constrained_layout=True)
+    time = comparison.time_s
+    ax.plot(time, comparison.reference_deg, color="black", lw=2.5, label="OpenSim IK (−knee_angle_r)")
+    colours = {"local": "tab:blue", "lu": "tab:orange"}
+    for (method, zero), curve in comparison.curves.items():
+        style = "-" if zero == "standing" else ":"
+        ax.plot(time, curve, style, color=colours[method], lw=1.5, label=f"probskin {method}, zero = {zero}")
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("knee flexion (deg)")
+    ax.set_title("Gait2354 subject01, walk 1, right knee")
+    ax.legend(fontsize=8)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", type=Path, default=REPOSITORY / "out" / "gait2354", help="output folder")
+    args = parser.parse_args(argv)
+    if not (DATA / WALK).is_file():
+        print(
+            f"Expected the shared data folder at {DATA}, got no such folder; "
+            "place the shared data beside the repository to run this example.",
+            file=sys.stderr,
+        )
+        return 2
+    comparison = compare()
+    args.out.mkdir(parents=True, exist_ok=True)
+    for method, result in comparison.results.items():
+        result.save(args.out / method)
+    plot(args.out / "flexion.png", comparison)
+    time = comparison.time_s
+    print(f"standing static: anatomical flexion {comparison.standing_flexion_deg:.1f} deg")
+    print(f"knee flexion vs OpenSim IK, {time[0]:.2f}-{time[-1]:.2f} s, {time.size} samples")
+    print(f"  {'method':<7} {'zero':<11} {'RMSE deg':>9} {'bias deg':>9} {'r':>7}")
+    for a in comparison.agreements:
+        print(f"  {a.method:<7} {a.zero:<11} {a.rmse_deg:>9.2f} {a.bias_deg:>9.2f} {a.correlation:>7.4f}")
+    print(f"wrote {args.out / 'flexion.png'}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,129 @@
+"""Calibration from a window of a trial, and the quasi-static check on the frames it averages."""
+
+import textwrap
+
+import numpy as np
+import pytest
+
+from probskin.calibration import (
+    QUASI_STATIC_SPEED_MM_S,
+    SPEED_BASELINE_S,
+    Calibration,
+    QuasiStaticWarning,
+    marker_speed,
+    quasi_static_speed_mm_s,
+)
+from probskin.io.markers import MarkerTrial
+from probskin.io.model import load_model
+
+RATE_HZ = 100.0
+STILL, MOVING = (1, 60), (61, 120)  # frame windows of the trial below
+WALK_SPEED_M_S = np.array([1.2, 0.0, 0.0])
+
+MODEL = """\
+side = "right"
+[landmarks]
+lateral_epicondyle = "RLE"
+medial_epicondyle  = "RME"
+lateral_malleolus  = "RLM"
+medial_malleolus   = "RMM"
+greater_trochanter = "RGT"
+[segments]
+thigh = ["T1", "T2", "T3"]
+shank = ["S1", "S2", "S3"]
+[calibrations]
+still  = { file = "trial.trc", frames = [1, 60] }
+moving = { file = "trial.trc", frames = [61, 120] }
+"""
+
+
+def _trial(noise_mm=0.0, seed=0) -> MarkerTrial:
+    """A leg standing still for 0.6 s, then carried forward at 1.2 m/s for 0.6 s (knee straight)."""
+    kjc, ajc, gt = np.array([0, 0.5, 0]), np.array([0, 0.1, 0]), np.array([0, 0.92, 0])
+    points = {
+        "RGT": gt, "RLE": kjc + [0, 0, 0.05], "RME": kjc - [0, 0, 0.05],
+        "RLM": ajc + [0, 0, 0.035], "RMM": ajc - [0, 0, 0.035],
+        "T1": kjc + [0.06, 0.20, 0.03], "T2": kjc + [0.07, 0.12, -0.02], "T3": kjc + [0.02, 0.15, 0.07],
+        "S1": kjc + [0.05, -0.10, 0.03], "S2": kjc + [0.06, -0.20, -0.01], "S3": kjc + [0.01, -0.15, 0.06],
+    }
+    labels = list(points)
+    n = MOVING[1]
+    time = np.arange(n) / RATE_HZ
+    shift = np.clip(time - time[MOVING[0] - 1], 0, None)[:, None] * WALK_SPEED_M_S
+    positions = np.stack([points[k] for k in labels])[None] + shift[:, None, :]
+    rng = np.random.default_rng(seed)
+    positions = positions + rng.normal(0, noise_mm / 1000, positions.shape)
+    return MarkerTrial.from_arrays(labels, positions, RATE_HZ, source="trial.trc")
+
+
+def _model(tmp_path, **trial_options):
+    (tmp_path / "model.toml").write_text(textwrap.dedent(MODEL), encoding="utf-8")
+    _trial(**trial_options).to_trc(tmp_path / "trial.trc")
+    return load_model(tmp_path / "model.toml")
+
+
+def test_marker_speed_of_a_uniform_motion_is_exact():
+    trial = _trial().window(*MOVING)
+    speed = marker_speed(trial, ["T1", "S3"])
+    half = round(0.5 * SPEED_BASELINE_S * RATE_HZ)
+    assert np.isnan(speed[:half]).all() and np.isnan(speed[-half:]).all()
+    np.testing.assert_allclose(speed[half:-half], np.linalg.norm(WALK_SPEED_M_S), rtol=1e-9)
+    assert quasi_static_speed_mm_s(trial, ["T1"]) == pytest.approx(1200.0)
+
+
+def test_marker_speed_shortens_its_baseline_on_short_windows_and_skips_gaps():
+    trial = _trial().window(MOVING[0], MOVING[0] + 2)  # three frames: a one-frame half baseline
+    np.testing.assert_allclose(marker_speed(trial, ["T1"])[1], 1.2, rtol=1e-9)
+    assert np.isnan(marker_speed(_trial().window(70, 71), ["T1"])).all()
+    assert np.isnan(quasi_static_speed_mm_s(_trial().window(70, 70), ["T1"]))
+    gappy = _trial().window(*MOVING)
+    positions = np.array(gappy.positions_m)
+    positions[:, gappy.index("T1")] = np.nan
+    gappy = MarkerTrial.from_arrays(gappy.labels, positions, RATE_HZ)
+    assert np.isnan(marker_speed(gappy, ["T1"])).all()
+    assert quasi_static_speed_mm_s(gappy, ["T1", "T2"]) == pytest.approx(1200.0)
+
+
+def test_a_still_window_calibrates_quietly(tmp_path):
+    model = _model(tmp_path, noise_mm=0.3)
+    cal = Calibration.from_model(model, "still")  # filterwarnings=error: any warning fails
+    assert cal.n_frames == 60 and cal.source.endswith("trial.trc[1:60]")
+    assert cal.speed_mm_s < 0.25 * QUASI_STATIC_SPEED_MM_S
+    np.testing.assert_allclose(cal.angles, 0.0, atol=np.deg2rad(0.5))
+
+
+def test_a_moving_window_warns_in_one_sentence(tmp_path):
+    model = _model(tmp_path)
+    with pytest.warns(QuasiStaticWarning) as record:
+        cal = Calibration.from_model(model, "moving")
+    (warning,) = record
+    message = str(warning.message)
+    assert message == (
+        f"Calibration 'moving' ({tmp_path / 'trial.trc'}[61:120]) is not quasi-static: its cluster markers "
+        "move at 1200 mm/s (95th percentile), above 50 mm/s, so choose frames where the subject holds still."
+    )
+    assert issubclass(QuasiStaticWarning, UserWarning)
+    assert cal.speed_mm_s == pytest.approx(1200.0)
+    # a translating rigid leg still calibrates to the same shape and angles
+    still = Calibration.from_model(model, "still")
+    np.testing.assert_allclose(cal.angles, still.angles, atol=1e-9)
+    for segment in ("thigh", "shank"):
+        np.testing.assert_allclose(cal.local[segment], still.local[segment], atol=1e-9)
+
+
+def test_a_window_across_the_start_of_motion_warns(tmp_path):
+    (tmp_path / "model.toml").write_text(
+        textwrap.dedent(MODEL).replace("frames = [61, 120]", "frames = [31, 90]"), encoding="utf-8"
+    )
+    _trial().to_trc(tmp_path / "trial.trc")
+    with pytest.warns(QuasiStaticWarning, match=r"Calibration 'moving' .* is not quasi-static"):
+        Calibration.from_model(load_model(tmp_path / "model.toml"), "moving")
+
+
+def test_a_window_outside_the_trial_is_refused(tmp_path):
+    (tmp_path / "model.toml").write_text(
+        textwrap.dedent(MODEL).replace("frames = [61, 120]", "frames = [61, 121]"), encoding="utf-8"
+    )
+    _trial().to_trc(tmp_path / "trial.trc")
+    with pytest.raises(ValueError, match=r"In calibrations\.moving\.frames of the model file: Expected a frame window within 1\.\.120 .*got \[61, 121\]"):
+        Calibration.from_model(load_model(tmp_path / "model.toml"), "moving")

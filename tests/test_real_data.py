@@ -1,0 +1,169 @@
+"""Real recordings: the OpenSim MOT reader, and the two examples against their references.
+
+The example tests need the shared data folder beside the repository (where the examples look
+for it) and skip without it; the MOT reader tests do not.
+"""
+
+import importlib.util
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from _paths import real_file
+from probskin.calibration import QuasiStaticWarning
+from probskin.cli import main as cli
+from probskin.io.mot import read_mot
+from probskin.io.tables import write_mot
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+
+
+def _example(folder: str):
+    """Import ``examples/<folder>/run.py`` as a module."""
+    name = f"example_{folder}"
+    if name not in sys.modules:
+        spec = importlib.util.spec_from_file_location(name, EXAMPLES / folder / "run.py")
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[name] = module  # dataclasses look their module up while the file executes
+        spec.loader.exec_module(module)
+    return sys.modules[name]
+
+
+gait = _example("gait2354")
+walking2 = _example("walking2_c3d")
+needs_gait = pytest.mark.skipif(not (gait.DATA / gait.WALK).is_file(), reason=f"no shared data at {gait.DATA}")
+needs_walking2 = pytest.mark.skipif(
+    not (walking2.DATA / walking2.TRIAL).is_file(), reason=f"no shared data at {walking2.DATA}"
+)
+
+
+# --- the MOT reader ------------------------------------------------------------------------
+
+
+def test_read_mot_reads_what_write_mot_writes(tmp_path):
+    time = np.arange(5) / 60 + 0.4
+    columns = {"knee_angle_r": np.linspace(-60, 0, 5), "pelvis_tx": np.linspace(0.5, 0.7, 5)}
+    write_mot(tmp_path / "a.mot", time, columns, name="test")
+    names, time_s, data, in_degrees = read_mot(tmp_path / "a.mot")
+    assert names == ("knee_angle_r", "pelvis_tx") and in_degrees
+    np.testing.assert_allclose(time_s, time, atol=1e-8)
+    np.testing.assert_allclose(data["knee_angle_r"], columns["knee_angle_r"], atol=1e-8)
+    assert not time_s.flags.writeable and not data["pelvis_tx"].flags.writeable
+    with pytest.raises(TypeError):
+        data["new"] = time_s
+
+
+def test_read_mot_header_variants(tmp_path):
+    path = tmp_path / "b.sto"
+    path.write_text("Coordinates\nversion=1\ninDegrees=no\nfree text\nendheader\ntime q1 q2\n0 1 2\n0.5 3 4\n\n")
+    table = read_mot(path)
+    assert table.names == ("q1", "q2") and table.in_degrees is False
+    np.testing.assert_array_equal(table.columns["q2"], [2.0, 4.0])
+
+
+BAD_MOT = [
+    ("version=1\n0 1\n", r"Expected a header closed by an 'endheader' line in .*bad\.mot, got none"),
+    ("endheader\n", r"Expected a line of column names after line 1 of .*bad\.mot"),
+    ("endheader\nt\tq\n0\t1\n", r"Expected the first column of .*bad\.mot \(line 2\) to be 'time', got 't'"),
+    ("endheader\ntime\tq\tq\n0\t1\t2\n", r"Expected unique column names in .*, got 'q' twice"),
+    ("endheader\ntime\tq\n0\t1\t2\n", r"Expected 2 values at line 3 of .*bad\.mot \(one per column\), got 3"),
+    ("endheader\ntime\tq\n0\tx\n", r"Expected numbers at line 3 of .*bad\.mot, got '0\\tx'"),
+    ("nRows=3\nendheader\ntime\tq\n0\t1\n1\t2\n", r"Expected 3 data rows in .*bad\.mot \(nRows in the header\), got 2"),
+    ("endheader\ntime\tq\n0\t1\n0\t2\n", r"Expected increasing time stamps in .*bad\.mot"),
+]
+
+
+@pytest.mark.parametrize("text, message", BAD_MOT)
+def test_read_mot_refuses_bad_files(tmp_path, text, message):
+    path = tmp_path / "bad.mot"
+    path.write_text(text)
+    with pytest.raises(ValueError, match=message):
+        read_mot(path)
+
+
+def test_read_mot_missing_file(tmp_path):
+    with pytest.raises(ValueError, match=r"Expected an OpenSim motion file at .*none\.mot, got no such file"):
+        read_mot(tmp_path / "none.mot")
+
+
+@real_file("gait2354_subject01/subject01_walk1_ik.mot")
+def test_read_mot_opensim_ik_reference():
+    from _paths import REAL_DATA
+
+    table = read_mot(REAL_DATA / "gait2354_subject01" / "subject01_walk1_ik.mot")
+    assert len(table.names) == 23 and table.in_degrees
+    assert table.time_s.size == 73 and table.time_s[0] == pytest.approx(0.4) and table.time_s[-1] == pytest.approx(1.6)
+    knee = table.columns["knee_angle_r"]
+    assert knee.min() < -65 and knee.max() < 5  # negative in flexion
+
+
+# --- gait2354: probskin against OpenSim's IK -------------------------------------------------
+
+
+@needs_gait
+def test_gait2354_model_resolves_and_info_works(capsys):
+    model_file = EXAMPLES / "gait2354" / "model.toml"
+    assert cli(["info", str(model_file), "--json"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    standing = info["calibrations"]["standing"]
+    assert Path(standing["source"]).resolve() == (gait.DATA / "subject01_static.trc").resolve()
+    assert standing["frames"] == 300 and standing["residual_mm"] < 2.0
+    assert -8.0 < standing["flexion"] < 0.0  # standing slightly hyperextended (anatomical zero)
+
+
+@needs_gait
+def test_gait2354_flexion_agrees_with_opensim_ik():
+    comparison = gait.compare()
+    assert comparison.time_s.size == 73 and np.isfinite(list(comparison.curves.values())).all()
+    by = {(a.method, a.zero): a for a in comparison.agreements}
+    for method in gait.METHODS:
+        # the acceptance: flexion with the standing static as zero
+        standing = by[method, "standing"]
+        assert standing.rmse_deg <= 5.0 and standing.correlation >= 0.98, standing
+        # anatomical flexion has the same shape, shifted by the static's anatomical flexion
+        # (-4.7 deg; docs/real-data.md traces it to the hip centre): its RMSE is above 5 deg
+        anatomical = by[method, "anatomical"]
+        assert anatomical.correlation >= 0.98 and anatomical.rmse_deg <= 7.5, anatomical
+        assert anatomical.bias_deg == pytest.approx(standing.bias_deg + comparison.standing_flexion_deg)
+
+
+@needs_gait
+def test_gait2354_example_prints_the_numbers_and_writes_the_figure(tmp_path, capsys):
+    assert gait.main(["--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert "local   standing" in out and "lu      anatomical" in out
+    assert (tmp_path / "flexion.png").stat().st_size > 10_000
+    assert (tmp_path / "local" / "angles.csv").is_file() and (tmp_path / "lu" / "angles.csv").is_file()
+
+
+def test_examples_exit_2_without_the_shared_data(tmp_path, monkeypatch, capsys):
+    for module in (gait, walking2):
+        monkeypatch.setattr(module, "DATA", tmp_path / "absent")
+        assert module.main(["--out", str(tmp_path / "out")]) == 2
+        err = capsys.readouterr().err
+        assert err.startswith(f"Expected the shared data folder at {tmp_path / 'absent'}, got no such folder")
+    assert not (tmp_path / "out").exists()
+
+
+# --- walking2: estimating through the gaps ------------------------------------------------
+
+
+@needs_walking2
+def test_walking2_example_runs_through_the_gaps(tmp_path, capsys):
+    with pytest.warns(QuasiStaticWarning, match=r"Calibration 'midstance' .* is not quasi-static"):
+        assert walking2.main(["--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert "usable frames (>= 3 markers on thigh and shank): 607 of 1249 (377-983)" in out
+    assert (tmp_path / "usable_frames.png").stat().st_size > 10_000
+    with pytest.warns(QuasiStaticWarning):
+        report = walking2.analyse()
+    assert report.n_usable == 607 and report.trial.n_frames == 1249
+    for result in report.results.values():
+        np.testing.assert_array_equal(result.ok, report.usable)  # every usable frame estimated
+        landmarks = np.isfinite(report.landmark_angles[:, 0])
+        assert landmarks.sum() == 414 and np.all(result.ok[landmarks])
+        error = result.angles_deg[landmarks, 0] - np.rad2deg(report.landmark_angles[landmarks, 0])
+        assert np.sqrt(np.mean(error**2)) < 5.0
