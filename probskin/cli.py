@@ -75,15 +75,14 @@ def _split_names(text: str | None) -> list[str] | None:
 
 
 def _load_inputs(args):
-    """Model, calibrations (named, or the model's first for rigid methods) and the trial."""
-    from probskin.calibration import calibrate
-    from probskin.io.markers import read_markers
+    """Model, calibrations (named, or the model's first for rigid methods), trial with virtual points."""
+    from probskin.calibration import calibrate, read_trial
     from probskin.io.model import load_model
 
     model = load_model(args.model)
     names = _split_names(args.calibrations)
     if names is None:
-        if args.method == "proposed":
+        if getattr(args, "method", None) == "proposed":
             raise ValueError(
                 "Expected --calibrations with two or four postures for --method proposed, got none; "
                 f"the model has {', '.join(model.calibration_names)}."
@@ -91,7 +90,7 @@ def _load_inputs(args):
         names = list(model.calibration_names[:1])
     for name in names:
         model.calibration(name)  # unknown posture: did-you-mean error before any work
-    trial = read_markers(args.trial)
+    trial = read_trial(args.trial, model)
     return model, list(calibrate(model, names).values()), trial
 
 
@@ -118,6 +117,28 @@ def _cmd_estimate(args) -> int:
     print(
         f"{args.method} ({s['shape']}: {', '.join(s['calibrations'])}) on {trial.source}: "
         f"{s['n_frames_estimated']}/{s['n_frames']} frames estimated; wrote {paths['angles']}"
+    )
+    return 0
+
+
+# --------------------------------------------------------------------------- sample
+def _cmd_sample(args) -> int:
+    from probskin.inference import SamplerSettings, sample
+
+    if not 0.0 < args.ci < 1.0:
+        raise ValueError(f"Expected --ci strictly between 0 and 1, got {args.ci}.")
+    if args.jobs < 1:
+        raise ValueError(f"Expected --jobs of at least 1, got {args.jobs}.")
+    out = _prepare_out(args.out)
+    model, cals, trial = _load_inputs(args)
+    settings = SamplerSettings(tau=args.tau, likelihood=args.likelihood, nu=args.nu, seed=args.seed, jobs=args.jobs)
+    result = sample(trial, cals, settings, ci=args.ci, delta=args.delta, progress=True)
+    paths = result.save(out)
+    d = result.diagnostics
+    print(
+        f"posterior ({len(cals)} calibration{'s' if len(cals) > 1 else ''}: {', '.join(c.name for c in cals)}) on "
+        f"{trial.source}: bands for {d.get('n_ok', 0)}/{d['n_frames']} frames; "
+        f"{d['n_failed']} frames without bands (see diagnostics.json); wrote {paths['angles']}"
     )
     return 0
 
@@ -155,6 +176,20 @@ def _build_parser() -> argparse.ArgumentParser:
     q.add_argument("--format", choices=("csv", "mot"), default="csv", help="mot: also write an OpenSim .mot")
     q.add_argument("--out", required=True, help="output folder")
     q.set_defaults(run=_cmd_estimate)
+
+    q = sub.add_parser("sample", help="posterior knee angles with credible bands (emcee)")
+    q.add_argument("model", help="model file (TOML)")
+    q.add_argument("trial", help="motion trial (.trc or .c3d)")
+    q.add_argument("--calibrations", help="postures: one (rigid, Lu's model), two (linear) or four (bilinear)")
+    q.add_argument("--delta", choices=cv.ANGLE_NAMES, help="angle driving a two-posture shape")
+    q.add_argument("--ci", type=float, default=0.9, help="credible mass of the bands (default 0.9)")
+    q.add_argument("--tau", type=float, default=0.1, help="prior width of λ about λ(δ) (default 0.1)")
+    q.add_argument("--likelihood", choices=("gaussian", "student_t"), default="gaussian")
+    q.add_argument("--nu", type=float, default=4.0, help="Student-t degrees of freedom")
+    q.add_argument("--seed", type=int, default=0)
+    q.add_argument("--jobs", type=int, default=1, help="processes (blocks of 100 frames)")
+    q.add_argument("--out", required=True, help="output folder")
+    q.set_defaults(run=_cmd_sample)
 
     q = sub.add_parser("simulate", help="write simulated subjects (model, statics, trials, truth)")
     q.add_argument("out", help="output folder")

@@ -170,6 +170,7 @@ def _frame_diagnostics(dt, parts, frames):
 def assemble(trial, map_result, shape, sigma, settings, ci, blocks, parts, observed) -> PosteriorResult:
     """Collect the sampled blocks into a :class:`PosteriorResult`."""
     import arviz as az
+    import xarray as xr
 
     from probskin.provenance import provenance
 
@@ -211,7 +212,6 @@ def assemble(trial, map_result, shape, sigma, settings, ci, blocks, parts, obser
                 "posterior": post,
                 "log_likelihood": {"markers": cat("loglik")},
                 "sample_stats": {"lp": cat("lp")},
-                "observed_data": {"markers": obs},
                 "constant_data": {
                     "R_map_thigh": R_map(slice(4 * n_m + 2, 4 * n_m + 11)),
                     "R_map_shank": R_map(slice(4 * n_m + 11, 4 * n_m + 20)),
@@ -227,6 +227,13 @@ def assemble(trial, map_result, shape, sigma, settings, ci, blocks, parts, obser
             attrs={"/": {"probskin_shape": shape.kind, "probskin_calibrations": list(shape.calibration_names),
                          "probskin_units": "angles deg, rotations rad (chart about the MAP), translations m"}},
         )
+        # the observed markers carry an axis dimension that the pointwise log-likelihood of the
+        # same name does not, so this group is built on its own
+        dt["observed_data"] = xr.DataTree(xr.Dataset(
+            {"markers": (("frame", "marker", "axis"), obs)},
+            coords={"frame": frames, "marker": labels, "axis": ["x", "y", "z"]},
+            attrs={"units": "m", "gaps": "NaN"},
+        ))
         ok, failed, per_frame = _frame_diagnostics(dt, parts, frames)
         eti = az.eti(dt, prob=ci, var_names=list(cv.ANGLE_NAMES))
         hdi = az.hdi(dt, prob=ci, var_names=list(cv.ANGLE_NAMES))
