@@ -14,9 +14,9 @@ import argparse
 import time
 
 import numpy as np
+from _common import CORNERS, subjects, two_postures
 
 from probskin.estimation import estimate
-from _common import CORNERS, subjects, two_postures
 
 TRIALS = ("flexion_6s", "flexion_4s", "flexion_2s", "rotation_6s", "rotation_4s", "rotation_2s", "combined_6s")
 METHODS = ("local", "lu", "proposed(2)", "proposed(4)")

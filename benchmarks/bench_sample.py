@@ -15,11 +15,11 @@ import time
 import warnings
 
 import numpy as np
+from _common import subjects, two_postures
 
 from probskin import conventions as cv
 from probskin.inference import SamplerSettings, sample
 from probskin.inference.ensemble import SamplingWarning
-from _common import subjects, two_postures
 
 TRIALS = ("flexion_6s", "flexion_4s", "flexion_2s", "rotation_6s", "rotation_4s", "rotation_2s")
 

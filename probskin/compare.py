@@ -23,13 +23,13 @@ from __future__ import annotations
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
-from types import MappingProxyType
 from typing import Mapping, Sequence
 
 import numpy as np
 
 from probskin import conventions as cv
 from probskin.calibration import Calibration
+from probskin.frozen import FrozenDict
 from probskin.inference import SamplerSettings, sample
 from probskin.io.markers import MarkerTrial
 
@@ -78,7 +78,7 @@ class CompareResult:
     provenance: Mapping = field(default_factory=dict)
 
     def __post_init__(self):
-        object.__setattr__(self, "posteriors", MappingProxyType(dict(self.posteriors)))
+        object.__setattr__(self, "posteriors", FrozenDict(dict(self.posteriors)))
 
     @property
     def best(self) -> str:

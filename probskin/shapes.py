@@ -23,13 +23,13 @@ CasADi.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from types import MappingProxyType
 from typing import Mapping, Sequence
 
 import numpy as np
 
 from probskin import conventions as cv
 from probskin.calibration import Calibration
+from probskin.frozen import FrozenDict
 
 #: Two postures closer than this along δ cannot define a linear shape model (rad).
 MIN_DELTA_SPAN = np.deg2rad(5.0)
@@ -129,8 +129,8 @@ class ShapeModel:
             delta_offset=_readonly(offset),
             delta_scale=_readonly(scale),
             labels=first.labels,
-            coefficients=MappingProxyType(coef),
-            knee_centre_coefficients=MappingProxyType(jcoef),
+            coefficients=FrozenDict(coef),
+            knee_centre_coefficients=FrozenDict(jcoef),
             posture_lambda=_readonly(lam),
             posture_angles=_readonly(angles),
         )

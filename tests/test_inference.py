@@ -1,12 +1,10 @@
 """Posterior sampling: exact on known posteriors, consistent with the CasADi model, reproducible."""
 
-import warnings
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from probskin import conventions as cv
 from probskin.calibration import Calibration
 from probskin.estimation.problem import cayley_numpy
 from probskin.inference import SamplerSettings, sample
@@ -154,3 +152,16 @@ def test_single_calibration_gives_a_lu_posterior_and_bad_ci_is_refused(rotation_
     assert result.datatree["posterior"].sizes["frame"] == 8 and "lambda" not in result.datatree["posterior"]
     with pytest.raises(ValueError, match="strictly between 0 and 1, got 1.5"):
         sample(short, cals, ci=1.5)
+
+
+def test_jobs_do_not_change_the_result_and_student_t_runs(rotation_case):
+    cals, trial, truth = rotation_case
+    one = sample(trial, cals, SamplerSettings(seed=5, frames_per_block=20, jobs=1))
+    two = sample(trial, cals, SamplerSettings(seed=5, frames_per_block=20, jobs=2))
+    np.testing.assert_array_equal(one.median, two.median)
+    np.testing.assert_array_equal(one.lower, two.lower)
+    robust = sample(trial, cals, SamplerSettings(seed=5, likelihood="student_t", nu=4.0))
+    ok = robust.frame_ok & one.frame_ok
+    assert ok.mean() > 0.9
+    # same data, heavier-tailed noise model: medians agree within a fraction of a degree
+    assert np.rad2deg(np.nanmax(np.abs(robust.median[ok] - one.median[ok]))) < 1.0

@@ -1,12 +1,11 @@
 """Shape models reproduce each posture exactly, refuse degenerate sets, and agree in CasADi."""
 
-from types import MappingProxyType
-
 import casadi as ca
 import numpy as np
 import pytest
 
 from probskin.calibration import Calibration
+from probskin.frozen import FrozenDict
 from probskin.shapes import ShapeModel
 
 
@@ -14,10 +13,10 @@ def _cal(name, angles_deg, rng, side="right"):
     labels = {"thigh": ("T1", "T2", "T3", "T4"), "shank": ("S1", "S2", "S3")}
     return Calibration(
         name=name, side=side, angles=np.deg2rad(angles_deg), R_lab_thigh=np.eye(3), R_lab_shank=np.eye(3),
-        kjc_lab=np.zeros(3), labels=MappingProxyType(labels),
-        local=MappingProxyType({seg: rng.normal(0, 0.05, (len(lab), 3)) for seg, lab in labels.items()}),
-        knee_centre=MappingProxyType({"thigh": rng.normal(0, 0.005, 3), "shank": rng.normal(0, 0.005, 3)}),
-        scatter_mm=MappingProxyType({}), residual_mm=0.1, n_frames=10, source=name,
+        kjc_lab=np.zeros(3), labels=FrozenDict(labels),
+        local=FrozenDict({seg: rng.normal(0, 0.05, (len(lab), 3)) for seg, lab in labels.items()}),
+        knee_centre=FrozenDict({"thigh": rng.normal(0, 0.005, 3), "shank": rng.normal(0, 0.005, 3)}),
+        scatter_mm=FrozenDict({}), residual_mm=0.1, n_frames=10, source=name,
     )
 
 

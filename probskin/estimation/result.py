@@ -3,12 +3,12 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from types import MappingProxyType
 from typing import Mapping
 
 import numpy as np
 
 from probskin import conventions as cv
+from probskin.frozen import FrozenDict
 
 
 @dataclass(frozen=True)
@@ -74,7 +74,7 @@ class EstimateResult:
             arr = np.array(getattr(self, name))
             arr.flags.writeable = False
             object.__setattr__(self, name, arr)
-        object.__setattr__(self, "provenance", MappingProxyType(dict(self.provenance)))
+        object.__setattr__(self, "provenance", FrozenDict(dict(self.provenance)))
 
     @property
     def n_frames(self) -> int:

@@ -29,8 +29,6 @@ from probskin.inference.posterior import build_posterior, noise_sigma
 from probskin.io.markers import MarkerTrial
 from probskin.shapes import ShapeModel
 
-#: Frames per independent sampler: bounds memory and is the unit of parallel work.
-FRAMES_PER_BLOCK = 100
 #: Draws kept per walker after convergence (evenly thinned).
 MAX_DRAWS = 100
 #: Default prior width of λ about λ(δ(R)); see docs/uncertainty.md.
@@ -59,6 +57,9 @@ class SamplerSettings:
     seed : int
     jobs : int
         Processes for the blocks of frames.
+    frames_per_block : int
+        Frames per independent sampler: bounds memory and is the unit of parallel work. The
+        result depends on it (each block has its own seed), not on ``jobs``.
     """
 
     tau: float = DEFAULT_TAU
@@ -69,6 +70,7 @@ class SamplerSettings:
     max_steps: int = 6000
     seed: int = 0
     jobs: int = 1
+    frames_per_block: int = 100
 
 
 def _sample_block(task):
@@ -141,7 +143,8 @@ def sample(
     sigma = noise_sigma(map_result, calibrations)
     observed = trial.select([*shape.labels["thigh"], *shape.labels["shank"]])
     ok_idx = np.flatnonzero(map_result.ok)
-    blocks = [ok_idx[i : i + FRAMES_PER_BLOCK] for i in range(0, ok_idx.size, FRAMES_PER_BLOCK)]
+    size = settings.frames_per_block
+    blocks = [ok_idx[i : i + size] for i in range(0, ok_idx.size, size)]
     seeds = np.random.SeedSequence(settings.seed).generate_state(max(len(blocks), 1))
     tasks = []
     for block, seed in zip(blocks, seeds):

@@ -18,12 +18,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from types import MappingProxyType
 from typing import Mapping
 
 import numpy as np
 
 from probskin import conventions as cv
+from probskin.frozen import FrozenDict
 
 #: A frame's bands are reported only if every knee angle passes these.
 MAX_RHAT = 1.05
@@ -76,8 +76,8 @@ class PosteriorResult:
             arr = np.array(getattr(self, name))
             arr.flags.writeable = False
             object.__setattr__(self, name, arr)
-        object.__setattr__(self, "diagnostics", MappingProxyType(dict(self.diagnostics)))
-        object.__setattr__(self, "provenance", MappingProxyType(dict(self.provenance)))
+        object.__setattr__(self, "diagnostics", FrozenDict(dict(self.diagnostics)))
+        object.__setattr__(self, "provenance", FrozenDict(dict(self.provenance)))
 
     def columns(self) -> dict[str, np.ndarray]:
         """``angles.csv``: frame, time, posterior medians, bands and the MAP (degrees)."""

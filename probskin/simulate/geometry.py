@@ -16,12 +16,12 @@ right-leg form.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from types import MappingProxyType
 from typing import Mapping
 
 import numpy as np
 
 from probskin import conventions as cv
+from probskin.frozen import FrozenDict
 from probskin.simulate.parameters import RANGES
 
 THIGH_LANDMARKS = ("GT", "LE", "ME")
@@ -44,7 +44,7 @@ def _cylinder(radius: float, height: float, angle: float) -> np.ndarray:
 
 
 def _to_anatomical(points: dict[str, np.ndarray], R: np.ndarray, origin: np.ndarray):
-    return MappingProxyType({name: _frozen((p - origin) @ R) for name, p in points.items()})
+    return FrozenDict({name: _frozen((p - origin) @ R) for name, p in points.items()})
 
 
 def _frozen(a: np.ndarray) -> np.ndarray:

@@ -39,7 +39,6 @@ Leardini A et al. (2005). Gait Posture 21:212.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from types import MappingProxyType
 from typing import Mapping
 
 import numpy as np
@@ -47,6 +46,7 @@ from scipy.signal import lfilter
 from scipy.spatial.transform import Rotation
 
 from probskin.conventions import SEGMENTS
+from probskin.frozen import FrozenDict
 from probskin.simulate.knee import RIGHT_ANGLE, KneeCoupling, RangeOfMotion, saturating
 from probskin.simulate.parameters import RANGES
 
@@ -177,7 +177,7 @@ class SoftTissueModel:
     segments: Mapping[str, SegmentArtefact]
 
     def __post_init__(self):
-        object.__setattr__(self, "segments", MappingProxyType(dict(self.segments)))
+        object.__setattr__(self, "segments", FrozenDict(dict(self.segments)))
 
     @classmethod
     def random(cls, rng: np.random.Generator, mode: str, sites: Mapping[str, Mapping[str, np.ndarray]],

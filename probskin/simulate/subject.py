@@ -33,7 +33,13 @@ from probskin.io.markers import MarkerTrial
 from probskin.io.model import CalibrationSource, KneeModel
 from probskin.kinematics import knee_angles, knee_rotation, transform_points
 from probskin.simulate import protocol
-from probskin.simulate.geometry import LANDMARK_POINTS, SHANK_LANDMARKS, THIGH_LANDMARKS, Geometry, skin_markers
+from probskin.simulate.geometry import (
+    LANDMARK_POINTS,
+    SHANK_LANDMARKS,
+    THIGH_LANDMARKS,
+    Geometry,
+    skin_markers,
+)
 from probskin.simulate.knee import KneeCoupling, RangeOfMotion
 from probskin.simulate.parameters import RANGES, REFERENCES
 from probskin.simulate.sta import EXACT_MODES, STA_MODES, SoftTissueModel
