@@ -5,7 +5,7 @@ the coverage of the 90 % equal-tailed bands against the simulator's truth and th
 width, over simulated subjects × the flexion and rotation trials (all speeds), with the
 fraction of frames passing R-hat < 1.05 and bulk ESS > 200.
 
-    python benchmarks/bench_sample.py [--subjects 10] [--seed 2026] [--tau 0.1]
+    python benchmarks/bench_sample.py [--subjects 10] [--seed 2026] [--tau 0.07]
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ import numpy as np
 from _common import subjects, two_postures
 
 from probskin import conventions as cv
-from probskin.inference import SamplerSettings, sample
+from probskin.inference import DEFAULT_TAU, SamplerSettings, sample
 from probskin.inference.ensemble import SamplingWarning
 
 TRIALS = ("flexion_6s", "flexion_4s", "flexion_2s", "rotation_6s", "rotation_4s", "rotation_2s")
@@ -77,7 +77,7 @@ def main():
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--subjects", type=int, default=10)
     p.add_argument("--seed", type=int, default=2026)
-    p.add_argument("--tau", type=float, default=0.1)
+    p.add_argument("--tau", type=float, default=DEFAULT_TAU)
     args = p.parse_args()
     speed(args.tau)
     coverage(args.subjects, args.seed, args.tau)

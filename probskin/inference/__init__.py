@@ -32,7 +32,7 @@ from probskin.shapes import ShapeModel
 #: Draws kept per walker after convergence (evenly thinned).
 MAX_DRAWS = 100
 #: Default prior width of λ about λ(δ(R)); see docs/uncertainty.md.
-DEFAULT_TAU = 0.1
+DEFAULT_TAU = 0.07
 
 __all__ = ["SamplerSettings", "sample", "SamplingWarning", "DEFAULT_TAU"]
 
@@ -136,7 +136,10 @@ def sample(
         raise ValueError(f"Expected a credible mass --ci strictly between 0 and 1, got {ci}.")
     calibrations = list(calibrations)
     if len(calibrations) not in (1, 2, 4):
-        raise ValueError(f"Expected one, two or four calibrations, got {len(calibrations)}.")
+        raise ValueError(
+            f"Expected one, two or four calibrations, got {len(calibrations)}; "
+            "name one posture, two (A,B) or four (A,B,C,D) with --calibrations."
+        )
     method = "lu" if len(calibrations) == 1 else "proposed"
     map_result = estimate(trial, calibrations, method=method, delta=delta)
     shape = ShapeModel.from_calibrations(calibrations, delta=delta)
