@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from probskin.calibration import Calibration
-from probskin.estimation.problem import cayley_numpy
+from probskin.estimation.problem import cayley_numpy, reference_rotations
 from probskin.inference import SamplerSettings, sample
 from probskin.inference.ensemble import sample_frames
 from probskin.inference.posterior import build_posterior, noise_sigma
@@ -87,9 +87,7 @@ def test_casadi_density_matches_an_independent_numpy_likelihood(rotation_case):
     rng = np.random.default_rng(0)
     theta = post.center + 0.01 * rng.normal(size=post.center.shape)
     out = post.evaluate(theta[None], outputs=("logp", "loglik", "angles", "lam"))
-    n_m = post.layout.n_markers
-    R0_th = post.pf[:, 4 * n_m + 2 : 4 * n_m + 11].reshape(-1, 3, 3).transpose(0, 2, 1)
-    R0_sh = post.pf[:, 4 * n_m + 11 : 4 * n_m + 20].reshape(-1, 3, 3).transpose(0, 2, 1)
+    R0_th, R0_sh = reference_rotations(post.pf, post.layout)
     R_th, R_sh = R0_th @ cayley_numpy(theta[:, 0:3]), R0_sh @ cayley_numpy(theta[:, 6:9])
     lam = theta[:, 9:10]
     p_th = shape.local_points("thigh", [lam[:, 0]])

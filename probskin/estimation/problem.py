@@ -161,6 +161,14 @@ def frame_parameters(
     )
 
 
+def reference_rotations(pf: np.ndarray, layout: Layout) -> tuple[np.ndarray, np.ndarray]:
+    """The chart reference rotations stored in per-frame parameters (inverse of
+    :func:`frame_parameters` for that part): ``pf`` (n_frames, n_frame_param) -> two (n_frames, 3, 3)."""
+    k = 4 * layout.n_markers + 2
+    as_matrix = lambda cols: pf[:, cols].reshape(-1, 3, 3).transpose(0, 2, 1)  # noqa: E731
+    return as_matrix(slice(k, k + 9)), as_matrix(slice(k + 9, k + 18))
+
+
 def _split_shape(layout: Layout, ps):
     nb, nl = N_BASIS[layout.kind], layout.n_lambda
     sizes = [nb * 3 * layout.n_thigh, nb * 3 * layout.n_shank, nb * 3, nb * 3, 3 * nl, nl, nl, 1, 1]

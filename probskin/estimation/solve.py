@@ -28,7 +28,7 @@ from functools import lru_cache
 import casadi as ca
 import numpy as np
 
-from probskin.estimation.problem import N_POSE, Layout, cayley_numpy, frame_model
+from probskin.estimation.problem import N_POSE, Layout, cayley_numpy, frame_model, reference_rotations
 
 MAX_ITERATIONS = 100
 STEP_TOL = 1e-9  # rad or m
@@ -280,17 +280,15 @@ def _finish(layout, x, pf, ps, cost, status, iterations) -> FrameSolution:
     lam = np.full((n, layout.n_lambda), np.nan)
     sq = np.full((n, n_m), np.nan)
     if ok.any():
-        F = frame_model(layout)[1]
-        out = F.call({"x": x[ok].T, "pf": pf[ok].T, "ps": ps})
-        R0_th = pf[ok, 4 * n_m + 2 : 4 * n_m + 11].reshape(-1, 3, 3).transpose(0, 2, 1)
-        R0_sh = pf[ok, 4 * n_m + 11 : 4 * n_m + 20].reshape(-1, 3, 3).transpose(0, 2, 1)
+        full = frame_model(layout)[1]
+        out = dict(zip(full.name_out(), (o[:, 0, :] for o in evaluate_frames(full, x[ok], pf[ok], ps))))
+        R0_th, R0_sh = reference_rotations(pf[ok], layout)
         R_th[ok] = R0_th @ cayley_numpy(x[ok, 0:3])
         R_sh[ok] = R0_sh @ cayley_numpy(x[ok, 6:9])
-        t_sh[ok] = np.array(out["t_shank"]).T
-        angles[ok] = np.array(out["angles"]).T
-        if layout.n_lambda:
-            lam[ok] = np.array(out["lam"]).T
-        sq[ok] = np.array(out["sq"]).T
+        t_sh[ok] = out["t_shank"]
+        angles[ok] = out["angles"]
+        lam[ok] = out["lam"]
+        sq[ok] = out["sq"]
     t_th = np.where(ok[:, None], x[:, 3:6], np.nan)
     return FrameSolution(
         x=x, R_thigh=R_th, R_shank=R_sh, t_thigh=t_th, t_shank=t_sh, angles=angles, lam=lam, sq=sq,

@@ -23,6 +23,7 @@ from typing import Mapping
 import numpy as np
 
 from probskin import conventions as cv
+from probskin.estimation.problem import Layout, reference_rotations
 from probskin.frozen import FrozenDict
 
 #: A frame's bands are reported only if every knee angle passes these.
@@ -203,9 +204,8 @@ def assemble(trial, map_result, shape, sigma, settings, ci, blocks, parts, obser
             post["lambda"] = cat("lam")
             dims["lambda"] = ["frame", "lambda_dim"]
         dims.update({"markers": ["frame", "marker"], "lp": ["frame"]})
-        R_map = lambda rows: np.concatenate(  # noqa: E731
-            [p["pf"][:, rows].reshape(-1, 3, 3).transpose(0, 2, 1) for p in parts])
-        n_m = len(labels)
+        layout = Layout(shape.kind, len(shape.labels["thigh"]), len(shape.labels["shank"]))
+        R_map = [np.concatenate(r) for r in zip(*(reference_rotations(p["pf"], layout) for p in parts))]
         obs = observed[idx]
         dt = az.from_dict(
             {
@@ -213,8 +213,8 @@ def assemble(trial, map_result, shape, sigma, settings, ci, blocks, parts, obser
                 "log_likelihood": {"markers": cat("loglik")},
                 "sample_stats": {"lp": cat("lp")},
                 "constant_data": {
-                    "R_map_thigh": R_map(slice(4 * n_m + 2, 4 * n_m + 11)),
-                    "R_map_shank": R_map(slice(4 * n_m + 11, 4 * n_m + 20)),
+                    "R_map_thigh": R_map[0],
+                    "R_map_shank": R_map[1],
                     "map_angles": np.rad2deg(map_angles[idx]),
                     "time": trial.time_s[idx],
                     "sigma": sigma,
@@ -256,6 +256,7 @@ def assemble(trial, map_result, shape, sigma, settings, ci, blocks, parts, obser
                  for f, s in zip(trial.frame_numbers[~map_result.ok], map_result.status[~map_result.ok])]
     diagnostics["failed_frames"] = diagnostics.get("failed_frames", []) + unsampled
     diagnostics["n_failed"] = len(diagnostics["failed_frames"])
+    diagnostics["notes"] = list(getattr(map_result, "notes", ()))
     return PosteriorResult(
         datatree=dt, frame_numbers=trial.frame_numbers, time_s=trial.time_s, map_angles=map_angles, ci=ci,
         frame_ok=frame_ok, diagnostics=diagnostics,
