@@ -33,11 +33,11 @@ import difflib
 import os
 import warnings
 from dataclasses import dataclass
-from types import MappingProxyType
 from typing import Iterable, Mapping
 
 import numpy as np
 
+from probskin.frozen import FrozenDict
 from probskin import conventions as cv
 from probskin.io.markers import MarkerTrial, read_markers
 from probskin.io.model import KneeModel, VirtualPoint
@@ -46,6 +46,17 @@ from probskin.kinematics.virtual import hip_joint_centre, midpoint
 
 #: A calibrated flexion below this (rad) means the side or the lateral/medial labels are swapped.
 MIN_PLAUSIBLE_FLEXION = np.deg2rad(-20.0)
+#: A calibrated adduction or internal rotation beyond these (rad) means the lateral and medial
+#: labels of one segment are swapped, which turns its frame half a turn about its long axis.
+MAX_PLAUSIBLE_ADDUCTION = np.deg2rad(45.0)
+MAX_PLAUSIBLE_ROTATION = np.deg2rad(90.0)
+#: Plausible segment lengths (m), children to tall adults: thigh from the hip centre or greater
+#: trochanter to the knee centre, shank from the knee to the ankle centre. Outside them the
+#: marker units are probably wrong (metres written as millimetres make a thigh 0.4 mm long).
+THIGH_LENGTH_M = (0.2, 0.7)
+SHANK_LENGTH_M = (0.2, 0.7)
+#: Plausible distance between the femoral epicondyles (m).
+EPICONDYLAR_WIDTH_M = (0.04, 0.15)
 #: Above this 95th-percentile cluster-marker speed (mm/s) a posture is not quasi-static. Quiet
 #: standing moves thigh and shank markers by a few mm/s (4 mm/s in the gait2354 standing
 #: static), and marker noise adds an apparent speed of about 7 mm/s at 0.3 mm and 20 mm/s at
@@ -188,6 +199,36 @@ def read_trial(path: str | os.PathLike, model: KneeModel) -> MarkerTrial:
     return with_virtual_points(read_markers(path), model)
 
 
+def _check_dimensions(lm: Mapping[str, np.ndarray], proximal: str, where: str) -> None:
+    """Refuse segment lengths and an epicondylar width no human knee has (wrong units or labels).
+
+    Coincident landmarks (closer than :data:`conventions.MIN_LANDMARK_DISTANCE_M`) are left to
+    the frame recipes, whose message says so.
+    """
+    kjc = 0.5 * (lm["lateral_epicondyle"] + lm["medial_epicondyle"])
+    ajc = 0.5 * (lm["lateral_malleolus"] + lm["medial_malleolus"])
+    lengths = (
+        (f"thigh length ({proximal.replace('_', ' ')} to knee centre)", lm[proximal] - kjc, THIGH_LENGTH_M),
+        ("shank length (knee centre to ankle centre)", kjc - ajc, SHANK_LENGTH_M),
+    )
+    for what, vector, (lo, hi) in lengths:
+        length = float(np.linalg.norm(vector))
+        if not lo <= length <= hi:
+            guess = "metres written as millimetres?" if length < lo else "millimetres written as metres?"
+            raise ValueError(
+                f"Expected a {what} of {lo:g}-{hi:g} m in {where}, got {length:.3g} m; the marker units "
+                f"are probably wrong ({guess}), so check the file's units and the model's landmark labels."
+            )
+    width = float(np.linalg.norm(lm["lateral_epicondyle"] - lm["medial_epicondyle"]))
+    lo, hi = EPICONDYLAR_WIDTH_M
+    if width >= cv.MIN_LANDMARK_DISTANCE_M and not lo <= width <= hi:
+        raise ValueError(
+            f"Expected an epicondylar width of {lo * cv.MM_PER_M:.0f}-{hi * cv.MM_PER_M:.0f} mm in {where}, "
+            f"got {width * cv.MM_PER_M:.0f} mm; check that the model's epicondyle labels name the epicondyle "
+            "markers and that the file's units are right."
+        )
+
+
 def _readonly(a: np.ndarray) -> np.ndarray:
     a = np.array(a, dtype=float)
     a.flags.writeable = False
@@ -266,8 +307,9 @@ class Calibration:
         ------
         ValueError
             If a landmark or cluster label is absent (or an input of the virtual point that
-            stands for it), a needed marker has only gaps, the landmarks are degenerate, or the
-            posture's angles are implausible for the side.
+            stands for it), a needed marker has only gaps, the landmarks are degenerate or give
+            segment lengths no knee has (wrong units), or the posture's angles are implausible
+            (the side or lateral/medial labels swapped).
 
         Warns
         -----
@@ -298,6 +340,7 @@ class Calibration:
         }
         at = {label: mean[j] for j, label in enumerate(needed)}
         lm = {key: at[label] for key, label in landmark_labels.items()}
+        _check_dimensions(lm, model.proximal_landmark, where)
         try:
             R_th, kjc = cv.thigh_frame(
                 lm[model.proximal_landmark], lm["lateral_epicondyle"], lm["medial_epicondyle"], model.side
@@ -319,6 +362,13 @@ class Calibration:
                 f"got {np.rad2deg(angles[0]):.0f} deg; the model's side ({model.side}) or the "
                 "lateral/medial landmark labels are probably swapped."
             )
+        for i, limit in ((1, MAX_PLAUSIBLE_ADDUCTION), (2, MAX_PLAUSIBLE_ROTATION)):
+            if abs(angles[i]) > limit:
+                raise ValueError(
+                    f"Expected a knee {cv.ANGLE_NAMES[i].replace('_', ' ')} within ±{np.rad2deg(limit):.0f} deg "
+                    f"in {where}, got {np.rad2deg(angles[i]):.0f} deg; the lateral and medial labels of the "
+                    "epicondyles or of the malleoli are probably swapped in the model file."
+                )
         cluster = [needed.index(lab) for lab in (*labels["thigh"], *labels["shank"])]
         cdev = dev[:, cluster][visible[:, cluster]]
         speed = quasi_static_speed_mm_s(trial, (*labels["thigh"], *labels["shank"]))
@@ -338,10 +388,10 @@ class Calibration:
             R_lab_thigh=_readonly(R_th),
             R_lab_shank=_readonly(R_sh),
             kjc_lab=_readonly(kjc),
-            labels=MappingProxyType(labels),
-            local=MappingProxyType(local),
-            knee_centre=MappingProxyType(centre),
-            scatter_mm=MappingProxyType(scatter),
+            labels=FrozenDict(labels),
+            local=FrozenDict(local),
+            knee_centre=FrozenDict(centre),
+            scatter_mm=FrozenDict(scatter),
             residual_mm=float(np.sqrt(np.mean(cdev**2)) * cv.MM_PER_M),
             n_frames=trial.n_frames,
             source=trial.source,
@@ -352,6 +402,11 @@ class Calibration:
     def from_model(cls, model: KneeModel, name: str) -> "Calibration":
         """Read the posture ``name`` of ``model`` (its file, windowed if asked) and calibrate it."""
         src = model.calibration(name)
+        if not src.file.exists():
+            raise ValueError(
+                f"Expected the static trial of calibrations.{name} in {model.path or 'the model file'} at "
+                f"{src.file}, got no such file; correct the file name (relative to the model file)."
+            )
         trial = read_markers(src.file)
         if src.frames is not None:
             try:
@@ -372,6 +427,14 @@ def calibrate(model: KneeModel, names=None) -> dict[str, Calibration]:
     Returns
     -------
     dict of str to Calibration
+
+    Raises
+    ------
+    ValueError
+        If a name is given twice, or as :meth:`Calibration.from_model`.
     """
     names = model.calibration_names if names is None else tuple(names)
+    twice = next((name for k, name in enumerate(names) if name in names[:k]), None)
+    if twice is not None:
+        raise ValueError(f"Expected distinct posture names, got {twice!r} twice; name each posture once.")
     return {name: Calibration.from_model(model, name) for name in names}

@@ -205,7 +205,10 @@ class ShapeModel:
             return cls.linear(*calibrations, delta=delta)
         if len(calibrations) == 4:
             return cls.bilinear(calibrations)
-        raise ValueError(f"Expected one, two or four calibrations, got {len(calibrations)}.")
+        raise ValueError(
+            f"Expected one, two or four calibrations, got {len(calibrations)}; "
+            "name one posture, two (A,B) or four (A,B,C,D) with --calibrations."
+        )
 
     # ---------------------------------------------------------------- evaluation
     @property

@@ -28,6 +28,7 @@ import numpy as np
 
 from probskin.calibration import calibrate, read_trial
 from probskin.estimation import estimate
+from probskin.io.atomic import atomic_path
 from probskin.io.model import load_model
 from probskin.io.mot import read_mot
 
@@ -128,7 +129,8 @@ def plot(path: Path, comparison: Comparison) -> None:
     ax.set_ylabel("knee flexion (deg)")
     ax.set_title("Gait2354 subject01, walk 1, right knee")
     ax.legend(fontsize=8)
-    fig.savefig(path, dpi=120)
+    with atomic_path(path) as tmp:  # no half-written figure if saving fails
+        fig.savefig(tmp, format=Path(path).suffix.lstrip(".") or "png", dpi=120)
     plt.close(fig)
 
 

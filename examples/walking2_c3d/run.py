@@ -28,6 +28,7 @@ import numpy as np
 from probskin import conventions as cv
 from probskin.calibration import Calibration, calibrate, read_trial
 from probskin.estimation import estimate
+from probskin.io.atomic import atomic_path
 from probskin.io.markers import MarkerTrial
 from probskin.io.model import KneeModel, load_model
 from probskin.kinematics import knee_angles
@@ -139,7 +140,8 @@ def plot(path: Path, report: GapReport) -> None:
     bottom.set_xlabel("frame (250 Hz); red: calibration window")
     bottom.set_ylabel("knee flexion (deg)")
     bottom.legend(fontsize=8)
-    fig.savefig(path, dpi=120)
+    with atomic_path(path) as tmp:  # no half-written figure if saving fails
+        fig.savefig(tmp, format=Path(path).suffix.lstrip(".") or "png", dpi=120)
     plt.close(fig)
 
 

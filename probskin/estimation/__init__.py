@@ -27,12 +27,13 @@ from typing import Sequence
 import numpy as np
 
 from probskin import conventions as cv
-from probskin.calibration import Calibration
+from probskin.calibration import MIN_PLAUSIBLE_FLEXION, Calibration
 from probskin.estimation.problem import Layout, frame_parameters, shape_parameters
 from probskin.estimation.result import EstimateResult
 from probskin.estimation.solve import CONVERGED, TOO_FEW, solve_frames
 from probskin.io.markers import MarkerTrial
 from probskin.kinematics import fit_rigid, knee_angles, transform_points
+from probskin.kinematics.rigid import MIN_MARKERS
 from probskin.provenance import provenance
 from probskin.shapes import ShapeModel
 
@@ -42,6 +43,12 @@ METHODS = ("local", "lu", "proposed")
 RESIDUAL_FLOOR_M2 = 1e-8
 #: Frames solved per batch (memory stays small and the progress bar moves on long trials).
 CHUNK = 2000
+#: Largest factor (either way) between a cluster's inter-marker distances in a trial and in its
+#: calibration; the soft-tissue artefact changes them by 10-20 %, other units by 10× or more.
+MAX_CLUSTER_SCALE = 2.0
+#: Coordinates beyond this magnitude (m) are not positions (an exporter's sentinel, a corrupt
+#: file) and are read as gaps; squares of anything below it stay far from overflow.
+MAX_COORDINATE_M = 1e6
 
 __all__ = ["estimate", "EstimateResult", "METHODS", "initial_poses"]
 
@@ -77,6 +84,60 @@ def initial_poses(observed: np.ndarray, calibrations: Sequence[Calibration]) -> 
             "n_visible": fits[0].n_visible, "valid": fits[0].valid, "best": best,
         }
     return out
+
+
+def _drop_corrupt(trial: MarkerTrial, labels, observed: np.ndarray) -> tuple[np.ndarray, list[str]]:
+    """Coordinates beyond :data:`MAX_COORDINATE_M` become gaps, with a note per marker."""
+    corrupt = np.any(np.abs(np.nan_to_num(observed)) > MAX_COORDINATE_M, axis=-1)
+    if not corrupt.any():
+        return observed, []
+    names = [*labels["thigh"], *labels["shank"]]
+    notes = [
+        f"marker {names[j]!r} has coordinates beyond {MAX_COORDINATE_M:g} m in {count} frame(s) of "
+        f"{trial.source or 'the trial'}, read as gaps"
+        for j, count in enumerate(corrupt.sum(axis=0)) if count
+    ]
+    return np.where(corrupt[..., None], np.nan, observed), notes
+
+
+def _check_markers(trial: MarkerTrial, labels, observed: np.ndarray) -> list[str]:
+    """Notes on cluster markers that are gaps in every frame; refuse a segment left with too few."""
+    seen = np.isfinite(observed).all(axis=-1).any(axis=0)
+    where = trial.source or "the trial"
+    notes, k = [], 0
+    for seg in cv.SEGMENTS:
+        never = [label for label, s in zip(labels[seg], seen[k : k + len(labels[seg])]) if not s]
+        k += len(labels[seg])
+        left = len(labels[seg]) - len(never)
+        if left < MIN_MARKERS:
+            raise ValueError(
+                f"Expected at least {MIN_MARKERS} {seg} cluster markers with data in {where}, got {left} "
+                f"({', '.join(never)} only gaps in every frame); fill the gaps or choose another trial."
+            )
+        notes += [f"{seg} marker {label!r} has only gaps in {where} and was left out" for label in never]
+    return notes
+
+
+def _check_scale(trial: MarkerTrial, calibration: Calibration, observed: np.ndarray) -> None:
+    """Refuse a trial whose clusters are far smaller or larger than calibrated (wrong units)."""
+    k = 0
+    for seg in cv.SEGMENTS:
+        local = calibration.local[seg]
+        obs = observed[:, k : k + len(local)]
+        k += len(local)
+        i, j = np.triu_indices(len(local), 1)
+        d_cal = np.linalg.norm(local[i] - local[j], axis=-1)
+        keep = d_cal > 0
+        d = np.linalg.norm(obs[:, i[keep]] - obs[:, j[keep]], axis=-1) / d_cal[keep]
+        d = d[np.isfinite(d)]
+        ratio = float(np.median(d)) if d.size else 1.0
+        if not 1.0 / MAX_CLUSTER_SCALE <= ratio <= MAX_CLUSTER_SCALE:
+            guess = "metres written as millimetres?" if ratio < 1 else "millimetres written as metres?"
+            raise ValueError(
+                f"Expected the {seg} cluster in {trial.source or 'the trial'} to have the size calibrated in "
+                f"{calibration.name!r}, got distances {ratio:.3g} times the calibrated ones; the trial's units "
+                f"are probably wrong ({guess}), so check its units."
+            )
 
 
 def _segment_rms_mm(sq: np.ndarray, observed: np.ndarray, n_th: int) -> np.ndarray:
@@ -120,8 +181,12 @@ def estimate(
     Raises
     ------
     ValueError
-        On an unknown method, a wrong number of calibrations, or a cluster label absent from
-        the trial.
+        On an unknown method, a wrong number of calibrations, a cluster label absent from
+        the trial, a segment with fewer than three markers that are ever visible, clusters
+        whose size disagrees with the calibration (wrong units), or a median flexion below
+        ``calibration.MIN_PLAUSIBLE_FLEXION`` (the side or lateral/medial labels swapped).
+        A cluster marker that is a gap in every frame is left out, with a note in
+        ``EstimateResult.notes``.
     """
     if method not in METHODS:
         raise ValueError(f"Expected method to be one of {', '.join(METHODS)}, got {method!r}.")
@@ -140,7 +205,9 @@ def estimate(
         calibrations = calibrations[:1]
     labels = calibrations[0].labels
     n_th = len(labels["thigh"])
-    observed = _observed(trial, labels)
+    observed, notes = _drop_corrupt(trial, labels, _observed(trial, labels))
+    notes += _check_markers(trial, labels, observed)
+    _check_scale(trial, calibrations[0], observed)
     init = initial_poses(observed, calibrations)
     th, sh = init["thigh"], init["shank"]
     valid = th["valid"] & sh["valid"]
@@ -197,6 +264,13 @@ def estimate(
         kjc_sh = np.einsum("fij,fj->fi", R_sh, np.broadcast_to(J("shank", lam_list), (n, 3))) + t_sh
         mismatch = np.linalg.norm(kjc_th - kjc_sh, axis=1) * cv.MM_PER_M
 
+    estimated = np.all(np.isfinite(angles), axis=1)
+    if estimated.any() and np.median(angles[estimated, 0]) < MIN_PLAUSIBLE_FLEXION:
+        raise ValueError(
+            f"Expected a median knee flexion above {np.rad2deg(MIN_PLAUSIBLE_FLEXION):.0f} deg in "
+            f"{trial.source or 'the trial'}, got {np.rad2deg(np.median(angles[estimated, 0])):.0f} deg; the model's "
+            f"side ({shape.side}) or the lateral/medial landmark labels are probably swapped."
+        )
     return EstimateResult(
         method=method,
         shape_kind=shape.kind,
@@ -219,4 +293,5 @@ def estimate(
             {"trial": trial.source, **{f"calibration:{c.name}": c.source for c in calibrations}},
             options={"method": method, "shape": shape.kind, "delta": list(shape.delta), "solver": solver},
         ),
+        notes=tuple(notes),
     )

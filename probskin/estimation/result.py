@@ -45,6 +45,9 @@ class EstimateResult:
         ``converged``, ``converged_after_retry``, ``too_few_markers`` or ``failed: <reason>``.
     provenance : Mapping[str, object]
         Versions, inputs and their hashes, options.
+    notes : tuple of str
+        What the user should know about the input, e.g. a cluster marker left out because it
+        is a gap in every frame.
     """
 
     method: str
@@ -65,6 +68,7 @@ class EstimateResult:
     n_visible: np.ndarray
     status: np.ndarray
     provenance: Mapping[str, object] = field(default_factory=dict)
+    notes: tuple[str, ...] = ()
 
     def __post_init__(self):
         for name in (
@@ -75,6 +79,7 @@ class EstimateResult:
             arr.flags.writeable = False
             object.__setattr__(self, name, arr)
         object.__setattr__(self, "provenance", FrozenDict(dict(self.provenance)))
+        object.__setattr__(self, "notes", tuple(self.notes))
 
     @property
     def n_frames(self) -> int:
@@ -137,6 +142,7 @@ class EstimateResult:
                 for i, seg in enumerate(cv.SEGMENTS)
             },
             "max_knee_mismatch_mm": float(np.max(self.knee_mismatch_mm[ok])) if ok.any() else None,
+            "notes": list(self.notes),
         }
 
     def save(self, folder, formats=("csv",)) -> dict[str, str]:

@@ -11,11 +11,15 @@ DataTree groups (ArviZ 1.x; sample dims ``chain`` = emcee walker, ``draw`` = kep
 - ``observed_data``: ``markers`` (frame, marker, axis), m, NaN at gaps;
 - ``constant_data``: the chart references, MAP angles, σ_k, time.
 
+The root's ``probskin_provenance`` attribute holds the provenance record (versions, input
+hashes, seed, options) as JSON, as ``diagnostics.json`` does.
+
 Frames the deterministic fit could not estimate (too few markers) are not in the tree.
 """
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Mapping
@@ -257,13 +261,25 @@ def assemble(trial, map_result, shape, sigma, settings, ci, blocks, parts, obser
     diagnostics["failed_frames"] = diagnostics.get("failed_frames", []) + unsampled
     diagnostics["n_failed"] = len(diagnostics["failed_frames"])
     diagnostics["notes"] = list(getattr(map_result, "notes", ()))
+    record = _merged_provenance(map_result.provenance, provenance(
+        seed=settings.seed,
+        options={"tau": settings.tau, "likelihood": settings.likelihood, "nu": settings.nu, "ci": ci}))
+    if dt is not None:  # posterior.nc carries the same record as diagnostics.json
+        dt.attrs["probskin_provenance"] = json.dumps(record, default=str)
     return PosteriorResult(
         datatree=dt, frame_numbers=trial.frame_numbers, time_s=trial.time_s, map_angles=map_angles, ci=ci,
-        frame_ok=frame_ok, diagnostics=diagnostics,
-        provenance={**dict(map_result.provenance), **provenance(seed=settings.seed,
-                    options={"tau": settings.tau, "likelihood": settings.likelihood, "nu": settings.nu, "ci": ci})},
-        **result_kw,
+        frame_ok=frame_ok, diagnostics=diagnostics, provenance=record, **result_kw,
     )
+
+
+def _merged_provenance(estimate_provenance, sampling_provenance) -> dict:
+    """The MAP's provenance (inputs and their hashes, estimator options) with the sampler's seed
+    and options added: the sampler's own record has no inputs and must not replace them."""
+    merged = dict(estimate_provenance)
+    merged["versions"] = sampling_provenance["versions"]
+    merged["seed"] = sampling_provenance["seed"]
+    merged["options"] = {**dict(merged.get("options", {})), **sampling_provenance["options"]}
+    return merged
 
 
 def load_posterior(path):

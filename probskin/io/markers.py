@@ -112,9 +112,10 @@ class MarkerTrial:
             return self._index[label]
         except KeyError:
             close = difflib.get_close_matches(label, self.labels, n=3, cutoff=0.5)
-            hint = f" Closest labels: {', '.join(close)}." if close else ""
+            hint = f" (Closest labels: {', '.join(close)})" if close else ""
             raise ValueError(
-                f"Expected marker {label!r} in {self.source or 'the trial'}, but it has no such label.{hint}"
+                f"Expected marker {label!r} in {self.source or 'the trial'}, but it has no such label{hint}; "
+                "correct the label in the model file or in the trial."
             ) from None
 
     def marker(self, label: str) -> np.ndarray:
@@ -169,7 +170,7 @@ class MarkerTrial:
         if not (lo <= first <= last <= hi):
             raise ValueError(
                 f"Expected a frame window within {lo}..{hi} of {self.source or 'the trial'}, "
-                f"got [{first}, {last}]."
+                f"got [{first}, {last}]; choose frames inside the trial."
             )
         sl = slice(first - lo, last - lo + 1)
         return MarkerTrial(
@@ -184,14 +185,18 @@ def read_markers(path: str | os.PathLike) -> MarkerTrial:
     Raises
     ------
     ValueError
-        If the file is missing or of an unknown type.
+        If the file is missing, a folder, or of an unknown type.
     """
     path = Path(path)
+    if path.is_dir():
+        raise ValueError(f"Expected a marker file at {path}, got a folder; give the trial's .trc or .c3d file.")
     if not path.is_file():
-        raise ValueError(f"Expected a marker file at {path}, but there is no such file.")
+        raise ValueError(f"Expected a marker file at {path}, got no such file; check the path.")
     suffix = path.suffix.lower()
     if suffix == ".trc":
         return MarkerTrial.from_trc(path)
     if suffix == ".c3d":
         return MarkerTrial.from_c3d(path)
-    raise ValueError(f"Expected a .trc or .c3d marker file, got {path.name}.")
+    raise ValueError(
+        f"Expected a .trc or .c3d marker file, got {path}; export the trial as TRC or C3D."
+    )

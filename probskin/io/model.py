@@ -39,9 +39,9 @@ import re
 import tomllib
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from types import MappingProxyType
 from typing import Any, Mapping
 
+from probskin.frozen import FrozenDict
 from probskin.conventions import (
     DISTAL_THIGH_LANDMARKS,
     PROXIMAL_THIGH_LANDMARKS,
@@ -152,11 +152,11 @@ class KneeModel:
     path: Path | None = field(default=None, compare=False)
 
     def __post_init__(self):
-        object.__setattr__(self, "landmarks", MappingProxyType(dict(self.landmarks)))
+        object.__setattr__(self, "landmarks", FrozenDict(dict(self.landmarks)))
         segments = {name: tuple(labels) for name, labels in self.segments.items()}
-        object.__setattr__(self, "segments", MappingProxyType(segments))
-        object.__setattr__(self, "calibrations", MappingProxyType(dict(self.calibrations)))
-        object.__setattr__(self, "virtual", MappingProxyType(dict(self.virtual)))
+        object.__setattr__(self, "segments", FrozenDict(segments))
+        object.__setattr__(self, "calibrations", FrozenDict(dict(self.calibrations)))
+        object.__setattr__(self, "virtual", FrozenDict(dict(self.virtual)))
 
     @property
     def proximal_landmark(self) -> str:
@@ -478,12 +478,18 @@ def load_model(path: str | os.PathLike) -> KneeModel:
         (see :func:`parse_model`).
     """
     path = Path(path)
+    if path.is_dir():
+        raise ValueError(f"Expected a model file at {path}, got a folder; give the model's .toml file.")
     if not path.is_file():
         raise ValueError(f"Expected a model file at {path}, got no such file; check the path.")
     try:
         text = path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as exc:
-        raise ValueError(f"Expected a readable UTF-8 model file at {path}, got an error ({exc}).") from None
+        reason = exc.strerror if isinstance(exc, OSError) else exc
+        raise ValueError(
+            f"Expected a readable UTF-8 model file at {path}, got an error ({reason}); "
+            "check the file's permissions and save it as UTF-8."
+        ) from None
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:

@@ -21,10 +21,11 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
-from types import MappingProxyType
 from typing import Mapping, NamedTuple
 
 import numpy as np
+
+from probskin.frozen import FrozenDict
 
 _END = "endheader"
 
@@ -125,4 +126,4 @@ def read_mot(path: str | os.PathLike) -> MotTable:
         raise ValueError(f"Expected increasing time stamps in {path}, got a time that does not increase.")
     columns = {name: _readonly(data[:, k]) for k, name in enumerate(names[1:], start=1)}
     in_degrees = header.get("inDegrees", "yes").lower() != "no"
-    return MotTable(tuple(names[1:]), _readonly(data[:, 0]), MappingProxyType(columns), in_degrees)
+    return MotTable(tuple(names[1:]), _readonly(data[:, 0]), FrozenDict(columns), in_degrees)

@@ -34,9 +34,16 @@ _AXES = "XYZ"
 
 
 def _read_lines(path: Path) -> list[str]:
+    if path.is_dir():
+        raise ValueError(f"Expected a TRC file at {path}, got a folder; give the trial's file.")
     if not path.is_file():
         raise ValueError(f"Expected a TRC file at {path}, got no such file; check the path.")
-    data = path.read_bytes()
+    try:
+        data = path.read_bytes()
+    except OSError as err:
+        raise ValueError(
+            f"Expected a readable TRC file at {path}, got an error ({err.strerror}); check the file's permissions."
+        ) from None
     try:
         text = data.decode("utf-8-sig")
     except UnicodeDecodeError:
@@ -50,15 +57,15 @@ def _read_lines(path: Path) -> list[str]:
 
 
 def _header(path: Path, lines: list[str]) -> dict[str, str]:
+    if not lines[0].startswith("PathFileType"):
+        raise ValueError(
+            f"Expected line 1 of {path} to start with 'PathFileType', got {lines[0][:40]!r}; "
+            "the file is not a TRC file, export the trial as TRC or C3D."
+        )
     if len(lines) < _N_HEADER_LINES:
         raise ValueError(
             f"Expected {_N_HEADER_LINES} header lines in {path}, got {len(lines)}; "
             "the file is not a complete TRC file, re-export it."
-        )
-    if not lines[0].startswith("PathFileType"):
-        raise ValueError(
-            f"Expected line 1 of {path} to start with 'PathFileType', got {lines[0][:40]!r}; "
-            "the file is not a TRC file."
         )
     keys = [k.strip() for k in lines[1].split("\t")]
     values = [v.strip() for v in lines[2].split("\t")]

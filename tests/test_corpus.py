@@ -1,0 +1,521 @@
+"""A corpus of bad inputs, each run through the command line: exit code 2 and one plain sentence.
+
+Every case starts from a valid simulated subject (copied into the test's own folder), breaks
+one thing, and runs ``probskin`` in-process; a few also run in a real subprocess, to prove
+that no traceback reaches the user. Each message must be one line and one sentence, and name
+the file, the line or field, and what to do (the case lists the words that say so).
+"""
+
+import json
+import os
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from probskin.cli import main
+from probskin.io.markers import MarkerTrial
+from probskin.io.trc import read_trc, write_trc
+from probskin.simulate import SimOptions, simulate_study
+
+CASES = {}
+
+
+def case(func):
+    """Register ``func(subject) -> (argv, expected substrings)`` under its name."""
+    CASES[func.__name__] = func
+    return func
+
+
+@pytest.fixture(scope="module")
+def base(tmp_path_factory):
+    return simulate_study(tmp_path_factory.mktemp("corpus"), 1, 7, SimOptions())[0]
+
+
+@pytest.fixture
+def subject(base, tmp_path):
+    folder = tmp_path / "subject"
+    shutil.copytree(base, folder)
+    return folder
+
+
+# --------------------------------------------------------------------------- helpers
+def _estimate(s: Path, trial="flexion_2s.trc", *extra, method="lu"):
+    return ["estimate", str(s / "model.toml"), str(s / trial), "--method", method, *extra, "--out", str(s / "out")]
+
+
+def _proposed(s: Path, trial, calibrations, *extra):
+    return _estimate(s, trial, "--calibrations", calibrations, *extra, method="proposed")
+
+
+def _edit_model(s: Path, old: str, new: str):
+    path = s / "model.toml"
+    text = path.read_text()
+    assert old in text, old
+    path.write_text(text.replace(old, new, 1))
+
+
+def _edit_lines(s: Path, name: str, edit, out: str | None = None) -> str:
+    """Write ``out`` (default ``name``) from the lines of ``name`` with ``edit(lines)`` applied."""
+    lines = (s / name).read_text().split("\n")
+    edit(lines)
+    (s / (out or name)).write_text("\n".join(lines))
+    return out or name
+
+
+def _set_field(lines, lineno, column, value):
+    fields = lines[lineno - 1].split("\t")
+    fields[column - 1] = value
+    lines[lineno - 1] = "\t".join(fields)
+
+
+def _edit_trial(s: Path, name: str, edit, units="mm", scale=1.0):
+    """Rewrite a trial from its arrays: ``edit(labels, positions)`` may change both in place."""
+    trial = read_trc(s / name)
+    labels, positions = list(trial.labels), np.array(trial.positions_m)
+    edit(labels, positions)
+    write_trc(s / name, MarkerTrial.from_arrays(labels, positions * scale, trial.rate_hz), units=units)
+
+
+def _rescale_statics(s: Path, scale: float, units: str):
+    for path in s.glob("static_*.trc"):
+        _edit_trial(s, path.name, lambda labels, positions: None, units=units, scale=scale)
+
+
+# --------------------------------------------------------------------------- marker files
+@case
+def trial_missing(s):
+    return _estimate(s, "nothere.trc"), ["nothere.trc", "no such file", "check the path"]
+
+
+@case
+def trial_unreadable(s):
+    path = s / "locked.trc"
+    shutil.copy(s / "flexion_2s.trc", path)
+    path.chmod(0)
+    if not os.access(path, os.R_OK):
+        return _estimate(s, "locked.trc"), ["locked.trc", "Permission denied", "check the file's permissions"]
+    # root reads any file whatever its mode: give a folder where the file should be instead
+    path.unlink()
+    path.mkdir()
+    return _estimate(s, "locked.trc"), ["locked.trc", "got a folder", "give the trial's"]
+
+
+@case
+def trial_empty(s):
+    (s / "empty.trc").write_text("")
+    return _estimate(s, "empty.trc"), ["empty.trc", "empty file", "re-export"]
+
+
+@case
+def trial_truncated(s):
+    name = _edit_lines(s, "flexion_2s.trc", lambda lines: lines.__delitem__(slice(46, None)), "cut.trc")
+    return _estimate(s, name), ["cut.trc", "Expected 100 data rows", "NumFrames on line 3", "got 40", "truncated"]
+
+
+@case
+def trial_truncated_mid_row(s):
+    def cut(lines):
+        del lines[41:]
+        lines[40] = lines[40][:60]
+
+    name = _edit_lines(s, "flexion_2s.trc", cut, "cut.trc")
+    return _estimate(s, name), ["cut.trc", "at line 41", "tab-separated fields", "fix the row"]
+
+
+@case
+def trial_header_only(s):
+    name = _edit_lines(s, "flexion_2s.trc", lambda lines: lines.__delitem__(slice(3, None)), "head.trc")
+    return _estimate(s, name), ["head.trc", "5 header lines", "got 3", "re-export"]
+
+
+@case
+def trial_non_numeric(s):
+    name = _edit_lines(s, "flexion_2s.trc", lambda lines: _set_field(lines, 11, 6, "12,5"))
+    return _estimate(s, name), ["flexion_2s.trc", "line 11, column 6", "marker 'RTH2' X", "'12,5'",
+                                "leave the field empty for a gap"]
+
+
+@case
+def trial_non_numeric_time(s):
+    name = _edit_lines(s, "flexion_2s.trc", lambda lines: _set_field(lines, 9, 2, "0.06s"))
+    return _estimate(s, name), ["flexion_2s.trc", "Time at line 9, column 2", "'0.06s'", "fix the value"]
+
+
+@case
+def trial_numframes_disagrees(s):
+    name = _edit_lines(s, "flexion_2s.trc", lambda lines: _set_field(lines, 3, 3, "150"))
+    return _estimate(s, name), ["flexion_2s.trc", "Expected 150 data rows", "NumFrames on line 3", "got 100"]
+
+
+@case
+def trial_nummarkers_disagrees(s):
+    name = _edit_lines(s, "flexion_2s.trc", lambda lines: _set_field(lines, 3, 4, "9"))
+    return _estimate(s, name), ["flexion_2s.trc", "9 marker labels on line 4", "got 10",
+                                "correct NumMarkers or the labels"]
+
+
+@case
+def trial_duplicate_labels(s):
+    name = _edit_lines(s, "flexion_2s.trc", lambda lines: _set_field(lines, 4, 6, "RTH1"))
+    return _estimate(s, name), ["flexion_2s.trc", "unique marker labels", "'RTH1' twice", "rename one"]
+
+
+@case
+def trial_unknown_units(s):
+    name = _edit_lines(s, "flexion_2s.trc", lambda lines: _set_field(lines, 3, 5, "inch"))
+    return _estimate(s, name), ["flexion_2s.trc", "Units field on line 3", "'inch'", "convert the file"]
+
+
+@case
+def trial_zero_rate(s):
+    name = _edit_lines(s, "flexion_2s.trc", lambda lines: _set_field(lines, 3, 1, "0"))
+    return _estimate(s, name), ["flexion_2s.trc", "DataRate on line 3", "positive number", "correct the header"]
+
+
+@case
+def trial_frames_not_consecutive(s):
+    name = _edit_lines(s, "flexion_2s.trc", lambda lines: _set_field(lines, 20, 1, "99"))
+    return _estimate(s, name), ["flexion_2s.trc", "frame number 14 at line 20", "consecutive"]
+
+
+@case
+def trial_not_a_trc(s):
+    (s / "notes.trc").write_text("subject 1, knee flexion\nrecorded on Monday\n")
+    return _estimate(s, "notes.trc"), ["notes.trc", "line 1", "'PathFileType'", "not a TRC file"]
+
+
+@case
+def trial_c3d_that_is_not_a_c3d(s):
+    shutil.copy(s / "flexion_2s.trc", s / "flexion_2s.c3d")
+    return _estimate(s, "flexion_2s.c3d"), ["flexion_2s.c3d", "ezc3d cannot read", "check that it is a C3D file"]
+
+
+@case
+def trial_unknown_extension(s):
+    shutil.copy(s / "flexion_2s.trc", s / "flexion_2s.csv")
+    return _estimate(s, "flexion_2s.csv"), ["flexion_2s.csv", ".trc or .c3d", "export the trial as TRC or C3D"]
+
+
+# --------------------------------------------------------------------------- model files
+@case
+def model_missing(s):
+    return ["info", str(s / "nomodel.toml")], ["nomodel.toml", "no such file", "check the path"]
+
+
+@case
+def model_is_a_folder(s):
+    (s / "folder.toml").mkdir()
+    return ["info", str(s / "folder.toml")], ["folder.toml", "got a folder", "give the model's .toml file"]
+
+
+@case
+def model_toml_syntax_error(s):
+    _edit_model(s, 'side = "right"', 'side = "right')
+    return _estimate(s), ["model.toml", "valid TOML", "line 1", "fix the file"]
+
+
+@case
+def model_missing_section(s):
+    path = s / "model.toml"
+    text = path.read_text()
+    start = text.index("[segments]")
+    path.write_text(text[:start] + text[text.index("[calibrations]"):])
+    return _estimate(s), ["model.toml", "Expected segments", "no such key", "add it"]
+
+
+@case
+def model_wrong_type(s):
+    _edit_model(s, 'side = "right"', "side = 1")
+    return _estimate(s), ["model.toml", "Expected side", "got 1 (int)", "say which leg is modelled"]
+
+
+@case
+def model_wrong_type_of_list(s):
+    _edit_model(s, 'thigh = ["RTH1", "RTH2", "RTH3", "RTH4"]', 'thigh = "RTH1"')
+    return _estimate(s), ["model.toml", "segments.thigh", "a list of marker labels", "'RTH1' (str)", "write it as"]
+
+
+@case
+def model_unknown_key(s):
+    _edit_model(s, "lateral_epicondyle =", "lateral_epicondyl =")
+    return _estimate(s), ["model.toml", "landmarks", "unknown key 'lateral_epicondyl'",
+                          "did you mean 'lateral_epicondyle'?"]
+
+
+@case
+def model_cluster_of_two(s):
+    _edit_model(s, 'thigh = ["RTH1", "RTH2", "RTH3", "RTH4"]', 'thigh = ["RTH1", "RTH2"]')
+    return _estimate(s), ["model.toml", "segments.thigh", "3 or more markers", "got 2", "add cluster markers"]
+
+
+@case
+def model_marker_in_two_clusters(s):
+    _edit_model(s, '"RTH4"]', '"RTH4", "RFH"]')
+    return _estimate(s), ["model.toml", "share no marker", "'RFH' in both", "assign each marker to one segment"]
+
+
+@case
+def model_without_proximal_landmark(s):
+    _edit_model(s, 'greater_trochanter = "RGT"\n', "")
+    return _estimate(s), ["model.toml", "landmarks.greater_trochanter", "got neither", "give the hip joint centre"]
+
+
+@case
+def model_landmark_absent_from_static(s):
+    _edit_trial(s, "static_extended.trc", lambda labels, p: labels.__setitem__(labels.index("RLE"), "RLX"))
+    return _estimate(s), ["static_extended.trc", "marker 'RLE'", "no such label", "correct the label"]
+
+
+@case
+def model_static_file_missing(s):
+    _edit_model(s, 'extended = "static_extended.trc"', 'extended = "static_nothere.trc"')
+    return _estimate(s), ["model.toml", "calibrations.extended", "static_nothere.trc", "no such file",
+                          "correct the file name"]
+
+
+@case
+def model_side_disagrees_lateral_epicondyle_medial(s):
+    _edit_model(s, 'lateral_epicondyle = "RLE"', 'lateral_epicondyle = "RME"')
+    _edit_model(s, 'medial_epicondyle = "RME"', 'medial_epicondyle = "RLE"')
+    return _estimate(s), ["static_extended.trc", "calibration 'extended'", "internal rotation within ±90 deg",
+                          "lateral and medial labels", "swapped"]
+
+
+@case
+def model_side_disagrees_in_a_flexed_posture(s):
+    _edit_model(s, 'side = "right"', 'side = "left"')
+    return ["info", str(s / "model.toml")], ["static_flexed.trc", "knee flexion above -20 deg",
+                                             "side (left)", "swapped"]
+
+
+@case
+def model_side_disagrees_in_the_motion(s):
+    _edit_model(s, 'side = "right"', 'side = "left"')  # the extended posture alone cannot tell
+    return _estimate(s), ["flexion_2s.trc", "median knee flexion above -20 deg", "side (left)", "swapped"]
+
+
+# --------------------------------------------------------------------------- calibration
+@case
+def calibration_window_outside_trial(s):
+    _edit_model(s, 'flexed = "static_flexed.trc"', 'flexed = { file = "static_flexed.trc", frames = [10, 500] }')
+    return _proposed(s, "flexion_2s.trc", "extended,flexed"), [
+        "calibrations.flexed.frames", "static_flexed.trc", "within 1..50", "[10, 500]", "choose frames inside"]
+
+
+@case
+def calibration_postures_too_close_in_delta(s):
+    return _proposed(s, "rotation_2s.trc", "internal,external", "--delta", "flexion"), [
+        "'internal' and 'external'", "at least 5 deg of flexion", "calibrate two postures at the extremes"]
+
+
+@case
+def calibration_four_postures_do_not_span(s):
+    return _proposed(s, "combined_6s.trc", "extended,extended_internal,extended_external,flexed"), [
+        "spanning flexion × internal rotation", "condition number", "choose four corner postures"]
+
+
+@case
+def calibration_three_postures(s):
+    return _proposed(s, "combined_6s.trc", "extended,flexed,internal"), [
+        "two or four calibrations", "got 3", "--calibrations A,B or A,B,C,D"]
+
+
+@case
+def calibration_same_posture_twice(s):
+    return _proposed(s, "flexion_2s.trc", "extended,extended"), ["distinct posture names", "'extended' twice",
+                                                                 "name each posture once"]
+
+
+@case
+def calibration_coincident_landmarks(s):
+    _edit_model(s, 'medial_epicondyle = "RME"', 'medial_epicondyle = "RLE"')
+    return _estimate(s), ["static_extended.trc", "distinct landmarks", "medio-lateral axis",
+                          "check the landmark labels"]
+
+
+@case
+def calibration_collinear_landmarks(s):
+    def on_the_epicondyle_line(labels, p):
+        gt, le, me = (labels.index(k) for k in ("RGT", "RLE", "RME"))
+        p[:, gt] = p[:, le] + 5.0 * (p[:, le] - p[:, me])
+
+    _edit_trial(s, "static_extended.trc", on_the_epicondyle_line)
+    return _estimate(s), ["static_extended.trc", "span a plane", "collinear", "check the landmark labels"]
+
+
+@case
+def calibration_static_all_gaps(s):
+    _edit_trial(s, "static_extended.trc", lambda labels, p: p.fill(np.nan))
+    return _estimate(s), ["static_extended.trc", "calibration 'extended'", "only gaps", "fill the gap"]
+
+
+@case
+def calibration_metres_labelled_millimetres(s):
+    _rescale_statics(s, 1e-3, "mm")
+    return _estimate(s), ["static_extended.trc", "thigh length", "0.2-0.7 m", "units are probably wrong",
+                          "metres written as millimetres", "check the file's units"]
+
+
+@case
+def calibration_millimetres_labelled_metres(s):
+    _rescale_statics(s, 1e3, "m")
+    return _estimate(s), ["static_extended.trc", "thigh length", "millimetres written as metres"]
+
+
+@case
+def calibration_unknown_posture(s):
+    return _proposed(s, "flexion_2s.trc", "extended,flexd"), ["model.toml", "got 'flexd'", "did you mean 'flexed'?"]
+
+
+# --------------------------------------------------------------------------- estimation
+@case
+def motion_cluster_label_missing(s):
+    _edit_trial(s, "flexion_2s.trc", lambda labels, p: labels.__setitem__(labels.index("RTH2"), "XTH2"))
+    return _estimate(s), ["flexion_2s.trc", "marker 'RTH2'", "no such label", "XTH2",
+                          "correct the label in the model file or in the trial"]
+
+
+@case
+def motion_segment_left_with_two_markers(s):
+    def gaps(labels, p):
+        p[:, [labels.index("RTH2"), labels.index("RTH3")]] = np.nan
+
+    _edit_trial(s, "flexion_2s.trc", gaps)
+    return _estimate(s), ["flexion_2s.trc", "at least 3 thigh cluster markers", "got 2", "RTH2, RTH3",
+                          "fill the gaps"]
+
+
+@case
+def motion_metres_labelled_millimetres(s):
+    _edit_trial(s, "flexion_2s.trc", lambda labels, p: None, scale=1e-3)
+    return _proposed(s, "flexion_2s.trc", "extended,flexed"), [
+        "flexion_2s.trc", "thigh cluster", "size calibrated", "units are probably wrong", "check its units"]
+
+
+# --------------------------------------------------------------------------- command line
+@case
+def cli_proposed_without_calibrations(s):
+    return _estimate(s, method="proposed"), ["--calibrations with two or four postures", "got none", "extended"]
+
+
+@case
+def cli_empty_calibrations(s):
+    return _estimate(s, "flexion_2s.trc", "--calibrations", ","), ["--calibrations", "got ','"]
+
+
+@case
+def cli_ci_zero(s):
+    return ["sample", str(s / "model.toml"), str(s / "flexion_2s.trc"), "--ci", "0", "--out", str(s / "o")], [
+        "--ci strictly between 0 and 1", "got 0.0"]
+
+
+@case
+def cli_ci_above_one(s):
+    return ["sample", str(s / "model.toml"), str(s / "flexion_2s.trc"), "--ci", "1.5", "--out", str(s / "o")], [
+        "--ci strictly between 0 and 1", "got 1.5"]
+
+
+@case
+def cli_jobs_zero(s):
+    return ["sample", str(s / "model.toml"), str(s / "flexion_2s.trc"), "--jobs", "0", "--out", str(s / "o")], [
+        "--jobs of at least 1", "got 0"]
+
+
+@case
+def cli_sample_three_postures(s):
+    argv = ["sample", str(s / "model.toml"), str(s / "flexion_2s.trc"), "--calibrations", "extended,flexed,internal",
+            "--out", str(s / "o")]
+    return argv, ["one, two or four calibrations", "got 3", "--calibrations"]
+
+
+@case
+def cli_output_folder_under_a_file(s):
+    argv = _estimate(s)
+    argv[-1] = str(s / "model.toml" / "out")
+    return argv, ["writable output folder", "model.toml/out", "Not a directory"]
+
+
+@case
+def cli_output_folder_in_proc(s):
+    argv = _estimate(s)
+    argv[-1] = "/proc/probskin-cannot-write-here/out"
+    return argv, ["writable output folder", "/proc/probskin-cannot-write-here/out"]
+
+
+@case
+def cli_unknown_method(s):
+    return _estimate(s, method="kalman"), ["--method", "invalid choice: 'kalman'"]
+
+
+@case
+def cli_missing_out(s):
+    return _estimate(s)[:-2], ["the following arguments are required: --out"]
+
+
+# --------------------------------------------------------------------------- the checks
+_ONE_SENTENCE = re.compile(r"^(Expected|In |probskin)[^\n]*[.?]$")
+_SECOND_SENTENCE = re.compile(r"[.?!] +[A-Z]")
+
+
+def _check_message(err: str, expected):
+    assert "Traceback" not in err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    message = lines[0]
+    assert _ONE_SENTENCE.match(message), message
+    assert not _SECOND_SENTENCE.search(message), f"more than one sentence: {message}"
+    for part in expected:
+        assert part in message, f"{part!r} not in {message!r}"
+
+
+def test_the_corpus_is_large_enough():
+    assert len(CASES) >= 30
+
+
+@pytest.mark.parametrize("name", sorted(CASES))
+def test_bad_input_exits_2_with_one_sentence(name, subject, capsys):
+    argv, expected = CASES[name](subject)
+    capsys.readouterr()
+    assert main(argv) == 2
+    captured = capsys.readouterr()
+    _check_message(captured.err, expected)
+    assert not (subject / "out" / "angles.csv").exists()
+
+
+@pytest.mark.parametrize("name", ["trial_non_numeric", "model_toml_syntax_error", "calibration_unknown_posture"])
+def test_bad_input_in_a_real_process_has_no_traceback(name, subject):
+    argv, expected = CASES[name](subject)
+    proc = subprocess.run([sys.executable, "-m", "probskin.cli", *argv], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2, proc.stderr
+    _check_message(proc.stderr, expected)
+    assert proc.stdout == ""
+
+
+# --------------------------------------------------------------------------- not errors
+def test_cluster_marker_that_is_a_gap_throughout_is_left_out_with_a_note(subject, capsys):
+    """A marker that fell off (label present, every frame a gap) should not sink the trial: the
+    segment still has three or more markers, so it runs without it and says so in result.json.
+    A label missing altogether is an error instead (motion_cluster_label_missing): that is a
+    naming mistake the user wants to hear about, not a data gap."""
+    _edit_trial(subject, "flexion_2s.trc", lambda labels, p: p[:, labels.index("RTH2")].fill(np.nan))
+    assert main(_estimate(subject)) == 0
+    result = json.loads((subject / "out" / "result.json").read_text())["summary"]
+    assert result["n_frames_estimated"] == result["n_frames"] == 100
+    assert result["notes"] == [f"thigh marker 'RTH2' has only gaps in {subject / 'flexion_2s.trc'} and was left out"]
+    assert capsys.readouterr().err == ""
+
+
+def test_permission_denied_is_one_sentence_even_as_root(subject, capsys, monkeypatch):
+    """chmod 000 does not stop root (trial_unreadable then gives a folder): simulate the error."""
+    def denied(self):
+        raise PermissionError(13, "Permission denied", str(self))
+
+    monkeypatch.setattr(Path, "read_bytes", denied)
+    assert main(_estimate(subject)) == 2
+    _check_message(capsys.readouterr().err, ["flexion_2s.trc", "readable TRC file", "Permission denied",
+                                             "check the file's permissions"])
