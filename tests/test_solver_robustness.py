@@ -166,3 +166,21 @@ def test_frames_whose_chains_are_too_short_get_no_bands_and_a_reason(case, tmp_p
     lower = header.index("flexion_lower")
     assert all(row.split(",")[lower] == "" for row in rows[1:])
     assert all("chain shorter" in row.split(",")[header.index("status")] for row in rows[1:])
+
+
+def test_frames_far_from_their_markers_are_flagged_not_reported():
+    rng = np.random.default_rng(3)
+    subject = Subject.random(rng, SimOptions(sta="zero", noise_mm=0.0))
+    cal = Calibration.from_static(subject.static("extended", rng), subject.model(Path("unused")), "extended")
+    motion, truth = subject.motion("flexion_2s", rng)
+    pos = np.array(motion.positions_m)
+    thigh = [motion.index(lab) for lab in cal.labels["thigh"]]
+    pos[5, thigh[0]] += [0.0, 2.0, 0.0]  # one marker 2 m away from its cluster
+    trial = MarkerTrial.from_arrays(motion.labels, pos, motion.rate_hz, source="wild.trc")
+    for method in ("local", "lu"):
+        result = estimate(trial, [cal], method=method)
+        assert np.all(np.isnan(result.angles[5])) and result.status[5].startswith("failed: marker residual")
+        assert result.rms_mm[5].max() > estimation.MAX_FRAME_RMS_MM
+        others = np.arange(trial.n_frames) != 5
+        assert np.rad2deg(np.nanmax(np.abs(result.angles[others] - truth[others]))) < 0.01
+        assert any("worse than" in note for note in result.notes)

@@ -41,6 +41,9 @@ METHODS = ("local", "lu", "proposed")
 #: Floor of the per-marker rigid-fit residual in the weights 1/ε_k (m²): (0.1 mm)², so a
 #: perfect fit cannot divide by zero.
 RESIDUAL_FLOOR_M2 = 1e-8
+#: A frame whose segment marker RMS residual exceeds this (mm) is flagged and gets no angles;
+#: the real recordings peak at about 24 mm, the simulator at about 10 mm.
+MAX_FRAME_RMS_MM = 100.0
 #: Frames solved per batch (memory stays small and the progress bar moves on long trials).
 CHUNK = 2000
 #: Largest factor (either way) between a cluster's inter-marker distances in a trial and in its
@@ -271,6 +274,15 @@ def estimate(
             f"{trial.source or 'the trial'}, got {np.rad2deg(np.median(angles[estimated, 0])):.0f} deg; the model's "
             f"side ({shape.side}) or the lateral/medial landmark labels are probably swapped."
         )
+    rms_mm = _segment_rms_mm(sq, observed, n_th)
+    # a fit this far from its markers is not a knee pose (swapped, corrupt or misplaced markers):
+    # flag it rather than report confident nonsense
+    wild = np.nanmax(np.where(np.isfinite(rms_mm), rms_mm, -np.inf), axis=1) > MAX_FRAME_RMS_MM
+    if wild.any():
+        angles = np.where(wild[:, None], np.nan, angles)
+        status = np.where(wild, f"failed: marker residual above {MAX_FRAME_RMS_MM:.0f} mm", status)
+        notes.append(f"{int(wild.sum())} frames fitted their markers worse than {MAX_FRAME_RMS_MM:.0f} mm RMS and "
+                     "were flagged; check those frames for swapped or corrupt markers")
     return EstimateResult(
         method=method,
         shape_kind=shape.kind,
@@ -285,7 +297,7 @@ def estimate(
         t_shank=t_sh,
         angles=angles,
         lam=lam,
-        rms_mm=_segment_rms_mm(sq, observed, n_th),
+        rms_mm=rms_mm,
         knee_mismatch_mm=mismatch,
         n_visible=n_visible,
         status=status,

@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from probskin.conventions import UNITS_PER_M, units_per_metre
+from probskin.conventions import units_per_metre
 from probskin.io.atomic import atomic_path
 from probskin.io.markers import MarkerTrial
 
