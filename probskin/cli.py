@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -131,7 +132,11 @@ def _cmd_sample(args) -> int:
         raise ValueError(f"Expected --jobs of at least 1, got {args.jobs}.")
     out = _prepare_out(args.out)
     model, cals, trial = _load_inputs(args)
-    settings = SamplerSettings(tau=args.tau, likelihood=args.likelihood, nu=args.nu, seed=args.seed, jobs=args.jobs)
+    settings = SamplerSettings(likelihood=args.likelihood, nu=args.nu, seed=args.seed, jobs=args.jobs)
+    if args.tau is not None:
+        if not args.tau > 0:
+            raise ValueError(f"Expected --tau above 0, got {args.tau}.")
+        settings = replace(settings, tau=args.tau)
     result = sample(trial, cals, settings, ci=args.ci, delta=args.delta, progress=True)
     paths = result.save(out)
     d = result.diagnostics
@@ -151,6 +156,171 @@ def _cmd_simulate(args) -> int:
     folders = simulate_study(Path(args.out), args.subjects, args.seed, options)
     for folder in folders:
         print(folder)
+    return 0
+
+
+# --------------------------------------------------------------------------- compare
+def _headless() -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+
+
+def _save_png(fig, path: Path) -> None:
+    from probskin.io.atomic import atomic_path
+
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png", dpi=100)
+
+
+def _print_comparison(result) -> None:
+    from probskin.report.text import describe_comparison, pareto_warnings
+
+    print(f"  {'candidate':<16} {'elpd':>12} {'se':>8} {'elpd_diff':>11} {'dse':>8} {'p_loo':>8}")
+    for row in result.table:
+        print(f"  {row['candidate']:<16} {row['elpd']:>12.1f} {row['se']:>8.1f} {row['elpd_diff']:>11.1f} "
+              f"{row['dse']:>8.1f} {row['p_loo']:>8.1f}")
+    print(describe_comparison(result.table))
+    for line in pareto_warnings(result.table):
+        print(f"warning: {line}")
+
+
+def _cmd_compare(args) -> int:
+    from probskin.calibration import calibrate, read_trial
+    from probskin.compare import compare, parse_candidate
+    from probskin.inference import SamplerSettings
+    from probskin.io.model import load_model
+    from probskin.report.figures import plot_compare
+
+    candidates = {}
+    for text in args.candidate:
+        name, postures = parse_candidate(text)
+        if name in candidates:
+            raise ValueError(f"Expected distinct candidate names, got {name!r} twice; rename one --candidate.")
+        if name in (".", "..") or Path(name).name != name:
+            raise ValueError(f"Expected a candidate name usable as a folder name, got {name!r}; drop the '/'.")
+        candidates[name] = postures
+    if len(candidates) < 2:
+        raise ValueError(f"Expected at least two --candidate options to compare, got {len(candidates)}.")
+    if args.jobs < 1:
+        raise ValueError(f"Expected --jobs of at least 1, got {args.jobs}.")
+    if args.tau is not None and not args.tau > 0:
+        raise ValueError(f"Expected --tau above 0, got {args.tau}.")
+    tau = {} if args.tau is None else {"tau": args.tau}
+    settings = SamplerSettings(seed=args.seed, jobs=args.jobs, **tau)
+    out = _prepare_out(args.out)
+    model = load_model(args.model)
+    names = list(dict.fromkeys(p for postures in candidates.values() for p in postures))
+    for posture in names:
+        model.calibration(posture)  # unknown posture: did-you-mean error before any work
+    trial = read_trial(args.trial, model)
+    cals = calibrate(model, names)
+    _headless()
+    print(f"sampling {len(candidates)} candidates on {trial.source} ({trial.n_frames} frames)...", flush=True)
+    result = compare(trial, {k: [cals[p] for p in v] for k, v in candidates.items()}, settings, ci=args.ci)
+    paths = result.save(out)
+    _save_png(plot_compare(result, title=f"{Path(args.trial).name}: {', '.join(candidates)}"), out / "compare.png")
+    print(f"PSIS-LOO on {result.n_observations} marker observations of {trial.source} ({len(result.frames)} frames):")
+    _print_comparison(result)
+    print(f"wrote {paths['compare']} and {out / 'compare.png'}")
+    return 0
+
+
+# --------------------------------------------------------------------------- report
+def _cmd_report(args) -> int:
+    from probskin.report.html import write_report
+
+    out = Path(args.out)
+    if out.suffix.lower() not in (".html", ".htm"):
+        raise ValueError(f"Expected --out to name an .html file, got {out}.")
+    _headless()
+    print(f"wrote {write_report(args.folders, out, frame=args.frame)}")
+    return 0
+
+
+# --------------------------------------------------------------------------- demo
+#: The demo's shape models: two postures along flexion, and the four corners (bilinear).
+DEMO_TWO = ("extended", "flexed")
+DEMO_FOUR = ("flexed_internal", "flexed_external", "extended_internal", "extended_external")
+
+
+def _cmd_demo(args) -> int:
+    import time
+
+    from probskin.calibration import calibrate, read_trial
+    from probskin.compare import compare
+    from probskin.estimation import estimate
+    from probskin.inference import SamplerSettings, sample
+    from probskin.io.model import load_model
+    from probskin.report.figures import plot_compare
+    from probskin.report.html import write_report
+    from probskin.simulate import SimOptions, simulate_study
+
+    if args.jobs < 1:
+        raise ValueError(f"Expected --jobs of at least 1, got {args.jobs}.")
+    out = _prepare_out(args.out)
+    _headless()
+    start = time.perf_counter()
+
+    def step(text: str) -> None:
+        print(f"[{time.perf_counter() - start:5.1f} s] {text}", flush=True)
+
+    (subject,) = simulate_study(out / "subject", 1, args.seed, SimOptions())
+    step(f"simulated one subject with the soft-tissue artefact: {subject}")
+    model = load_model(subject / "model.toml")
+    cals = calibrate(model, [*DEMO_TWO, *DEMO_FOUR])
+
+    def trial(name: str):
+        t = read_trial(subject / f"{name}.trc", model)
+        first = int(t.frame_numbers[0])
+        return t if args.frames is None else t.window(first, first + args.frames - 1)
+
+    flexion = trial("flexion_4s")
+    folders = []
+    for folder, method, names in (("local", "local", DEMO_TWO[:1]), ("lu", "lu", DEMO_TWO[:1]),
+                                  ("proposed_2", "proposed", DEMO_TWO), ("proposed_4", "proposed", DEMO_FOUR)):
+        result = estimate(flexion, [cals[n] for n in names], method=method)
+        result.save(out / "estimate" / folder)
+        folders.append(out / "estimate" / folder)
+        step(f"estimated flexion_4s by {method} ({', '.join(names)}): {out / 'estimate' / folder}")
+    settings = SamplerSettings(seed=args.seed, jobs=args.jobs)
+    posterior = sample(flexion, [cals[n] for n in DEMO_TWO], settings)
+    posterior.save(out / "sample")
+    folders.append(out / "sample")
+    step(f"sampled the posterior of flexion_4s ({posterior.diagnostics.get('n_ok', 0)} frames with bands): "
+         f"{out / 'sample'}")
+    candidates = {"two": [cals[n] for n in DEMO_TWO], "four": [cals[n] for n in DEMO_FOUR]}
+    result = compare(trial("combined_6s"), candidates, settings)
+    result.save(out / "compare")
+    _save_png(plot_compare(result, title="combined_6s: two vs four calibrations"), out / "compare" / "compare.png")
+    folders.append(out / "compare")
+    step(f"compared two vs four calibrations on combined_6s: {out / 'compare'}")
+    _print_comparison(result)
+    report = write_report(folders, out / "report.html")
+    step("wrote the report")
+    print(report.resolve())
+    return 0
+
+
+# --------------------------------------------------------------------------- batch
+def _cmd_batch(args) -> int:
+    from probskin.batch import run_study
+
+    if args.scheduler is not None and args.jobs != 1:
+        raise ValueError("Expected either --jobs (local processes) or --scheduler (a Dask cluster), got both.")
+    try:
+        result = run_study(args.study, args.out, jobs=args.jobs, scheduler=args.scheduler, progress=True)
+    except KeyboardInterrupt:
+        print(f"Interrupted: finished units are kept in {args.out}; run the same command again to resume.",
+              file=sys.stderr)
+        return 130
+    print(f"{result.n_units} units: {result.n_ran} run, {result.n_reused} reused from an earlier run, "
+          f"{result.n_failed} failed; wrote {result.paths['summary']} and {result.paths['study']}")
+    if result.n_failed:
+        unit, error = result.failed[0]
+        more = f" (and {result.n_failed - 1} more)" if result.n_failed > 1 else ""
+        print(f"Unit {unit} failed{more}: {error} See {Path(args.out) / 'failed'}.", file=sys.stderr)
+        return 1
     return 0
 
 
@@ -183,7 +353,7 @@ def _build_parser() -> argparse.ArgumentParser:
     q.add_argument("--calibrations", help="postures: one (rigid, Lu's model), two (linear) or four (bilinear)")
     q.add_argument("--delta", choices=cv.ANGLE_NAMES, help="angle driving a two-posture shape")
     q.add_argument("--ci", type=float, default=0.9, help="credible mass of the bands (default 0.9)")
-    q.add_argument("--tau", type=float, default=0.1, help="prior width of λ about λ(δ) (default 0.1)")
+    q.add_argument("--tau", type=float, default=None, help="prior width of λ about λ(δ) (default 0.07)")
     q.add_argument("--likelihood", choices=("gaussian", "student_t"), default="gaussian")
     q.add_argument("--nu", type=float, default=4.0, help="Student-t degrees of freedom")
     q.add_argument("--seed", type=int, default=0)
@@ -203,6 +373,38 @@ def _build_parser() -> argparse.ArgumentParser:
     )
     q.add_argument("--noise-mm", type=float, default=0.3)
     q.set_defaults(run=_cmd_simulate)
+
+    q = sub.add_parser("compare", help="compare shape models (sets of postures) of one trial by PSIS-LOO")
+    q.add_argument("model", help="model file (TOML)")
+    q.add_argument("trial", help="motion trial (.trc or .c3d)")
+    q.add_argument("--candidate", action="append", required=True, metavar="NAME=A,B[,C,D]",
+                   help="a candidate: a name and one, two or four postures; repeat for each candidate")
+    q.add_argument("--ci", type=float, default=0.9, help="credible mass of the bands (default 0.9)")
+    q.add_argument("--tau", type=float, default=None, help="prior width of λ about λ(δ) (default 0.07)")
+    q.add_argument("--seed", type=int, default=0)
+    q.add_argument("--jobs", type=int, default=1, help="processes (blocks of 100 frames)")
+    q.add_argument("--out", required=True, help="output folder")
+    q.set_defaults(run=_cmd_compare)
+
+    q = sub.add_parser("report", help="one self-contained HTML report of result folders")
+    q.add_argument("folders", nargs="+", metavar="DIR", help="result folders of estimate, sample or compare")
+    q.add_argument("--frame", type=int, help="frame of the MCMC plots (default: the largest R-hat)")
+    q.add_argument("--out", required=True, help="the HTML file to write")
+    q.set_defaults(run=_cmd_report)
+
+    q = sub.add_parser("demo", help="simulate, estimate, sample, compare and report one subject")
+    q.add_argument("--out", default="probskin-demo", help="output folder (default ./probskin-demo)")
+    q.add_argument("--seed", type=int, default=0)
+    q.add_argument("--jobs", type=int, default=2, help="processes for sampling (default 2)")
+    q.add_argument("--frames", type=int, help=argparse.SUPPRESS)  # tests: cut every trial to its first N frames
+    q.set_defaults(run=_cmd_demo)
+
+    q = sub.add_parser("batch", help="run a study (subjects × trials × models) on local processes or Dask")
+    q.add_argument("study", help="study file (TOML)")
+    q.add_argument("--out", required=True, help="output folder; an existing one is resumed")
+    q.add_argument("--jobs", type=int, default=1, help="local worker processes (default 1: in this process)")
+    q.add_argument("--scheduler", metavar="ADDRESS", help="a Dask scheduler, tcp://HOST:PORT")
+    q.set_defaults(run=_cmd_batch)
     return p
 
 

@@ -140,6 +140,7 @@ def compare(
     candidates: Mapping[str, Sequence[Calibration]],
     settings: SamplerSettings = SamplerSettings(),
     ci: float = 0.9,
+    progress: bool = False,
 ) -> CompareResult:
     """Sample every candidate and compare them by PSIS-LOO.
 
@@ -150,6 +151,8 @@ def compare(
         Name -> postures (1, 2 or 4). At least two candidates.
     settings : SamplerSettings
     ci : float
+    progress : bool
+        A progress bar per candidate.
 
     Returns
     -------
@@ -159,7 +162,11 @@ def compare(
 
     if len(candidates) < 2:
         raise ValueError(f"Expected at least two candidates to compare, got {len(candidates)}.")
-    posteriors = {name: sample(trial, cals, settings, ci=ci) for name, cals in candidates.items()}
+    posteriors = {}
+    for name, cals in candidates.items():
+        if progress:
+            print(f"candidate {name}: {', '.join(c.name for c in cals)}", flush=True)
+        posteriors[name] = sample(trial, cals, settings, ci=ci, progress=progress)
     frames = None
     for post in posteriors.values():
         f = np.asarray(post.datatree["posterior"]["frame"]) if post.datatree is not None else np.zeros(0, int)
@@ -195,5 +202,12 @@ def compare(
             "n_high_khat": n_high,
             "postures": [c.name for c in candidates[name]],
         })
+    # every candidate's inputs (their calibrations differ), one record
+    first = dict(next(iter(posteriors.values())).provenance)
+    inputs = {}
+    for post in posteriors.values():
+        inputs.update(post.provenance.get("inputs", {}))
+    provenance = {**first, "inputs": inputs,
+                  "candidates": {name: [c.name for c in cals] for name, cals in candidates.items()}}
     return CompareResult(table=rows, posteriors=posteriors, n_observations=int(n_obs), frames=frames,
-                         provenance=dict(next(iter(posteriors.values())).provenance))
+                         provenance=provenance)

@@ -186,3 +186,17 @@ def test_a_posterior_whose_netcdf_fails_leaves_no_posterior_file(subject, tmp_pa
         replace(result, datatree=HalfWritten()).save(tmp_path)
     assert (tmp_path / "angles.csv").is_file()  # each file is atomic, written in turn
     assert not (tmp_path / "posterior.nc").exists() and _leftovers(tmp_path) == []
+
+
+def test_csv_text_with_commas_and_quotes_reads_back(tmp_path):
+    import csv
+
+    import numpy as np
+
+    from probskin.io.tables import write_csv
+
+    path = tmp_path / "t.csv"
+    write_csv(path, {"name": np.array(["a, b", 'say "hi"', "plain"]), "value": np.array([1.5, np.nan, 2.0])})
+    with path.open(newline="") as fh:
+        rows = list(csv.reader(fh))
+    assert rows == [["name", "value"], ["a, b", "1.500000"], ['say "hi"', ""], ["plain", "2.000000"]]

@@ -28,7 +28,13 @@ from functools import lru_cache
 import casadi as ca
 import numpy as np
 
-from probskin.estimation.problem import N_POSE, Layout, cayley_numpy, frame_model, reference_rotations
+from probskin.estimation.problem import (
+    N_POSE,
+    Layout,
+    cayley_numpy,
+    frame_model,
+    reference_rotations,
+)
 
 MAX_ITERATIONS = 100
 STEP_TOL = 1e-9  # rad or m

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import csv
+import io
 import json
 import os
 from typing import Mapping
@@ -23,16 +25,19 @@ def _cell(v) -> str:
 def write_csv(path: str | os.PathLike, columns: Mapping[str, np.ndarray]) -> None:
     """Write equal-length columns as CSV (header line, NaN as an empty field), atomically.
 
-    Floats are written with 6 decimals, so the same values give byte-identical files.
+    Floats are written with 6 decimals, so the same values give byte-identical files; text
+    containing a comma, quote or line break is quoted (RFC 4180).
     """
     names = list(columns)
     data = [np.asarray(columns[k]) for k in names]
     n = {len(d) for d in data}
     if len(n) > 1:
         raise ValueError(f"Expected columns of equal length, got lengths {sorted(n)}.")
-    lines = [",".join(names)]
-    lines += [",".join(_cell(d[i]) for d in data) for i in range(n.pop() if n else 0)]
-    write_text(path, "\n".join(lines) + "\n")
+    buffer = io.StringIO()
+    writer = csv.writer(buffer, lineterminator="\n")
+    writer.writerow(names)
+    writer.writerows([_cell(d[i]) for d in data] for i in range(n.pop() if n else 0))
+    write_text(path, buffer.getvalue())
 
 
 def write_mot(path: str | os.PathLike, time_s: np.ndarray, columns: Mapping[str, np.ndarray], name: str) -> None:

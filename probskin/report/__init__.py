@@ -1,0 +1,56 @@
+"""Figures and a self-contained HTML report of finished results; nothing here re-runs inference.
+
+- :mod:`.folders`: recognise and read result folders of ``estimate``, ``sample`` and
+  ``compare`` (:func:`load_folder`), with the same accessors as the in-memory results.
+- :mod:`.figures`: knee angles with bands, MAP and baselines; residuals; per-frame
+  convergence; the comparison of candidates; the seed paper's normalised view across subjects.
+- :mod:`.mcmc`: ArviZ trace, rank and pair plots of one frame.
+- :mod:`.html`: :func:`write_report`, one offline HTML page with the figures embedded.
+- :mod:`.text`: the comparison table in words.
+
+Every figure function returns a new ``matplotlib.figure.Figure``. See docs/report.md.
+"""
+
+from __future__ import annotations
+
+import importlib
+
+_EXPORTS = {
+    "load_folder": "probskin.report.folders",
+    "folder_kind": "probskin.report.folders",
+    "plot_angles": "probskin.report.figures",
+    "plot_residuals": "probskin.report.figures",
+    "plot_diagnostics": "probskin.report.figures",
+    "plot_compare": "probskin.report.figures",
+    "plot_normalised": "probskin.report.figures",
+    "normalise_curve": "probskin.report.curves",
+    "plot_trace": "probskin.report.mcmc",
+    "plot_rank": "probskin.report.mcmc",
+    "plot_pair": "probskin.report.mcmc",
+    "worst_frame": "probskin.report.mcmc",
+    "describe_comparison": "probskin.report.text",
+    "write_report": "probskin.report.html",
+}
+
+__all__ = [
+    "describe_comparison",
+    "folder_kind",
+    "load_folder",
+    "normalise_curve",
+    "plot_angles",
+    "plot_compare",
+    "plot_diagnostics",
+    "plot_normalised",
+    "plot_pair",
+    "plot_rank",
+    "plot_residuals",
+    "plot_trace",
+    "worst_frame",
+    "write_report",
+]
+
+
+def __getattr__(name):
+    if name in _EXPORTS:
+        return getattr(importlib.import_module(_EXPORTS[name]), name)
+    raise AttributeError(f"module 'probskin.report' has no attribute {name!r}")

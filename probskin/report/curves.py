@@ -1,0 +1,96 @@
+"""The seed paper's normalised view of a trial (section IV.B), without drawing anything.
+
+Moltedo & Sakka compare estimators across subjects on normalised axes: time 0 at the start
+of the motion, 0.5 when the first target posture is reached and 1 at the end; angle 0 and 1
+at the calibrated extreme postures' values (flexion: extended, flexed; internal rotation:
+external, internal). :func:`normalise_curve` puts one trial on those axes and
+:func:`mean_sd` summarises subjects; :func:`probskin.report.figures.plot_normalised` draws
+them. NumPy only: usable where no figure is drawn.
+
+References
+----------
+Moltedo M, Sakka S. Improving skin artifacts compensation for knee flexion/extension and knee
+internal/external rotation (section IV.B, Figs. 2 and 3).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def normalise_curve(time_s, angle_deg, zero_deg: float, one_deg: float, n_points: int = 101):
+    """A trial's angle in the seed's normalised view (section IV.B).
+
+    Time is mapped piecewise linearly so that 0 is the first frame, 0.5 the turning point
+    (the frame farthest from the starting posture) and 1 the last frame; the angle so that
+    ``zero_deg`` maps to 0 and ``one_deg`` to 1 (the calibrated extreme postures' angles,
+    e.g. extended and flexed flexion). The trial should span the motion only: cut it with
+    ``MarkerTrial.window`` first if the subject rests before or after.
+
+    Parameters
+    ----------
+    time_s : ndarray, shape (n_frames,), s
+    angle_deg : ndarray, shape (n_frames,), deg
+        NaN at frames without an estimate (they stay gaps).
+    zero_deg, one_deg : float
+        The angles at normalised 0 and 1, deg.
+    n_points : int
+        Points of the common normalised time grid.
+
+    Returns
+    -------
+    u : ndarray, shape (n_points,)
+        Normalised time, 0 to 1.
+    y : ndarray, shape (n_points,)
+        Normalised angle at ``u`` (NaN next to gaps).
+
+    Raises
+    ------
+    ValueError
+        If the extremes are equal, there are fewer than three estimated frames, or the
+        turning point is the first or last frame.
+    """
+    t = np.asarray(time_s, float)
+    a = np.asarray(angle_deg, float)
+    if not np.isfinite(one_deg - zero_deg) or one_deg == zero_deg:
+        raise ValueError(f"Expected two different calibrated extremes, got {zero_deg} and {one_deg} deg.")
+    ok = np.flatnonzero(np.isfinite(a))
+    if ok.size < 3:
+        raise ValueError(f"Expected at least three estimated frames to normalise, got {ok.size}.")
+    y = (a - zero_deg) / (one_deg - zero_deg)
+    start, end = ok[0], ok[-1]
+    turn = ok[np.argmax(np.abs(y[ok] - y[start]))]
+    if turn in (start, end):
+        raise ValueError(
+            "Expected a turning point inside the trial, got the angle moving one way only; "
+            "the normalised view needs a there-and-back motion (e.g. flexed, extended, flexed)."
+        )
+    t0, tk, t1 = t[start], t[turn], t[end]
+    u_frames = np.where(t <= tk, 0.5 * (t - t0) / (tk - t0), 0.5 + 0.5 * (t - tk) / (t1 - tk))
+    sl = slice(start, end + 1)
+    u = np.linspace(0.0, 1.0, n_points)
+    return u, np.interp(u, u_frames[sl], y[sl])
+
+
+def mean_sd(curves: np.ndarray):
+    """Mean and SD (ddof 1) over subjects (rows), ignoring NaN, without empty-slice warnings.
+
+    Parameters
+    ----------
+    curves : ndarray, shape (n_subjects, n_points)
+
+    Returns
+    -------
+    mean, sd : ndarray, shape (n_points,)
+        NaN where no subject (mean) or fewer than two (SD) have a value.
+    """
+    finite = np.isfinite(curves)
+    n = finite.sum(axis=0)
+    total = np.where(finite, curves, 0.0).sum(axis=0)
+    mean = np.divide(total, n, out=np.full(curves.shape[1], np.nan), where=n > 0)
+    sq = np.where(finite, (curves - mean) ** 2, 0.0).sum(axis=0)
+    sd = np.sqrt(np.divide(sq, n - 1, out=np.full(curves.shape[1], np.nan), where=n > 1))
+    return mean, sd
+
+
+__all__ = ["mean_sd", "normalise_curve"]

@@ -1,0 +1,326 @@
+"""Figures of finished results (matplotlib): angles with bands, residuals, diagnostics, the
+comparison of candidates, and the seed paper's normalised view across subjects.
+
+Every function takes finished results — in memory (``EstimateResult``, ``PosteriorResult``,
+``CompareResult``) or read back from their folders (:mod:`probskin.report.folders`), which
+expose the same ``columns()``, ``residual_columns()``, ``diagnostics``, ``table`` and
+``angle_columns()`` — and returns a new :class:`matplotlib.figure.Figure` without touching
+pyplot's global state. Nothing here runs an estimator or a sampler.
+
+References
+----------
+Moltedo M, Sakka S. Improving skin artifacts compensation for knee flexion/extension and knee
+internal/external rotation (section IV.B, Figs. 2 and 3: the normalised view).
+Vehtari A, Gelman A, Gabry J (2017). Practical Bayesian model evaluation using leave-one-out
+cross-validation and WAIC. Stat Comput 27:1413-1432.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from probskin import conventions as cv
+from probskin.report.curves import mean_sd, normalise_curve
+
+#: Axis labels of the knee angles (degrees; flexion, adduction and internal rotation positive).
+ANGLE_LABELS = {
+    "flexion": "flexion (deg)",
+    "adduction": "adduction (deg)",
+    "internal_rotation": "internal rotation (deg)",
+}
+#: Names of the calibrated postures at 0 and 1 of the normalised view, per angle.
+EXTREME_NAMES = {"flexion": ("extended", "flexed"), "internal_rotation": ("external", "internal")}
+_COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown", "tab:pink")
+_BASELINE_STYLES = ("-.", ":", (0, (5, 2)), (0, (1, 1, 3, 1)))
+
+
+def _legend(fig, axes, title: str | None, ncols: int = 4) -> None:
+    """One legend above the panels with every labelled line of ``axes`` (first label wins),
+    headed by the figure's title."""
+    entries = {}
+    for ax in axes:
+        for handle, label in zip(*ax.get_legend_handles_labels()):
+            entries.setdefault(label, handle)
+    if entries:
+        fig.legend(list(entries.values()), list(entries), loc="outside upper center", ncols=min(ncols, len(entries)),
+                   fontsize=8, frameon=False, title=title, title_fontproperties={"size": 11})
+    elif title:
+        fig.suptitle(title)
+
+
+def plot_angles(result, baselines: Mapping[str, object] | None = None, label: str | None = None,
+                title: str | None = None) -> Figure:
+    """The three knee angles over time; with the posterior median, band and MAP for a posterior.
+
+    Parameters
+    ----------
+    result : EstimateResult, PosteriorResult, EstimateFolder or SampleFolder
+        Anything whose ``columns()`` are an ``angles.csv``: a posterior's bands
+        (``<angle>_lower``/``_upper``) are shaded and its MAP (``<angle>_map``) dashed.
+    baselines : Mapping[str, result], optional
+        Other estimates of the same trial (e.g. ``{"local": …, "lu": …}``), drawn as lines.
+    label : str, optional
+        Legend entry of ``result``'s curve (default "posterior median" or "estimate").
+    title : str, optional
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    cols = result.columns()
+    t = np.asarray(cols["time"], float)
+    banded = f"{cv.ANGLE_NAMES[0]}_lower" in cols
+    ci = getattr(result, "ci", None)
+    label = label or ("posterior median" if banded else "estimate")
+    fig = Figure(figsize=(10, 7.5), layout="constrained")
+    axes = fig.subplots(3, 1, sharex=True)
+    for ax, angle in zip(axes, cv.ANGLE_NAMES):
+        if banded:
+            band = f"{ci:.0%} credible band" if ci is not None else "credible band"
+            ax.fill_between(t, cols[f"{angle}_lower"], cols[f"{angle}_upper"], color="tab:blue", alpha=0.3,
+                            lw=0, label=band)
+        ax.plot(t, cols[angle], color="tab:blue", lw=1.6, label=label)
+        if f"{angle}_map" in cols:
+            ax.plot(t, cols[f"{angle}_map"], color="black", lw=1.0, ls="--", label="MAP (deterministic fit)")
+        for i, (name, other) in enumerate((baselines or {}).items()):
+            other_cols = other.columns()
+            ax.plot(other_cols["time"], other_cols[angle], color=_COLOURS[(i + 1) % len(_COLOURS)], lw=1.2,
+                    ls=_BASELINE_STYLES[i % len(_BASELINE_STYLES)], label=name)
+        ax.set_ylabel(ANGLE_LABELS[angle])
+        ax.grid(alpha=0.3)
+    _legend(fig, axes, title)
+    axes[-1].set_xlabel("time (s)")
+    return fig
+
+
+def _failed_frames(status) -> np.ndarray:
+    status = np.asarray(status, dtype=str)
+    return np.array([not (s.startswith("converged") or s == "ok") for s in status], bool)
+
+
+def plot_residuals(result, title: str | None = None) -> Figure:
+    """Per-segment marker residuals, the knee-centre mismatch and λ of an estimate, per frame.
+
+    Parameters
+    ----------
+    result : EstimateResult or EstimateFolder
+        Anything whose ``residual_columns()`` are a ``residuals.csv``.
+    title : str, optional
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Rows: thigh and shank RMS residual (mm); knee mismatch (mm); λ when the shape
+        interpolates. Frames whose status is not converged are ticked in red.
+    """
+    cols = result.residual_columns()
+    t = np.asarray(cols["time"], float)
+    lam = [k for k in cols if k.startswith("lambda_")]
+    fig = Figure(figsize=(10, 2.4 * (2 + bool(lam)) + 0.6), layout="constrained")
+    axes = fig.subplots(2 + bool(lam), 1, sharex=True)
+    for seg, colour in zip(cv.SEGMENTS, _COLOURS):
+        axes[0].plot(t, cols[f"{seg}_rms_mm"], color=colour, lw=1.2, label=seg)
+    axes[0].set_ylabel("marker RMS residual (mm)")
+    axes[1].plot(t, cols["knee_mismatch_mm"], color="tab:gray", lw=1.2)
+    axes[1].set_ylabel("knee-centre mismatch (mm)")
+    if lam:
+        for k, colour in zip(lam, _COLOURS[2:]):
+            axes[2].plot(t, cols[k], color=colour, lw=1.2, label=f"λ ({k.removeprefix('lambda_')})")
+        axes[2].axhline(0, color="black", lw=0.6)
+        axes[2].axhline(1, color="black", lw=0.6)
+        axes[2].set_ylabel("interpolation weight λ")
+    failed = _failed_frames(cols["status"])
+    for ax in axes:
+        ax.grid(alpha=0.3)
+        if failed.any():
+            ax.plot(t[failed], np.zeros(failed.sum()), "|", color="tab:red", ms=10, transform=ax.get_xaxis_transform(),
+                    label="not converged")
+    _legend(fig, axes, title)
+    axes[-1].set_xlabel("time (s)")
+    return fig
+
+
+def plot_diagnostics(diagnostics: Mapping, title: str | None = None) -> Figure:
+    """Per-frame convergence of a posterior: R-hat, bulk and tail ESS, τ and acceptance.
+
+    Parameters
+    ----------
+    diagnostics : Mapping
+        ``PosteriorResult.diagnostics`` or a ``diagnostics.json`` (``per_frame``,
+        ``thresholds``, ``failed_frames``).
+    title : str, optional
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Dashed lines are the thresholds a frame must pass for its band to be reported; red
+        ticks mark the frames that failed.
+
+    Raises
+    ------
+    ValueError
+        If no frame was sampled (no ``per_frame`` diagnostics).
+    """
+    per_frame = diagnostics.get("per_frame")
+    if not per_frame:
+        raise ValueError("Expected per-frame diagnostics, got none; no frame of this trial was sampled.")
+    frames = np.asarray(per_frame["frame"], float)
+    thr = diagnostics.get("thresholds", {})
+    failed = np.isin(frames, [f["frame"] for f in diagnostics.get("failed_frames", [])])
+    fig = Figure(figsize=(10, 9), layout="constrained")
+    axes = fig.subplots(4, 1, sharex=True)
+    for angle, colour in zip(cv.ANGLE_NAMES, _COLOURS):
+        axes[0].plot(frames, per_frame[f"rhat_{angle}"], color=colour, lw=1.0, label=angle)
+        axes[1].plot(frames, per_frame[f"ess_bulk_{angle}"], color=colour, lw=1.0)
+        axes[1].plot(frames, per_frame[f"ess_tail_{angle}"], color=colour, lw=1.0, ls=":")
+    axes[2].plot(frames, per_frame["tau_steps"], color="tab:gray", lw=1.0)
+    axes[3].plot(frames, per_frame["acceptance"], color="tab:gray", lw=1.0)
+    for ax, key in ((axes[0], "max_rhat"), (axes[1], "min_ess_bulk"), (axes[1], "min_ess_tail"),
+                    (axes[3], "min_acceptance")):
+        if key in thr:
+            ax.axhline(thr[key], color="black", lw=0.8, ls="--")
+    axes[0].set_ylabel("R-hat")
+    axes[1].plot([], [], color="tab:gray", lw=1.0, label="bulk ESS")
+    axes[1].plot([], [], color="tab:gray", lw=1.0, ls=":", label="tail ESS")
+    axes[1].set_ylabel("effective sample size")
+    axes[2].set_ylabel("τ (steps)")
+    axes[3].set_ylabel("acceptance")
+    for ax in axes:
+        ax.grid(alpha=0.3)
+        if failed.any():
+            ax.plot(frames[failed], np.zeros(failed.sum()), "|", color="tab:red", ms=10,
+                    transform=ax.get_xaxis_transform(), label="failed frame")
+    _legend(fig, axes, title, ncols=6)
+    axes[-1].set_xlabel("frame")
+    return fig
+
+
+def plot_compare(result, title: str | None = None) -> Figure:
+    """ELPD ± SE per candidate, and the candidates' posterior median angles over time.
+
+    Parameters
+    ----------
+    result : CompareResult or CompareFolder
+        Its ``table`` (best first) and ``angle_columns()`` (``compare_angles.csv``).
+    title : str, optional
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Left: each candidate's ELPD with its standard error (black) and, for the others, the
+        difference to the best with its standard error ``dse`` (grey, drawn from the best's
+        ELPD); numbers are written beside the points because on a trial's scale the bars are
+        often narrower than the markers. Right: the three angles, one line per candidate.
+    """
+    table = list(result.table)
+    cols = result.angle_columns()
+    names = [row["candidate"] for row in table]
+    fig = Figure(figsize=(12, 6.5), layout="constrained")
+    grid = fig.add_gridspec(3, 2, width_ratios=(1, 1.6))
+    ax = fig.add_subplot(grid[:, 0])
+    best = table[0]["elpd"]
+    y = -np.arange(len(table), dtype=float)
+    for yi, row in zip(y, table):
+        ax.errorbar(row["elpd"], yi, xerr=row["se"], fmt="o", color="black", capsize=4)
+        text = f"{row['elpd']:.0f} ± {row['se']:.0f}"
+        if row["candidate"] != names[0]:
+            ax.errorbar(best + row["elpd_diff"], yi - 0.25, xerr=row["dse"], fmt="^", color="tab:gray", capsize=4)
+            text += f"\nΔ {row['elpd_diff']:.0f} ± {row['dse']:.0f}"
+        if row.get("n_high_khat"):
+            text += f"\n{row['n_high_khat']} obs. with k̂ > 0.7"
+        ax.annotate(text, (row["elpd"], yi), xytext=(8, 6), textcoords="offset points", fontsize=8)
+    ax.axvline(best, color="black", lw=0.6, ls="--")
+    ax.set_yticks(y, names)
+    ax.set_ylim(y[-1] - 0.8, 0.8)
+    lo = min(row["elpd"] - row["se"] for row in table)
+    ax.set_xlim(lo - 0.15 * (best - lo + 1), best + 0.6 * (best - lo + 1))
+    ax.set_xlabel("ELPD (PSIS-LOO; higher is better)")
+    ax.set_title("ELPD ± SE; Δ to the best ± dse", fontsize=10)
+    ax.grid(alpha=0.3, axis="x")
+    t = np.asarray(cols["time"], float)
+    axes = [fig.add_subplot(grid[i, 1]) for i in range(3)]
+    for i, (a, angle) in enumerate(zip(axes, cv.ANGLE_NAMES)):
+        for name, colour in zip(names, _COLOURS):
+            a.plot(t, cols[f"{name}_{angle}"], color=colour, lw=1.3, label=name)
+        a.set_ylabel(ANGLE_LABELS[angle], fontsize=8)
+        a.grid(alpha=0.3)
+        if i < 2:
+            a.tick_params(labelbottom=False)
+    axes[0].legend(fontsize=8, title="posterior median", title_fontsize=8)
+    axes[-1].set_xlabel("time (s)")
+    if title:
+        fig.suptitle(title)
+    return fig
+
+
+def plot_normalised(methods: Mapping[str, Sequence[object]], extremes: Sequence[tuple[float, float]],
+                    angle: str = "flexion", n_points: int = 101, title: str | None = None) -> Figure:
+    """The seed's Fig. 2/3 view across subjects: one panel per method.
+
+    Parameters
+    ----------
+    methods : Mapping[str, sequence of result]
+        Method name -> one result per subject (anything with ``columns()``, e.g. estimates or
+        posteriors of each subject's flexion trial), in the order of ``extremes``.
+    extremes : sequence of (float, float)
+        Per subject, ``angle`` at the calibrated postures that map to 0 and 1, deg (flexion:
+        extended, flexed; internal rotation: external, internal).
+    angle : {"flexion", "adduction", "internal_rotation"}
+    n_points : int
+        Points of the normalised time grid.
+    title : str, optional
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Dotted lines: each subject; solid line with circles: the mean; thin solid lines:
+        mean ± SD (with two or more subjects). Horizontal lines at 0 and 1 are the calibrated
+        extremes; an estimator free of the artefact's offset reaches them at the ends and the
+        turning point.
+
+    Raises
+    ------
+    ValueError
+        If a method has not one result per subject, or see
+        :func:`probskin.report.curves.normalise_curve`.
+    """
+    if angle not in cv.ANGLE_NAMES:
+        raise ValueError(f"Expected angle to be one of {', '.join(cv.ANGLE_NAMES)}, got {angle!r}.")
+    extremes = list(extremes)
+    fig = Figure(figsize=(5.2 * len(methods), 4.6), layout="constrained")
+    axes = np.atleast_1d(fig.subplots(1, len(methods), sharey=True, squeeze=False)[0])
+    low, high = EXTREME_NAMES.get(angle, ("extreme 0", "extreme 1"))
+    for ax, (name, results) in zip(axes, methods.items()):
+        results = list(results)
+        if len(results) != len(extremes):
+            raise ValueError(f"Expected one result per subject ({len(extremes)}) for {name!r}, got {len(results)}.")
+        curves = []
+        for result, (zero, one) in zip(results, extremes):
+            cols = result.columns()
+            u, y = normalise_curve(cols["time"], cols[angle], zero, one, n_points)
+            curves.append(y)
+            ax.plot(u, y, color="tab:gray", lw=0.8, ls=":")
+        mean, sd = mean_sd(np.array(curves))
+        ax.plot(u, mean, color="tab:blue", lw=1.8, marker="o", ms=4, markevery=max(n_points // 10, 1),
+                label=f"mean of {len(curves)}")
+        if len(curves) > 1:
+            ax.plot(u, mean + sd, color="tab:blue", lw=0.9, label="mean ± SD")
+            ax.plot(u, mean - sd, color="tab:blue", lw=0.9)
+        for level in (0.0, 1.0):
+            ax.axhline(level, color="black", lw=0.6, ls="--")
+        ax.set_xticks([0, 0.5, 1], ["0\nstart", "0.5\nturning point", "1\nend"])
+        ax.set_title(name)
+        ax.set_xlabel("normalised time")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8, loc="best")
+    axes[0].set_ylabel(f"normalised {angle.replace('_', ' ')} (0 = {low}, 1 = {high})")
+    if title:
+        fig.suptitle(title)
+    return fig
+
+
+__all__ = ["ANGLE_LABELS", "plot_angles", "plot_compare", "plot_diagnostics",
+           "plot_normalised", "plot_residuals"]

@@ -1,0 +1,369 @@
+"""One self-contained HTML report of finished result folders (figures embedded as PNG).
+
+:func:`render_report` turns loaded folders (:mod:`probskin.report.folders`) into a single
+HTML page — no scripts, no links out, images as base64 ``data:`` URIs, so it reads offline
+and prints — and :func:`write_report` reads the folders and writes the page atomically.
+Each kind of folder has one section writer in :data:`SECTIONS`.
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import io
+import json
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+import numpy as np
+
+from probskin import conventions as cv
+from probskin.report import figures, mcmc
+from probskin.report.folders import load_folder, trial_key
+from probskin.report.text import describe_comparison, pareto_warnings
+
+#: Estimation methods overlaid as baselines on a posterior of the same trial.
+BASELINE_METHODS = ("local", "lu")
+#: Resolution of the embedded figures, dots per inch.
+DPI = 90
+
+_CSS = """
+body { font-family: system-ui, -apple-system, "Segoe UI", sans-serif; max-width: 1120px; margin: 1.5em auto;
+       padding: 0 1em; color: #222; line-height: 1.45; }
+h1 { border-bottom: 2px solid #345; padding-bottom: .2em; }
+h2 { margin-top: 2.2em; border-bottom: 1px solid #bbb; padding-bottom: .15em; }
+h3 { margin-top: 1.6em; color: #345; }
+h4 { margin: 1.2em 0 .4em; }
+table { border-collapse: collapse; margin: .5em 0 1em; font-size: .9em; }
+th, td { border: 1px solid #ccc; padding: .25em .6em; text-align: left; vertical-align: top; }
+th { background: #eef2f5; }
+td.num { text-align: right; font-variant-numeric: tabular-nums; }
+code, .path { font-family: ui-monospace, "DejaVu Sans Mono", monospace; font-size: .88em; word-break: break-all; }
+figure { margin: 1em 0 1.6em; }
+figure img { max-width: 100%; height: auto; border: 1px solid #ddd; }
+figcaption { font-size: .88em; color: #444; margin-top: .3em; }
+.note { background: #fff6e0; border-left: 4px solid #e0a800; padding: .4em .8em; }
+.verdict { font-size: 1.05em; background: #eef6ee; border-left: 4px solid #4a4; padding: .4em .8em; }
+nav ol { columns: 2; }
+"""
+
+
+def _e(x) -> str:
+    return html.escape(str(x))
+
+
+def _num(x, fmt: str = ".3g") -> str:
+    if x is None:
+        return "–"
+    if isinstance(x, (int, np.integer)) and not isinstance(x, bool):
+        return str(int(x))
+    x = float(x)
+    return "–" if not np.isfinite(x) else format(x, fmt)
+
+
+def _table(rows: Sequence[Sequence], header: Sequence[str] | None = None, fmt: str = ".3g") -> str:
+    out = ["<table>"]
+    if header:
+        out.append("<tr>" + "".join(f"<th>{_e(h)}</th>" for h in header) + "</tr>")
+    for row in rows:
+        cells = []
+        for i, cell in enumerate(row):
+            numeric = isinstance(cell, (int, float, np.number)) and not isinstance(cell, bool)
+            text = _num(cell, fmt) if numeric else _e(cell)
+            tag = "th" if i == 0 and not header else "td"
+            cells.append(f'<{tag}{" class=num" if numeric else ""}>{text}</{tag}>')
+        out.append("<tr>" + "".join(cells) + "</tr>")
+    out.append("</table>")
+    return "\n".join(out)
+
+
+def _figure(fig, caption: str) -> str:
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=DPI)
+    data = base64.b64encode(buf.getvalue()).decode("ascii")
+    return (f'<figure><img alt="{_e(caption.split(".")[0])}" src="data:image/png;base64,{data}">'
+            f"<figcaption>{_e(caption)}</figcaption></figure>")
+
+
+def _provenance(prov: Mapping) -> str:
+    versions = " · ".join(f"{k} {v}" for k, v in dict(prov.get("versions", {})).items())
+    rows = [("versions", versions or "not recorded")]
+    for role, item in dict(prov.get("inputs", {})).items():
+        sha = (item or {}).get("sha256")
+        rows.append((role, f"{(item or {}).get('path', '')}" + (f"  (sha256 {sha[:16]}…)" if sha else "")))
+    if not prov.get("inputs"):
+        rows.append(("inputs", "not recorded"))
+    rows.append(("seed", "none" if prov.get("seed") is None else str(prov["seed"])))
+    options = prov.get("options")
+    if options:
+        rows.append(("options", json.dumps(dict(options))))
+    return "<h4>Provenance</h4>\n" + _table(rows)
+
+
+def _median(values) -> float:
+    values = np.asarray(values, float)
+    values = values[np.isfinite(values)]
+    return float(np.median(values)) if values.size else float("nan")
+
+
+# --------------------------------------------------------------------------- estimate
+def _estimate_section(result, context) -> str:
+    s = result.summary
+    rms = s.get("median_rms_mm", {})
+    rows = [
+        ("method", s["method"]), ("shape", s["shape"]), ("calibrations", ", ".join(s["calibrations"])),
+        ("driving angles δ", ", ".join(s.get("delta", [])) or "none (rigid)"), ("side", s["side"]),
+        ("frames estimated", f"{s['n_frames_estimated']} of {s['n_frames']}"),
+        ("frame status", ", ".join(f"{k}: {v}" for k, v in s.get("status_counts", {}).items())),
+        *((f"median {seg} RMS residual (mm)", rms.get(seg)) for seg in cv.SEGMENTS),
+        ("max knee-centre mismatch (mm)", s.get("max_knee_mismatch_mm")),
+    ]
+    return "\n".join([
+        "<h3>Summary</h3>", _table(rows), _provenance(result.provenance),
+        "<h3>Knee angles</h3>",
+        _figure(figures.plot_angles(result, label=result.label),
+                "Knee angles over time (Grood & Suntay, degrees). Gaps are frames that could not be estimated."),
+        "<h3>Residuals</h3>",
+        _figure(figures.plot_residuals(result),
+                "Per-segment marker RMS residual, the distance between the knee centre seen from the thigh and "
+                "from the shank (about 0 for lu and proposed, which constrain it), and the interpolation weights "
+                "λ (0 and 1 are the calibrated postures). Red ticks: frames that did not converge."),
+    ])
+
+
+# --------------------------------------------------------------------------- sample
+def _sample_rows(result) -> list:
+    d = result.diagnostics
+    cols = result.columns()
+    settings = d.get("settings", {})
+    per = d.get("per_frame") or {}
+    rows = [
+        ("shape", f"{result.shape}: {', '.join(result.calibrations)}" if result.shape else "not recorded"),
+        ("frames", (f"{d.get('n_frames')} in the trial, {d.get('n_sampled')} sampled, {d.get('n_ok', 0)} with "
+                    f"bands, {d.get('n_failed')} without")),
+        ("credible mass of the bands", d.get("ci")),
+        ("prior width τ of λ", settings.get("tau")),
+        ("likelihood", settings.get("likelihood")),
+        ("noise σ thigh, shank (mm)", ", ".join(_num(x) for x in d.get("sigma_mm", []))),
+    ]
+    for angle in cv.ANGLE_NAMES:
+        width = np.asarray(cols[f"{angle}_upper"], float) - np.asarray(cols[f"{angle}_lower"], float)
+        rows.append((f"median band width, {angle} (deg)", _median(width)))
+    if per:
+        rhat = np.stack([np.asarray(per[f"rhat_{a}"], float) for a in cv.ANGLE_NAMES])
+        bulk = np.stack([np.asarray(per[f"ess_bulk_{a}"], float) for a in cv.ANGLE_NAMES])
+        rows += [("largest R-hat", float(np.nanmax(rhat))), ("smallest bulk ESS", float(np.nanmin(bulk))),
+                 ("median τ (steps)", _median(per["tau_steps"])),
+                 ("median acceptance", _median(per["acceptance"]))]
+    return rows
+
+
+def _failed_list(d: Mapping, limit: int = 12) -> str:
+    failed = list(d.get("failed_frames", []))
+    if not failed:
+        return "<p>Every sampled frame passed the convergence checks.</p>"
+    items = "".join(f"<li>frame {f['frame']}: {_e('; '.join(f['reasons']))}</li>" for f in failed[:limit])
+    more = f"<li>… and {len(failed) - limit} more (diagnostics.json)</li>" if len(failed) > limit else ""
+    return f"<p>{len(failed)} frames without bands:</p><ul>{items}{more}</ul>"
+
+
+def _named(estimates) -> dict:
+    """Legend names of estimates: method and shape where those are unique, else the full labels."""
+    short = [f"{e.summary['method']} ({e.summary['shape']})" for e in estimates]
+    return dict(zip(short if len(set(short)) == len(short) else [e.label for e in estimates], estimates))
+
+
+def _baselines(result, estimates) -> tuple[dict, str]:
+    key = trial_key(result)
+    if key[0] is None:
+        return {}, "This posterior's provenance does not name its trial, so no estimate could be matched to it."
+    chosen = _named([e for e in estimates if e.summary["method"] in BASELINE_METHODS and trial_key(e) == key])
+    note = (f"Baselines of the same trial: {', '.join(chosen)}." if chosen else
+            "No local or lu estimate of this trial is among the report's folders.")
+    return chosen, note
+
+
+def _sample_body(result, estimates, frame: int | None, arviz: bool) -> str:
+    d = result.diagnostics
+    ci = d.get("ci", 0.9)
+    baselines, note = _baselines(result, estimates)
+    parts = [_table(_sample_rows(result)), _provenance(result.provenance), "<h4>Knee angles</h4>",
+             _figure(figures.plot_angles(result, baselines),
+                     f"Posterior median (solid) and {ci:.0%} equal-tailed credible band (shaded) of each knee angle; "
+                     f"dashed: the MAP, the deterministic estimate that seeds the sampler. {note} "
+                     "Frames that failed a convergence check have no band.")]
+    if not d.get("per_frame"):
+        parts.append('<p class="note">No frame was sampled: there are no diagnostics or MCMC plots.</p>')
+        return "\n".join(parts)
+    t = d.get("thresholds", {})
+    parts += ["<h4>Convergence per frame</h4>",
+              _figure(figures.plot_diagnostics(d),
+                      f"Per frame: R-hat over walkers (band reported below {_num(t.get('max_rhat'))}), bulk and "
+                      f"tail effective sample size (at least {_num(t.get('min_ess_bulk'))} and "
+                      f"{_num(t.get('min_ess_tail'))}), "
+                      "integrated autocorrelation time in steps, and acceptance fraction. Dashed: thresholds; red "
+                      "ticks: failed frames."),
+              _failed_list(d)]
+    if arviz:
+        f = mcmc.worst_frame(d) if frame is None else frame
+        why = "the frame with the largest R-hat" if frame is None else "the frame asked for"
+        dt = result.datatree()
+        try:
+            parts += [f"<h4>MCMC plots of frame {f} ({why})</h4>",
+                      _figure(mcmc.plot_trace(dt, f), "Trace: each walker's draws (right) and their densities "
+                              "(left); overlapping densities and stationary traces mean the walkers agree."),
+                      _figure(mcmc.plot_rank(dt, f), "Rank plot: per walker, the difference between the ECDF of its "
+                              "fractional ranks and the uniform one; flat curves around zero mean well-mixed "
+                              "walkers, and p is ArviZ's uniformity test (p below α flags disagreeing walkers). "
+                              "emcee walkers are correlated, so this looks worse than independent chains would."),
+                      _figure(mcmc.plot_pair(dt, f), "Pairwise draws of the knee angles (and λ): correlations show "
+                              "which angles the markers cannot tell apart at this frame.")]
+        finally:
+            dt.close()
+    return "\n".join(parts)
+
+
+def _sample_section(result, context) -> str:
+    return _sample_body(result, context["estimates"], context["frame"], arviz=True)
+
+
+# --------------------------------------------------------------------------- compare
+def _compare_section(result, context) -> str:
+    header = ("candidate", "postures", "elpd", "se", "elpd_diff", "dse", "p_loo", "Pareto k > 0.7")
+    rows = [(r["candidate"], ", ".join(r.get("postures", [])), r["elpd"], r["se"], r["elpd_diff"], r["dse"],
+             r["p_loo"], r.get("n_high_khat", "")) for r in result.table]
+    warnings = pareto_warnings(result.table)
+    parts = [
+        f'<p class="verdict">{_e(describe_comparison(result.table))}</p>',
+        _table(rows, header, fmt=".1f"),
+        (f"<p>{result.n_observations} marker observations scored (frames sampled by every candidate × visible "
+         "markers). Judge a difference by its own standard error dse: a few dse or less is no difference the "
+         "data resolve (docs/compare.md, Reading ELPD differences).</p>"),
+    ]
+    if warnings:
+        parts.append('<div class="note"><p>Pareto k̂ warnings:</p><ul>'
+                     + "".join(f"<li>{_e(w)}</li>" for w in warnings) + "</ul></div>")
+    parts += [_provenance(result.provenance),
+              _figure(figures.plot_compare(result),
+                      "Left: ELPD ± SE per candidate (black) and each one's difference to the best ± dse (grey, "
+                      "placed at the best's ELPD plus the difference). Right: each candidate's posterior median "
+                      "angles over time.")]
+    for row in result.table:
+        name = row["candidate"]
+        parts += [f"<h3>Candidate {_e(name)}</h3>", f'<p class="path">{_e(result.posteriors[name].path)}</p>',
+                  _sample_body(result.posteriors[name], context["estimates"], None, arviz=False)]
+    return "\n".join(parts)
+
+
+# --------------------------------------------------------------------------- overview
+def _trial_name(result) -> str:
+    trial = dict(result.provenance.get("inputs", {})).get("trial")
+    if not trial:
+        return "not recorded"
+    path, bracket, window = str(trial["path"]).partition("[")
+    return Path(path).name + (f" [{window}" if bracket else "")
+
+
+def _overview(results) -> str:
+    rows = [(f"{i}", SECTIONS[r.kind][0], r.label, _trial_name(r), str(r.path)) for i, r in enumerate(results, 1)]
+    parts = ["<h2>Overview</h2>", _table(rows, ("#", "kind", "what", "trial", "folder"))]
+    groups = {}
+    for r in results:
+        if r.kind == "estimate" and trial_key(r)[0] is not None:
+            groups.setdefault(trial_key(r), []).append(r)
+    for group in groups.values():
+        if len(group) > 1:
+            (name, first), *others = _named(group).items()
+            parts.append(_figure(
+                figures.plot_angles(first, dict(others), label=name, title=f"estimates of {_trial_name(first)}"),
+                f"Every estimate of {_trial_name(first)} among the folders, overlaid: where the methods differ, the "
+                "soft-tissue artefact is handled differently (local ignores the joint, lu keeps one rigid shape, "
+                "proposed interpolates the calibrated shapes)."))
+    return "\n".join(parts)
+
+
+#: Folder kind -> (section title, writer of the section's body).
+SECTIONS = {
+    "estimate": ("Estimate", _estimate_section),
+    "sample": ("Posterior", _sample_section),
+    "compare": ("Comparison", _compare_section),
+}
+
+
+def render_report(results: Sequence, frame: int | None = None) -> str:
+    """The HTML page of loaded result folders.
+
+    Parameters
+    ----------
+    results : sequence of EstimateFolder, SampleFolder or CompareFolder
+        In the order of the sections.
+    frame : int, optional
+        Frame of the MCMC trace/rank/pair plots of every posterior; default each posterior's
+        frame with the largest R-hat.
+
+    Returns
+    -------
+    str
+    """
+    from probskin import __version__
+
+    context = {"estimates": [r for r in results if r.kind == "estimate"], "frame": frame}
+    toc, body = [], []
+    for i, result in enumerate(results, start=1):
+        title, writer = SECTIONS[result.kind]
+        heading = f"{title}: {result.label}"
+        toc.append(f'<li><a href="#r{i}">{_e(heading)}</a></li>')
+        heading = f"{i}. {heading}"
+        body.append(f'<section id="r{i}"><h2>{_e(heading)}</h2><p class="path">{_e(result.path)}</p>\n'
+                    f"{writer(result, context)}</section>")
+    return "\n".join([
+        "<!DOCTYPE html>", '<html lang="en"><head><meta charset="utf-8">',
+        '<meta name="viewport" content="width=device-width, initial-scale=1">',
+        f"<title>probskin report: {len(results)} result folder{'s' if len(results) != 1 else ''}</title>",
+        f"<style>{_CSS}</style></head><body>",
+        "<h1>probskin report</h1>",
+        (f"<p>Knee angles corrected for the soft-tissue artefact, from {len(results)} finished result folder"
+         f"{'s' if len(results) != 1 else ''}; drawn by probskin {__version__} without re-running anything. "
+         "Angles follow Grood &amp; Suntay (degrees; flexion, adduction and internal rotation positive). "
+         "How to read each figure: docs/report.md.</p>"),
+        "<nav><h2>Contents</h2><ol>", *toc, "</ol></nav>",
+        _overview(results),
+        *body, "</body></html>", "",
+    ])
+
+
+def write_report(folders: Sequence, out, frame: int | None = None) -> Path:
+    """Read result folders and write their report as one HTML file, atomically.
+
+    Parameters
+    ----------
+    folders : sequence of path
+        Folders written by ``estimate``, ``sample`` or ``compare``.
+    out : path
+        The HTML file; its folder is created if needed.
+    frame : int, optional
+        See :func:`render_report`.
+
+    Returns
+    -------
+    pathlib.Path
+        ``out``.
+
+    Raises
+    ------
+    ValueError
+        If there are no folders, one is not a result folder, or ``frame`` was not sampled.
+    """
+    from probskin.io.atomic import write_text
+
+    if not folders:
+        raise ValueError("Expected at least one result folder to report on, got none.")
+    results = [load_folder(f) for f in folders]
+    page = render_report(results, frame)
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    write_text(out, page)
+    return out
+
+
+__all__ = ["BASELINE_METHODS", "SECTIONS", "render_report", "write_report"]

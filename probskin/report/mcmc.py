@@ -1,0 +1,118 @@
+"""ArviZ 1.x plots of one frame's posterior: trace, rank and pair plots.
+
+Each frame of a trial is its own posterior (``frame`` is a dimension of every variable), so
+the plots select one frame with ``coords={"frame": f}``. The chains are emcee walkers, which
+are not independent: their rank plots look worse than a well-mixed run is (see
+docs/report.md). Every function returns a new figure, already released from pyplot.
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Mapping
+
+import numpy as np
+
+from probskin import conventions as cv
+
+#: Figure sizes (inches) of the three plots.
+SIZES = {"trace": (11, 6.5), "rank": (11, 3.4), "pair": (8, 8)}
+
+
+def worst_frame(diagnostics: Mapping) -> int:
+    """The sampled frame with the highest R-hat over the three angles: the one to inspect.
+
+    Raises
+    ------
+    ValueError
+        If no frame was sampled.
+    """
+    per_frame = diagnostics.get("per_frame")
+    if not per_frame or not per_frame.get("frame"):
+        raise ValueError("Expected per-frame diagnostics, got none; no frame of this trial was sampled.")
+    rhat = np.stack([np.asarray(per_frame[f"rhat_{a}"], float) for a in cv.ANGLE_NAMES])
+    rhat = np.where(np.isfinite(rhat), rhat, np.inf)
+    return int(per_frame["frame"][int(np.argmax(rhat.max(axis=0)))])
+
+
+def _check_frame(dt, frame: int) -> None:
+    frames = np.asarray(dt["posterior"]["frame"])
+    if int(frame) not in set(frames.tolist()):
+        raise ValueError(
+            f"Expected a sampled frame ({frames.min()}..{frames.max()}, gaps excepted), got {frame}."
+        )
+
+
+def _figure(plot, dt, frame: int, kind: str, var_names):
+    import matplotlib.pyplot as plt
+
+    _check_frame(dt, frame)
+    with warnings.catch_warnings():
+        # arviz-plots 1.3's rank plot calls a deprecated xarray method internally
+        warnings.filterwarnings("ignore", message="Dataset.to_array is deprecated", category=FutureWarning)
+        pc = plot(dt, var_names=var_names, coords={"frame": int(frame)}, backend="matplotlib",
+                  figure_kwargs={"figsize": SIZES[kind], "layout": "constrained"})
+    fig = pc.get_viz("figure")
+    plt.close(fig)
+    fig.suptitle(f"{kind} plot, frame {int(frame)}")
+    return fig
+
+
+def plot_trace(dt, frame: int):
+    """Each walker's draws of the three knee angles at ``frame`` and their densities.
+
+    Parameters
+    ----------
+    dt : xarray.DataTree
+        A posterior (``PosteriorResult.datatree`` or a reloaded ``posterior.nc``).
+    frame : int
+        A sampled frame number.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    import arviz as az
+
+    return _figure(az.plot_trace_dist, dt, frame, "trace", list(cv.ANGLE_NAMES))
+
+
+def plot_rank(dt, frame: int):
+    """Rank Δ-ECDF of each walker for the three knee angles at ``frame`` (flat ≈ well mixed).
+
+    Each panel carries ArviZ's multi-chain uniformity test (``p``, corrected for the ranks'
+    autocorrelation): ``p`` below its ``α`` flags walkers that disagree.
+
+    Parameters
+    ----------
+    dt : xarray.DataTree
+    frame : int
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    import arviz as az
+
+    return _figure(az.plot_rank, dt, frame, "rank", list(cv.ANGLE_NAMES))
+
+
+def plot_pair(dt, frame: int):
+    """Pairwise draws of the knee angles (and λ, when the shape interpolates) at ``frame``.
+
+    Parameters
+    ----------
+    dt : xarray.DataTree
+    frame : int
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    import arviz as az
+
+    names = list(cv.ANGLE_NAMES) + (["lambda"] if "lambda" in dt["posterior"].data_vars else [])
+    return _figure(az.plot_pair, dt, frame, "pair", names)
+
+
+__all__ = ["plot_pair", "plot_rank", "plot_trace", "worst_frame"]

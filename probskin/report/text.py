@@ -1,0 +1,50 @@
+"""Results in words: the comparison table as a sentence, its Pareto-k warnings as lines."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+#: A difference smaller than this many standard errors is not called a difference.
+CLEAR_DIFFERENCE_SE = 2.0
+
+
+def describe_comparison(table: Sequence[dict]) -> str:
+    """The comparison table (best first) in words.
+
+    Each other candidate's ELPD difference to the best is given with its standard error
+    (both to two significant figures of the standard error) and their ratio; below
+    :data:`CLEAR_DIFFERENCE_SE` standard errors the sentence says the data do not separate
+    the two.
+
+    Examples
+    --------
+    >>> describe_comparison([{"candidate": "four", "elpd_diff": 0.0, "dse": 0.0},
+    ...                      {"candidate": "two", "elpd_diff": -4632.0, "dse": 51.3}])
+    'four is best; two is worse by 4632 ± 51 (90 SE).'
+    """
+    best, *others = table
+    parts = [f"{best['candidate']} is best"]
+    for row in others:
+        diff, dse = -float(row["elpd_diff"]), float(row["dse"])
+        if dse > 0:
+            decimals = max(1 - math.floor(math.log10(dse)), 0)
+            ratio = diff / dse
+            ratio_text = f"{ratio:.0f}" if ratio >= 10 else f"{ratio:.1f}"
+            text = f"{row['candidate']} is worse by {diff:.{decimals}f} ± {dse:.{decimals}f} ({ratio_text} SE)"
+            if ratio < CLEAR_DIFFERENCE_SE:
+                text += ", which the data do not separate from the best"
+        elif diff == 0:
+            text = f"{row['candidate']} scores the same (identical pointwise log-likelihoods)"
+        else:
+            text = f"{row['candidate']} is worse by {diff:.3g} in every observation alike (no standard error)"
+        parts.append(text)
+    return "; ".join(parts) + "."
+
+
+def pareto_warnings(table: Sequence[dict]) -> list[str]:
+    """One line per candidate whose PSIS-LOO has unreliable observations (Pareto k̂ high)."""
+    return [f"{row['candidate']}: {row['warning']}" for row in table if row.get("warning")]
+
+
+__all__ = ["CLEAR_DIFFERENCE_SE", "describe_comparison", "pareto_warnings"]

@@ -1,0 +1,381 @@
+"""Tests of probskin.batch and probskin.io.study: the study file, identical results on a local
+process pool and a Dask cluster, resuming after a killed run, failures, and the summary."""
+
+import csv
+import json
+import logging
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from probskin.batch import (
+    CURVE_COLUMNS,
+    SUMMARY_COLUMNS,
+    normalised_curve,
+    plan_study,
+    run_study,
+    subject_ids,
+    unit_seed,
+)
+from probskin.cli import main
+from probskin.io.study import load_study
+from probskin.simulate import simulate_study
+
+#: Small sampler settings: the tests check plumbing and reproducibility, not band quality.
+FAST_SAMPLER = "[sampler]\nmax_steps = 300\nmin_tau_multiple = 5\nseed = 11\n"
+
+STUDY = """\
+name = "test study"
+subjects = ["subjects/*/model.toml"]
+trials = ["flexion_2s.trc", "rotation_2s.trc"]
+methods = ["lu", "proposed", "sample", "compare"]
+
+[models]
+extended = ["extended"]
+flexion = { postures = ["extended", "flexed"], delta = "flexion", trials = ["flexion_*"] }
+rotation = { postures = ["internal", "external"], trials = ["rotation_*"] }
+
+""" + FAST_SAMPLER + """
+[curves.flexion]
+trials = ["flexion_*"]
+angle = "flexion"
+zero = "extended"
+one = "flexed"
+
+[curves.rotation]
+trials = ["rotation_*"]
+angle = "internal_rotation"
+zero = "external"
+one = "internal"
+"""
+
+#: Both schedulers run this one: estimation, sampling and comparison of one trial per subject.
+DASK_STUDY = """\
+subjects = ["subjects/*/model.toml"]
+trials = ["flexion_2s.trc"]
+methods = ["lu", "proposed", "sample", "compare"]
+
+[models]
+extended = ["extended"]
+flexion = { postures = ["extended", "flexed"], delta = "flexion" }
+
+""" + FAST_SAMPLER + """
+[curves.flexion]
+trials = ["flexion_*"]
+angle = "flexion"
+zero = "extended"
+one = "flexed"
+"""
+
+#: Estimation only: many quick units, for interrupting and resuming.
+QUICK = """\
+subjects = ["subjects/*/model.toml"]
+trials = ["flexion_*.trc", "rotation_*.trc", "combined_6s.trc"]
+methods = ["local", "lu", "proposed"]
+
+[models]
+extended = ["extended"]
+flexion = ["extended", "flexed"]
+rotation = ["internal", "external"]
+"""
+
+
+@pytest.fixture(scope="module")
+def subjects(tmp_path_factory):
+    root = tmp_path_factory.mktemp("study")
+    simulate_study(root / "subjects", 2, 5)
+    return root
+
+
+def _write(folder: Path, text: str, name="study.toml") -> Path:
+    path = folder / name
+    path.write_text(textwrap.dedent(text), encoding="utf-8")
+    return path
+
+
+def _rows(path):
+    with open(path, newline="", encoding="utf-8") as fh:
+        return list(csv.DictReader(fh))
+
+
+def _angles(out: Path) -> dict[str, bytes]:
+    return {p.parent.relative_to(out).as_posix(): p.read_bytes() for p in sorted((out / "units").rglob("angles.csv"))}
+
+
+# --------------------------------------------------------------------------- the study file
+def test_study_file_is_parsed(subjects):
+    study = load_study(_write(subjects, STUDY))
+    assert study.methods == ("lu", "proposed", "sample", "compare")
+    assert study.models["flexion"].postures == ("extended", "flexed")
+    assert study.models["flexion"].delta == "flexion"
+    assert study.models["rotation"].applies_to("rotation_2s.trc")
+    assert not study.models["rotation"].applies_to("flexion_2s.trc")
+    assert study.models["extended"].applies_to("anything.c3d")
+    assert dict(study.sampler) == {"max_steps": 300, "min_tau_multiple": 5.0, "seed": 11} and study.ci == 0.9
+    assert study.curves["rotation"].zero == "external"
+    assert [f.parent.name for f in study.subject_files()] == ["subject_01", "subject_02"]
+
+
+@pytest.mark.parametrize("old, new, message", [
+    ('methods = ["lu"', 'methds = ["lu"', r"unknown key 'methds'; did you mean 'methods'\?"),
+    ('"sample", "compare"]', '"sampel", "compare"]', r"every entry of methods in .*bad.toml.*did you mean 'sample'"),
+    ('extended = ["extended"]', 'extended = ["extended", "flexed", "internal"]',
+     r"models.extended in .*bad.toml to be one \(rigid\), two \(linear\) or four \(bilinear\) postures, got 3"),
+    ('delta = "flexion"', 'delta = "flex"', r"models.flexion.delta .*did you mean 'flexion'"),
+    ('trials = ["flexion_*"] }', 'trial = ["flexion_*"] }', r"models.flexion of .*bad.toml, got unknown key 'trial'; did you mean 'trials'\?"),
+    ("max_steps = 300", "max_steps = 0", r"sampler.max_steps in .*bad.toml to be an integer >= 1, got 0"),
+    ("seed = 11", "seed = 11\nci = 1.5", r"sampler.ci in .*bad.toml to be strictly between 0 and 1"),
+    ('angle = "flexion"', 'angle = "flexon"', r"curves.flexion.angle .*did you mean 'flexion'"),
+    ("[curves.flexion]", "[curves.compare]", r"Expected names in \[curves\] .* got 'compare', which is reserved"),
+])
+def test_bad_study_files_name_the_file_and_field(subjects, old, new, message):
+    assert old in STUDY
+    with pytest.raises(ValueError, match=message):
+        load_study(_write(subjects, STUDY.replace(old, new), "bad.toml"))
+
+
+def test_methods_need_a_suitable_model(subjects):
+    text = STUDY.replace('extended = ["extended"]\n', "")
+    with pytest.raises(ValueError, match=r"Expected a model of 1 posture in \[models\] .* for method 'lu'"):
+        load_study(_write(subjects, text, "bad.toml"))
+    text = QUICK.replace('rotation = ["internal", "external"]\n', "").replace('flexion = ["extended", "flexed"]\n', "")
+    text = text.replace('["local", "lu", "proposed"]', '["lu", "compare"]')
+    with pytest.raises(ValueError, match=r"at least two models .* for method 'compare', got 1"):
+        load_study(_write(subjects, text, "bad.toml"))
+
+
+@pytest.mark.parametrize("old, new, message", [
+    ('"internal", "external"]', '"internal", "externl"]',
+     r"posture 'externl' of models.rotation in .*bad.toml to be a calibration of .*model.toml .*did you mean 'external'"),
+    ('"subjects/*/model.toml"', '"subject/*/model.toml"', r"subjects\[1\] .* to match at least one model file"),
+    ('"rotation_2s.trc"]', '"rotation_3s.trc"]', r"trials\[2\] \('rotation_3s.trc'\) .* to name a file in"),
+    ('trials = ["rotation_*"]', 'trials = ["rotaton_*"]', r"models.rotation.trials in .* to match a trial"),
+])
+def test_planning_checks_postures_and_files(subjects, old, new, message):
+    assert old in STUDY
+    with pytest.raises(ValueError, match=message):
+        plan_study(load_study(_write(subjects, STUDY.replace(old, new), "bad.toml")), subjects / "out")
+
+
+def test_plan_units_ids_and_seeds(subjects, tmp_path):
+    plan = plan_study(load_study(_write(subjects, STUDY)), tmp_path)
+    ids = [u.id for u in plan.units if u.subject == "subject_01"]
+    assert ids == [
+        "subject_01/flexion_2s/lu-extended", "subject_01/flexion_2s/sample-extended",
+        "subject_01/flexion_2s/proposed-flexion", "subject_01/flexion_2s/sample-flexion",
+        "subject_01/flexion_2s/compare",
+        "subject_01/rotation_2s/lu-extended", "subject_01/rotation_2s/sample-extended",
+        "subject_01/rotation_2s/proposed-rotation", "subject_01/rotation_2s/sample-rotation",
+        "subject_01/rotation_2s/compare",
+    ]
+    compare = next(u for u in plan.units if u.method == "compare")
+    assert [c[0] for c in compare.candidates] == ["extended", "flexion"]
+    seeds = {u.id: u.seed for u in plan.units}
+    assert len(set(seeds.values())) == len(seeds)
+    assert seeds["subject_01/flexion_2s/compare"] == unit_seed(11, "subject_01/flexion_2s/compare")
+    assert unit_seed(11, "a") != unit_seed(12, "a")
+    # the same unit plans to the same key; the key follows the inputs
+    again = plan_study(load_study(subjects / "study.toml"), tmp_path)
+    assert [u.key for u in again.units] == [u.key for u in plan.units]
+
+
+def test_subject_ids_drop_shared_parts():
+    assert subject_ids([Path("/d/subjects/s1/model.toml"), Path("/d/subjects/s2/model.toml")]) == ["s1", "s2"]
+    assert subject_ids([Path("/d/models/a.toml"), Path("/d/models/b.toml")]) == ["a", "b"]
+    assert subject_ids([Path("/d/x/s1/model.toml"), Path("/d/y/s1/model.toml")]) == ["x-s1", "y-s1"]
+    assert subject_ids([Path("/d/subjects/s1/model.toml")]) == ["s1"]
+
+
+def test_normalised_curve_known_answer():
+    t = np.linspace(0.0, 4.0, 201)
+    flexion = 10 + 50 * (1 + np.cos(2 * np.pi * t / 4.0))  # 110 -> 10 at mid-time -> 110
+    curve = normalised_curve(t, flexion, zero=10.0, one=110.0)
+    assert curve.shape == (101,)
+    np.testing.assert_allclose(curve[[0, 50, 100]], [1.0, 0.0, 1.0], atol=1e-9)
+    # a turn away from mid-time is found by "extremum" and mapped to 0.5
+    u = np.where(t < 1.0, 0.5 * t, 0.5 + 0.5 * (t - 1.0) / 3.0)
+    skewed = 10 + 50 * (1 + np.cos(2 * np.pi * u))
+    curve = normalised_curve(t, skewed, zero=10.0, one=110.0, turn="extremum")
+    assert abs(curve[50]) < 1e-9 and abs(curve[0] - 1) < 1e-9
+    gappy = flexion.copy()
+    gappy[:20] = np.nan
+    assert np.isnan(normalised_curve(t, gappy, 10.0, 110.0)[0])
+
+
+# --------------------------------------------------------------------------- pool and dask
+def test_local_pool_and_dask_cluster_give_identical_results(subjects, tmp_path):
+    try:
+        from dask.distributed import Client, LocalCluster
+    except ImportError as err:  # a required test dependency: fail, never skip
+        pytest.fail(f"dask.distributed is needed for this test ({err}); install probskin with its test extra.")
+    study = _write(subjects, DASK_STUDY, "dask.toml")
+    pool = run_study(study, tmp_path / "pool", jobs=2)
+    assert pool.n_failed == 0 and pool.n_ran == pool.n_units == 10
+
+    logging.getLogger("distributed").setLevel(logging.ERROR)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # notices about ports and the dashboard while the cluster starts
+        cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0",
+                               local_directory=str(tmp_path / "dask-scratch"))
+        client = Client(cluster)
+    try:
+        on_dask = run_study(study, tmp_path / "dask", scheduler=client)
+    finally:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            client.close()
+            cluster.close()
+    assert on_dask.n_failed == 0 and on_dask.n_ran == 10
+    a, b = _angles(tmp_path / "pool"), _angles(tmp_path / "dask")
+    assert len(a) == 2 * 6 and a == b  # per subject: 2 estimate and 2 sample units, and compare's 2 candidates
+
+    # the summary: one row per unit, per candidate for compare
+    out = tmp_path / "pool"
+    rows = _rows(out / "summary.csv")
+    assert list(rows[0]) == list(SUMMARY_COLUMNS) and len(rows) == 2 * 6
+    by_unit = {(r["unit"], r["model"]): r for r in rows}
+    lu = by_unit[("subject_01/flexion_2s/lu-extended", "extended")]
+    proposed = by_unit[("subject_01/flexion_2s/proposed-flexion", "flexion")]
+    assert float(proposed["thigh_rms_mm"]) < float(lu["thigh_rms_mm"])
+    sampled = by_unit[("subject_02/flexion_2s/sample-flexion", "flexion")]
+    assert float(sampled["flexion_band"]) > 0 and sampled["n_frames"] == "100"
+    compared = [r for r in rows if r["unit"] == "subject_01/flexion_2s/compare"]
+    assert {r["model"] for r in compared} == {"extended", "flexion"}
+    assert sorted(r["rank"] for r in compared) == ["0", "1"] and all(r["elpd"] for r in compared)
+
+    # the seed's Fig. 2: the proposed method reaches both calibrated extremes, at 0, 0.5 and 1
+    curves = _rows(out / "curves.csv")
+    assert list(curves[0]) == list(CURVE_COLUMNS)
+    fig2 = {float(r["time"]): r for r in curves
+            if (r["curve"], r["trial"], r["method"], r["model"]) == ("flexion", "flexion_2s", "proposed", "flexion")}
+    assert len(fig2) == 101 and all(fig2[t]["n"] == "2" for t in fig2)
+    assert abs(float(fig2[0.0]["mean"]) - 1) < 0.1 and abs(float(fig2[0.5]["mean"])) < 0.1
+    assert abs(float(fig2[1.0]["mean"]) - 1) < 0.1
+    per_subject = _rows(out / "curves_subjects.csv")
+    assert {r["subject"] for r in per_subject} == {"subject_01", "subject_02"}
+
+    info = json.loads((out / "study.json").read_text())
+    assert info["kind"] == "probskin-batch" and info["n_units"] == 10 and info["n_failed"] == 0
+    assert info["files"] == {"summary": "summary.csv", "curves": "curves.csv", "curves_subjects": "curves_subjects.csv"}
+    unit = json.loads((out / "units/subject_01/flexion_2s/sample-flexion/unit.json").read_text())
+    assert set(unit["inputs"]) == {"model", "calibration:extended", "calibration:flexed", "trial"}
+    assert all(len(v["sha256"]) == 64 for v in unit["inputs"].values())
+    assert unit["seed"] == unit_seed(11, "subject_01/flexion_2s/sample-flexion")
+    log = (out / "logs/subject_01/flexion_2s/sample-flexion.log").read_text()
+    assert "finished in" in log and "warnings (" in log
+
+
+# --------------------------------------------------------------------------- resuming
+def _unit_files(out: Path) -> dict[str, float]:
+    files = {}
+    for path in (out / "units").glob("*/*/*/unit.json"):  # complete unit folders, not temporaries
+        try:
+            files[path.parent.relative_to(out / "units").as_posix()] = path.stat().st_mtime_ns
+        except FileNotFoundError:  # replaced while we looked
+            pass
+    return files
+
+
+def _start_and_stop(study: Path, out: Path, sig, at_least: int) -> tuple[int, str]:
+    """Start ``probskin batch`` in a subprocess, send ``sig`` once ``at_least`` units exist;
+    return its exit code and stderr."""
+    proc = subprocess.Popen([sys.executable, "-m", "probskin.cli", "batch", str(study), "--out", str(out)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env={**os.environ, "PYTHONWARNINGS": "ignore"})
+    deadline = time.monotonic() + 120
+    while len(_unit_files(out)) < at_least:
+        if proc.poll() is not None:
+            pytest.fail(f"the batch stopped early: {proc.communicate()[1][-2000:]}")
+        assert time.monotonic() < deadline, "the batch wrote no units in time"
+        time.sleep(0.005)
+    assert proc.poll() is None, "the study finished before it could be interrupted; give it more units"
+    proc.send_signal(sig)
+    _, stderr = proc.communicate(timeout=60)
+    return proc.returncode, stderr
+
+
+def test_killed_batch_resumes_without_redoing_finished_units(subjects, tmp_path):
+    study = _write(subjects, QUICK, "quick.toml")
+    out = tmp_path / "quick"
+    n_units = len(plan_study(load_study(study), out).units)
+    assert n_units == 2 * 7 * 4  # local and lu with extended, proposed with flexion and rotation
+
+    code, stderr = _start_and_stop(study, out, signal.SIGINT, at_least=3)
+    assert code == 130, stderr[-2000:]
+    assert "Interrupted: finished units are kept" in stderr and "Traceback" not in stderr
+    code, _ = _start_and_stop(study, out, signal.SIGKILL, at_least=len(_unit_files(out)) + 3)
+    assert code == -signal.SIGKILL
+    before = _unit_files(out)
+    assert 6 <= len(before) < n_units
+    # a unit folder exists only when complete: every one holds its unit.json
+    folders = [p for p in (out / "units").glob("*/*/*") if not p.name.startswith(".")]
+    assert len(folders) == len(before)
+
+    time.sleep(0.01)
+    result = run_study(study, out)
+    assert (result.n_reused, result.n_ran, result.n_failed) == (len(before), n_units - len(before), 0)
+    after = _unit_files(out)
+    assert len(after) == n_units
+    assert all(after[k] == v for k, v in before.items())  # finished units were not rewritten
+    assert not [p for p in (out / "units").rglob(".*") if p.is_dir()]  # temporaries cleaned away
+    log = (out / "batch.log").read_text().splitlines()
+    assert log[0].split()[3] == "interrupted" and log[-1].split()[3] == "finished"
+    assert f"{n_units - len(before)} run, {len(before)} reused" in log[-1]
+    assert len(_rows(out / "summary.csv")) == n_units
+
+
+def test_failed_unit_is_recorded_and_changed_inputs_are_redone(subjects, tmp_path, capsys):
+    root = tmp_path / "copy"
+    simulate_study(root / "subjects", 2, 5)
+    study = _write(root, QUICK.replace('"flexion_*.trc", "rotation_*.trc", "combined_6s.trc"', '"flexion_2s.trc"'))
+    broken = root / "subjects/subject_02/flexion_2s.trc"
+    good = broken.read_bytes()
+    broken.write_text("not a marker file\n")
+    out = tmp_path / "out"
+    assert main(["batch", str(study), "--out", str(out), "--jobs", "2"]) == 1
+    err = capsys.readouterr().err
+    assert "Unit subject_02/flexion_2s/" in err and "failed (and 3 more)" in err
+    failed = sorted((out / "failed").rglob("*.json"))
+    assert len(failed) == 4
+    record = json.loads(failed[0].read_text())
+    assert record["unit"].startswith("subject_02/flexion_2s/") and record["error"].startswith("Expected")
+    assert "\n" not in record["error"] and "Traceback" in (out / record["log"]).read_text()
+    rows = {r["unit"]: r for r in _rows(out / "summary.csv")}
+    assert rows["subject_02/flexion_2s/lu-extended"]["status"] == "failed"
+    assert rows["subject_02/flexion_2s/lu-extended"]["error"].startswith("Expected")
+    assert rows["subject_01/flexion_2s/lu-extended"]["status"] == "ok"
+
+    # repaired: the failed units run again, the others are reused
+    broken.write_bytes(good)
+    before = _unit_files(out)
+    result = run_study(study, out)
+    assert (result.n_ran, result.n_reused, result.n_failed) == (4, 4, 0)
+    assert not list((out / "failed").rglob("*.json"))
+    # a changed calibration file redoes exactly the units that use it
+    static = root / "subjects/subject_01/static_flexed.trc"
+    static.write_bytes(static.read_bytes() + b"\n")
+    result = run_study(study, out)
+    assert result.n_ran == 1 and result.n_reused == 7
+    after = _unit_files(out)
+    changed = {k for k in after if after[k] != before.get(k)}
+    assert changed == {"subject_01/flexion_2s/proposed-flexion"} | {k for k in after if k.startswith("subject_02")}
+
+
+def test_cli_batch_errors_are_one_sentence(subjects, tmp_path, capsys, monkeypatch):
+    study = _write(subjects, STUDY.replace('methods = ["lu"', 'methds = ["lu"'), "bad.toml")
+    assert main(["batch", str(study), "--out", str(tmp_path / "o")]) == 2
+    assert capsys.readouterr().err.strip().count("\n") == 0
+    good = _write(subjects, QUICK, "quick.toml")
+    assert main(["batch", str(good), "--out", str(tmp_path / "o"), "--jobs", "2", "--scheduler", "tcp://x:1"]) == 2
+    assert "either --jobs" in capsys.readouterr().err
+    monkeypatch.setitem(sys.modules, "dask.distributed", None)  # as if dask were not installed
+    assert main(["batch", str(good), "--out", str(tmp_path / "o"), "--scheduler", "tcp://x:1"]) == 2
+    assert 'pip install "probskin[dask]"' in capsys.readouterr().err
