@@ -36,7 +36,7 @@ Output folder::
 
 The normalised curves follow the seed paper's Fig. 2 and 3: time runs 0 at the first frame,
 0.5 at the turn (the first target posture) and 1 at the last frame; the angle is 0 at one
-calibrated posture's value and 1 at the other's (:func:`normalised_curve`).
+calibrated posture's value and 1 at the other's (:func:`probskin.curves.normalise_curve`).
 
 References
 ----------
@@ -50,7 +50,6 @@ import csv
 import difflib
 import hashlib
 import json
-import math
 import os
 import re
 import shutil
@@ -68,13 +67,14 @@ from typing import Mapping, Sequence
 import numpy as np
 
 from probskin import conventions as cv
-from probskin.io.atomic import atomic_path, write_text
+from probskin.curves import mean_sd, normalise_curve
+from probskin.io.atomic import write_text
 from probskin.io.study import METHOD_POSTURES, Study, load_study
-from probskin.io.tables import write_json
+from probskin.io.tables import write_csv, write_json
 from probskin.provenance import file_sha256, versions
 
 __all__ = [
-    "Unit", "Plan", "BatchResult", "plan_study", "run_study", "run_unit", "unit_seed", "normalised_curve",
+    "Unit", "Plan", "BatchResult", "plan_study", "run_study", "run_unit", "unit_seed",
     "summarise", "SUMMARY_COLUMNS", "CURVE_COLUMNS", "SUBJECT_CURVE_COLUMNS",
 ]
 
@@ -886,83 +886,15 @@ def _log_run(out: Path, state, n_units, n_ran, n_reused, n_failed, seconds, wher
 
 
 # --------------------------------------------------------------------------- summary
-def normalised_curve(
-    time_s: np.ndarray,
-    angle: np.ndarray,
-    zero: float,
-    one: float,
-    turn: str = "midpoint",
-    n_points: int = CURVE_POINTS,
-) -> np.ndarray:
-    """A trial's angle on the seed's normalised axes (Fig. 2 and 3).
-
-    Time is mapped piecewise-linearly so that the first frame is 0, the turn 0.5 and the
-    last frame 1; the angle so that ``zero`` is 0 and ``one`` is 1. The curve is then
-    interpolated onto ``n_points`` evenly spaced normalised times.
-
-    Parameters
-    ----------
-    time_s : ndarray, shape (n_frames,), s
-    angle : ndarray, shape (n_frames,)
-        Any unit, as ``zero`` and ``one``; NaN where not estimated.
-    zero, one : float
-        The calibrated values that map to 0 and 1 (distinct).
-    turn : {"midpoint", "extremum"}
-        The instant mapped to 0.5: the trial's mid-time, or the frame where the normalised
-        angle is farthest from its value at the first estimated frame.
-    n_points : int
-
-    Returns
-    -------
-    ndarray, shape (n_points,)
-        NaN outside the estimated frames' span.
-    """
-    time_s = np.asarray(time_s, float)
-    value = (np.asarray(angle, float) - zero) / (one - zero)
-    ok = np.isfinite(value) & np.isfinite(time_s)
-    grid = np.linspace(0.0, 1.0, n_points)
-    if ok.sum() < 2 or one == zero:
-        return np.full(n_points, np.nan)
-    t0, t1 = time_s[0], time_s[-1]
-    if turn == "midpoint":
-        t_turn = 0.5 * (t0 + t1)
-    elif turn == "extremum":
-        first = value[ok][0]
-        t_turn = time_s[ok][np.argmax(np.abs(value[ok] - first))]
-    else:
-        raise ValueError(f"Expected turn 'midpoint' or 'extremum', got {turn!r}.")
-    if not t0 < t_turn < t1:
-        return np.full(n_points, np.nan)
-    u = np.interp(time_s, [t0, t_turn, t1], [0.0, 0.5, 1.0])
-    curve = np.interp(grid, u[ok], value[ok], left=np.nan, right=np.nan)
-    return curve
-
-
 def _read_columns(path: Path, names: Sequence[str]) -> dict[str, np.ndarray]:
     with open(path, newline="", encoding="utf-8") as fh:
         rows = list(csv.DictReader(fh))
     return {n: np.array([float(r[n]) if r.get(n) not in (None, "") else np.nan for r in rows]) for n in names}
 
 
-def _cell(value) -> str:
-    if value is None:
-        return ""
-    if isinstance(value, bool):
-        return str(value).lower()
-    if isinstance(value, (int, np.integer)):
-        return str(int(value))
-    if isinstance(value, (float, np.floating)):
-        return f"{float(value):.6f}" if math.isfinite(value) else ""
-    return str(value)
-
-
-def _write_table(path: Path, columns: Sequence[str], rows: Sequence[Mapping]) -> None:
-    """CSV with quoting where needed (error messages hold commas), atomically."""
-    with atomic_path(path) as tmp, open(tmp, "w", newline="", encoding="utf-8") as fh:
-        writer = csv.writer(fh, lineterminator="\n")
-        writer.writerow(columns)
-        for row in rows:
-            writer.writerow([_cell(row.get(c)) for c in columns])
+def _write_rows(path: Path, columns: Sequence[str], rows: Sequence[Mapping]) -> None:
+    """Rows of dicts as CSV with the given columns (missing cells empty), atomically."""
+    write_csv(path, {c: np.array([row.get(c) for row in rows], dtype=object) for c in columns})
 
 
 def _calibrated(plan: Plan, notes: list[str]) -> dict[str, dict[str, np.ndarray]]:
@@ -1032,7 +964,11 @@ def _curve_members(plan: Plan, curve, records: dict, calibrated: dict, notes: li
                          f"{curve.one} have the same calibrated {curve.angle}")
             continue
         cols = _read_columns(unit.folder / "angles.csv", ("time", curve.angle))
-        values = normalised_curve(cols["time"], cols[curve.angle], zero, one, curve.turn)
+        try:
+            _, values = normalise_curve(cols["time"], cols[curve.angle], zero, one, CURVE_POINTS, curve.turn)
+        except ValueError as err:
+            notes.append(f"no {curve.name} curve for unit {unit.id}: {_sentence(err)}")
+            continue
         groups.setdefault((unit.trial, unit.model, unit.method), []).append((unit.subject, values))
     return groups
 
@@ -1045,11 +981,7 @@ def _curve_rows(plan: Plan, records: dict, calibrated: dict, notes: list) -> tup
         for (trial, model, method), members in sorted(_curve_members(plan, curve, records, calibrated, notes).items()):
             stack = np.array([values for _, values in members])
             n = np.isfinite(stack).sum(axis=0)
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN columns give NaN, as wanted
-                mean = np.nanmean(stack, axis=0)
-                sd = np.nanstd(stack, axis=0, ddof=1) if len(members) > 1 else np.full(grid.size, np.nan)
-            sd = np.where(n > 1, sd, np.nan)
+            mean, sd = mean_sd(stack)
             head = {"curve": curve.name, "trial": trial, "model": model, "method": method, "angle": curve.angle}
             curve_rows += [{**head, "time": t, "mean": m, "sd": d, "n": int(k)} for t, m, d, k in zip(grid, mean, sd, n)]
             for subject, values in members:
@@ -1076,12 +1008,12 @@ def summarise(plan: Plan) -> dict[str, str]:
     paths = {"study": out / "study.json", "summary": out / "summary.csv", "curves": out / "curves.csv",
              "curves_subjects": out / "curves_subjects.csv"}
     rows, entries, records = _unit_rows(plan)
-    _write_table(paths["summary"], SUMMARY_COLUMNS, rows)
+    _write_rows(paths["summary"], SUMMARY_COLUMNS, rows)
     notes: list[str] = []
     calibrated = _calibrated(plan, notes)
     curve_rows, subject_rows = _curve_rows(plan, records, calibrated, notes)
-    _write_table(paths["curves"], CURVE_COLUMNS, curve_rows)
-    _write_table(paths["curves_subjects"], SUBJECT_CURVE_COLUMNS, subject_rows)
+    _write_rows(paths["curves"], CURVE_COLUMNS, curve_rows)
+    _write_rows(paths["curves_subjects"], SUBJECT_CURVE_COLUMNS, subject_rows)
 
     n_ok = sum(e["status"] == "ok" for e in entries)
     study_file = str(study.path) if study.path else None

@@ -37,8 +37,8 @@ from typing import Iterable, Mapping
 
 import numpy as np
 
-from probskin.frozen import FrozenDict
 from probskin import conventions as cv
+from probskin.frozen import FrozenDict
 from probskin.io.markers import MarkerTrial, read_markers
 from probskin.io.model import KneeModel, VirtualPoint
 from probskin.kinematics import knee_angles

@@ -19,13 +19,13 @@ import pytest
 from probskin.batch import (
     CURVE_COLUMNS,
     SUMMARY_COLUMNS,
-    normalised_curve,
     plan_study,
     run_study,
     subject_ids,
     unit_seed,
 )
 from probskin.cli import main
+from probskin.curves import normalise_curve
 from probskin.io.study import load_study
 from probskin.simulate import simulate_study
 
@@ -197,17 +197,17 @@ def test_subject_ids_drop_shared_parts():
 def test_normalised_curve_known_answer():
     t = np.linspace(0.0, 4.0, 201)
     flexion = 10 + 50 * (1 + np.cos(2 * np.pi * t / 4.0))  # 110 -> 10 at mid-time -> 110
-    curve = normalised_curve(t, flexion, zero=10.0, one=110.0)
+    _, curve = normalise_curve(t, flexion, 10.0, 110.0, turn="midpoint")
     assert curve.shape == (101,)
     np.testing.assert_allclose(curve[[0, 50, 100]], [1.0, 0.0, 1.0], atol=1e-9)
     # a turn away from mid-time is found by "extremum" and mapped to 0.5
     u = np.where(t < 1.0, 0.5 * t, 0.5 + 0.5 * (t - 1.0) / 3.0)
     skewed = 10 + 50 * (1 + np.cos(2 * np.pi * u))
-    curve = normalised_curve(t, skewed, zero=10.0, one=110.0, turn="extremum")
+    _, curve = normalise_curve(t, skewed, 10.0, 110.0, turn="extremum")
     assert abs(curve[50]) < 1e-9 and abs(curve[0] - 1) < 1e-9
     gappy = flexion.copy()
     gappy[:20] = np.nan
-    assert np.isnan(normalised_curve(t, gappy, 10.0, 110.0)[0])
+    assert np.isnan(normalise_curve(t, gappy, 10.0, 110.0, turn="midpoint")[1][0])
 
 
 # --------------------------------------------------------------------------- pool and dask

@@ -3,8 +3,8 @@
 import ezc3d
 import numpy as np
 import pytest
-
 from _paths import REAL_DATA, real_file
+
 from probskin.io import c3d as c3d_module
 from probskin.io.c3d import read_c3d
 from probskin.io.markers import MarkerTrial, read_markers

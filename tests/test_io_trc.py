@@ -6,11 +6,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from _paths import REAL_DATA, real_file
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
-from _paths import REAL_DATA, real_file
 from probskin.io.markers import MarkerTrial, read_markers
 from probskin.io.trc import read_trc, write_trc
 

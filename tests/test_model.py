@@ -6,7 +6,14 @@ from pathlib import Path
 
 import pytest
 
-from probskin.io.model import CalibrationSource, KneeModel, VirtualPoint, load_model, parse_model, write_model
+from probskin.io.model import (
+    CalibrationSource,
+    KneeModel,
+    VirtualPoint,
+    load_model,
+    parse_model,
+    write_model,
+)
 
 VALID = """\
 side = "right"

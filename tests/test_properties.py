@@ -20,6 +20,7 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
+from test_io_trc import _assert_same, _trials
 
 from probskin.calibration import Calibration
 from probskin.estimation import estimate
@@ -27,7 +28,6 @@ from probskin.io.markers import MarkerTrial, read_markers
 from probskin.io.model import CalibrationSource, KneeModel, load_model, write_model
 from probskin.io.trc import write_trc
 from probskin.simulate import SimOptions, Subject
-from test_io_trc import _assert_same, _trials
 
 POSTURES = ("extended", "flexed")
 SAMPLES = settings(max_examples=25, deadline=None)

@@ -11,8 +11,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from _paths import real_file
+
 from probskin.calibration import QuasiStaticWarning
 from probskin.cli import main as cli
 from probskin.io.mot import read_mot

@@ -8,14 +8,15 @@ import pytest
 from matplotlib.collections import PolyCollection
 
 from probskin import conventions as cv
+from probskin import curves
 from probskin.calibration import calibrate, read_trial
 from probskin.cli import main
 from probskin.compare import compare
 from probskin.estimation import estimate
 from probskin.inference import SamplerSettings, sample
 from probskin.io.model import load_model
-from probskin.report import curves, folders, html, mcmc, text
 from probskin.report import figures as fg
+from probskin.report import folders, html, mcmc, text
 
 
 @pytest.fixture(scope="module")

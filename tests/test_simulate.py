@@ -12,7 +12,14 @@ from probskin.io.model import load_model
 from probskin.io.trc import read_trc
 from probskin.kinematics import knee_angles
 from probskin.shapes import ShapeModel
-from probskin.simulate import POSTURES, TRIALS, SimOptions, Subject, simulate_study, write_subject
+from probskin.simulate import (
+    POSTURES,
+    TRIALS,
+    SimOptions,
+    Subject,
+    simulate_study,
+    write_subject,
+)
 from probskin.simulate.validate import local_angles, shape_error, subject_summary
 
 EXACT = dict(noise_mm=0.0)

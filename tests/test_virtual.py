@@ -10,7 +10,12 @@ from probskin.calibration import Calibration, read_trial, with_virtual_points
 from probskin.cli import main
 from probskin.io.markers import MarkerTrial
 from probskin.io.model import VIRTUAL_METHODS, load_model
-from probskin.kinematics.virtual import HIP_REGRESSIONS, hip_joint_centre, midpoint, pelvic_frame
+from probskin.kinematics.virtual import (
+    HIP_REGRESSIONS,
+    hip_joint_centre,
+    midpoint,
+    pelvic_frame,
+)
 
 PW, PD = 0.26, 0.16  # m
 #: Pelvis markers with the pelvic frame equal to the lab frame, origin at mid-ASIS = 0.

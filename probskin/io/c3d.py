@@ -13,8 +13,8 @@ from pathlib import Path
 import ezc3d
 import numpy as np
 
-from probskin.io.markers import MarkerTrial
 from probskin.conventions import units_per_metre
+from probskin.io.markers import MarkerTrial
 
 
 def _point_labels(point: dict) -> list[str]:

@@ -41,7 +41,6 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Mapping
 
-from probskin.frozen import FrozenDict
 from probskin.conventions import (
     DISTAL_THIGH_LANDMARKS,
     PROXIMAL_THIGH_LANDMARKS,
@@ -49,6 +48,7 @@ from probskin.conventions import (
     SHANK_LANDMARKS,
     SIDES,
 )
+from probskin.frozen import FrozenDict
 from probskin.io.atomic import write_text
 
 #: Keys of the top-level table, in the order they are written; all but ``virtual`` required.

@@ -14,6 +14,10 @@ from probskin.io.atomic import write_text
 
 
 def _cell(v) -> str:
+    if v is None:
+        return ""
+    if isinstance(v, (bool, np.bool_)):
+        return "true" if v else "false"
     if isinstance(v, (str, np.str_)):
         return str(v)
     if isinstance(v, (int, np.integer)):

@@ -23,7 +23,7 @@ _EXPORTS = {
     "plot_diagnostics": "probskin.report.figures",
     "plot_compare": "probskin.report.figures",
     "plot_normalised": "probskin.report.figures",
-    "normalise_curve": "probskin.report.curves",
+    "normalise_curve": "probskin.curves",
     "plot_trace": "probskin.report.mcmc",
     "plot_rank": "probskin.report.mcmc",
     "plot_pair": "probskin.report.mcmc",

@@ -23,7 +23,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from probskin import conventions as cv
-from probskin.report.curves import mean_sd, normalise_curve
+from probskin.curves import mean_sd, normalise_curve
 
 #: Axis labels of the knee angles (degrees; flexion, adduction and internal rotation positive).
 ANGLE_LABELS = {
@@ -285,7 +285,7 @@ def plot_normalised(methods: Mapping[str, Sequence[object]], extremes: Sequence[
     ------
     ValueError
         If a method has not one result per subject, or see
-        :func:`probskin.report.curves.normalise_curve`.
+        :func:`probskin.curves.normalise_curve`.
     """
     if angle not in cv.ANGLE_NAMES:
         raise ValueError(f"Expected angle to be one of {', '.join(cv.ANGLE_NAMES)}, got {angle!r}.")

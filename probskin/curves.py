@@ -4,8 +4,8 @@ Moltedo & Sakka compare estimators across subjects on normalised axes: time 0 at
 of the motion, 0.5 when the first target posture is reached and 1 at the end; angle 0 and 1
 at the calibrated extreme postures' values (flexion: extended, flexed; internal rotation:
 external, internal). :func:`normalise_curve` puts one trial on those axes and
-:func:`mean_sd` summarises subjects; :func:`probskin.report.figures.plot_normalised` draws
-them. NumPy only: usable where no figure is drawn.
+:func:`mean_sd` summarises subjects. NumPy only: the batch summary computes the study's
+curves with it and :func:`probskin.report.figures.plot_normalised` draws them.
 
 References
 ----------
@@ -17,15 +17,18 @@ from __future__ import annotations
 
 import numpy as np
 
+TURNS = ("extremum", "midpoint")
 
-def normalise_curve(time_s, angle_deg, zero_deg: float, one_deg: float, n_points: int = 101):
+
+def normalise_curve(time_s, angle_deg, zero_deg: float, one_deg: float, n_points: int = 101,
+                    turn: str = "extremum"):
     """A trial's angle in the seed's normalised view (section IV.B).
 
-    Time is mapped piecewise linearly so that 0 is the first frame, 0.5 the turning point
-    (the frame farthest from the starting posture) and 1 the last frame; the angle so that
-    ``zero_deg`` maps to 0 and ``one_deg`` to 1 (the calibrated extreme postures' angles,
-    e.g. extended and flexed flexion). The trial should span the motion only: cut it with
-    ``MarkerTrial.window`` first if the subject rests before or after.
+    Time is mapped piecewise linearly so that 0 is the trial's first frame, 0.5 the turning
+    point and 1 its last frame; the angle so that ``zero_deg`` maps to 0
+    and ``one_deg`` to 1 (the calibrated extreme postures' angles, e.g. extended and flexed
+    flexion). The trial should span the motion only: cut it with ``MarkerTrial.window``
+    first if the subject rests before or after.
 
     Parameters
     ----------
@@ -36,6 +39,10 @@ def normalise_curve(time_s, angle_deg, zero_deg: float, one_deg: float, n_points
         The angles at normalised 0 and 1, deg.
     n_points : int
         Points of the common normalised time grid.
+    turn : {"extremum", "midpoint"}
+        The instant mapped to 0.5: the frame farthest from the starting posture (the paper's
+        "first target configuration reached"), or the trial's mid-time (for prescribed,
+        symmetric motions such as the simulator's).
 
     Returns
     -------
@@ -50,6 +57,8 @@ def normalise_curve(time_s, angle_deg, zero_deg: float, one_deg: float, n_points
         If the extremes are equal, there are fewer than three estimated frames, or the
         turning point is the first or last frame.
     """
+    if turn not in TURNS:
+        raise ValueError(f"Expected turn to be one of {', '.join(TURNS)}, got {turn!r}.")
     t = np.asarray(time_s, float)
     a = np.asarray(angle_deg, float)
     if not np.isfinite(one_deg - zero_deg) or one_deg == zero_deg:
@@ -59,17 +68,18 @@ def normalise_curve(time_s, angle_deg, zero_deg: float, one_deg: float, n_points
         raise ValueError(f"Expected at least three estimated frames to normalise, got {ok.size}.")
     y = (a - zero_deg) / (one_deg - zero_deg)
     start, end = ok[0], ok[-1]
-    turn = ok[np.argmax(np.abs(y[ok] - y[start]))]
-    if turn in (start, end):
+    t0, t1 = t[0], t[-1]
+    tk = t[ok[np.argmax(np.abs(y[ok] - y[start]))]] if turn == "extremum" else 0.5 * (t0 + t1)
+    if not t0 < tk < t1:
         raise ValueError(
             "Expected a turning point inside the trial, got the angle moving one way only; "
             "the normalised view needs a there-and-back motion (e.g. flexed, extended, flexed)."
         )
-    t0, tk, t1 = t[start], t[turn], t[end]
-    u_frames = np.where(t <= tk, 0.5 * (t - t0) / (tk - t0), 0.5 + 0.5 * (t - tk) / (t1 - tk))
+    u_frames = np.interp(t, [t0, tk, t1], [0.0, 0.5, 1.0])
     sl = slice(start, end + 1)
     u = np.linspace(0.0, 1.0, n_points)
-    return u, np.interp(u, u_frames[sl], y[sl])
+    # NaN before the first and after the last estimated frame, and next to interior gaps
+    return u, np.interp(u, u_frames[sl], y[sl], left=np.nan, right=np.nan)
 
 
 def mean_sd(curves: np.ndarray):
