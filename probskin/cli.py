@@ -103,8 +103,25 @@ def _prepare_out(path: str) -> Path:
         probe.write_text("")
         probe.unlink()
     except OSError as err:
-        raise ValueError(f"Expected a writable output folder at {out}, got an error: {err.strerror}.") from None
+        raise ValueError(
+            f"Expected a writable output folder at {out}, got an error: {err.strerror}; "
+            "choose another --out folder or fix its permissions."
+        ) from None
     return out
+
+
+def _with_model(result, model):
+    """The result with the model file added to its provenance inputs (hashed)."""
+    from probskin.provenance import file_sha256
+
+    inputs = dict(result.provenance.get("inputs", {}))
+    inputs["model"] = {"path": str(model.path), "sha256": file_sha256(model.path) if model.path else None}
+    return replace(result, provenance={**result.provenance, "inputs": inputs})
+
+
+def _print_notes(notes) -> None:
+    for note in notes:
+        print(f"note: {note}")
 
 
 def _cmd_estimate(args) -> int:
@@ -113,7 +130,9 @@ def _cmd_estimate(args) -> int:
     out = _prepare_out(args.out)
     model, cals, trial = _load_inputs(args)
     result = estimate(trial, cals, method=args.method, delta=args.delta, solver=args.solver, progress=True)
+    result = _with_model(result, model)
     paths = result.save(out, formats=("csv", args.format) if args.format != "csv" else ("csv",))
+    _print_notes(result.notes)
     s = result.summary()
     print(
         f"{args.method} ({s['shape']}: {', '.join(s['calibrations'])}) on {trial.source}: "
@@ -127,7 +146,9 @@ def _cmd_sample(args) -> int:
     from probskin.inference import SamplerSettings, sample
 
     if not 0.0 < args.ci < 1.0:
-        raise ValueError(f"Expected --ci strictly between 0 and 1, got {args.ci}.")
+        raise ValueError(
+            f"Expected --ci strictly between 0 and 1, got {args.ci}; give the credible mass as a fraction, e.g. 0.9."
+        )
     if args.jobs < 1:
         raise ValueError(f"Expected --jobs of at least 1, got {args.jobs}.")
     out = _prepare_out(args.out)
@@ -137,9 +158,10 @@ def _cmd_sample(args) -> int:
         if not args.tau > 0:
             raise ValueError(f"Expected --tau above 0, got {args.tau}.")
         settings = replace(settings, tau=args.tau)
-    result = sample(trial, cals, settings, ci=args.ci, delta=args.delta, progress=True)
+    result = _with_model(sample(trial, cals, settings, ci=args.ci, delta=args.delta, progress=True), model)
     paths = result.save(out)
     d = result.diagnostics
+    _print_notes(d.get("notes", []))
     print(
         f"posterior ({len(cals)} calibration{'s' if len(cals) > 1 else ''}: {', '.join(c.name for c in cals)}) on "
         f"{trial.source}: bands for {d.get('n_ok', 0)}/{d['n_frames']} frames; "
@@ -217,7 +239,8 @@ def _cmd_compare(args) -> int:
     cals = calibrate(model, names)
     _headless()
     print(f"sampling {len(candidates)} candidates on {trial.source} ({trial.n_frames} frames)...", flush=True)
-    result = compare(trial, {k: [cals[p] for p in v] for k, v in candidates.items()}, settings, ci=args.ci)
+    result = compare(trial, {k: [cals[p] for p in v] for k, v in candidates.items()}, settings, ci=args.ci,
+                     progress=True)
     paths = result.save(out)
     _save_png(plot_compare(result, title=f"{Path(args.trial).name}: {', '.join(candidates)}"), out / "compare.png")
     print(f"PSIS-LOO on {result.n_observations} marker observations of {trial.source} ({len(result.frames)} frames):")

@@ -48,6 +48,7 @@ def test_estimate_writes_the_contract_columns_and_mot(subject, tmp_path, capsys)
     summary = json.loads((out / "result.json").read_text())
     assert summary["summary"]["n_frames_estimated"] == 200
     assert summary["provenance"]["inputs"]["trial"]["sha256"]
+    assert len(summary["provenance"]["inputs"]["model"]["sha256"]) == 64
 
 
 def test_estimate_is_byte_reproducible(subject, tmp_path):
@@ -69,6 +70,7 @@ def test_sample_writes_bands_posterior_and_diagnostics(subject, tmp_path):
         assert ok.mean() > 0.9 and np.all(lo[ok] <= mid[ok]) and np.all(mid[ok] <= hi[ok])
     diag = json.loads((out / "diagnostics.json").read_text())
     assert diag["ci"] == 0.8 and diag["provenance"]["seed"] == 3
+    assert diag["provenance"]["inputs"]["model"]["path"].endswith("model.toml")
     assert (out / "posterior.nc").stat().st_size > 0
 
 

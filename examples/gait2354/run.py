@@ -28,6 +28,7 @@ import numpy as np
 
 from probskin.calibration import calibrate, read_trial
 from probskin.estimation import estimate
+from probskin.inference import SamplerSettings, sample
 from probskin.io.atomic import atomic_path
 from probskin.io.model import load_model
 from probskin.io.mot import read_mot
@@ -77,6 +78,10 @@ class Comparison:
     agreements : list of Agreement
     standing_flexion_deg : float
         The standing static's anatomical flexion.
+    posterior : PosteriorResult
+        The single-calibration posterior (Lu's rigid model) of the walk.
+    band_deg : ndarray, shape (n, 2)
+        Its 90 % flexion band at the reference's times, standing zero, degrees.
     """
 
     time_s: np.ndarray
@@ -85,6 +90,8 @@ class Comparison:
     results: dict
     agreements: list
     standing_flexion_deg: float
+    posterior: object
+    band_deg: np.ndarray
 
 
 def compare() -> Comparison:
@@ -104,11 +111,15 @@ def compare() -> Comparison:
         for zero, curve in (("anatomical", flexion), ("standing", flexion - standing_deg)):
             curves[method, zero] = curve
             agreements.append(agreement(method, zero, curve, reference))
-    # --- posterior bands: to be added when `probskin sample` lands (issue 8) --------------------
-    # The sampler (`probskin.inference.sample(trial, calibrations, settings, ci=0.9)`, CLI
-    # `probskin sample`) is not wired in yet: when it is released, call it here on `trial`
-    # with `[standing]`, keep its per-frame flexion band and shade it in `plot`. Nothing is faked.
-    return Comparison(time, reference, curves, results, agreements, standing_deg)
+    # posterior bands with the single standing calibration: Lu's rigid model, so the band
+    # reflects marker noise and misfit only, not the artefact (docs/uncertainty.md)
+    posterior = sample(trial, [standing], SamplerSettings(seed=1), ci=0.9)
+    ok = posterior.frame_ok
+    band = np.column_stack([
+        np.interp(time, posterior.time_s[ok], np.rad2deg(edge[ok, 0]), left=np.nan, right=np.nan) - standing_deg
+        for edge in (posterior.lower, posterior.upper)
+    ])
+    return Comparison(time, reference, curves, results, agreements, standing_deg, posterior, band)
 
 
 def plot(path: Path, comparison: Comparison) -> None:
@@ -121,6 +132,8 @@ def plot(path: Path, comparison: Comparison) -> None:
     fig, ax = plt.subplots(figsize=(8, 4.5), constrained_layout=True)
     time = comparison.time_s
     ax.plot(time, comparison.reference_deg, color="black", lw=2.5, label="OpenSim IK (−knee_angle_r)")
+    ax.fill_between(time, comparison.band_deg[:, 0], comparison.band_deg[:, 1], color="tab:orange", alpha=0.3,
+                    lw=0, label="probskin sample, 90 % band (one posture), zero = standing")
     colours = {"local": "tab:blue", "lu": "tab:orange"}
     for (method, zero), curve in comparison.curves.items():
         style = "-" if zero == "standing" else ":"
@@ -149,6 +162,7 @@ def main(argv=None) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     for method, result in comparison.results.items():
         result.save(args.out / method)
+    comparison.posterior.save(args.out / "sample")
     plot(args.out / "flexion.png", comparison)
     time = comparison.time_s
     print(f"standing static: anatomical flexion {comparison.standing_flexion_deg:.1f} deg")
@@ -156,6 +170,11 @@ def main(argv=None) -> int:
     print(f"  {'method':<7} {'zero':<11} {'RMSE deg':>9} {'bias deg':>9} {'r':>7}")
     for a in comparison.agreements:
         print(f"  {a.method:<7} {a.zero:<11} {a.rmse_deg:>9.2f} {a.bias_deg:>9.2f} {a.correlation:>7.4f}")
+    width = np.nanmedian(comparison.band_deg[:, 1] - comparison.band_deg[:, 0])
+    inside = np.mean((comparison.reference_deg >= comparison.band_deg[:, 0])
+                     & (comparison.reference_deg <= comparison.band_deg[:, 1]))
+    print(f"posterior (one posture): median 90 % flexion band {width:.1f} deg; holds OpenSim's curve at "
+          f"{inside:.0%} of its samples")
     print(f"wrote {args.out / 'flexion.png'}")
     return 0
 
