@@ -36,7 +36,6 @@ from __future__ import annotations
 import difflib
 import os
 import re
-import tomllib
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Mapping
@@ -50,6 +49,7 @@ from probskin.conventions import (
 )
 from probskin.frozen import FrozenDict
 from probskin.io.atomic import write_text
+from probskin.io.tomlfile import Fields, describe, read_toml
 
 #: Keys of the top-level table, in the order they are written; all but ``virtual`` required.
 TOP_LEVEL_KEYS = ("side", "landmarks", "segments", "calibrations", "virtual")
@@ -193,49 +193,21 @@ class KneeModel:
             ) from None
 
 
-class _Fields:
+class _Fields(Fields):
     """Error messages naming the model file and the field."""
-
-    def __init__(self, source: str):
-        self.source = source
-
-    def error(self, name: str, expected: str, got: Any, advice: str) -> ValueError:
-        return ValueError(f"Expected {name} in {self.source} to be {expected}, got {got}; {advice}.")
-
-    def table(self, data: Any, name: str) -> dict:
-        if not isinstance(data, dict):
-            raise self.error(name, "a table", _describe(data), f"write it as [{name}]")
-        return data
-
-    def keys(self, data: dict, table: str, allowed: tuple[str, ...], required: tuple[str, ...]) -> None:
-        for key in data:
-            if key not in allowed:
-                close = difflib.get_close_matches(key, allowed, n=1)
-                hint = f"did you mean {close[0]!r}?" if close else f"allowed keys are {', '.join(allowed)}."
-                raise ValueError(
-                    f"Expected only known keys in {table} of {self.source}, got unknown key {key!r}; {hint}"
-                )
-        for key in required:
-            if key not in data:
-                name = key if table == "the top level" else f"{table}.{key}"
-                raise ValueError(f"Expected {name} in {self.source}, got no such key; add it.")
 
     def label(self, value: Any, name: str) -> str:
         if not isinstance(value, str) or not value.strip():
             raise self.error(
-                name, "a marker label (a non-empty string)", _describe(value), "give the marker's label"
+                name, "a marker label (a non-empty string)", describe(value), "give the marker's label"
             )
         return value.strip()
-
-
-def _describe(value: Any) -> str:
-    return f"{value!r} ({type(value).__name__})"
 
 
 def _parse_side(fields: _Fields, value: Any) -> str:
     if value not in SIDES:
         expected = " or ".join(repr(side) for side in SIDES)
-        raise fields.error("side", expected, _describe(value), "say which leg is modelled")
+        raise fields.error("side", expected, describe(value), "say which leg is modelled")
     return value
 
 
@@ -262,7 +234,7 @@ def _parse_segments(fields: _Fields, data: Any) -> dict[str, tuple[str, ...]]:
         labels = data[segment]
         if not isinstance(labels, list):
             raise fields.error(
-                name, "a list of marker labels", _describe(labels), 'write it as ["A", "B", "C"]'
+                name, "a list of marker labels", describe(labels), 'write it as ["A", "B", "C"]'
             )
         labels = tuple(fields.label(label, name) for label in labels)
         if len(labels) < MIN_SEGMENT_MARKERS:
@@ -291,7 +263,7 @@ def _parse_frames(fields: _Fields, value: Any, name: str) -> tuple[int, int]:
     )
     if not ok:
         raise fields.error(
-            name, "[first, last], two positive frame numbers with first <= last", _describe(value),
+            name, "[first, last], two positive frame numbers with first <= last", describe(value),
             "give the 1-based window, e.g. [1, 40]",
         )
     return value[0], value[1]
@@ -309,12 +281,12 @@ def _parse_calibration(fields: _Fields, key: str, value: Any, base_dir: Path) ->
         file, file_name = value, name
     else:
         raise fields.error(
-            name, "a file name or a table { file = ..., frames = [first, last] }", _describe(value),
+            name, "a file name or a table { file = ..., frames = [first, last] }", describe(value),
             "give the static trial's file",
         )
     if not isinstance(file, str) or not file.strip():
         raise fields.error(
-            file_name, "a file name (a non-empty string)", _describe(file), "give the static trial's file"
+            file_name, "a file name (a non-empty string)", describe(file), "give the static trial's file"
         )
     return CalibrationSource(key, (base_dir / file.strip()).resolve(), frames)
 
@@ -334,7 +306,7 @@ def _parse_regression(fields: _Fields, key: str, data: dict, default_side: str) 
     if method not in VIRTUAL_METHODS:
         close = difflib.get_close_matches(str(method), VIRTUAL_METHODS, n=1)
         hint = f"did you mean {close[0]!r}" if close else "name one of these"
-        raise fields.error(f"{name}.method", " or ".join(map(repr, VIRTUAL_METHODS)), _describe(method), hint)
+        raise fields.error(f"{name}.method", " or ".join(map(repr, VIRTUAL_METHODS)), describe(method), hint)
     fields.keys(data, name, REGRESSION_KEYS, ("right_asis", "left_asis"))
     has_sacrum = "sacrum" in data
     psis = [k for k in ("right_psis", "left_psis") if k in data]
@@ -351,13 +323,13 @@ def _parse_regression(fields: _Fields, key: str, data: dict, default_side: str) 
     if side not in SIDES:
         expected = " or ".join(map(repr, SIDES))
         advice = "say which hip, or leave it out for the model's side"
-        raise fields.error(f"{name}.side", expected, _describe(side), advice)
+        raise fields.error(f"{name}.side", expected, describe(side), advice)
     return VirtualPoint(key, "regression", inputs, method, side)
 
 
 def _parse_label_list(fields: _Fields, value: Any, name: str) -> tuple[str, ...]:
     if not isinstance(value, list):
-        raise fields.error(name, "a list of marker labels", _describe(value), 'write it as ["A", "B"]')
+        raise fields.error(name, "a list of marker labels", describe(value), 'write it as ["A", "B"]')
     labels = tuple(fields.label(label, name) for label in value)
     if len(labels) < MIN_MIDPOINT_MARKERS:
         raise fields.error(name, f"{MIN_MIDPOINT_MARKERS} or more markers", len(labels), "list the markers to average")
@@ -370,7 +342,7 @@ def _parse_label_list(fields: _Fields, value: Any, name: str) -> tuple[str, ...]
 def _parse_virtual_point(fields: _Fields, key: str, data: Any, default_side: str) -> VirtualPoint:
     name = f"virtual.{key}"
     if not isinstance(data, dict):
-        raise fields.error(name, "a table", _describe(data), f"write it as [virtual.{_toml_key(key)}]")
+        raise fields.error(name, "a table", describe(data), f"write it as [virtual.{_toml_key(key)}]")
     every = tuple(dict.fromkeys(k for keys in VIRTUAL_KEYS.values() for k in keys))
     for sub, value in data.items():
         if sub not in every and isinstance(value, dict):
@@ -478,24 +450,7 @@ def load_model(path: str | os.PathLike) -> KneeModel:
         (see :func:`parse_model`).
     """
     path = Path(path)
-    if path.is_dir():
-        raise ValueError(f"Expected a model file at {path}, got a folder; give the model's .toml file.")
-    if not path.is_file():
-        raise ValueError(f"Expected a model file at {path}, got no such file; check the path.")
-    try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        reason = exc.strerror if isinstance(exc, OSError) else exc
-        raise ValueError(
-            f"Expected a readable UTF-8 model file at {path}, got an error ({reason}); "
-            "check the file's permissions and save it as UTF-8."
-        ) from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ValueError(
-            f"Expected valid TOML in {path}, got a syntax error ({exc}); fix the file."
-        ) from None
+    data = read_toml(path, "model file")
     model = parse_model(data, base_dir=path.resolve().parent, source=str(path))
     return replace(model, path=path.resolve())
 

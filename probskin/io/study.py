@@ -41,13 +41,13 @@ import fnmatch
 import glob
 import os
 import re
-import tomllib
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from types import MappingProxyType
 from typing import Any, Mapping
 
 from probskin.conventions import ANGLE_NAMES
+from probskin.io.tomlfile import Fields, describe, read_toml
 
 #: Keys of the top-level table; the first four are required.
 TOP_LEVEL_KEYS = ("subjects", "trials", "methods", "models", "name", "sampler", "estimate", "curves")
@@ -254,46 +254,22 @@ def _matches(trial: str, pattern: str) -> bool:
     return fnmatch.fnmatchcase(trial, pattern) or fnmatch.fnmatchcase(stem, pattern)
 
 
-class _Fields:
+class _Fields(Fields):
     """Error messages naming the study file and the field."""
-
-    def __init__(self, source: str):
-        self.source = source
-
-    def error(self, name: str, expected: str, got: Any, advice: str) -> ValueError:
-        return ValueError(f"Expected {name} in {self.source} to be {expected}, got {got}; {advice}.")
-
-    def table(self, data: Any, name: str) -> dict:
-        if not isinstance(data, dict):
-            raise self.error(name, "a table", _describe(data), f"write it as [{name}]")
-        return data
-
-    def keys(self, data: dict, table: str, allowed: tuple[str, ...], required: tuple[str, ...] = ()) -> None:
-        for key in data:
-            if key not in allowed:
-                close = difflib.get_close_matches(key, allowed, n=1)
-                hint = f"did you mean {close[0]!r}?" if close else f"allowed keys are {', '.join(allowed)}."
-                raise ValueError(
-                    f"Expected only known keys in {table} of {self.source}, got unknown key {key!r}; {hint}"
-                )
-        for key in required:
-            if key not in data:
-                name = key if table == "the top level" else f"{table}.{key}"
-                raise ValueError(f"Expected {name} in {self.source}, got no such key; add it.")
 
     def strings(self, value: Any, name: str, advice: str) -> tuple[str, ...]:
         """A non-empty string or list of non-empty strings, as a tuple."""
         items = [value] if isinstance(value, str) else value
         ok = isinstance(items, list) and items and all(isinstance(v, str) and v.strip() for v in items)
         if not ok:
-            raise self.error(name, "a list of non-empty strings", _describe(value), advice)
+            raise self.error(name, "a list of non-empty strings", describe(value), advice)
         return tuple(v.strip() for v in items)
 
     def choice(self, value: Any, name: str, choices: tuple[str, ...]) -> str:
         if value not in choices:
             close = difflib.get_close_matches(str(value), choices, n=1)
             hint = f"did you mean {close[0]!r}" if close else "name one of these"
-            raise self.error(name, "one of " + ", ".join(map(repr, choices)), _describe(value), hint)
+            raise self.error(name, "one of " + ", ".join(map(repr, choices)), describe(value), hint)
         return value
 
     def name(self, value: str, table: str) -> str:
@@ -304,10 +280,6 @@ class _Fields:
                 f"other than {', '.join(map(repr, RESERVED_NAMES))}, got {value!r}, which {why}; rename it."
             )
         return value
-
-
-def _describe(value: Any) -> str:
-    return f"{value!r} ({type(value).__name__})"
 
 
 def _parse_methods(fields: _Fields, value: Any) -> tuple[str, ...]:
@@ -353,7 +325,7 @@ def _parse_model(fields: _Fields, key: str, value: Any) -> ModelSpec:
         return ModelSpec(key, _parse_postures(fields, value, name))
     raise fields.error(
         name, "a list of postures or a table { postures = [...], delta = ..., trials = [...] }",
-        _describe(value), 'write e.g. two = ["extended", "flexed"]',
+        describe(value), 'write e.g. two = ["extended", "flexed"]',
     )
 
 
@@ -384,7 +356,7 @@ def _number(fields: _Fields, value: Any, name: str, integer: bool, low: float, l
     if isinstance(value, bool) or not ok_type or (value <= low if low_open else value < low):
         kind = "an integer" if integer else "a number"
         bound = f"> {low:g}" if low_open else f">= {low:g}"
-        raise fields.error(name, f"{kind} {bound}", _describe(value), advice)
+        raise fields.error(name, f"{kind} {bound}", describe(value), advice)
     return int(value) if integer else float(value)
 
 
@@ -403,7 +375,7 @@ def _parse_sampler(fields: _Fields, data: Any) -> tuple[dict, float]:
         elif key == "ci":
             ci = _number(fields, value, name, False, 0, True, "give the credible mass, e.g. 0.9")
             if ci >= 1:
-                raise fields.error(name, "strictly between 0 and 1", _describe(value), "give the credible mass, e.g. 0.9")
+                raise fields.error(name, "strictly between 0 and 1", describe(value), "give the credible mass, e.g. 0.9")
             out[key] = ci
         else:  # tau, nu, min_tau_multiple
             out[key] = _number(fields, value, name, False, 0, True, "give a positive number")
@@ -419,7 +391,7 @@ def _parse_estimate(fields: _Fields, data: Any) -> str:
 
 def _posture(fields: _Fields, value: Any, name: str) -> str:
     if not isinstance(value, str) or not value.strip():
-        raise fields.error(name, "a posture name (a non-empty string)", _describe(value), "name a calibration posture")
+        raise fields.error(name, "a posture name (a non-empty string)", describe(value), "name a calibration posture")
     return value.strip()
 
 
@@ -471,7 +443,7 @@ def parse_study(data: dict, *, base_dir: Path, source: str) -> Study:
     methods = _parse_methods(fields, data["methods"])
     name = data.get("name", "")
     if not isinstance(name, str):
-        raise fields.error("name", "a string", _describe(name), "give the study a title or leave it out")
+        raise fields.error("name", "a string", describe(name), "give the study a title or leave it out")
     sampler, ci = _parse_sampler(fields, data["sampler"]) if "sampler" in data else ({}, DEFAULT_CI)
     curves = {}
     if "curves" in data:
@@ -510,16 +482,7 @@ def load_study(path: str | os.PathLike) -> Study:
         (see :func:`parse_study`).
     """
     path = Path(path)
-    if not path.is_file():
-        raise ValueError(f"Expected a study file at {path}, got no such file; check the path.")
-    try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ValueError(f"Expected a readable UTF-8 study file at {path}, got an error ({exc}).") from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ValueError(f"Expected valid TOML in {path}, got a syntax error ({exc}); fix the file.") from None
+    data = read_toml(path, "study file")
     study = parse_study(data, base_dir=path.resolve().parent, source=str(path))
     return replace(study, path=path.resolve())
 
