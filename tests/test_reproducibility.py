@@ -74,7 +74,7 @@ def test_estimate_outputs_are_byte_identical(subject, tmp_path, method):
 def test_estimate_result_json_records_versions_options_and_input_hashes(subject, tmp_path):
     _estimate(subject, tmp_path, "proposed")
     record = json.loads((tmp_path / "result.json").read_text())["provenance"]
-    inputs = {"trial": "flexion_2s.trc", "calibration:extended": "static_extended.trc",
+    inputs = {"trial": "flexion_2s.trc", "model": "model.toml", "calibration:extended": "static_extended.trc",
               "calibration:flexed": "static_flexed.trc"}
     _check_provenance(record, subject, inputs, seed=None)  # estimation draws no random numbers
     assert record["options"] == {"method": "proposed", "shape": "linear", "delta": ["flexion"], "solver": "lm"}
@@ -107,7 +107,7 @@ def test_posterior_netcdf_values_are_equal_for_the_same_seed(sampled):
 
 
 def test_sample_outputs_record_versions_seed_and_input_hashes(subject, sampled):
-    inputs = {"trial": "short.trc", "calibration:extended": "static_extended.trc",
+    inputs = {"trial": "short.trc", "model": "model.toml", "calibration:extended": "static_extended.trc",
               "calibration:flexed": "static_flexed.trc"}
     diagnostics = json.loads((sampled / "a" / "diagnostics.json").read_text())
     record = diagnostics["provenance"]
@@ -176,6 +176,10 @@ def test_a_posterior_whose_netcdf_fails_leaves_no_posterior_file(subject, tmp_pa
         """A datatree whose netCDF writer dies after writing part of the file."""
 
         children = {}
+        attrs = {}
+
+        def copy(self):
+            return self
 
         def to_netcdf(self, path, **kwargs):
             with open(path, "wb") as fh:

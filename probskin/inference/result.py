@@ -113,8 +113,12 @@ class PosteriorResult:
         paths = {k: folder / v for k, v in
                  (("angles", "angles.csv"), ("posterior", "posterior.nc"), ("diagnostics", "diagnostics.json"))}
         write_csv(paths["angles"], self.columns())
+        # posterior.nc carries the same provenance record as diagnostics.json (set at saving, so
+        # it is the record this result holds now)
+        tree = self.datatree.copy()
+        tree.attrs["probskin_provenance"] = json.dumps(dict(self.provenance), default=str)
         with atomic_path(paths["posterior"]) as tmp:
-            self.datatree.to_netcdf(tmp, engine="h5netcdf", encoding=_encoding(self.datatree))
+            tree.to_netcdf(tmp, engine="h5netcdf", encoding=_encoding(tree))
         write_json(paths["diagnostics"], {**self.diagnostics, "provenance": dict(self.provenance)})
         return {k: str(v) for k, v in paths.items()}
 
@@ -264,8 +268,6 @@ def assemble(trial, map_result, shape, sigma, settings, ci, blocks, parts, obser
     record = _merged_provenance(map_result.provenance, provenance(
         seed=settings.seed,
         options={"tau": settings.tau, "likelihood": settings.likelihood, "nu": settings.nu, "ci": ci}))
-    if dt is not None:  # posterior.nc carries the same record as diagnostics.json
-        dt.attrs["probskin_provenance"] = json.dumps(record, default=str)
     return PosteriorResult(
         datatree=dt, frame_numbers=trial.frame_numbers, time_s=trial.time_s, map_angles=map_angles, ci=ci,
         frame_ok=frame_ok, diagnostics=diagnostics, provenance=record, **result_kw,
