@@ -240,3 +240,24 @@ def test_compare_command_errors(study, tmp_path, capsys, candidates, message):
     assert main(argv) == 2
     err = capsys.readouterr().err
     assert message in err and len(err.strip().splitlines()) == 1
+
+
+def test_report_reads_a_batch_folder(tmp_path):
+    from probskin.batch import run_study
+    from probskin.io.study import load_study
+    from probskin.simulate import SimOptions, simulate_study
+
+    simulate_study(tmp_path / "subjects", 2, 3, SimOptions())
+    study_file = tmp_path / "study.toml"
+    study_file.write_text(
+        'name = "tiny"\nsubjects = ["subjects/subject_*/model.toml"]\ntrials = ["flexion_2s.trc"]\n'
+        'methods = ["lu", "proposed"]\n[models]\nextended = ["extended"]\nflexion = ["extended", "flexed"]\n'
+        '[curves.flexion]\ntrials = ["flexion_*"]\nangle = "flexion"\nzero = "extended"\none = "flexed"\n'
+    )
+    run_study(load_study(study_file), tmp_path / "out", progress=False)
+    assert folders.folder_kind(tmp_path / "out") == "batch"
+    result = folders.load_folder(tmp_path / "out")
+    assert result.label == "tiny (4 units, 0 failed)"
+    page = html.render_report([result])
+    assert "Study: tiny" in page and "Normalised curves across subjects" in page
+    assert page.count("<img") == 1 and "subject_02/flexion_2s/proposed-flexion" in page

@@ -322,5 +322,55 @@ def plot_normalised(methods: Mapping[str, Sequence[object]], extremes: Sequence[
     return fig
 
 
+def plot_study_curves(curves: Mapping, subjects: Mapping, curve: str, trial: str) -> Figure:
+    """A study's normalised curves of one trial (the seed's Fig. 2/3 view from ``batch``).
+
+    Parameters
+    ----------
+    curves : Mapping of str to ndarray
+        ``curves.csv`` columns: curve, trial, model, method, angle, time, mean, sd, n.
+    subjects : Mapping of str to ndarray
+        ``curves_subjects.csv`` columns (curve, trial, model, method, angle, subject, time,
+        value); may be empty.
+    curve, trial : str
+        Which curve and trial to draw: one panel per (method, model).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Dotted: each subject; solid with circles: the mean; thin: mean ± SD; dashed: the
+        calibrated extremes 0 and 1.
+    """
+    pick = (np.asarray(curves["curve"]) == curve) & (np.asarray(curves["trial"]) == trial)
+    combos = list(dict.fromkeys(zip(np.asarray(curves["method"])[pick], np.asarray(curves["model"])[pick])))
+    fig = Figure(figsize=(4.4 * max(len(combos), 1), 4.0), layout="constrained")
+    axes = np.atleast_1d(fig.subplots(1, max(len(combos), 1), sharey=True, squeeze=False)[0])
+    angle = str(np.asarray(curves["angle"])[pick][0]) if pick.any() else ""
+    for ax, (method, model) in zip(axes, combos):
+        sel = pick & (np.asarray(curves["method"]) == method) & (np.asarray(curves["model"]) == model)
+        u, mean, sd = (np.asarray(curves[k], float)[sel] for k in ("time", "mean", "sd"))
+        if subjects:
+            s_sel = ((np.asarray(subjects["curve"]) == curve) & (np.asarray(subjects["trial"]) == trial)
+                     & (np.asarray(subjects["method"]) == method) & (np.asarray(subjects["model"]) == model))
+            for subject in dict.fromkeys(np.asarray(subjects["subject"])[s_sel]):
+                one = s_sel & (np.asarray(subjects["subject"]) == subject)
+                ax.plot(np.asarray(subjects["time"], float)[one], np.asarray(subjects["value"], float)[one],
+                        color="tab:gray", lw=0.8, ls=":")
+        n = int(np.nanmax(np.asarray(curves["n"], float)[sel])) if sel.any() else 0
+        ax.plot(u, mean, color="tab:blue", lw=1.8, marker="o", ms=4, markevery=10, label=f"mean of {n}")
+        ax.plot(u, mean + sd, color="tab:blue", lw=0.9, label="mean ± SD")
+        ax.plot(u, mean - sd, color="tab:blue", lw=0.9)
+        for level in (0.0, 1.0):
+            ax.axhline(level, color="black", lw=0.6, ls="--")
+        ax.set_xticks([0, 0.5, 1], ["0\nstart", "0.5\nturning point", "1\nend"])
+        ax.set_title(f"{method} ({model})")
+        ax.set_xlabel("normalised time")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8, loc="best")
+    axes[0].set_ylabel(f"normalised {angle.replace('_', ' ')}")
+    fig.suptitle(f"{curve}: {trial}")
+    return fig
+
+
 __all__ = ["ANGLE_LABELS", "plot_angles", "plot_compare", "plot_diagnostics",
-           "plot_normalised", "plot_residuals"]
+           "plot_normalised", "plot_residuals", "plot_study_curves"]

@@ -24,6 +24,7 @@ from probskin.frozen import FrozenDict
 
 #: Folder kind -> files that must all be present, most specific kind first.
 FOLDER_KINDS = (
+    ("batch", ("study.json", "summary.csv", "curves.csv")),
     ("compare", ("compare.json", "compare.csv", "compare_angles.csv")),
     ("sample", ("diagnostics.json", "angles.csv")),
     ("estimate", ("result.json", "angles.csv", "residuals.csv")),
@@ -47,7 +48,7 @@ def folder_kind(folder) -> str:
     expected = "; ".join(f"{kind}: {', '.join(names)}" for kind, names in FOLDER_KINDS)
     raise ValueError(
         f"Expected a result folder written by probskin ({expected}), got {folder} without them; "
-        "point the report at the --out folder of estimate, sample or compare."
+        "point the report at the --out folder of estimate, sample, compare or batch."
     )
 
 
@@ -173,6 +174,24 @@ class CompareFolder:
         return self.compare_angles
 
 
+@dataclass(frozen=True)
+class BatchFolder:
+    """A folder written by ``batch`` (:mod:`probskin.batch`): the study's tables, not its units."""
+
+    path: Path
+    study: Mapping
+    provenance: Mapping
+    summary: Mapping = field(repr=False)
+    curves: Mapping = field(repr=False)
+    curves_subjects: Mapping = field(repr=False)
+    kind: str = "batch"
+
+    @property
+    def label(self) -> str:
+        s = self.study
+        return f"{s.get('name') or 'study'} ({s.get('n_units', 0)} units, {s.get('n_failed', 0)} failed)"
+
+
 def _frozen(mapping) -> Mapping:
     return FrozenDict(mapping)
 
@@ -211,8 +230,19 @@ def _load_compare(folder: Path) -> CompareFolder:
                          _frozen(read_columns(folder / "compare_angles.csv")))
 
 
+def _load_batch(folder: Path) -> BatchFolder:
+    study = _read_json(folder / "study.json")
+    provenance = {"versions": study.get("versions", {}), "inputs": {"study": study.get("study", {})},
+                  "seed": study.get("seed"), "options": {"sampler": study.get("sampler", {}),
+                                                         "ci": study.get("ci"), "solver": study.get("solver")}}
+    subjects = folder / "curves_subjects.csv"
+    return BatchFolder(folder, _frozen(study), _frozen(provenance), _frozen(read_columns(folder / "summary.csv")),
+                       _frozen(read_columns(folder / "curves.csv")),
+                       _frozen(read_columns(subjects) if subjects.is_file() else {}))
+
+
 #: Folder kind -> reader.
-LOADERS = {"estimate": _load_estimate, "sample": _load_sample, "compare": _load_compare}
+LOADERS = {"estimate": _load_estimate, "sample": _load_sample, "compare": _load_compare, "batch": _load_batch}
 
 
 def load_folder(folder):
@@ -248,5 +278,5 @@ def trial_key(result) -> tuple:
     return (trial.get("sha256") or trial.get("path"), str(trial.get("path", "")).partition("[")[2])
 
 
-__all__ = ["FOLDER_KINDS", "LOADERS", "CompareFolder", "EstimateFolder", "SampleFolder", "folder_kind",
+__all__ = ["FOLDER_KINDS", "LOADERS", "BatchFolder", "CompareFolder", "EstimateFolder", "SampleFolder", "folder_kind",
            "load_folder", "read_columns", "trial_key"]

@@ -255,6 +255,49 @@ def _compare_section(result, context) -> str:
     return "\n".join(parts)
 
 
+# --------------------------------------------------------------------------- batch
+#: summary.csv columns shown in the report (all of them are in the file).
+BATCH_COLUMNS = ("unit", "status", "n_frames_estimated", "thigh_rms_mm", "shank_rms_mm", "flexion_band",
+                 "adduction_band", "internal_rotation_band", "n_frames_failed_diagnostics", "elpd_diff", "dse")
+#: Rows of the study table shown before pointing to summary.csv.
+MAX_BATCH_ROWS = 150
+
+
+def _batch_section(result, context) -> str:
+    s, summary = result.study, result.summary
+    n = len(summary.get("unit", ()))
+    filled = lambda c: any(str(v) not in ("", "nan") for v in summary[c])  # noqa: E731
+    cols = [c for c in BATCH_COLUMNS if c in summary and filled(c)]
+    rows = [[summary[c][i] for c in cols] for i in range(min(n, MAX_BATCH_ROWS))]
+    parts = [
+        _table([("units", s.get("n_units")), ("finished", s.get("n_ok")), ("failed", s.get("n_failed")),
+                ("subjects", len(s.get("subjects", ()))), ("methods", ", ".join(s.get("methods", ()))),
+                ("models", ", ".join(s.get("models", {}) or ()))]),
+        "<h3>Units</h3>",
+        _table(rows, cols, fmt=".3g"),
+    ]
+    if n > MAX_BATCH_ROWS:
+        parts.append(f"<p>First {MAX_BATCH_ROWS} of {n} rows; every row and column is in summary.csv.</p>")
+    failed = [u for u in s.get("units", ()) if u.get("status") == "failed"]
+    if failed:
+        parts.append('<div class="note"><p>Failed units:</p><ul>'
+                     + "".join(f"<li>{_e(u['id'])}: {_e(u.get('error', ''))}</li>" for u in failed[:50])
+                     + "</ul></div>")
+    for note in s.get("notes", ())[:20]:
+        parts.append(f'<p class="path">note: {_e(note)}</p>')
+    parts.append(_provenance(result.provenance))
+    curves = result.curves
+    if curves.get("curve") is not None and len(curves["curve"]):
+        parts.append("<h3>Normalised curves across subjects</h3>")
+        for curve, trial in dict.fromkeys(zip(np.asarray(curves["curve"]), np.asarray(curves["trial"]))):
+            parts.append(_figure(
+                figures.plot_study_curves(curves, result.curves_subjects, curve, trial),
+                f"The seed's Fig. 2/3 view of {trial}: time 0 at the start, 0.5 at the turning point, 1 at the end; "
+                "angle 0 and 1 at each subject's calibrated extreme postures. Dotted: each subject; solid: mean ± SD. "
+                "An estimator free of the artefact's offset reaches 0 and 1 at the turns."))
+    return "\n".join(parts)
+
+
 # --------------------------------------------------------------------------- overview
 def _trial_name(result) -> str:
     trial = dict(result.provenance.get("inputs", {})).get("trial")
@@ -287,6 +330,7 @@ SECTIONS = {
     "estimate": ("Estimate", _estimate_section),
     "sample": ("Posterior", _sample_section),
     "compare": ("Comparison", _compare_section),
+    "batch": ("Study", _batch_section),
 }
 
 
