@@ -46,7 +46,6 @@ internal/external rotation (Fig. 2 and 3).
 
 from __future__ import annotations
 
-import csv
 import difflib
 import hashlib
 import json
@@ -70,7 +69,7 @@ from probskin import conventions as cv
 from probskin.curves import mean_sd, normalise_curve
 from probskin.io.atomic import write_text
 from probskin.io.study import METHOD_POSTURES, Study, load_study
-from probskin.io.tables import write_csv, write_json
+from probskin.io.tables import read_csv, write_csv, write_json
 from probskin.provenance import file_sha256, versions
 
 __all__ = [
@@ -886,12 +885,6 @@ def _log_run(out: Path, state, n_units, n_ran, n_reused, n_failed, seconds, wher
 
 
 # --------------------------------------------------------------------------- summary
-def _read_columns(path: Path, names: Sequence[str]) -> dict[str, np.ndarray]:
-    with open(path, newline="", encoding="utf-8") as fh:
-        rows = list(csv.DictReader(fh))
-    return {n: np.array([float(r[n]) if r.get(n) not in (None, "") else np.nan for r in rows]) for n in names}
-
-
 def _write_rows(path: Path, columns: Sequence[str], rows: Sequence[Mapping]) -> None:
     """Rows of dicts as CSV with the given columns (missing cells empty), atomically."""
     write_csv(path, {c: np.array([row.get(c) for row in rows], dtype=object) for c in columns})
@@ -963,7 +956,7 @@ def _curve_members(plan: Plan, curve, records: dict, calibrated: dict, notes: li
             notes.append(f"no {curve.name} curve for subject {unit.subject}: postures {curve.zero} and "
                          f"{curve.one} have the same calibrated {curve.angle}")
             continue
-        cols = _read_columns(unit.folder / "angles.csv", ("time", curve.angle))
+        cols = read_csv(unit.folder / "angles.csv")
         try:
             _, values = normalise_curve(cols["time"], cols[curve.angle], zero, one, CURVE_POINTS, curve.turn)
         except ValueError as err:

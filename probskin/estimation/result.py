@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Mapping
 
 import numpy as np
@@ -70,16 +70,21 @@ class EstimateResult:
     provenance: Mapping[str, object] = field(default_factory=dict)
     notes: tuple[str, ...] = ()
 
+    #: The per-frame fields (leading axis n_frames).
+    PER_FRAME = ("frame_numbers", "time_s", "R_lab_thigh", "R_lab_shank", "t_thigh", "t_shank", "angles", "lam",
+                 "rms_mm", "knee_mismatch_mm", "n_visible", "status")
+
     def __post_init__(self):
-        for name in (
-            "frame_numbers", "time_s", "R_lab_thigh", "R_lab_shank", "t_thigh", "t_shank", "angles", "lam",
-            "rms_mm", "knee_mismatch_mm", "n_visible", "status",
-        ):
+        for name in self.PER_FRAME:
             arr = np.array(getattr(self, name))
             arr.flags.writeable = False
             object.__setattr__(self, name, arr)
         object.__setattr__(self, "provenance", FrozenDict(dict(self.provenance)))
         object.__setattr__(self, "notes", tuple(self.notes))
+
+    def select(self, mask: np.ndarray) -> "EstimateResult":
+        """The frames ``mask`` (bool or index array, shape (n_frames,)) as a new result."""
+        return replace(self, **{name: getattr(self, name)[mask] for name in self.PER_FRAME})
 
     @property
     def n_frames(self) -> int:

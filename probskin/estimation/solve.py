@@ -29,7 +29,6 @@ import casadi as ca
 import numpy as np
 
 from probskin.estimation.problem import (
-    N_POSE,
     Layout,
     cayley_numpy,
     frame_model,
@@ -302,4 +301,4 @@ def _finish(layout, x, pf, ps, cost, status, iterations) -> FrameSolution:
     )
 
 
-__all__ = ["FrameSolution", "solve_frames", "levenberg_marquardt", "ipopt_frame", "N_POSE"]
+__all__ = ["FrameSolution", "solve_frames", "levenberg_marquardt", "ipopt_frame"]

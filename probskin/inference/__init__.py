@@ -153,7 +153,7 @@ def sample(
     for block, seed in zip(blocks, seeds):
         mask = np.zeros(trial.n_frames, bool)
         mask[block] = True
-        sub = _subset(map_result, mask)
+        sub = map_result.select(mask)
         tasks.append((
             dict(estimate=sub, observed=observed[mask], shape=shape, sigma=sigma, tau=settings.tau,
                  likelihood=settings.likelihood, nu=settings.nu),
@@ -177,12 +177,3 @@ def _progress(iterable, total, enabled):
     from tqdm import tqdm
 
     return tqdm(iterable, total=total, desc="sampling", unit="block")
-
-
-def _subset(result, mask):
-    """The frames ``mask`` of an EstimateResult, as a new EstimateResult."""
-    from dataclasses import replace
-
-    fields = ("frame_numbers", "time_s", "R_lab_thigh", "R_lab_shank", "t_thigh", "t_shank", "angles", "lam",
-              "rms_mm", "knee_mismatch_mm", "n_visible", "status")
-    return replace(result, **{f: getattr(result, f)[mask] for f in fields})

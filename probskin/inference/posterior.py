@@ -24,7 +24,6 @@ import numpy as np
 from probskin.calibration import Calibration
 from probskin.estimation import EstimateResult
 from probskin.estimation.problem import (
-    N_POSE,
     Layout,
     cayley_numpy,
     frame_parameters,
@@ -213,4 +212,4 @@ def build_posterior(
     return FramePosterior(layout=layout, likelihood=likelihood, pf=pf, ps=ps, center=center, chol=chol)
 
 
-__all__ = ["noise_sigma", "FramePosterior", "build_posterior", "N_POSE"]
+__all__ = ["noise_sigma", "FramePosterior", "build_posterior"]

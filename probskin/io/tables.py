@@ -44,6 +44,29 @@ def write_csv(path: str | os.PathLike, columns: Mapping[str, np.ndarray]) -> Non
     write_text(path, buffer.getvalue())
 
 
+def read_csv(path) -> dict[str, np.ndarray]:
+    """A CSV written by :func:`write_csv`, column by column.
+
+    Columns whose every field is a number (or empty, read as NaN) become float arrays; the
+    others stay strings.
+    """
+    with open(path, newline="", encoding="utf-8") as fh:
+        rows = list(csv.reader(fh))
+    if not rows:
+        raise ValueError(f"Expected a header line in {path}, got an empty file.")
+    header, body = rows[0], rows[1:]
+    columns = {}
+    for j, name in enumerate(header):
+        cells = [row[j] if j < len(row) else "" for row in body]
+        try:
+            values = np.array([float(c) if c else np.nan for c in cells], float)
+        except ValueError:
+            values = np.array(cells, dtype=str)
+        values.flags.writeable = False
+        columns[name] = values
+    return columns
+
+
 def write_mot(path: str | os.PathLike, time_s: np.ndarray, columns: Mapping[str, np.ndarray], name: str) -> None:
     """Write an OpenSim motion file (``.mot``, degrees), atomically.
 

@@ -12,7 +12,6 @@ and :data:`LOADERS`.
 
 from __future__ import annotations
 
-import csv
 import json
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -21,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from probskin.frozen import FrozenDict
+from probskin.io.tables import read_csv
 
 #: Folder kind -> files that must all be present, most specific kind first.
 FOLDER_KINDS = (
@@ -50,29 +50,6 @@ def folder_kind(folder) -> str:
         f"Expected a result folder written by probskin ({expected}), got {folder} without them; "
         "point the report at the --out folder of estimate, sample, compare or batch."
     )
-
-
-def read_columns(path) -> dict[str, np.ndarray]:
-    """A CSV written by :func:`probskin.io.tables.write_csv`, column by column.
-
-    Columns whose every field is a number (or empty, read as NaN) become float arrays; the
-    others stay strings.
-    """
-    with open(path, newline="", encoding="utf-8") as fh:
-        rows = list(csv.reader(fh))
-    if not rows:
-        raise ValueError(f"Expected a header line in {path}, got an empty file.")
-    header, body = rows[0], rows[1:]
-    columns = {}
-    for j, name in enumerate(header):
-        cells = [row[j] if j < len(row) else "" for row in body]
-        try:
-            values = np.array([float(c) if c else np.nan for c in cells], float)
-        except ValueError:
-            values = np.array(cells, dtype=str)
-        values.flags.writeable = False
-        columns[name] = values
-    return columns
 
 
 def _read_json(path) -> dict:
@@ -199,7 +176,7 @@ def _frozen(mapping) -> Mapping:
 def _load_estimate(folder: Path) -> EstimateFolder:
     meta = _read_json(folder / "result.json")
     return EstimateFolder(folder, _frozen(meta["summary"]), _frozen(meta.get("provenance", {})),
-                          _frozen(read_columns(folder / "angles.csv")), _frozen(read_columns(folder / "residuals.csv")))
+                          _frozen(read_csv(folder / "angles.csv")), _frozen(read_csv(folder / "residuals.csv")))
 
 
 def _load_sample(folder: Path) -> SampleFolder:
@@ -213,7 +190,7 @@ def _load_sample(folder: Path) -> SampleFolder:
         shape = str(dt.attrs.get("probskin_shape", ""))
         calibrations = tuple(str(c) for c in np.atleast_1d(dt.attrs.get("probskin_calibrations", ())))
         dt.close()
-    return SampleFolder(folder, _frozen(meta), _frozen(provenance), _frozen(read_columns(folder / "angles.csv")),
+    return SampleFolder(folder, _frozen(meta), _frozen(provenance), _frozen(read_csv(folder / "angles.csv")),
                         shape, calibrations)
 
 
@@ -227,7 +204,7 @@ def _load_compare(folder: Path) -> CompareFolder:
         posteriors[name] = _load_sample(folder / name)
     return CompareFolder(folder, list(meta["table"]), int(meta["n_observations"]),
                          _frozen(meta.get("provenance", {})), _frozen(posteriors),
-                         _frozen(read_columns(folder / "compare_angles.csv")))
+                         _frozen(read_csv(folder / "compare_angles.csv")))
 
 
 def _load_batch(folder: Path) -> BatchFolder:
@@ -236,9 +213,9 @@ def _load_batch(folder: Path) -> BatchFolder:
                   "seed": study.get("seed"), "options": {"sampler": study.get("sampler", {}),
                                                          "ci": study.get("ci"), "solver": study.get("solver")}}
     subjects = folder / "curves_subjects.csv"
-    return BatchFolder(folder, _frozen(study), _frozen(provenance), _frozen(read_columns(folder / "summary.csv")),
-                       _frozen(read_columns(folder / "curves.csv")),
-                       _frozen(read_columns(subjects) if subjects.is_file() else {}))
+    return BatchFolder(folder, _frozen(study), _frozen(provenance), _frozen(read_csv(folder / "summary.csv")),
+                       _frozen(read_csv(folder / "curves.csv")),
+                       _frozen(read_csv(subjects) if subjects.is_file() else {}))
 
 
 #: Folder kind -> reader.
@@ -279,4 +256,4 @@ def trial_key(result) -> tuple:
 
 
 __all__ = ["FOLDER_KINDS", "LOADERS", "BatchFolder", "CompareFolder", "EstimateFolder", "SampleFolder", "folder_kind",
-           "load_folder", "read_columns", "trial_key"]
+           "load_folder", "trial_key"]
