@@ -196,6 +196,25 @@ def trial_c3d_that_is_not_a_c3d(s):
 
 
 @case
+def trial_c3d_truncated(s):
+    import ezc3d
+
+    trial = read_trc(s / "flexion_2s.trc")
+    c3d = ezc3d.c3d()
+    c3d["parameters"]["POINT"]["RATE"]["value"] = [trial.rate_hz]
+    c3d["parameters"]["POINT"]["LABELS"]["value"] = tuple(trial.labels)
+    c3d["parameters"]["POINT"]["UNITS"]["value"] = ["mm"]
+    points = np.ones((4, trial.n_markers, trial.n_frames))
+    points[:3] = np.transpose(trial.positions_m * 1000.0, (2, 1, 0))
+    c3d["data"]["points"] = points
+    c3d.write(str(s / "whole.c3d"))
+    data = (s / "whole.c3d").read_bytes()
+    (s / "cut.c3d").write_bytes(data[: len(data) // 2])
+    return _estimate(s, "cut.c3d"), ["cut.c3d", f"Expected {trial.n_frames} frames", "truncated",
+                                     "copy or export it again"]
+
+
+@case
 def trial_unknown_extension(s):
     shutil.copy(s / "flexion_2s.trc", s / "flexion_2s.csv")
     return _estimate(s, "flexion_2s.csv"), ["flexion_2s.csv", ".trc or .c3d", "export the trial as TRC or C3D"]

@@ -93,6 +93,27 @@ def test_missing_units(tmp_path):
         read_c3d(path)
 
 
+@pytest.mark.parametrize("drop", [1000, 6000])
+def test_truncated_file_is_refused(tmp_path, drop):
+    whole = _write_c3d(tmp_path / "whole.c3d", n_frames=400).read_bytes()
+    assert read_c3d(tmp_path / "whole.c3d").n_frames == 400  # the check passes complete files
+    (tmp_path / "padding.c3d").write_bytes(whole[:-100])  # the last block's padding is not data
+    assert read_c3d(tmp_path / "padding.c3d").n_frames == 400
+    cut = tmp_path / "cut.c3d"
+    cut.write_bytes(whole[:-drop])
+    with pytest.raises(ValueError, match=r"Expected 400 frames in .*cut\.c3d .*got a file that ends after \d+; "
+                                         r"the file is truncated"):
+        read_c3d(cut)
+
+
+@real_file(WALKING)
+def test_real_walking_c3d_cut_short_is_refused(tmp_path):
+    data = (REAL_DATA / WALKING).read_bytes()
+    (tmp_path / "w.c3d").write_bytes(data[: int(0.9 * len(data))])
+    with pytest.raises(ValueError, match="Expected 1249 frames .* ends after 112[0-9]; the file is truncated"):
+        read_c3d(tmp_path / "w.c3d")
+
+
 def test_garbage_file(tmp_path):
     path = tmp_path / "garbage.c3d"
     path.write_bytes(bytes([2, 0x50]) + np.random.default_rng(0).integers(0, 256, 2000, dtype=np.uint8).tobytes())

@@ -8,6 +8,7 @@ negative residual or a NaN coordinate. Frame numbers are 1-based as in the C3D h
 from __future__ import annotations
 
 import os
+import struct
 from pathlib import Path
 
 import ezc3d
@@ -27,6 +28,39 @@ def _point_labels(point: dict) -> list[str]:
     return [label.strip() for label in labels]
 
 
+#: Processor type (byte 4 of the parameter section) -> byte order of the header's words.
+_BYTE_ORDER = {84: "<", 85: "<", 86: ">"}  # Intel, DEC, MIPS
+_BLOCK = 512
+#: A header frame number of 65535 means "see POINT:FRAMES" (long files), where no check is made.
+_FRAME_OVERFLOW = 0xFFFF
+
+
+def _announced_frames(path: Path, float_data: bool) -> tuple[int, int] | None:
+    """Frames the raw header announces and frames the file holds, or None if not checkable.
+
+    ezc3d reads a truncated file without complaint and rewrites its header to the frames it
+    found, so the check reads the header words itself: first and last frame, points and
+    analog samples per frame, and the first data block give the size the data must have.
+    """
+    with open(path, "rb") as f:
+        head = f.read(_BLOCK)
+        if len(head) < 20:
+            return None
+        f.seek((head[0] - 1) * _BLOCK + 3)
+        order = _BYTE_ORDER.get(int.from_bytes(f.read(1) or b"\0", "little"))
+    if order is None:
+        return None
+    n_points, analogs, first, last = struct.unpack(order + "4H", head[2:10])
+    (data_block,) = struct.unpack(order + "H", head[16:18])
+    if last == _FRAME_OVERFLOW or last < first or data_block < 1:
+        return None
+    frame_bytes = (4 * n_points + analogs) * (4 if float_data else 2)
+    if frame_bytes == 0:
+        return None
+    held = (path.stat().st_size - (data_block - 1) * _BLOCK) // frame_bytes
+    return last - first + 1, max(int(held), 0)
+
+
 def read_c3d(path: str | os.PathLike) -> MarkerTrial:
     """Read the marker trajectories of a C3D file.
 
@@ -44,8 +78,9 @@ def read_c3d(path: str | os.PathLike) -> MarkerTrial:
     Raises
     ------
     ValueError
-        If the file is missing or not a C3D file, has no points, unsupported units, a
-        label count that disagrees with the points, or duplicate labels.
+        If the file is missing, not a C3D file or truncated (shorter than its header's frame
+        range needs), has no points, unsupported units, a label count that disagrees with the
+        points, or duplicate labels.
     """
     path = Path(path)
     if not path.is_file():
@@ -58,6 +93,13 @@ def read_c3d(path: str | os.PathLike) -> MarkerTrial:
             "check that it is a C3D file and not truncated."
         ) from None
     point = c3d["parameters"]["POINT"]
+    scale = point["SCALE"]["value"] if "SCALE" in point else [-1.0]
+    counts = _announced_frames(path, float_data=float(scale[0]) < 0)
+    if counts is not None and counts[1] < counts[0]:
+        raise ValueError(
+            f"Expected {counts[0]} frames in {path} (its header's frame range), got a file that ends after "
+            f"{counts[1]}; the file is truncated, copy or export it again."
+        )
     points = c3d["data"]["points"]  # (4, n_points, n_frames), homogeneous
     residuals = c3d["data"]["meta_points"]["residuals"]  # (1, n_points, n_frames)
     if points.shape[1] == 0:
