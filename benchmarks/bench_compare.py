@@ -1,38 +1,71 @@
-"""Two against four calibrations by PSIS-LOO on the project's simulator.
+"""Two against four calibrations by leave-one-out ELPD on the project's simulator.
 
 For each simulated subject, compares ``two`` (extended, flexed) against ``four`` (the four
-flexed/extended × internal/external corners) on the combined and the flexion trial and
-prints ELPD(two) − ELPD(four) with its standard error and the Pareto-k counts.
+flexed/extended × internal/external corners) on the combined and the flexion trial, for the
+realistic knee (screw-home rotation coupled to flexion) and for the same subjects with a
+knee that does not screw home (the flexion trial is then pure flexion). Prints
+ELPD(two) − ELPD(four) with its standard error, the observations refitted exactly (Pareto k >
+0.7) and any left, and each candidate's MAP rotation RMSE against the true angles — the
+truth the ELPD is meant to track.
 
-    python benchmarks/bench_compare.py [--subjects 5] [--seed 2026]
+    python benchmarks/bench_compare.py [--subjects 5] [--seed 2026] [--jobs 2] [--no-refit]
 """
 
 from __future__ import annotations
 
 import argparse
+import time
 
+import numpy as np
 from _common import CORNERS, subjects
 
 from probskin.compare import compare
+from probskin.estimation import estimate
 from probskin.inference import SamplerSettings
+from probskin.simulate import SimOptions
+
+KNEES = {"screw-home": SimOptions(), "no screw-home": SimOptions(screw_home=False)}
+TRIALS = ("combined_6s", "flexion_6s")
+
+
+def _rmse_deg(motion, cals, truth) -> np.ndarray:
+    err = np.rad2deg(estimate(motion, cals).angles - truth)
+    return np.sqrt(np.nanmean(err**2, axis=0))
 
 
 def main():
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--subjects", type=int, default=5)
     p.add_argument("--seed", type=int, default=2026)
+    p.add_argument("--jobs", type=int, default=2)
+    p.add_argument("--no-refit", dest="refit", action="store_false")
     args = p.parse_args()
-    print(f"  {'subject':<8}{'trial':<13}{'best':<6}{'elpd(two) - elpd(four)':>24}{'high-k two/four':>18}")
-    for k, subject, cals, rng in subjects(args.subjects, seed=args.seed):
-        for trial in ("combined_6s", "flexion_6s"):
-            motion, _ = subject.motion(trial, rng)
-            candidates = {"two": [cals["extended"], cals["flexed"]], "four": [cals[p] for p in CORNERS]}
-            result = compare(motion, candidates, SamplerSettings(seed=1))
-            rows = {row["candidate"]: row for row in result.table}
-            diff = rows["two"]["elpd"] - rows["four"]["elpd"]
-            dse = max(rows["two"]["dse"], rows["four"]["dse"])
-            high = f"{rows['two']['n_high_khat']}/{rows['four']['n_high_khat']} of {result.n_observations}"
-            print(f"  {k + 1:<8}{trial:<13}{result.best:<6}{diff:>14.1f} ± {dse:<7.1f}{high:>18}", flush=True)
+    print(f"  {'knee':<14}{'subject':<8}{'trial':<13}{'best':<6}{'elpd(two) - elpd(four)':>24}"
+          f"{'refit two/four':>16}{'k>0.7 left':>12}{'rot. RMSE two/four':>20}{'time':>7}")
+    summary = {}
+    for knee, options in KNEES.items():
+        for k, subject, cals, rng in subjects(args.subjects, seed=args.seed, options=options):
+            for trial in TRIALS:
+                t0 = time.perf_counter()
+                motion, truth = subject.motion(trial, rng)
+                candidates = {"two": [cals["extended"], cals["flexed"]], "four": [cals[p] for p in CORNERS]}
+                result = compare(motion, candidates, SamplerSettings(seed=1, jobs=args.jobs), refit=args.refit)
+                rows = {row["candidate"]: row for row in result.table}
+                diff = rows["two"]["elpd"] - rows["four"]["elpd"]
+                dse = max(rows["two"]["dse"], rows["four"]["dse"])
+                rot = {name: _rmse_deg(motion, cals_, truth)[2] for name, cals_ in candidates.items()}
+                summary.setdefault((knee, trial), []).append((diff, dse, rot["two"] - rot["four"]))
+                print(f"  {knee:<14}{k + 1:<8}{trial:<13}{result.best:<6}{diff:>14.1f} ± {dse:<7.1f}"
+                      f"{rows['two']['n_refit']:>8}/{rows['four']['n_refit']:<7}"
+                      f"{rows['two']['n_high_khat'] + rows['four']['n_high_khat']:>12}"
+                      f"{rot['two']:>12.2f}/{rot['four']:<7.2f}{time.perf_counter() - t0:>6.0f}s", flush=True)
+    print("\n  summary: two − four, subjects where two is not worse (difference > −2 SE), and where two's "
+          "rotation RMSE is not higher")
+    for (knee, trial), values in summary.items():
+        v = np.array(values)
+        print(f"  {knee:<14}{trial:<13} two not worse in {int(np.sum(v[:, 0] > -2 * v[:, 1]))}/{len(v)}; "
+              f"two's rotation no worse in {int(np.sum(v[:, 2] <= 0.05))}/{len(v)}; "
+              f"median difference {np.median(v[:, 0]):.0f}")
 
 
 if __name__ == "__main__":

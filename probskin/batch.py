@@ -279,6 +279,10 @@ def _unit(study, sid, tid, spec, specs, method, model_file, trial_file, model, s
     settings: dict = {"method": method, "candidates": [[name, list(p), d] for name, p, d in candidates]}
     if method in ("sample", "compare"):
         settings.update(sampler=sampler_settings, ci=study.ci, seed=seed)
+        if method == "compare":
+            # the leave-one-out method is part of the result: a folder scored before exact
+            # refits existed is not reused
+            settings.update(loo="psis with exact refits where k > 0.7")
     else:
         settings.update(solver=study.solver)
     postures = tuple(dict.fromkeys(p for c in candidates for p in c[1]))
@@ -442,7 +446,7 @@ def _posterior_row(post) -> dict:
     }
 
 
-def _compute(unit: Unit, model, tmp: Path, notes: list[str]) -> list[dict]:
+def _compute(unit: Unit, model, tmp: Path) -> list[dict]:
     """Run the unit's method on ``model`` and save its result into ``tmp``; return its summary rows."""
     from probskin.calibration import calibrate, read_trial
 
@@ -469,11 +473,7 @@ def _compute(unit: Unit, model, tmp: Path, notes: list[str]) -> list[dict]:
         return [_posterior_row(post)]
     from probskin.compare import compare
 
-    for name, _, delta in unit.candidates:
-        if delta is not None:
-            notes.append(f"compare uses the default driving angle of every candidate; models.{name}.delta = "
-                         f"{delta!r} applies to the proposed and sample units only")
-    result = compare(trial, cals, settings, ci=s["ci"])
+    result = compare(trial, cals, settings, ci=s["ci"], deltas={name: delta for name, _, delta in unit.candidates})
     result.save(tmp)
     rows = []
     for rank, row in enumerate(result.table):
@@ -531,7 +531,7 @@ def run_unit(unit: Unit) -> dict:
                 if key != unit.key:
                     notes.append("an input file changed between planning and running; this result uses the new one")
                 tmp.mkdir()
-                rows = _compute(unit, model, tmp, notes)
+                rows = _compute(unit, model, tmp)
                 seconds = time.perf_counter() - start
                 messages = _warning_lines(caught)
                 record = {

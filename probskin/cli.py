@@ -174,7 +174,8 @@ def _cmd_sample(args) -> int:
 def _cmd_simulate(args) -> int:
     from probskin.simulate import SimOptions, simulate_study
 
-    options = SimOptions(side=args.side, landmarks=args.landmarks, sta=args.sta, noise_mm=args.noise_mm)
+    options = SimOptions(side=args.side, landmarks=args.landmarks, sta=args.sta, noise_mm=args.noise_mm,
+                         screw_home=args.screw_home)
     folders = simulate_study(Path(args.out), args.subjects, args.seed, options)
     for folder in folders:
         print(folder)
@@ -240,10 +241,12 @@ def _cmd_compare(args) -> int:
     _headless()
     print(f"sampling {len(candidates)} candidates on {trial.source} ({trial.n_frames} frames)...", flush=True)
     result = compare(trial, {k: [cals[p] for p in v] for k, v in candidates.items()}, settings, ci=args.ci,
-                     progress=True)
+                     progress=True, refit=args.refit)
     paths = result.save(out)
     _save_png(plot_compare(result, title=f"{Path(args.trial).name}: {', '.join(candidates)}"), out / "compare.png")
-    print(f"PSIS-LOO on {result.n_observations} marker observations of {trial.source} ({len(result.frames)} frames):")
+    refitted = ", ".join(f"{r['candidate']} {r['n_refit']}" for r in result.table)
+    print(f"PSIS-LOO on {result.n_observations} marker observations of {trial.source} ({len(result.frames)} frames); "
+          f"refitted exactly where Pareto k > 0.7: {refitted}:")
     _print_comparison(result)
     print(f"wrote {paths['compare']} and {out / 'compare.png'}")
     return 0
@@ -395,6 +398,8 @@ def _build_parser() -> argparse.ArgumentParser:
         default="realistic",
     )
     q.add_argument("--noise-mm", type=float, default=0.3)
+    q.add_argument("--no-screw-home", dest="screw_home", action="store_false",
+                   help="no coupled tibial rotation: flexion trials are pure flexion")
     q.set_defaults(run=_cmd_simulate)
 
     q = sub.add_parser("compare", help="compare shape models (sets of postures) of one trial by PSIS-LOO")
@@ -406,6 +411,9 @@ def _build_parser() -> argparse.ArgumentParser:
     q.add_argument("--tau", type=float, default=None, help="prior width of λ about λ(δ) (default 0.07)")
     q.add_argument("--seed", type=int, default=0)
     q.add_argument("--jobs", type=int, default=1, help="processes (blocks of 100 frames)")
+    q.add_argument("--no-refit", dest="refit", action="store_false",
+                   help="keep PSIS for observations with Pareto k > 0.7 instead of refitting them exactly "
+                        "(faster; the table then warns about them)")
     q.add_argument("--out", required=True, help="output folder")
     q.set_defaults(run=_cmd_compare)
 

@@ -4,13 +4,16 @@ Each candidate is a set of calibration postures (one: rigid, Lu's model; two: li
 bilinear). Every candidate's posterior is sampled on the same trial; the pointwise
 log-likelihood of every observed marker in every frame sampled by all candidates (gaps and
 frames missing from any candidate left out, so all candidates are scored on the same data)
-goes to ``arviz.loo`` and ``arviz.compare``.
+goes to ``arviz.loo``. Observations whose Pareto k̂ exceeds 0.7 (PSIS unreliable) are then
+refitted exactly: their frame is sampled again with the marker left out
+(:mod:`probskin.inference.loo`), as ``arviz.reloo`` does one refit at a time. The corrected
+pointwise values go to ``arviz.compare``.
 
 Reading the table: ``elpd`` is the expected log pointwise predictive density (higher is
 better), ``elpd_diff`` the difference to the best candidate (≤ 0) and ``dse`` its standard
-error; a difference several times its ``dse`` is a real difference. Pareto k̂ > 0.7 for an
-observation means its leave-one-out estimate is unreliable; the ``warning`` column says how
-many such observations there are.
+error; a difference several times its ``dse`` is a real difference. ``n_refit`` counts the
+observations refitted exactly; the ``warning`` column names any observations still left with
+k̂ > 0.7 (all of them when refitting is off).
 
 References
 ----------
@@ -20,6 +23,7 @@ cross-validation and WAIC. Stat Comput 27:1413-1432.
 
 from __future__ import annotations
 
+import copy
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -33,7 +37,8 @@ from probskin.frozen import FrozenDict
 from probskin.inference import SamplerSettings, sample
 from probskin.io.markers import MarkerTrial
 
-#: Pareto k̂ above which a leave-one-out estimate is unreliable (Vehtari et al. 2024).
+#: Pareto k̂ above which a leave-one-out estimate is unreliable (Vehtari et al. 2024); ArviZ
+#: lowers it to 1 - 1/log10(S) for S < 2200 draws, and so does this module.
 KHAT_THRESHOLD = 0.7
 
 
@@ -63,7 +68,8 @@ class CompareResult:
     ----------
     table : list of dict
         One row per candidate, best first: candidate, elpd, se, elpd_diff, dse, p_loo,
-        warning (plain words), n_high_khat.
+        warning (plain words), n_high_khat (observations left with Pareto k > 0.7), n_refit
+        (observations refitted exactly), postures.
     posteriors : Mapping[str, PosteriorResult]
     n_observations : int
         Marker observations scored (frames × visible markers).
@@ -109,7 +115,7 @@ class CompareResult:
         folder.mkdir(parents=True, exist_ok=True)
         paths = {"compare": folder / "compare.csv", "angles": folder / "compare_angles.csv",
                  "json": folder / "compare.json"}
-        keys = ("candidate", "elpd", "se", "elpd_diff", "dse", "p_loo", "warning")
+        keys = ("candidate", "elpd", "se", "elpd_diff", "dse", "p_loo", "warning", "n_refit")
         write_csv(paths["compare"], {k: np.array([row[k] for row in self.table], dtype=object) for k in keys})
         write_csv(paths["angles"], self.angle_columns())
         for name, post in self.posteriors.items():
@@ -120,12 +126,20 @@ class CompareResult:
 
 
 def _pointwise(post, frames):
-    """(chain, draw, obs) log-likelihood of the visible markers of ``frames``."""
-    ll = post.datatree["log_likelihood"]["markers"].sel(frame=frames)
-    obs = post.datatree["observed_data"]["markers"].sel(frame=frames)
-    visible = np.asarray(np.isfinite(obs).all("axis")).reshape(-1)
-    values = np.asarray(ll).reshape(ll.shape[0], ll.shape[1], -1)[..., visible]
-    return values
+    """Log-likelihood of the visible markers of ``frames``, and where each observation sits.
+
+    Returns
+    -------
+    values : ndarray, shape (chain, draw, n_obs)
+    frame_pos, marker : ndarray of int, shape (n_obs,)
+        The observation's position on the datatree's ``frame`` dimension and its marker index.
+    """
+    dt = post.datatree
+    pos = np.searchsorted(np.asarray(dt["posterior"]["frame"]), frames)
+    ll = np.asarray(dt["log_likelihood"]["markers"])[:, :, pos]
+    visible = np.all(np.isfinite(np.asarray(dt["observed_data"]["markers"])[pos]), axis=-1)
+    f, m = np.nonzero(visible)
+    return ll[:, :, f, m], pos[f], m
 
 
 def _warning(n_high: int, n_obs: int) -> str:
@@ -135,14 +149,38 @@ def _warning(n_high: int, n_obs: int) -> str:
             "estimates are unreliable, so treat small ELPD differences with caution")
 
 
+def _with_refits(loo, lpd, index, elpd_refit):
+    """``loo`` with exact refit values at ``index``, updated as ``arviz.reloo`` does.
+
+    The refitted observations' Pareto k is set to 0 (no importance sampling is left) and
+    their p_loo to lpd − elpd; elpd, its SE and p_loo are recomputed from the pointwise values.
+    """
+    out = copy.deepcopy(loo)
+    elpd_i = np.asarray(loo.elpd_i, float).copy()
+    khat = np.asarray(loo.pareto_k, float).copy()
+    elpd_i[index] = elpd_refit
+    khat[index] = 0.0
+    out.elpd_i = loo.elpd_i.copy(data=elpd_i)
+    out.pareto_k = loo.pareto_k.copy(data=khat)
+    out.p_loo_i = loo.elpd_i.copy(data=lpd - elpd_i)
+    n = elpd_i.size
+    out.elpd = float(elpd_i.sum())
+    out.se = float(np.sqrt(n * np.var(elpd_i, ddof=1)))
+    out.p = float(np.sum(lpd - elpd_i))
+    out.warning = bool(np.any(khat > out.good_k))
+    return out
+
+
 def compare(
     trial: MarkerTrial,
     candidates: Mapping[str, Sequence[Calibration]],
     settings: SamplerSettings = SamplerSettings(),
     ci: float = 0.9,
     progress: bool = False,
+    refit: bool = True,
+    deltas: Mapping[str, str | None] | None = None,
 ) -> CompareResult:
-    """Sample every candidate and compare them by PSIS-LOO.
+    """Sample every candidate and compare them by PSIS-LOO, refitting where PSIS fails.
 
     Parameters
     ----------
@@ -153,44 +191,70 @@ def compare(
     ci : float
     progress : bool
         A progress bar per candidate.
+    refit : bool
+        Replace the PSIS estimate of every observation with Pareto k > 0.7 by its exact
+        leave-one-out value (:func:`probskin.inference.loo.refit_left_out`). Without it,
+        those observations stay as PSIS estimates and the table warns about them.
+    deltas : Mapping[str, str or None], optional
+        Driving angle of a two-posture candidate (as ``delta`` of
+        :func:`~probskin.inference.sample`); candidates not named use the default.
 
     Returns
     -------
     CompareResult
     """
     import arviz as az
+    from scipy.special import logsumexp
+
+    from probskin.inference.loo import refit_left_out
 
     if len(candidates) < 2:
         raise ValueError(f"Expected at least two candidates to compare, got {len(candidates)}.")
+    deltas = dict(deltas or {})
     posteriors = {}
     for name, cals in candidates.items():
         if progress:
             print(f"candidate {name}: {', '.join(c.name for c in cals)}", flush=True)
-        posteriors[name] = sample(trial, cals, settings, ci=ci, progress=progress)
+        posteriors[name] = sample(trial, cals, settings, ci=ci, delta=deltas.get(name), progress=progress)
     frames = None
     for post in posteriors.values():
         f = np.asarray(post.datatree["posterior"]["frame"]) if post.datatree is not None else np.zeros(0, int)
         frames = f if frames is None else np.intersect1d(frames, f)
     if frames.size == 0:
         raise ValueError("Expected frames sampled by every candidate, got none; check the trial's gaps.")
-    trees = {}
+    loos, refits = {}, {}
     for name, post in posteriors.items():
-        ll = _pointwise(post, frames)
-        trees[name] = az.from_dict(
+        ll, frame_pos, marker = _pointwise(post, frames)
+        tree = az.from_dict(
             {"log_likelihood": {"markers": ll}, "observed_data": {"markers": np.zeros(ll.shape[-1])},
-             "posterior": {"lp": np.asarray(post.datatree["sample_stats"]["lp"].sel(frame=frames)).sum(-1)}},
+             "posterior": {"lp": np.asarray(post.datatree["sample_stats"]["lp"])[:, :, frame_pos].sum(-1)}},
             dims={"markers": ["observation"]},
         )
-    n_obs = next(iter(trees.values()))["log_likelihood"]["markers"].shape[-1]
+        with warnings.catch_warnings():
+            # high Pareto k is refitted, or reported per candidate in words (the warning column)
+            warnings.filterwarnings("ignore", message="Estimated shape parameter of Pareto", category=UserWarning)
+            loo = az.loo(tree, pointwise=True)
+        high = np.flatnonzero(np.asarray(loo.pareto_k) > min(KHAT_THRESHOLD, loo.good_k))
+        done = np.zeros(0, int)
+        if refit and high.size:
+            if progress:
+                print(f"candidate {name}: refitting {high.size} observations with Pareto k > {KHAT_THRESHOLD}",
+                      flush=True)
+            elpd_refit, _ = refit_left_out(post.datatree, candidates[name], frame_pos[high], marker[high], settings,
+                                           delta=deltas.get(name))
+            ok = np.isfinite(elpd_refit)
+            done = high[ok]
+            lpd = logsumexp(ll.reshape(-1, ll.shape[-1]), axis=0) - np.log(ll.shape[0] * ll.shape[1])
+            loo = _with_refits(loo, lpd, done, elpd_refit[ok])
+        loos[name], refits[name] = loo, done.size
+    n_obs = next(iter(loos.values())).n_data_points
     with warnings.catch_warnings():
-        # high Pareto k is reported per candidate in words (the table's warning column)
         warnings.filterwarnings("ignore", message="Estimated shape parameter of Pareto", category=UserWarning)
-        loos = {name: az.loo(tree, pointwise=True) for name, tree in trees.items()}
         table = az.compare(loos, round_to="none")
     rows = []
     for name in table.index:
         khat = np.asarray(loos[name].pareto_k)
-        n_high = int(np.sum(khat > KHAT_THRESHOLD))
+        n_high = int(np.sum(khat > min(KHAT_THRESHOLD, loos[name].good_k)))
         rows.append({
             "candidate": str(name),
             "elpd": float(table.loc[name, "elpd"]),
@@ -200,6 +264,7 @@ def compare(
             "p_loo": float(table.loc[name, "p"]),
             "warning": _warning(n_high, n_obs),
             "n_high_khat": n_high,
+            "n_refit": int(refits[name]),
             "postures": [c.name for c in candidates[name]],
         })
     # every candidate's inputs (their calibrations differ), one record

@@ -218,9 +218,12 @@ def test_compare_command_writes_tables_figure_and_words(study, tmp_path, capsys)
                  "rigid=extended", "--seed", "3", "--tau", "0.05", "--out", str(tmp_path / "cmp")]) == 0
     stdout = capsys.readouterr().out
     lines = (tmp_path / "cmp" / "compare.csv").read_text().splitlines()
-    assert lines[0] == "candidate,elpd,se,elpd_diff,dse,p_loo,warning"
+    assert lines[0] == "candidate,elpd,se,elpd_diff,dse,p_loo,warning,n_refit"
     best, other = (line.split(",")[0] for line in lines[1:3])
     assert re.search(rf"{best} is best; {other} is worse by [\d.]+ ± [\d.]+ \(", stdout)
+    refits = re.search(r"refitted exactly where Pareto k > 0.7: (\w+) (\d+), (\w+) (\d+)", stdout)
+    assert refits and {refits[1]: refits[2], refits[3]: refits[4]} == {
+        line.split(",")[0]: line.split(",")[-1] for line in lines[1:3]}
     assert (tmp_path / "cmp" / "compare.png").read_bytes()[:4] == b"\x89PNG"
     assert {"two", "rigid"} <= {p.name for p in (tmp_path / "cmp").iterdir()}
 

@@ -169,6 +169,36 @@ def reference_rotations(pf: np.ndarray, layout: Layout) -> tuple[np.ndarray, np.
     return as_matrix(slice(k, k + 9)), as_matrix(slice(k + 9, k + 18))
 
 
+
+def with_references(pf: np.ndarray, layout: Layout, R0_thigh: np.ndarray, R0_shank: np.ndarray) -> np.ndarray:
+    """A copy of per-frame parameters with other chart reference rotations (shapes as
+    :func:`frame_parameters`); the inverse of :func:`reference_rotations`."""
+    k = 4 * layout.n_markers + 2
+    out = np.array(pf, float)
+    n = out.shape[0]
+    out[:, k : k + 9] = np.swapaxes(R0_thigh, 1, 2).reshape(n, 9)
+    out[:, k + 9 : k + 18] = np.swapaxes(R0_shank, 1, 2).reshape(n, 9)
+    return out
+
+
+def set_visibility(pf: np.ndarray, layout: Layout, marker: np.ndarray, visible: bool) -> np.ndarray:
+    """A copy of per-frame parameters where marker ``marker[i]`` of row ``i`` is shown or hidden.
+
+    A hidden marker is a gap: the density neither fits nor scores it. Leaving one marker out
+    of a frame this way is how an exact leave-one-out refit sees its data.
+
+    Parameters
+    ----------
+    pf : ndarray, shape (n_rows, n_frame_param)
+    layout : Layout
+    marker : ndarray of int, shape (n_rows,)
+        Index among the thigh-then-shank cluster markers.
+    visible : bool
+    """
+    out = np.array(pf, float)
+    out[np.arange(out.shape[0]), 3 * layout.n_markers + np.asarray(marker, int)] = float(visible)
+    return out
+
 def _split_shape(layout: Layout, ps):
     nb, nl = N_BASIS[layout.kind], layout.n_lambda
     sizes = [nb * 3 * layout.n_thigh, nb * 3 * layout.n_shank, nb * 3, nb * 3, 3 * nl, nl, nl, 1, 1]

@@ -28,7 +28,9 @@ from probskin.estimation.problem import (
     cayley_numpy,
     frame_parameters,
     log_posterior_model,
+    reference_rotations,
     shape_parameters,
+    with_references,
 )
 from probskin.estimation.solve import evaluate_frames
 from probskin.inference.moves import student_t_constant
@@ -147,6 +149,72 @@ def _newton(layout, likelihood, x, pf, ps):
     return x, H
 
 
+def model_constants(shape: ShapeModel, tau: float, nu: float = 4.0) -> tuple[Layout, np.ndarray]:
+    """The compiled model's sizes and its shape, τ and likelihood parameters.
+
+    Parameters
+    ----------
+    shape : ShapeModel
+    tau : float
+        Prior standard deviation of λ about λ(δ(R)) (ignored for rigid shapes).
+    nu : float
+        Student-t degrees of freedom.
+
+    Returns
+    -------
+    layout : Layout
+    ps : ndarray, shape (n_shape_param + 3,)
+    """
+    layout = Layout(shape.kind, len(shape.labels["thigh"]), len(shape.labels["shank"]), free_lambda=shape.n_lambda > 0)
+    ps = np.concatenate([shape_parameters(shape, tau=max(tau, 1e-9)), [nu, student_t_constant(nu, 3)]])
+    return layout, ps
+
+
+def laplace_fit(layout: Layout, likelihood: str, pf: np.ndarray, ps: np.ndarray, x0: np.ndarray) -> FramePosterior:
+    """MAP (damped Newton from ``x0``) and Laplace approximation of every frame of ``pf``.
+
+    Parameters
+    ----------
+    layout : Layout
+    likelihood : {"gaussian", "student_t"}
+    pf : ndarray, shape (n_frames, n_frame_param)
+        Per-frame parameters (:func:`~probskin.estimation.problem.frame_parameters`); their
+        visibility columns say which markers the density sees.
+    ps : ndarray
+        From :func:`model_constants`.
+    x0 : ndarray, shape (n_frames, d)
+        Starting point in the charts of ``pf``.
+
+    Returns
+    -------
+    FramePosterior
+        With the charts re-centred on the MAP.
+    """
+    x, _ = _newton(layout, likelihood, np.array(x0, float), pf, ps)
+    # re-centre the rotation charts on the MAP, then take the Laplace approximation there
+    R_th, R_sh = reference_rotations(pf, layout)
+    pf = with_references(pf, layout, R_th @ cayley_numpy(x[:, 0:3]), R_sh @ cayley_numpy(x[:, 6:9]))
+    center = x.copy()
+    center[:, 0:3] = 0.0
+    center[:, 6:9] = 0.0
+    deriv = log_posterior_model(layout, likelihood)[1]
+    H = evaluate_frames(deriv, center, pf, ps)[2]
+    negH = -0.5 * (H + np.swapaxes(H, 1, 2))
+    chol = np.empty_like(negH)
+    for f in range(negH.shape[0]):
+        jitter = 0.0
+        while True:
+            try:
+                L = np.linalg.cholesky(negH[f] + jitter * np.eye(layout.n_x))
+                break
+            except np.linalg.LinAlgError:
+                jitter = max(jitter * 10, HESSIAN_JITTER * np.abs(negH[f]).max())
+        # covariance = (LLᵀ)^-1: its Cholesky factor is the inverse transpose, lower-triangularised
+        cov = np.linalg.inv(L @ L.T)
+        chol[f] = np.linalg.cholesky(0.5 * (cov + cov.T))
+    return FramePosterior(layout=layout, likelihood=likelihood, pf=pf, ps=ps, center=center, chol=chol)
+
+
 def build_posterior(
     estimate: EstimateResult,
     observed: np.ndarray,
@@ -179,37 +247,12 @@ def build_posterior(
         Over the frames where ``estimate.ok``.
     """
     ok = estimate.ok
-    layout = Layout(shape.kind, len(shape.labels["thigh"]), len(shape.labels["shank"]), free_lambda=shape.n_lambda > 0)
-    ps = np.concatenate([shape_parameters(shape, tau=max(tau, 1e-9)), [nu, student_t_constant(nu, 3)]])
+    layout, ps = model_constants(shape, tau, nu)
     n = int(ok.sum())
     weights = np.broadcast_to(1.0 / sigma**2, (n, 2))
-    R_th, R_sh = estimate.R_lab_thigh[ok], estimate.R_lab_shank[ok]
     x0 = np.concatenate([np.zeros((n, 3)), estimate.t_thigh[ok], np.zeros((n, 3)), estimate.lam[ok]], axis=1)
-    pf = frame_parameters(observed[ok], weights, R_th, R_sh)
-    x, _ = _newton(layout, likelihood, x0, pf, ps)
-    # re-centre the rotation charts on the MAP, then take the Laplace approximation there
-    R_th = R_th @ cayley_numpy(x[:, 0:3])
-    R_sh = R_sh @ cayley_numpy(x[:, 6:9])
-    center = x.copy()
-    center[:, 0:3] = 0.0
-    center[:, 6:9] = 0.0
-    pf = frame_parameters(observed[ok], weights, R_th, R_sh)
-    deriv = log_posterior_model(layout, likelihood)[1]
-    H = evaluate_frames(deriv, center, pf, ps)[2]
-    negH = -0.5 * (H + np.swapaxes(H, 1, 2))
-    chol = np.empty_like(negH)
-    for f in range(n):
-        jitter = 0.0
-        while True:
-            try:
-                L = np.linalg.cholesky(negH[f] + jitter * np.eye(layout.n_x))
-                break
-            except np.linalg.LinAlgError:
-                jitter = max(jitter * 10, HESSIAN_JITTER * np.abs(negH[f]).max())
-        # covariance = (LLᵀ)^-1: its Cholesky factor is the inverse transpose, lower-triangularised
-        cov = np.linalg.inv(L @ L.T)
-        chol[f] = np.linalg.cholesky(0.5 * (cov + cov.T))
-    return FramePosterior(layout=layout, likelihood=likelihood, pf=pf, ps=ps, center=center, chol=chol)
+    pf = frame_parameters(observed[ok], weights, estimate.R_lab_thigh[ok], estimate.R_lab_shank[ok])
+    return laplace_fit(layout, likelihood, pf, ps, x0)
 
 
-__all__ = ["noise_sigma", "FramePosterior", "build_posterior"]
+__all__ = ["noise_sigma", "FramePosterior", "model_constants", "laplace_fit", "build_posterior"]

@@ -229,6 +229,8 @@ def plot_compare(result, title: str | None = None) -> Figure:
         if row["candidate"] != names[0]:
             ax.errorbar(best + row["elpd_diff"], yi - 0.25, xerr=row["dse"], fmt="^", color="tab:gray", capsize=4)
             text += f"\nΔ {row['elpd_diff']:.0f} ± {row['dse']:.0f}"
+        if row.get("n_refit"):
+            text += f"\n{row['n_refit']} refitted"
         if row.get("n_high_khat"):
             text += f"\n{row['n_high_khat']} obs. with k̂ > 0.7"
         ax.annotate(text, (row["elpd"], yi), xytext=(8, 6), textcoords="offset points", fontsize=8)
@@ -237,7 +239,7 @@ def plot_compare(result, title: str | None = None) -> Figure:
     ax.set_ylim(y[-1] - 0.8, 0.8)
     lo = min(row["elpd"] - row["se"] for row in table)
     ax.set_xlim(lo - 0.15 * (best - lo + 1), best + 0.6 * (best - lo + 1))
-    ax.set_xlabel("ELPD (PSIS-LOO; higher is better)")
+    ax.set_xlabel("ELPD (leave-one-out; higher is better)")
     ax.set_title("ELPD ± SE; Δ to the best ± dse", fontsize=10)
     ax.grid(alpha=0.3, axis="x")
     t = np.asarray(cols["time"], float)

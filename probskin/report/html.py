@@ -229,16 +229,18 @@ def _sample_section(result, context) -> str:
 
 # --------------------------------------------------------------------------- compare
 def _compare_section(result, context) -> str:
-    header = ("candidate", "postures", "elpd", "se", "elpd_diff", "dse", "p_loo", "Pareto k > 0.7")
+    header = ("candidate", "postures", "elpd", "se", "elpd_diff", "dse", "p_loo", "refitted exactly",
+              "Pareto k > 0.7 left")
     rows = [(r["candidate"], ", ".join(r.get("postures", [])), r["elpd"], r["se"], r["elpd_diff"], r["dse"],
-             r["p_loo"], r.get("n_high_khat", "")) for r in result.table]
+             r["p_loo"], r.get("n_refit", ""), r.get("n_high_khat", "")) for r in result.table]
     warnings = pareto_warnings(result.table)
     parts = [
         f'<p class="verdict">{_e(describe_comparison(result.table))}</p>',
         _table(rows, header, fmt=".1f"),
         (f"<p>{result.n_observations} marker observations scored (frames sampled by every candidate × visible "
-         "markers). Judge a difference by its own standard error dse: a few dse or less is no difference the "
-         "data resolve (docs/compare.md, Reading ELPD differences).</p>"),
+         "markers). Observations where PSIS is unreliable (Pareto k̂ > 0.7) are refitted exactly: their frame is "
+         "sampled again without that marker. Judge a difference by its own standard error dse: a few dse or less "
+         "is no difference the data resolve (docs/compare.md, Reading ELPD differences).</p>"),
     ]
     if warnings:
         parts.append('<div class="note"><p>Pareto k̂ warnings:</p><ul>'

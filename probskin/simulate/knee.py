@@ -102,13 +102,17 @@ class KneeCoupling:
     distal_translation: float
 
     @classmethod
-    def random(cls, rng: np.random.Generator, translation: bool) -> "KneeCoupling":
-        """Draw a coupling; the translation amplitudes are drawn, then zeroed if ``translation`` is False."""
+    def random(cls, rng: np.random.Generator, translation: bool, screw_home: bool = True) -> "KneeCoupling":
+        """Draw a coupling. Every amplitude is drawn (so the generator's stream does not depend on
+        the switches); the translations are then zeroed if ``translation`` is False, the
+        screw-home rotation if ``screw_home`` is False."""
         values = [float(RANGES[k].draw(rng)) for k in
                   ("screw_home", "screw_home_scale", "rotation_offset", "adduction_offset",
                    "adduction_gain", "anterior_translation", "distal_translation")]
         if not translation:
             values[-2:] = [0.0, 0.0]
+        if not screw_home:
+            values[0] = 0.0
         return cls(*values)
 
     def _screw(self, flexion: np.ndarray) -> np.ndarray:

@@ -88,6 +88,10 @@ class SimOptions:
         Sampling rate (the seed recorded at 50 Hz).
     knee_translation : bool
         Tibio-femoral translation.
+    screw_home : bool
+        The internal rotation the tibia gains as the knee flexes (8–15°). Without it a
+        flexion trial is pure flexion: no tibial rotation at all, so no rotation-driven
+        artefact either (the case where a flexion-only shape model has nothing to miss).
 
     Notes
     -----
@@ -102,6 +106,7 @@ class SimOptions:
     noise_mm: float = 0.3
     rate_hz: float = 50.0
     knee_translation: bool = True
+    screw_home: bool = True
 
     def __post_init__(self):
         cv.side_sign(self.side)
@@ -194,7 +199,7 @@ class Subject:
         seed = {"entropy": getattr(seq, "entropy", None), "spawn_key": list(getattr(seq, "spawn_key", ()))}
         geometry = Geometry.random(rng)
         rom = RangeOfMotion.random(rng)
-        knee = KneeCoupling.random(rng, translation=options.knee_translation)
+        knee = KneeCoupling.random(rng, translation=options.knee_translation, screw_home=options.screw_home)
         tilt = RANGES["thigh_tilt"].draw(rng, 3)
         sites = {seg: {name: geometry.points(seg)[name] for name in skin_markers(seg, options.landmarks)}
                  for seg in cv.SEGMENTS}

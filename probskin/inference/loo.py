@@ -1,0 +1,165 @@
+"""Exact leave-one-out predictive densities of marker observations, by refitting their frame.
+
+PSIS-LOO (``arviz.loo``) reuses the full-data draws; it fails (Pareto k̂ > 0.7) for an
+observation that moves its frame's posterior a lot, which is common here: a frame has about
+ten parameters and ten markers. The posterior factorises over frames, so leaving out
+marker m of frame t changes frame t's posterior only. The exact leave-one-out density
+
+    p(y_tm | y_-tm) = ∫ p(y_tm | θ_t) p(θ_t | y_t,-m) dθ_t
+
+is therefore one small refit: frame t with marker m hidden (a gap), sampled by the same
+per-frame ensemble sampler as :func:`probskin.inference.sample`, and the left-out marker
+scored on those draws. All refits of a trial are sampled together, as pseudo-frames in
+blocks. This is ArviZ's ``reloo`` (exact refits where k̂ is high) done in one vectorised run
+instead of one model run per observation.
+
+The noise σ_k and the chart references are those of the full-data posterior: σ_k is a
+plug-in estimate from the whole trial and does not change when one of some 3000 markers is
+left out.
+
+References
+----------
+Vehtari A, Gelman A, Gabry J (2017). Practical Bayesian model evaluation using leave-one-out
+cross-validation and WAIC. Stat Comput 27:1413-1432.
+"""
+
+from __future__ import annotations
+
+import warnings
+from concurrent.futures import ProcessPoolExecutor
+from typing import Sequence
+
+import numpy as np
+from scipy.special import logsumexp
+
+from probskin.calibration import Calibration
+from probskin.estimation.problem import frame_parameters, set_visibility
+from probskin.inference.ensemble import SamplingWarning, sample_frames
+from probskin.inference.posterior import FramePosterior, laplace_fit, model_constants
+from probskin.shapes import ShapeModel
+
+__all__ = ["refit_left_out", "posterior_theta"]
+
+#: Offset of the refits' seeds from the sampler's, so refits never reuse a block's stream.
+_SEED_STREAM = 7919
+
+
+def posterior_theta(datatree) -> np.ndarray:
+    """The sampled per-frame parameters θ = (a_thigh, t_thigh, a_shank[, λ]) of a posterior.
+
+    Parameters
+    ----------
+    datatree : xarray.DataTree
+        ``PosteriorResult.datatree``.
+
+    Returns
+    -------
+    ndarray, shape (n_chain, n_draw, n_frames, d)
+        Rotations in the chart about the MAP (rad), translation in m.
+    """
+    post = datatree["posterior"]
+    parts = [np.asarray(post[name]) for name in ("thigh_rotation", "thigh_translation", "shank_rotation")]
+    if "lambda" in post:
+        parts.append(np.asarray(post["lambda"]))
+    return np.concatenate(parts, axis=-1)
+
+
+def _refit_block(task):
+    layout, likelihood, pf, ps, x0, marker, seed, sampler_kw = task
+    post = laplace_fit(layout, likelihood, set_visibility(pf, layout, marker, False), ps, x0)
+    with warnings.catch_warnings():
+        # a refit that stops at the step cap is reported through ``reached``
+        warnings.simplefilter("ignore", SamplingWarning)
+        chains = sample_frames(post.log_prob, post.center, post.chol, seed=seed, **sampler_kw)
+    # score the left-out marker in the refit's own charts
+    scorer = FramePosterior(layout=layout, likelihood=likelihood, pf=set_visibility(post.pf, layout, marker, True),
+                            ps=ps, center=post.center, chol=post.chol)
+    ll = scorer.evaluate(chains.samples, outputs=("loglik",))["loglik"]
+    picked = ll[:, :, np.arange(marker.size), marker].reshape(-1, marker.size)
+    return logsumexp(picked, axis=0) - np.log(picked.shape[0]), chains.reached
+
+
+def refit_left_out(
+    datatree,
+    calibrations: Sequence[Calibration],
+    frame_index: np.ndarray,
+    marker_index: np.ndarray,
+    settings,
+    delta: str | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Exact leave-one-out log predictive density of chosen marker observations.
+
+    Parameters
+    ----------
+    datatree : xarray.DataTree
+        The full-data posterior (``PosteriorResult.datatree``) of the trial.
+    calibrations : sequence of Calibration
+        The postures that posterior was sampled with (1, 2 or 4).
+    frame_index, marker_index : ndarray of int, shape (n,)
+        Observation i is marker ``marker_index[i]`` (thigh-then-shank cluster order, the
+        datatree's ``marker`` coordinate) of sampled frame ``frame_index[i]`` (position on
+        the datatree's ``frame`` dimension). The marker must be visible in that frame.
+    settings : SamplerSettings
+        As used for the full-data posterior (τ, likelihood, walkers, chain length, seed, jobs,
+        frames per block).
+    delta : str, optional
+        Driving angle of a two-posture model, as given to :func:`~probskin.inference.sample`.
+
+    Returns
+    -------
+    elpd : ndarray, shape (n,)
+        log p(y_i | y_-i), nats; NaN where leaving the marker out would leave its segment with
+        fewer than three markers (its pose is then not determined, and no refit is run).
+    reached : ndarray of bool, shape (n,)
+        Whether the refit's chain reached ``settings.min_tau_multiple`` autocorrelation times
+        (False where no refit was run).
+
+    Raises
+    ------
+    ValueError
+        If an index is out of range or names a gap.
+    """
+    frame_index = np.asarray(frame_index, int)
+    marker_index = np.asarray(marker_index, int)
+    if frame_index.shape != marker_index.shape or frame_index.ndim != 1:
+        raise ValueError("Expected frame_index and marker_index as two 1-D arrays of the same length.")
+    observed = np.asarray(datatree["observed_data"]["markers"])
+    n_frames, n_markers, _ = observed.shape
+    if frame_index.size and (frame_index.min() < 0 or frame_index.max() >= n_frames
+                             or marker_index.min() < 0 or marker_index.max() >= n_markers):
+        raise ValueError(f"Expected observations within {n_frames} frames and {n_markers} markers.")
+    if not np.all(np.isfinite(observed[frame_index, marker_index])):
+        raise ValueError("Expected every left-out observation to be a visible marker, got a gap.")
+    shape = ShapeModel.from_calibrations(list(calibrations), delta=delta)
+    layout, ps = model_constants(shape, settings.tau, settings.nu)
+    elpd = np.full(frame_index.size, np.nan)
+    reached = np.zeros(frame_index.size, bool)
+    visible = np.all(np.isfinite(observed), axis=-1)
+    in_thigh = marker_index < layout.n_thigh
+    left = np.where(in_thigh, visible[frame_index, : layout.n_thigh].sum(1),
+                    visible[frame_index, layout.n_thigh :].sum(1)) - 1
+    todo = np.flatnonzero(left >= 3)
+    if todo.size == 0:
+        return elpd, reached
+    frame_index, marker_index = frame_index[todo], marker_index[todo]
+    const = datatree["constant_data"]
+    sigma = np.asarray(const["sigma"])
+    pf = frame_parameters(observed, np.broadcast_to(1.0 / sigma**2, (n_frames, 2)),
+                          np.asarray(const["R_map_thigh"]), np.asarray(const["R_map_shank"]))
+    # start each refit at its frame's full-data posterior median (close to the left-out MAP)
+    x0 = np.median(posterior_theta(datatree), axis=(0, 1))
+    sampler_kw = dict(n_walkers=settings.n_walkers, min_tau_multiple=settings.min_tau_multiple,
+                      max_steps=settings.max_steps)
+    size = settings.frames_per_block
+    chunks = [np.arange(i, min(i + size, frame_index.size)) for i in range(0, frame_index.size, size)]
+    seeds = np.random.SeedSequence([settings.seed, _SEED_STREAM]).generate_state(len(chunks))
+    tasks = [(layout, settings.likelihood, pf[frame_index[c]], ps, x0[frame_index[c]], marker_index[c], int(s),
+              sampler_kw) for c, s in zip(chunks, seeds)]
+    if settings.jobs > 1 and len(tasks) > 1:
+        with ProcessPoolExecutor(min(settings.jobs, len(tasks))) as pool:
+            parts = list(pool.map(_refit_block, tasks))
+    else:
+        parts = [_refit_block(t) for t in tasks]
+    elpd[todo] = np.concatenate([p[0] for p in parts])
+    reached[todo] = np.concatenate([p[1] for p in parts])
+    return elpd, reached

@@ -1,0 +1,150 @@
+"""Leave-one-out model comparison: exact refits against brute-force importance sampling and PSIS."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.special import logsumexp
+from scipy.stats import multivariate_t
+
+from probskin.calibration import Calibration
+from probskin.compare import KHAT_THRESHOLD, compare
+from probskin.estimation.problem import frame_parameters, set_visibility
+from probskin.inference import SamplerSettings, sample
+from probskin.inference.loo import posterior_theta, refit_left_out
+from probskin.inference.posterior import FramePosterior, model_constants
+from probskin.shapes import ShapeModel
+from probskin.simulate import SimOptions, Subject
+
+SETTINGS = SamplerSettings(seed=3)
+
+
+@pytest.fixture(scope="module")
+def case():
+    rng = np.random.default_rng(11)
+    subject = Subject.random(rng)
+    model = subject.model(Path("memory"))
+    cals = [Calibration.from_static(subject.static(p, rng), model, p) for p in ("extended", "flexed")]
+    motion, _ = subject.motion("flexion_2s", rng)
+    trial = motion.window(30, 35)
+    return {"subject": subject, "cals": cals, "trial": trial, "posterior": sample(trial, cals, SETTINGS)}
+
+
+def _scorer(dt, cals):
+    """The full-data density of a posterior's frames, in the datatree's charts."""
+    shape = ShapeModel.from_calibrations(cals)
+    layout, ps = model_constants(shape, SETTINGS.tau, SETTINGS.nu)
+    obs = np.asarray(dt["observed_data"]["markers"])
+    sigma = np.asarray(dt["constant_data"]["sigma"])
+    pf = frame_parameters(obs, np.broadcast_to(1 / sigma**2, (obs.shape[0], 2)),
+                          np.asarray(dt["constant_data"]["R_map_thigh"]), np.asarray(dt["constant_data"]["R_map_shank"]))
+    d = layout.n_x
+    post = FramePosterior(layout, "gaussian", pf, ps, np.zeros((obs.shape[0], d)), np.zeros((obs.shape[0], d, d)))
+    return layout, post
+
+
+def test_hiding_a_marker_removes_exactly_its_log_likelihood(case):
+    dt = case["posterior"].datatree
+    layout, post = _scorer(dt, case["cals"])
+    theta = posterior_theta(dt)[:2, :3]
+    full = post.evaluate(theta, outputs=("logp", "loglik"))
+    marker = np.arange(post.n_frames) % layout.n_markers
+    hidden = FramePosterior(layout, "gaussian", set_visibility(post.pf, layout, marker, False), post.ps,
+                            post.center, post.chol).evaluate(theta, outputs=("logp",))["logp"]
+    picked = full["loglik"][..., np.arange(post.n_frames), marker]
+    np.testing.assert_allclose(hidden, full["logp"] - picked, rtol=0, atol=1e-8)
+    # and the stored pointwise log-likelihood is this density's
+    stored = np.asarray(dt["log_likelihood"]["markers"])[:2, :3]
+    np.testing.assert_allclose(full["loglik"], stored, rtol=1e-6, atol=1e-6)
+
+
+def test_refit_matches_brute_force_importance_sampling(case):
+    """p(y_i | y_-i) = Z(y) / Z(y_-i), both normalising constants by plain importance sampling
+    from a wide Student-t fitted to the draws (no MCMC, no Laplace fit, no PSIS)."""
+    dt = case["posterior"].datatree
+    layout, post = _scorer(dt, case["cals"])
+    theta = posterior_theta(dt)
+    frames = np.arange(post.n_frames)
+    markers = np.array([0, layout.n_thigh, 2, layout.n_markers - 1, 1, layout.n_thigh + 1])[: frames.size]
+    refit, reached = refit_left_out(dt, case["cals"], frames, markers, SETTINGS)
+    assert reached.all()
+    rng = np.random.default_rng(5)
+    brute = []
+    for f, m in zip(frames, markers):
+        draws = theta[:, :, f].reshape(-1, theta.shape[-1])
+        q = multivariate_t(draws.mean(0), 4.0 * np.cov(draws.T), df=5, seed=rng)
+        x = q.rvs(200_000)
+        x_frames = np.zeros((x.shape[0], post.n_frames, x.shape[1]))
+        x_frames[:, f] = x
+        out = post.evaluate(x_frames, outputs=("logp", "loglik"))
+        lw = out["logp"][:, f] - q.logpdf(x)
+        brute.append(logsumexp(lw) - logsumexp(lw - out["loglik"][:, f, m]))
+    np.testing.assert_allclose(refit, brute, rtol=0, atol=0.12)
+    # leaving a marker out can only make it harder to predict than seeing it
+    ll = np.asarray(dt["log_likelihood"]["markers"])[:, :, frames, markers].reshape(-1, frames.size)
+    in_sample = logsumexp(ll, axis=0) - np.log(ll.shape[0])
+    assert np.all(refit < in_sample)
+
+
+def test_refit_agrees_with_psis_where_psis_is_reliable_and_refuses_gaps(case):
+    import arviz as az
+
+    dt = case["posterior"].datatree
+    ll = np.asarray(dt["log_likelihood"]["markers"])
+    f, m = np.nonzero(np.isfinite(np.asarray(dt["observed_data"]["markers"])).all(-1))
+    tree = az.from_dict({"log_likelihood": {"y": ll[:, :, f, m]}, "posterior": {"x": ll[:, :, 0, 0]}},
+                        dims={"y": ["obs"]})
+    with pytest.warns(UserWarning, match="Pareto"):
+        loo = az.loo(tree, pointwise=True)
+    good = np.flatnonzero(np.asarray(loo.pareto_k) < 0.5)
+    assert good.size >= 5
+    refit, _ = refit_left_out(dt, case["cals"], f[good], m[good], SETTINGS)
+    diff = refit - np.asarray(loo.elpd_i)[good]
+    assert abs(diff.mean()) < 0.1 and np.abs(diff).max() < 0.5
+    obs = np.asarray(dt["observed_data"]["markers"]).copy()
+    with pytest.raises(ValueError, match="within"):
+        refit_left_out(dt, case["cals"], [obs.shape[0]], [0], SETTINGS)
+
+
+def test_compare_refits_every_high_k_observation(case):
+    cands = {"two": case["cals"], "rigid": case["cals"][:1]}
+    plain = compare(case["trial"], cands, SETTINGS, refit=False)
+    exact = compare(case["trial"], cands, SETTINGS)
+    high = {r["candidate"]: r["n_high_khat"] for r in plain.table}
+    assert sum(high.values()) > 0, "the case should have observations where PSIS fails"
+    for row in exact.table:
+        assert row["n_refit"] == high[row["candidate"]] and row["n_high_khat"] == 0 and row["warning"] == ""
+    for row in plain.table:
+        assert row["n_refit"] == 0 and (row["warning"] != "") == (row["n_high_khat"] > 0)
+    # refits only replace over-optimistic PSIS values: ELPDs do not rise by more than MC error
+    for name in cands:
+        e_plain = next(r["elpd"] for r in plain.table if r["candidate"] == name)
+        e_exact = next(r["elpd"] for r in exact.table if r["candidate"] == name)
+        assert e_exact < e_plain + 1.0
+    assert KHAT_THRESHOLD == 0.7
+
+
+def test_refit_skips_observations_that_would_leave_a_segment_underdetermined(case):
+    import xarray as xr
+
+    dt = case["posterior"].datatree.copy()
+    n_thigh = len(case["cals"][0].labels["thigh"])
+    ds = dt["observed_data"].to_dataset().copy()
+    obs = ds["markers"].values.copy()
+    obs[0, : n_thigh - 3] = np.nan  # frame 0's thigh keeps three markers: leaving one out would leave two
+    ds["markers"] = (ds["markers"].dims, obs)
+    dt["observed_data"] = xr.DataTree(ds)
+    elpd, reached = refit_left_out(dt, case["cals"], [0, 0], [n_thigh - 1, n_thigh], SETTINGS)
+    assert np.isnan(elpd[0]) and not reached[0]
+    assert np.isfinite(elpd[1]) and reached[1]
+
+
+def test_a_knee_without_screw_home_keeps_the_anatomy_and_flexes_without_rotating():
+    with_, without = (Subject.random(np.random.default_rng(4), SimOptions(screw_home=s)) for s in (True, False))
+    np.testing.assert_array_equal(with_.geometry.points("thigh")["LE"], without.geometry.points("thigh")["LE"])
+    assert with_.knee.screw_home > 0 and without.knee.screw_home == 0
+    spans = []
+    for subject in (with_, without):
+        _, angles = subject.motion("flexion_6s", np.random.default_rng(0))
+        spans.append(np.rad2deg(np.ptp(angles[:, 2])))
+    assert spans[0] > 6.0 and spans[1] < 1.0
