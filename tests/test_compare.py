@@ -148,3 +148,21 @@ def test_a_knee_without_screw_home_keeps_the_anatomy_and_flexes_without_rotating
         _, angles = subject.motion("flexion_6s", np.random.default_rng(0))
         spans.append(np.rad2deg(np.ptp(angles[:, 2])))
     assert spans[0] > 6.0 and spans[1] < 1.0
+
+
+def test_a_candidates_driving_angle_reaches_its_posterior_and_its_refits(case, monkeypatch):
+    import probskin.inference.loo as loo_module
+
+    seen = []
+    real = loo_module.refit_left_out
+
+    def spy(*args, **kwargs):
+        seen.append((len(args[1]), kwargs.get("delta")))
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(loo_module, "refit_left_out", spy)
+    cands = {"two": case["cals"], "rigid": case["cals"][:1]}
+    result = compare(case["trial"], cands, SETTINGS, deltas={"two": "internal_rotation"})
+    post = result.posteriors["two"].datatree["posterior"]
+    assert list(post["lambda_dim"].values) == ["internal_rotation"]
+    assert (2, "internal_rotation") in seen and all(d is None for n, d in seen if n == 1)
