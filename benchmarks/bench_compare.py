@@ -8,7 +8,13 @@ ELPD(two) − ELPD(four) with its standard error, the observations refitted exac
 0.7) and any left, and each candidate's MAP rotation RMSE against the true angles — the
 truth the ELPD is meant to track.
 
-    python benchmarks/bench_compare.py [--subjects 5] [--seed 2026] [--jobs 2] [--no-refit]
+``--null`` instead runs the case where the two candidates are the same model: an artefact
+exactly linear in flexion (``sta="linear_flexion"``), which both represent exactly (four's
+corners then differ only in rotation, which moves nothing). Their ELPD difference on the
+flexion trial is what calibration noise alone produces, since the calibrated shapes are
+taken as exact.
+
+    python benchmarks/bench_compare.py [--subjects 5] [--seed 2026] [--jobs 2] [--no-refit] [--null]
 """
 
 from __future__ import annotations
@@ -25,6 +31,7 @@ from probskin.inference import SamplerSettings
 from probskin.simulate import SimOptions
 
 KNEES = {"screw-home": SimOptions(), "no screw-home": SimOptions(screw_home=False)}
+NULL = {"linear STA": SimOptions(sta="linear_flexion")}
 TRIALS = ("combined_6s", "flexion_6s")
 
 
@@ -39,13 +46,15 @@ def main():
     p.add_argument("--seed", type=int, default=2026)
     p.add_argument("--jobs", type=int, default=2)
     p.add_argument("--no-refit", dest="refit", action="store_false")
+    p.add_argument("--null", action="store_true", help="two and four the same model (STA linear in flexion)")
     args = p.parse_args()
+    knees, trials = (NULL, ("flexion_6s",)) if args.null else (KNEES, TRIALS)
     print(f"  {'knee':<14}{'subject':<8}{'trial':<13}{'best':<6}{'elpd(two) - elpd(four)':>24}"
           f"{'refit two/four':>16}{'k>0.7 left':>12}{'rot. RMSE two/four':>20}{'time':>7}")
     summary = {}
-    for knee, options in KNEES.items():
+    for knee, options in knees.items():
         for k, subject, cals, rng in subjects(args.subjects, seed=args.seed, options=options):
-            for trial in TRIALS:
+            for trial in trials:
                 t0 = time.perf_counter()
                 motion, truth = subject.motion(trial, rng)
                 candidates = {"two": [cals["extended"], cals["flexed"]], "four": [cals[p] for p in CORNERS]}

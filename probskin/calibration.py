@@ -32,7 +32,7 @@ from __future__ import annotations
 import difflib
 import os
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Iterable, Mapping
 
 import numpy as np
@@ -41,7 +41,7 @@ from probskin import conventions as cv
 from probskin.frozen import FrozenDict
 from probskin.io.markers import MarkerTrial, read_markers
 from probskin.io.model import KneeModel, VirtualPoint
-from probskin.kinematics import knee_angles
+from probskin.kinematics import fit_rigid, knee_angles
 from probskin.kinematics.virtual import hip_joint_centre, midpoint
 
 #: A calibrated flexion below this (rad) means the side or the lateral/medial labels are swapped.
@@ -235,6 +235,25 @@ def _readonly(a: np.ndarray) -> np.ndarray:
     return a
 
 
+
+def _rigid_noise_mm(cluster: np.ndarray) -> float:
+    """Per-coordinate SD (mm) of a static's cluster markers about a rigid copy of their mean.
+
+    ``cluster`` (n_frames, n_markers, 3), m, NaN = gap. Each frame's rigid pose is fitted to
+    the mean cluster and removed, so the segment's sway does not count as noise; the degrees
+    of freedom of those fits (6 per frame) and of the mean shape (3 per marker, less 6) are
+    taken off. NaN when there are fewer degrees of freedom than one.
+    """
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        mean = np.nanmean(cluster, axis=0)
+    fit = fit_rigid(mean, cluster)
+    ok = fit.valid
+    dof = 3 * fit.n_visible[ok].sum() - 6 * ok.sum() - max(3 * cluster.shape[1] - 6, 0)
+    if dof < 1:
+        return float("nan")
+    return float(np.sqrt(np.sum(fit.residual[ok]) / dof) * cv.MM_PER_M)
+
 @dataclass(frozen=True)
 class Calibration:
     """One calibrated posture.
@@ -261,6 +280,11 @@ class Calibration:
     residual_mm : float
         RMS scatter of all cluster markers about their mean positions, mm: how still the
         posture was held.
+    noise_mm : Mapping[str, float]
+        Per segment, the standard deviation per coordinate of its cluster markers about a
+        rigid copy of their mean cluster fitted to each frame, mm: measurement noise and
+        tremor, with the segment's rigid sway removed (degrees of freedom of the fits and the
+        mean shape taken off). Empty for calibrations built by hand.
     n_frames : int
         Frames averaged.
     source : str
@@ -284,6 +308,7 @@ class Calibration:
     n_frames: int
     source: str
     speed_mm_s: float = float("nan")
+    noise_mm: Mapping[str, float] = field(default_factory=lambda: FrozenDict({}))
 
     @classmethod
     def from_static(cls, trial: MarkerTrial, model: KneeModel, name: str) -> "Calibration":
@@ -371,6 +396,7 @@ class Calibration:
                 )
         cluster = [needed.index(lab) for lab in (*labels["thigh"], *labels["shank"])]
         cdev = dev[:, cluster][visible[:, cluster]]
+        noise = {seg: _rigid_noise_mm(positions[:, [needed.index(lab) for lab in labels[seg]]]) for seg in cv.SEGMENTS}
         speed = quasi_static_speed_mm_s(trial, (*labels["thigh"], *labels["shank"]))
         if speed > QUASI_STATIC_SPEED_MM_S:
             warnings.warn(
@@ -396,6 +422,7 @@ class Calibration:
             n_frames=trial.n_frames,
             source=trial.source,
             speed_mm_s=speed,
+            noise_mm=FrozenDict(noise),
         )
 
     @classmethod

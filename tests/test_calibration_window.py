@@ -127,3 +127,44 @@ def test_a_window_outside_the_trial_is_refused(tmp_path):
     _trial().to_trc(tmp_path / "trial.trc")
     with pytest.raises(ValueError, match=r"In calibrations\.moving\.frames of the model file: Expected a frame window within 1\.\.120 .*got \[61, 121\]"):
         Calibration.from_model(load_model(tmp_path / "model.toml"), "moving")
+
+
+# --------------------------------------------------------------------------- marker noise of a posture
+@pytest.mark.parametrize("noise_mm", [0.3, 1.0])
+def test_posture_noise_is_the_measurement_noise_whatever_the_sway(noise_mm):
+    from pathlib import Path
+
+    from probskin.inference.posterior import noise_sigma
+    from probskin.simulate import SimOptions, Subject
+
+    rng = np.random.default_rng(3)
+    subject = Subject.random(rng, SimOptions(sta="zero", noise_mm=noise_mm))
+    model = subject.model(Path("memory"))
+    cals = [Calibration.from_static(subject.static(p, rng), model, p) for p in ("extended", "flexed", "internal")]
+    for cal in cals:
+        for seg in ("thigh", "shank"):
+            assert cal.noise_mm[seg] == pytest.approx(noise_mm, rel=0.15)
+        # the lab scatter also holds the posture's rigid sway
+        assert cal.residual_mm / np.sqrt(3) > 0.95 * max(cal.noise_mm.values())
+    # a still trial is scored with the calibrations' noise as its floor
+    from probskin.estimation import estimate
+
+    motion, _ = subject.motion("flexion_2s", rng)
+    sigma = noise_sigma(estimate(motion, cals[:2]), cals[:2]) * 1000
+    np.testing.assert_allclose(sigma, noise_mm, rtol=0.15)
+
+
+def test_a_rigidly_moving_noise_free_cluster_has_no_noise():
+    from probskin.calibration import _rigid_noise_mm
+    from scipy.spatial.transform import Rotation
+
+    rng = np.random.default_rng(0)
+    shape = rng.normal(0, 0.05, (4, 3))
+    # sway of about 0.3 degrees and 3 mm: the mean of the swaying cluster is a rigid copy
+    # to within microns
+    R = Rotation.from_rotvec(rng.normal(0, 0.005, (40, 3))).as_matrix()
+    cluster = np.einsum("fij,mj->fmi", R, shape) + rng.normal(0, 0.003, (40, 1, 3))
+    assert _rigid_noise_mm(cluster) < 0.005
+    noisy = cluster + rng.normal(0, 0.5e-3, cluster.shape)
+    noisy[3, 1] = np.nan  # a gap
+    assert _rigid_noise_mm(noisy) == pytest.approx(0.5, rel=0.15)

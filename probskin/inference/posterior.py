@@ -44,7 +44,11 @@ HESSIAN_JITTER = 1e-9
 def noise_sigma(estimate: EstimateResult, calibrations: Sequence[Calibration]) -> np.ndarray:
     """Per-segment marker noise σ_k (m, per coordinate), shape (2,) for thigh and shank.
 
-    The larger of the calibration scatter and the pooled residual of the deterministic fit.
+    The larger of the calibrations' noise (:attr:`Calibration.noise_mm`: the markers' scatter
+    about a rigid cluster during the postures, pooled over the postures) and the pooled
+    residual of the deterministic fit to this trial. The floor is measurement noise only: the
+    sway of a held posture moves the clusters rigidly and does not count, so candidates that
+    differ only in which statics they use get the same floor.
     """
     ok = estimate.ok
     out = []
@@ -53,8 +57,9 @@ def noise_sigma(estimate: EstimateResult, calibrations: Sequence[Calibration]) -
         ss = np.sum((estimate.rms_mm[ok, i] / 1000.0) ** 2 * n_vis)
         dof = max(3 * n_vis.sum() - 6 * ok.sum(), 1)
         sigma_fit = np.sqrt(ss / dof) if ok.any() else 0.0
-        scatter = [cal.scatter_mm[lab] for cal in calibrations for lab in cal.labels[seg]]
-        sigma_cal = np.sqrt(np.mean(np.square(scatter)) / 3) / 1000.0
+        noise = [cal.noise_mm.get(seg, np.nan) for cal in calibrations]
+        noise = [v for v in noise if np.isfinite(v)]
+        sigma_cal = np.sqrt(np.mean(np.square(noise))) / 1000.0 if noise else 0.0
         out.append(max(sigma_fit, sigma_cal, 1e-5))
     return np.array(out)
 
