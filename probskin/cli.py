@@ -47,6 +47,7 @@ def _cmd_info(args) -> int:
                 name: {
                     **dict(zip(cv.ANGLE_NAMES, _deg(cal.angles))),
                     "residual_mm": cal.residual_mm,
+                    "noise_mm": dict(cal.noise_mm),
                     "frames": cal.n_frames,
                     "source": cal.source,
                 }
@@ -58,10 +59,11 @@ def _cmd_info(args) -> int:
     print(f"model {model.path} ({model.side} leg)")
     print(f"  thigh cluster: {', '.join(model.segments['thigh'])}")
     print(f"  shank cluster: {', '.join(model.segments['shank'])}")
-    print(f"  {'posture':<20} {'frames':>6} {'resid mm':>9} {'flex':>7} {'add':>7} {'int rot':>7}")
+    print(f"  {'posture':<20} {'frames':>6} {'resid mm':>9} {'noise mm':>12} {'flex':>7} {'add':>7} {'int rot':>7}")
     for name, cal in cals.items():
         f, a, r = _deg(cal.angles)
-        print(f"  {name:<20} {cal.n_frames:>6d} {cal.residual_mm:>9.2f} {f:>7.1f} {a:>7.1f} {r:>7.1f}")
+        noise = "/".join(f"{cal.noise_mm[seg]:.2f}" for seg in cv.SEGMENTS)
+        print(f"  {name:<20} {cal.n_frames:>6d} {cal.residual_mm:>9.2f} {noise:>12} {f:>7.1f} {a:>7.1f} {r:>7.1f}")
     return 0
 
 

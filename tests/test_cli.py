@@ -30,6 +30,8 @@ def test_info_json_reproduces_true_posture_angles(subject, capsys):
         for angle in ("flexion", "adduction", "internal_rotation"):
             assert abs(cal[angle] - float(truth[name][angle])) < 0.1, (name, angle)
         assert cal["residual_mm"] < 1.0
+        # the simulator's 0.3 mm noise, the posture's sway removed
+        assert all(0.25 < cal["noise_mm"][seg] < 0.36 for seg in ("thigh", "shank")), cal["noise_mm"]
 
 
 def test_estimate_writes_the_contract_columns_and_mot(subject, tmp_path, capsys):
