@@ -162,10 +162,11 @@ def test_mcmc_plots_of_one_frame(study):
 def test_comparison_in_words():
     table = [{"candidate": "four", "elpd_diff": 0.0, "dse": 0.0},
              {"candidate": "two", "elpd_diff": -4632.0, "dse": 51.3},
-             {"candidate": "one", "elpd_diff": -3.1, "dse": 2.4}]
+             {"candidate": "one", "elpd_diff": -3.1, "dse": 2.4},
+             {"candidate": "half", "elpd_diff": -40.0, "dse": 13.0}]
     assert text.describe_comparison(table) == (
         "four is best; two is worse by 4632 ± 51 (90 SE); one is worse by 3.1 ± 2.4 (1.3 SE), "
-        "which the data do not separate from the best."
+        "which the data do not separate from the best; half is worse by 40 ± 13 (3.1 SE), a weak difference."
     )
     assert text.describe_comparison([{"candidate": "a", "elpd_diff": 0.0, "dse": 0.0},
                                      {"candidate": "b", "elpd_diff": 0.0, "dse": 0.0}]) == (

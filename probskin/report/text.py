@@ -7,6 +7,9 @@ from collections.abc import Sequence
 
 #: A difference smaller than this many standard errors is not called a difference.
 CLEAR_DIFFERENCE_SE = 2.0
+#: Below this many standard errors a difference is called weak: dse is optimistic here (frames
+#: share their artefact and the calibrations' errors; docs/compare.md, Reading ELPD differences).
+WEAK_DIFFERENCE_SE = 5.0
 
 
 def describe_comparison(table: Sequence[dict]) -> str:
@@ -15,7 +18,7 @@ def describe_comparison(table: Sequence[dict]) -> str:
     Each other candidate's ELPD difference to the best is given with its standard error
     (both to two significant figures of the standard error) and their ratio; below
     :data:`CLEAR_DIFFERENCE_SE` standard errors the sentence says the data do not separate
-    the two.
+    the two, and below :data:`WEAK_DIFFERENCE_SE` that the difference is weak.
 
     Examples
     --------
@@ -34,6 +37,8 @@ def describe_comparison(table: Sequence[dict]) -> str:
             text = f"{row['candidate']} is worse by {diff:.{decimals}f} ± {dse:.{decimals}f} ({ratio_text} SE)"
             if ratio < CLEAR_DIFFERENCE_SE:
                 text += ", which the data do not separate from the best"
+            elif ratio < WEAK_DIFFERENCE_SE:
+                text += ", a weak difference"
         elif diff == 0:
             text = f"{row['candidate']} scores the same (identical pointwise log-likelihoods)"
         else:
@@ -47,4 +52,4 @@ def pareto_warnings(table: Sequence[dict]) -> list[str]:
     return [f"{row['candidate']}: {row['warning']}" for row in table if row.get("warning")]
 
 
-__all__ = ["CLEAR_DIFFERENCE_SE", "describe_comparison", "pareto_warnings"]
+__all__ = ["CLEAR_DIFFERENCE_SE", "WEAK_DIFFERENCE_SE", "describe_comparison", "pareto_warnings"]
