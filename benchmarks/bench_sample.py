@@ -56,19 +56,22 @@ def coverage(n_subjects, seed, tau, ci=0.9):
             rh = np.max([per[f"rhat_{a}"] for a in cv.ANGLE_NAMES], axis=0)
             es = np.min([per[f"ess_bulk_{a}"] for a in cv.ANGLE_NAMES], axis=0)
             diag.append(((rh < 1.05) & (es > 200)).mean())
-    print(f"\nCoverage of the {ci:.0%} bands against truth, {n_subjects} subjects per trial, tau = {tau} "
-          "(coverage: fraction of frames whose band holds the true angle; width: median band width, deg):")
-    print(f"  {'trial':<13}{'cov flex':>9}{'cov add':>9}{'cov rot':>9}{'w flex':>8}{'w add':>8}{'w rot':>8}"
+    print(f"\nCoverage of the {ci:.0%} bands against truth, {n_subjects} subjects per trial, tau = {tau}. "
+          "Coverage: fraction of a trial's frames whose band holds the true angle, mean over subjects "
+          "(lowest subject in brackets); width: median band width, deg; rmse: of the posterior median, deg.")
+    print(f"  {'trial':<13}{'cov flex':>13}{'cov add':>13}{'cov rot':>13}{'w flex':>8}{'w add':>8}{'w rot':>8}"
           f"{'rmse rot':>9}")
     allc = []
     for trial in TRIALS:
-        c = np.median([x[0] for x in rows[trial]], axis=0)
+        cs = np.array([x[0] for x in rows[trial]])
+        c, lo = cs.mean(axis=0), cs.min(axis=0)
         w = np.median([x[1] for x in rows[trial]], axis=0)
         e = np.median([x[2] for x in rows[trial]], axis=0)
-        allc += [x[0] for x in rows[trial]]
-        print(f"  {trial:<13}{c[0]:>9.2f}{c[1]:>9.2f}{c[2]:>9.2f}{w[0]:>8.2f}{w[1]:>8.2f}{w[2]:>8.2f}{e[2]:>9.2f}")
+        allc += list(cs)
+        cov = "".join(f"{c[i]:>7.2f} ({lo[i]:.2f})" for i in range(3))
+        print(f"  {trial:<13}{cov}{w[0]:>8.2f}{w[1]:>8.2f}{w[2]:>8.2f}{e[2]:>9.2f}")
     m = np.mean(allc, axis=0)
-    print(f"  {'all (mean)':<13}{m[0]:>9.2f}{m[1]:>9.2f}{m[2]:>9.2f}")
+    print(f"  {'all trials':<13}" + "".join(f"{m[i]:>13.2f}" for i in range(3)))
     print(f"Frames with R-hat < 1.05 and bulk ESS > 200 for all three angles: {np.mean(diag):.1%} "
           f"(worst trial {np.min(diag):.1%})")
 
