@@ -49,7 +49,7 @@ def main():
     p.add_argument("--null", action="store_true", help="two and four the same model (STA linear in flexion)")
     args = p.parse_args()
     knees, trials = (NULL, ("flexion_6s",)) if args.null else (KNEES, TRIALS)
-    print(f"  {'knee':<14}{'subject':<8}{'trial':<13}{'best':<6}{'elpd(two) - elpd(four)':>24}"
+    print(f"  {'knee':<14}{'subject':<8}{'trial':<13}{'best':<6}{'elpd(two) - elpd(four)':>24}{'blocks SE':>10}"
           f"{'refit two/four':>16}{'k>0.7 left':>12}{'rot. RMSE two/four':>20}{'time':>7}")
     summary = {}
     for knee, options in knees.items():
@@ -64,7 +64,8 @@ def main():
                 dse = max(rows["two"]["dse"], rows["four"]["dse"])
                 rot = {name: _rmse_deg(motion, cals_, truth)[2] for name, cals_ in candidates.items()}
                 summary.setdefault((knee, trial), []).append((diff, dse, rot["two"] - rot["four"]))
-                print(f"  {knee:<14}{k + 1:<8}{trial:<13}{result.best:<6}{diff:>14.1f} ± {dse:<7.1f}"
+                blocks = result.block_dse("four" if result.best == "two" else "two")
+                print(f"  {knee:<14}{k + 1:<8}{trial:<13}{result.best:<6}{diff:>14.1f} ± {dse:<7.1f}{blocks:>10.1f}"
                       f"{rows['two']['n_refit']:>8}/{rows['four']['n_refit']:<7}"
                       f"{rows['two']['n_high_khat'] + rows['four']['n_high_khat']:>12}"
                       f"{rot['two']:>12.2f}/{rot['four']:<7.2f}{time.perf_counter() - t0:>6.0f}s", flush=True)

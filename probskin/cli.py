@@ -201,10 +201,10 @@ def _save_png(fig, path: Path) -> None:
 def _print_comparison(result) -> None:
     from probskin.report.text import describe_comparison, pareto_warnings
 
-    print(f"  {'candidate':<16} {'elpd':>12} {'se':>8} {'elpd_diff':>11} {'dse':>8} {'p_loo':>8}")
+    print(f"  {'candidate':<16} {'elpd':>12} {'se':>8} {'elpd_diff':>11} {'dse':>8} {'dse_blocks':>11} {'p_loo':>8}")
     for row in result.table:
         print(f"  {row['candidate']:<16} {row['elpd']:>12.1f} {row['se']:>8.1f} {row['elpd_diff']:>11.1f} "
-              f"{row['dse']:>8.1f} {row['p_loo']:>8.1f}")
+              f"{row['dse']:>8.1f} {row.get('dse_blocks', float('nan')):>11.1f} {row['p_loo']:>8.1f}")
     print(describe_comparison(result.table))
     for line in pareto_warnings(result.table):
         print(f"warning: {line}")

@@ -42,6 +42,37 @@ from probskin.io.markers import MarkerTrial
 KHAT_THRESHOLD = 0.7
 
 
+#: Contiguous blocks of frames for the serial-correlation-aware standard error.
+N_BLOCKS = 10
+
+
+def block_dse(pointwise: Mapping, a: str, b: str, n_blocks: int = N_BLOCKS) -> float:
+    """Standard error of ELPD(a) − ELPD(b) from contiguous blocks of frames (batch means).
+
+    The pointwise differences are summed per frame, the frames cut into ``n_blocks``
+    contiguous blocks, and the SE taken from the spread of the block sums. Unlike ``dse``
+    (which treats every observation as independent), this allows for the serial correlation
+    of the differences: an artefact a model misses is smooth in time. It does not see errors
+    that every frame shares (the calibrations'). NaN with fewer frames than blocks.
+
+    Parameters
+    ----------
+    pointwise : Mapping
+        ``CompareResult.pointwise``: ``"frame"`` per observation and each candidate's
+        pointwise ELPD, nats.
+    a, b : str
+        Candidate names.
+    n_blocks : int
+    """
+    diff = np.asarray(pointwise[a], float) - np.asarray(pointwise[b], float)
+    _, index = np.unique(np.asarray(pointwise["frame"]), return_inverse=True)
+    per_frame = np.bincount(index, weights=diff)
+    if per_frame.size < n_blocks or n_blocks < 2:
+        return float("nan")
+    sums = np.array([blk.sum() for blk in np.array_split(per_frame, n_blocks)])
+    return float(np.sqrt(n_blocks * np.var(sums, ddof=1)))
+
+
 def parse_candidate(text: str) -> tuple[str, tuple[str, ...]]:
     """``"two=extended,flexed"`` -> ``("two", ("extended", "flexed"))``.
 
@@ -75,6 +106,10 @@ class CompareResult:
         Marker observations scored (frames × visible markers).
     frames : ndarray of int
         Frames scored (sampled by every candidate).
+    pointwise : Mapping[str, ndarray]
+        ``"frame"`` and ``"marker"`` (frame number and marker label of each scored
+        observation, shape (n_observations,)) and, per candidate, its leave-one-out log
+        predictive density of each observation (refits included), nats.
     """
 
     table: list
@@ -82,9 +117,15 @@ class CompareResult:
     n_observations: int
     frames: np.ndarray
     provenance: Mapping = field(default_factory=dict)
+    pointwise: Mapping = field(default_factory=dict)
 
     def __post_init__(self):
         object.__setattr__(self, "posteriors", FrozenDict(dict(self.posteriors)))
+        object.__setattr__(self, "pointwise", FrozenDict(dict(self.pointwise)))
+
+    def block_dse(self, other: str, n_blocks: int = N_BLOCKS) -> float:
+        """:func:`block_dse` of the best candidate against ``other``."""
+        return block_dse(self.pointwise, self.best, other, n_blocks)
 
     @property
     def best(self) -> str:
@@ -114,10 +155,12 @@ class CompareResult:
         folder = Path(folder)
         folder.mkdir(parents=True, exist_ok=True)
         paths = {"compare": folder / "compare.csv", "angles": folder / "compare_angles.csv",
-                 "json": folder / "compare.json"}
-        keys = ("candidate", "elpd", "se", "elpd_diff", "dse", "p_loo", "warning", "n_refit")
+                 "pointwise": folder / "compare_pointwise.csv", "json": folder / "compare.json"}
+        keys = ("candidate", "elpd", "se", "elpd_diff", "dse", "p_loo", "warning", "n_refit", "dse_blocks")
         write_csv(paths["compare"], {k: np.array([row[k] for row in self.table], dtype=object) for k in keys})
         write_csv(paths["angles"], self.angle_columns())
+        if self.pointwise:
+            write_csv(paths["pointwise"], {k: np.asarray(v) for k, v in self.pointwise.items()})
         for name, post in self.posteriors.items():
             post.save(folder / name)
         write_json(paths["json"], {"table": self.table, "n_observations": self.n_observations,
@@ -222,7 +265,7 @@ def compare(
         frames = f if frames is None else np.intersect1d(frames, f)
     if frames.size == 0:
         raise ValueError("Expected frames sampled by every candidate, got none; check the trial's gaps.")
-    loos, refits = {}, {}
+    loos, refits, pointwise = {}, {}, {}
     for name, post in posteriors.items():
         ll, frame_pos, marker = _pointwise(post, frames)
         tree = az.from_dict(
@@ -247,6 +290,10 @@ def compare(
             lpd = logsumexp(ll.reshape(-1, ll.shape[-1]), axis=0) - np.log(ll.shape[0] * ll.shape[1])
             loo = _with_refits(loo, lpd, done, elpd_refit[ok])
         loos[name], refits[name] = loo, done.size
+        if not pointwise:
+            labels = np.asarray(post.datatree["observed_data"]["marker"])
+            pointwise = {"frame": np.asarray(post.datatree["posterior"]["frame"])[frame_pos], "marker": labels[marker]}
+        pointwise[name] = np.asarray(loo.elpd_i, float)
     n_obs = next(iter(loos.values())).n_data_points
     with warnings.catch_warnings():
         warnings.filterwarnings("ignore", message="Estimated shape parameter of Pareto", category=UserWarning)
@@ -265,6 +312,7 @@ def compare(
             "warning": _warning(n_high, n_obs),
             "n_high_khat": n_high,
             "n_refit": int(refits[name]),
+            "dse_blocks": 0.0 if name == table.index[0] else block_dse(pointwise, str(table.index[0]), str(name)),
             "postures": [c.name for c in candidates[name]],
         })
     # every candidate's inputs (their calibrations differ), one record
@@ -275,4 +323,5 @@ def compare(
     provenance = {**first, "inputs": inputs,
                   "candidates": {name: [c.name for c in cals] for name, cals in candidates.items()}}
     return CompareResult(table=rows, posteriors=posteriors, n_observations=int(n_obs), frames=frames,
+                         pointwise=pointwise,
                          provenance=provenance)

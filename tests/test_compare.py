@@ -166,3 +166,19 @@ def test_a_candidates_driving_angle_reaches_its_posterior_and_its_refits(case, m
     post = result.posteriors["two"].datatree["posterior"]
     assert list(post["lambda_dim"].values) == ["internal_rotation"]
     assert (2, "internal_rotation") in seen and all(d is None for n, d in seen if n == 1)
+
+
+def test_block_standard_error_sees_serial_correlation():
+    from probskin.compare import block_dse
+
+    rng = np.random.default_rng(0)
+    frames = np.repeat(np.arange(300), 8)  # 8 markers per frame
+    iid = rng.normal(0, 1, frames.size)
+    smooth = iid + np.repeat(np.sin(np.linspace(0, 2 * np.pi, 300)) * 3, 8)  # a misfit smooth in time
+    dse = lambda d: np.sqrt(d.size * np.var(d, ddof=1))  # noqa: E731 - arviz's dse of independent terms
+    zero = np.zeros(frames.size)
+    iid_se = block_dse({"frame": frames, "a": iid, "b": zero}, "a", "b")
+    smooth_se = block_dse({"frame": frames, "a": smooth, "b": zero}, "a", "b")
+    assert 0.5 < iid_se / dse(iid) < 1.6  # independent terms: the same SE (9 degrees of freedom)
+    assert smooth_se > 3 * dse(smooth)
+    assert np.isnan(block_dse({"frame": frames[:40], "a": iid[:40], "b": zero[:40]}, "a", "b"))

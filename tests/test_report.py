@@ -168,6 +168,10 @@ def test_comparison_in_words():
         "four is best; two is worse by 4632 ± 51 (90 SE); one is worse by 3.1 ± 2.4 (1.3 SE), "
         "which the data do not separate from the best; half is worse by 40 ± 13 (3.1 SE), a weak difference."
     )
+    assert text.describe_comparison([{"candidate": "four", "elpd_diff": 0.0, "dse": 0.0},
+                                     {"candidate": "two", "elpd_diff": -283.0, "dse": 27.0, "dse_blocks": 150.0}]) == (
+        "four is best; two is worse by 283 ± 27 (10 SE) — but only 1.9 SE over blocks of frames (± 150), "
+        "the misfit being correlated in time.")
     assert text.describe_comparison([{"candidate": "a", "elpd_diff": 0.0, "dse": 0.0},
                                      {"candidate": "b", "elpd_diff": 0.0, "dse": 0.0}]) == (
         "a is best; b scores the same (identical pointwise log-likelihoods).")
@@ -219,12 +223,18 @@ def test_compare_command_writes_tables_figure_and_words(study, tmp_path, capsys)
                  "rigid=extended", "--seed", "3", "--tau", "0.05", "--out", str(tmp_path / "cmp")]) == 0
     stdout = capsys.readouterr().out
     lines = (tmp_path / "cmp" / "compare.csv").read_text().splitlines()
-    assert lines[0] == "candidate,elpd,se,elpd_diff,dse,p_loo,warning,n_refit"
+    assert lines[0] == "candidate,elpd,se,elpd_diff,dse,p_loo,warning,n_refit,dse_blocks"
     best, other = (line.split(",")[0] for line in lines[1:3])
     assert re.search(rf"{best} is best; {other} is worse by [\d.]+ ± [\d.]+ \(", stdout)
     refits = re.search(r"refitted exactly where Pareto k > 0.7: (\w+) (\d+), (\w+) (\d+)", stdout)
-    assert refits and {refits[1]: refits[2], refits[3]: refits[4]} == {
-        line.split(",")[0]: line.split(",")[-1] for line in lines[1:3]}
+    import csv
+
+    table = list(csv.DictReader(lines))
+    assert refits and {refits[1]: refits[2], refits[3]: refits[4]} == {r["candidate"]: r["n_refit"] for r in table}
+    pointwise = list(csv.DictReader((tmp_path / "cmp" / "compare_pointwise.csv").read_text().splitlines()))
+    for row in table:  # the pointwise file adds up to the table's ELPDs
+        total = sum(float(r[row["candidate"]]) for r in pointwise)
+        assert abs(total - float(row["elpd"])) < 1e-6 * abs(total)
     assert (tmp_path / "cmp" / "compare.png").read_bytes()[:4] == b"\x89PNG"
     assert {"two", "rigid"} <= {p.name for p in (tmp_path / "cmp").iterdir()}
 

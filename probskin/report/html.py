@@ -229,10 +229,10 @@ def _sample_section(result, context) -> str:
 
 # --------------------------------------------------------------------------- compare
 def _compare_section(result, context) -> str:
-    header = ("candidate", "postures", "elpd", "se", "elpd_diff", "dse", "p_loo", "refitted exactly",
-              "Pareto k > 0.7 left")
+    header = ("candidate", "postures", "elpd", "se", "elpd_diff", "dse", "dse over blocks of frames", "p_loo",
+              "refitted exactly", "Pareto k > 0.7 left")
     rows = [(r["candidate"], ", ".join(r.get("postures", [])), r["elpd"], r["se"], r["elpd_diff"], r["dse"],
-             r["p_loo"], r.get("n_refit", ""), r.get("n_high_khat", "")) for r in result.table]
+             r.get("dse_blocks"), r["p_loo"], r.get("n_refit", ""), r.get("n_high_khat", "")) for r in result.table]
     warnings = pareto_warnings(result.table)
     parts = [
         f'<p class="verdict">{_e(describe_comparison(result.table))}</p>',

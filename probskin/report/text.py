@@ -10,6 +10,8 @@ CLEAR_DIFFERENCE_SE = 2.0
 #: Below this many standard errors a difference is called weak: dse is optimistic here (frames
 #: share their artefact and the calibrations' errors; docs/compare.md, Reading ELPD differences).
 WEAK_DIFFERENCE_SE = 5.0
+#: The sentence adds the block standard error when it exceeds ``dse`` this many times.
+BLOCK_WARNING_FACTOR = 2.0
 
 
 def describe_comparison(table: Sequence[dict]) -> str:
@@ -18,7 +20,9 @@ def describe_comparison(table: Sequence[dict]) -> str:
     Each other candidate's ELPD difference to the best is given with its standard error
     (both to two significant figures of the standard error) and their ratio; below
     :data:`CLEAR_DIFFERENCE_SE` standard errors the sentence says the data do not separate
-    the two, and below :data:`WEAK_DIFFERENCE_SE` that the difference is weak.
+    the two, and below :data:`WEAK_DIFFERENCE_SE` that the difference is weak. Where a row's
+    ``dse_blocks`` (the SE over blocks of frames, :func:`probskin.compare.block_dse`) exceeds
+    ``dse`` by :data:`BLOCK_WARNING_FACTOR`, the sentence gives the ratio to it as well.
 
     Examples
     --------
@@ -39,6 +43,10 @@ def describe_comparison(table: Sequence[dict]) -> str:
                 text += ", which the data do not separate from the best"
             elif ratio < WEAK_DIFFERENCE_SE:
                 text += ", a weak difference"
+            blocks = float(row.get("dse_blocks") or 0.0)
+            if ratio >= CLEAR_DIFFERENCE_SE and blocks > BLOCK_WARNING_FACTOR * dse:
+                text += (f" — but only {diff / blocks:.1f} SE over blocks of frames (± {blocks:.{decimals}f}), "
+                         "the misfit being correlated in time")
         elif diff == 0:
             text = f"{row['candidate']} scores the same (identical pointwise log-likelihoods)"
         else:
