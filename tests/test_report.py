@@ -172,6 +172,9 @@ def test_comparison_in_words():
                                      {"candidate": "two", "elpd_diff": -283.0, "dse": 27.0, "dse_blocks": 150.0}]) == (
         "four is best; two is worse by 283 ± 27 (10 SE) — but only 1.9 SE over blocks of frames (± 150), "
         "the misfit being correlated in time.")
+    assert text.describe_comparison([{"candidate": "four", "elpd_diff": 0.0, "dse": 0.0},
+                                     {"candidate": "two", "elpd_diff": -3726.0, "dse": 46.0, "dse_blocks": 276.0}]) == (
+        "four is best; two is worse by 3726 ± 46 (81 SE), 14 SE over blocks of frames (± 276).")
     assert text.describe_comparison([{"candidate": "a", "elpd_diff": 0.0, "dse": 0.0},
                                      {"candidate": "b", "elpd_diff": 0.0, "dse": 0.0}]) == (
         "a is best; b scores the same (identical pointwise log-likelihoods).")

@@ -45,8 +45,12 @@ def describe_comparison(table: Sequence[dict]) -> str:
                 text += ", a weak difference"
             blocks = float(row.get("dse_blocks") or 0.0)
             if ratio >= CLEAR_DIFFERENCE_SE and blocks > BLOCK_WARNING_FACTOR * dse:
-                text += (f" — but only {diff / blocks:.1f} SE over blocks of frames (± {blocks:.{decimals}f}), "
-                         "the misfit being correlated in time")
+                block_ratio = diff / blocks
+                if block_ratio >= WEAK_DIFFERENCE_SE:
+                    text += f", {block_ratio:.0f} SE over blocks of frames (± {blocks:.{decimals}f})"
+                else:
+                    text += (f" — but only {block_ratio:.1f} SE over blocks of frames (± {blocks:.{decimals}f}), "
+                             "the misfit being correlated in time")
         elif diff == 0:
             text = f"{row['candidate']} scores the same (identical pointwise log-likelihoods)"
         else:
