@@ -9,9 +9,9 @@ from scipy.stats import multivariate_t
 
 from probskin.calibration import Calibration
 from probskin.compare import KHAT_THRESHOLD, compare
-from probskin.estimation.problem import frame_parameters, set_visibility
+from probskin.estimation.problem import set_visibility
 from probskin.inference import SamplerSettings, sample
-from probskin.inference.loo import posterior_theta, refit_left_out
+from probskin.inference.loo import posterior_frame_parameters, posterior_theta, refit_left_out
 from probskin.inference.posterior import FramePosterior, model_constants
 from probskin.shapes import ShapeModel
 from probskin.simulate import SimOptions, Subject
@@ -34,12 +34,9 @@ def _scorer(dt, cals):
     """The full-data density of a posterior's frames, in the datatree's charts."""
     shape = ShapeModel.from_calibrations(cals)
     layout, ps = model_constants(shape, SETTINGS.tau, SETTINGS.nu)
-    obs = np.asarray(dt["observed_data"]["markers"])
-    sigma = np.asarray(dt["constant_data"]["sigma"])
-    pf = frame_parameters(obs, np.broadcast_to(1 / sigma**2, (obs.shape[0], 2)),
-                          np.asarray(dt["constant_data"]["R_map_thigh"]), np.asarray(dt["constant_data"]["R_map_shank"]))
-    d = layout.n_x
-    post = FramePosterior(layout, "gaussian", pf, ps, np.zeros((obs.shape[0], d)), np.zeros((obs.shape[0], d, d)))
+    pf = posterior_frame_parameters(dt)
+    n, d = pf.shape[0], layout.n_x
+    post = FramePosterior(layout, "gaussian", pf, ps, np.zeros((n, d)), np.zeros((n, d, d)))
     return layout, post
 
 

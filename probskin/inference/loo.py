@@ -38,7 +38,7 @@ from probskin.inference.ensemble import SamplingWarning, sample_frames
 from probskin.inference.posterior import FramePosterior, laplace_fit, model_constants
 from probskin.shapes import ShapeModel
 
-__all__ = ["refit_left_out", "posterior_theta"]
+__all__ = ["refit_left_out", "posterior_theta", "posterior_frame_parameters"]
 
 #: Offset of the refits' seeds from the sampler's, so refits never reuse a block's stream.
 _SEED_STREAM = 7919
@@ -62,6 +62,21 @@ def posterior_theta(datatree) -> np.ndarray:
     if "lambda" in post:
         parts.append(np.asarray(post["lambda"]))
     return np.concatenate(parts, axis=-1)
+
+
+def posterior_frame_parameters(datatree) -> np.ndarray:
+    """The per-frame parameters (observed markers, visibility, noise weights, the MAP charts) of
+    a saved posterior: its draws of :func:`posterior_theta` are coordinates in these charts.
+
+    Returns
+    -------
+    ndarray, shape (n_frames, n_frame_param)
+    """
+    observed = np.asarray(datatree["observed_data"]["markers"])
+    const = datatree["constant_data"]
+    sigma = np.asarray(const["sigma"])
+    return frame_parameters(observed, np.broadcast_to(1.0 / sigma**2, (observed.shape[0], 2)),
+                            np.asarray(const["R_map_thigh"]), np.asarray(const["R_map_shank"]))
 
 
 def _refit_block(task):
@@ -142,10 +157,7 @@ def refit_left_out(
     if todo.size == 0:
         return elpd, reached
     frame_index, marker_index = frame_index[todo], marker_index[todo]
-    const = datatree["constant_data"]
-    sigma = np.asarray(const["sigma"])
-    pf = frame_parameters(observed, np.broadcast_to(1.0 / sigma**2, (n_frames, 2)),
-                          np.asarray(const["R_map_thigh"]), np.asarray(const["R_map_shank"]))
+    pf = posterior_frame_parameters(datatree)
     # start each refit at its frame's full-data posterior median (close to the left-out MAP)
     x0 = np.median(posterior_theta(datatree), axis=(0, 1))
     sampler_kw = dict(n_walkers=settings.n_walkers, min_tau_multiple=settings.min_tau_multiple,
