@@ -270,7 +270,7 @@ def compare(
         ll, frame_pos, marker = _pointwise(post, frames)
         tree = az.from_dict(
             {"log_likelihood": {"markers": ll}, "observed_data": {"markers": np.zeros(ll.shape[-1])},
-             "posterior": {"lp": np.asarray(post.datatree["sample_stats"]["lp"])[:, :, frame_pos].sum(-1)}},
+             "posterior": {"lp": np.asarray(post.datatree["sample_stats"]["lp"])[:, :, np.unique(frame_pos)].sum(-1)}},
             dims={"markers": ["observation"]},
         )
         with warnings.catch_warnings():
