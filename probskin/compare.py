@@ -185,6 +185,12 @@ def _pointwise(post, frames):
     return ll[:, :, f, m], pos[f], m
 
 
+def _khat_limit(loo) -> float:
+    """The Pareto k̂ above which this LOO's estimates are unreliable (:data:`KHAT_THRESHOLD`, or
+    ArviZ's lower sample-size limit)."""
+    return min(KHAT_THRESHOLD, loo.good_k)
+
+
 def _warning(n_high: int, n_obs: int) -> str:
     if n_high == 0:
         return ""
@@ -277,7 +283,7 @@ def compare(
             # high Pareto k is refitted, or reported per candidate in words (the warning column)
             warnings.filterwarnings("ignore", message="Estimated shape parameter of Pareto", category=UserWarning)
             loo = az.loo(tree, pointwise=True)
-        high = np.flatnonzero(np.asarray(loo.pareto_k) > min(KHAT_THRESHOLD, loo.good_k))
+        high = np.flatnonzero(np.asarray(loo.pareto_k) > _khat_limit(loo))
         done = np.zeros(0, int)
         if refit and high.size:
             if progress:
@@ -301,7 +307,7 @@ def compare(
     rows = []
     for name in table.index:
         khat = np.asarray(loos[name].pareto_k)
-        n_high = int(np.sum(khat > min(KHAT_THRESHOLD, loos[name].good_k)))
+        n_high = int(np.sum(khat > _khat_limit(loos[name])))
         rows.append({
             "candidate": str(name),
             "elpd": float(table.loc[name, "elpd"]),
