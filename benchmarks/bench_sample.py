@@ -1,11 +1,17 @@
-"""Speed, convergence and honesty of the posterior bands on the project's simulator.
+"""Speed, convergence and honesty of the posterior bands on two independent simulator families.
 
-Prints (1) frames/s and ESS/s for a 300-frame trial with two calibrations, and (2) per angle,
-the coverage of the 90 % equal-tailed bands against the simulator's truth and the median band
-width, over simulated subjects × the flexion and rotation trials (all speeds), with the
-fraction of frames passing R-hat < 1.05 and bulk ESS > 200.
+Prints (1) the time of a 300-frame two-posture trial, with the full band and with the marker
+model alone; (2) per simulator family, trial and number of calibrated postures (1: extended;
+2: extended/flexed, internal/external for rotation trials; 4: the corners), the coverage of
+the 90 % equal-tailed bands against the simulated truth (mean over subjects, the lowest
+subject in brackets), the median band width, its ratio to the RMSE of the posterior median,
+and the RMSE of the posterior median against the MAP's.
 
-    python benchmarks/bench_sample.py [--subjects 10] [--seed 2026] [--tau 0.07]
+Family "project" (probskin.simulate, with palpation error) is the one every default was
+chosen on: in-sample. Family "modal" (probskin.simulate.modal, formulated independently) was
+never used to choose anything: out-of-sample.
+
+    python benchmarks/bench_sample.py [--subjects 10] [--jobs 2] [--families project,modal]
 """
 
 from __future__ import annotations
@@ -13,77 +19,116 @@ from __future__ import annotations
 import argparse
 import time
 import warnings
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
 
 import numpy as np
-from _common import subjects, two_postures
+from _common import CORNERS, subjects
 
-from probskin import conventions as cv
-from probskin.inference import DEFAULT_TAU, SamplerSettings, sample
-from probskin.inference.ensemble import SamplingWarning
+from probskin.calibration import Calibration
+from probskin.inference import SamplerSettings, sample
+from probskin.simulate import POSTURES, SimOptions, Subject
+from probskin.simulate.modal import ModalOptions, ModalSubject
 
-TRIALS = ("flexion_6s", "flexion_4s", "flexion_2s", "rotation_6s", "rotation_4s", "rotation_2s")
+FAMILIES = {
+    "project": ("in-sample: every default was chosen on this family",
+                ("flexion_4s", "rotation_4s", "combined_6s"), 2026),
+    "modal": ("out-of-sample: formulated independently, never used to choose anything",
+              ("flexion_4s", "rotation_4s", "combined_4s", "gait"), 4242),
+}
+N_POSTURES = (1, 2, 4)
 
 
-def speed(tau):
+def postures(trial: str, n: int) -> tuple[str, ...]:
+    """The calibrated postures of a trial for a model of ``n`` postures."""
+    if n == 1:
+        return ("extended",)
+    if n == 4:
+        return CORNERS
+    return ("internal", "external") if trial.startswith("rotation") else ("extended", "flexed")
+
+
+def speed():
     _, subject, cals, rng = next(subjects(1, seed=7))
     motion, _ = subject.motion("rotation_6s", rng)
-    postures = [cals[p] for p in two_postures("rotation_6s")]
-    sample(motion, postures[:], SamplerSettings(tau=tau, seed=0))  # compile and cache
-    t = time.perf_counter()
-    result = sample(motion, postures, SamplerSettings(tau=tau, seed=0))
-    dt = time.perf_counter() - t
-    per = result.diagnostics["per_frame"]
-    ess = np.min([per[f"ess_bulk_{a}"] for a in cv.ANGLE_NAMES], axis=0)
-    print(f"Speed, one process, {motion.n_frames}-frame rotation_6s, two calibrations: {dt:.1f} s, "
-          f"{motion.n_frames / dt:.1f} frames/s; median bulk ESS of the knee angles {np.median(ess):.0f} per frame, "
-          f"{np.sum(ess) / dt:.0f} ESS/s over the trial; bands for {result.diagnostics['n_ok']}/{motion.n_frames} frames")
+    two = [cals["internal"], cals["external"]]
+    sample(motion, two, SamplerSettings(seed=0))  # compile and cache
+    for label, settings in (("full band", SamplerSettings(seed=0)),
+                            ("marker model alone", SamplerSettings(seed=0, discrepancy=None))):
+        t = time.perf_counter()
+        result = sample(motion, two, settings)
+        dt = time.perf_counter() - t
+        print(f"Speed, one process, {motion.n_frames}-frame rotation_6s, two calibrations, {label}: {dt:.1f} s "
+              f"({motion.n_frames / dt:.1f} frames/s); bands for {result.diagnostics['n_ok']}/{motion.n_frames} frames")
 
 
-def coverage(n_subjects, seed, tau, ci=0.9):
-    rows = {t: [] for t in TRIALS}
-    diag = []
-    for _, subject, cals, rng in subjects(n_subjects, seed=seed):
-        for trial in TRIALS:
-            motion, truth = subject.motion(trial, rng)
+def _subject(family: str, k: int, seed: int):
+    rng = np.random.default_rng(np.random.SeedSequence(seed).spawn(k + 1)[k])
+    subject = (Subject.random(rng, SimOptions(palpation=True)) if family == "project"
+               else ModalSubject.random(rng, ModalOptions()))
+    model = subject.model(Path("memory"))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        cals = {p: Calibration.from_static(subject.static(p, rng), model, p) for p in POSTURES}
+    return subject, cals, rng
+
+
+def _one_subject(task):
+    family, k, ci = task
+    _, trials, seed = FAMILIES[family]
+    subject, cals, rng = _subject(family, k, seed)
+    rows = []
+    for trial in trials:
+        motion, truth = subject.motion(trial, rng)
+        for n in N_POSTURES:
             with warnings.catch_warnings():
-                warnings.simplefilter("ignore", SamplingWarning)
-                r = sample(motion, [cals[p] for p in two_postures(trial)], SamplerSettings(tau=tau, seed=1), ci=ci)
+                warnings.simplefilter("ignore")
+                r = sample(motion, [cals[p] for p in postures(trial, n)], SamplerSettings(seed=1), ci=ci)
             ok = r.frame_ok
             inside = (truth >= r.lower) & (truth <= r.upper)
-            rows[trial].append((inside[ok].mean(axis=0), np.rad2deg(np.median(r.upper - r.lower, axis=0)),
-                                np.rad2deg(np.sqrt(np.nanmean((r.median - truth) ** 2, axis=0)))))
-            per = r.diagnostics["per_frame"]
-            rh = np.max([per[f"rhat_{a}"] for a in cv.ANGLE_NAMES], axis=0)
-            es = np.min([per[f"ess_bulk_{a}"] for a in cv.ANGLE_NAMES], axis=0)
-            diag.append(((rh < 1.05) & (es > 200)).mean())
-    print(f"\nCoverage of the {ci:.0%} bands against truth, {n_subjects} subjects per trial, tau = {tau}. "
-          "Coverage: fraction of a trial's frames whose band holds the true angle, mean over subjects "
-          "(lowest subject in brackets); width: median band width, deg; rmse: of the posterior median, deg.")
-    print(f"  {'trial':<13}{'cov flex':>13}{'cov add':>13}{'cov rot':>13}{'w flex':>8}{'w add':>8}{'w rot':>8}"
-          f"{'rmse rot':>9}")
-    allc = []
-    for trial in TRIALS:
-        cs = np.array([x[0] for x in rows[trial]])
-        c, lo = cs.mean(axis=0), cs.min(axis=0)
-        w = np.median([x[1] for x in rows[trial]], axis=0)
-        e = np.median([x[2] for x in rows[trial]], axis=0)
-        allc += list(cs)
-        cov = "".join(f"{c[i]:>7.2f} ({lo[i]:.2f})" for i in range(3))
-        print(f"  {trial:<13}{cov}{w[0]:>8.2f}{w[1]:>8.2f}{w[2]:>8.2f}{e[2]:>9.2f}")
-    m = np.mean(allc, axis=0)
-    print(f"  {'all trials':<13}" + "".join(f"{m[i]:>13.2f}" for i in range(3)))
-    print(f"Frames with R-hat < 1.05 and bulk ESS > 200 for all three angles: {np.mean(diag):.1%} "
-          f"(worst trial {np.min(diag):.1%})")
+            rows.append(dict(
+                trial=trial, n=n, coverage=inside[ok].mean(axis=0),
+                width=np.rad2deg(np.median((r.upper - r.lower)[ok], axis=0)),
+                sq_median=np.rad2deg(r.median - truth)[ok] ** 2, sq_map=np.rad2deg(r.map_angles - truth)[ok] ** 2,
+                ok=ok.mean(),
+            ))
+    return rows
+
+
+def coverage(family: str, n_subjects: int, jobs: int, ci: float = 0.9):
+    label, trials, _ = FAMILIES[family]
+    tasks = [(family, k, ci) for k in range(n_subjects)]
+    with ProcessPoolExecutor(jobs) as pool:
+        runs = [row for rows in pool.map(_one_subject, tasks) for row in rows]
+    print(f"\nFamily {family!r} ({label}); {n_subjects} subjects. Coverage of the {ci:.0%} bands: mean over "
+          "subjects (lowest subject); width: median, deg; w/rmse: width over the RMSE of the posterior median; "
+          "rmse med/map: posterior median and MAP against the truth, deg (flexion, adduction, internal rotation).")
+    print(f"  {'trial':<12}{'n':>2}{'coverage':>33}{'width':>18}{'w/rmse':>16}{'rmse med':>19}{'rmse map':>19}"
+          f"{'ok':>6}")
+    for trial in trials:
+        for n in N_POSTURES:
+            sel = [r for r in runs if r["trial"] == trial and r["n"] == n]
+            cs = np.array([r["coverage"] for r in sel])
+            w = np.median([r["width"] for r in sel], axis=0)
+            e = np.sqrt(np.mean(np.concatenate([r["sq_median"] for r in sel]), axis=0))
+            em = np.sqrt(np.mean(np.concatenate([r["sq_map"] for r in sel]), axis=0))
+            cov = " ".join(f"{c:.2f} ({lo:.2f})" for c, lo in zip(cs.mean(axis=0), cs.min(axis=0)))
+            fmt = lambda v, f: " ".join(f"{x:{f}}" for x in v)  # noqa: E731
+            print(f"  {trial:<12}{n:>2}  {cov}  {fmt(w, '5.1f')}  {fmt(w / e, '4.1f')}  {fmt(e, '5.2f')}  "
+                  f"{fmt(em, '5.2f')}  {np.mean([r['ok'] for r in sel]):.0%}")
 
 
 def main():
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--subjects", type=int, default=10)
-    p.add_argument("--seed", type=int, default=2026)
-    p.add_argument("--tau", type=float, default=DEFAULT_TAU)
+    p.add_argument("--jobs", type=int, default=2)
+    p.add_argument("--families", default="project,modal")
+    p.add_argument("--no-speed", dest="speed", action="store_false")
     args = p.parse_args()
-    speed(args.tau)
-    coverage(args.subjects, args.seed, args.tau)
+    if args.speed:
+        speed()
+    for family in args.families.split(","):
+        coverage(family, args.subjects, args.jobs)
 
 
 if __name__ == "__main__":

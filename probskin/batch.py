@@ -332,7 +332,8 @@ def plan_study(study: Study, out: str | os.PathLike) -> Plan:
             "rename one of the folders."
         )
     sampler = SamplerSettings(**study.sampler)
-    sampler_settings = {k: getattr(sampler, k) for k in sampler.__dataclass_fields__ if k not in ("seed", "jobs")}
+    sampler_settings = {k: getattr(sampler, k) for k in sampler.__dataclass_fields__
+                        if k not in ("seed", "jobs", "discrepancy")}
     hashes: dict[str, str | None] = {}
     units, subjects, trials_of = [], {}, {}
     pattern_hits = {p: False for p in study.trials}

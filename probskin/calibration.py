@@ -285,6 +285,14 @@ class Calibration:
         rigid copy of their mean cluster fitted to each frame, mm: measurement noise and
         tremor, with the segment's rigid sway removed (degrees of freedom of the fits and the
         mean shape taken off). Empty for calibrations built by hand.
+    landmarks_local : Mapping[str, ndarray of shape (3,)], m
+        Each landmark in its own segment's anatomical frame (the proximal landmark and the
+        epicondyles in the thigh's, the malleoli in the shank's), keyed by model-file
+        landmark name: what landmark uncertainty is propagated from
+        (:mod:`probskin.inference.discrepancy`). Empty for calibrations built by hand.
+    landmark_sd_mm : Mapping[str, float]
+        The model file's palpation SDs (mm per coordinate) for landmarks that differ from the
+        literature defaults (``[landmark_sd_mm]``); empty: the defaults.
     n_frames : int
         Frames averaged.
     source : str
@@ -309,6 +317,8 @@ class Calibration:
     source: str
     speed_mm_s: float = float("nan")
     noise_mm: Mapping[str, float] = field(default_factory=lambda: FrozenDict({}))
+    landmarks_local: Mapping[str, np.ndarray] = field(default_factory=lambda: FrozenDict({}))
+    landmark_sd_mm: Mapping[str, float] = field(default_factory=lambda: FrozenDict({}))
 
     @classmethod
     def from_static(cls, trial: MarkerTrial, model: KneeModel, name: str) -> "Calibration":
@@ -380,6 +390,9 @@ class Calibration:
             for seg in cv.SEGMENTS
         }
         centre = {seg: _readonly(frames[seg].T @ (kjc - origins[seg])) for seg in cv.SEGMENTS}
+        landmark_segment = {key: "shank" if key in cv.SHANK_LANDMARKS else "thigh" for key in lm}
+        landmarks_local = {key: _readonly(frames[seg].T @ (lm[key] - origins[seg]))
+                           for key, seg in landmark_segment.items()}
         angles = knee_angles(R_th, R_sh, model.side)
         if angles[0] < MIN_PLAUSIBLE_FLEXION:
             raise ValueError(
@@ -423,6 +436,8 @@ class Calibration:
             source=trial.source,
             speed_mm_s=speed,
             noise_mm=FrozenDict(noise),
+            landmarks_local=FrozenDict(landmarks_local),
+            landmark_sd_mm=FrozenDict(dict(model.landmark_sd_mm)),
         )
 
     @classmethod

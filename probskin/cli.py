@@ -155,7 +155,8 @@ def _cmd_sample(args) -> int:
         raise ValueError(f"Expected --jobs of at least 1, got {args.jobs}.")
     out = _prepare_out(args.out)
     model, cals, trial = _load_inputs(args)
-    settings = SamplerSettings(likelihood=args.likelihood, nu=args.nu, seed=args.seed, jobs=args.jobs)
+    settings = SamplerSettings(likelihood=args.likelihood, nu=args.nu, seed=args.seed, jobs=args.jobs,
+                               **_band_option(args.band))
     if args.tau is not None:
         if not args.tau > 0:
             raise ValueError(f"Expected --tau above 0, got {args.tau}.")
@@ -169,7 +170,13 @@ def _cmd_sample(args) -> int:
         f"{trial.source}: bands for {d.get('n_ok', 0)}/{d['n_frames']} frames; "
         f"{d['n_failed']} frames without bands (see diagnostics.json); wrote {paths['angles']}"
     )
+    print(d["band_includes"])
     return 0
+
+
+def _band_option(band: str) -> dict:
+    """``--band``: ``full`` keeps the default discrepancy prior, ``markers`` drops it."""
+    return {} if band == "full" else {"discrepancy": None}
 
 
 # --------------------------------------------------------------------------- simulate
@@ -232,7 +239,7 @@ def _cmd_compare(args) -> int:
     if args.tau is not None and not args.tau > 0:
         raise ValueError(f"Expected --tau above 0, got {args.tau}.")
     tau = {} if args.tau is None else {"tau": args.tau}
-    settings = SamplerSettings(seed=args.seed, jobs=args.jobs, **tau)
+    settings = SamplerSettings(seed=args.seed, jobs=args.jobs, **tau, **_band_option(args.band))
     out = _prepare_out(args.out)
     model = load_model(args.model)
     names = list(dict.fromkeys(p for postures in candidates.values() for p in postures))
@@ -384,6 +391,9 @@ def _build_parser() -> argparse.ArgumentParser:
     q.add_argument("--tau", type=float, default=None, help="prior width of λ about λ(δ) (default 0.07)")
     q.add_argument("--likelihood", choices=("gaussian", "student_t"), default="gaussian")
     q.add_argument("--nu", type=float, default=4.0, help="Student-t degrees of freedom")
+    q.add_argument("--band", choices=("full", "markers"), default="full",
+                   help="full (default): bands carry marker noise, the shape model's rigid discrepancy and "
+                        "landmark error; markers: marker noise alone, given the shape model and the landmarks")
     q.add_argument("--seed", type=int, default=0)
     q.add_argument("--jobs", type=int, default=1, help="processes (blocks of 100 frames)")
     q.add_argument("--out", required=True, help="output folder")
@@ -411,6 +421,9 @@ def _build_parser() -> argparse.ArgumentParser:
                    help="a candidate: a name and one, two or four postures; repeat for each candidate")
     q.add_argument("--ci", type=float, default=0.9, help="credible mass of the bands (default 0.9)")
     q.add_argument("--tau", type=float, default=None, help="prior width of λ about λ(δ) (default 0.07)")
+    q.add_argument("--band", choices=("full", "markers"), default="full",
+                   help="full (default): bands carry marker noise, the shape model's rigid discrepancy and "
+                        "landmark error; markers: marker noise alone, given the shape model and the landmarks")
     q.add_argument("--seed", type=int, default=0)
     q.add_argument("--jobs", type=int, default=1, help="processes (blocks of 100 frames)")
     q.add_argument("--no-refit", dest="refit", action="store_false",

@@ -239,6 +239,27 @@ class ShapeModel:
         angles = np.asarray(angles, float)
         return (angles[..., list(self.delta_index)] - self.delta_offset) / self.delta_scale
 
+    def posture_weights(self, angles: np.ndarray) -> np.ndarray:
+        """Weight of each posture's shape in the interpolated shape at given knee angles.
+
+        The interpolated shape is ``Σ_c w_c(δ) · shape_c``: (1 − λ, λ) for two postures, the
+        bilinear Lagrange weights for four (outside the calibrated range some weights are
+        negative or above one), 1 for a rigid shape.
+
+        Parameters
+        ----------
+        angles : ndarray, shape (..., 3), rad
+
+        Returns
+        -------
+        ndarray, shape (..., n_postures), in :attr:`calibration_names` order; each row sums to 1.
+        """
+        angles = np.asarray(angles, float)
+        lead = angles.shape[:-1]
+        lam = self.lambda_from_angles(angles.reshape(-1, 3))
+        weights = _basis_numeric(self.kind, lam) @ np.linalg.inv(_basis_numeric(self.kind, self.posture_lambda))
+        return weights.reshape(lead + (weights.shape[-1],))
+
     def basis(self, lam: Sequence) -> list:
         """Basis terms of λ (numpy arrays or CasADi scalars)."""
         if self.kind == "rigid":

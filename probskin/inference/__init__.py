@@ -24,8 +24,9 @@ import numpy as np
 
 from probskin.calibration import Calibration
 from probskin.estimation import estimate
+from probskin.inference.discrepancy import DiscrepancyPrior, centred, draw_perturbations, perturbed_angles
 from probskin.inference.ensemble import SamplingWarning, sample_frames
-from probskin.inference.posterior import build_posterior, noise_sigma
+from probskin.inference.posterior import build_posterior, knee_centre_sensitivity, noise_sigma
 from probskin.io.markers import MarkerTrial
 from probskin.shapes import ShapeModel
 
@@ -33,8 +34,12 @@ from probskin.shapes import ShapeModel
 MAX_DRAWS = 100
 #: Default prior width of λ about λ(δ(R)); see docs/uncertainty.md.
 DEFAULT_TAU = 0.07
+#: Stream of ``numpy.random.SeedSequence([seed, DISCREPANCY_STREAM])`` that draws the shape
+#: discrepancy and landmark error: the same draws for every block, so a draw index carries one
+#: discrepancy function and one set of landmark offsets across the whole trial.
+DISCREPANCY_STREAM = 7919
 
-__all__ = ["SamplerSettings", "sample", "SamplingWarning", "DEFAULT_TAU"]
+__all__ = ["SamplerSettings", "DiscrepancyPrior", "sample", "SamplingWarning", "DEFAULT_TAU"]
 
 
 @dataclass(frozen=True)
@@ -60,6 +65,9 @@ class SamplerSettings:
     frames_per_block : int
         Frames per independent sampler: bounds memory and is the unit of parallel work. The
         result depends on it (each block has its own seed), not on ``jobs``.
+    discrepancy : DiscrepancyPrior or None
+        What the markers cannot see, added to the bands (:mod:`.discrepancy`); None gives
+        bands of the marker model alone (conditional on the shape model and the landmarks).
     """
 
     tau: float = DEFAULT_TAU
@@ -71,10 +79,17 @@ class SamplerSettings:
     seed: int = 0
     jobs: int = 1
     frames_per_block: int = 100
+    discrepancy: DiscrepancyPrior | None = DiscrepancyPrior()
+
+    def to_dict(self) -> dict:
+        """JSON-ready record of the settings."""
+        out = {k: getattr(self, k) for k in self.__dataclass_fields__ if k != "discrepancy"}
+        out["discrepancy"] = None if self.discrepancy is None else self.discrepancy.to_dict()
+        return out
 
 
 def _sample_block(task):
-    posterior_args, seed, settings = task
+    posterior_args, seed, settings, context = task
     post = build_posterior(**posterior_args)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", SamplingWarning)
@@ -85,11 +100,26 @@ def _sample_block(task):
     keep = np.unique(np.linspace(0, chains.samples.shape[1] - 1, min(MAX_DRAWS, chains.samples.shape[1])).astype(int))
     samples = chains.samples[:, keep]
     derived = post.evaluate(samples, outputs=("logp", "loglik", "angles", "lam"))
+    total = derived["angles"]
+    sensitivity = np.full((post.n_frames, 3, 3), np.nan)
+    if settings.discrepancy is not None:
+        shape = posterior_args["shape"]
+        sensitivity = knee_centre_sensitivity(post, shape, settings.tau, settings.nu)
+        rng = np.random.default_rng(np.random.SeedSequence([settings.seed, DISCREPANCY_STREAM]))
+        w, d, n, _ = total.shape
+        map_angles = posterior_args["estimate"].angles
+        draws = draw_perturbations(settings.discrepancy, shape, context["calibrations"], map_angles,
+                                   context["angle_rate"], w * d, rng)
+        flat = total.reshape(w * d, n, 3)
+        total = centred(flat, perturbed_angles(flat, map_angles, sensitivity, shape, context["calibrations"],
+                                               draws)).reshape(w, d, n, 3)
     return {
         "samples": samples,
         "lp": derived["logp"],
         "loglik": derived["loglik"],
-        "angles": derived["angles"],
+        "angles": total,
+        "angles_markers": derived["angles"],
+        "sensitivity": sensitivity,
         "lam": derived["lam"],
         "tau": chains.tau,
         "acceptance": chains.acceptance,
@@ -146,6 +176,9 @@ def sample(
     sigma = noise_sigma(map_result, calibrations)
     observed = trial.select([*shape.labels["thigh"], *shape.labels["shank"]])
     ok_idx = np.flatnonzero(map_result.ok)
+    by_name = {cal.name: cal for cal in calibrations}
+    ordered = [by_name[name] for name in shape.calibration_names]
+    angle_rate = _angle_rate(map_result.angles, trial.time_s)
     size = settings.frames_per_block
     blocks = [ok_idx[i : i + size] for i in range(0, ok_idx.size, size)]
     seeds = np.random.SeedSequence(settings.seed).generate_state(max(len(blocks), 1))
@@ -157,7 +190,7 @@ def sample(
         tasks.append((
             dict(estimate=sub, observed=observed[mask], shape=shape, sigma=sigma, tau=settings.tau,
                  likelihood=settings.likelihood, nu=settings.nu),
-            int(seed), settings,
+            int(seed), settings, dict(calibrations=ordered, angle_rate=angle_rate[mask]),
         ))
     if settings.jobs > 1 and len(tasks) > 1:
         with ProcessPoolExecutor(min(settings.jobs, len(tasks))) as pool:
@@ -168,7 +201,16 @@ def sample(
     for part in parts:
         for message in part["warnings"]:
             warnings.warn(message, SamplingWarning, stacklevel=2)
-    return assemble(trial, map_result, shape, sigma, settings, ci, blocks, parts, observed)
+    return assemble(trial, map_result, shape, sigma, settings, ci, blocks, parts, observed, ordered)
+
+
+def _angle_rate(angles: np.ndarray, time_s: np.ndarray) -> np.ndarray:
+    """Time derivative of the knee angles (n, 3) rad -> rad/s; zero where a neighbour is missing."""
+    if angles.shape[0] < 2:
+        return np.zeros_like(angles)
+    with np.errstate(invalid="ignore"):
+        rate = np.gradient(angles, time_s, axis=0)
+    return np.nan_to_num(rate, nan=0.0)
 
 
 def _progress(iterable, total, enabled):

@@ -260,4 +260,47 @@ def build_posterior(
     return laplace_fit(layout, likelihood, pf, ps, x0)
 
 
-__all__ = ["noise_sigma", "FramePosterior", "model_constants", "laplace_fit", "build_posterior"]
+def knee_centre_sensitivity(post: FramePosterior, shape: ShapeModel, tau: float, nu: float = 4.0,
+                            step_m: float = 1e-3) -> np.ndarray:
+    """How each frame's posterior mode moves with the shank's local knee centre.
+
+    The coincidence constraint ties the two segments at the knee centre, so a knee centre that
+    is wrong in one segment (landmark error, or a cluster translated on its bone) rotates both
+    segments. Each of the three components of the shank's local knee centre is moved by
+    ``step_m`` (every posture alike) and the mode re-found from the current one.
+
+    Parameters
+    ----------
+    post : FramePosterior
+    shape : ShapeModel
+        The shape ``post`` was built from.
+    tau, nu : float
+        As for :func:`model_constants`.
+    step_m : float
+        Forward-difference step, m.
+
+    Returns
+    -------
+    ndarray, shape (n_frames, 3, 3), rad/m
+        ``S[f, i, j]`` = ∂(knee angle i)/∂(shank knee centre coordinate j).
+    """
+    import dataclasses
+
+    from probskin.frozen import FrozenDict
+
+    base = post.evaluate(post.center[None], outputs=("angles",))["angles"][0]
+    out = np.empty((post.n_frames, 3, 3))
+    for j in range(3):
+        coef = np.array(shape.knee_centre_coefficients["shank"])
+        coef[0, j] += step_m
+        moved = dataclasses.replace(
+            shape, knee_centre_coefficients=FrozenDict({**shape.knee_centre_coefficients, "shank": coef}))
+        _, ps = model_constants(moved, tau, nu)
+        x, _ = _newton(post.layout, post.likelihood, post.center.copy(), post.pf, ps)
+        angles = dataclasses.replace(post, ps=ps).evaluate(x[None], outputs=("angles",))["angles"][0]
+        out[:, :, j] = (angles - base) / step_m
+    return out
+
+
+__all__ = ["noise_sigma", "FramePosterior", "model_constants", "laplace_fit", "build_posterior",
+           "knee_centre_sensitivity"]

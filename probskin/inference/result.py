@@ -3,13 +3,16 @@
 DataTree groups (ArviZ 1.x; sample dims ``chain`` = emcee walker, ``draw`` = kept step):
 
 - ``posterior``: ``flexion``, ``adduction``, ``internal_rotation`` (deg, dims chain, draw,
-  frame), ``lambda`` (…, lambda_dim), ``thigh_rotation`` and ``shank_rotation`` (rad, Cayley
+  frame; with the shape discrepancy and landmark error of :mod:`.discrepancy` added, what the
+  bands are computed from), ``flexion_markers`` … (the marker model alone: the MCMC chains,
+  on which R-hat and ESS are computed), ``lambda`` (…, lambda_dim), ``thigh_rotation`` and ``shank_rotation`` (rad, Cayley
   chart coordinates about each frame's MAP, …, axis), ``thigh_translation`` (m, …, axis);
 - ``log_likelihood``: ``markers`` (chain, draw, frame, marker), pointwise per marker (zero at
   gaps, which carry no information);
 - ``sample_stats``: ``lp`` (chain, draw, frame), the log posterior;
 - ``observed_data``: ``markers`` (frame, marker, axis), m, NaN at gaps;
-- ``constant_data``: the chart references, MAP angles, σ_k, time.
+- ``constant_data``: the chart references, MAP angles, σ_k, time, and each frame's
+  ``knee_centre_sensitivity`` (rad/m, frame × angle × axis; NaN without a discrepancy prior).
 
 The root's ``probskin_provenance`` attribute holds the provenance record (versions, input
 hashes, seed, options) as JSON, as ``diagnostics.json`` does.
@@ -30,6 +33,9 @@ from probskin import conventions as cv
 from probskin.estimation.problem import Layout, reference_rotations
 from probskin.frozen import FrozenDict
 
+#: Suffix of the posterior variables holding the marker model's angles alone (conditional on
+#: the shape model and the landmarks); the plain names carry the full band.
+MARKERS_SUFFIX = "_markers"
 #: A frame's bands are reported only if every knee angle passes these.
 MAX_RHAT = 1.05
 MIN_ESS_BULK = 200.0
@@ -54,6 +60,9 @@ class PosteriorResult:
         failed its diagnostics.
     hdi_lower, hdi_upper : ndarray, shape (n_frames, 3), rad
         Highest-density interval at ``ci`` (NaN likewise).
+    curve_lower, curve_upper : ndarray, shape (n_frames, 3), rad
+        Simultaneous band at ``ci`` over the frames with bands (:func:`simultaneous_band`):
+        it holds a whole curve drawn from the posterior with probability ``ci``.
     ci : float
     frame_ok : ndarray of bool, shape (n_frames,)
     diagnostics : Mapping
@@ -70,6 +79,8 @@ class PosteriorResult:
     upper: np.ndarray
     hdi_lower: np.ndarray
     hdi_upper: np.ndarray
+    curve_lower: np.ndarray
+    curve_upper: np.ndarray
     ci: float
     frame_ok: np.ndarray
     diagnostics: Mapping = field(default_factory=dict)
@@ -77,7 +88,7 @@ class PosteriorResult:
 
     def __post_init__(self):
         for name in ("frame_numbers", "time_s", "map_angles", "median", "lower", "upper", "hdi_lower", "hdi_upper",
-                     "frame_ok"):
+                     "curve_lower", "curve_upper", "frame_ok"):
             arr = np.array(getattr(self, name))
             arr.flags.writeable = False
             object.__setattr__(self, name, arr)
@@ -87,7 +98,8 @@ class PosteriorResult:
     def columns(self) -> dict[str, np.ndarray]:
         """``angles.csv``: frame, time, posterior medians, bands and the MAP (degrees)."""
         cols = {"frame": self.frame_numbers, "time": self.time_s}
-        deg = {k: np.rad2deg(getattr(self, k)) for k in ("median", "lower", "upper", "hdi_lower", "hdi_upper", "map_angles")}
+        deg = {k: np.rad2deg(getattr(self, k)) for k in ("median", "lower", "upper", "hdi_lower", "hdi_upper",
+                                                         "curve_lower", "curve_upper", "map_angles")}
         for i, name in enumerate(cv.ANGLE_NAMES):
             cols[name] = deg["median"][:, i]
         for i, name in enumerate(cv.ANGLE_NAMES):
@@ -96,6 +108,9 @@ class PosteriorResult:
         for i, name in enumerate(cv.ANGLE_NAMES):
             cols[f"{name}_hdi_lower"] = deg["hdi_lower"][:, i]
             cols[f"{name}_hdi_upper"] = deg["hdi_upper"][:, i]
+        for i, name in enumerate(cv.ANGLE_NAMES):
+            cols[f"{name}_curve_lower"] = deg["curve_lower"][:, i]
+            cols[f"{name}_curve_upper"] = deg["curve_upper"][:, i]
         for i, name in enumerate(cv.ANGLE_NAMES):
             cols[f"{name}_map"] = deg["map_angles"][:, i]
         reasons = {int(f["frame"]): f["reasons"] for f in self.diagnostics.get("failed_frames", [])}
@@ -137,9 +152,11 @@ def _encoding(dt) -> dict:
 
 
 def _frame_diagnostics(dt, parts, frames):
+    """Convergence checks on the sampled chains: the marker model's angles (the added
+    discrepancy and landmark draws are independent and would flatter R-hat and ESS)."""
     import arviz as az
 
-    names = list(cv.ANGLE_NAMES)
+    names = [f"{name}{MARKERS_SUFFIX}" for name in cv.ANGLE_NAMES]
     rhat = az.rhat(dt, var_names=names)
     bulk = az.ess(dt, var_names=names, method="bulk")
     tail = az.ess(dt, var_names=names, method="tail")
@@ -167,17 +184,19 @@ def _frame_diagnostics(dt, parts, frames):
             failed.append({"frame": int(frame), "reasons": reasons})
     per_frame = {
         "frame": [int(f) for f in frames],
-        **{f"rhat_{n}": R[:, j].tolist() for j, n in enumerate(names)},
-        **{f"ess_bulk_{n}": B[:, j].tolist() for j, n in enumerate(names)},
-        **{f"ess_tail_{n}": T[:, j].tolist() for j, n in enumerate(names)},
+        **{f"rhat_{n}": R[:, j].tolist() for j, n in enumerate(cv.ANGLE_NAMES)},
+        **{f"ess_bulk_{n}": B[:, j].tolist() for j, n in enumerate(cv.ANGLE_NAMES)},
+        **{f"ess_tail_{n}": T[:, j].tolist() for j, n in enumerate(cv.ANGLE_NAMES)},
         "tau_steps": tau.tolist(),
         "acceptance": acc.tolist(),
     }
     return ok, failed, per_frame
 
 
-def assemble(trial, map_result, shape, sigma, settings, ci, blocks, parts, observed) -> PosteriorResult:
+def assemble(trial, map_result, shape, sigma, settings, ci, blocks, parts, observed, calibrations) -> PosteriorResult:
     """Collect the sampled blocks into a :class:`PosteriorResult`."""
+    from probskin.inference.discrepancy import band_statement
+
     import arviz as az
     import xarray as xr
 
@@ -190,9 +209,11 @@ def assemble(trial, map_result, shape, sigma, settings, ci, blocks, parts, obser
     labels = [*shape.labels["thigh"], *shape.labels["shank"]]
     map_angles = np.array(map_result.angles)
     result_kw = dict(median=nan3.copy(), lower=nan3.copy(), upper=nan3.copy(), hdi_lower=nan3.copy(),
-                     hdi_upper=nan3.copy())
+                     hdi_upper=nan3.copy(), curve_lower=nan3.copy(), curve_upper=nan3.copy())
     diagnostics = {"n_frames": int(n), "n_sampled": int(idx.size), "sigma_mm": (sigma * 1000).tolist(),
-                   "settings": {k: getattr(settings, k) for k in settings.__dataclass_fields__}, "ci": ci,
+                   "settings": settings.to_dict(), "ci": ci,
+                   "band_includes": band_statement(settings.discrepancy,
+                                                   has_landmarks=all(c.landmarks_local for c in calibrations)),
                    "thresholds": {"max_rhat": MAX_RHAT, "min_ess_bulk": MIN_ESS_BULK,
                                   "min_ess_tail": MIN_ESS_TAIL, "min_acceptance": MIN_ACCEPTANCE}}
     frame_ok = np.zeros(n, bool)
@@ -202,11 +223,14 @@ def assemble(trial, map_result, shape, sigma, settings, ci, blocks, parts, obser
         samples = cat("samples")
         angles_deg = np.rad2deg(cat("angles"))
         d = samples.shape[-1]
+        markers_deg = np.rad2deg(cat("angles_markers"))
         post = {name: angles_deg[..., i] for i, name in enumerate(cv.ANGLE_NAMES)}
+        post.update({f"{name}{MARKERS_SUFFIX}": markers_deg[..., i] for i, name in enumerate(cv.ANGLE_NAMES)})
         post["thigh_rotation"] = samples[..., 0:3]
         post["thigh_translation"] = samples[..., 3:6]
         post["shank_rotation"] = samples[..., 6:9]
         dims = {name: ["frame"] for name in cv.ANGLE_NAMES}
+        dims.update({f"{name}{MARKERS_SUFFIX}": ["frame"] for name in cv.ANGLE_NAMES})
         dims.update({k: ["frame", "axis"] for k in ("thigh_rotation", "thigh_translation", "shank_rotation")})
         if d > 9:
             post["lambda"] = cat("lam")
@@ -226,10 +250,12 @@ def assemble(trial, map_result, shape, sigma, settings, ci, blocks, parts, obser
                     "map_angles": np.rad2deg(map_angles[idx]),
                     "time": trial.time_s[idx],
                     "sigma": sigma,
+                    "knee_centre_sensitivity": np.concatenate([p["sensitivity"] for p in parts]),
                 },
             },
             dims={**dims, "R_map_thigh": ["frame", "row", "col"], "R_map_shank": ["frame", "row", "col"],
-                  "map_angles": ["frame", "angle"], "time": ["frame"], "sigma": ["segment"]},
+                  "map_angles": ["frame", "angle"], "time": ["frame"], "sigma": ["segment"],
+                  "knee_centre_sensitivity": ["frame", "angle", "axis"]},
             coords={"frame": frames, "marker": labels, "axis": ["x", "y", "z"], "angle": list(cv.ANGLE_NAMES),
                     "segment": list(cv.SEGMENTS), "lambda_dim": list(shape.delta)},
             attrs={"/": {"probskin_shape": shape.kind, "probskin_calibrations": list(shape.calibration_names),
@@ -253,6 +279,9 @@ def assemble(trial, map_result, shape, sigma, settings, ci, blocks, parts, obser
         result_kw["upper"][idx] = np.where(okc, np.deg2rad(band(eti, "upper")), np.nan)
         result_kw["hdi_lower"][idx] = np.where(okc, np.deg2rad(band(hdi, "lower")), np.nan)
         result_kw["hdi_upper"][idx] = np.where(okc, np.deg2rad(band(hdi, "upper")), np.nan)
+        curve = simultaneous_band(np.deg2rad(angles_deg[:, :, ok]), ci)
+        for key, value in zip(("curve_lower", "curve_upper"), curve):
+            result_kw[key][idx[ok]] = value
         frame_ok[idx] = ok
         diagnostics.update({
             "n_ok": int(ok.sum()),
@@ -274,6 +303,34 @@ def assemble(trial, map_result, shape, sigma, settings, ci, blocks, parts, obser
     )
 
 
+def simultaneous_band(draws: np.ndarray, ci: float) -> tuple[np.ndarray, np.ndarray]:
+    """A band that holds a whole curve with probability ``ci``: median ± q · SD per frame.
+
+    q is the ``ci`` quantile, over draws, of each draw's largest standardised distance from
+    the median across frames (Ruppert, Wand & Carroll 2003, sec. 6.5). The marker model's
+    draws of different frames come from independent chains, so that part of a draw does not
+    move as one curve and q is somewhat larger than a truly joint draw would give
+    (conservative); the shape discrepancy and landmark error are shared by every frame of a
+    draw.
+
+    Parameters
+    ----------
+    draws : ndarray, shape (chain, draw, n_frames, 3), rad
+    ci : float
+
+    Returns
+    -------
+    lower, upper : ndarray, shape (n_frames, 3), rad
+    """
+    flat = draws.reshape(-1, *draws.shape[2:])
+    if flat.shape[1] == 0:
+        return np.zeros((0, 3)), np.zeros((0, 3))
+    median = np.median(flat, axis=0)
+    sd = np.maximum(flat.std(axis=0), 1e-12)
+    q = np.quantile(np.max(np.abs(flat - median) / sd, axis=1), ci, axis=0)  # (3,)
+    return median - q * sd, median + q * sd
+
+
 def _merged_provenance(estimate_provenance, sampling_provenance) -> dict:
     """The MAP's provenance (inputs and their hashes, estimator options) with the sampler's seed
     and options added: the sampler's own record has no inputs and must not replace them."""
@@ -291,4 +348,4 @@ def load_posterior(path):
     return xr.open_datatree(path, engine="h5netcdf")
 
 
-__all__ = ["PosteriorResult", "assemble", "load_posterior"]
+__all__ = ["PosteriorResult", "assemble", "load_posterior", "simultaneous_band"]

@@ -34,6 +34,7 @@ that they exist, where the message can name the file.
 from __future__ import annotations
 
 import difflib
+import math
 import os
 import re
 from dataclasses import dataclass, field, replace
@@ -52,7 +53,7 @@ from probskin.io.atomic import write_text
 from probskin.io.tomlfile import Fields, describe, read_toml
 
 #: Keys of the top-level table, in the order they are written; all but ``virtual`` required.
-TOP_LEVEL_KEYS = ("side", "landmarks", "segments", "calibrations", "virtual")
+TOP_LEVEL_KEYS = ("side", "landmarks", "segments", "calibrations", "virtual", "landmark_sd_mm")
 REQUIRED_TOP_LEVEL_KEYS = TOP_LEVEL_KEYS[:4]
 LANDMARK_KEYS = DISTAL_THIGH_LANDMARKS + SHANK_LANDMARKS + PROXIMAL_THIGH_LANDMARKS
 CALIBRATION_KEYS = ("file", "frames")
@@ -140,6 +141,10 @@ class KneeModel:
     virtual : Mapping[str, VirtualPoint], read-only
         Virtual points by name, in file order (each may use the earlier ones); empty if the
         file has no ``[virtual]`` table.
+    landmark_sd_mm : Mapping[str, float], read-only
+        Palpation error SD per coordinate (mm) of landmarks whose uncertainty differs from the
+        literature defaults of :mod:`probskin.inference.discrepancy` (``[landmark_sd_mm]``;
+        0 for a landmark known exactly); empty if the file has none.
     path : Path or None
         The model file, if read from one; not part of equality.
     """
@@ -149,6 +154,7 @@ class KneeModel:
     segments: Mapping[str, tuple[str, ...]]
     calibrations: Mapping[str, CalibrationSource]
     virtual: Mapping[str, VirtualPoint] = field(default_factory=dict)
+    landmark_sd_mm: Mapping[str, float] = field(default_factory=dict)
     path: Path | None = field(default=None, compare=False)
 
     def __post_init__(self):
@@ -157,6 +163,7 @@ class KneeModel:
         object.__setattr__(self, "segments", FrozenDict(segments))
         object.__setattr__(self, "calibrations", FrozenDict(dict(self.calibrations)))
         object.__setattr__(self, "virtual", FrozenDict(dict(self.virtual)))
+        object.__setattr__(self, "landmark_sd_mm", FrozenDict(dict(self.landmark_sd_mm)))
 
     @property
     def proximal_landmark(self) -> str:
@@ -209,6 +216,18 @@ def _parse_side(fields: _Fields, value: Any) -> str:
         expected = " or ".join(repr(side) for side in SIDES)
         raise fields.error("side", expected, describe(value), "say which leg is modelled")
     return value
+
+
+def _parse_landmark_sd(fields: _Fields, data: Any) -> dict[str, float]:
+    data = fields.table(data, "landmark_sd_mm")
+    fields.keys(data, "landmark_sd_mm", LANDMARK_KEYS)
+    out = {}
+    for key, value in data.items():
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
+            raise fields.error(f"landmark_sd_mm.{key}", "a non-negative number of mm", describe(value),
+                               "give the palpation SD per coordinate in mm")
+        out[key] = float(value)
+    return out
 
 
 def _parse_landmarks(fields: _Fields, data: Any) -> dict[str, str]:
@@ -428,6 +447,7 @@ def parse_model(data: dict, *, base_dir: Path, source: str) -> KneeModel:
         segments=_parse_segments(fields, data["segments"]),
         calibrations=_parse_calibrations(fields, data["calibrations"], Path(base_dir)),
         virtual=_parse_virtual(fields, data["virtual"], side) if "virtual" in data else {},
+        landmark_sd_mm=_parse_landmark_sd(fields, data["landmark_sd_mm"]) if "landmark_sd_mm" in data else {},
     )
 
 
@@ -505,6 +525,8 @@ def write_model(path: str | os.PathLike, model: KneeModel) -> None:
             lines.append(f"{_toml_key(name)} = {{ file = {file}, frames = [{first}, {last}] }}")
     for point in model.virtual.values():
         lines += ["", f"[virtual.{_toml_key(point.name)}]", *_virtual_lines(point)]
+    if model.landmark_sd_mm:
+        lines += ["", "[landmark_sd_mm]", *(f"{key} = {value!r}" for key, value in model.landmark_sd_mm.items())]
     write_text(path, "\n".join(lines) + "\n")
 
 

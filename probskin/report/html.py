@@ -142,6 +142,7 @@ def _sample_rows(result) -> list:
         ("frames", (f"{d.get('n_frames')} in the trial, {d.get('n_sampled')} sampled, {d.get('n_ok', 0)} with "
                     f"bands, {d.get('n_failed')} without")),
         ("credible mass of the bands", d.get("ci")),
+        ("what the bands include", d.get("band_includes", "not recorded: marker noise only (an older result)")),
         ("prior width τ of λ", settings.get("tau")),
         ("likelihood", settings.get("likelihood")),
         ("noise σ thigh, shank (mm)", ", ".join(_num(x) for x in d.get("sigma_mm", []))),

@@ -57,6 +57,10 @@ THIGH_DRIFT = (np.deg2rad(1.0), 2e-3)
 #: rotation (rad); the knee angles move by at most ~0.5°.
 STATIC_THIGH_SWAY = (np.deg2rad(0.2), 0.5e-3)
 STATIC_KNEE_SWAY = np.deg2rad(0.3)
+#: Palpation error SD per coordinate of each digitised landmark, mm (``SimOptions.palpation``):
+#: greater trochanter 15-20 mm intra- and inter-examiner (Della Croce et al. 1999); a knee
+#: landmark 8 mm within and 12 mm between raters, used for the epicondyles; malleoli assumed.
+PALPATION_SD_MM = {"GT": 10.0, "LE": 6.0, "ME": 6.0, "LM": 4.0, "MM": 4.0}
 #: Frequency band of drift and sway, Hz.
 _DRIFT_BAND_HZ = (0.05, 0.5)
 
@@ -92,6 +96,11 @@ class SimOptions:
         The internal rotation the tibia gains as the knee flexes (8–15°). Without it a
         flexion trial is pure flexion: no tibial rotation at all, so no rotation-driven
         artefact either (the case where a flexion-only shape model has nothing to miss).
+    palpation : bool
+        Palpation error of the pointer-digitised landmarks (``landmarks="palpated"`` only):
+        each landmark is digitised off its bony point by an isotropic Gaussian offset in the
+        bone frame, drawn once per subject and shared by every static (the examiner's
+        systematic error), SD per coordinate from :data:`PALPATION_SD_MM`.
 
     Notes
     -----
@@ -107,6 +116,7 @@ class SimOptions:
     rate_hz: float = 50.0
     knee_translation: bool = True
     screw_home: bool = True
+    palpation: bool = False
 
     def __post_init__(self):
         cv.side_sign(self.side)
@@ -172,6 +182,8 @@ class Subject:
     sta : SoftTissueModel
     seed : mapping
         ``entropy`` and ``spawn_key`` of the generator the parameters were drawn from.
+    palpation_m : mapping
+        Landmark point -> its palpation offset in the bone frame, m (empty: none).
     """
 
     options: SimOptions
@@ -181,6 +193,7 @@ class Subject:
     thigh_tilt: np.ndarray
     sta: SoftTissueModel
     seed: Mapping = dataclasses.field(default_factory=dict)
+    palpation_m: Mapping = dataclasses.field(default_factory=dict)
 
     def __post_init__(self):
         tilt = np.array(self.thigh_tilt, float)
@@ -204,7 +217,10 @@ class Subject:
         sites = {seg: {name: geometry.points(seg)[name] for name in skin_markers(seg, options.landmarks)}
                  for seg in cv.SEGMENTS}
         sta = SoftTissueModel.random(rng, options.sta, sites, rom, knee)
-        return cls(options, geometry, rom, knee, tilt, sta, seed)
+        palpation = {}
+        if options.palpation and options.landmarks == "palpated":
+            palpation = {p: rng.normal(0.0, sd / cv.MM_PER_M, 3) for p, sd in PALPATION_SD_MM.items()}
+        return cls(options, geometry, rom, knee, tilt, sta, seed, palpation)
 
     # --- labels and the model file ---------------------------------------------------
     def label(self, point: str) -> str:
@@ -305,7 +321,12 @@ class Subject:
         points, positions, sta = [], [], []
         if is_static and opts.landmarks == "palpated":
             points += list(bony)
-            positions.append(np.stack(list(bony.values()), axis=1))
+            digitised = [bony[p] if p not in self.palpation_m else
+                         to_lab("thigh" if p in THIGH_LANDMARKS else "shank",
+                                (self.geometry.points("thigh" if p in THIGH_LANDMARKS else "shank")[p]
+                                 + self.palpation_m[p])[None])[:, 0]
+                         for p in bony]
+            positions.append(np.stack(digitised, axis=1))
             sta.append(np.zeros((n, len(bony), 3)))
         for seg, (local, u) in self._displacements(self.sta.lagged(angles, opts.rate_hz)).items():
             points += list(self.sta.segments[seg].markers)
@@ -362,6 +383,7 @@ class Subject:
             "posture_drives": postures,
             "trial_frames": {t: protocol.n_frames(t, self.options.rate_hz) for t in protocol.TRIALS},
             "thigh_tilt_rad": self.thigh_tilt.tolist(),
+            "palpation_m": {p: np.asarray(v).tolist() for p, v in self.palpation_m.items()},
             "seated": {"knee_centre_lab_m": KNEE_CENTRE_LAB_M.tolist(),
                        "thigh_drift_bound": {"rotation_rad": THIGH_DRIFT[0], "translation_m": THIGH_DRIFT[1]},
                        "static_thigh_sway_bound": {"rotation_rad": STATIC_THIGH_SWAY[0],

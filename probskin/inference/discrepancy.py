@@ -1,0 +1,365 @@
+"""What the markers cannot see: shape-model discrepancy and landmark uncertainty in the band.
+
+Marker residuals reveal only the part of the soft-tissue artefact that deforms a cluster. The
+errors that move the angles are rigid and systematic: (1) cluster-to-bone motion that the
+shape model does not explain, zero at the calibrated postures and growing away from them;
+(2) landmark (palpation) error, which tilts the anatomical frames of every frame of a trial
+alike; (3) tissue lag. None of them changes the marker likelihood — a rigid motion of the
+cluster relative to the bone moves every marker the way a change of bone pose would — so
+their posterior given the markers is their prior, and they are drawn exactly, one draw per
+posterior draw of the marker model, and propagated to the knee angles.
+
+**Cluster-to-bone perturbation.** Per segment k, a rotation ω_k about the cluster centroid
+c_k and a translation v_k of the cluster relative to the bone (segment frame). Each component
+is a Gaussian process in the knee angles θ = (flexion, internal rotation) with an additive
+squared-exponential kernel, Σ_i s_i² exp(−Δθ_i² / 2ℓ_i²), s_i = r_i ℓ_i where r_i is the
+rate of rigid artefact per radian of angle i (from the literature). The shape model
+interpolates the calibrated postures, f̂(θ) = Σ_c w_c(θ) f(θ_c), so the discrepancy
+f(θ) − f̂(θ) has variance
+
+    Var = Σ_i r_i² D_i(θ)²,   D_i² = ℓ_i² (1 − 2 wᵀk_i(θ) + wᵀK_i w) + (θ̇_i t_lag)²,
+
+zero at each posture, smallest between postures, growing beyond the calibrated range (and
+everywhere away from a single posture, where D_i ≈ |θ_i − θ_i^c| near it). D_i is the
+"effective distance" of a frame from what the calibrations pin down; the lag term treats
+tissue lag t_lag as an uncertainty in the input angle. The same standard-normal draw of
+each component serves every frame of a posterior draw, so a draw is a smooth function of the
+pose, as rigid artefact is.
+
+**Landmark error.** Each landmark is mislocated by an isotropic Gaussian offset in its bone
+frame (SD per coordinate, literature defaults, overridable in the model file), the same for
+every posture of the trial. Re-building the frames from the offset landmarks at each posture
+gives that posture's frame error; the shape model interpolates them with the same weights.
+
+**Propagation.** A segment frame error (rotation ΔR_k, origin offset a_k) changes the
+estimate in two ways: the estimated frame is the bone frame rotated by ΔR_k, and the two
+segments' estimated knee centres no longer mark the same point, which the coincidence
+constraint absorbs by rotating the segments. The first is exact,
+R_knee = ΔR_th · R_knee^est · ΔR_shᵀ; the second is linear, A_est + S Δ with
+Δ = R_kneeᵀ a_th − a_sh and S = ∂A/∂J_sh the sensitivity of each frame's posterior mode to
+the shank's local knee centre (:func:`probskin.inference.posterior.knee_centre_sensitivity`).
+For the cluster perturbation ΔR_k = exp(ω_k) and a_k = v_k − ω_k × c_k.
+
+What the band does not include is stated in :func:`band_statement`.
+
+References
+----------
+Akbarshahi M et al. (2010). J Biomech 43:1292 (rigid cluster motion: thigh ~10°/18 mm,
+shank ~7°/17 mm). Andersen MS et al. (2012). Gait Posture 35:606 (STA mostly rigid).
+Barré A et al. (2017). J Biomech 62:21 (rotation-driven modes). Benoit DL et al. (2006). Gait
+Posture 24:152; Fiorentino NM et al. (2017) (skin lags axial rotation). Della Croce U et al.
+(1999) Med Biol Eng Comput 37:155, and (2005) Gait Posture 21:226 (palpation precision).
+Rasmussen CE, Williams CKI (2006). Gaussian Processes for Machine Learning, MIT Press.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Mapping, Sequence
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from probskin import conventions as cv
+from probskin.frozen import FrozenDict
+from probskin.kinematics import knee_angles, knee_rotation
+from probskin.shapes import ShapeModel
+
+#: The knee angles the rigid artefact is driven by (its GP inputs), and their positions.
+INPUTS = ("flexion", "internal_rotation")
+INPUT_INDEX = tuple(cv.ANGLE_NAMES.index(name) for name in INPUTS)
+
+#: Cluster rotation per radian of knee angle, per segment (thigh, shank) × input (flexion,
+#: internal rotation) × segment axis (x, y, z): rad/rad. Flexion: thigh ~10° and shank ~7° of
+#: rigid cluster rotation over ~110° of flexion (Akbarshahi 2010), spread over three axes.
+#: Rotation: the shank skin lags tibial axial rotation by 25–45 % (Fiorentino 2017, Benoit 2006:
+#: 0.35 about the shank's long axis), other axes 1–2° per 25° (Barré 2017).
+ROTATION_RATE = (
+    ((0.05, 0.05, 0.05), (0.04, 0.04, 0.04)),
+    ((0.037, 0.037, 0.037), (0.06, 0.35, 0.06)),
+)
+#: Cluster translation per radian of knee angle, per segment × input, m/rad per axis: thigh
+#: ~18 mm and shank ~17 mm over ~110° of flexion (Akbarshahi 2010); 1–3 mm over 25° of
+#: rotation (Barré 2017).
+TRANSLATION_RATE = ((0.0055, 0.003), (0.005, 0.003))
+#: Length scales of the artefact's dependence on flexion and internal rotation, rad: how far
+#: the artefact stays close to linear — about twice each angle's range, as the artefact is
+#: close to linear in the joint angles (Bonci et al. 2014). Chosen on the project's simulator
+#: among 1-3 rad (flexion) and 0.5-1 rad (rotation), where coverage hardly changed
+#: (docs/uncertainty.md).
+LENGTH_SCALE = (2.0, 1.0)
+#: Tissue lag, s (first-order lags of 0.05-0.15 s; assumed, docs/simulator.md).
+LAG_S = 0.1
+#: Landmark palpation SD per coordinate, mm. Greater trochanter: 15-20 mm intra- and
+#: inter-examiner (Della Croce 1999) -> 10 mm per coordinate (17 mm 3-D); epicondyles: 8 mm
+#: within and 12 mm between raters for a knee landmark -> 6 mm per coordinate (10 mm 3-D);
+#: malleoli, sharp subcutaneous points: 4 mm (assumed); a regressed hip centre: 10 mm (assumed,
+#: as the trochanter).
+LANDMARK_SD_MM = FrozenDict({
+    "greater_trochanter": 10.0,
+    "hip_centre": 10.0,
+    "lateral_epicondyle": 6.0,
+    "medial_epicondyle": 6.0,
+    "lateral_malleolus": 4.0,
+    "medial_malleolus": 4.0,
+})
+LANDMARK_NAMES = tuple(LANDMARK_SD_MM)
+
+
+@dataclass(frozen=True)
+class DiscrepancyPrior:
+    """Prior of what the markers cannot see (see the module docstring for the model).
+
+    Attributes
+    ----------
+    rotation_rate : tuple, shape (2, 2, 3), rad/rad
+        Segment (thigh, shank) × input (flexion, internal rotation) × axis (x, y, z).
+    translation_rate : tuple, shape (2, 2), m/rad
+        Segment × input, per axis.
+    length_scale : tuple, shape (2,), rad
+        Flexion, internal rotation.
+    lag_s : float
+        Tissue lag, s.
+    landmark_sd_mm : Mapping[str, float]
+        SD per coordinate of each landmark's palpation error, mm. A model file's
+        ``[landmark_sd_mm]`` (carried by its calibrations) overrides these.
+    shape : bool
+        Include the cluster-to-bone discrepancy.
+    landmarks : bool
+        Include landmark error.
+    """
+
+    rotation_rate: tuple = ROTATION_RATE
+    translation_rate: tuple = TRANSLATION_RATE
+    length_scale: tuple = LENGTH_SCALE
+    lag_s: float = LAG_S
+    landmark_sd_mm: Mapping[str, float] = field(default_factory=lambda: LANDMARK_SD_MM)
+    shape: bool = True
+    landmarks: bool = True
+
+    def __post_init__(self):
+        sd = dict(LANDMARK_SD_MM)
+        for key, value in dict(self.landmark_sd_mm).items():
+            if key not in LANDMARK_SD_MM:
+                raise ValueError(
+                    f"Expected landmark SDs for {', '.join(LANDMARK_NAMES)}, got {key!r}; correct the name."
+                )
+            if not (np.isfinite(value) and value >= 0):
+                raise ValueError(f"Expected a non-negative landmark SD for {key} in mm, got {value!r}.")
+            sd[key] = float(value)
+        object.__setattr__(self, "landmark_sd_mm", FrozenDict(sd))
+        for name in ("length_scale",):
+            if not np.all(np.isfinite(getattr(self, name))) or np.any(np.asarray(getattr(self, name)) <= 0):
+                raise ValueError(f"Expected positive {name}, got {getattr(self, name)!r}.")
+        if not (np.isfinite(self.lag_s) and self.lag_s >= 0):
+            raise ValueError(f"Expected a non-negative tissue lag in s, got {self.lag_s!r}.")
+
+    def to_dict(self) -> dict:
+        """JSON-ready record of the prior (SI units, landmark SDs in mm)."""
+        return {
+            "shape": self.shape, "landmarks": self.landmarks,
+            "rotation_rate_rad_per_rad": np.asarray(self.rotation_rate).tolist(),
+            "translation_rate_m_per_rad": np.asarray(self.translation_rate).tolist(),
+            "length_scale_rad": list(self.length_scale), "lag_s": self.lag_s,
+            "landmark_sd_mm": dict(self.landmark_sd_mm),
+        }
+
+
+def band_statement(prior: DiscrepancyPrior | None, has_landmarks: bool = True) -> str:
+    """One line saying what the bands include and what they do not."""
+    parts = ["marker noise and non-rigid misfit"]
+    if prior is not None and prior.shape:
+        parts.append("rigid cluster-to-bone motion the shape model does not explain (growing away from the "
+                     "calibrated postures, with tissue lag)")
+    landmarks = prior is not None and prior.landmarks and has_landmarks
+    if landmarks:
+        parts.append("landmark palpation error shared by the whole trial")
+    excluded = ["errors in the marker labels", "joint-axis definitions other than the model file's"]
+    if not landmarks:
+        excluded.insert(0, "landmark (calibration) error")
+    if prior is None or not prior.shape:
+        excluded.insert(0, "rigid soft-tissue artefact")
+    return (f"Bands include {', '.join(parts)}; they do not include {', '.join(excluded)}; they are "
+            "pointwise (per frame), not simultaneous over the curve.")
+
+
+def effective_distance(shape: ShapeModel, angles: np.ndarray, angle_rate: np.ndarray,
+                       prior: DiscrepancyPrior) -> np.ndarray:
+    """Each frame's effective distance D_i from what the calibrations pin down, per input.
+
+    Parameters
+    ----------
+    shape : ShapeModel
+    angles : ndarray, shape (n, 3), rad
+        The frames' knee angles (the MAP).
+    angle_rate : ndarray, shape (n, 3), rad/s
+        Their time derivatives (for the lag term).
+    prior : DiscrepancyPrior
+
+    Returns
+    -------
+    ndarray, shape (n, 2), rad
+        For flexion and internal rotation; the discrepancy's SD is ``rate · D``.
+    """
+    angles = np.asarray(angles, float)
+    weights = shape.posture_weights(angles)
+    out = np.empty((angles.shape[0], len(INPUTS)))
+    for i, (index, scale) in enumerate(zip(INPUT_INDEX, prior.length_scale)):
+        x, xc = angles[:, index], shape.posture_angles[:, index]
+        k_t = np.exp(-0.5 * ((x[:, None] - xc[None, :]) / scale) ** 2)
+        K = np.exp(-0.5 * ((xc[:, None] - xc[None, :]) / scale) ** 2)
+        q = 1.0 - 2.0 * np.sum(weights * k_t, axis=1) + np.einsum("np,pq,nq->n", weights, K, weights)
+        out[:, i] = np.sqrt(scale**2 * np.maximum(q, 0.0) + (angle_rate[:, index] * prior.lag_s) ** 2)
+    return out
+
+
+@dataclass(frozen=True)
+class Perturbations:
+    """Draws of what the markers cannot see, one per posterior draw.
+
+    Attributes
+    ----------
+    omega : ndarray, shape (n_draws, n_frames, 2, 3), rad
+        Cluster rotation about its centroid relative to the bone, thigh then shank (segment
+        frame, rotation vector).
+    translation : ndarray, shape (n_draws, n_frames, 2, 3), m
+        Cluster translation relative to the bone (segment frame).
+    landmarks : Mapping[str, ndarray of shape (n_draws, 3)], m
+        Offset of each landmark in its segment frame; empty: none.
+    """
+
+    omega: np.ndarray
+    translation: np.ndarray
+    landmarks: Mapping[str, np.ndarray]
+
+
+def draw_perturbations(prior: DiscrepancyPrior, shape: ShapeModel, calibrations: Sequence, map_angles: np.ndarray,
+                       angle_rate: np.ndarray, n_draws: int, rng: np.random.Generator) -> Perturbations:
+    """Draw the discrepancy and landmark error for ``n_draws`` posterior draws.
+
+    Every frame of a draw shares one standard-normal draw per component (scaled by that
+    frame's SD), so a draw is a smooth function of the pose; landmark offsets are one per draw.
+    The model file's ``[landmark_sd_mm]`` (carried by the calibrations) overrides the prior's.
+
+    Parameters
+    ----------
+    prior : DiscrepancyPrior
+    shape : ShapeModel
+    calibrations : sequence of Calibration
+    map_angles, angle_rate : ndarray, shape (n, 3), rad and rad/s
+    n_draws : int
+    rng : numpy Generator
+
+    Returns
+    -------
+    Perturbations
+    """
+    n = map_angles.shape[0]
+    zeros = np.zeros((n_draws, n, 2, 3))
+    omega, translation = zeros, zeros.copy()
+    if prior.shape:
+        dist2 = effective_distance(shape, map_angles, angle_rate, prior) ** 2  # (n, 2)
+        sd_rot = np.sqrt(np.einsum("kia,ni->nka", np.square(prior.rotation_rate), dist2))  # (n, 2, 3)
+        sd_tr = np.sqrt(np.einsum("ki,ni->nk", np.square(prior.translation_rate), dist2))  # (n, 2)
+        omega = rng.standard_normal((n_draws, 1, 2, 3)) * sd_rot[None]
+        translation = rng.standard_normal((n_draws, 1, 2, 3)) * sd_tr[None, :, :, None]
+    landmarks = {}
+    if prior.landmarks and all(cal.landmarks_local for cal in calibrations):
+        sd_mm = {**prior.landmark_sd_mm, **calibrations[0].landmark_sd_mm}
+        landmarks = {key: rng.standard_normal((n_draws, 3)) * sd_mm.get(key, 0.0) / cv.MM_PER_M
+                     for key in calibrations[0].landmarks_local}
+    return Perturbations(omega, translation, FrozenDict(landmarks))
+
+
+def _landmark_frame_errors(calibrations: Sequence, side: str, offset: Mapping[str, np.ndarray]):
+    """Per draw and posture, each segment's frame error from offset landmarks: rotation
+    vectors and origin offsets, thigh and shank, each (n_draws, P, 3), in the true frame."""
+    keys = list(calibrations[0].landmarks_local)
+    proximal = next(k for k in keys if k in cv.PROXIMAL_THIGH_LANDMARKS)
+    rv_th, o_th, rv_sh, o_sh = [], [], [], []
+    for cal in calibrations:
+        lm = {key: cal.landmarks_local[key] + offset[key] for key in keys}
+        R_th, kjc = cv.thigh_frame(lm[proximal], lm["lateral_epicondyle"], lm["medial_epicondyle"], side)
+        # thigh coordinates -> shank coordinates at this posture: R_kneeᵀ
+        kjc_sh = kjc @ knee_rotation(cal.angles, side)
+        R_sh, _ = cv.shank_frame(kjc_sh, lm["lateral_malleolus"], lm["medial_malleolus"], side)
+        rv_th.append(Rotation.from_matrix(R_th).as_rotvec())
+        rv_sh.append(Rotation.from_matrix(R_sh).as_rotvec())
+        o_th.append(kjc)
+        o_sh.append(kjc_sh)
+    return tuple(np.stack(v, axis=1) for v in (rv_th, o_th, rv_sh, o_sh))
+
+
+def _rotations(rotvec: np.ndarray) -> np.ndarray:
+    return Rotation.from_rotvec(rotvec.reshape(-1, 3)).as_matrix().reshape(rotvec.shape[:-1] + (3, 3))
+
+
+def perturbed_angles(angles: np.ndarray, map_angles: np.ndarray, sensitivity: np.ndarray, shape: ShapeModel,
+                     calibrations: Sequence, draws: Perturbations) -> np.ndarray:
+    """Knee-angle draws with the shape discrepancy and landmark error of ``draws`` applied.
+
+    Parameters
+    ----------
+    angles : ndarray, shape (n_draws, n, 3), rad
+        Draws of the marker posterior.
+    map_angles : ndarray, shape (n, 3), rad
+        Where each frame is (for the shape's posture weights and cluster centroid).
+    sensitivity : ndarray, shape (n, 3, 3), rad/m
+        ∂(angles)/∂(shank knee centre) of each frame's posterior mode.
+    shape : ShapeModel
+    calibrations : sequence of Calibration
+        In ``shape.calibration_names`` order.
+    draws : Perturbations
+        From :func:`draw_perturbations` (or chosen by hand).
+
+    Returns
+    -------
+    ndarray, shape (n_draws, n, 3), rad
+    """
+    n_draws, n, _ = angles.shape
+    side = shape.side
+    weights = shape.posture_weights(map_angles)  # (n, P)
+    lam = shape.lambda_from_angles(map_angles)
+    rv = [draws.omega[:, :, k] for k in range(2)]  # frame-error rotation vectors (n_draws, n, 3)
+    offset = []  # a_k: the estimated knee centre's offset from the true one, segment frame
+    for k, seg in enumerate(cv.SEGMENTS):
+        centroid = shape.local_points(seg, [lam[:, i] for i in range(shape.n_lambda)]).mean(axis=-2)
+        offset.append(draws.translation[:, :, k] - np.cross(rv[k], np.broadcast_to(centroid, (n, 3))[None]))
+    R_cal = [np.eye(3), np.eye(3)]
+    if draws.landmarks:
+        rv_th, o_th, rv_sh, o_sh = (np.einsum("np,dpa->dna", weights, e)
+                                    for e in _landmark_frame_errors(calibrations, side, draws.landmarks))
+        R_cal = [_rotations(rv_th), _rotations(rv_sh)]
+        offset = [offset[0] + o_th, offset[1] + o_sh]
+    mismatch = np.einsum("dnji,dnj->dni", knee_rotation(angles, side), offset[0]) - offset[1]
+    consistent = angles + np.einsum("nij,dnj->dni", sensitivity, mismatch)
+    dR = [R_cal[k] @ _rotations(rv[k]) for k in range(2)]
+    # R_knee = ΔR_th · R(consistent) · ΔR_shᵀ, and knee_angles(A, B) is the angles of Aᵀ B
+    return knee_angles(np.swapaxes(dR[0], -1, -2), knee_rotation(consistent, side) @ np.swapaxes(dR[1], -1, -2), side)
+
+
+def centred(markers: np.ndarray, perturbed: np.ndarray) -> np.ndarray:
+    """Perturbed draws shifted, frame by frame, so that the perturbation moves no median.
+
+    The perturbations are zero-mean, but carried through the Grood & Suntay decomposition
+    their effect on an angle drifts at second order (about σ²: a few tenths of a degree for
+    one posture), and the sign of that drift depends on whether the error is written on the
+    bone's side or the cluster's, which nothing in the data can tell. So the band is widened
+    by the perturbations while its median stays the marker model's.
+
+    Parameters
+    ----------
+    markers, perturbed : ndarray, shape (n_draws, n, 3), rad
+        The same draws without and with the perturbation.
+
+    Returns
+    -------
+    ndarray, shape (n_draws, n, 3), rad
+    """
+    effect = perturbed - markers
+    return perturbed - np.median(effect, axis=0)
+
+
+__all__ = ["DiscrepancyPrior", "Perturbations", "centred", "band_statement", "effective_distance", "draw_perturbations",
+           "perturbed_angles",
+           "LANDMARK_SD_MM", "ROTATION_RATE", "TRANSLATION_RATE", "LENGTH_SCALE", "LAG_S"]
