@@ -184,7 +184,7 @@ def _cmd_simulate(args) -> int:
     from probskin.simulate import SimOptions, simulate_study
 
     options = SimOptions(side=args.side, landmarks=args.landmarks, sta=args.sta, noise_mm=args.noise_mm,
-                         screw_home=args.screw_home)
+                         screw_home=args.screw_home, palpation=args.palpation)
     folders = simulate_study(Path(args.out), args.subjects, args.seed, options)
     for folder in folders:
         print(folder)
@@ -412,6 +412,8 @@ def _build_parser() -> argparse.ArgumentParser:
     q.add_argument("--noise-mm", type=float, default=0.3)
     q.add_argument("--no-screw-home", dest="screw_home", action="store_false",
                    help="no coupled tibial rotation: flexion trials are pure flexion")
+    q.add_argument("--palpation", action="store_true",
+                   help="digitise the landmarks with a palpation error (literature SDs, one per subject)")
     q.set_defaults(run=_cmd_simulate)
 
     q = sub.add_parser("compare", help="compare shape models (sets of postures) of one trial by PSIS-LOO")

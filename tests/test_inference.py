@@ -135,7 +135,9 @@ def test_gappy_frames_get_wider_bands(rotation_case):
     shank = [trial.index(lab) for lab in cals[0].labels["shank"]]
     pos[20:30, shank[:3]] = np.nan  # three of six shank markers missing
     gappy = MarkerTrial.from_arrays(trial.labels, pos, trial.rate_hz, source="gappy.trc")
-    result = sample(gappy, cals, SamplerSettings(seed=4))
+    # the marker model's band: what fewer markers constrain less (the full band adds the
+    # systematic terms, which do not depend on how many markers are seen)
+    result = sample(gappy, cals, SamplerSettings(seed=4, discrepancy=None))
     width = result.upper - result.lower
     ok = result.frame_ok
     gap = np.zeros(trial.n_frames, bool)

@@ -322,9 +322,9 @@ def simultaneous_band(draws: np.ndarray, ci: float) -> tuple[np.ndarray, np.ndar
     -------
     lower, upper : ndarray, shape (n_frames, 3), rad
     """
-    flat = draws.reshape(-1, *draws.shape[2:])
-    if flat.shape[1] == 0:
+    if draws.shape[2] == 0:
         return np.zeros((0, 3)), np.zeros((0, 3))
+    flat = draws.reshape(-1, *draws.shape[2:])
     median = np.median(flat, axis=0)
     sd = np.maximum(flat.std(axis=0), 1e-12)
     q = np.quantile(np.max(np.abs(flat - median) / sd, axis=1), ci, axis=0)  # (3,)
