@@ -211,3 +211,22 @@ def test_the_full_band_contains_the_marker_band_and_says_what_it_holds(rigid_sub
     assert "landmark palpation error" in full.diagnostics["band_includes"]
     assert "rigid soft-tissue artefact" in markers.diagnostics["band_includes"]
     assert band_statement(None) == markers.diagnostics["band_includes"]
+
+
+def test_simultaneous_band_is_pointwise_for_one_shared_error_and_wider_for_independent_ones():
+    from probskin.inference.result import simultaneous_band
+
+    rng = np.random.default_rng(3)
+    sd = np.linspace(0.01, 0.05, 50)[:, None] * np.ones(3)
+    shared = rng.standard_normal((4, 5000, 1, 3)) * sd  # one error per draw, every frame
+    lo, hi = simultaneous_band(shared, 0.9)
+    np.testing.assert_allclose((hi - lo) / (2 * sd), 1.645, rtol=0.03)
+    independent = rng.standard_normal((4, 5000, 50, 3)) * sd
+    lo, hi = simultaneous_band(independent, 0.9)
+    q = (hi - lo) / (2 * sd)
+    # the 90 % quantile of the largest of 50 |N(0, 1)|: P(max < q) = (2Φ(q) − 1)^50 = 0.9
+    from scipy.stats import norm
+
+    np.testing.assert_allclose(q, norm.ppf((1 + 0.9 ** (1 / 50)) / 2), rtol=0.03)
+    inside = np.all((independent >= lo) & (independent <= hi), axis=2).mean(axis=(0, 1))
+    np.testing.assert_allclose(inside, 0.9, atol=0.01)

@@ -179,8 +179,8 @@ def band_statement(prior: DiscrepancyPrior | None, has_landmarks: bool = True) -
         excluded.insert(0, "landmark (calibration) error")
     if prior is None or not prior.shape:
         excluded.insert(0, "rigid soft-tissue artefact")
-    return (f"Bands include {', '.join(parts)}; they do not include {', '.join(excluded)}; they are "
-            "pointwise (per frame), not simultaneous over the curve.")
+    return (f"Bands include {'; '.join(parts)}. Not included: {'; '.join(excluded)}. Bands are pointwise (per "
+            "frame); the <angle>_curve_lower/_upper columns hold the simultaneous band over the whole curve.")
 
 
 def effective_distance(shape: ShapeModel, angles: np.ndarray, angle_rate: np.ndarray,
