@@ -48,17 +48,17 @@ def postures(trial: str, n: int) -> tuple[str, ...]:
     return ("internal", "external") if trial.startswith("rotation") else ("extended", "flexed")
 
 
-def speed():
+def speed(jobs: int = 1):
     _, subject, cals, rng = next(subjects(1, seed=7))
     motion, _ = subject.motion("rotation_6s", rng)
     two = [cals["internal"], cals["external"]]
     sample(motion, two, SamplerSettings(seed=0))  # compile and cache
-    for label, settings in (("full band", SamplerSettings(seed=0)),
-                            ("marker model alone", SamplerSettings(seed=0, discrepancy=None))):
+    for label, settings in (("full band", SamplerSettings(seed=0, jobs=jobs)),
+                            ("marker model alone", SamplerSettings(seed=0, jobs=jobs, discrepancy=None))):
         t = time.perf_counter()
         result = sample(motion, two, settings)
         dt = time.perf_counter() - t
-        print(f"Speed, one process, {motion.n_frames}-frame rotation_6s, two calibrations, {label}: {dt:.1f} s "
+        print(f"Speed, {jobs} process(es), {motion.n_frames}-frame rotation_6s, two calibrations, {label}: {dt:.1f} s "
               f"({motion.n_frames / dt:.1f} frames/s); bands for {result.diagnostics['n_ok']}/{motion.n_frames} frames")
 
 
@@ -126,7 +126,8 @@ def main():
     p.add_argument("--no-speed", dest="speed", action="store_false")
     args = p.parse_args()
     if args.speed:
-        speed()
+        for jobs in sorted({1, args.jobs}):
+            speed(jobs)
     for family in args.families.split(","):
         coverage(family, args.subjects, args.jobs)
 
