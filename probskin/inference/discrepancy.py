@@ -148,9 +148,9 @@ class DiscrepancyPrior:
                 raise ValueError(f"Expected a non-negative landmark SD for {key} in mm, got {value!r}.")
             sd[key] = float(value)
         object.__setattr__(self, "landmark_sd_mm", FrozenDict(sd))
-        for name in ("length_scale",):
-            if not np.all(np.isfinite(getattr(self, name))) or np.any(np.asarray(getattr(self, name)) <= 0):
-                raise ValueError(f"Expected positive {name}, got {getattr(self, name)!r}.")
+        scale = np.asarray(self.length_scale, float)
+        if scale.shape != (len(INPUTS),) or not np.all(np.isfinite(scale)) or np.any(scale <= 0):
+            raise ValueError(f"Expected two positive length scales (rad), got {self.length_scale!r}.")
         if not (np.isfinite(self.lag_s) and self.lag_s >= 0):
             raise ValueError(f"Expected a non-negative tissue lag in s, got {self.lag_s!r}.")
 

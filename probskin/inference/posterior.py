@@ -16,6 +16,7 @@ does not explain.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from typing import Sequence
 
@@ -33,6 +34,7 @@ from probskin.estimation.problem import (
     with_references,
 )
 from probskin.estimation.solve import evaluate_frames
+from probskin.frozen import FrozenDict
 from probskin.inference.moves import student_t_constant
 from probskin.shapes import ShapeModel
 
@@ -284,10 +286,6 @@ def knee_centre_sensitivity(post: FramePosterior, shape: ShapeModel, tau: float,
     ndarray, shape (n_frames, 3, 3), rad/m
         ``S[f, i, j]`` = ∂(knee angle i)/∂(shank knee centre coordinate j).
     """
-    import dataclasses
-
-    from probskin.frozen import FrozenDict
-
     base = post.evaluate(post.center[None], outputs=("angles",))["angles"][0]
     out = np.empty((post.n_frames, 3, 3))
     for j in range(3):
