@@ -174,6 +174,12 @@ def _cmd_sample(args) -> int:
     return 0
 
 
+def _add_band_argument(parser) -> None:
+    parser.add_argument("--band", choices=("full", "markers"), default="full",
+                        help="full (default): bands carry marker noise, the shape model's rigid discrepancy and "
+                             "landmark error; markers: marker noise alone, given the shape model and the landmarks")
+
+
 def _band_option(band: str) -> dict:
     """``--band``: ``full`` keeps the default discrepancy prior, ``markers`` drops it."""
     return {} if band == "full" else {"discrepancy": None}
@@ -391,9 +397,7 @@ def _build_parser() -> argparse.ArgumentParser:
     q.add_argument("--tau", type=float, default=None, help="prior width of λ about λ(δ) (default 0.07)")
     q.add_argument("--likelihood", choices=("gaussian", "student_t"), default="gaussian")
     q.add_argument("--nu", type=float, default=4.0, help="Student-t degrees of freedom")
-    q.add_argument("--band", choices=("full", "markers"), default="full",
-                   help="full (default): bands carry marker noise, the shape model's rigid discrepancy and "
-                        "landmark error; markers: marker noise alone, given the shape model and the landmarks")
+    _add_band_argument(q)
     q.add_argument("--seed", type=int, default=0)
     q.add_argument("--jobs", type=int, default=1, help="processes (blocks of 100 frames)")
     q.add_argument("--out", required=True, help="output folder")
@@ -423,9 +427,7 @@ def _build_parser() -> argparse.ArgumentParser:
                    help="a candidate: a name and one, two or four postures; repeat for each candidate")
     q.add_argument("--ci", type=float, default=0.9, help="credible mass of the bands (default 0.9)")
     q.add_argument("--tau", type=float, default=None, help="prior width of λ about λ(δ) (default 0.07)")
-    q.add_argument("--band", choices=("full", "markers"), default="full",
-                   help="full (default): bands carry marker noise, the shape model's rigid discrepancy and "
-                        "landmark error; markers: marker noise alone, given the shape model and the landmarks")
+    _add_band_argument(q)
     q.add_argument("--seed", type=int, default=0)
     q.add_argument("--jobs", type=int, default=1, help="processes (blocks of 100 frames)")
     q.add_argument("--no-refit", dest="refit", action="store_false",

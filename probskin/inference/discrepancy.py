@@ -165,6 +165,11 @@ class DiscrepancyPrior:
         }
 
 
+def has_landmarks(calibrations: Sequence) -> bool:
+    """Whether every calibration carries landmark coordinates, so landmark error can be drawn."""
+    return all(cal.landmarks_local for cal in calibrations)
+
+
 def band_statement(prior: DiscrepancyPrior | None, has_landmarks: bool = True) -> str:
     """One line saying what the bands include and what they do not."""
     parts = ["marker noise and non-rigid misfit"]
@@ -264,7 +269,7 @@ def draw_perturbations(prior: DiscrepancyPrior, shape: ShapeModel, calibrations:
         omega = rng.standard_normal((n_draws, 1, 2, 3)) * sd_rot[None]
         translation = rng.standard_normal((n_draws, 1, 2, 3)) * sd_tr[None, :, :, None]
     landmarks = {}
-    if prior.landmarks and all(cal.landmarks_local for cal in calibrations):
+    if prior.landmarks and has_landmarks(calibrations):
         sd_mm = {**prior.landmark_sd_mm, **calibrations[0].landmark_sd_mm}
         landmarks = {key: rng.standard_normal((n_draws, 3)) * sd_mm.get(key, 0.0) / cv.MM_PER_M
                      for key in calibrations[0].landmarks_local}
@@ -360,6 +365,6 @@ def centred(markers: np.ndarray, perturbed: np.ndarray) -> np.ndarray:
     return perturbed - np.median(effect, axis=0)
 
 
-__all__ = ["DiscrepancyPrior", "Perturbations", "centred", "band_statement", "effective_distance", "draw_perturbations",
+__all__ = ["DiscrepancyPrior", "Perturbations", "centred", "band_statement", "has_landmarks", "effective_distance", "draw_perturbations",
            "perturbed_angles",
            "LANDMARK_SD_MM", "ROTATION_RATE", "TRANSLATION_RATE", "LENGTH_SCALE", "LAG_S"]

@@ -195,7 +195,7 @@ def _frame_diagnostics(dt, parts, frames):
 
 def assemble(trial, map_result, shape, sigma, settings, ci, blocks, parts, observed, calibrations) -> PosteriorResult:
     """Collect the sampled blocks into a :class:`PosteriorResult`."""
-    from probskin.inference.discrepancy import band_statement
+    from probskin.inference.discrepancy import band_statement, has_landmarks
 
     import arviz as az
     import xarray as xr
@@ -212,8 +212,7 @@ def assemble(trial, map_result, shape, sigma, settings, ci, blocks, parts, obser
                      hdi_upper=nan3.copy(), curve_lower=nan3.copy(), curve_upper=nan3.copy())
     diagnostics = {"n_frames": int(n), "n_sampled": int(idx.size), "sigma_mm": (sigma * 1000).tolist(),
                    "settings": settings.to_dict(), "ci": ci,
-                   "band_includes": band_statement(settings.discrepancy,
-                                                   has_landmarks=all(c.landmarks_local for c in calibrations)),
+                   "band_includes": band_statement(settings.discrepancy, has_landmarks(calibrations)),
                    "thresholds": {"max_rhat": MAX_RHAT, "min_ess_bulk": MIN_ESS_BULK,
                                   "min_ess_tail": MIN_ESS_TAIL, "min_acceptance": MIN_ACCEPTANCE}}
     frame_ok = np.zeros(n, bool)

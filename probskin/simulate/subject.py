@@ -312,8 +312,13 @@ class Subject:
         def to_lab(segment, local):
             return transform_points(*poses[segment], local) * mirror
 
-        bony = {p: to_lab("thigh", self.geometry.thigh[p][None])[:, 0] for p in THIGH_LANDMARKS}
-        bony |= {p: to_lab("shank", self.geometry.shank[p][None])[:, 0] for p in SHANK_LANDMARKS}
+        segment_of = {**dict.fromkeys(THIGH_LANDMARKS, "thigh"), **dict.fromkeys(SHANK_LANDMARKS, "shank")}
+
+        def landmark(point, offset=0.0):
+            seg = segment_of[point]
+            return to_lab(seg, (self.geometry.points(seg)[point] + offset)[None])[:, 0]
+
+        bony = {p: landmark(p) for p in segment_of}
         R_lab_thigh, kjc = cv.thigh_frame(bony["GT"], bony["LE"], bony["ME"], opts.side)
         R_lab_shank, _ = cv.shank_frame(kjc, bony["LM"], bony["MM"], opts.side)
         angles = knee_angles(R_lab_thigh, R_lab_shank, opts.side)
@@ -321,12 +326,7 @@ class Subject:
         points, positions, sta = [], [], []
         if is_static and opts.landmarks == "palpated":
             points += list(bony)
-            digitised = [bony[p] if p not in self.palpation_m else
-                         to_lab("thigh" if p in THIGH_LANDMARKS else "shank",
-                                (self.geometry.points("thigh" if p in THIGH_LANDMARKS else "shank")[p]
-                                 + self.palpation_m[p])[None])[:, 0]
-                         for p in bony]
-            positions.append(np.stack(digitised, axis=1))
+            positions.append(np.stack([landmark(p, self.palpation_m.get(p, 0.0)) for p in bony], axis=1))
             sta.append(np.zeros((n, len(bony), 3)))
         for seg, (local, u) in self._displacements(self.sta.lagged(angles, opts.rate_hz)).items():
             points += list(self.sta.segments[seg].markers)
