@@ -91,25 +91,46 @@ def _load_inputs(args):
                 f"the model has {', '.join(model.calibration_names)}."
             )
         names = list(model.calibration_names[:1])
-    for name in names:
-        model.calibration(name)  # unknown posture: did-you-mean error before any work
+    _check_postures(model, names)
     trial = read_trial(args.trial, model)
     return model, list(calibrate(model, names).values()), trial
 
 
-def _prepare_out(path: str) -> Path:
-    out = Path(path)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        probe = out / ".probskin-write-test"
-        probe.write_text("")
-        probe.unlink()
-    except OSError as err:
-        raise ValueError(
-            f"Expected a writable output folder at {out}, got an error: {err.strerror}; "
-            "choose another --out folder or fix its permissions."
-        ) from None
+def _check_postures(model, names) -> None:
+    """Unknown postures (did-you-mean) and unsafe posture names, before any work."""
+    from probskin.io.names import check_name
+
+    for name in names:
+        model.calibration(name)
+        check_name(name, f"posture names in {model.path}", "rename the calibration in the model file")
+
+
+#: What each command writes into its --out folder (checked for folders in the way before any work).
+ESTIMATE_FILES = ("angles.csv", "residuals.csv", "result.json", "angles.mot")
+SAMPLE_FILES = ("angles.csv", "posterior.nc", "diagnostics.json")
+COMPARE_FILES = ("compare.csv", "compare_angles.csv", "compare_pointwise.csv", "compare.json", "compare.png")
+
+
+def _prepare_out(path: str, files: tuple[str, ...] = (), create: bool = True) -> Path:
+    """Check that the --out folder can be written, with no folder where one of ``files`` goes.
+
+    With ``create=False`` nothing is created: the results go in later, all at once, through
+    :func:`probskin.io.atomic.atomic_folder`.
+    """
+    from probskin.io.atomic import check_writable_folder, write_error
+
+    out = check_writable_folder(path, files)
+    if create:
+        try:
+            out.mkdir(parents=True, exist_ok=True)
+        except OSError as err:
+            raise write_error(out, err) from None
     return out
+
+
+def _written(stage: Path, out: Path, path) -> Path:
+    """Where a file written into the staging folder ends up."""
+    return out / Path(path).relative_to(stage)
 
 
 def _with_model(result, model):
@@ -128,41 +149,52 @@ def _print_notes(notes) -> None:
 
 def _cmd_estimate(args) -> int:
     from probskin.estimation import estimate
+    from probskin.io.atomic import atomic_folder
 
-    out = _prepare_out(args.out)
+    out = _prepare_out(args.out, ESTIMATE_FILES, create=False)
     model, cals, trial = _load_inputs(args)
     result = estimate(trial, cals, method=args.method, delta=args.delta, solver=args.solver, progress=True)
     result = _with_model(result, model)
-    paths = result.save(out, formats=("csv", args.format) if args.format != "csv" else ("csv",))
+    with atomic_folder(out) as stage:
+        paths = result.save(stage, formats=("csv", args.format) if args.format != "csv" else ("csv",))
     _print_notes(result.notes)
     s = result.summary()
     print(
         f"{args.method} ({s['shape']}: {', '.join(s['calibrations'])}) on {trial.source}: "
-        f"{s['n_frames_estimated']}/{s['n_frames']} frames estimated; wrote {paths['angles']}"
+        f"{s['n_frames_estimated']}/{s['n_frames']} frames estimated; wrote {_written(stage, out, paths['angles'])}"
     )
     return 0
 
 
 # --------------------------------------------------------------------------- sample
-def _cmd_sample(args) -> int:
-    from probskin.inference import SamplerSettings, sample
-
-    if not 0.0 < args.ci < 1.0:
+def _check_ci(ci: float) -> None:
+    if not 0.0 < ci < 1.0:  # also refuses nan
         raise ValueError(
-            f"Expected --ci strictly between 0 and 1, got {args.ci}; give the credible mass as a fraction, e.g. 0.9."
+            f"Expected --ci strictly between 0 and 1, got {ci}; give the credible mass as a fraction, e.g. 0.9."
         )
+
+
+def _sampler_settings(args, **extra):
+    """The sampler settings of ``args``, validated (``SamplerSettings`` refuses what it cannot use)."""
+    from probskin.inference import SamplerSettings
+
     if args.jobs < 1:
         raise ValueError(f"Expected --jobs of at least 1, got {args.jobs}.")
-    out = _prepare_out(args.out)
+    tau = {} if args.tau is None else {"tau": args.tau}
+    return SamplerSettings(seed=args.seed, jobs=args.jobs, **tau, **_band_option(args.band), **extra)
+
+
+def _cmd_sample(args) -> int:
+    from probskin.inference import sample
+    from probskin.io.atomic import atomic_folder
+
+    _check_ci(args.ci)
+    settings = _sampler_settings(args, likelihood=args.likelihood, nu=args.nu)
+    out = _prepare_out(args.out, SAMPLE_FILES, create=False)
     model, cals, trial = _load_inputs(args)
-    settings = SamplerSettings(likelihood=args.likelihood, nu=args.nu, seed=args.seed, jobs=args.jobs,
-                               **_band_option(args.band))
-    if args.tau is not None:
-        if not args.tau > 0:
-            raise ValueError(f"Expected --tau above 0, got {args.tau}.")
-        settings = replace(settings, tau=args.tau)
     result = _with_model(sample(trial, cals, settings, ci=args.ci, delta=args.delta, progress=True), model)
-    paths = result.save(out)
+    with atomic_folder(out) as stage:
+        paths = {k: _written(stage, out, v) for k, v in result.save(stage).items()}
     d = result.diagnostics
     _print_notes(d.get("notes", []))
     print(
@@ -187,13 +219,22 @@ def _band_option(band: str) -> dict:
 
 # --------------------------------------------------------------------------- simulate
 def _cmd_simulate(args) -> int:
+    from probskin.io.atomic import atomic_folder
     from probskin.simulate import SimOptions, simulate_study
 
+    if args.subjects < 1:
+        raise ValueError(f"Expected --subjects of at least 1, got {args.subjects}.")
+    if args.seed < 0:
+        raise ValueError(f"Expected --seed of at least 0, got {args.seed}.")
+    if not (np.isfinite(args.noise_mm) and args.noise_mm >= 0):
+        raise ValueError(f"Expected --noise-mm to be a finite number of at least 0, got {args.noise_mm}.")
     options = SimOptions(side=args.side, landmarks=args.landmarks, sta=args.sta, noise_mm=args.noise_mm,
                          screw_home=args.screw_home, palpation=args.palpation)
-    folders = simulate_study(Path(args.out), args.subjects, args.seed, options)
+    out = _prepare_out(args.out, create=False)
+    with atomic_folder(out) as stage:
+        folders = simulate_study(stage, args.subjects, args.seed, options)
     for folder in folders:
-        print(folder)
+        print(_written(stage, out, folder))
     return 0
 
 
@@ -226,8 +267,9 @@ def _print_comparison(result) -> None:
 def _cmd_compare(args) -> int:
     from probskin.calibration import calibrate, read_trial
     from probskin.compare import compare, parse_candidate
-    from probskin.inference import SamplerSettings
+    from probskin.io.atomic import atomic_folder
     from probskin.io.model import load_model
+    from probskin.io.names import check_name
     from probskin.report.figures import plot_compare
 
     candidates = {}
@@ -235,30 +277,26 @@ def _cmd_compare(args) -> int:
         name, postures = parse_candidate(text)
         if name in candidates:
             raise ValueError(f"Expected distinct candidate names, got {name!r} twice; rename one --candidate.")
-        if name in (".", "..") or Path(name).name != name:
-            raise ValueError(f"Expected a candidate name usable as a folder name, got {name!r}; drop the '/'.")
+        check_name(name, "--candidate names", "rename the candidate, e.g. --candidate two=extended,flexed")
         candidates[name] = postures
     if len(candidates) < 2:
         raise ValueError(f"Expected at least two --candidate options to compare, got {len(candidates)}.")
-    if args.jobs < 1:
-        raise ValueError(f"Expected --jobs of at least 1, got {args.jobs}.")
-    if args.tau is not None and not args.tau > 0:
-        raise ValueError(f"Expected --tau above 0, got {args.tau}.")
-    tau = {} if args.tau is None else {"tau": args.tau}
-    settings = SamplerSettings(seed=args.seed, jobs=args.jobs, **tau, **_band_option(args.band))
-    out = _prepare_out(args.out)
+    _check_ci(args.ci)
+    settings = _sampler_settings(args)
+    out = _prepare_out(args.out, (*COMPARE_FILES, *candidates), create=False)
     model = load_model(args.model)
     names = list(dict.fromkeys(p for postures in candidates.values() for p in postures))
-    for posture in names:
-        model.calibration(posture)  # unknown posture: did-you-mean error before any work
+    _check_postures(model, names)
     trial = read_trial(args.trial, model)
     cals = calibrate(model, names)
     _headless()
     print(f"sampling {len(candidates)} candidates on {trial.source} ({trial.n_frames} frames)...", flush=True)
     result = compare(trial, {k: [cals[p] for p in v] for k, v in candidates.items()}, settings, ci=args.ci,
                      progress=True, refit=args.refit)
-    paths = result.save(out)
-    _save_png(plot_compare(result, title=f"{Path(args.trial).name}: {', '.join(candidates)}"), out / "compare.png")
+    with atomic_folder(out) as stage:
+        paths = {k: _written(stage, out, v) for k, v in result.save(stage).items()}
+        _save_png(plot_compare(result, title=f"{Path(args.trial).name}: {', '.join(candidates)}"),
+                  stage / "compare.png")
     refitted = ", ".join(f"{r['candidate']} {r['n_refit']}" for r in result.table)
     print(f"PSIS-LOO on {result.n_observations} marker observations of {trial.source} ({len(result.frames)} frames); "
           f"refitted exactly where Pareto k > 0.7: {refitted}:")
@@ -269,11 +307,15 @@ def _cmd_compare(args) -> int:
 
 # --------------------------------------------------------------------------- report
 def _cmd_report(args) -> int:
+    from probskin.io.atomic import check_writable_folder
     from probskin.report.html import write_report
 
     out = Path(args.out)
     if out.suffix.lower() not in (".html", ".htm"):
         raise ValueError(f"Expected --out to name an .html file, got {out}.")
+    if out.is_dir():
+        raise ValueError(f"Expected --out to name an .html file, got a folder {out}; add a file name.")
+    check_writable_folder(out.parent)
     _headless()
     print(f"wrote {write_report(args.folders, out, frame=args.frame)}")
     return 0
@@ -458,12 +500,25 @@ def _build_parser() -> argparse.ArgumentParser:
     return p
 
 
+#: Commands whose --out gets everything at once or nothing (:func:`probskin.io.atomic.atomic_folder`).
+ALL_OR_NOTHING = ("estimate", "sample", "compare", "simulate", "report")
+
+
 def main(argv=None) -> int:
     """Run the command line; returns the exit code."""
     parser = _build_parser()
+    args = None
     try:
         args = parser.parse_args(argv)
         return args.run(args)
+    except KeyboardInterrupt:
+        command = getattr(args, "command", None)
+        if command in ALL_OR_NOTHING:
+            print(f"probskin {command}: interrupted; results are written only when complete, so nothing was "
+                  f"written to {args.out}.", file=sys.stderr)
+        else:
+            print("probskin: interrupted.", file=sys.stderr)
+        return 130
     except (_UsageError, ValueError) as err:
         print(str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__, file=sys.stderr)
         return 2

@@ -1,34 +1,292 @@
-"""Atomic file writes: a temporary file in the destination folder, then a rename."""
+"""Atomic writes: files and whole result folders appear complete or not at all.
+
+Three helpers, one mechanism (write beside the destination, check, then rename):
+
+- :func:`atomic_path` for one file: a temporary file in the destination folder, flushed to
+  disk, optionally checked, then renamed onto the destination.
+- :func:`atomic_folder` for a command's result folder: everything is written into a hidden
+  staging folder inside it, then moved into place; a failure or an interrupt removes the
+  staging folder (and the result folder, if this call created it).
+- :func:`replace_folder` renames a finished folder onto another, replacing an older one.
+
+A failed write (no space, a read-only file system, no permission, a folder where a file
+should go) raises :class:`WriteError`, a ``ValueError`` whose one sentence names the
+destination, never the temporary file.
+"""
 
 from __future__ import annotations
 
+import errno
 import os
+import shutil
 import tempfile
+import uuid
 from contextlib import contextmanager
 from pathlib import Path
+from typing import Callable
+
+#: Prefix of the staging folder of :func:`atomic_folder` (and of what it leaves to clean).
+STAGE_PREFIX = ".probskin-stage-"
+
+#: What to do about each kind of write failure, by errno.
+_ADVICE = {
+    errno.ENOSPC: "free some space or choose another folder",
+    errno.EDQUOT: "free some space or choose another folder",
+    errno.EROFS: "the file system is read-only; choose another folder",
+    errno.EACCES: "fix the folder's permissions or choose another folder",
+    errno.EPERM: "fix the folder's permissions or choose another folder",
+    errno.EISDIR: "remove or rename that folder, or choose another output folder",
+    errno.ENOTDIR: "a file stands where a folder is needed; choose another output folder",
+}
+
+
+class WriteError(ValueError):
+    """A file or folder could not be written; the message names the destination."""
+
+
+def write_error(path: str | os.PathLike, err: BaseException) -> WriteError:
+    """The :class:`WriteError` for a failure ``err`` while writing ``path``.
+
+    Parameters
+    ----------
+    path : path-like
+        The destination the user asked for (not a temporary file).
+    err : BaseException
+        An ``OSError`` (its ``strerror`` is quoted) or any other exception of the writer.
+    """
+    if isinstance(err, WriteError):
+        return err
+    code = getattr(err, "errno", None)
+    text = str(err).strip().splitlines()
+    reason = (getattr(err, "strerror", None) or (text[0] if text else "") or type(err).__name__).rstrip(".")
+    advice = _ADVICE.get(code, "check the disk and the folder's permissions")
+    return WriteError(f"Expected to write {path}, got an error: {reason}; {advice}.")
+
+
+def _fsync(path: Path) -> None:
+    """Flush a written file to disk, so that a full disk fails here rather than after the rename."""
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
 
 
 @contextmanager
-def atomic_path(path: str | os.PathLike):
+def atomic_path(path: str | os.PathLike, *, check: Callable[[Path], None] | None = None,
+                errors: tuple[type[BaseException], ...] = ()):
     """Yield a temporary path beside ``path``; rename it onto ``path`` if the block succeeds.
 
-    Nothing is left at ``path`` (and the temporary file is removed) if the block raises.
+    Parameters
+    ----------
+    path : path-like
+        The destination file.
+    check : callable, optional
+        ``check(tmp)`` runs after the block and before the rename, e.g. to reopen a netCDF
+        file and read it back; any exception it raises counts as a failed write.
+    errors : tuple of exception types
+        Exceptions of the writer (besides ``OSError``) to report as a failed write, e.g.
+        the HDF5 library's errors.
+
+    Raises
+    ------
+    WriteError
+        On an ``OSError`` (or one of ``errors``) while creating, writing, checking or renaming
+        the file; nothing is left at ``path`` or beside it. Other exceptions, and
+        ``KeyboardInterrupt``, propagate after the temporary file is removed.
+
+    Examples
+    --------
+    >>> with atomic_path(folder / "posterior.nc", errors=(RuntimeError,)) as tmp:  # doctest: +SKIP
+    ...     tree.to_netcdf(tmp, engine="h5netcdf")
     """
     path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    if path.is_dir():
+        raise write_error(path, IsADirectoryError(errno.EISDIR, "a folder is in the way"))
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    except OSError as err:
+        raise write_error(path, err) from None
     os.close(fd)
+    tmp = Path(tmp)
     umask = os.umask(0)
     os.umask(umask)
     try:
-        yield Path(tmp)
-        os.chmod(tmp, 0o666 & ~umask)  # a normal file's permissions, not mkstemp's 0600
-        os.replace(tmp, path)
+        try:
+            yield tmp
+            _fsync(tmp)
+            if check is not None:
+                check(tmp)
+            os.chmod(tmp, 0o666 & ~umask)  # a normal file's permissions, not mkstemp's 0600
+            os.replace(tmp, path)
+        except (OSError, *errors) as err:
+            raise write_error(path, err) from None
     except BaseException:
-        Path(tmp).unlink(missing_ok=True)
+        tmp.unlink(missing_ok=True)
         raise
 
 
 def write_text(path: str | os.PathLike, text: str) -> None:
-    """Write ``text`` to ``path`` atomically (UTF-8)."""
+    """Write ``text`` to ``path`` atomically (UTF-8); :class:`WriteError` if it cannot."""
     with atomic_path(path) as tmp:
         tmp.write_text(text, encoding="utf-8")
+
+
+def replace_folder(tmp: str | os.PathLike, final: str | os.PathLike) -> None:
+    """Rename the finished folder ``tmp`` onto ``final``, replacing an older ``final``.
+
+    The older folder is first renamed aside (``.<name>.old-<hex>``), then removed, so
+    ``final`` is at every instant either the old or the new folder, never a mixture.
+    """
+    tmp, final = Path(tmp), Path(final)
+    old = None
+    if final.exists() or final.is_symlink():
+        old = final.with_name(f".{final.name}.old-{uuid.uuid4().hex[:8]}")
+        os.rename(final, old)
+    os.rename(tmp, final)
+    if old is not None:
+        if old.is_dir() and not old.is_symlink():
+            shutil.rmtree(old, ignore_errors=True)
+        else:
+            old.unlink(missing_ok=True)
+
+
+def nearest_existing(path: Path) -> Path:
+    """``path`` or its nearest existing ancestor."""
+    path = Path(os.path.abspath(path))
+    while not path.exists() and path != path.parent:
+        path = path.parent
+    return path
+
+
+def check_writable_folder(path: str | os.PathLike, files: tuple[str, ...] = (), what: str = "--out") -> Path:
+    """Check, without creating it, that a result folder can be made and written.
+
+    A temporary folder is made (and removed) in ``path`` or, if it does not exist yet, in its
+    nearest existing ancestor: this is a real test of permissions, read-only file systems
+    and ``/proc``, even as root.
+
+    Parameters
+    ----------
+    path : path-like
+    files : tuple of str
+        Names the command will write into the folder; none may be a folder already.
+    what : str
+        How to call the folder in messages (the option that named it).
+
+    Returns
+    -------
+    Path
+
+    Raises
+    ------
+    WriteError
+    """
+    out = Path(path)
+    base = nearest_existing(out)
+    advice = f"choose another {what} folder or fix its permissions"
+    if not base.is_dir():
+        raise WriteError(f"Expected a writable output folder at {out}, got an error: {base} is not a directory "
+                         f"(Not a directory); {advice}.")
+    for name in files:
+        if (out / name).is_dir():
+            raise WriteError(f"Expected {out / name} to be a file the results can replace, got a folder; "
+                             f"remove or rename it, or choose another {what} folder.")
+    try:
+        probe = tempfile.mkdtemp(prefix=".probskin-probe-", dir=base)
+        os.rmdir(probe)
+    except OSError as err:
+        raise WriteError(f"Expected a writable output folder at {out}, got an error: {err.strerror}; {advice}.") from None
+    return out
+
+
+@contextmanager
+def atomic_folder(out: str | os.PathLike):
+    """Write a command's results into ``out`` all at once, or not at all.
+
+    Yields a staging folder inside ``out`` (``out`` and its parents are created); when the
+    block succeeds each entry of the staging folder is moved onto ``out/<name>`` (files by
+    rename, folders by :func:`replace_folder`). If the block raises (a failed write, bad
+    input, Ctrl-C), the staging folder is removed, and so is ``out`` if this call created it.
+
+    Raises
+    ------
+    WriteError
+        If ``out`` cannot be created or an entry cannot be written or moved into place (the
+        message names the destination, not the staging folder); an entry whose destination
+        is a folder while it is a file (or the reverse) is refused before anything moves.
+    """
+    out = Path(out)
+    created = nearest_existing(out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        clean_stages(out)
+        stage = Path(tempfile.mkdtemp(prefix=f"{STAGE_PREFIX}{os.getpid()}-", dir=out))
+    except OSError as err:
+        raise write_error(out, err) from None
+    created = None if created == Path(os.path.abspath(out)) else created
+
+    def final(p) -> Path:
+        try:
+            return out / Path(p).relative_to(stage)
+        except ValueError:
+            return Path(p)
+
+    def cleanup():
+        shutil.rmtree(stage, ignore_errors=True)
+        if created is not None:  # remove the folders this call made, if they are still empty
+            path = Path(os.path.abspath(out))
+            while path != created and path != path.parent:
+                try:
+                    path.rmdir()
+                except OSError:
+                    break
+                path = path.parent
+
+    try:
+        try:
+            yield stage
+            entries = sorted(stage.iterdir())
+            for entry in entries:
+                dest = out / entry.name
+                if dest.exists() and dest.is_dir() != entry.is_dir():
+                    kind = "a folder" if dest.is_dir() else "a file"
+                    raise WriteError(f"Expected {dest} to be free for the results, got {kind} in the way; "
+                                     "remove or rename it, or choose another output folder.")
+            for entry in entries:
+                if entry.is_dir():
+                    replace_folder(entry, out / entry.name)
+                else:
+                    os.replace(entry, out / entry.name)
+            os.rmdir(stage)
+        except WriteError as err:
+            text = str(err).replace(str(stage), str(out))
+            raise WriteError(text) from None
+        except OSError as err:
+            raise write_error(final(err.filename) if err.filename else out, err) from None
+    except BaseException:
+        cleanup()
+        raise
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except OSError:
+        return True  # another user's process: alive
+    return True
+
+
+def clean_stages(out: str | os.PathLike) -> None:
+    """Remove the staging folders that killed runs left in ``out`` (those of live processes stay).
+
+    Only meaningful on one machine: a staging folder of a process on another host sharing the
+    folder is judged by this host's process table.
+    """
+    out = Path(out)
+    for path in out.glob(STAGE_PREFIX + "*"):
+        pid = path.name[len(STAGE_PREFIX):].split("-", 1)[0]
+        if not pid.isdigit() or not _alive(int(pid)):
+            shutil.rmtree(path, ignore_errors=True)

@@ -39,14 +39,15 @@ from __future__ import annotations
 import difflib
 import fnmatch
 import glob
+import math
 import os
-import re
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from types import MappingProxyType
 from typing import Any, Mapping
 
 from probskin.conventions import ANGLE_NAMES
+from probskin.io.names import is_safe_name
 from probskin.io.tomlfile import Fields, describe, read_toml
 
 #: Keys of the top-level table; the first four are required.
@@ -58,7 +59,8 @@ METHODS = ("local", "lu", "proposed", "sample", "compare")
 METHOD_POSTURES = {"local": (1,), "lu": (1,), "proposed": (2, 4), "sample": (1, 2, 4)}
 MODEL_KEYS = ("postures", "delta", "trials")
 #: Keys of ``[sampler]``: :class:`probskin.inference.SamplerSettings` fields (not ``jobs``) and ``ci``.
-SAMPLER_KEYS = ("tau", "likelihood", "nu", "n_walkers", "min_tau_multiple", "max_steps", "seed", "ci")
+SAMPLER_KEYS = ("tau", "likelihood", "nu", "n_walkers", "draws", "target_ess_bulk", "target_ess_tail", "max_steps",
+                "seed", "ci")
 LIKELIHOODS = ("gaussian", "student_t")
 ESTIMATE_KEYS = ("solver",)
 SOLVERS = ("lm", "ipopt")
@@ -66,8 +68,6 @@ CURVE_KEYS = ("trials", "angle", "zero", "one", "turn")
 TURNS = ("midpoint", "extremum")
 DEFAULT_CI = 0.9
 DEFAULT_SOLVER = "lm"
-#: Model and curve names become folder names: letters, digits, ``_`` and ``-``.
-NAME_PATTERN = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_-]*")
 #: Folder of a trial's comparison unit, so no model may take this name.
 RESERVED_NAMES = ("compare",)
 
@@ -273,7 +273,7 @@ class _Fields(Fields):
         return value
 
     def name(self, value: str, table: str) -> str:
-        if not NAME_PATTERN.fullmatch(value) or value in RESERVED_NAMES:
+        if not is_safe_name(value) or value in RESERVED_NAMES:
             why = "is reserved" if value in RESERVED_NAMES else "becomes a folder name"
             raise ValueError(
                 f"Expected names in [{table}] of {self.source} made of letters, digits, '_' and '-', "
@@ -353,8 +353,8 @@ def _parse_models(fields: _Fields, data: Any, methods: tuple[str, ...]) -> dict[
 
 def _number(fields: _Fields, value: Any, name: str, integer: bool, low: float, low_open: bool, advice: str):
     ok_type = isinstance(value, int) if integer else isinstance(value, (int, float))
-    if isinstance(value, bool) or not ok_type or (value <= low if low_open else value < low):
-        kind = "an integer" if integer else "a number"
+    if isinstance(value, bool) or not ok_type or not math.isfinite(value) or (value <= low if low_open else value < low):
+        kind = "an integer" if integer else "a finite number"
         bound = f"> {low:g}" if low_open else f">= {low:g}"
         raise fields.error(name, f"{kind} {bound}", describe(value), advice)
     return int(value) if integer else float(value)
@@ -368,7 +368,7 @@ def _parse_sampler(fields: _Fields, data: Any) -> tuple[dict, float]:
         name = f"sampler.{key}"
         if key == "likelihood":
             out[key] = fields.choice(value, name, LIKELIHOODS)
-        elif key in ("n_walkers", "max_steps"):
+        elif key in ("n_walkers", "draws", "max_steps"):
             out[key] = _number(fields, value, name, True, 1, False, "give a positive whole number")
         elif key == "seed":
             out[key] = _number(fields, value, name, True, 0, False, "give a non-negative whole number")
@@ -377,7 +377,7 @@ def _parse_sampler(fields: _Fields, data: Any) -> tuple[dict, float]:
             if ci >= 1:
                 raise fields.error(name, "strictly between 0 and 1", describe(value), "give the credible mass, e.g. 0.9")
             out[key] = ci
-        else:  # tau, nu, min_tau_multiple
+        else:  # tau, nu, target_ess_bulk, target_ess_tail
             out[key] = _number(fields, value, name, False, 0, True, "give a positive number")
     ci = out.pop("ci", DEFAULT_CI)
     return out, ci
