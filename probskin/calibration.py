@@ -42,6 +42,7 @@ from probskin.frozen import FrozenDict
 from probskin.io.markers import MarkerTrial, read_markers
 from probskin.io.model import KneeModel, VirtualPoint
 from probskin.kinematics import fit_rigid, knee_angles
+from probskin.kinematics.rigid import MIN_SPREAD_RATIO, spread_ratio
 from probskin.kinematics.virtual import hip_joint_centre, midpoint
 
 #: A calibrated flexion below this (rad) means the side or the lateral/medial labels are swapped.
@@ -389,6 +390,14 @@ class Calibration:
             seg: _readonly((np.stack([at[lab] for lab in labels[seg]]) - origins[seg]) @ frames[seg])
             for seg in cv.SEGMENTS
         }
+        for seg in cv.SEGMENTS:
+            ratio = spread_ratio(local[seg])
+            if ratio < MIN_SPREAD_RATIO:
+                raise ValueError(
+                    f"Expected the {seg} cluster markers {', '.join(labels[seg])} in {where} to span a plane, got "
+                    f"them nearly on one line (spread ratio s2/s1 {ratio:.3f}, below {MIN_SPREAD_RATIO}), which "
+                    "leaves the rotation about that line undetermined; move or add a marker off the line."
+                )
         centre = {seg: _readonly(frames[seg].T @ (kjc - origins[seg])) for seg in cv.SEGMENTS}
         landmark_segment = {key: "shank" if key in cv.SHANK_LANDMARKS else "thigh" for key in lm}
         landmarks_local = {key: _readonly(frames[seg].T @ (lm[key] - origins[seg]))

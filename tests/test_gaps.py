@@ -15,6 +15,7 @@ from probskin.calibration import Calibration
 from probskin.estimation import estimate
 from probskin.inference import SamplerSettings, sample
 from probskin.io.markers import MarkerTrial
+from probskin.kinematics.rigid import MIN_SPREAD_RATIO, spread_ratio
 from probskin.simulate import SimOptions, Subject
 
 METHODS = {"local": ["extended"], "lu": ["extended"], "proposed": ["extended", "flexed"]}
@@ -41,14 +42,20 @@ def _with_gaps(motion, positions, name="gappy.trc"):
 
 
 def _expected_ok(trial, cals):
+    """Three or more markers per segment, and not nearly on one line (rigid.MIN_SPREAD_RATIO)."""
     vis = np.isfinite(trial.positions_m).all(axis=-1)
-    return np.all([vis[:, _columns(trial, cals, seg)].sum(axis=1) >= 3 for seg in ("thigh", "shank")], axis=0)
+    ok = []
+    for seg in ("thigh", "shank"):
+        v = vis[:, _columns(trial, cals, seg)]
+        spread = spread_ratio(np.broadcast_to(cals["extended"].local[seg], (*v.shape, 3)), v.astype(float))
+        ok.append((v.sum(axis=1) >= 3) & (spread >= MIN_SPREAD_RATIO))
+    return np.all(ok, axis=0)
 
 
 def _check(result, ok, truth, complete):
     assert result.n_frames == truth.shape[0]
     assert np.all(result.status[ok] == "converged"), set(result.status[ok])
-    assert np.all(result.status[~ok] == "too_few_markers")
+    assert np.all(np.isin(result.status[~ok], ["too_few_markers", "collinear_markers"]))
     assert np.all(np.isnan(result.angles[~ok]))
     assert np.all(np.isfinite(result.angles[ok]))
     assert np.rad2deg(np.max(np.abs(result.angles[ok] - truth[ok]))) < EXACT_DEG

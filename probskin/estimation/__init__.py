@@ -30,7 +30,7 @@ from probskin import conventions as cv
 from probskin.calibration import MIN_PLAUSIBLE_FLEXION, Calibration
 from probskin.estimation.problem import Layout, frame_parameters, shape_parameters
 from probskin.estimation.result import EstimateResult
-from probskin.estimation.solve import CONVERGED, TOO_FEW, solve_frames
+from probskin.estimation.solve import COLLINEAR, CONVERGED, TOO_FEW, solve_frames
 from probskin.io.markers import MarkerTrial
 from probskin.kinematics import fit_rigid, knee_angles, transform_points
 from probskin.kinematics.rigid import MIN_MARKERS
@@ -71,8 +71,9 @@ def initial_poses(observed: np.ndarray, calibrations: Sequence[Calibration]) -> 
     Returns
     -------
     dict
-        Per segment ``{"R", "t", "residual", "n_visible", "valid", "best"}``; ``best`` is the
-        index of the calibration whose shape fitted best in each frame.
+        Per segment ``{"R", "t", "residual", "n_visible", "valid", "collinear", "best"}``; ``best``
+        is the index of the calibration whose shape fitted best in each frame, ``collinear``
+        marks frames whose visible markers lie nearly on one line (not estimated).
     """
     n_th = len(calibrations[0].labels["thigh"])
     parts = {"thigh": observed[:, :n_th], "shank": observed[:, n_th:]}
@@ -84,7 +85,7 @@ def initial_poses(observed: np.ndarray, calibrations: Sequence[Calibration]) -> 
         pick = lambda name: np.stack([getattr(f, name) for f in fits])[best, np.arange(obs.shape[0])]  # noqa: E731
         out[seg] = {
             "R": pick("R"), "t": pick("t"), "residual": pick("residual"),
-            "n_visible": fits[0].n_visible, "valid": fits[0].valid, "best": best,
+            "n_visible": fits[0].n_visible, "valid": fits[0].valid, "collinear": fits[0].collinear, "best": best,
         }
     return out
 
@@ -118,6 +119,27 @@ def _check_markers(trial: MarkerTrial, labels, observed: np.ndarray) -> list[str
                 f"({', '.join(never)} only gaps in every frame); fill the gaps or choose another trial."
             )
         notes += [f"{seg} marker {label!r} has only gaps in {where} and was left out" for label in never]
+    return notes
+
+
+def _collinear_notes(trial: MarkerTrial, labels, observed: np.ndarray, init: dict) -> list[str]:
+    """One note per segment and set of visible markers that lie nearly on one line."""
+    notes, k = [], 0
+    frames = trial.frame_numbers
+    for seg in cv.SEGMENTS:
+        names = labels[seg]
+        visible = np.isfinite(observed[:, k : k + len(names)]).all(axis=-1)
+        k += len(names)
+        bad = np.flatnonzero(init[seg]["collinear"])
+        groups: dict[tuple, list[int]] = {}
+        for f in bad:
+            groups.setdefault(tuple(n for n, v in zip(names, visible[f]) if v), []).append(int(frames[f]))
+        for markers, at in groups.items():
+            notes.append(
+                f"{seg} markers {', '.join(markers)}, the only ones visible in {len(at)} frame(s) of "
+                f"{trial.source or 'the trial'} (first {at[0]}), lie nearly on one line, so those frames were "
+                f"not estimated (status {COLLINEAR})"
+            )
     return notes
 
 
@@ -267,6 +289,10 @@ def estimate(
         kjc_sh = np.einsum("fij,fj->fi", R_sh, np.broadcast_to(J("shank", lam_list), (n, 3))) + t_sh
         mismatch = np.linalg.norm(kjc_th - kjc_sh, axis=1) * cv.MM_PER_M
 
+    collinear = th["collinear"] | sh["collinear"]
+    if collinear.any():
+        status = np.where(collinear, COLLINEAR, status)
+        notes += _collinear_notes(trial, labels, observed, init)
     estimated = np.all(np.isfinite(angles), axis=1)
     if estimated.any() and np.median(angles[estimated, 0]) < MIN_PLAUSIBLE_FLEXION:
         raise ValueError(

@@ -42,7 +42,8 @@ class EstimateResult:
     n_visible : ndarray, shape (n_frames, 2), int
         Markers seen per segment.
     status : ndarray of str, shape (n_frames,)
-        ``converged``, ``converged_after_retry``, ``too_few_markers`` or ``failed: <reason>``.
+        ``converged``, ``converged_after_retry``, ``too_few_markers``, ``collinear_markers`` or
+        ``failed: <reason>``.
     provenance : Mapping[str, object]
         Versions, inputs and their hashes, options.
     notes : tuple of str

@@ -28,6 +28,7 @@ from functools import lru_cache
 import casadi as ca
 import numpy as np
 
+from probskin.estimation.compiled import compiled
 from probskin.estimation.problem import (
     Layout,
     cayley_numpy,
@@ -48,6 +49,8 @@ IPOPT_ACCEPTED = ("Solve_Succeeded", "Solved_To_Acceptable_Level", "Search_Direc
 CONVERGED = "converged"
 RETRIED = "converged_after_retry"
 TOO_FEW = "too_few_markers"
+#: The visible markers of a segment lie nearly on one line (:data:`probskin.kinematics.rigid.MIN_SPREAD_RATIO`).
+COLLINEAR = "collinear_markers"
 
 
 @dataclass(frozen=True)
@@ -91,7 +94,7 @@ MAX_MAP = 512
 @lru_cache(maxsize=256)
 def _mapped(F: ca.Function, n: int):
     """``F`` mapped over ``n`` frames (the shape parameters shared) and its buffer."""
-    mapped = F.map(f"{F.name()}_map{n}", "serial", n, [2], [])
+    mapped = compiled(F).map(f"{F.name()}_map{n}", "serial", n, [2], [])
     return mapped, mapped.buffer()
 
 

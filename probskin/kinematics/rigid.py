@@ -19,6 +19,15 @@ from dataclasses import dataclass
 import numpy as np
 
 MIN_MARKERS = 3
+#: Smallest ratio of the second to the first singular value of a cluster's centred markers.
+#: The rotation about the cluster's long axis rests on the spread off that axis (the second
+#: singular value s2): with marker noise σ its error is about σ / s2 (Söderkvist & Wedin 1993).
+#: At a ratio of 0.05 a 150 mm cluster has s2 ≈ 5 mm, so 0.5 mm of noise already turns it by
+#: about 5°; markers on one line (ratio ≈ noise / length, below 0.01) leave it undetermined, and
+#: any angle about that line fits as well (internal rotation wrong by up to 180°). Real and
+#: simulated clusters lie far above it: 0.30-0.95 for whole clusters, 0.068 for the worst
+#: three-marker subset of the simulator's shank (docs/errors.md).
+MIN_SPREAD_RATIO = 0.05
 
 
 @dataclass(frozen=True)
@@ -38,7 +47,11 @@ class RigidFit:
     n_visible : ndarray, shape (n_frames,), int
         Markers used in each frame.
     valid : ndarray, shape (n_frames,), bool
-        False where fewer than three markers were visible.
+        False where fewer than three markers were visible, or where the visible markers lie
+        nearly on one line (``collinear``).
+    collinear : ndarray, shape (n_frames,), bool
+        Frames with three or more visible markers whose spread off their common line is
+        below :data:`MIN_SPREAD_RATIO` (:func:`spread_ratio`): the pose is not determined.
     """
 
     R: np.ndarray
@@ -47,9 +60,10 @@ class RigidFit:
     rms_m: np.ndarray
     n_visible: np.ndarray
     valid: np.ndarray
+    collinear: np.ndarray
 
     def __post_init__(self):
-        for name in ("R", "t", "residual", "rms_m", "n_visible", "valid"):
+        for name in ("R", "t", "residual", "rms_m", "n_visible", "valid", "collinear"):
             getattr(self, name).flags.writeable = False
 
 
@@ -71,6 +85,33 @@ def transform_points(R: np.ndarray, t: np.ndarray, local: np.ndarray) -> np.ndar
     return np.einsum(spec, R, local) + t[:, None, :]
 
 
+def spread_ratio(points: np.ndarray, weights: np.ndarray | None = None) -> np.ndarray:
+    """How far a point set is from lying on one line: s2 / s1 of its centred coordinates.
+
+    Parameters
+    ----------
+    points : ndarray, shape (n_points, 3) or (n_frames, n_points, 3), m
+    weights : ndarray, shape (n_points,) or (n_frames, n_points), optional
+        Non-negative weights (0 drops a point, e.g. a gap); default all ones.
+
+    Returns
+    -------
+    float or ndarray, shape (n_frames,)
+        s2 / s1 of the weighted, centred points (0 for coincident points or fewer than two).
+    """
+    points = np.asarray(points, float)
+    single = points.ndim == 2
+    p = points[None] if single else points
+    w = np.ones(p.shape[:2]) if weights is None else np.broadcast_to(np.asarray(weights, float), p.shape[:2])
+    w = np.where(np.isfinite(p).all(axis=-1), w, 0.0)
+    p = np.where(w[..., None] > 0, p, 0.0)
+    wsum = np.maximum(w.sum(axis=1), 1e-300)[:, None]
+    centred = (p - (np.einsum("fm,fmi->fi", w, p) / wsum)[:, None]) * np.sqrt(w)[..., None]
+    s = np.linalg.svd(centred, compute_uv=False)
+    ratio = np.divide(s[:, 1], s[:, 0], out=np.zeros(len(s)), where=s[:, 0] > 0)
+    return float(ratio[0]) if single else ratio
+
+
 def fit_rigid(
     local: np.ndarray, observed: np.ndarray, weights: np.ndarray | None = None
 ) -> RigidFit:
@@ -88,7 +129,8 @@ def fit_rigid(
     Returns
     -------
     RigidFit
-        Frames with fewer than three visible markers have NaN poses and ``valid=False``.
+        Frames with fewer than three visible markers, or whose visible markers lie nearly on
+        one line in ``local`` (:data:`MIN_SPREAD_RATIO`), have NaN poses and ``valid=False``.
     """
     observed = np.asarray(observed, float)
     if observed.ndim == 2:
@@ -99,7 +141,8 @@ def fit_rigid(
     visible = np.all(np.isfinite(observed), axis=-1) & (w > 0)
     wf = np.where(visible, w, 0.0)  # (n_frames, n_markers)
     n_visible = visible.sum(axis=1)
-    valid = n_visible >= MIN_MARKERS
+    collinear = (n_visible >= MIN_MARKERS) & (spread_ratio(local, wf) < MIN_SPREAD_RATIO)
+    valid = (n_visible >= MIN_MARKERS) & ~collinear
     obs = np.where(visible[..., None], observed, 0.0)
     wsum = np.where(valid, wf.sum(axis=1), 1.0)[:, None]
     c_obs = np.einsum("fm,fmi->fi", wf, obs) / wsum
@@ -123,4 +166,4 @@ def fit_rigid(
     t[nan] = np.nan
     residual[nan] = np.nan
     rms[nan] = np.nan
-    return RigidFit(R=R, t=t, residual=residual, rms_m=rms, n_visible=n_visible, valid=valid)
+    return RigidFit(R=R, t=t, residual=residual, rms_m=rms, n_visible=n_visible, valid=valid, collinear=collinear)
