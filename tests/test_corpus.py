@@ -153,10 +153,11 @@ def trial_numframes_disagrees(s):
 
 
 @case
-def trial_nummarkers_disagrees(s):
-    name = _edit_lines(s, "flexion_2s.trc", lambda lines: _set_field(lines, 3, 4, "9"))
-    return _estimate(s, name), ["flexion_2s.trc", "9 marker labels on line 4", "got 10",
-                                "correct NumMarkers or the labels"]
+def trial_nummarkers_not_a_count(s):
+    # a NumMarkers that disagrees with the labels is read from the labels with a note (issue 13)
+    name = _edit_lines(s, "flexion_2s.trc", lambda lines: _set_field(lines, 3, 4, "nine"))
+    return _estimate(s, name), ["flexion_2s.trc", "NumMarkers on line 3", "an integer", "got 'nine'",
+                                "correct the header"]
 
 
 @case

@@ -1,5 +1,7 @@
 """Tests of probskin.io.c3d: the real walking C3D, files written by ezc3d, and refused files."""
 
+import os
+
 import ezc3d
 import numpy as np
 import pytest
@@ -75,10 +77,73 @@ def test_labels_are_stripped(tmp_path):
     assert read_c3d(_write_c3d(tmp_path / "t.c3d", labels=(" RTH1  ", "RLFC"))).labels == ("RTH1", "RLFC")
 
 
-def test_duplicate_labels_are_refused(tmp_path):
-    path = _write_c3d(tmp_path / "dup.c3d", labels=("RTH1", "RLFC", "RTH1"))
-    with pytest.raises(ValueError, match=r"unique marker labels in .*dup\.c3d, got 'RTH1' twice"):
+def test_duplicate_labels_are_numbered_with_a_note(tmp_path):
+    """BTS writes duplicate point labels (c3d.org sample28); the second of each gets '#2'."""
+    trial = read_c3d(_write_c3d(tmp_path / "dup.c3d", labels=("RTH1", "RLFC", "RTH1")))
+    assert trial.labels == ("RTH1", "RLFC", "RTH1#2")
+    (note,) = trial.notes
+    assert "dup.c3d has 1 duplicate point label(s) ('RTH1'); the second of each is read as '<label>#2'" in note
+
+
+def test_one_subject_prefix_is_dropped_with_a_note(tmp_path):
+    trial = read_c3d(_write_c3d(tmp_path / "s.c3d", labels=("Matt:RTH1", "Matt:R LFC")))
+    assert trial.labels == ("RTH1", "R LFC")
+    assert trial.notes == (f"{tmp_path / 's.c3d'} prefixes every label with the subject 'Matt'; read without it",)
+    assert read_c3d(_write_c3d(tmp_path / "two.c3d", labels=("Matt:RTH1", "Ann:RTH1"))).labels == ("Matt:RTH1", "Ann:RTH1")
+
+
+@pytest.mark.parametrize("units, per_m", [("millimeters", 1000.0), ("mete", 1.0), ("Metres", 1.0), ("CENTI", 100.0), (" MM ", 1000.0)])
+def test_units_spelled_out_or_cut_short(tmp_path, units, per_m):
+    trial = read_c3d(_write_c3d(tmp_path / "t.c3d", units=units))
+    np.testing.assert_allclose(trial.marker("B")[3], np.array([103, 113, 123]) / per_m)
+    assert len(trial.notes) == (units.strip().lower() not in ("mm", "cm", "m"))
+
+
+def test_labels_continue_in_labels2(tmp_path):
+    labels = tuple(f"M{k}" for k in range(300))
+    path = _write_c3d(tmp_path / "many.c3d", labels=labels, n_frames=3)
+    assert "LABELS2" in ezc3d.c3d(str(path))["parameters"]["POINT"]  # ezc3d splits at 255
+    trial = read_c3d(path)
+    assert trial.labels == labels
+    np.testing.assert_allclose(trial.marker("M299")[1], (100 * 299 + np.array([0, 10, 20]) + 1) / 1000.0)
+
+
+def _served(monkeypatch, path, points=None, analogs=None, rate=None):
+    """Make ezc3d serve ``path`` with its points, analogs or POINT:RATE replaced (files ezc3d cannot write)."""
+    real = ezc3d.c3d(str(path))
+    parameters = {**real["parameters"], "POINT": dict(real["parameters"]["POINT"])}
+    if rate is not None:
+        parameters["POINT"]["RATE"] = {"value": [rate]}
+    data = {"points": real["data"]["points"], "meta_points": real["data"]["meta_points"]}
+    if points is not None:
+        data = {"points": points, "meta_points": {"residuals": np.zeros((1, points.shape[1], points.shape[2]))}}
+    data["analogs"] = analogs if analogs is not None else real["data"]["analogs"]
+    monkeypatch.setattr(c3d_module.ezc3d, "c3d", lambda _: {"header": real["header"], "parameters": parameters, "data": data})
+
+
+def test_analog_only_file_is_refused_naming_what_it_holds(tmp_path, monkeypatch):
+    path = _write_c3d(tmp_path / "emg.c3d")
+    _served(monkeypatch, path, points=np.zeros((4, 0, 5)), analogs=np.zeros((1, 8, 50)))
+    with pytest.raises(ValueError, match=r"Expected 3D marker points in .*emg\.c3d, got only 8 analog channel\(s\); "
+                                         r"export the trial with its markers"):
         read_c3d(path)
+    _served(monkeypatch, path, points=np.zeros((4, 0, 0)), analogs=np.zeros((1, 0, 0)))
+    with pytest.raises(ValueError, match=r"emg\.c3d, got neither points nor analog channels"):
+        read_c3d(path)
+
+
+@pytest.mark.parametrize("rate", [0.0, 1e-320, 1e9])
+def test_implausible_rate_names_the_file(tmp_path, monkeypatch, rate):
+    path = _write_c3d(tmp_path / "rate.c3d")
+    _served(monkeypatch, path, rate=rate)
+    with pytest.raises(ValueError, match=r"Expected POINT:RATE of .*rate\.c3d to be a sampling rate between 1 and 100000 Hz"):
+        read_c3d(path)
+
+
+def test_fifo_is_refused(tmp_path):
+    os.mkfifo(tmp_path / "pipe.c3d")
+    with pytest.raises(ValueError, match=r"Expected a C3D file at .*pipe\.c3d, got a named pipe"):
+        read_c3d(tmp_path / "pipe.c3d")
 
 
 def test_unsupported_units(tmp_path):
@@ -87,10 +152,10 @@ def test_unsupported_units(tmp_path):
         read_c3d(path)
 
 
-def test_missing_units(tmp_path):
-    path = _write_c3d(tmp_path / "t.c3d", units="")
-    with pytest.raises(ValueError, match=r"Expected a length unit in POINT:UNITS of .*t\.c3d, got none"):
-        read_c3d(path)
+def test_missing_units_read_as_millimetres_with_a_note(tmp_path):
+    trial = read_c3d(_write_c3d(tmp_path / "t.c3d", units=""))
+    np.testing.assert_allclose(trial.marker("B")[3], np.array([103, 113, 123]) / 1000.0)
+    assert trial.notes == (f"{tmp_path / 't.c3d'} has no POINT:UNITS; read its points as millimetres, the C3D default",)
 
 
 @pytest.mark.parametrize("drop", [1000, 6000])

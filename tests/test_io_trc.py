@@ -1,5 +1,6 @@
 """Tests of probskin.io.trc: round trips, the real OpenSim files, and every refused file."""
 
+import os
 import re
 import tempfile
 from pathlib import Path
@@ -161,8 +162,8 @@ def test_time_comes_from_frame_numbers_not_the_rounded_column(tmp_path):
     path = _written(tmp_path, first_frame=3)
 
     def edit(lines):
-        for k in range(1, 20):
-            _set_field(lines, FIRST_DATA_LINE + k, 2, "9.9")
+        for k in range(1, 20):  # off by 4 ms, within half a frame plus the last decimal's half
+            _set_field(lines, FIRST_DATA_LINE + k, 2, f"{0.5 + k / 100 + 0.004:.3f}")
         _set_field(lines, FIRST_DATA_LINE, 2, "0.5")
 
     read = read_trc(_edit(path, edit))
@@ -176,6 +177,143 @@ def test_units_are_case_insensitive(tmp_path, units, factor):
     write_trc(path, _trial(), units="m")
     read = read_trc(_edit(path, lambda lines: _set_header(lines, "Units", units)))
     np.testing.assert_allclose(read.positions_m, _trial().positions_m * factor, rtol=0, atol=1e-12)
+
+
+def test_header_with_runs_of_tabs_spaces_and_float_counts(tmp_path):
+    """OpenSim's Moco example writes its header so; OpenSim collapses the runs, and so does probskin."""
+    trial = _trial()
+    path = tmp_path / "trial.trc"
+    write_trc(path, trial)
+
+    def edit(lines):
+        lines[0] = "PathFileType  4\t(X/Y/Z) C:\\data\\"
+        lines[1] = "DataRate\tCameraRate\tNumFrames\tNumMarkers\tUnits\tOrigDataRate\tOrigDataStartFrame\tOrigNumFrames"
+        lines[2] = "  100.0\t\t  100.0\t\t    20.0\t\t     5\t\t mm\t  100.0\t      1\t    20\t\t"
+
+    read = read_trc(_edit(path, edit))
+    _assert_same(read, trial)
+    assert read.notes == ()
+
+
+def test_padded_fields_and_rows_without_trailing_tab(tmp_path):
+    trial = _trial(labels=("A", "B"))
+    path = tmp_path / "trial.trc"
+    write_trc(path, trial)
+
+    def edit(lines):
+        for k in range(FIRST_DATA_LINE - 1, len(lines)):
+            if lines[k]:
+                lines[k] = "\t".join(f"  {f}" if f else f for f in lines[k].rstrip("\t").split("\t"))
+                lines[k] += "\t" * (2 + 3 * 2 - len(lines[k].split("\t")))  # the tabs of a trailing gap stay
+
+    _assert_same(read_trc(_edit(path, edit)), trial)
+
+
+@pytest.mark.parametrize("key", ["NumFrames", "NumMarkers"])
+def test_missing_count_is_taken_from_the_data_with_a_note(tmp_path, key):
+    trial = _trial()
+    path = tmp_path / "trial.trc"
+    write_trc(path, trial)
+
+    def edit(lines):
+        keys, values = lines[1].split("\t"), lines[2].split("\t")
+        k = keys.index(key)
+        lines[1], lines[2] = "\t".join(keys[:k] + keys[k + 1:]), "\t".join(values[:k] + values[k + 1:])
+
+    read = read_trc(_edit(path, edit))
+    _assert_same(read, trial)
+    (note,) = read.notes
+    assert f"has no {key} on line 3" in note and ("20 data rows" in note or "5 markers labelled" in note)
+
+
+def test_misaligned_labels_read_as_opensim_reads_them_when_nummarkers_agrees(tmp_path):
+    trial = _trial(labels=("A", "B", "C"))
+    path = tmp_path / "trial.trc"
+    write_trc(path, trial)
+    read = read_trc(_edit(path, lambda lines: lines.__setitem__(3, "Frame#\tTime\tA\tB\t\t\tC")))
+    assert read.labels == ("A", "B", "C")
+    _edit(path, lambda lines: _set_header(lines, "NumMarkers", "2"))
+    with pytest.raises(ValueError, match=r"Expected marker labels in columns 3, 6, 9, \.\.\. of line 4 of .*trial\.trc"):
+        read_trc(path)
+
+
+def test_a_file_of_unlabelled_markers_only_is_refused(tmp_path):
+    """Motion Analysis Cortex's 'Unnamed' export: NumMarkers 0, rows of unlabelled triplets."""
+    path = tmp_path / "unnamed.trc"
+    path.write_text(
+        "PathFileType\t4\t(X/Y/Z)\tunnamed.trc\n"
+        "DataRate\tCameraRate\tNumFrames\tNumMarkers\tUnits\tOrigDataRate\tOrigDataStartFrame\tOrigNumFrames\n"
+        "400.00\t400.00\t       2\t0\tmm\t400.00\t1\t       2\nFrame#\tTime\t\n\t\t\n\n"
+        "1\t0.000\t\n2\t0.002\t19.9\t1362.2\t-124.3\t\n"
+    )
+    with pytest.raises(ValueError, match=r"Expected marker labels on line 4 of .*unnamed\.trc, got none; the file holds "
+                                         r"only unlabelled markers"):
+        read_trc(path)
+
+
+@pytest.mark.parametrize("value", ["1e19", "-1", "-0.0e0x"])
+def test_huge_or_negative_frame_numbers_are_refused(tmp_path, value):
+    path = _edit(_written(tmp_path), lambda lines: _set_field(lines, FIRST_DATA_LINE, 1, value))
+    pattern = "an integer frame number" if value.endswith("x") else "a frame number between 0 and 2147483647"
+    with pytest.raises(ValueError, match=rf"Expected {pattern} at line 7, column 1 of .*trial\.trc, got '{value}'"):
+        read_trc(path)
+
+
+def test_frame_numbers_from_zero_are_accepted(tmp_path):
+    trial = _trial(first_frame=0)
+    path = tmp_path / "trial.trc"
+    write_trc(path, trial)
+    assert read_trc(path).frame_numbers[0] == 0
+
+
+def test_time_going_back_is_refused(tmp_path):
+    path = _edit(_written(tmp_path), lambda lines: _set_field(lines, FIRST_DATA_LINE + 5, 2, "0.03"))
+    with pytest.raises(ValueError, match=r"Expected increasing times in the Time column of .*trial\.trc, got '0\.03' "
+                                         r"at line 12 after '0\.040000000'"):
+        read_trc(path)
+
+
+def test_time_disagreeing_with_the_rate_is_refused(tmp_path):
+    def edit(lines):  # a 100 Hz header over a 50 Hz time column
+        for k in range(20):
+            _set_field(lines, FIRST_DATA_LINE + k, 2, f"{k / 50:.3f}")
+
+    path = _edit(_written(tmp_path), edit)
+    with pytest.raises(ValueError, match=r"Expected the Time column of .*trial\.trc to advance by 1/DataRate \(0\.01 s\) per "
+                                         r"frame, got '0\.380' at line 26, where frame 20 at 100 Hz gives 0\.19 s"):
+        read_trc(path)
+
+
+@pytest.mark.parametrize("value", ["1e-320", "0.5", "1e6"])
+def test_implausible_data_rate_is_refused_without_warnings(tmp_path, value):
+    path = _edit(_written(tmp_path), lambda lines: _set_header(lines, "DataRate", value))
+    with pytest.raises(ValueError, match=r"Expected DataRate on line 3 of .*trial\.trc to be a sampling rate between 1 and "
+                                         rf"100000 Hz, got {float(value)!r}"):
+        read_trc(path)
+
+
+def test_fifo_is_refused_as_not_a_regular_file(tmp_path):
+    fifo = tmp_path / "trial.trc"
+    os.mkfifo(fifo)
+    for reader in (read_trc, read_markers):
+        with pytest.raises(ValueError, match=r"trial\.trc, got a named pipe, not a regular file; copy the recording"):
+            reader(fifo)
+
+
+def test_broken_link_and_link_loop(tmp_path):
+    (tmp_path / "dangling.trc").symlink_to(tmp_path / "gone.trc")
+    with pytest.raises(ValueError, match=r"dangling\.trc, got a symbolic link to nothing"):
+        read_trc(tmp_path / "dangling.trc")
+    (tmp_path / "loop.trc").symlink_to(tmp_path / "loop.trc")
+    with pytest.raises(ValueError, match=r"Expected a TRC file at .*loop\.trc, got an error \(.+\); check the path"):
+        read_trc(tmp_path / "loop.trc")
+
+
+def test_notes_survive_window_and_added_markers(tmp_path):
+    path = _edit(_written(tmp_path), lambda lines: _set_header(lines, "NumFrames", "19"))
+    read = read_trc(path)
+    assert read.window(2, 5).notes == read.notes
+    assert read.with_markers(["V"], np.zeros((20, 1, 3))).notes == read.notes
 
 
 # --- the real OpenSim files ------------------------------------------------------------
@@ -247,10 +385,12 @@ def test_truncated_file_states_both_counts(tmp_path):
         read_trc(path)
 
 
-def test_more_rows_than_numframes(tmp_path):
+def test_more_rows_than_numframes_reads_them_all_with_a_note(tmp_path):
     path = _edit(_written(tmp_path), lambda lines: _set_header(lines, "NumFrames", "19"))
-    with pytest.raises(ValueError, match=r"Expected 19 data rows .*, got 20; correct NumFrames"):
-        read_trc(path)
+    read = read_trc(path)
+    assert read.n_frames == 20
+    (note,) = read.notes
+    assert "announces 19 frames (NumFrames on line 3) but holds 20 complete rows; read all 20" in note
 
 
 @pytest.mark.parametrize("value", ["-3", "2.5", "many"])
@@ -294,10 +434,14 @@ def test_non_consecutive_frames(tmp_path):
         read_trc(path)
 
 
-def test_nummarkers_disagrees_with_labels(tmp_path):
-    path = _edit(_written(tmp_path), lambda lines: _set_header(lines, "NumMarkers", "4"))
-    with pytest.raises(ValueError, match=r"Expected 4 marker labels on line 4 of .*trial\.trc \(NumMarkers on line 3\), got 5"):
-        read_trc(path)
+def test_nummarkers_disagreeing_with_the_labels_reads_the_labelled_markers(tmp_path):
+    trial = _trial()
+    path = tmp_path / "trial.trc"
+    write_trc(path, trial)
+    read = read_trc(_edit(path, lambda lines: _set_header(lines, "NumMarkers", "4")))
+    _assert_same(read, trial)
+    (note,) = read.notes
+    assert "announces 4 markers (NumMarkers on line 3) but labels 5 on line 4; read the 5 labelled" in note
 
 
 def test_empty_label_in_the_middle(tmp_path):
@@ -312,19 +456,47 @@ def test_duplicate_labels_name_the_file(tmp_path):
         read_trc(path)
 
 
-@pytest.mark.parametrize("change", ["drop", "extra", "blank"])
-def test_row_with_wrong_number_of_fields(tmp_path, change):
+@pytest.mark.parametrize("change, got", [("drop", 17), ("blank", 0), ("cut", None)])
+def test_short_row_is_refused_counting_its_fields_without_trailing_tabs(tmp_path, change, got):
     def edit(lines):
         row = FIRST_DATA_LINE + 3 - 1
-        if change == "drop":
-            lines[row] = lines[row].rsplit("\t", 3)[0]
-        elif change == "extra":
-            lines[row] += "1.0\t"
+        if change == "drop":  # the row loses its last two values but keeps tabs after them
+            lines[row] = lines[row].rsplit("\t", 3)[0] + "\t\t\t"
+        elif change == "cut":
+            lines[row] = "\t".join(lines[row].split("\t")[:8])
         else:
             lines[row] = ""
 
-    path = _edit(_written(tmp_path), edit)
-    with pytest.raises(ValueError, match=r"Expected 17 tab-separated fields .* at line 10 of .*trial\.trc, got \d+"):
+    path = _edit(_written(tmp_path, seed=3), edit)
+    if change == "cut":  # trailing empty fields (gaps or separators) are not counted
+        got = len(path.read_text().split("\n")[FIRST_DATA_LINE + 2].rstrip("\t").split("\t"))
+    if change == "drop":  # the tabs keep the count: the last marker reads as a gap
+        assert np.isnan(read_trc(path).positions_m[2, -1]).all()
+        return
+    with pytest.raises(ValueError, match=rf"Expected 17 tab-separated fields .* at line 10 of .*trial\.trc, got {got}; "
+                                         r"the row is short"):
+        read_trc(path)
+
+
+def test_extra_unlabelled_columns_are_ignored_with_a_note(tmp_path):
+    trial = _trial()
+    path = tmp_path / "trial.trc"
+    write_trc(path, trial)
+
+    def edit(lines):
+        for k in (FIRST_DATA_LINE + 1, FIRST_DATA_LINE + 4):
+            lines[k - 1] += "1.5\t2.5\t3.5\t\t\t\t4.5\t5.5\t6.5\t"  # two unlabelled markers, the first a gap
+        lines[FIRST_DATA_LINE + 6] += "7\t8\t9\t"
+
+    read = read_trc(_edit(path, edit))
+    _assert_same(read, trial)
+    (note,) = read.notes
+    assert "ignored up to 3 unlabelled marker(s) per row in 3 of 20 rows (coordinate columns from 18 on" in note
+
+
+def test_text_in_the_unlabelled_columns_is_refused(tmp_path):
+    path = _edit(_written(tmp_path), lambda lines: lines.__setitem__(FIRST_DATA_LINE, lines[FIRST_DATA_LINE] + "\tabc"))
+    with pytest.raises(ValueError, match=r"Expected a number for an unlabelled marker's coordinate at line 8, column 19"):
         read_trc(path)
 
 

@@ -231,7 +231,7 @@ def estimate(
     labels = calibrations[0].labels
     n_th = len(labels["thigh"])
     observed, notes = _drop_corrupt(trial, labels, _observed(trial, labels))
-    notes += _check_markers(trial, labels, observed)
+    notes = [*trial.notes, *notes, *_check_markers(trial, labels, observed)]
     _check_scale(trial, calibrations[0], observed)
     init = initial_poses(observed, calibrations)
     th, sh = init["thigh"], init["shank"]

@@ -2,7 +2,16 @@
 
 Only the 3D points are read (analogs, force plates and events are ignored). Positions are
 converted from ``POINT:UNITS`` to metres; a point is a gap in a frame where ezc3d reports a
-negative residual or a NaN coordinate. Frame numbers are 1-based as in the C3D header.
+negative residual (−1 marks an unreconstructed point) or a NaN coordinate. Frame numbers are
+1-based as in the C3D header. Float and integer files read alike (ezc3d applies
+``POINT:SCALE``); labels continue in ``LABELS2``, ``LABELS3``… past 255 points.
+
+What lab systems write beyond the standard is read with a note in the trial's ``notes``:
+units spelled out or cut to the parameter's width (``"millimeters"``, ``"mete"``), no
+``POINT:UNITS`` at all (read as millimetres, the C3D default of every major system), one
+subject prefix on every label (``"Matt:C7"``, Vicon's subject labels, read as ``"C7"``) and
+duplicate labels (the second ``"C7"`` read as ``"C7#2"``). A file with analog channels but no
+points is refused, naming what it holds.
 """
 
 from __future__ import annotations
@@ -14,8 +23,15 @@ from pathlib import Path
 import ezc3d
 import numpy as np
 
-from probskin.conventions import units_per_metre
-from probskin.io.markers import MarkerTrial
+from probskin.conventions import UNITS_PER_M, units_per_metre
+from probskin.io.markers import MarkerTrial, check_marker_path, check_rate
+
+#: How lab systems spell the length units in POINT:UNITS, by prefix (the parameter is often cut
+#: to 4 characters: "mete" for "meters"), and the unit probskin reads them as.
+_UNIT_PREFIXES = (("milli", "mm"), ("centi", "cm"), ("met", "m"))
+#: The unit of a file without POINT:UNITS: millimetres, what Vicon, Qualisys, Motion Analysis
+#: and BTS write.
+_DEFAULT_UNIT = "mm"
 
 
 def _point_labels(point: dict) -> list[str]:
@@ -26,6 +42,49 @@ def _point_labels(point: dict) -> list[str]:
         labels.extend(point[f"LABELS{k}"]["value"])
         k += 1
     return [label.strip() for label in labels]
+
+
+def _unit(path: Path, point: dict, notes: list[str]) -> float:
+    """Units per metre of the points, from POINT:UNITS or its common variants."""
+    units = [str(u).strip() for u in point["UNITS"]["value"]] if "UNITS" in point else []
+    if not units or not units[0]:
+        notes.append(f"{path} has no POINT:UNITS; read its points as millimetres, the C3D default")
+        return UNITS_PER_M[_DEFAULT_UNIT]
+    unit = units[0].lower()
+    if unit not in UNITS_PER_M:
+        spelled = next((short for prefix, short in _UNIT_PREFIXES if unit.startswith(prefix[: len(unit)])
+                        and len(unit) >= 3), None)
+        if spelled is not None:
+            notes.append(f"{path} gives POINT:UNITS as {units[0]!r}; read as {spelled}")
+            unit = spelled
+    return units_per_metre(unit, f"POINT:UNITS of {path}")
+
+
+def _clean_labels(path: Path, labels: list[str], notes: list[str]) -> list[str]:
+    """Drop one subject prefix shared by every label; number duplicate labels (``C7#2``)."""
+    prefixes = {label.split(":", 1)[0] for label in labels if ":" in label}
+    if len(prefixes) == 1 and all(":" in label for label in labels):
+        bare = [label.split(":", 1)[1] for label in labels]
+        if len(set(bare)) == len(bare):
+            notes.append(f"{path} prefixes every label with the subject {prefixes.pop()!r}; read without it")
+            labels = bare
+    empty = [k for k, label in enumerate(labels) if not label]
+    if empty:
+        notes.append(f"{path} has {len(empty)} point(s) without a label; read as 'point<number>'")
+        labels = [label or f"point{k + 1}" for k, label in enumerate(labels)]
+    seen: dict[str, int] = {}
+    out = []
+    for label in labels:
+        seen[label] = seen.get(label, 0) + 1
+        out.append(label if seen[label] == 1 else f"{label}#{seen[label]}")
+    twice = [label for label, count in seen.items() if count > 1]
+    if twice:
+        notes.append(
+            f"{path} has {len(twice)} duplicate point label(s) ({', '.join(repr(t) for t in twice[:5])}"
+            f"{', …' if len(twice) > 5 else ''}); the second of each is read as '<label>#2', so check which "
+            "point the model file means"
+        )
+    return out
 
 
 #: Processor type (byte 4 of the parameter section) -> byte order of the header's words.
@@ -78,13 +137,13 @@ def read_c3d(path: str | os.PathLike) -> MarkerTrial:
     Raises
     ------
     ValueError
-        If the file is missing, not a C3D file or truncated (shorter than its header's frame
-        range needs), has no points, unsupported units, a label count that disagrees with the
-        points, or duplicate labels.
+        If the file is missing, not a regular file, not a C3D file or truncated (shorter than
+        its header's frame range needs), has no points (an analog-only file), unsupported
+        units, an implausible POINT:RATE (0 Hz, for one), or a label count that disagrees
+        with the points.
     """
     path = Path(path)
-    if not path.is_file():
-        raise ValueError(f"Expected a C3D file at {path}, got no such file; check the path.")
+    check_marker_path(path, "C3D file", "give the trial's file")
     try:
         c3d = ezc3d.c3d(str(path))
     except Exception as exc:  # ezc3d raises OSError or RuntimeError for unreadable files
@@ -103,23 +162,29 @@ def read_c3d(path: str | os.PathLike) -> MarkerTrial:
     points = c3d["data"]["points"]  # (4, n_points, n_frames), homogeneous
     residuals = c3d["data"]["meta_points"]["residuals"]  # (1, n_points, n_frames)
     if points.shape[1] == 0:
-        raise ValueError(f"Expected 3D marker points in {path}, got none; export the markers.")
+        n_analogs = c3d["data"]["analogs"].shape[1] if "analogs" in c3d["data"] else 0
+        holds = f"only {n_analogs} analog channel(s)" if n_analogs else "neither points nor analog channels"
+        raise ValueError(
+            f"Expected 3D marker points in {path}, got {holds}; export the trial with its markers."
+        )
+    notes: list[str] = []
     labels = _point_labels(point)
-    if len(labels) != points.shape[1]:
+    if len(labels) < points.shape[1]:
         raise ValueError(
             f"Expected {points.shape[1]} labels in POINT:LABELS of {path}, got {len(labels)}; "
             "the file's parameters are inconsistent, re-export it."
         )
-    units = point["UNITS"]["value"] if "UNITS" in point else []
-    if len(units) == 0:
-        raise ValueError(
-            f"Expected a length unit in POINT:UNITS of {path}, got none; re-export the file with units."
-        )
-    per_m = units_per_metre(units[0], f"POINT:UNITS of {path}")
-    rate_hz = float(point["RATE"]["value"][0])
+    labels = _clean_labels(path, labels[: points.shape[1]], notes)  # labels past POINT:USED name no point
+    per_m = _unit(path, point, notes)
+    rates = point["RATE"]["value"] if "RATE" in point else []
+    if len(rates) == 0:
+        raise ValueError(f"Expected a sampling rate in POINT:RATE of {path}, got none; re-export the file.")
+    rate_hz = check_rate(float(rates[0]), f"POINT:RATE of {path}")
 
     positions = np.transpose(points[:3], (2, 1, 0)) / per_m
     gap = np.isnan(positions).any(axis=-1) | (residuals[0].T < 0)
     positions[gap] = np.nan
     first_frame = int(c3d["header"]["points"]["first_frame"]) + 1
-    return MarkerTrial.from_arrays(labels, positions, rate_hz, first_frame=first_frame, source=str(path))
+    return MarkerTrial.from_arrays(
+        labels, positions, rate_hz, first_frame=first_frame, source=str(path), notes=notes
+    )

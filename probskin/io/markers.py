@@ -3,11 +3,77 @@
 from __future__ import annotations
 
 import difflib
+import math
 import os
+import stat
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+
+#: Sampling rates a marker file may announce (Hz): below 1 Hz or above 100 kHz the header is
+#: wrong (optical systems record at 50-2000 Hz), and such rates break the time column.
+MIN_RATE_HZ = 1.0
+MAX_RATE_HZ = 100_000.0
+#: Frame numbers above this are not frame numbers (2**31 - 1: C3D and TRC writers count in
+#: 32-bit integers or less).
+MAX_FRAME_NUMBER = 2**31 - 1
+
+
+def check_marker_path(path: Path, kind: str, advice: str) -> None:
+    """Refuse a path that is not a regular, readable file, in one sentence naming it.
+
+    Parameters
+    ----------
+    path : Path
+    kind : str
+        What the file should be, e.g. ``"TRC file"``.
+    advice : str
+        What to do when the path is a folder (e.g. ``"give the trial's file"``).
+
+    Raises
+    ------
+    ValueError
+        If the path does not exist, is a broken link or a link loop, a folder, or not a
+        regular file (a named pipe, a device or a socket: reading one could block forever).
+    """
+    try:
+        mode = path.stat().st_mode
+    except FileNotFoundError:
+        if path.is_symlink():
+            raise ValueError(
+                f"Expected a {kind} at {path}, got a symbolic link to nothing; point the link at the recording."
+            ) from None
+        raise ValueError(f"Expected a {kind} at {path}, got no such file; check the path.") from None
+    except OSError as err:  # a link loop, a name too long, a folder without search permission
+        raise ValueError(
+            f"Expected a {kind} at {path}, got an error ({err.strerror}); check the path."
+        ) from None
+    if stat.S_ISDIR(mode):
+        raise ValueError(f"Expected a {kind} at {path}, got a folder; {advice}.")
+    if not stat.S_ISREG(mode):
+        what = "a named pipe" if stat.S_ISFIFO(mode) else "a device or socket"
+        raise ValueError(
+            f"Expected a {kind} at {path}, got {what}, not a regular file; copy the recording to a file first."
+        )
+
+
+def check_rate(rate_hz: float, where: str) -> float:
+    """The sampling rate if it is plausible, else a ``ValueError`` naming ``where``.
+
+    Parameters
+    ----------
+    rate_hz : float
+        Hz, as read from a file.
+    where : str
+        The file and field, e.g. ``"DataRate on line 3 of trial.trc"``.
+    """
+    if not (math.isfinite(rate_hz) and MIN_RATE_HZ <= rate_hz <= MAX_RATE_HZ):
+        raise ValueError(
+            f"Expected {where} to be a sampling rate between {MIN_RATE_HZ:g} and {MAX_RATE_HZ:g} Hz, "
+            f"got {rate_hz!r}; correct the rate in the file."
+        )
+    return float(rate_hz)
 
 
 @dataclass(frozen=True)
@@ -26,6 +92,9 @@ class MarkerTrial:
         1-based frame numbers as in the source file.
     source : str
         Path of the file read, or a description for data made in memory.
+    notes : tuple of str
+        What the reader accepted but a user should know (header counts taken from the data,
+        unlabelled columns ignored), one sentence each; estimation passes them on.
     """
 
     labels: tuple[str, ...]
@@ -34,6 +103,7 @@ class MarkerTrial:
     time_s: np.ndarray
     frame_numbers: np.ndarray
     source: str = ""
+    notes: tuple[str, ...] = ()
     _index: dict = field(init=False, repr=False, compare=False)
 
     def __post_init__(self):
@@ -67,16 +137,17 @@ class MarkerTrial:
         object.__setattr__(self, "positions_m", positions)
         object.__setattr__(self, "time_s", time)
         object.__setattr__(self, "frame_numbers", frames)
+        object.__setattr__(self, "notes", tuple(str(note) for note in self.notes))
         object.__setattr__(self, "_index", {label: i for i, label in enumerate(labels)})
 
     @classmethod
     def from_arrays(
-        cls, labels, positions_m, rate_hz: float, *, first_frame: int = 1, source: str = ""
+        cls, labels, positions_m, rate_hz: float, *, first_frame: int = 1, source: str = "", notes=()
     ) -> "MarkerTrial":
         """Build a trial from arrays, with time and frame numbers derived from the rate."""
         n = np.shape(positions_m)[0]
         frames = np.arange(first_frame, first_frame + n)
-        return cls(tuple(labels), rate_hz, positions_m, (frames - 1) / rate_hz, frames, source)
+        return cls(tuple(labels), rate_hz, positions_m, (frames - 1) / rate_hz, frames, source, tuple(notes))
 
     @classmethod
     def from_trc(cls, path: str | os.PathLike) -> "MarkerTrial":
@@ -161,7 +232,7 @@ class MarkerTrial:
             )
         return MarkerTrial(
             self.labels + labels, self.rate_hz, np.concatenate([self.positions_m, positions], axis=1),
-            self.time_s, self.frame_numbers, self.source,
+            self.time_s, self.frame_numbers, self.source, self.notes,
         )
 
     def window(self, first: int, last: int) -> "MarkerTrial":
@@ -175,7 +246,7 @@ class MarkerTrial:
         sl = slice(first - lo, last - lo + 1)
         return MarkerTrial(
             self.labels, self.rate_hz, self.positions_m[sl], self.time_s[sl], self.frame_numbers[sl],
-            f"{self.source}[{first}:{last}]",
+            f"{self.source}[{first}:{last}]", self.notes,
         )
 
 
@@ -185,13 +256,11 @@ def read_markers(path: str | os.PathLike) -> MarkerTrial:
     Raises
     ------
     ValueError
-        If the file is missing, a folder, or of an unknown type.
+        If the file is missing, a folder, not a regular file (a named pipe), or of an unknown
+        type.
     """
     path = Path(path)
-    if path.is_dir():
-        raise ValueError(f"Expected a marker file at {path}, got a folder; give the trial's .trc or .c3d file.")
-    if not path.is_file():
-        raise ValueError(f"Expected a marker file at {path}, got no such file; check the path.")
+    check_marker_path(path, "marker file", "give the trial's .trc or .c3d file")
     suffix = path.suffix.lower()
     if suffix == ".trc":
         return MarkerTrial.from_trc(path)

@@ -13,6 +13,14 @@ A TRC file is tab-separated text::
 Positions are in the header's units (mm, cm or m) and become metres; an empty field or NaN
 is a gap. Time is derived from the frame numbers and ``DataRate`` (the Time column is often
 rounded, e.g. to 1 ms), starting at the first row's Time value.
+
+The reader accepts what OpenSim's TRC adapter accepts, and what lab systems write beyond it:
+runs of tabs or spaces between the header's keys and values, padding around fields, trailing
+separators, counts written as floats (``100.0``), marker names with spaces. Where the file
+says more than OpenSim would take, the trial's ``notes`` say what was done: coordinate columns
+after the last labelled marker (unlabelled markers, as Motion Analysis Cortex exports them)
+are ignored, and a missing or contradicting ``NumFrames`` or ``NumMarkers`` is taken from the
+data. A file with fewer rows than ``NumFrames`` is refused as truncated.
 """
 
 from __future__ import annotations
@@ -25,7 +33,7 @@ import numpy as np
 
 from probskin.conventions import units_per_metre
 from probskin.io.atomic import atomic_path
-from probskin.io.markers import MarkerTrial
+from probskin.io.markers import MAX_FRAME_NUMBER, MarkerTrial, check_marker_path, check_rate
 
 #: Decimals written per unit: a resolution of 1e-12 m, far below any lab's accuracy.
 _DECIMALS = {"mm": 9, "cm": 10, "m": 12}
@@ -34,10 +42,7 @@ _AXES = "XYZ"
 
 
 def _read_lines(path: Path) -> list[str]:
-    if path.is_dir():
-        raise ValueError(f"Expected a TRC file at {path}, got a folder; give the trial's file.")
-    if not path.is_file():
-        raise ValueError(f"Expected a TRC file at {path}, got no such file; check the path.")
+    check_marker_path(path, "TRC file", "give the trial's file")
     try:
         data = path.read_bytes()
     except OSError as err:
@@ -57,7 +62,14 @@ def _read_lines(path: Path) -> list[str]:
 
 
 def _header(path: Path, lines: list[str]) -> dict[str, str]:
-    if not lines[0].startswith("PathFileType"):
+    """The keys of line 2 with the values of line 3.
+
+    Keys and values are split at runs of tabs and spaces, as OpenSim does; when the two lines
+    then hold different numbers of items (a value left empty between two tabs), they are
+    paired by tab position instead.
+    """
+    first = lines[0].split()
+    if not first or first[0] != "PathFileType":
         raise ValueError(
             f"Expected line 1 of {path} to start with 'PathFileType', got {lines[0][:40]!r}; "
             "the file is not a TRC file, export the trial as TRC or C3D."
@@ -67,8 +79,10 @@ def _header(path: Path, lines: list[str]) -> dict[str, str]:
             f"Expected {_N_HEADER_LINES} header lines in {path}, got {len(lines)}; "
             "the file is not a complete TRC file, re-export it."
         )
-    keys = [k.strip() for k in lines[1].split("\t")]
-    values = [v.strip() for v in lines[2].split("\t")]
+    keys, values = lines[1].split(), lines[2].split()
+    if len(keys) != len(values):
+        keys = [k.strip() for k in lines[1].split("\t")]
+        values = [v.strip() for v in lines[2].split("\t")]
     return {k: v for k, v in zip(keys, values) if k}
 
 
@@ -89,11 +103,14 @@ def _rate(path: Path, header: dict[str, str]) -> float:
             f"Expected DataRate on line 3 of {path} to be a positive number (Hz), got {text!r}; "
             "correct the header."
         )
-    return value
+    return check_rate(value, f"DataRate on line 3 of {path}")
 
 
-def _count(path: Path, header: dict[str, str], key: str, minimum: int) -> int:
-    text = _header_value(path, header, key)
+def _count(path: Path, header: dict[str, str], key: str, minimum: int) -> int | None:
+    """The count under ``key`` (``"100"`` or ``"100.0"``), or None when the header has none."""
+    text = header.get(key, "")
+    if not text:
+        return None
     value = _to_float(text)
     if value is None or not (value >= minimum and value == int(value)):
         raise ValueError(
@@ -103,14 +120,29 @@ def _count(path: Path, header: dict[str, str], key: str, minimum: int) -> int:
     return int(value)
 
 
-def _labels(path: Path, line: str) -> list[str]:
+def _labels(path: Path, line: str, announced: int | None) -> list[str]:
+    """Marker labels of line 4: one at the start of each X/Y/Z triplet of columns.
+
+    A line whose labels do not sit on the triplets (single tabs between them) is read as
+    OpenSim reads it, one label per non-empty field, when NumMarkers confirms the count.
+    """
     fields = [f.strip() for f in line.split("\t")]
     if fields[:2] != ["Frame#", "Time"]:
         raise ValueError(
             f"Expected line 4 of {path} to start with 'Frame#' and 'Time', got {fields[:2]}; "
             "the marker-label line is missing or malformed."
         )
-    labels = fields[2::3]
+    rest = fields[2:]
+    if any(f for k, f in enumerate(rest) if k % 3):
+        labels = [f for f in rest if f]
+        if announced != len(labels):
+            raise ValueError(
+                f"Expected marker labels in columns 3, 6, 9, ... of line 4 of {path} (one per X/Y/Z triplet), "
+                f"got labels between them and NumMarkers {announced} for {len(labels)} labels; "
+                "align the labels with their columns."
+            )
+        return labels
+    labels = rest[0::3]
     while labels and not labels[-1]:
         labels.pop()
     for k, label in enumerate(labels):
@@ -145,6 +177,11 @@ def _parse_row(path: Path, lineno: int, fields: list[str], labels: list[str]):
             f"Expected an integer frame number at line {lineno}, column 1 of {path}, "
             f"got {frame_text!r}; renumber the frames."
         )
+    if not 0 <= frame <= MAX_FRAME_NUMBER:
+        raise ValueError(
+            f"Expected a frame number between 0 and {MAX_FRAME_NUMBER} at line {lineno}, column 1 of {path}, "
+            f"got {frame_text!r}; renumber the frames."
+        )
     time = _to_float(time_text)
     if time is None or math.isnan(time):
         raise _not_a_number(path, lineno, 2, "Time", time_text, "fix the value")
@@ -156,6 +193,53 @@ def _parse_row(path: Path, lineno: int, fields: list[str], labels: list[str]):
             advice = "fix it or leave the field empty for a gap"
             raise _not_a_number(path, lineno, 3 + k, what, coords[k], advice)
     return int(frame), time, xyz
+
+
+def _unlabelled(path: Path, lineno: int, fields: list[str], first_column: int) -> int:
+    """How many unlabelled markers a row holds after its labelled columns (0 if none).
+
+    Fields there must be numbers or empty; trailing empty fields are separators, not data.
+    """
+    extra = [f.strip() for f in fields]
+    while extra and not extra[-1]:
+        extra.pop()
+    for k, text in enumerate(extra):
+        if text and _to_float(text) is None:
+            raise _not_a_number(
+                path, lineno, first_column + k, "an unlabelled marker's coordinate", text,
+                "fix it or remove the columns after the last labelled marker",
+            )
+    return -(-len(extra) // 3)
+
+
+def _decimals(text: str) -> int:
+    return len(text.split(".")[1]) if "." in text and "e" not in text.lower() else 0
+
+
+def _check_time(path: Path, times: list[float], time_texts: list[str], frames: np.ndarray, rate: float,
+                first_line: int) -> None:
+    """The Time column must increase and agree with the frame numbers and DataRate.
+
+    It may be rounded: the tolerance is half a frame plus half its last written decimal.
+    """
+    t = np.asarray(times)
+    back = np.flatnonzero(np.diff(t) <= 0)
+    if back.size:
+        i = int(back[0]) + 1
+        raise ValueError(
+            f"Expected increasing times in the Time column of {path}, got {time_texts[i]!r} at line "
+            f"{first_line + i} after {time_texts[i - 1]!r}; correct the Time column."
+        )
+    derived = (frames - frames[0]) / rate + t[0]
+    tolerance = 0.5 / rate + 0.5 * 10.0 ** -max(_decimals(text) for text in time_texts)
+    off = np.abs(derived - t)
+    worst = int(np.argmax(off))
+    if off[worst] > tolerance:
+        raise ValueError(
+            f"Expected the Time column of {path} to advance by 1/DataRate ({1 / rate:.6g} s) per frame, got "
+            f"{time_texts[worst]!r} at line {first_line + worst}, where frame {frames[worst]} at {rate:g} Hz "
+            f"gives {derived[worst]:.6g} s; correct DataRate or the Time column."
+        )
 
 
 def read_trc(path: str | os.PathLike) -> MarkerTrial:
@@ -171,38 +255,56 @@ def read_trc(path: str | os.PathLike) -> MarkerTrial:
         Positions in metres, shape (n_frames, n_markers, 3), NaN in all three coordinates
         of a marker in a frame where any of them is missing. Frame numbers as in the file;
         ``time_s = (frame - first_frame) / DataRate + t0`` with t0 the first row's Time.
+        ``notes`` say what was taken from the data rather than the header, and how many
+        unlabelled markers were ignored.
 
     Raises
     ------
     ValueError
-        If the file is missing, empty, not a TRC file, has unsupported units, a header that
-        disagrees with the labels or the data, non-numeric values or rows of the wrong length.
+        If the file is missing, not a regular file, empty, not a TRC file, has unsupported
+        units, an implausible DataRate, labels that are missing or misaligned, non-numeric
+        values, short rows, frame numbers that are negative, huge or not consecutive, a Time
+        column that does not increase or disagrees with DataRate, or fewer rows than
+        NumFrames (a truncated file).
     """
     path = Path(path)
     lines = _read_lines(path)
     header = _header(path, lines)
     rate = _rate(path, header)
-    n_frames = _count(path, header, "NumFrames", 1)
-    n_markers = _count(path, header, "NumMarkers", 0)
+    n_announced = _count(path, header, "NumFrames", 1)
+    markers_announced = _count(path, header, "NumMarkers", 0)
     per_m = units_per_metre(_header_value(path, header, "Units"), f"the Units field on line 3 of {path}")
-    labels = _labels(path, lines[3])
-    if len(labels) != n_markers:
+    labels = _labels(path, lines[3], markers_announced)
+    n_markers = len(labels)
+    if n_markers == 0:
         raise ValueError(
-            f"Expected {n_markers} marker labels on line 4 of {path} (NumMarkers on line 3), "
-            f"got {len(labels)}; correct NumMarkers or the labels."
+            f"Expected marker labels on line 4 of {path}, got none; the file holds only unlabelled markers, "
+            "label them in the capture software and export again."
+        )
+    notes = []
+    if markers_announced is None:
+        notes.append(f"{path} has no NumMarkers on line 3; read the {n_markers} markers labelled on line 4")
+    elif markers_announced != n_markers:
+        notes.append(
+            f"{path} announces {markers_announced} markers (NumMarkers on line 3) but labels {n_markers} on "
+            f"line 4; read the {n_markers} labelled markers"
         )
 
     n_fields = 2 + 3 * n_markers
     first_data = _N_HEADER_LINES
     while first_data < len(lines) and not lines[first_data].strip():
         first_data += 1
-    frames, times, rows = [], [], []
+    frames, times, time_texts, rows = [], [], [], []
+    most_unlabelled, rows_unlabelled = 0, 0
     for lineno, line in enumerate(lines[first_data:], start=first_data + 1):
         fields = line.split("\t")
-        if len(fields) < n_fields or any(f.strip() for f in fields[n_fields:]):
+        if len(fields) < n_fields:
+            while fields and not fields[-1].strip():
+                fields.pop()
             raise ValueError(
                 f"Expected {n_fields} tab-separated fields (frame, time, 3 per marker) at line "
-                f"{lineno} of {path}, got {len(fields)}; fix the row."
+                f"{lineno} of {path}, got {len(fields)}; the row is short (a file cut in mid-row, or a "
+                "field lost), fix the row or re-export the file."
             )
         frame, time, xyz = _parse_row(path, lineno, fields, labels)
         if frames and frame != frames[-1] + 1:
@@ -210,26 +312,41 @@ def read_trc(path: str | os.PathLike) -> MarkerTrial:
                 f"Expected frame number {frames[-1] + 1} at line {lineno} of {path}, got {frame}; "
                 "frames must be consecutive."
             )
+        unlabelled = _unlabelled(path, lineno, fields[n_fields:], n_fields + 1)
+        most_unlabelled = max(most_unlabelled, unlabelled)
+        rows_unlabelled += unlabelled > 0
         frames.append(frame)
         times.append(time)
+        time_texts.append(fields[1].strip())
         rows.append(xyz)
 
-    if len(rows) < n_frames:
+    if not rows:
+        raise ValueError(f"Expected data rows after the header of {path}, got none; re-export the trial.")
+    if n_announced is None:
+        notes.append(f"{path} has no NumFrames on line 3; read its {len(rows)} data rows")
+    elif len(rows) < n_announced:
         raise ValueError(
-            f"Expected {n_frames} data rows in {path} (NumFrames on line 3), got {len(rows)}; "
+            f"Expected {n_announced} data rows in {path} (NumFrames on line 3), got {len(rows)}; "
             "the file looks truncated, re-export it."
         )
-    if len(rows) > n_frames:
-        raise ValueError(
-            f"Expected {n_frames} data rows in {path} (NumFrames on line 3), got {len(rows)}; "
-            "correct NumFrames."
+    elif len(rows) > n_announced:
+        notes.append(
+            f"{path} announces {n_announced} frames (NumFrames on line 3) but holds {len(rows)} complete rows; "
+            f"read all {len(rows)}"
         )
+    if most_unlabelled:
+        notes.append(
+            f"{path}: ignored up to {most_unlabelled} unlabelled marker(s) per row in {rows_unlabelled} of "
+            f"{len(rows)} rows (coordinate columns from {n_fields + 1} on, after the {n_markers} labelled "
+            "markers; line 4 names none of them); label them in the capture software to use them"
+        )
+    frame_numbers = np.array(frames, dtype=np.int64)
+    _check_time(path, times, time_texts, frame_numbers, rate, first_data + 1)
 
     positions = np.array(rows, dtype=float).reshape(len(rows), n_markers, 3) / per_m
     positions[np.isnan(positions).any(axis=-1)] = np.nan
-    frame_numbers = np.array(frames, dtype=int)
     time_s = (frame_numbers - frames[0]) / rate + times[0]
-    return MarkerTrial(tuple(labels), rate, positions, time_s, frame_numbers, str(path))
+    return MarkerTrial(tuple(labels), rate, positions, time_s, frame_numbers, str(path), tuple(notes))
 
 
 def _format_number(value: float) -> str:
