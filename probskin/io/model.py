@@ -307,7 +307,8 @@ def _parse_calibration(fields: _Fields, key: str, value: Any, base_dir: Path) ->
         raise fields.error(
             file_name, "a file name (a non-empty string)", describe(file), "give the static trial's file"
         )
-    return CalibrationSource(key, (base_dir / file.strip()).resolve(), frames)
+    # realpath, not Path.resolve: a symlink loop then fails when the file is read, with a message
+    return CalibrationSource(key, Path(os.path.realpath(base_dir / file.strip())), frames)
 
 
 def _parse_calibrations(fields: _Fields, data: Any, base_dir: Path) -> dict[str, CalibrationSource]:
