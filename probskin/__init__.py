@@ -17,6 +17,7 @@ _EXPORTS = {
     "load_model": "probskin.io.model",
     "Calibration": "probskin.calibration",
     "calibrate": "probskin.calibration",
+    "read_trial": "probskin.calibration",
     "ShapeModel": "probskin.shapes",
     "knee_angles": "probskin.kinematics",
 }

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from dataclasses import replace
 from pathlib import Path
@@ -208,7 +209,7 @@ def _cmd_sample(args) -> int:
 
 def _add_band_argument(parser) -> None:
     parser.add_argument("--band", choices=("full", "markers"), default="full",
-                        help="full (default): bands carry marker noise, the shape model's rigid discrepancy and "
+                        help="full: bands carry marker noise, the shape model's rigid discrepancy and "
                              "landmark error; markers: marker noise alone, given the shape model and the landmarks")
 
 
@@ -335,8 +336,10 @@ def _cmd_demo(args) -> int:
     from probskin.estimation import estimate
     from probskin.inference import SamplerSettings, sample
     from probskin.io.model import load_model
+    from probskin.io.tables import read_csv
     from probskin.report.figures import plot_compare
     from probskin.report.html import write_report
+    from probskin.report.truth import errors_against_truth, format_truth_table, save_truth
     from probskin.simulate import SimOptions, simulate_study
 
     if args.jobs < 1:
@@ -359,19 +362,26 @@ def _cmd_demo(args) -> int:
         return t if args.frames is None else t.window(first, first + args.frames - 1)
 
     flexion = trial("flexion_4s")
-    folders = []
+    folders, scored = [out / "truth"], {}
     for folder, method, names in (("local", "local", DEMO_TWO[:1]), ("lu", "lu", DEMO_TWO[:1]),
                                   ("proposed_2", "proposed", DEMO_TWO), ("proposed_4", "proposed", DEMO_FOUR)):
         result = estimate(flexion, [cals[n] for n in names], method=method)
         result.save(out / "estimate" / folder)
         folders.append(out / "estimate" / folder)
+        scored[f"{method} ({result.shape_kind})"] = result
         step(f"estimated flexion_4s by {method} ({', '.join(names)}): {out / 'estimate' / folder}")
     settings = SamplerSettings(seed=args.seed, jobs=args.jobs)
     posterior = sample(flexion, [cals[n] for n in DEMO_TWO], settings)
     posterior.save(out / "sample")
     folders.append(out / "sample")
+    scored["posterior median (linear)"] = posterior
     step(f"sampled the posterior of flexion_4s ({posterior.diagnostics.get('n_ok', 0)} frames with bands): "
          f"{out / 'sample'}")
+    truth_path = subject / "truth_flexion_4s.csv"
+    errors = errors_against_truth(scored, read_csv(truth_path))
+    save_truth(out / "truth", errors, truth_path, ci=posterior.ci)
+    print(f"flexion_4s against the simulated bone truth (RMSE, and how often the {posterior.ci:.0%} bands hold it):")
+    print("\n".join(format_truth_table(errors)))
     candidates = {"two": [cals[n] for n in DEMO_TWO], "four": [cals[n] for n in DEMO_FOUR]}
     result = compare(trial("combined_6s"), candidates, settings)
     result.save(out / "compare")
@@ -389,10 +399,11 @@ def _cmd_demo(args) -> int:
 def _cmd_batch(args) -> int:
     from probskin.batch import run_study
 
-    if args.scheduler is not None and args.jobs != 1:
+    if args.scheduler is not None and args.jobs is not None:
         raise ValueError("Expected either --jobs (local processes) or --scheduler (a Dask cluster), got both.")
+    jobs = _cores() if args.jobs is None else args.jobs
     try:
-        result = run_study(args.study, args.out, jobs=args.jobs, scheduler=args.scheduler, progress=True)
+        result = run_study(args.study, args.out, jobs=jobs, scheduler=args.scheduler, progress=True)
     except KeyboardInterrupt:
         print(f"Interrupted: finished units are kept in {args.out}; run the same command again to resume.",
               file=sys.stderr)
@@ -407,101 +418,154 @@ def _cmd_batch(args) -> int:
     return 0
 
 
+#: The top-level help, for the terminal.
+_DESCRIPTION = """\
+Knee angles from skin-marker motion capture, corrected for the soft-tissue artefact, with
+credible bands. Angles are Grood & Suntay's, in degrees: flexion, adduction (varus) and
+internal rotation positive.
+
+A first session:
+  probskin demo                                   simulate, estimate, sample, compare, report
+  probskin simulate subjects --subjects 1         a simulated subject with its truth
+  probskin info MODEL                             check a model file and its calibrations
+  probskin estimate MODEL TRIAL --method proposed --calibrations extended,flexed --out DIR
+
+Run 'probskin COMMAND --help' for a command's options. Exit code 0 on success, 2 on bad
+input with one sentence on stderr.
+"""
+
+
+class _Formatter(argparse.RawDescriptionHelpFormatter, argparse.ArgumentDefaultsHelpFormatter):
+    """Descriptions as written; each option's default after its help, unless it has none to show."""
+
+    def _get_help_string(self, action):
+        if action.default is None or action.nargs == 0 or "(default" in (action.help or ""):
+            return action.help
+        return super()._get_help_string(action)
+
+
+def _cores() -> int:
+    """Processors this process may run on (its CPU affinity), the default of --jobs."""
+    return len(os.sched_getaffinity(0))
+
+
 def _build_parser() -> argparse.ArgumentParser:
     from probskin import __version__
 
-    p = _Parser(prog="probskin", description=__doc__.splitlines()[0])
+    p = _Parser(prog="probskin", description=_DESCRIPTION, formatter_class=_Formatter)
     p.add_argument("--version", action="version", version=f"probskin {__version__}")
-    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser, metavar="COMMAND")
 
-    q = sub.add_parser("info", help="validate a model file and report its calibrated postures")
+    def command(name: str, text: str) -> argparse.ArgumentParser:
+        return sub.add_parser(name, help=text, description=text[0].upper() + text[1:] + ".",
+                              formatter_class=_Formatter)
+
+    def model_and_trial(q) -> None:
+        q.add_argument("model", help="model file (TOML): landmarks, clusters and calibrated postures")
+        q.add_argument("trial", help="motion trial (.trc or .c3d)")
+
+    def delta(q) -> None:
+        q.add_argument("--delta", choices=cv.ANGLE_NAMES,
+                       help="angle driving a two-posture shape (default: the one differing most between the two)")
+
+    def sampler(q) -> None:
+        q.add_argument("--ci", type=float, default=0.9, help="credible mass of the bands, a fraction")
+        q.add_argument("--tau", type=float, default=None,
+                       help="prior width of the interpolation weights λ about λ(δ); smaller keeps the shape "
+                            "closer to the calibrated angle (default: 0.07)")
+        _add_band_argument(q)
+        q.add_argument("--seed", type=int, default=0, help="random seed of the sampler (same seed, same draws)")
+        q.add_argument("--jobs", type=int, default=_cores(),
+                       help=f"worker processes sampling blocks of 100 frames (default: the available cores, "
+                            f"{_cores()} here)")
+
+    q = command("info", "validate a model file and report its calibrated postures")
     q.add_argument("model", help="model file (TOML)")
-    q.add_argument("--json", action="store_true", help="machine-readable output (degrees, mm)")
+    q.add_argument("--json", action="store_true", help="machine-readable output (angles in deg, residuals in mm)")
     q.set_defaults(run=_cmd_info)
 
-    q = sub.add_parser("estimate", help="knee angles of a trial by one method")
-    q.add_argument("model", help="model file (TOML)")
-    q.add_argument("trial", help="motion trial (.trc or .c3d)")
-    q.add_argument("--method", choices=("local", "lu", "proposed"), required=True)
-    q.add_argument("--calibrations", help="postures A,B (linear) or A,B,C,D (bilinear); local/lu use the first")
-    q.add_argument("--delta", choices=cv.ANGLE_NAMES, help="angle driving a two-posture shape")
-    q.add_argument("--solver", choices=("lm", "ipopt"), default="lm")
+    q = command("estimate", "knee angles of a trial by one method")
+    model_and_trial(q)
+    q.add_argument("--method", choices=("local", "lu", "proposed"), required=True,
+                   help="local: a rigid fit per segment; lu: Lu & O'Connor's fit with the knee centre kept "
+                        "coincident; proposed: the double-calibration method (shapes interpolated between postures)")
+    q.add_argument("--calibrations", metavar="A,B[,C,D]",
+                   help="postures: two (linear) or four (bilinear) for proposed; local and lu use the first "
+                        "(default: the model's first posture; proposed needs them)")
+    delta(q)
+    q.add_argument("--solver", choices=("lm", "ipopt"), default="lm",
+                   help="lm: Levenberg-Marquardt vectorised over frames, Ipopt where it fails (fast); "
+                        "ipopt: CasADi's Ipopt frame by frame, warm-started")
     q.add_argument("--format", choices=("csv", "mot"), default="csv", help="mot: also write an OpenSim .mot")
     q.add_argument("--out", required=True, help="output folder")
     q.set_defaults(run=_cmd_estimate)
 
-    q = sub.add_parser("sample", help="posterior knee angles with credible bands (emcee)")
-    q.add_argument("model", help="model file (TOML)")
-    q.add_argument("trial", help="motion trial (.trc or .c3d)")
-    q.add_argument("--calibrations", help="postures: one (rigid, Lu's model), two (linear) or four (bilinear)")
-    q.add_argument("--delta", choices=cv.ANGLE_NAMES, help="angle driving a two-posture shape")
-    q.add_argument("--ci", type=float, default=0.9, help="credible mass of the bands (default 0.9)")
-    q.add_argument("--tau", type=float, default=None, help="prior width of λ about λ(δ) (default 0.07)")
-    q.add_argument("--likelihood", choices=("gaussian", "student_t"), default="gaussian")
-    q.add_argument("--nu", type=float, default=4.0, help="Student-t degrees of freedom")
-    _add_band_argument(q)
-    q.add_argument("--seed", type=int, default=0)
-    q.add_argument("--jobs", type=int, default=1, help="processes (blocks of 100 frames)")
+    q = command("sample", "posterior knee angles with credible bands (emcee)")
+    model_and_trial(q)
+    q.add_argument("--calibrations", metavar="A[,B[,C,D]]",
+                   help="postures: one (rigid, Lu's model), two (linear) or four (bilinear) "
+                        "(default: the model's first posture)")
+    delta(q)
+    q.add_argument("--likelihood", choices=("gaussian", "student_t"), default="gaussian",
+                   help="distribution of the marker residuals; student_t tolerates outlying markers")
+    q.add_argument("--nu", type=float, default=4.0, help="degrees of freedom of the Student-t likelihood")
+    sampler(q)
     q.add_argument("--out", required=True, help="output folder")
     q.set_defaults(run=_cmd_sample)
 
-    q = sub.add_parser("simulate", help="write simulated subjects (model, statics, trials, truth)")
-    q.add_argument("out", help="output folder")
-    q.add_argument("--subjects", type=int, default=1)
-    q.add_argument("--seed", type=int, default=0)
-    q.add_argument("--side", choices=cv.SIDES, default="right")
-    q.add_argument("--landmarks", choices=("palpated", "skin"), default="palpated")
+    q = command("simulate", "write simulated subjects (model, statics, trials, truth)")
+    q.add_argument("out", help="output folder (one subject_NN folder per subject)")
+    q.add_argument("--subjects", type=int, default=1, help="number of subjects")
+    q.add_argument("--seed", type=int, default=0, help="random seed (same seed, same subjects)")
+    q.add_argument("--side", choices=cv.SIDES, default="right", help="leg of every subject")
+    q.add_argument("--landmarks", choices=("palpated", "skin"), default="palpated",
+                   help="palpated: landmarks digitised in the statics only; skin: landmark markers also tracked")
     q.add_argument(
         "--sta", choices=("realistic", "zero", "linear_flexion", "linear_internal_rotation", "bilinear"),
         default="realistic",
+        help="soft-tissue artefact: realistic (literature amplitudes), zero (rigid clusters), or one that a "
+             "linear (along flexion or internal rotation) or bilinear shape model reproduces exactly",
     )
-    q.add_argument("--noise-mm", type=float, default=0.3)
+    q.add_argument("--noise-mm", type=float, default=0.3, help="marker noise SD, mm")
     q.add_argument("--no-screw-home", dest="screw_home", action="store_false",
                    help="no coupled tibial rotation: flexion trials are pure flexion")
     q.add_argument("--palpation", action="store_true",
                    help="digitise the landmarks with a palpation error (literature SDs, one per subject)")
     q.set_defaults(run=_cmd_simulate)
 
-    q = sub.add_parser("compare", help="compare shape models (sets of postures) of one trial by PSIS-LOO")
-    q.add_argument("model", help="model file (TOML)")
-    q.add_argument("trial", help="motion trial (.trc or .c3d)")
+    q = command("compare", "compare shape models (sets of postures) of one trial by PSIS-LOO")
+    model_and_trial(q)
     q.add_argument("--candidate", action="append", required=True, metavar="NAME=A,B[,C,D]",
                    help="a candidate: a name and one, two or four postures; repeat for each candidate")
-    q.add_argument("--ci", type=float, default=0.9, help="credible mass of the bands (default 0.9)")
-    q.add_argument("--tau", type=float, default=None, help="prior width of λ about λ(δ) (default 0.07)")
-    _add_band_argument(q)
-    q.add_argument("--seed", type=int, default=0)
-    q.add_argument("--jobs", type=int, default=1, help="processes (blocks of 100 frames)")
+    sampler(q)
     q.add_argument("--no-refit", dest="refit", action="store_false",
                    help="keep PSIS for observations with Pareto k > 0.7 instead of refitting them exactly "
                         "(faster; the table then warns about them)")
     q.add_argument("--out", required=True, help="output folder")
     q.set_defaults(run=_cmd_compare)
 
-    q = sub.add_parser("report", help="one self-contained HTML report of result folders")
-    q.add_argument("folders", nargs="+", metavar="DIR", help="result folders of estimate, sample or compare")
+    q = command("report", "one self-contained HTML report of result folders")
+    q.add_argument("folders", nargs="+", metavar="DIR", help="result folders of estimate, sample, compare or batch")
     q.add_argument("--frame", type=int, help="frame of the MCMC plots (default: the largest R-hat)")
     q.add_argument("--out", required=True, help="the HTML file to write")
     q.set_defaults(run=_cmd_report)
 
-    q = sub.add_parser("demo", help="simulate, estimate, sample, compare and report one subject")
-    q.add_argument("--out", default="probskin-demo", help="output folder (default ./probskin-demo)")
-    q.add_argument("--seed", type=int, default=0)
-    q.add_argument("--jobs", type=int, default=2, help="processes for sampling (default 2)")
+    q = command("demo", "simulate, estimate, sample, compare and report one subject")
+    q.add_argument("--out", default="probskin-demo", help="output folder")
+    q.add_argument("--seed", type=int, default=0, help="random seed of the simulated subject and the sampler")
+    q.add_argument("--jobs", type=int, default=2, help="worker processes for sampling")
     q.add_argument("--frames", type=int, help=argparse.SUPPRESS)  # tests: cut every trial to its first N frames
     q.set_defaults(run=_cmd_demo)
 
-    q = sub.add_parser("batch", help="run a study (subjects × trials × models) on local processes or Dask")
+    q = command("batch", "run a study (subjects × trials × models) on local processes or Dask")
     q.add_argument("study", help="study file (TOML)")
     q.add_argument("--out", required=True, help="output folder; an existing one is resumed")
-    q.add_argument("--jobs", type=int, default=1, help="local worker processes (default 1: in this process)")
-    q.add_argument("--scheduler", metavar="ADDRESS", help="a Dask scheduler, tcp://HOST:PORT")
+    q.add_argument("--jobs", type=int, default=None,
+                   help=f"local worker processes; 1 runs in this process (default: the available cores, "
+                        f"{_cores()} here)")
+    q.add_argument("--scheduler", metavar="ADDRESS", help="a Dask scheduler, tcp://HOST:PORT, instead of --jobs")
     q.set_defaults(run=_cmd_batch)
     return p
-
-
-#: Commands whose --out gets everything at once or nothing (:func:`probskin.io.atomic.atomic_folder`).
-ALL_OR_NOTHING = ("estimate", "sample", "compare", "simulate", "report")
 
 
 def main(argv=None) -> int:

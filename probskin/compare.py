@@ -321,12 +321,13 @@ def compare(
             "dse_blocks": 0.0 if name == table.index[0] else block_dse(pointwise, str(table.index[0]), str(name)),
             "postures": [c.name for c in candidates[name]],
         })
-    # every candidate's inputs (their calibrations differ), one record
-    first = dict(next(iter(posteriors.values())).provenance)
+    # every candidate's inputs (their calibrations differ), one record; versions, seed and
+    # options are the winner's (the candidates share them unless a candidate's shape sets its own)
+    best = dict(posteriors[rows[0]["candidate"]].provenance)
     inputs = {}
     for post in posteriors.values():
         inputs.update(post.provenance.get("inputs", {}))
-    provenance = {**first, "inputs": inputs,
+    provenance = {**best, "inputs": inputs,
                   "candidates": {name: [c.name for c in cals] for name, cals in candidates.items()}}
     return CompareResult(table=rows, posteriors=posteriors, n_observations=int(n_obs), frames=frames,
                          pointwise=pointwise,

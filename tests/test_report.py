@@ -104,6 +104,24 @@ def test_compare_figure_from_memory_and_folder(study):
         elpd_ax = fig.axes[0]
         assert [t.get_text() for t in elpd_ax.get_yticklabels()] == [r["candidate"] for r in result.table]
         assert len(fig.axes[1].lines) == 2  # one median curve per candidate
+        assert all(sum(isinstance(c, PolyCollection) for c in ax.collections) == 2 for ax in fig.axes[1:])  # bands
+        colours = fg.candidate_colours(result.table)
+        assert colours == {"two": fg.method_colour("proposed (linear)"), "rigid": fg.method_colour("lu")}
+        assert [ln.get_color() for ln in fig.axes[1].lines] == [colours[r["candidate"]] for r in result.table]
+
+
+def test_a_method_has_one_colour_in_every_figure(study):
+    local = folders.load_folder(study["root"] / "local")
+    posterior = fg.plot_angles(study["posterior"], {"local (rigid)": local, "lu (rigid)": study["lu"]})
+    overview = fg.plot_angles(study["proposed"], {"lu (rigid)": study["lu"], "local (rigid)": local},
+                              label="proposed (linear)")
+    for fig in (posterior, overview):
+        by_label = {ln.get_label(): ln.get_color() for ln in fig.axes[0].lines}
+        assert by_label["local (rigid)"] == fg.method_colour("local") == "tab:orange"
+        assert by_label["lu (rigid)"] == fg.method_colour("lu") == "tab:green"
+    assert {ln.get_label(): ln.get_color() for ln in overview.axes[0].lines}["proposed (linear)"] == "tab:blue"
+    assert fg.method_colour("proposed (bilinear: a, b, c, d)") == "tab:purple" and fg.method_colour("x") is None
+    assert fg.plot_angles(study["lu"])._repr_png_()[:4] == b"\x89PNG"
 
 
 def test_normalised_curve_recovers_the_turning_point_and_extremes():
@@ -146,15 +164,15 @@ def test_mcmc_plots_of_one_frame(study):
     per = d["per_frame"]
     worst = max(max(per[f"rhat_{a}"][i] for a in cv.ANGLE_NAMES) for i in range(len(per["frame"])))
     assert max(per[f"rhat_{a}"][per["frame"].index(frame)] for a in cv.ANGLE_NAMES) == worst
-    dt = folders.load_folder(study["root"] / "sample").datatree()
-    try:
-        for plot in (mcmc.plot_trace, mcmc.plot_rank, mcmc.plot_pair):
-            fig = plot(dt, frame)
-            assert f"frame {frame}" in fig.get_suptitle() and len(fig.axes) >= 3
-        with pytest.raises(ValueError, match="Expected a sampled frame"):
-            mcmc.plot_trace(dt, 10_000)
-    finally:
-        dt.close()
+    loaded = folders.load_folder(study["root"] / "sample")
+    dt = loaded.datatree  # an attribute, as on the in-memory result
+    assert loaded.datatree is dt and dt["posterior"].sizes == study["posterior"].datatree["posterior"].sizes
+    for plot in (mcmc.plot_trace, mcmc.plot_rank, mcmc.plot_pair):
+        fig = plot(dt, frame)
+        assert f"frame {frame}" in fig.get_suptitle() and len(fig.axes) >= 3
+        assert isinstance(fig, fg.Figure) and fig._repr_png_()[:4] == b"\x89PNG"  # shown inline in Jupyter
+    with pytest.raises(ValueError, match="Expected a sampled frame"):
+        mcmc.plot_trace(dt, 10_000)
     assert plt.get_fignums() == []
 
 
@@ -245,7 +263,7 @@ def test_compare_command_writes_tables_figure_and_words(study, tmp_path, capsys)
 @pytest.mark.parametrize("candidates, message", [
     (["two=extended,flexed"], "Expected at least two --candidate options"),
     (["a=extended", "a=flexed"], "Expected distinct candidate names"),
-    (["a/b=extended", "c=flexed"], "Expected a candidate name usable as a folder name"),
+    (["a/b=extended", "c=flexed"], "Expected --candidate names made of letters, digits"),
     (["a=extended,flexed,internal", "b=flexed"], "Expected a candidate as NAME=A"),
     (["a=extnded", "b=flexed"], "did you mean 'extended'"),
 ])
@@ -278,3 +296,162 @@ def test_report_reads_a_batch_folder(tmp_path):
     page = html.render_report([result])
     assert "Study: tiny" in page and "Normalised curves across subjects" in page
     assert page.count("<img") == 1 and "subject_02/flexion_2s/proposed-flexion" in page
+
+
+# --------------------------------------------------------------------------- hostile folders
+#: Strings a crafted result folder may hold; the folder names use the two without a '/'.
+HOSTILE = ("<script>alert(1)</script>", '"><img src=x onerror=alert(1)>', "<svg onload=alert(1)>")
+HOSTILE_NAMES = ('"><img src=x onerror=alert(2)>', "<svg onload=alert(2)>")
+#: Every tag and attribute the report itself writes.
+REPORT_TAGS = {"html", "head", "meta", "title", "style", "body", "h1", "h2", "h3", "h4", "p", "nav", "ol", "ul", "li",
+               "a", "section", "table", "tr", "th", "td", "figure", "img", "figcaption", "div"}
+REPORT_ATTRIBUTES = {"lang", "charset", "name", "content", "id", "href", "class", "alt", "src"}
+
+
+def _poison(obj, keep=(), counter=None):
+    """``obj`` with every string value hostile, and a hostile key added to every map of one value type."""
+    counter = counter if counter is not None else [0]
+
+    def hostile():
+        counter[0] += 1
+        return HOSTILE[counter[0] % len(HOSTILE)]
+
+    if isinstance(obj, str):
+        return hostile()
+    if isinstance(obj, list):
+        return [_poison(x, keep, counter) for x in obj]
+    if isinstance(obj, dict):
+        out = {k: (v if k in keep else _poison(v, keep, counter)) for k, v in obj.items()}
+        kinds = {type(v) for v in obj.values()}
+        if len(kinds) == 1 and not (kinds & {int, float, bool}) and obj:
+            out[hostile()] = _poison(next(iter(obj.values())), keep, counter)
+        return out
+    return obj
+
+
+def _rewrite_json(path, change):
+    import json
+
+    path.write_text(json.dumps(change(json.loads(path.read_text(encoding="utf-8")))), encoding="utf-8")
+
+
+def _poison_csv(path, rename=lambda name: name):
+    from probskin.io.tables import read_csv, write_csv
+
+    columns = read_csv(path)
+    write_csv(path, {rename(k): (np.array([HOSTILE[i % 3] for i in range(len(v))]) if v.dtype.kind == "U" else v)
+                     for k, v in columns.items()})
+
+
+def _poison_sample(folder):
+    import xarray as xr
+
+    from probskin.inference.result import load_posterior
+
+    def diagnostics(d):
+        d = _poison(d, keep=("ci",))
+        d["failed_frames"] = [*d.get("failed_frames", []), {"frame": HOSTILE[0], "reasons": list(HOSTILE)},
+                              {"frame": HOSTILE[1], "reasons": HOSTILE[2]}]
+        d["notes"] = list(HOSTILE)
+        return d
+
+    _rewrite_json(folder / "diagnostics.json", diagnostics)
+    _poison_csv(folder / "angles.csv")
+    tree = load_posterior(folder / "posterior.nc")
+    tree = tree.load()
+    tree.close()
+    tree.attrs["probskin_shape"] = HOSTILE[0]
+    tree.attrs["probskin_calibrations"] = list(HOSTILE)
+    (folder / "posterior.nc").unlink()
+    tree.to_netcdf(folder / "posterior.nc", engine="h5netcdf")
+    assert isinstance(xr.open_datatree(folder / "posterior.nc", engine="h5netcdf").attrs["probskin_shape"], str)
+
+
+def _hostile_batch(folder):
+    from probskin.io.tables import write_csv, write_json
+
+    folder.mkdir()
+    n = 3
+    write_csv(folder / "summary.csv", {
+        "unit": np.array(HOSTILE), "model": np.array(HOSTILE[::-1]), "status": np.array(["ok", "failed", HOSTILE[2]]),
+        "n_frames_estimated": np.arange(n), "thigh_rms_mm": np.ones(n), "elpd_diff": np.zeros(n)})
+    write_csv(folder / "curves.csv", {
+        "curve": np.array([HOSTILE[0]] * n), "trial": np.array([HOSTILE[1]] * n), "model": np.array([HOSTILE[2]] * n),
+        "method": np.array([HOSTILE[0]] * n), "angle": np.array(["flexion"] * n), "time": np.linspace(0, 1, n),
+        "mean": np.zeros(n), "sd": np.ones(n), "n": np.full(n, 2)})
+    write_json(folder / "study.json", _poison({
+        "name": "a study", "study": {"path": "study.toml", "sha256": "ab" * 32}, "versions": {"probskin": "0"},
+        "methods": ["local"], "models": {"m": {"postures": ["extended"], "delta": "flexion"}},
+        "sampler": {"tau": 0.07, "likelihood": "gaussian"}, "ci": 0.9, "solver": "lm", "seed": 1,
+        "subjects": {"s": "model.toml"}, "n_units": n, "n_ok": 1, "n_failed": 1, "notes": ["a note"],
+        "units": [{"id": "u", "status": "ok"}, {"id": "v", "status": "failed", "error": "an error"}]},
+        keep=("status",)))
+
+
+def _check_no_hostile_tag(page):
+    from html.parser import HTMLParser
+
+    tags, attributes, links = set(), set(), []
+
+    class Collect(HTMLParser):
+        def handle_starttag(self, tag, attrs):
+            tags.add(tag)
+            attributes.update(name for name, _ in attrs)
+            links.extend(value for name, value in attrs if name in ("href", "src"))
+
+    Collect().feed(page)
+    assert tags <= REPORT_TAGS, tags - REPORT_TAGS
+    assert attributes <= REPORT_ATTRIBUTES, attributes - REPORT_ATTRIBUTES
+    assert all(v.startswith(("data:image/png;base64,", "#r", html.DOCS_URL)) for v in links)
+    for text in (*HOSTILE, *HOSTILE_NAMES):
+        assert text not in page
+
+
+def test_hostile_strings_in_every_field_of_every_result_kind_reach_the_report_as_text(study, tmp_path):
+    import shutil
+
+    root = study["root"]
+    estimate_dir, sample_dir, compare_dir = (tmp_path / f"{HOSTILE_NAMES[0]} {kind}" for kind in
+                                             ("estimate", "sample", "compare"))
+    shutil.copytree(root / "proposed", estimate_dir)
+    shutil.copytree(root / "sample", sample_dir)
+    shutil.copytree(root / "compare", compare_dir)
+    _rewrite_json(estimate_dir / "result.json", _poison)
+    _poison_csv(estimate_dir / "angles.csv")
+    _poison_csv(estimate_dir / "residuals.csv")
+    _poison_sample(sample_dir)
+    # a compare candidate renamed to a hostile (but valid) folder name, everywhere it appears
+    name = HOSTILE_NAMES[1]
+    (compare_dir / "two").rename(compare_dir / name)
+    _poison_sample(compare_dir / name)
+
+    def table(meta):
+        for row in meta["table"]:
+            row["candidate"] = name if row["candidate"] == "two" else row["candidate"]
+        return _poison(meta, keep=("candidate", "n_observations"))
+
+    _rewrite_json(compare_dir / "compare.json", table)
+    _poison_csv(compare_dir / "compare_angles.csv",
+                lambda col: col.replace("_minus_two_", f"_minus_{name}_").replace("two_", f"{name}_", 1)
+                if col.startswith("two_") or "_minus_two_" in col else col)
+    batch_dir = tmp_path / f"{HOSTILE_NAMES[0]} batch"
+    _hostile_batch(batch_dir)
+    out = html.write_report([estimate_dir, sample_dir, compare_dir, batch_dir], tmp_path / "report.html")
+    page = out.read_text(encoding="utf-8")
+    _check_no_hostile_tag(page)
+    assert html._e(HOSTILE[0]) in page and html._e(HOSTILE_NAMES[1]) in page  # shown, as text
+    assert "frame " + html._e(HOSTILE[1]) in page  # a failed-frame entry's frame, escaped
+    assert "<th>candidate</th>" in page  # the study's units tell compare rows apart
+
+
+def test_report_links_to_the_documentation_site_and_alt_texts_keep_decimals(study, tmp_path):
+    page = html.write_report([study["root"] / "sample"], tmp_path / "r.html").read_text(encoding="utf-8")
+    assert "docs/report.md" not in page and f'href="{html.DOCS_URL}report.html"' in page
+    threshold = study["posterior"].diagnostics["thresholds"]["max_rhat"]
+    assert f'alt="Per frame: R-hat over walkers (band reported below {threshold:.3g}), bulk' in page
+
+
+def test_comparison_records_the_winners_options(study):
+    result = study["compare"]
+    assert result.provenance["options"] == result.posteriors[result.best].provenance["options"]
+    assert result.provenance["seed"] == result.posteriors[result.best].provenance["seed"]

@@ -4,8 +4,10 @@ comparison of candidates, and the seed paper's normalised view across subjects.
 Every function takes finished results — in memory (``EstimateResult``, ``PosteriorResult``,
 ``CompareResult``) or read back from their folders (:mod:`probskin.report.folders`), which
 expose the same ``columns()``, ``residual_columns()``, ``diagnostics``, ``table`` and
-``angle_columns()`` — and returns a new :class:`matplotlib.figure.Figure` without touching
-pyplot's global state. Nothing here runs an estimator or a sampler.
+``angle_columns()`` — and returns a new :class:`Figure` (a matplotlib figure) without touching
+pyplot's global state, so a script or the command line can make any number of them headless.
+A :class:`Figure` shows itself as a PNG in Jupyter, whatever pyplot's backend. Each method has
+one colour in every figure (:func:`method_colour`). Nothing here runs an estimator or a sampler.
 
 References
 ----------
@@ -17,10 +19,11 @@ cross-validation and WAIC. Stat Comput 27:1413-1432.
 
 from __future__ import annotations
 
+import io
 from collections.abc import Mapping, Sequence
 
+import matplotlib.figure
 import numpy as np
-from matplotlib.figure import Figure
 
 from probskin import conventions as cv
 from probskin.curves import mean_sd, normalise_curve
@@ -34,7 +37,68 @@ ANGLE_LABELS = {
 #: Names of the calibrated postures at 0 and 1 of the normalised view, per angle.
 EXTREME_NAMES = {"flexion": ("extended", "flexed"), "internal_rotation": ("external", "internal")}
 _COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown", "tab:pink")
+#: One colour per method (and shape model) in every figure: a label such as "lu (rigid)" or
+#: "proposed (bilinear: …)" is looked up by its method and shape, then by its method alone.
+METHOD_COLOURS = {
+    "local": "tab:orange",
+    "lu": "tab:green",
+    "proposed": "tab:blue",
+    "proposed (linear)": "tab:blue",
+    "proposed (bilinear)": "tab:purple",
+    "posterior": "tab:blue",  # the posterior median of the proposed model
+}
+#: Shape model -> the method whose colour a comparison candidate of that shape takes.
+SHAPE_METHODS = {"rigid": "lu", "linear": "proposed (linear)", "bilinear": "proposed (bilinear)"}
+#: Colours of labels that name no method, in turn.
+_OTHER_COLOURS = ("tab:red", "tab:brown", "tab:pink", "tab:olive", "tab:cyan", "tab:gray")
+
+
+def method_colour(label: str) -> str | None:
+    """The colour of a method's curves in every figure, or None for a label naming no method.
+
+    Parameters
+    ----------
+    label : str
+        A method name or a legend label that starts with one: "local", "lu (rigid)",
+        "proposed (bilinear: flexed_internal, …)", "posterior median".
+
+    Returns
+    -------
+    str or None
+        A matplotlib colour.
+    """
+    method, _, rest = str(label).partition(" ")
+    shape = rest.strip("()").partition(":")[0].partition(")")[0]
+    return METHOD_COLOURS.get(f"{method} ({shape})") or METHOD_COLOURS.get(method)
+
+
+def _colours(labels: Sequence[str]) -> list[str]:
+    """Colours of curves drawn together: each method's own, others (and repeats) in turn."""
+    out, used, others = [], set(), iter(_OTHER_COLOURS * len(labels))
+    for label in labels:
+        colour = method_colour(label)
+        if colour is None or colour in used:
+            colour = next(c for c in others if c not in used)
+        used.add(colour)
+        out.append(colour)
+    return out
 _BASELINE_STYLES = ("-.", ":", (0, (5, 2)), (0, (1, 1, 3, 1)))
+#: Resolution of a figure shown in Jupyter, dots per inch (small enough to keep notebooks light).
+NOTEBOOK_DPI = 60
+
+
+class Figure(matplotlib.figure.Figure):
+    """A matplotlib figure that Jupyter shows inline as a PNG, with or without pyplot.
+
+    probskin's figures are made without pyplot (no global state, nothing to close), so the
+    inline backend never sees them; this rich representation lets IPython draw them anyway.
+    Where pyplot's inline backend is active, its own PNG formatter takes precedence.
+    """
+
+    def _repr_png_(self) -> bytes:
+        buf = io.BytesIO()
+        self.savefig(buf, format="png", dpi=NOTEBOOK_DPI)
+        return buf.getvalue()
 
 
 def _legend(fig, axes, title: str | None, ncols: int = 4) -> None:
@@ -62,6 +126,7 @@ def plot_angles(result, baselines: Mapping[str, object] | None = None, label: st
         (``<angle>_lower``/``_upper``) are shaded and its MAP (``<angle>_map``) dashed.
     baselines : Mapping[str, result], optional
         Other estimates of the same trial (e.g. ``{"local": …, "lu": …}``), drawn as lines.
+        Each is coloured by its method (:func:`method_colour`) when its name starts with one.
     label : str, optional
         Legend entry of ``result``'s curve (default "posterior median" or "estimate").
     title : str, optional
@@ -75,19 +140,21 @@ def plot_angles(result, baselines: Mapping[str, object] | None = None, label: st
     banded = f"{cv.ANGLE_NAMES[0]}_lower" in cols
     ci = getattr(result, "ci", None)
     label = label or ("posterior median" if banded else "estimate")
+    baselines = dict(baselines or {})
+    colour, *others = _colours([label, *baselines])
     fig = Figure(figsize=(10, 7.5), layout="constrained")
     axes = fig.subplots(3, 1, sharex=True)
     for ax, angle in zip(axes, cv.ANGLE_NAMES):
         if banded:
             band = f"{ci:.0%} credible band" if ci is not None else "credible band"
-            ax.fill_between(t, cols[f"{angle}_lower"], cols[f"{angle}_upper"], color="tab:blue", alpha=0.3,
+            ax.fill_between(t, cols[f"{angle}_lower"], cols[f"{angle}_upper"], color=colour, alpha=0.3,
                             lw=0, label=band)
-        ax.plot(t, cols[angle], color="tab:blue", lw=1.6, label=label)
+        ax.plot(t, cols[angle], color=colour, lw=1.6, label=label)
         if f"{angle}_map" in cols:
             ax.plot(t, cols[f"{angle}_map"], color="black", lw=1.0, ls="--", label="MAP (deterministic fit)")
-        for i, (name, other) in enumerate((baselines or {}).items()):
+        for i, ((name, other), other_colour) in enumerate(zip(baselines.items(), others)):
             other_cols = other.columns()
-            ax.plot(other_cols["time"], other_cols[angle], color=_COLOURS[(i + 1) % len(_COLOURS)], lw=1.2,
+            ax.plot(other_cols["time"], other_cols[angle], color=other_colour, lw=1.2,
                     ls=_BASELINE_STYLES[i % len(_BASELINE_STYLES)], label=name)
         ax.set_ylabel(ANGLE_LABELS[angle])
         ax.grid(alpha=0.3)
@@ -198,6 +265,28 @@ def plot_diagnostics(diagnostics: Mapping, title: str | None = None) -> Figure:
     return fig
 
 
+def candidate_colours(table: Sequence[Mapping]) -> dict[str, str]:
+    """Colours of comparison candidates: each takes its shape model's method colour.
+
+    A candidate of one posture is Lu's rigid model, two are the proposed linear model and
+    four the bilinear one (:data:`SHAPE_METHODS`); a second candidate of the same shape
+    takes another colour.
+
+    Parameters
+    ----------
+    table : sequence of Mapping
+        Comparison rows with ``candidate`` and ``postures``.
+
+    Returns
+    -------
+    dict of str to str
+        Candidate name -> matplotlib colour.
+    """
+    shapes = {1: "rigid", 2: "linear", 4: "bilinear"}
+    labels = [SHAPE_METHODS.get(shapes.get(len(row.get("postures", ()))), row["candidate"]) for row in table]
+    return dict(zip((row["candidate"] for row in table), _colours(labels)))
+
+
 def plot_compare(result, title: str | None = None) -> Figure:
     """ELPD ± SE per candidate, and the candidates' posterior median angles over time.
 
@@ -213,7 +302,9 @@ def plot_compare(result, title: str | None = None) -> Figure:
         Left: each candidate's ELPD with its standard error (black) and, for the others, the
         difference to the best with its standard error ``dse`` (grey, drawn from the best's
         ELPD); numbers are written beside the points because on a trial's scale the bars are
-        often narrower than the markers. Right: the three angles, one line per candidate.
+        often narrower than the markers. Right: the three angles, each candidate's posterior
+        median with its credible band (when ``result`` has ``posteriors``), coloured by the
+        candidate's shape model (:func:`candidate_colours`).
     """
     table = list(result.table)
     cols = result.angle_columns()
@@ -243,15 +334,22 @@ def plot_compare(result, title: str | None = None) -> Figure:
     ax.set_title("ELPD ± SE; Δ to the best ± dse", fontsize=10)
     ax.grid(alpha=0.3, axis="x")
     t = np.asarray(cols["time"], float)
+    colours = candidate_colours(table)
+    posteriors = getattr(result, "posteriors", {})
     axes = [fig.add_subplot(grid[i, 1]) for i in range(3)]
     for i, (a, angle) in enumerate(zip(axes, cv.ANGLE_NAMES)):
-        for name, colour in zip(names, _COLOURS):
-            a.plot(t, cols[f"{name}_{angle}"], color=colour, lw=1.3, label=name)
+        for name in names:
+            if name in posteriors:
+                band = posteriors[name].columns()
+                a.fill_between(np.asarray(band["time"], float), band[f"{angle}_lower"], band[f"{angle}_upper"],
+                               color=colours[name], alpha=0.25, lw=0)
+            a.plot(t, cols[f"{name}_{angle}"], color=colours[name], lw=1.3, label=name)
         a.set_ylabel(ANGLE_LABELS[angle], fontsize=8)
         a.grid(alpha=0.3)
         if i < 2:
             a.tick_params(labelbottom=False)
-    axes[0].legend(fontsize=8, title="posterior median", title_fontsize=8)
+    ci = next((p.ci for p in posteriors.values()), None)
+    axes[0].legend(fontsize=8, title_fontsize=8, title="posterior median" + (f", {ci:.0%} band" if ci else ""))
     axes[-1].set_xlabel("time (s)")
     if title:
         fig.suptitle(title)
@@ -374,5 +472,5 @@ def plot_study_curves(curves: Mapping, subjects: Mapping, curve: str, trial: str
     return fig
 
 
-__all__ = ["ANGLE_LABELS", "plot_angles", "plot_compare", "plot_diagnostics",
-           "plot_normalised", "plot_residuals", "plot_study_curves"]
+__all__ = ["ANGLE_LABELS", "METHOD_COLOURS", "Figure", "candidate_colours", "method_colour", "plot_angles",
+           "plot_compare", "plot_diagnostics", "plot_normalised", "plot_residuals", "plot_study_curves"]

@@ -15,6 +15,7 @@ from __future__ import annotations
 import json
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -25,6 +26,7 @@ from probskin.io.tables import read_csv
 #: Folder kind -> files that must all be present, most specific kind first.
 FOLDER_KINDS = (
     ("batch", ("study.json", "summary.csv", "curves.csv")),
+    ("truth", ("truth.json", "truth_errors.csv")),
     ("compare", ("compare.json", "compare.csv", "compare_angles.csv")),
     ("sample", ("diagnostics.json", "angles.csv")),
     ("estimate", ("result.json", "angles.csv", "residuals.csv")),
@@ -50,6 +52,56 @@ def folder_kind(folder) -> str:
         f"Expected a result folder written by probskin ({expected}), got {folder} without them; "
         "point the report at the --out folder of estimate, sample, compare or batch."
     )
+
+
+#: Folder kind -> (JSON file, keys its writer always writes): a folder without them is refused
+#: when loaded, so no report fails half-way (or silently) on it.
+REQUIRED_KEYS = {
+    "estimate": ("result.json", ("summary",)),
+    "sample": ("diagnostics.json", ("n_frames", "ci", "n_failed", "settings")),
+    "compare": ("compare.json", ("table", "n_observations")),
+    "batch": ("study.json", ("units", "n_units")),
+}
+#: Keys of ``result.json``'s summary, and of each row of ``compare.json``'s table.
+SUMMARY_KEYS = ("method", "shape", "calibrations", "side", "n_frames", "n_frames_estimated", "status_counts",
+                "median_rms_mm")
+TABLE_KEYS = ("candidate", "elpd", "se", "elpd_diff", "dse", "p_loo", "warning")
+
+
+def _refuse(folder, problem: str) -> ValueError:
+    return ValueError(f"Expected a complete, consistent result folder at {folder}, got {problem}; "
+                      "report refuses truncated or inconsistent result folders, so write it again.")
+
+
+def _require(folder, name: str, record, keys) -> None:
+    if not isinstance(record, Mapping):
+        raise _refuse(folder, f"{name} holding {type(record).__name__} instead of a table")
+    missing = [k for k in keys if k not in record]
+    if missing:
+        raise _refuse(folder, f"{name} without {', '.join(map(repr, missing))}")
+
+
+def _check_rows(folder, name: str, n_rows: int | None) -> None:
+    """Every row of a CSV has the header's number of fields, the file ends with a line end, and
+    (if given) it holds ``n_rows`` rows."""
+    import csv
+
+    path = Path(folder) / name
+    text = path.read_text(encoding="utf-8")
+    rows = list(csv.reader(text.splitlines()))
+    if not text.endswith("\n") or any(len(row) != len(rows[0]) for row in rows[1:]):
+        raise _refuse(folder, f"{name} cut short (a row with missing fields or no final line end)")
+    if n_rows is not None and len(rows) - 1 != n_rows:
+        raise _refuse(folder, f"{name} with {len(rows) - 1} rows where its record says {n_rows} frames")
+
+
+def _open_posterior(folder: Path):
+    from probskin.inference.result import load_posterior
+
+    try:
+        return load_posterior(folder / "posterior.nc")
+    except Exception as err:  # noqa: BLE001 - h5py and xarray raise many kinds on a damaged file
+        raise _refuse(folder, f"a posterior.nc that cannot be read ({type(err).__name__})") from None
 
 
 def _read_json(path) -> dict:
@@ -111,8 +163,12 @@ class SampleFolder:
     def posterior_path(self) -> Path:
         return self.path / "posterior.nc"
 
+    @cached_property
     def datatree(self):
-        """The saved ArviZ DataTree (``posterior.nc``).
+        """The saved ArviZ DataTree (``posterior.nc``), read into memory on first use.
+
+        An attribute, as :attr:`PosteriorResult.datatree` is: the file is read once and
+        closed, so nothing is left open.
 
         Raises
         ------
@@ -123,7 +179,11 @@ class SampleFolder:
 
         if not self.posterior_path.is_file():
             raise ValueError(f"Expected {self.posterior_path}, but there is no such file; no frame was sampled.")
-        return load_posterior(self.posterior_path)
+        tree = load_posterior(self.posterior_path)
+        try:
+            return tree.load()
+        finally:
+            tree.close()
 
 
 @dataclass(frozen=True)
@@ -169,24 +229,43 @@ class BatchFolder:
         return f"{s.get('name') or 'study'} ({s.get('n_units', 0)} units, {s.get('n_failed', 0)} failed)"
 
 
+@dataclass(frozen=True)
+class TruthFolder:
+    """A folder of results scored against a simulated trial's truth (:func:`probskin.report.truth.save_truth`)."""
+
+    path: Path
+    meta: Mapping
+    provenance: Mapping
+    table: Mapping = field(repr=False)
+    kind: str = "truth"
+
+    @property
+    def label(self) -> str:
+        return f"{self.meta.get('trial') or 'a simulated trial'} against the simulated bone truth"
+
+
 def _frozen(mapping) -> Mapping:
     return FrozenDict(mapping)
 
 
 def _load_estimate(folder: Path) -> EstimateFolder:
     meta = _read_json(folder / "result.json")
+    _require(folder, "result.json", meta, REQUIRED_KEYS["estimate"][1])
+    _require(folder, "result.json's summary", meta["summary"], SUMMARY_KEYS)
+    for name in ("angles.csv", "residuals.csv"):
+        _check_rows(folder, name, int(meta["summary"]["n_frames"]))
     return EstimateFolder(folder, _frozen(meta["summary"]), _frozen(meta.get("provenance", {})),
                           _frozen(read_csv(folder / "angles.csv")), _frozen(read_csv(folder / "residuals.csv")))
 
 
 def _load_sample(folder: Path) -> SampleFolder:
     meta = _read_json(folder / "diagnostics.json")
+    _require(folder, "diagnostics.json", meta, REQUIRED_KEYS["sample"][1])
+    _check_rows(folder, "angles.csv", int(meta["n_frames"]))
     provenance = meta.pop("provenance", {})
     shape, calibrations = "", ()
     if (folder / "posterior.nc").is_file():
-        from probskin.inference.result import load_posterior
-
-        dt = load_posterior(folder / "posterior.nc")
+        dt = _open_posterior(folder)
         shape = str(dt.attrs.get("probskin_shape", ""))
         calibrations = tuple(str(c) for c in np.atleast_1d(dt.attrs.get("probskin_calibrations", ())))
         dt.close()
@@ -196,6 +275,11 @@ def _load_sample(folder: Path) -> SampleFolder:
 
 def _load_compare(folder: Path) -> CompareFolder:
     meta = _read_json(folder / "compare.json")
+    _require(folder, "compare.json", meta, REQUIRED_KEYS["compare"][1])
+    for row in meta["table"]:
+        _require(folder, "a row of compare.json's table", row, TABLE_KEYS)
+    _check_rows(folder, "compare.csv", len(meta["table"]))
+    _check_rows(folder, "compare_angles.csv", None)
     posteriors = {}
     for row in meta["table"]:
         name = row["candidate"]
@@ -209,6 +293,8 @@ def _load_compare(folder: Path) -> CompareFolder:
 
 def _load_batch(folder: Path) -> BatchFolder:
     study = _read_json(folder / "study.json")
+    _require(folder, "study.json", study, REQUIRED_KEYS["batch"][1])
+    _check_rows(folder, "summary.csv", None)
     provenance = {"versions": study.get("versions", {}), "inputs": {"study": study.get("study", {})},
                   "seed": study.get("seed"), "options": {"sampler": study.get("sampler", {}),
                                                          "ci": study.get("ci"), "solver": study.get("solver")}}
@@ -218,8 +304,15 @@ def _load_batch(folder: Path) -> BatchFolder:
                        _frozen(read_csv(subjects) if subjects.is_file() else {}))
 
 
+def _load_truth(folder: Path) -> TruthFolder:
+    meta = _read_json(folder / "truth.json")
+    provenance = meta.pop("provenance", {})
+    return TruthFolder(folder, _frozen(meta), _frozen(provenance), _frozen(read_csv(folder / "truth_errors.csv")))
+
+
 #: Folder kind -> reader.
-LOADERS = {"estimate": _load_estimate, "sample": _load_sample, "compare": _load_compare, "batch": _load_batch}
+LOADERS = {"estimate": _load_estimate, "sample": _load_sample, "compare": _load_compare, "batch": _load_batch,
+           "truth": _load_truth}
 
 
 def load_folder(folder):
@@ -255,5 +348,5 @@ def trial_key(result) -> tuple:
     return (trial.get("sha256") or trial.get("path"), str(trial.get("path", "")).partition("[")[2])
 
 
-__all__ = ["FOLDER_KINDS", "LOADERS", "BatchFolder", "CompareFolder", "EstimateFolder", "SampleFolder", "folder_kind",
-           "load_folder", "trial_key"]
+__all__ = ["FOLDER_KINDS", "LOADERS", "BatchFolder", "CompareFolder", "EstimateFolder", "SampleFolder", "TruthFolder",
+           "folder_kind", "load_folder", "trial_key"]

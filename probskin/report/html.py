@@ -1,8 +1,9 @@
 """One self-contained HTML report of finished result folders (figures embedded as PNG).
 
 :func:`render_report` turns loaded folders (:mod:`probskin.report.folders`) into a single
-HTML page — no scripts, no links out, images as base64 ``data:`` URIs, so it reads offline
-and prints — and :func:`write_report` reads the folders and writes the page atomically.
+HTML page — no scripts, images as base64 ``data:`` URIs, links only to the documentation
+site (:data:`DOCS_URL`), so it reads offline and prints — and :func:`write_report` reads
+the folders and writes the page atomically.
 Each kind of folder has one section writer in :data:`SECTIONS`.
 """
 
@@ -12,6 +13,7 @@ import base64
 import html
 import io
 import json
+import re
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
@@ -26,6 +28,8 @@ from probskin.report.text import describe_comparison, pareto_warnings
 BASELINE_METHODS = ("local", "lu")
 #: Resolution of the embedded figures, dots per inch.
 DPI = 90
+#: The documentation site (built from the repository's docs/ folder), which the page links to.
+DOCS_URL = "https://probskin.readthedocs.io/en/latest/"
 
 _CSS = """
 body { font-family: system-ui, -apple-system, "Segoe UI", sans-serif; max-width: 1120px; margin: 1.5em auto;
@@ -45,11 +49,20 @@ figcaption { font-size: .88em; color: #444; margin-top: .3em; }
 .note { background: #fff6e0; border-left: 4px solid #e0a800; padding: .4em .8em; }
 .verdict { font-size: 1.05em; background: #eef6ee; border-left: 4px solid #4a4; padding: .4em .8em; }
 nav ol { columns: 2; }
+table.units { width: 100%; table-layout: fixed; font-size: .78em; }
+table.units th, table.units td { overflow-wrap: anywhere; padding: .2em .3em; }
+table.units th:first-child { width: 22%; }
 """
 
 
 def _e(x) -> str:
-    return html.escape(str(x))
+    """Any value as HTML text: the one escaping helper for everything this page inserts.
+
+    Every value from a result folder (names, notes, options, paths, frame numbers, numbers)
+    reaches the page through here, in element text and in attribute values alike, so no
+    ``<``, ``>``, ``&`` or quote from a folder's files can open a tag or leave an attribute.
+    """
+    return html.escape(str(x), quote=True)
 
 
 def _num(x, fmt: str = ".3g") -> str:
@@ -61,15 +74,16 @@ def _num(x, fmt: str = ".3g") -> str:
     return "–" if not np.isfinite(x) else format(x, fmt)
 
 
-def _table(rows: Sequence[Sequence], header: Sequence[str] | None = None, fmt: str = ".3g") -> str:
-    out = ["<table>"]
+def _table(rows: Sequence[Sequence], header: Sequence[str] | None = None, fmt: str = ".3g",
+           css: str | None = None) -> str:
+    out = [f'<table class="{_e(css)}">' if css else "<table>"]
     if header:
         out.append("<tr>" + "".join(f"<th>{_e(h)}</th>" for h in header) + "</tr>")
     for row in rows:
         cells = []
         for i, cell in enumerate(row):
             numeric = isinstance(cell, (int, float, np.number)) and not isinstance(cell, bool)
-            text = _num(cell, fmt) if numeric else _e(cell)
+            text = _e(_num(cell, fmt) if numeric else cell)
             tag = "th" if i == 0 and not header else "td"
             cells.append(f'<{tag}{" class=num" if numeric else ""}>{text}</{tag}>')
         out.append("<tr>" + "".join(cells) + "</tr>")
@@ -81,7 +95,8 @@ def _figure(fig, caption: str) -> str:
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=DPI)
     data = base64.b64encode(buf.getvalue()).decode("ascii")
-    return (f'<figure><img alt="{_e(caption.split(".")[0])}" src="data:image/png;base64,{data}">'
+    alt = re.split(r"(?<=[.!?])\s+", caption.strip(), maxsplit=1)[0]  # the first sentence, decimals kept
+    return (f'<figure><img alt="{_e(alt)}" src="data:image/png;base64,{data}">'
             f"<figcaption>{_e(caption)}</figcaption></figure>")
 
 
@@ -163,7 +178,8 @@ def _failed_list(d: Mapping, limit: int = 12) -> str:
     failed = list(d.get("failed_frames", []))
     if not failed:
         return "<p>Every sampled frame passed the convergence checks.</p>"
-    items = "".join(f"<li>frame {f['frame']}: {_e('; '.join(f['reasons']))}</li>" for f in failed[:limit])
+    items = "".join(f"<li>frame {_e(f.get('frame'))}: {_e('; '.join(map(str, f.get('reasons', []))))}</li>"
+                    for f in failed[:limit])
     more = f"<li>… and {len(failed) - limit} more (diagnostics.json)</li>" if len(failed) > limit else ""
     return f"<p>{len(failed)} frames without bands:</p><ul>{items}{more}</ul>"
 
@@ -208,19 +224,16 @@ def _sample_body(result, estimates, frame: int | None, arviz: bool) -> str:
     if arviz:
         f = mcmc.worst_frame(d) if frame is None else frame
         why = "the frame with the largest R-hat" if frame is None else "the frame asked for"
-        dt = result.datatree()
-        try:
-            parts += [f"<h4>MCMC plots of frame {f} ({why})</h4>",
-                      _figure(mcmc.plot_trace(dt, f), "Trace: each walker's draws (right) and their densities "
-                              "(left); overlapping densities and stationary traces mean the walkers agree."),
-                      _figure(mcmc.plot_rank(dt, f), "Rank plot: per walker, the difference between the ECDF of its "
-                              "fractional ranks and the uniform one; flat curves around zero mean well-mixed "
-                              "walkers, and p is ArviZ's uniformity test (p below α flags disagreeing walkers). "
-                              "emcee walkers are correlated, so this looks worse than independent chains would."),
-                      _figure(mcmc.plot_pair(dt, f), "Pairwise draws of the knee angles (and λ): correlations show "
-                              "which angles the markers cannot tell apart at this frame.")]
-        finally:
-            dt.close()
+        dt = result.datatree
+        parts += [f"<h4>MCMC plots of frame {_e(f)} ({why})</h4>",
+                  _figure(mcmc.plot_trace(dt, f), "Trace: each walker's draws (right) and their densities "
+                          "(left); overlapping densities and stationary traces mean the walkers agree."),
+                  _figure(mcmc.plot_rank(dt, f), "Rank plot: per walker, the difference between the ECDF of its "
+                          "fractional ranks and the uniform one; flat curves around zero mean well-mixed "
+                          "walkers, and p is ArviZ's uniformity test (p below α flags disagreeing walkers). "
+                          "emcee walkers are correlated, so this looks worse than independent chains would."),
+                  _figure(mcmc.plot_pair(dt, f), "Pairwise draws of the knee angles (and λ): correlations show "
+                          "which angles the markers cannot tell apart at this frame.")]
     return "\n".join(parts)
 
 
@@ -238,10 +251,11 @@ def _compare_section(result, context) -> str:
     parts = [
         f'<p class="verdict">{_e(describe_comparison(result.table))}</p>',
         _table(rows, header, fmt=".1f"),
-        (f"<p>{result.n_observations} marker observations scored (frames sampled by every candidate × visible "
+        (f"<p>{_e(result.n_observations)} marker observations scored (frames sampled by every candidate × visible "
          "markers). Observations where PSIS is unreliable (Pareto k̂ > 0.7) are refitted exactly: their frame is "
          "sampled again without that marker. Judge a difference by its own standard error dse: a few dse or less "
-         "is no difference the data resolve (docs/compare.md, Reading ELPD differences).</p>"),
+         f'is no difference the data resolve (<a href="{_e(DOCS_URL)}compare.html">the documentation</a>, '
+         "Reading ELPD differences).</p>"),
     ]
     if warnings:
         parts.append('<div class="note"><p>Pareto k̂ warnings:</p><ul>'
@@ -250,7 +264,7 @@ def _compare_section(result, context) -> str:
               _figure(figures.plot_compare(result),
                       "Left: ELPD ± SE per candidate (black) and each one's difference to the best ± dse (grey, "
                       "placed at the best's ELPD plus the difference). Right: each candidate's posterior median "
-                      "angles over time.")]
+                      "angles over time with their credible bands, coloured by shape model as in every figure.")]
     for row in result.table:
         name = row["candidate"]
         parts += [f"<h3>Candidate {_e(name)}</h3>", f'<p class="path">{_e(result.posteriors[name].path)}</p>',
@@ -259,9 +273,14 @@ def _compare_section(result, context) -> str:
 
 
 # --------------------------------------------------------------------------- batch
-#: summary.csv columns shown in the report (all of them are in the file).
-BATCH_COLUMNS = ("unit", "status", "n_frames_estimated", "thigh_rms_mm", "shank_rms_mm", "flexion_band",
-                 "adduction_band", "internal_rotation_band", "n_frames_failed_diagnostics", "elpd_diff", "dse")
+#: summary.csv columns shown in the report (all of them are in the file) and their short headers;
+#: ``model`` tells apart the rows of one compare unit (one per candidate).
+BATCH_COLUMNS = {
+    "unit": "unit", "model": "candidate", "status": "status", "n_frames_estimated": "frames",
+    "thigh_rms_mm": "thigh RMS (mm)", "shank_rms_mm": "shank RMS (mm)", "flexion_band": "flexion band (deg)",
+    "adduction_band": "adduction band (deg)", "internal_rotation_band": "int. rotation band (deg)",
+    "n_frames_failed_diagnostics": "frames without band", "elpd_diff": "elpd_diff", "dse": "dse",
+}
 #: Rows of the study table shown before pointing to summary.csv.
 MAX_BATCH_ROWS = 150
 
@@ -272,12 +291,13 @@ def _batch_section(result, context) -> str:
     filled = lambda c: any(str(v) not in ("", "nan") for v in summary[c])  # noqa: E731
     cols = [c for c in BATCH_COLUMNS if c in summary and filled(c)]
     rows = [[summary[c][i] for c in cols] for i in range(min(n, MAX_BATCH_ROWS))]
+    header = [BATCH_COLUMNS[c] for c in cols]
     parts = [
         _table([("units", s.get("n_units")), ("finished", s.get("n_ok")), ("failed", s.get("n_failed")),
                 ("subjects", len(s.get("subjects", ()))), ("methods", ", ".join(s.get("methods", ()))),
                 ("models", ", ".join(s.get("models", {}) or ()))]),
         "<h3>Units</h3>",
-        _table(rows, cols, fmt=".3g"),
+        _table(rows, header, fmt=".3g", css="units"),
     ]
     if n > MAX_BATCH_ROWS:
         parts.append(f"<p>First {MAX_BATCH_ROWS} of {n} rows; every row and column is in summary.csv.</p>")
@@ -299,6 +319,29 @@ def _batch_section(result, context) -> str:
                 "angle 0 and 1 at each subject's calibrated extreme postures. Dotted: each subject; solid: mean ± SD. "
                 "An estimator free of the artefact's offset reaches 0 and 1 at the turns."))
     return "\n".join(parts)
+
+
+# --------------------------------------------------------------------------- truth
+def _truth_section(result, context) -> str:
+    t = result.table
+    ci = result.meta.get("ci")
+    header = ("method", "frames", *(f"RMSE {a.replace('_', ' ')} (deg)" for a in cv.ANGLE_NAMES),
+              *(f"truth in band, {a.replace('_', ' ')}" for a in cv.ANGLE_NAMES),
+              *(f"median band width, {a.replace('_', ' ')} (deg)" for a in cv.ANGLE_NAMES))
+    rows = []
+    for i, method in enumerate(t["method"]):
+        cover = [t[f"coverage_{a}"][i] for a in cv.ANGLE_NAMES]
+        rows.append((method, int(t["n_frames"][i]), *(float(t[f"rmse_{a}"][i]) for a in cv.ANGLE_NAMES),
+                     *(f"{c:.0%}" if np.isfinite(c) else "–" for c in cover),
+                     *(float(t[f"band_width_{a}"][i]) for a in cv.ANGLE_NAMES)))
+    nominal = f"; a {ci:.0%} band should hold it in about {ci:.0%} of frames" if isinstance(ci, (int, float)) else ""
+    return "\n".join([
+        (f"<p>The simulator knows the bones' true knee angles. Each method's root-mean-square error against them, "
+         f"per angle, and how often the posterior's bands hold the truth{_e(nominal)}. Lower errors mean the "
+         "method compensates more of the soft-tissue artefact.</p>"),
+        _table(rows, header, fmt=".2f"),
+        _provenance(result.provenance),
+    ])
 
 
 # --------------------------------------------------------------------------- overview
@@ -334,6 +377,7 @@ SECTIONS = {
     "sample": ("Posterior", _sample_section),
     "compare": ("Comparison", _compare_section),
     "batch": ("Study", _batch_section),
+    "truth": ("Truth", _truth_section),
 }
 
 
@@ -342,7 +386,7 @@ def render_report(results: Sequence, frame: int | None = None) -> str:
 
     Parameters
     ----------
-    results : sequence of EstimateFolder, SampleFolder or CompareFolder
+    results : sequence of EstimateFolder, SampleFolder, CompareFolder, BatchFolder or TruthFolder
         In the order of the sections.
     frame : int, optional
         Frame of the MCMC trace/rank/pair plots of every posterior; default each posterior's
@@ -372,7 +416,7 @@ def render_report(results: Sequence, frame: int | None = None) -> str:
         (f"<p>Knee angles corrected for the soft-tissue artefact, from {len(results)} finished result folder"
          f"{'s' if len(results) != 1 else ''}; drawn by probskin {__version__} without re-running anything. "
          "Angles follow Grood &amp; Suntay (degrees; flexion, adduction and internal rotation positive). "
-         "How to read each figure: docs/report.md.</p>"),
+         f'How to read each figure: <a href="{_e(DOCS_URL)}report.html">{_e(DOCS_URL)}report.html</a>.</p>'),
         "<nav><h2>Contents</h2><ol>", *toc, "</ol></nav>",
         _overview(results),
         *body, "</body></html>", "",

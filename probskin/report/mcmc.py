@@ -3,7 +3,8 @@
 Each frame of a trial is its own posterior (``frame`` is a dimension of every variable), so
 the plots select one frame with ``coords={"frame": f}``. The chains are emcee walkers, which
 are not independent: their rank plots look worse than a well-mixed run is (see
-docs/report.md). Every function returns a new figure, already released from pyplot.
+docs/report.md). Every function returns a new :class:`probskin.report.figures.Figure`, already
+released from pyplot, which Jupyter shows inline whatever the backend.
 """
 
 from __future__ import annotations
@@ -46,12 +47,14 @@ def _check_frame(dt, frame: int) -> None:
 def _figure(plot, dt, frame: int, kind: str, var_names):
     import matplotlib.pyplot as plt
 
+    from probskin.report.figures import Figure
+
     _check_frame(dt, frame)
     with warnings.catch_warnings():
         # arviz-plots 1.3's rank plot calls a deprecated xarray method internally
         warnings.filterwarnings("ignore", message="Dataset.to_array is deprecated", category=FutureWarning)
         pc = plot(dt, var_names=var_names, coords={"frame": int(frame)}, backend="matplotlib",
-                  figure_kwargs={"figsize": SIZES[kind], "layout": "constrained"})
+                  figure_kwargs={"figsize": SIZES[kind], "layout": "constrained", "FigureClass": Figure})
     fig = pc.get_viz("figure")
     plt.close(fig)
     fig.suptitle(f"{kind} plot, frame {int(frame)}")
@@ -70,7 +73,7 @@ def plot_trace(dt, frame: int):
 
     Returns
     -------
-    matplotlib.figure.Figure
+    probskin.report.figures.Figure
     """
     import arviz as az
 
@@ -90,7 +93,7 @@ def plot_rank(dt, frame: int):
 
     Returns
     -------
-    matplotlib.figure.Figure
+    probskin.report.figures.Figure
     """
     import arviz as az
 
@@ -107,7 +110,7 @@ def plot_pair(dt, frame: int):
 
     Returns
     -------
-    matplotlib.figure.Figure
+    probskin.report.figures.Figure
     """
     import arviz as az
 

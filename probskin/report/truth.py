@@ -1,0 +1,138 @@
+"""Results of a simulated trial scored against the simulator's bone truth.
+
+The simulator writes each trial's true knee angles (``truth_<trial>.csv``: frame, time and
+the three angles in degrees, from the bones, not the skin). :func:`errors_against_truth`
+scores finished results of that trial — anything with an ``angles.csv``-like ``columns()``,
+in memory or read back from a folder — by their RMSE per angle and, for posteriors, by how
+often their bands hold the truth; :func:`save_truth` writes the table as a result folder of
+its own (kind ``truth``), which the report shows as a section. Nothing here re-runs anything.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from pathlib import Path
+
+import numpy as np
+
+from probskin import conventions as cv
+
+#: The files of a truth folder.
+TABLE_FILE = "truth_errors.csv"
+META_FILE = "truth.json"
+
+
+def _matched(cols: Mapping, truth: Mapping) -> tuple[np.ndarray, np.ndarray]:
+    """Rows of ``cols`` and of ``truth`` with the same frame number."""
+    frames = np.asarray(cols["frame"], float)
+    truth_frames = np.asarray(truth["frame"], float)
+    common, rows, truth_rows = np.intersect1d(frames, truth_frames, return_indices=True)
+    if not common.size:
+        raise ValueError("Expected results and truth of the same trial, got no frame number in common.")
+    return rows, truth_rows
+
+
+def errors_against_truth(results: Mapping[str, object], truth: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """Each result's error against the true knee angles, frame by frame.
+
+    Parameters
+    ----------
+    results : Mapping[str, result]
+        Name (a method, e.g. "local", "lu", "proposed (linear)", "posterior median") -> an
+        estimate or posterior of the trial (``columns()`` with ``frame`` and the angles, deg;
+        a posterior's ``<angle>_lower``/``_upper`` bands too).
+    truth : Mapping[str, ndarray]
+        The simulator's ``truth_<trial>.csv`` columns: frame, time, the angles (deg).
+
+    Returns
+    -------
+    dict of str to ndarray
+        One row per result: ``method``; ``n_frames`` (frames with an estimate);
+        ``rmse_<angle>`` (deg); for banded results ``coverage_<angle>`` (fraction of the
+        frames with a band whose band holds the truth) and ``band_width_<angle>`` (median
+        width, deg), NaN otherwise.
+
+    Raises
+    ------
+    ValueError
+        If a result shares no frame number with the truth.
+    """
+    table = {"method": [], "n_frames": []}
+    for key in ("rmse", "coverage", "band_width"):
+        for angle in cv.ANGLE_NAMES:
+            table[f"{key}_{angle}"] = []
+    for name, result in results.items():
+        cols = result.columns()
+        rows, truth_rows = _matched(cols, truth)
+        estimated = np.zeros(rows.size, bool)
+        for angle in cv.ANGLE_NAMES:
+            value = np.asarray(cols[angle], float)[rows]
+            true = np.asarray(truth[angle], float)[truth_rows]
+            ok = np.isfinite(value)
+            estimated |= ok
+            table[f"rmse_{angle}"].append(float(np.sqrt(np.mean((value[ok] - true[ok]) ** 2))) if ok.any() else np.nan)
+            if f"{angle}_lower" in cols:
+                lower = np.asarray(cols[f"{angle}_lower"], float)[rows]
+                upper = np.asarray(cols[f"{angle}_upper"], float)[rows]
+                banded = np.isfinite(lower) & np.isfinite(upper)
+                inside = (lower <= true) & (true <= upper)
+                table[f"coverage_{angle}"].append(float(inside[banded].mean()) if banded.any() else np.nan)
+                table[f"band_width_{angle}"].append(float(np.median((upper - lower)[banded])) if banded.any()
+                                                    else np.nan)
+            else:
+                table[f"coverage_{angle}"].append(np.nan)
+                table[f"band_width_{angle}"].append(np.nan)
+        table["method"].append(str(name))
+        table["n_frames"].append(int(estimated.sum()))
+    return {k: np.asarray(v) for k, v in table.items()}
+
+
+def format_truth_table(table: Mapping[str, np.ndarray]) -> list[str]:
+    """The table as aligned lines for a terminal: RMSE per angle, and coverage where there are bands."""
+    short = {"flexion": "flex", "adduction": "add", "internal_rotation": "int rot"}
+    head = (f"  {'method':<26} {'frames':>6} " + " ".join(f"{'RMSE ' + short[a]:>13}" for a in cv.ANGLE_NAMES)
+            + "  " + " ".join(f"{'in band ' + short[a]:>15}" for a in cv.ANGLE_NAMES))
+    lines = [head]
+    for i, method in enumerate(table["method"]):
+        rmse = " ".join(f"{table[f'rmse_{a}'][i]:>11.2f} °" for a in cv.ANGLE_NAMES)
+        cover = " ".join(f"{'–':>15}" if not np.isfinite(table[f"coverage_{a}"][i]) else
+                         f"{table[f'coverage_{a}'][i]:>15.0%}" for a in cv.ANGLE_NAMES)
+        lines.append(f"  {method:<26} {int(table['n_frames'][i]):>6d} {rmse}  {cover}")
+    return lines
+
+
+def save_truth(folder, table: Mapping[str, np.ndarray], truth_path, ci: float | None = None) -> dict[str, Path]:
+    """Write a truth folder: ``truth_errors.csv`` and ``truth.json`` (the truth file and its hash).
+
+    Parameters
+    ----------
+    folder : path
+    table : Mapping[str, ndarray]
+        :func:`errors_against_truth`.
+    truth_path : path
+        The ``truth_<trial>.csv`` the table was scored against.
+    ci : float, optional
+        Credible mass of the bands scored (their nominal coverage).
+
+    Returns
+    -------
+    dict of str to pathlib.Path
+        ``"table"`` and ``"meta"``.
+    """
+    from probskin.io.tables import write_csv, write_json
+    from probskin.provenance import file_sha256, versions
+
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    paths = {"table": folder / TABLE_FILE, "meta": folder / META_FILE}
+    write_csv(paths["table"], table)
+    truth_path = Path(truth_path)
+    write_json(paths["meta"], {
+        "kind": "probskin-truth", "trial": truth_path.name.removeprefix("truth_").removesuffix(".csv"), "ci": ci,
+        "provenance": {"versions": versions(),
+                       "inputs": {"truth": {"path": str(truth_path), "sha256": file_sha256(truth_path)}}},
+    })
+    return paths
+
+
+__all__ = ["errors_against_truth", "format_truth_table", "save_truth"]
