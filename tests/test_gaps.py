@@ -132,7 +132,7 @@ def test_a_marker_missing_throughout_is_noted(case):
     trial = _with_gaps(motion, _missing_throughout(motion, cals, None))
     result = estimate(trial, [cals["extended"]], method="lu")
     label = cals["extended"].labels["shank"][-1]
-    assert result.notes == (f"shank marker {label!r} has only gaps in gappy.trc and was left out",)
+    assert result.notes[:1] == (f"shank marker {label!r} has only gaps in gappy.trc and was left out",)  # then cross-talk
     assert result.summary()["notes"] == list(result.notes)
     np.testing.assert_array_equal(result.n_visible[:, 1], len(cals["extended"].labels["shank"]) - 1)
 

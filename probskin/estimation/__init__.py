@@ -29,6 +29,7 @@ import numpy as np
 from probskin import conventions as cv
 from probskin.calibration import MIN_PLAUSIBLE_FLEXION, Calibration
 from probskin.estimation.problem import Layout, frame_parameters, shape_parameters
+from probskin.estimation.quality import MIN_FLEXION_RANGE_DEG, CrossTalk, mismatch_notes, residual_notes
 from probskin.estimation.result import EstimateResult
 from probskin.estimation.solve import COLLINEAR, CONVERGED, TOO_FEW, solve_frames
 from probskin.io.markers import MarkerTrial
@@ -175,6 +176,15 @@ def _segment_rms_mm(sq: np.ndarray, observed: np.ndarray, n_th: int) -> np.ndarr
     return np.where(np.isfinite(sq).all(axis=1, keepdims=True), rms, np.nan)
 
 
+def _rigid_mismatch_mm(init: dict, calibrations: Sequence[Calibration]) -> np.ndarray:
+    """Distance between the knee centres carried by each segment's own rigid fit (mm), per frame."""
+    centre = {}
+    for seg in cv.SEGMENTS:
+        local = np.stack([cal.knee_centre[seg] for cal in calibrations])[init[seg]["best"]]
+        centre[seg] = np.einsum("fij,fj->fi", init[seg]["R"], local) + init[seg]["t"]
+    return np.linalg.norm(centre["thigh"] - centre["shank"], axis=1) * cv.MM_PER_M
+
+
 def estimate(
     trial: MarkerTrial,
     calibrations: Sequence[Calibration],
@@ -309,6 +319,12 @@ def estimate(
         status = np.where(wild, f"failed: marker residual above {MAX_FRAME_RMS_MM:.0f} mm", status)
         notes.append(f"{int(wild.sum())} frames fitted their markers worse than {MAX_FRAME_RMS_MM:.0f} mm RMS and "
                      "were flagged; check those frames for swapped or corrupt markers")
+    estimated = np.all(np.isfinite(angles), axis=1)
+    notes += residual_notes(rms_mm, estimated)
+    notes += mismatch_notes(_rigid_mismatch_mm(init, calibrations), estimated)
+    crosstalk = CrossTalk.from_angles(angles)
+    if crosstalk is not None and crosstalk.flexion_range_deg >= MIN_FLEXION_RANGE_DEG:
+        notes.append(crosstalk.sentence())
     return EstimateResult(
         method=method,
         shape_kind=shape.kind,
