@@ -404,9 +404,9 @@ def _cmd_batch(args) -> int:
     jobs = _cores() if args.jobs is None else args.jobs
     try:
         result = run_study(args.study, args.out, jobs=jobs, scheduler=args.scheduler, progress=True)
-    except KeyboardInterrupt:
-        print(f"Interrupted: finished units are kept in {args.out}; run the same command again to resume.",
-              file=sys.stderr)
+    except KeyboardInterrupt as err:  # BatchInterrupted says what was kept; a bare one came before any unit
+        text = str(err) or f"Interrupted before any unit ran: {args.out} is as it was, so run the command again."
+        print(text, file=sys.stderr)
         return 130
     print(f"{result.n_units} units: {result.n_ran} run, {result.n_reused} reused from an earlier run, "
           f"{result.n_failed} failed; wrote {result.paths['summary']} and {result.paths['study']}")
@@ -566,6 +566,10 @@ def _build_parser() -> argparse.ArgumentParser:
     q.add_argument("--scheduler", metavar="ADDRESS", help="a Dask scheduler, tcp://HOST:PORT, instead of --jobs")
     q.set_defaults(run=_cmd_batch)
     return p
+
+
+#: Commands whose --out gets everything at once or nothing (:func:`probskin.io.atomic.atomic_folder`).
+ALL_OR_NOTHING = ("estimate", "sample", "compare", "simulate", "report")
 
 
 def main(argv=None) -> int:

@@ -30,7 +30,7 @@ from probskin.io.study import load_study
 from probskin.simulate import simulate_study
 
 #: Small sampler settings: the tests check plumbing and reproducibility, not band quality.
-FAST_SAMPLER = "[sampler]\nmax_steps = 300\nmin_tau_multiple = 5\nseed = 11\n"
+FAST_SAMPLER = "[sampler]\nmax_steps = 300\ndraws = 100\ntarget_ess_bulk = 20\ntarget_ess_tail = 20\nseed = 11\n"
 
 STUDY = """\
 name = "test study"
@@ -119,7 +119,8 @@ def test_study_file_is_parsed(subjects):
     assert study.models["rotation"].applies_to("rotation_2s.trc")
     assert not study.models["rotation"].applies_to("flexion_2s.trc")
     assert study.models["extended"].applies_to("anything.c3d")
-    assert dict(study.sampler) == {"max_steps": 300, "min_tau_multiple": 5.0, "seed": 11} and study.ci == 0.9
+    assert dict(study.sampler) == {"max_steps": 300, "draws": 100, "target_ess_bulk": 20.0, "target_ess_tail": 20.0,
+                                   "seed": 11} and study.ci == 0.9
     assert study.curves["rotation"].zero == "external"
     assert [f.parent.name for f in study.subject_files()] == ["subject_01", "subject_02"]
 
@@ -310,7 +311,8 @@ def test_killed_batch_resumes_without_redoing_finished_units(subjects, tmp_path)
 
     code, stderr = _start_and_stop(study, out, signal.SIGINT, at_least=3)
     assert code == 130, stderr[-2000:]
-    assert "Interrupted: finished units are kept" in stderr and "Traceback" not in stderr
+    assert "Interrupted: the " in stderr and "units finished in this run are kept" in stderr
+    assert "Traceback" not in stderr
     code, _ = _start_and_stop(study, out, signal.SIGKILL, at_least=len(_unit_files(out)) + 3)
     assert code == -signal.SIGKILL
     before = _unit_files(out)

@@ -1,0 +1,126 @@
+"""The Dask executor: units as tasks on a ``distributed`` cluster, over TLS or plain TCP.
+
+``tcp://`` is unauthenticated and unencrypted: anyone who can reach the scheduler can run code
+on the workers, and the client unpickles what they send back. Use it only on a trusted
+network (one machine, a private cluster network); anywhere else use ``tls://`` with
+certificates (:func:`security`), which both encrypts and authenticates every endpoint.
+"""
+
+from __future__ import annotations
+
+import uuid
+from typing import Callable, Mapping, Sequence
+
+from probskin.batch.units import Unit, crash_outcome, run_unit, sentence
+
+#: Keys of a TLS settings mapping, as :class:`distributed.Security` names them.
+TLS_KEYS = ("tls_ca_file", "tls_client_cert", "tls_client_key")
+
+
+def _distributed():
+    try:
+        import dask.distributed as distributed
+    except ImportError:
+        raise ValueError(
+            'Expected dask.distributed for --scheduler, got no such module; install it with pip install "probskin[dask]".'
+        ) from None
+    return distributed
+
+
+def security(tls: Mapping | None = None):
+    """The :class:`distributed.Security` of a ``tls://`` scheduler: certificates from ``tls`` or the Dask config.
+
+    Parameters
+    ----------
+    tls : Mapping, optional
+        ``tls_ca_file`` (the CA that signed the scheduler's and workers' certificates),
+        ``tls_client_cert`` and ``tls_client_key`` (this client's certificate and key, PEM;
+        the key may be inside the certificate file). Without it, Dask's configuration is
+        read (``distributed.comm.tls.ca-file``, ``.client.cert``, ``.client.key`` in a
+        YAML file under ``~/.config/dask/`` or ``DASK_DISTRIBUTED__COMM__TLS__…``
+        environment variables).
+
+    Returns
+    -------
+    distributed.Security
+        With ``require_encryption=True``.
+
+    Raises
+    ------
+    ValueError
+        On an unknown key, a missing CA or client certificate, or a file that does not exist.
+    """
+    import os
+
+    distributed = _distributed()
+    if tls is not None:
+        unknown = sorted(set(tls) - set(TLS_KEYS))
+        if unknown:
+            raise ValueError(f"Expected TLS settings among {', '.join(TLS_KEYS)}, got {', '.join(unknown)}.")
+        sec = distributed.Security(require_encryption=True, **{k: str(v) for k, v in tls.items() if v})
+    else:
+        sec = distributed.Security(require_encryption=True)
+    for name, what in (("tls_ca_file", "CA certificate"), ("tls_client_cert", "client certificate")):
+        path = getattr(sec, name, None)
+        if not path:
+            raise ValueError(
+                f"Expected a {what} for a tls:// scheduler, got none; set {name} (or "
+                "distributed.comm.tls.ca-file, .client.cert and .client.key in the Dask config)."
+            )
+        if not os.path.isfile(path):
+            raise ValueError(f"Expected the {what} {path} for a tls:// scheduler, got no such file; check the path.")
+    return sec
+
+
+def connect(scheduler, tls: Mapping | None = None):
+    """A client of ``scheduler`` (an address or a connected client) and whether this call made it.
+
+    ``tls://`` addresses use :func:`security`; ``tcp://`` ones connect in the clear.
+
+    Raises
+    ------
+    ValueError
+        On a missing dask, an address that is not ``tcp://`` or ``tls://``, missing
+        certificates, or no answer from the scheduler.
+    """
+    distributed = _distributed()
+    if isinstance(scheduler, distributed.Client):
+        return scheduler, False
+    if not isinstance(scheduler, str) or scheduler.split("://", 1)[0] not in ("tcp", "tls") or "://" not in scheduler:
+        raise ValueError(f"Expected a scheduler address such as tls://HOST:8786 or tcp://HOST:8786, got {scheduler!r}.")
+    options = {"security": security(tls)} if scheduler.startswith("tls://") else {}
+    try:
+        return distributed.Client(scheduler, timeout="10s", **options), True
+    except (OSError, TimeoutError, TypeError, ValueError) as err:
+        raise ValueError(
+            f"Expected a Dask scheduler at {scheduler}, got no answer ({sentence(err).rstrip('.')}); "
+            "start one with dask scheduler, or check the address and certificates."
+        ) from None
+
+
+def run_dask(units: Sequence[Unit], client, done: Callable[[dict], None], on_stop: Callable[[], None]) -> None:
+    """Run ``units`` on a Dask cluster; ``done`` gets each outcome as it arrives.
+
+    Raises
+    ------
+    KeyboardInterrupt
+        After ``on_stop`` (units of this run then neither start nor publish: the workers see
+        the stop file in the shared output folder) and cancelling every task.
+    """
+    from dask.distributed import as_completed
+
+    futures = [client.submit(run_unit, unit, pure=False, key=f"probskin-unit-{uuid.uuid4().hex}") for unit in units]
+    by_key = {f.key: unit for f, unit in zip(futures, units)}
+    try:
+        for future in as_completed(futures):
+            unit = by_key[future.key]
+            try:
+                outcome = future.result()
+            except Exception as err:  # noqa: BLE001 - a lost worker fails its unit, not the study
+                outcome = crash_outcome(unit, err)
+            done(outcome)
+    except KeyboardInterrupt:
+        on_stop()
+        raise
+    finally:
+        client.cancel([f for f in futures if not f.done()])

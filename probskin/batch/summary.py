@@ -1,0 +1,198 @@
+"""The study summary: ``summary.csv``, the normalised curves and ``study.json``, from the unit
+folders alone (:func:`summarise`).
+
+The normalised curves follow the seed paper's Fig. 2 and 3: time runs 0 at the first frame,
+0.5 at the turn (the first target posture) and 1 at the last frame; the angle is 0 at one
+calibrated posture's value and 1 at the other's (:func:`probskin.curves.normalise_curve`).
+
+References
+----------
+Moltedo M, Sakka S. Improving skin artifacts compensation for knee flexion/extension and knee
+internal/external rotation (Fig. 2 and 3).
+"""
+
+from __future__ import annotations
+
+import json
+import warnings
+from pathlib import Path
+from typing import Mapping, Sequence
+
+import numpy as np
+
+from probskin import conventions as cv
+from probskin.batch.planning import Plan
+from probskin.batch.units import is_finished, read_record, sentence, warning_lines
+from probskin.curves import mean_sd, normalise_curve
+from probskin.io.tables import read_csv, write_csv, write_json
+from probskin.provenance import file_sha256, versions
+
+#: Points of the normalised time axis 0, 0.01, ..., 1 on which curves are averaged.
+CURVE_POINTS = 101
+FORMAT = 1
+
+SUMMARY_COLUMNS = (
+    "unit", "subject", "trial", "model", "method", "postures", "status",
+    "n_frames", "n_frames_estimated", "thigh_rms_mm", "shank_rms_mm", "knee_mismatch_max_mm",
+    *(f"{a}_{end}" for a in cv.ANGLE_NAMES for end in ("min", "max")),
+    *(f"{a}_band" for a in cv.ANGLE_NAMES),
+    "n_frames_failed_diagnostics", "rank", "elpd", "se", "elpd_diff", "dse", "p_loo", "compare_warning",
+    "n_warnings", "seconds", "error",
+)
+CURVE_COLUMNS = ("curve", "trial", "model", "method", "angle", "time", "mean", "sd", "n")
+SUBJECT_CURVE_COLUMNS = ("curve", "trial", "model", "method", "angle", "subject", "time", "value")
+
+
+def _write_rows(path: Path, columns: Sequence[str], rows: Sequence[Mapping]) -> None:
+    """Rows of dicts as CSV with the given columns (missing cells empty), atomically."""
+    write_csv(path, {c: np.array([row.get(c) for row in rows], dtype=object) for c in columns})
+
+
+def _calibrated(plan: Plan, notes: list[str]) -> dict[str, dict[str, np.ndarray]]:
+    """Per subject, the calibrated angles (deg) of the postures the curves normalise by."""
+    if not plan.study.curves:
+        return {}
+    from probskin.calibration import calibrate
+    from probskin.io.model import load_model
+
+    postures = tuple(dict.fromkeys(p for c in plan.study.curves.values() for p in (c.zero, c.one)))
+    out = {}
+    for sid, file in plan.subjects.items():
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            try:
+                cals = calibrate(load_model(file), postures)
+            except (ValueError, OSError) as err:
+                notes.append(f"no normalised curves for subject {sid}: {sentence(err)}")
+                continue
+        notes += [f"subject {sid}: {line}" for line in warning_lines(caught)]
+        out[sid] = {name: np.rad2deg(cal.angles) for name, cal in cals.items()}
+    return out
+
+
+def _unit_rows(plan: Plan) -> tuple[list, list, dict]:
+    """``summary.csv`` rows, ``study.json`` unit entries, and the finished units' records."""
+    rows, entries, records = [], [], {}
+    for unit in plan.units:
+        base = {"unit": unit.id, "subject": unit.subject, "trial": unit.trial, "model": unit.model,
+                "method": unit.method, "postures": ";".join(unit.postures)}
+        entry = {"id": unit.id, "subject": unit.subject, "trial": unit.trial, "model": unit.model,
+                 "method": unit.method, "candidates": [c[0] for c in unit.candidates], "seed": unit.seed,
+                 "folder": f"units/{unit.id}", "log": f"logs/{unit.id}.log"}
+        record = read_record(unit) if is_finished(unit) else None
+        if record is not None:
+            records[unit.id] = record
+            n_warnings = len(record["warnings"])
+            entry.update(status="ok", seconds=record["seconds"], n_warnings=n_warnings)
+            rows += [{**base, "status": "ok", "n_warnings": n_warnings, "seconds": record["seconds"], **r}
+                     for r in record["rows"]]
+        elif unit.failed_path.is_file():
+            try:
+                error = json.loads(unit.failed_path.read_text(encoding="utf-8"))["error"]
+            except (OSError, ValueError, KeyError):
+                error = "The unit failed; its failure record is unreadable."
+            entry.update(status="failed", error=error, failed=f"failed/{unit.id}.json")
+            rows.append({**base, "status": "failed", "error": error})
+        else:
+            entry.update(status="not run")
+            rows.append({**base, "status": "not run"})
+        entries.append(entry)
+    return rows, entries, records
+
+
+def _curve_members(plan: Plan, curve, records: dict, calibrated: dict, notes: list) -> dict[tuple, list]:
+    """(trial, model, method) -> [(subject, normalised curve)] for one curve."""
+    groups: dict[tuple, list] = {}
+    index = cv.ANGLE_NAMES.index(curve.angle)
+    for unit in plan.units:
+        if unit.method == "compare" or unit.id not in records or unit.subject not in calibrated:
+            continue
+        if not curve.applies_to(dict(plan.trials[unit.subject])[unit.trial]):
+            continue
+        extremes = calibrated[unit.subject]
+        zero, one = extremes[curve.zero][index], extremes[curve.one][index]
+        if not abs(one - zero) > 1e-6:
+            notes.append(f"no {curve.name} curve for subject {unit.subject}: postures {curve.zero} and "
+                         f"{curve.one} have the same calibrated {curve.angle}")
+            continue
+        cols = read_csv(unit.folder / "angles.csv")
+        try:
+            _, values = normalise_curve(cols["time"], cols[curve.angle], zero, one, CURVE_POINTS, curve.turn)
+        except ValueError as err:
+            notes.append(f"no {curve.name} curve for unit {unit.id}: {sentence(err)}")
+            continue
+        groups.setdefault((unit.trial, unit.model, unit.method), []).append((unit.subject, values))
+    return groups
+
+
+def _curve_rows(plan: Plan, records: dict, calibrated: dict, notes: list) -> tuple[list, list]:
+    """``curves.csv`` rows (mean ± SD across subjects) and ``curves_subjects.csv`` rows."""
+    grid = np.linspace(0.0, 1.0, CURVE_POINTS)
+    curve_rows, subject_rows = [], []
+    for curve in plan.study.curves.values():
+        for (trial, model, method), members in sorted(_curve_members(plan, curve, records, calibrated, notes).items()):
+            stack = np.array([values for _, values in members])
+            n = np.isfinite(stack).sum(axis=0)
+            mean, sd = mean_sd(stack)
+            head = {"curve": curve.name, "trial": trial, "model": model, "method": method, "angle": curve.angle}
+            curve_rows += [{**head, "time": t, "mean": m, "sd": d, "n": int(k)} for t, m, d, k in zip(grid, mean, sd, n)]
+            for subject, values in members:
+                subject_rows += [{**head, "subject": subject, "time": t, "value": v} for t, v in zip(grid, values)]
+    return curve_rows, subject_rows
+
+
+def summarise(plan: Plan, last_run: Mapping | None = None) -> dict[str, str]:
+    """Write ``summary.csv``, ``curves.csv``, ``curves_subjects.csv`` and ``study.json``.
+
+    Reads only the unit folders and failure records (and calibrates the curves' postures).
+    A planned unit is ``ok`` (finished), ``failed`` (a failure record) or ``not run``.
+
+    Parameters
+    ----------
+    plan : Plan
+    last_run : Mapping, optional
+        What the latest run did (its state, ``finished`` or ``interrupted``, and counts of
+        units run, reused, failed, stopped and not started), recorded as ``last_run``.
+
+    Returns
+    -------
+    dict
+        ``{"study", "summary", "curves", "curves_subjects"}`` -> written path.
+    """
+    study, out = plan.study, plan.out
+    paths = {"study": out / "study.json", "summary": out / "summary.csv", "curves": out / "curves.csv",
+             "curves_subjects": out / "curves_subjects.csv"}
+    rows, entries, records = _unit_rows(plan)
+    _write_rows(paths["summary"], SUMMARY_COLUMNS, rows)
+    notes: list[str] = []
+    calibrated = _calibrated(plan, notes)
+    curve_rows, subject_rows = _curve_rows(plan, records, calibrated, notes)
+    _write_rows(paths["curves"], CURVE_COLUMNS, curve_rows)
+    _write_rows(paths["curves_subjects"], SUBJECT_CURVE_COLUMNS, subject_rows)
+
+    n_ok = sum(e["status"] == "ok" for e in entries)
+    study_file = str(study.path) if study.path else None
+    write_json(paths["study"], {
+        "kind": "probskin-batch",
+        "format": FORMAT,
+        "name": study.name,
+        "study": {"path": study_file, "sha256": file_sha256(study_file) if study_file else None},
+        "versions": versions(),
+        "methods": list(study.methods),
+        "models": {m.name: {"postures": list(m.postures), "delta": m.delta, "trials": list(m.trials)}
+                   for m in study.models.values()},
+        "curves": {c.name: {"trials": list(c.trials), "angle": c.angle, "zero": c.zero, "one": c.one,
+                            "turn": c.turn} for c in study.curves.values()},
+        "sampler": dict(study.sampler), "ci": study.ci, "solver": study.solver, "seed": study.seed,
+        "subjects": dict(plan.subjects),
+        "calibrated_deg": {sid: {p: dict(zip(cv.ANGLE_NAMES, map(float, a))) for p, a in cals.items()}
+                           for sid, cals in calibrated.items()},
+        "n_units": len(entries), "n_ok": n_ok, "n_failed": sum(e["status"] == "failed" for e in entries),
+        "files": {k: v.name for k, v in paths.items() if k != "study"},
+        "columns": {"summary": list(SUMMARY_COLUMNS), "curves": list(CURVE_COLUMNS),
+                    "curves_subjects": list(SUBJECT_CURVE_COLUMNS)},
+        "notes": notes,
+        "last_run": dict(last_run or {}),
+        "units": entries,
+    })
+    return {k: str(v) for k, v in paths.items()}
