@@ -477,6 +477,381 @@ def cli_missing_out(s):
     return _estimate(s)[:-2], ["the following arguments are required: --out"]
 
 
+# --------------------------------------------------------------------------- options, before any work
+def _sample(s: Path, *extra, trial="flexion_2s.trc"):
+    return ["sample", str(s / "model.toml"), str(s / trial), *extra, "--out", str(s / "out")]
+
+
+def _compare(s: Path, *candidates, extra=()):
+    candidates = candidates or ("rigid=extended", "two=extended,flexed")
+    return ["compare", str(s / "model.toml"), str(s / "flexion_2s.trc"),
+            *(f"--candidate={c}" for c in candidates), *extra, "--out", str(s / "out")]
+
+
+@case
+def option_tau_inf(s):
+    return _sample(s, "--tau", "inf"), ["tau (--tau)", "finite number above 0", "got inf", "prior width"]
+
+
+@case
+def option_tau_nan(s):
+    return _sample(s, "--tau", "nan"), ["tau (--tau)", "finite number above 0", "got nan"]
+
+
+@case
+def option_tau_negative(s):
+    return _sample(s, "--tau", "-0.1"), ["tau (--tau)", "got -0.1"]
+
+
+@case
+def option_nu_zero(s):
+    return _sample(s, "--likelihood", "student_t", "--nu", "0"), ["nu (--nu)", "finite number above 0", "got 0.0",
+                                                                  "degrees of freedom"]
+
+
+@case
+def option_nu_inf(s):
+    return _sample(s, "--nu", "inf"), ["nu (--nu)", "got inf"]
+
+
+@case
+def option_seed_negative(s):
+    return _sample(s, "--seed", "-1"), ["seed (--seed)", "whole number of at least 0", "got -1"]
+
+
+@case
+def option_ci_nan(s):
+    return _sample(s, "--ci", "nan"), ["--ci strictly between 0 and 1", "got nan"]
+
+
+@case
+def option_compare_ci_nan(s):
+    return _compare(s, extra=("--ci", "nan")), ["--ci strictly between 0 and 1", "got nan"]
+
+
+@case
+def option_compare_tau_inf(s):
+    return _compare(s, extra=("--tau", "inf")), ["tau (--tau)", "got inf"]
+
+
+@case
+def option_compare_seed_negative(s):
+    return _compare(s, extra=("--seed", "-5")), ["seed (--seed)", "got -5"]
+
+
+@case
+def option_compare_jobs_zero(s):
+    return _compare(s, extra=("--jobs", "0")), ["--jobs of at least 1", "got 0"]
+
+
+@case
+def option_simulate_no_subjects(s):
+    return ["simulate", str(s / "out"), "--subjects", "0"], ["--subjects of at least 1", "got 0"]
+
+
+@case
+def option_simulate_seed_negative(s):
+    return ["simulate", str(s / "out"), "--seed", "-1"], ["--seed of at least 0", "got -1"]
+
+
+@case
+def option_simulate_noise_nan(s):
+    return ["simulate", str(s / "out"), "--noise-mm", "nan"], ["--noise-mm", "finite number of at least 0", "got nan"]
+
+
+# --------------------------------------------------------------------------- names
+@case
+def name_candidate_latex(s):
+    return _compare(s, r"$\foo$=extended", "two=extended,flexed"), [
+        "--candidate names", "letters, digits", r"'$\\foo$'", "rename the candidate"]
+
+
+@case
+def name_candidate_with_slash(s):
+    return _compare(s, "a/b=extended", "two=extended,flexed"), ["--candidate names", "'a/b'", "file name"]
+
+
+@case
+def name_candidate_dot_dot(s):
+    return _compare(s, "..=extended", "two=extended,flexed"), ["--candidate names", "'..'"]
+
+
+@case
+def name_candidate_clashes_with_an_output_file(s):
+    return _compare(s, "compare.csv=extended", "two=extended,flexed"), ["--candidate names", "'compare.csv'"]
+
+
+@case
+def name_candidate_starts_with_a_dash(s):
+    return _compare(s, "-x=extended", "two=extended,flexed"), ["--candidate names", "not starting with '-'", "'-x'"]
+
+
+@case
+def name_candidate_too_long(s):
+    return _compare(s, "a" * 300 + "=extended", "two=extended,flexed"), ["--candidate names", "at most 100"]
+
+
+@case
+def name_posture_latex(s):
+    _edit_model(s, 'extended = "static_extended.trc"', '"$\\\\theta$" = "static_extended.trc"')
+    return _estimate(s, "flexion_2s.trc", "--calibrations", "$\\theta$"), [
+        "posture names in", "model.toml", r"'$\\theta$'", "rename the calibration in the model file"]
+
+
+@case
+def name_posture_with_a_space(s):
+    _edit_model(s, 'flexed = "static_flexed.trc"', '"knee flexed" = "static_flexed.trc"')
+    return _proposed(s, "flexion_2s.trc", "extended,knee flexed"), ["posture names in", "'knee flexed'"]
+
+
+@case
+def name_compare_posture_latex(s):
+    _edit_model(s, 'flexed = "static_flexed.trc"', '"$f$" = "static_flexed.trc"')
+    return _compare(s, "rigid=extended", "two=extended,$f$"), ["posture names in", "'$f$'"]
+
+
+# --------------------------------------------------------------------------- output folders
+@case
+def out_result_json_is_a_folder(s):
+    (s / "out" / "result.json").mkdir(parents=True)
+    return _estimate(s), ["out/result.json", "a file the results can replace", "got a folder", "remove or rename it"]
+
+
+@case
+def out_posterior_is_a_folder(s):
+    (s / "out" / "posterior.nc").mkdir(parents=True)
+    return _sample(s), ["out/posterior.nc", "got a folder"]
+
+
+@case
+def out_compare_csv_is_a_folder(s):
+    (s / "out" / "compare.csv").mkdir(parents=True)
+    return _compare(s), ["out/compare.csv", "got a folder"]
+
+
+@case
+def out_candidate_folder_is_a_file(s):
+    (s / "out").mkdir()
+    (s / "out" / "two").write_text("not a folder\n")
+    return _compare(s), ["out/two", "a folder the results can replace", "got a file"]
+
+
+@case
+def out_is_a_file(s):
+    (s / "out").write_text("a file\n")
+    return _sample(s), ["writable output folder", "out is not a directory", "Not a directory"]
+
+
+@case
+def out_under_a_file_for_sample(s):
+    argv = _sample(s)
+    argv[-1] = str(s / "model.toml" / "out")
+    return argv, ["writable output folder", "model.toml/out", "Not a directory"]
+
+
+@case
+def out_report_is_a_folder(s):
+    (s / "out" / "r.html").mkdir(parents=True)
+    shutil.copytree(s, s.parent / "est", ignore=shutil.ignore_patterns("out"))
+    return ["report", str(s), "--out", str(s / "out" / "r.html")], ["--out to name an .html file", "got a folder"]
+
+
+@case
+def out_report_in_proc(s):
+    return ["report", str(s), "--out", "/proc/probskin-cannot-write-here/r.html"], [
+        "writable output folder", "/proc/probskin-cannot-write-here"]
+
+
+# --------------------------------------------------------------------------- cluster geometry
+def _on_a_line(labels, p, markers=("RTH1", "RTH2", "RTH3"), off_mm=0.0):
+    """Put the third marker on the line through the first two (``off_mm`` beside it)."""
+    a, b, c = (labels.index(k) for k in markers)
+    p[:, c] = p[:, a] + 1.7 * (p[:, b] - p[:, a])
+    if off_mm:
+        side = np.cross(p[:, b] - p[:, a], [0.0, 0.0, 1.0])
+        p[:, c] += off_mm / 1000.0 * side / np.linalg.norm(side, axis=-1, keepdims=True)
+
+
+def _three_marker_thigh(s, **kwargs):
+    _edit_model(s, 'thigh = ["RTH1", "RTH2", "RTH3", "RTH4"]', 'thigh = ["RTH1", "RTH2", "RTH3"]')
+    for path in s.glob("*.trc"):
+        _edit_trial(s, path.name, lambda labels, p: _on_a_line(labels, p, **kwargs))
+
+
+@case
+def cluster_collinear_thigh(s):
+    _three_marker_thigh(s)
+    return _estimate(s), ["static_extended.trc", "thigh cluster markers RTH1, RTH2, RTH3", "span a plane",
+                          "nearly on one line", "spread ratio", "move or add a marker off the line"]
+
+
+@case
+def cluster_nearly_collinear_thigh(s):
+    _three_marker_thigh(s, off_mm=2.0)  # 2 mm beside a line some 15 cm long
+    return _proposed(s, "flexion_2s.trc", "extended,flexed"), ["thigh cluster markers RTH1, RTH2, RTH3",
+                                                               "nearly on one line", "below 0.05"]
+
+
+@case
+def cluster_collinear_shank_in_sample(s):
+    _edit_model(s, 'shank = ["RFH", "RTT", "RSH1", "RSH2", "RSH3", "RSH4"]', 'shank = ["RSH1", "RSH2", "RSH3"]')
+    for path in s.glob("*.trc"):
+        _edit_trial(s, path.name, lambda labels, p: _on_a_line(labels, p, ("RSH1", "RSH2", "RSH3")))
+    return _sample(s), ["shank cluster markers RSH1, RSH2, RSH3", "nearly on one line"]
+
+
+# --------------------------------------------------------------------------- files that used to give tracebacks
+@case
+def calibration_file_is_a_symlink_loop(s):
+    os.symlink(s / "loop_b.trc", s / "loop_a.trc")
+    os.symlink(s / "loop_a.trc", s / "loop_b.trc")
+    _edit_model(s, 'extended = "static_extended.trc"', 'extended = "loop_a.trc"')
+    return _estimate(s), ["calibrations.extended", "loop_a.trc"]
+
+
+def _estimate_folder(s: Path) -> Path:
+    assert main(_estimate(s)) == 0
+    folder = s / "out"
+    folder.rename(s / "est")
+    return s / "est"
+
+
+def _report(s: Path, folder: Path):
+    return ["report", str(folder), "--out", str(s / "out" / "report.html")]
+
+
+_REFUSED = "report refuses truncated or inconsistent result folders"
+
+
+@case
+def report_result_json_missing_a_key(s):
+    folder = _estimate_folder(s)
+    meta = json.loads((folder / "result.json").read_text())
+    del meta["summary"]["method"]
+    (folder / "result.json").write_text(json.dumps(meta))
+    return _report(s, folder), ["est", "result.json's summary without 'method'", _REFUSED]
+
+
+@case
+def report_result_json_not_a_table(s):
+    folder = _estimate_folder(s)
+    (folder / "result.json").write_text("[1, 2]")
+    return _report(s, folder), ["est", "result.json holding list", _REFUSED]
+
+
+@case
+def report_angles_cut_mid_row(s):
+    folder = _estimate_folder(s)
+    text = (folder / "angles.csv").read_text()
+    (folder / "angles.csv").write_text(text[: len(text) // 2])
+    return _report(s, folder), ["angles.csv cut short", _REFUSED]
+
+
+@case
+def report_angles_missing_rows(s):
+    folder = _estimate_folder(s)
+    lines = (folder / "angles.csv").read_text().splitlines(keepends=True)
+    (folder / "angles.csv").write_text("".join(lines[:41]))
+    return _report(s, folder), ["angles.csv with 40 rows", "says 100 frames", _REFUSED]
+
+
+def _sample_like_folder(s: Path) -> Path:
+    """A sample folder from an estimate's angles, consistent except for what a case breaks."""
+    folder = _estimate_folder(s)
+    sample = s / "samp"
+    sample.mkdir()
+    shutil.copy(folder / "angles.csv", sample / "angles.csv")
+    (sample / "diagnostics.json").write_text(json.dumps(
+        {"n_frames": 100, "ci": 0.9, "n_failed": 0, "settings": {}, "failed_frames": []}))
+    return sample
+
+
+@case
+def report_posterior_truncated(s):
+    sample = _sample_like_folder(s)
+    (sample / "posterior.nc").write_bytes(b"\x89HDF\r\n\x1a\n" + bytes(200))
+    return _report(s, sample), ["samp", "posterior.nc that cannot be read", _REFUSED]
+
+
+@case
+def report_diagnostics_missing_a_key(s):
+    sample = _sample_like_folder(s)
+    (sample / "diagnostics.json").write_text(json.dumps({"n_frames": 100, "ci": 0.9}))
+    return _report(s, sample), ["diagnostics.json without 'n_failed', 'settings'", _REFUSED]
+
+
+@case
+def report_sample_rows_disagree(s):
+    sample = _sample_like_folder(s)
+    (sample / "diagnostics.json").write_text(json.dumps({"n_frames": 120, "ci": 0.9, "n_failed": 0, "settings": {}}))
+    return _report(s, sample), ["angles.csv with 100 rows", "says 120 frames", _REFUSED]
+
+
+# --------------------------------------------------------------------------- study files and batch
+_STUDY = """\
+subjects = ["model.toml"]
+trials = ["flexion_2s.trc"]
+methods = ["lu", "sample"]
+
+[models]
+extended = ["extended"]
+"""
+
+
+def _batch(s: Path, extra: str = "", study: str = _STUDY, *options):
+    (s / "study.toml").write_text(study + extra)
+    return ["batch", str(s / "study.toml"), "--out", str(s / "out"), "--jobs", "1", *options]
+
+
+@case
+def study_tau_inf(s):
+    return _batch(s, "[sampler]\ntau = inf\n"), ["sampler.tau", "study.toml", "a finite number > 0", "got inf"]
+
+
+@case
+def study_ci_nan(s):
+    return _batch(s, "[sampler]\nci = nan\n"), ["sampler.ci", "study.toml", "got nan"]
+
+
+@case
+def study_nu_zero(s):
+    return _batch(s, "[sampler]\nnu = 0.0\n"), ["sampler.nu", "got 0.0"]
+
+
+@case
+def study_seed_negative(s):
+    return _batch(s, "[sampler]\nseed = -1\n"), ["sampler.seed", "non-negative", "got -1"]
+
+
+@case
+def study_one_walker(s):
+    return _batch(s, "[sampler]\nn_walkers = 1\n"), ["In [sampler] of", "study.toml", "n_walkers", "at least 4",
+                                                     "got 1"]
+
+
+@case
+def study_model_name_latex(s):
+    return _batch(s, study=_STUDY.replace("extended = [", '"$x$" = [')), ["[models]", "letters, digits", "'$x$'"]
+
+
+@case
+def batch_tls_without_certificates(s):
+    return _batch(s)[:-2] + ["--scheduler", "tls://127.0.0.1:1"], ["CA certificate", "tls:// scheduler", "got none",
+                                                                     "distributed.comm.tls.ca-file"]
+
+
+@case
+def batch_unknown_scheduler_scheme(s):
+    return _batch(s)[:-2] + ["--scheduler", "udp://127.0.0.1:1"], ["scheduler address such as tls://HOST:8786",
+                                                                     "'udp://127.0.0.1:1'"]
+
+
+@case
+def batch_out_is_a_file(s):
+    (s / "out").write_text("a file\n")
+    return _batch(s), ["writable output folder", "out is not a directory"]
+
+
 # --------------------------------------------------------------------------- the checks
 _ONE_SENTENCE = re.compile(r"^(Expected|In |probskin)[^\n]*[.?]$")
 _SECOND_SENTENCE = re.compile(r"[.?!] +[A-Z]")
@@ -494,17 +869,30 @@ def _check_message(err: str, expected):
 
 
 def test_the_corpus_is_large_enough():
-    assert len(CASES) >= 30
+    assert len(CASES) >= 100
+
+
+def _listing(path: Path):
+    """What is at ``path``: None, a file's bytes, or a folder's entries (recursively)."""
+    if not (path.exists() or path.is_symlink()):
+        return None
+    if not path.is_dir():
+        return path.read_bytes()
+    return sorted(p.relative_to(path).as_posix() for p in path.rglob("*"))
 
 
 @pytest.mark.parametrize("name", sorted(CASES))
 def test_bad_input_exits_2_with_one_sentence(name, subject, capsys):
     argv, expected = CASES[name](subject)
+    out = Path(argv[argv.index("--out") + 1]) if "--out" in argv else None
+    before = _listing(out) if out is not None else None
     capsys.readouterr()
     assert main(argv) == 2
     captured = capsys.readouterr()
     _check_message(captured.err, expected)
     assert not (subject / "out" / "angles.csv").exists()
+    if out is not None:  # refused before any work: --out is as it was (not even created)
+        assert _listing(out) == before
 
 
 @pytest.mark.parametrize("name", ["trial_non_numeric", "model_toml_syntax_error", "calibration_unknown_posture"])

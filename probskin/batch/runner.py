@@ -23,7 +23,7 @@ from typing import Mapping
 from probskin.batch.planning import plan_study
 from probskin.batch.summary import summarise
 from probskin.batch.units import STOP_FILE, Unit, check_finished, is_finished
-from probskin.io.atomic import write_error, write_text
+from probskin.io.atomic import check_writable_folder, write_error, write_text
 from probskin.io.study import Study, load_study
 
 #: Rough relative cost of a unit: the longest are started first, which shortens the run.
@@ -226,16 +226,17 @@ def run_study(
     if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
         raise ValueError(f"Expected --jobs of at least 1, got {jobs!r}.")
     out = Path(out).resolve()
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as err:
-        raise ValueError(f"Expected a writable output folder at {out}, got an error: {err.strerror}.") from None
+    check_writable_folder(out)
+    plan = plan_study(study, out)  # every check of the study and its inputs, before --out exists
     from probskin.batch.dask_cluster import connect, run_dask
 
     client, owned = connect(scheduler, tls) if scheduler is not None else (None, False)
     try:
+        try:
+            out.mkdir(parents=True, exist_ok=True)
+        except OSError as err:
+            raise write_error(out, err) from None
         with lock(out):
-            plan = plan_study(study, out)
             run_id = uuid.uuid4().hex
             stop_file = out / STOP_FILE
             stop_file.unlink(missing_ok=True)

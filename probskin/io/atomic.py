@@ -159,7 +159,8 @@ def nearest_existing(path: Path) -> Path:
     return path
 
 
-def check_writable_folder(path: str | os.PathLike, files: tuple[str, ...] = (), what: str = "--out") -> Path:
+def check_writable_folder(path: str | os.PathLike, files: tuple[str, ...] = (), what: str = "--out",
+                          folders: tuple[str, ...] = ()) -> Path:
     """Check, without creating it, that a result folder can be made and written.
 
     A temporary folder is made (and removed) in ``path`` or, if it does not exist yet, in its
@@ -170,7 +171,9 @@ def check_writable_folder(path: str | os.PathLike, files: tuple[str, ...] = (), 
     ----------
     path : path-like
     files : tuple of str
-        Names the command will write into the folder; none may be a folder already.
+        Names of files the command will write into the folder; none may be a folder already.
+    folders : tuple of str
+        Names of folders it will write there; none may be a file already.
     what : str
         How to call the folder in messages (the option that named it).
 
@@ -192,6 +195,12 @@ def check_writable_folder(path: str | os.PathLike, files: tuple[str, ...] = (), 
         if (out / name).is_dir():
             raise WriteError(f"Expected {out / name} to be a file the results can replace, got a folder; "
                              f"remove or rename it, or choose another {what} folder.")
+    for name in folders:
+        if (out / name).exists() and not (out / name).is_dir():
+            raise WriteError(f"Expected {out / name} to be a folder the results can replace, got a file; "
+                             f"remove or rename it, or choose another {what} folder.")
+    if out.exists() and not out.is_dir():
+        raise WriteError(f"Expected a writable output folder at {out}, got a file; choose another {what} folder.")
     try:
         probe = tempfile.mkdtemp(prefix=".probskin-probe-", dir=base)
         os.rmdir(probe)
