@@ -6,12 +6,15 @@ that no traceback reaches the user. Each message must be one line and one senten
 the file, the line or field, and what to do (the case lists the words that say so).
 """
 
+import errno
 import json
 import os
 import re
 import shutil
+import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -927,3 +930,124 @@ def test_permission_denied_is_one_sentence_even_as_root(subject, capsys, monkeyp
     assert main(_estimate(subject)) == 2
     _check_message(capsys.readouterr().err, ["flexion_2s.trc", "readable TRC file", "Permission denied",
                                              "check the file's permissions"])
+
+
+# --------------------------------------------------------------------------- write failures
+def _nothing_left(out: Path) -> None:
+    """No result folder, or one with nothing but what was there before: no CSV, no staging folder."""
+    if out.exists():
+        left = [p.name for p in out.rglob("*")]
+        assert not [n for n in left if n.endswith((".csv", ".json", ".tmp")) or n.startswith(".probskin-stage")], left
+
+
+@pytest.mark.parametrize("code, words", [
+    (errno.ENOSPC, ["No space left on device", "free some space"]),
+    (errno.EROFS, ["Read-only file system", "read-only"]),
+    (errno.EACCES, ["Permission denied", "fix the folder's permissions"]),
+    (errno.EDQUOT, ["quota", "free some space"]),
+])
+def test_a_failed_write_names_the_file_and_leaves_nothing(subject, capsys, monkeypatch, code, words):
+    """The second file of the result fails to reach the disk (angles.csv is already written):
+    exit 2, one sentence naming that file (not a temporary one), and no result folder."""
+    from probskin.io import atomic
+
+    real = atomic._fsync
+
+    def fail_on_residuals(path):
+        if ".residuals.csv." in path.name:
+            raise OSError(code, os.strerror(code), str(path))
+        real(path)
+
+    monkeypatch.setattr(atomic, "_fsync", fail_on_residuals)
+    assert main(_estimate(subject)) == 2
+    _check_message(capsys.readouterr().err, ["Expected to write", str(subject / "out" / "residuals.csv"), *words])
+    assert not (subject / "out").exists()
+
+
+def test_a_folder_that_appears_during_the_run_is_refused_before_anything_moves(subject, capsys, monkeypatch):
+    import probskin.estimation
+
+    real = probskin.estimation.estimate
+
+    def estimate_then_block(*args, **kwargs):
+        result = real(*args, **kwargs)
+        (subject / "out" / "result.json").mkdir(parents=True)  # someone else's folder, made meanwhile
+        return result
+
+    monkeypatch.setattr(probskin.estimation, "estimate", estimate_then_block)
+    assert main(_estimate(subject)) == 2
+    _check_message(capsys.readouterr().err, ["out/result.json", "free for the results", "a folder in the way"])
+    assert sorted(p.name for p in (subject / "out").iterdir()) == ["result.json"]
+
+
+@pytest.fixture
+def small_disk(tmp_path):
+    """A small tmpfs (root only; skipped where mounting is not allowed), unmounted afterwards."""
+    mount = tmp_path / "small"
+    mount.mkdir()
+
+    def make(options):
+        proc = subprocess.run(["mount", "-t", "tmpfs", "-o", options, "tmpfs", str(mount)], capture_output=True)
+        if proc.returncode != 0:
+            pytest.skip(f"cannot mount a tmpfs here: {proc.stderr.decode().strip()}")
+        return mount
+
+    yield make
+    subprocess.run(["umount", str(mount)], capture_output=True)
+
+
+def test_a_full_disk_gives_one_sentence_and_leaves_nothing(subject, small_disk):
+    mount = small_disk("size=8k")
+    argv = _estimate(subject)
+    argv[-1] = str(mount / "out")
+    proc = subprocess.run([sys.executable, "-m", "probskin.cli", *argv], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2, proc.stderr
+    _check_message(proc.stderr, ["Expected to write", str(mount / "out"), "No space left on device"])
+    assert list(mount.iterdir()) == []
+
+
+def test_a_read_only_file_system_is_refused_before_any_work(subject, small_disk):
+    mount = small_disk("size=1m,ro")
+    argv = _sample(subject)
+    argv[-1] = str(mount / "out")
+    proc = subprocess.run([sys.executable, "-m", "probskin.cli", *argv], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2, proc.stderr
+    _check_message(proc.stderr, ["writable output folder", str(mount / "out"), "Read-only file system"])
+    assert proc.stdout == ""  # nothing ran
+
+
+# --------------------------------------------------------------------------- interrupts
+def test_ctrl_c_during_sample_exits_130_with_one_sentence_and_nothing_written(subject):
+    argv = _sample(subject, "--jobs", "1")
+    proc = subprocess.Popen([sys.executable, "-m", "probskin.cli", *argv], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, env={**os.environ, "PYTHONWARNINGS": "ignore"})
+    time.sleep(4.0)  # imports, calibration and the MAP fit: sampling is under way
+    assert proc.poll() is None, "sample finished before it could be interrupted"
+    proc.send_signal(signal.SIGINT)
+    _, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == 130, stderr[-2000:]
+    assert "Traceback" not in stderr and "KeyboardInterrupt" not in stderr
+    last = stderr.strip().splitlines()[-1].split("\r")[-1]
+    assert re.fullmatch(r"probskin sample: interrupted; results are written only when complete, so nothing was "
+                        r"written to .*/out\.", last), last
+    assert not (subject / "out").exists()
+
+
+# --------------------------------------------------------------------------- not errors: gaps on a line
+def test_frames_left_with_collinear_markers_are_not_estimated_and_named(subject, capsys):
+    """Three thigh markers on a line and a fourth off it: the cluster calibrates, but the frames
+    where the fourth is a gap are refused (status collinear_markers, a note naming the markers),
+    not "converged" with an internal rotation anywhere about that line."""
+    for path in subject.glob("*.trc"):
+        def edit(labels, p, motion=path.name == "flexion_2s.trc"):
+            _on_a_line(labels, p)
+            if motion:
+                p[10:31, labels.index("RTH4")] = np.nan
+        _edit_trial(subject, path.name, edit)
+    assert main(_proposed(subject, "flexion_2s.trc", "extended,flexed")) == 0
+    out = capsys.readouterr().out
+    assert "thigh markers RTH1, RTH2, RTH3, the only ones visible in 21 frame(s)" in out and "first 11" in out
+    summary = json.loads((subject / "out" / "result.json").read_text())["summary"]
+    assert summary["status_counts"]["collinear_markers"] == 21 and summary["n_frames_estimated"] == 79
+    angles = np.genfromtxt(subject / "out" / "angles.csv", delimiter=",", names=True)
+    assert np.isnan(angles["internal_rotation"][10:31]).all() and np.isfinite(angles["internal_rotation"][31:]).all()
