@@ -60,11 +60,12 @@ def _cmd_info(args) -> int:
     print(f"model {model.path} ({model.side} leg)")
     print(f"  thigh cluster: {', '.join(model.segments['thigh'])}")
     print(f"  shank cluster: {', '.join(model.segments['shank'])}")
-    print(f"  {'posture':<20} {'frames':>6} {'resid mm':>9} {'noise mm':>12} {'flex':>7} {'add':>7} {'int rot':>7}")
+    print(f"  {'posture':<20} {'frames':>6} {'resid mm':>9} {'noise mm':>12} {'flex deg':>9} {'add deg':>8} "
+          f"{'int rot deg':>11}")
     for name, cal in cals.items():
         f, a, r = _deg(cal.angles)
         noise = "/".join(f"{cal.noise_mm[seg]:.2f}" for seg in cv.SEGMENTS)
-        print(f"  {name:<20} {cal.n_frames:>6d} {cal.residual_mm:>9.2f} {noise:>12} {f:>7.1f} {a:>7.1f} {r:>7.1f}")
+        print(f"  {name:<20} {cal.n_frames:>6d} {cal.residual_mm:>9.2f} {noise:>12} {f:>9.1f} {a:>8.1f} {r:>11.1f}")
     return 0
 
 
@@ -136,10 +137,10 @@ def _written(stage: Path, out: Path, path) -> Path:
 
 def _with_model(result, model):
     """The result with the model file added to its provenance inputs (hashed)."""
-    from probskin.provenance import file_sha256
+    from probskin.provenance import file_sha256, recorded_path
 
     inputs = dict(result.provenance.get("inputs", {}))
-    inputs["model"] = {"path": str(model.path), "sha256": file_sha256(model.path) if model.path else None}
+    inputs["model"] = {"path": recorded_path(model.path), "sha256": file_sha256(model.path) if model.path else None}
     return replace(result, provenance={**result.provenance, "inputs": inputs})
 
 

@@ -41,6 +41,25 @@ def versions() -> dict[str, str]:
     return dict(_versions())
 
 
+def recorded_path(source) -> str:
+    """A path as provenance records it: relative to the working directory when it lies inside it.
+
+    Trials are recorded as the user named them; calibration statics and model files are
+    found through the model file, often as absolute paths. Recording every input the same
+    way keeps a result folder's record readable and alike whether paths were typed relative
+    or absolute. A frame window suffix (``"trial.trc[1:40]"``) is kept.
+    """
+    text = str(source)
+    path, bracket, window = text.partition("[")
+    if not os.path.isabs(path):
+        return text
+    try:
+        relative = Path(os.path.normpath(path)).relative_to(Path.cwd())
+    except ValueError:  # outside the working directory: absolute is the clearer record
+        return text
+    return relative.as_posix() + bracket + window
+
+
 def provenance(inputs: Mapping[str, str] = (), seed: int | None = None, options: Mapping | None = None) -> dict:
     """A provenance record.
 
@@ -56,7 +75,7 @@ def provenance(inputs: Mapping[str, str] = (), seed: int | None = None, options:
     for role, source in dict(inputs).items():
         path = Path(str(source).split("[")[0]) if source else None
         files[role] = {
-            "path": str(source),
+            "path": recorded_path(source),
             "sha256": file_sha256(path) if path is not None and path.is_file() else None,
         }
     return {"versions": versions(), "inputs": files, "seed": seed, "options": dict(options or {})}

@@ -1,0 +1,96 @@
+"""The README's command-line sequence runs top to bottom, as a new user would type it.
+
+The test reads the shell block under "## Command line" (so it follows the README as it
+changes), and runs it in a fresh folder laid out like the repository (the example study's
+file at examples/study/study.toml). Each ``probskin`` line runs in-process through
+:func:`probskin.cli.main`; ``NAME=value`` lines set shell variables for ``$NAME``. Two things
+keep it fast, and neither changes a command: the simulated subjects' motion trials are cut
+to their first frames right after ``simulate`` (the statics stay whole), and ``--subjects``
+is lowered to one. The README's Python block then runs on the same files.
+"""
+
+import re
+import shlex
+import shutil
+from pathlib import Path
+
+import pytest
+
+from probskin.cli import main
+from probskin.io.trc import read_trc, write_trc
+
+ROOT = Path(__file__).resolve().parents[1]
+README = ROOT / "README.md"
+#: Frames kept of every simulated motion trial (enough for the compare's PSIS and the study's curves).
+FRAMES = 10
+
+
+def _block(heading: str, language: str) -> str:
+    text = README.read_text(encoding="utf-8")
+    section = text.split(f"\n{heading}\n", 1)[1].split("\n## ", 1)[0]
+    match = re.search(rf"```{language}\n(.*?)```", section, re.S)
+    assert match, f"no {language} block under {heading}"
+    return match.group(1)
+
+
+def _commands(script: str) -> list[list[str]]:
+    """The block's commands as argument lists: continuations joined, comments dropped."""
+    lines = script.replace("\\\n", " ").splitlines()
+    return [words for words in (shlex.split(line, comments=True) for line in lines) if words]
+
+
+def _cut_trials(folder: Path) -> None:
+    for path in folder.glob("subject_*/*.trc"):
+        if not path.name.startswith("static"):
+            trial = read_trc(path)
+            first = int(trial.frame_numbers[0])
+            write_trc(path, trial.window(first, first + FRAMES - 1))
+
+
+def test_readme_command_line_runs_top_to_bottom(tmp_path, monkeypatch, capsys):
+    study = tmp_path / "examples" / "study"
+    study.mkdir(parents=True)
+    shutil.copy(ROOT / "examples" / "study" / "study.toml", study / "study.toml")
+    monkeypatch.chdir(tmp_path)
+    commands = _commands(_block("## Command line", "bash"))
+    assert [c[1] for c in commands if c[0] == "probskin"] == [
+        "simulate", "info", "estimate", "sample", "compare", "report", "batch"]
+    variables = {}
+    for words in commands:
+        if len(words) == 1 and "=" in words[0]:
+            name, value = words[0].split("=", 1)
+            variables[name] = value
+            continue
+        assert words[0] == "probskin", words
+        args = [re.sub(r"\$(\w+)", lambda m: variables[m.group(1)], w) for w in words[1:]]
+        if args[0] == "simulate":
+            args = [("1" if prev == "--subjects" else a) for prev, a in zip(["", *args], args)]
+        status = main(args)
+        captured = capsys.readouterr()
+        assert status == 0, f"probskin {' '.join(args)}: {captured.err}"
+        if args[0] == "simulate":
+            _cut_trials(Path(args[1]))
+        if args[0] == "info":  # angles with their units
+            assert "flex deg" in captured.out and "int rot deg" in captured.out
+    assert (tmp_path / "report.html").stat().st_size > 0
+    assert (tmp_path / "out" / "study" / "summary.csv").is_file()
+    # every input is recorded as typed here: relative to the working folder, calibrations too
+    import json
+
+    inputs = json.loads((tmp_path / "out" / "rotation" / "result.json").read_text())["provenance"]["inputs"]
+    assert {"trial", "model", "calibration:internal", "calibration:external"} <= set(inputs)
+    for role, item in inputs.items():
+        assert item["path"].startswith("examples/study/subjects/subject_01/"), (role, item["path"])
+
+    # the Library block, on the files the commands wrote
+    code = _block("## Library", "python")
+    assert "probskin.read_trial(" in code and "read_markers" not in code
+    namespace = {}
+    exec(compile(code, str(README), "exec"), namespace)  # noqa: S102 - the README's own example
+    assert namespace["posterior"].lower.shape == (FRAMES, 3)
+
+
+def test_readme_quickstart_keeps_its_two_commands():
+    quickstart = _block("## Quickstart", "bash")
+    assert ".venv/bin/probskin demo" in quickstart
+    assert "bash .ci/run" in quickstart
