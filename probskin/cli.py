@@ -183,7 +183,8 @@ def _sampler_settings(args, **extra):
     if args.jobs < 1:
         raise ValueError(f"Expected --jobs of at least 1, got {args.jobs}.")
     tau = {} if args.tau is None else {"tau": args.tau}
-    return SamplerSettings(seed=args.seed, jobs=args.jobs, **tau, **_band_option(args.band), **extra)
+    draws = {} if args.draws is None else {"draws": args.draws}
+    return SamplerSettings(seed=args.seed, jobs=args.jobs, **tau, **draws, **_band_option(args.band), **extra)
 
 
 def _cmd_sample(args) -> int:
@@ -194,8 +195,10 @@ def _cmd_sample(args) -> int:
     settings = _sampler_settings(args, likelihood=args.likelihood, nu=args.nu)
     out = _prepare_out(args.out, SAMPLE_FILES, create=False)
     model, cals, trial = _load_inputs(args)
-    result = _with_model(sample(trial, cals, settings, ci=args.ci, delta=args.delta, progress=True), model)
     with atomic_folder(out) as stage:
+        # the draws stream into the staging folder: memory stays bounded by a block of frames
+        result = _with_model(sample(trial, cals, settings, ci=args.ci, delta=args.delta, progress=True,
+                                    store=stage / "posterior.nc", keep=args.posterior), model)
         paths = {k: _written(stage, out, v) for k, v in result.save(stage).items()}
     d = result.diagnostics
     _print_notes(d.get("notes", []))
@@ -476,6 +479,11 @@ def _build_parser() -> argparse.ArgumentParser:
                             "closer to the calibrated angle (default: 0.07)")
         _add_band_argument(q)
         q.add_argument("--seed", type=int, default=0, help="random seed of the sampler (same seed, same draws)")
+        q.add_argument("--draws", type=int, default=None,
+                       help="draws kept per frame, for the bands and posterior.nc, at least 100 (default: 500)")
+        q.add_argument("--posterior", choices=("compact", "full"), default="compact",
+                       help="what posterior.nc keeps: compact (angles, λ, log posterior; about 7 kB per frame) or "
+                            "full (also the poses and the pointwise log-likelihood; about 38 kB per frame)")
         q.add_argument("--jobs", type=int, default=_cores(),
                        help=f"worker processes sampling blocks of 100 frames (default: the available cores, "
                             f"{_cores()} here)")

@@ -2,9 +2,12 @@
 process pool and a Dask cluster, resuming after a killed run, failures, and the summary."""
 
 import csv
+import hashlib
 import json
 import logging
 import os
+import re
+import shutil
 import signal
 import subprocess
 import sys
@@ -381,3 +384,195 @@ def test_cli_batch_errors_are_one_sentence(subjects, tmp_path, capsys, monkeypat
     monkeypatch.setitem(sys.modules, "dask.distributed", None)  # as if dask were not installed
     assert main(["batch", str(good), "--out", str(tmp_path / "o"), "--scheduler", "tcp://x:1"]) == 2
     assert 'pip install "probskin[dask]"' in capsys.readouterr().err
+
+
+# --------------------------------------------------------------------------- interrupts, kills, tampering
+def _popen_batch(study: Path, out: Path, *options):
+    return subprocess.Popen([sys.executable, "-m", "probskin.cli", "batch", str(study), "--out", str(out), *options],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
+                            env={**os.environ, "PYTHONWARNINGS": "ignore"})
+
+
+def _wait_for_units(proc, out: Path, at_least: int) -> None:
+    deadline = time.monotonic() + 120
+    while len(_unit_files(out)) < at_least:
+        if proc.poll() is not None:
+            pytest.fail(f"the batch stopped early: {proc.communicate()[1][-2000:]}")
+        assert time.monotonic() < deadline, "the batch wrote no units in time"
+        time.sleep(0.005)
+    assert proc.poll() is None, "the study finished before it could be interrupted; give it more units"
+
+
+_INTERRUPTED = re.compile(r"Interrupted: the (\d+) units finished in this run are kept in (.*) \(with (\d+) from "
+                          r"earlier runs\), the units running were stopped and discarded and no other unit was "
+                          r"started \((\d+) not run\), so run the same command again to resume\.")
+
+
+def test_ctrl_c_stops_a_pool_within_seconds_and_says_exactly_what_it_kept(subjects, tmp_path):
+    study = _write(subjects, QUICK, "quick.toml")
+    out = tmp_path / "quick"
+    n_units = len(plan_study(load_study(study), out).units)
+    proc = _popen_batch(study, out, "--jobs", "2")
+    _wait_for_units(proc, out, at_least=2)
+    stopped_at = time.time()
+    start = time.monotonic()
+    os.killpg(proc.pid, signal.SIGINT)  # as a terminal's Ctrl-C: the main process and its workers
+    _, stderr = proc.communicate(timeout=60)
+    seconds = time.monotonic() - start
+    assert proc.returncode == 130, stderr[-2000:]
+    assert seconds < 10, f"Ctrl-C took {seconds:.1f} s"
+    assert "Traceback" not in stderr
+    m = _INTERRUPTED.search(stderr)
+    assert m, stderr[-2000:]
+    n_finished, n_reused, n_not_run = int(m[1]), int(m[3]), int(m[4])
+    kept = _unit_files(out)
+    assert n_reused == 0 and len(kept) == n_finished >= 2 and n_finished + n_not_run == n_units
+    # nothing was published after the stop (a queued unit would take far longer than this)
+    assert max(kept.values()) <= (stopped_at + 0.5) * 1e9
+    assert not [p for p in (out / "units").rglob(".*") if p.is_dir()]  # the stopped units' folders are gone
+    assert not (out / ".batch-stop").exists()
+    # the log and the summary say what finished
+    line = (out / "batch.log").read_text().splitlines()[-1]
+    assert line.split()[3] == "interrupted" and f"{n_finished} run, 0 reused, 0 failed, {n_not_run} not finished" in line
+    statuses = [r["status"] for r in _rows(out / "summary.csv")]
+    assert statuses.count("ok") == n_finished and statuses.count("not run") == n_not_run
+    last = json.loads((out / "study.json").read_text())["last_run"]
+    assert last["state"] == "interrupted" and last["n_ran"] == n_finished
+
+
+def _children(pid: int) -> set[int]:
+    """Every live descendant of ``pid`` (Linux /proc)."""
+    parents = {}
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        parents[int(stat.parent.name)] = int(fields[1])
+    found, todo = set(), [pid]
+    while todo:
+        p = todo.pop()
+        kids = {c for c, parent in parents.items() if parent == p}
+        todo += list(kids - found)
+        found |= kids
+    return found
+
+
+def _running(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="reads the process tree from /proc")
+def test_workers_die_with_a_killed_batch(subjects, tmp_path):
+    study = _write(subjects, QUICK, "quick.toml")
+    out = tmp_path / "quick"
+    proc = _popen_batch(study, out, "--jobs", "2")
+    _wait_for_units(proc, out, at_least=1)
+    workers = _children(proc.pid)
+    assert len(workers) >= 2, workers  # the fork server and its workers
+    proc.kill()
+    proc.communicate(timeout=30)
+    deadline = time.monotonic() + 5
+    while any(_running(p) for p in workers) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert not [p for p in workers if _running(p)], "orphaned workers outlived the batch"
+    n = len(_unit_files(out))
+    time.sleep(0.5)
+    assert len(_unit_files(out)) == n  # nobody writes into --out any more
+    # a resumed run is not raced, and finishes the study
+    assert main(["batch", str(study), "--out", str(out), "--jobs", "1"]) == 0
+
+
+ONE_TRIAL = QUICK.replace('"flexion_*.trc", "rotation_*.trc", "combined_6s.trc"', '"flexion_2s.trc"').replace(
+    '["local", "lu", "proposed"]', '["lu"]')
+
+
+def test_resume_checks_the_hashes_of_reused_outputs(subjects, tmp_path, capsys):
+    study = _write(subjects, ONE_TRIAL, "one.toml")
+    out = tmp_path / "one"
+    assert main(["batch", str(study), "--out", str(out), "--jobs", "1"]) == 0
+    angles = out / "units/subject_01/flexion_2s/lu-extended/angles.csv"
+    good = angles.read_bytes()
+    angles.write_bytes(good.replace(b"\n1,", b"\n1,9", 1))  # a tampered first row
+    unit = json.loads((out / "units/subject_01/flexion_2s/lu-extended/unit.json").read_text())
+    assert unit["outputs"]["angles.csv"] != hashlib.sha256(angles.read_bytes()).hexdigest()
+    capsys.readouterr()
+    assert main(["batch", str(study), "--out", str(out), "--jobs", "1"]) == 0
+    assert "2 units: 1 run, 1 reused" in capsys.readouterr().out
+    assert angles.read_bytes() == good  # redone, not reused
+    notes = json.loads((out / "study.json").read_text())["last_run"]["notes"]
+    assert notes == ["unit subject_01/flexion_2s/lu-extended is run again: its outputs changed since it finished "
+                     "(angles.csv)"]
+
+
+@pytest.mark.parametrize("key", ["rows", "warnings", "outputs", "status"])
+def test_resume_redoes_a_unit_whose_unit_json_lacks_a_key(subjects, tmp_path, capsys, key):
+    study = _write(subjects, ONE_TRIAL, "one.toml")
+    out = tmp_path / "one"
+    assert main(["batch", str(study), "--out", str(out), "--jobs", "1"]) == 0
+    path = out / "units/subject_02/flexion_2s/lu-extended/unit.json"
+    record = json.loads(path.read_text())
+    del record[key]
+    path.write_text(json.dumps(record))
+    capsys.readouterr()
+    assert main(["batch", str(study), "--out", str(out), "--jobs", "1"]) == 0
+    captured = capsys.readouterr()
+    assert "2 units: 1 run, 1 reused" in captured.out and captured.err.count("Traceback") == 0
+    assert key in json.loads(path.read_text())
+
+
+def _certificates(folder: Path) -> dict[str, str]:
+    """A throw-away CA and one certificate it signed for 127.0.0.1 (openssl)."""
+    def run(*args):
+        subprocess.run(["openssl", *args], check=True, capture_output=True, cwd=folder)
+
+    run("req", "-x509", "-newkey", "rsa:2048", "-nodes", "-keyout", "ca.key", "-out", "ca.pem", "-days", "1",
+        "-subj", "/CN=probskin test CA")
+    run("req", "-newkey", "rsa:2048", "-nodes", "-keyout", "node.key", "-out", "node.csr", "-subj", "/CN=127.0.0.1")
+    (folder / "san.txt").write_text("subjectAltName=IP:127.0.0.1,DNS:localhost\n")
+    run("x509", "-req", "-in", "node.csr", "-CA", "ca.pem", "-CAkey", "ca.key", "-CAcreateserial", "-out",
+        "node.pem", "-days", "1", "-extfile", "san.txt")
+    return {"ca": str(folder / "ca.pem"), "cert": str(folder / "node.pem"), "key": str(folder / "node.key")}
+
+
+@pytest.mark.skipif(shutil.which("openssl") is None, reason="needs openssl to make test certificates")
+def test_batch_on_a_tls_cluster_with_certificates_from_the_dask_config(subjects, tmp_path):
+    from dask.distributed import LocalCluster, Security
+
+    certs = _certificates(tmp_path)
+    security = Security(tls_ca_file=certs["ca"], tls_scheduler_cert=certs["cert"], tls_scheduler_key=certs["key"],
+                        tls_worker_cert=certs["cert"], tls_worker_key=certs["key"], tls_client_cert=certs["cert"],
+                        tls_client_key=certs["key"], require_encryption=True)
+    study = _write(subjects, ONE_TRIAL, "one.toml")
+    logging.getLogger("distributed").setLevel(logging.ERROR)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        cluster = LocalCluster(n_workers=1, threads_per_worker=1, processes=True, protocol="tls://",
+                               security=security, dashboard_address=":0", host="127.0.0.1",
+                               local_directory=str(tmp_path / "dask-scratch"))
+    try:
+        address = cluster.scheduler_address
+        assert address.startswith("tls://")
+        env = {**os.environ, "PYTHONWARNINGS": "ignore", "DASK_DISTRIBUTED__COMM__TLS__CA_FILE": certs["ca"],
+               "DASK_DISTRIBUTED__COMM__TLS__CLIENT__CERT": certs["cert"],
+               "DASK_DISTRIBUTED__COMM__TLS__CLIENT__KEY": certs["key"]}
+        proc = subprocess.run([sys.executable, "-m", "probskin.cli", "batch", str(study), "--out",
+                               str(tmp_path / "tls"), "--scheduler", address], capture_output=True, text=True,
+                              env=env, timeout=180)
+        assert proc.returncode == 0, proc.stderr[-2000:]
+        assert "2 units: 2 run, 0 reused from an earlier run, 0 failed" in proc.stdout
+        # without the certificates the same address is refused with one sentence
+        bare = {k: v for k, v in env.items() if not k.startswith("DASK_DISTRIBUTED__COMM__TLS")}
+        proc = subprocess.run([sys.executable, "-m", "probskin.cli", "batch", str(study), "--out",
+                               str(tmp_path / "tls2"), "--scheduler", address], capture_output=True, text=True,
+                              env=bare, timeout=120)
+        assert proc.returncode == 2 and "Expected a CA certificate for a tls:// scheduler" in proc.stderr
+        assert not (tmp_path / "tls2").exists()
+    finally:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            cluster.close()
