@@ -32,7 +32,7 @@ from __future__ import annotations
 import difflib
 import os
 import warnings
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Iterable, Mapping
 
 import numpy as np
@@ -42,6 +42,7 @@ from probskin.frozen import FrozenDict
 from probskin.io.markers import MarkerTrial, read_markers
 from probskin.io.model import KneeModel, VirtualPoint
 from probskin.kinematics import fit_rigid, knee_angles
+from probskin.kinematics.axis import AxisCorrection
 from probskin.kinematics.rigid import MIN_SPREAD_RATIO, spread_ratio
 from probskin.kinematics.virtual import hip_joint_centre, midpoint
 
@@ -301,6 +302,9 @@ class Calibration:
     speed_mm_s : float
         95th-percentile speed of the cluster markers over the frames averaged, mm/s
         (:func:`quasi_static_speed_mm_s`); NaN for fewer than three frames.
+    axis_correction : AxisCorrection or None
+        The flexion-axis correction the frames are turned by (model file ``flexion_axis``,
+        :meth:`with_axis_correction`); None for the landmarks' frames.
     """
 
     name: str
@@ -320,6 +324,22 @@ class Calibration:
     noise_mm: Mapping[str, float] = field(default_factory=lambda: FrozenDict({}))
     landmarks_local: Mapping[str, np.ndarray] = field(default_factory=lambda: FrozenDict({}))
     landmark_sd_mm: Mapping[str, float] = field(default_factory=lambda: FrozenDict({}))
+    axis_correction: AxisCorrection | None = None
+
+    def with_axis_correction(self, correction: AxisCorrection) -> "Calibration":
+        """The posture in both segments' frames turned by ``correction`` (``R_thigh R_c``, ``R_shank R_c``).
+
+        Local cluster coordinates, knee centres and landmarks are re-expressed in the turned
+        frames and the posture's angles recomputed; the lab geometry is unchanged.
+        """
+        R = correction.matrix
+        turned = lambda points: FrozenDict({k: _readonly(np.asarray(v) @ R) for k, v in points.items()})  # noqa: E731
+        R_thigh, R_shank = self.R_lab_thigh @ R, self.R_lab_shank @ R
+        return replace(
+            self, angles=_readonly(knee_angles(R_thigh, R_shank, self.side)), R_lab_thigh=_readonly(R_thigh),
+            R_lab_shank=_readonly(R_shank), local=turned(self.local), knee_centre=turned(self.knee_centre),
+            landmarks_local=turned(self.landmarks_local), axis_correction=correction,
+        )
 
     @classmethod
     def from_static(cls, trial: MarkerTrial, model: KneeModel, name: str) -> "Calibration":
@@ -488,4 +508,38 @@ def calibrate(model: KneeModel, names=None) -> dict[str, Calibration]:
     twice = next((name for k, name in enumerate(names) if name in names[:k]), None)
     if twice is not None:
         raise ValueError(f"Expected distinct posture names, got {twice!r} twice; name each posture once.")
-    return {name: Calibration.from_model(model, name) for name in names}
+    calibrations = {name: Calibration.from_model(model, name) for name in names}
+    if model.flexion_axis is None:
+        return calibrations
+    first = model.calibration_names[0]
+    correction = flexion_axis_correction(model, calibrations.get(first) or Calibration.from_model(model, first))
+    return {name: cal.with_axis_correction(correction) for name, cal in calibrations.items()}
+
+
+def flexion_axis_correction(model: KneeModel, calibration: Calibration) -> AxisCorrection:
+    """The flexion-axis correction on the model's ``flexion_axis`` trial.
+
+    Each segment's cluster, in the shape of ``calibration`` (the model's first posture), is fitted
+    rigidly to every frame of the trial; the correction is found on those poses
+    (:meth:`AxisCorrection.from_trial`).
+
+    Raises
+    ------
+    ValueError
+        If the trial is missing, unreadable, its window is outside it, or fewer than ten of its
+        frames show both clusters.
+    """
+    src = model.flexion_axis
+    if not src.file.exists():
+        raise ValueError(
+            f"Expected the trial of flexion_axis in {model.path or 'the model file'} at {src.file}, got no such "
+            "file; correct the file name (relative to the model file)."
+        )
+    trial = read_trial(src.file, model)
+    if src.frames is not None:
+        try:
+            trial = trial.window(*src.frames)
+        except ValueError as err:
+            raise ValueError(f"In flexion_axis.frames of the model file: {err}") from None
+    R = {seg: fit_rigid(calibration.local[seg], trial.select(calibration.labels[seg])).R for seg in cv.SEGMENTS}
+    return AxisCorrection.from_trial(R["thigh"], R["shank"], model.side, source=trial.source)

@@ -322,6 +322,8 @@ def estimate(
     estimated = np.all(np.isfinite(angles), axis=1)
     notes += residual_notes(rms_mm, estimated)
     notes += mismatch_notes(_rigid_mismatch_mm(init, calibrations), estimated)
+    if calibrations[0].axis_correction is not None:
+        notes.append(calibrations[0].axis_correction.sentence())
     crosstalk = CrossTalk.from_angles(angles)
     if crosstalk is not None and crosstalk.flexion_range_deg >= MIN_FLEXION_RANGE_DEG:
         notes.append(crosstalk.sentence())

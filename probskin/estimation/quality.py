@@ -37,11 +37,13 @@ analysis (PCA): a new proposal. PLoS One 9:e102098.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
 from probskin import conventions as cv
+from probskin.kinematics.axis import CROSSTALK_CORRELATION, CROSSTALK_RANGE_DEG, MIN_FLEXION_RANGE_DEG, CrossTalk
+
+__all__ = ["CrossTalk", "MAX_MEDIAN_MISMATCH_MM", "MAX_MEDIAN_RMS_MM", "MIN_FLEXION_RANGE_DEG", "CROSSTALK_CORRELATION",
+           "CROSSTALK_RANGE_DEG", "mismatch_notes", "residual_notes"]
 
 #: Median segment RMS residual (mm) above which a note warns: the upper end of the cluster
 #: deformation measured in fluoroscopy (16 mm at single markers, Akbarshahi 2010) is a marker's
@@ -50,73 +52,6 @@ MAX_MEDIAN_RMS_MM = 10.0
 #: Median knee-centre mismatch (mm) above which a note warns: about the thigh's and shank's rigid
 #: cluster artefact combined, sqrt(18² + 17²) mm (Akbarshahi 2010).
 MAX_MEDIAN_MISMATCH_MM = 25.0
-#: |correlation| of adduction with flexion above which adduction is said to follow flexion.
-CROSSTALK_CORRELATION = 0.7
-#: Adduction range (deg) above which cross-talk is worth correcting; walking's adduction range
-#: is a few degrees at the bone, so a range this wide that follows flexion is mostly cross-talk.
-CROSSTALK_RANGE_DEG = 10.0
-#: Flexion range (deg) below which adduction against flexion says nothing.
-MIN_FLEXION_RANGE_DEG = 20.0
-
-
-@dataclass(frozen=True)
-class CrossTalk:
-    """Adduction against flexion over a trial's estimated frames (degrees).
-
-    Attributes
-    ----------
-    slope : float
-        Least-squares slope of adduction on flexion, deg/deg.
-    correlation : float
-        Pearson correlation of adduction with flexion.
-    adduction_range_deg, flexion_range_deg : float
-        Max − min over the frames.
-    n_frames : int
-    """
-
-    slope: float
-    correlation: float
-    adduction_range_deg: float
-    flexion_range_deg: float
-    n_frames: int
-
-    @classmethod
-    def from_angles(cls, angles: np.ndarray) -> "CrossTalk | None":
-        """From knee angles (rad, shape (n_frames, 3)); None with fewer than three finite frames."""
-        ok = np.isfinite(angles).all(axis=1)
-        if ok.sum() < 3:
-            return None
-        flexion, adduction = np.rad2deg(angles[ok, 0]), np.rad2deg(angles[ok, 1])
-        df, da = flexion - flexion.mean(), adduction - adduction.mean()
-        sf, sa = float(np.sqrt(np.sum(df**2))), float(np.sqrt(np.sum(da**2)))
-        slope = float(np.sum(df * da) / sf**2) if sf > 0 else 0.0
-        r = float(np.sum(df * da) / (sf * sa)) if sf > 0 and sa > 0 else 0.0
-        return cls(slope, r, float(np.ptp(adduction)), float(np.ptp(flexion)), int(ok.sum()))
-
-    @property
-    def follows_flexion(self) -> bool:
-        """Adduction follows flexion closely over a wide range: a misaligned flexion axis."""
-        return (
-            self.flexion_range_deg >= MIN_FLEXION_RANGE_DEG
-            and abs(self.correlation) >= CROSSTALK_CORRELATION
-            and self.adduction_range_deg > CROSSTALK_RANGE_DEG
-        )
-
-    def sentence(self) -> str:
-        """The diagnostic in words, with a warning when adduction follows flexion."""
-        text = (
-            f"cross-talk: adduction against flexion has slope {self.slope:+.2f} deg/deg (r = {self.correlation:+.2f}); "
-            f"adduction ranges over {self.adduction_range_deg:.1f} deg while flexion ranges over "
-            f"{self.flexion_range_deg:.1f} deg"
-        )
-        if self.follows_flexion:
-            text += (
-                "; adduction follows flexion, the mark of a flexion axis misaligned with the knee's: check the "
-                "epicondyle markers in the static, or set flexion_axis = \"trial\" in the model file to correct it"
-            )
-        return text
-
-
 def residual_notes(rms_mm: np.ndarray, ok: np.ndarray) -> list[str]:
     """Notes on segments whose median RMS residual exceeds :data:`MAX_MEDIAN_RMS_MM`.
 

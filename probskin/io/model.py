@@ -53,10 +53,12 @@ from probskin.io.atomic import write_text
 from probskin.io.tomlfile import Fields, describe, read_toml
 
 #: Keys of the top-level table, in the order they are written; all but ``virtual`` required.
-TOP_LEVEL_KEYS = ("side", "landmarks", "segments", "calibrations", "virtual", "landmark_sd_mm")
+TOP_LEVEL_KEYS = ("side", "landmarks", "segments", "calibrations", "virtual", "landmark_sd_mm", "flexion_axis")
 REQUIRED_TOP_LEVEL_KEYS = TOP_LEVEL_KEYS[:4]
 LANDMARK_KEYS = DISTAL_THIGH_LANDMARKS + SHANK_LANDMARKS + PROXIMAL_THIGH_LANDMARKS
 CALIBRATION_KEYS = ("file", "frames")
+#: ``flexion_axis`` of a model whose flexion axis is the landmarks' (the default).
+ANATOMICAL_AXIS = "anatomical"
 MIN_SEGMENT_MARKERS = 3
 
 #: Hip joint centre regressions a ``[virtual.NAME]`` table may name in ``method``
@@ -145,6 +147,10 @@ class KneeModel:
         Palpation error SD per coordinate (mm) of landmarks whose uncertainty differs from the
         literature defaults of :mod:`probskin.inference.discrepancy` (``[landmark_sd_mm]``;
         0 for a landmark known exactly); empty if the file has none.
+    flexion_axis : CalibrationSource or None
+        The trial (file, optionally a window) on which calibrating finds a correction of the
+        flexion axis (:mod:`probskin.kinematics.axis`), named ``"flexion_axis"``; None
+        (``flexion_axis = "anatomical"``, the default) for the landmarks' axis.
     path : Path or None
         The model file, if read from one; not part of equality.
     """
@@ -155,6 +161,7 @@ class KneeModel:
     calibrations: Mapping[str, CalibrationSource]
     virtual: Mapping[str, VirtualPoint] = field(default_factory=dict)
     landmark_sd_mm: Mapping[str, float] = field(default_factory=dict)
+    flexion_axis: CalibrationSource | None = None
     path: Path | None = field(default=None, compare=False)
 
     def __post_init__(self):
@@ -288,8 +295,8 @@ def _parse_frames(fields: _Fields, value: Any, name: str) -> tuple[int, int]:
     return value[0], value[1]
 
 
-def _parse_calibration(fields: _Fields, key: str, value: Any, base_dir: Path) -> CalibrationSource:
-    name = f"calibrations.{key}"
+def _parse_calibration(fields: _Fields, key: str, value: Any, base_dir: Path, name: str = "") -> CalibrationSource:
+    name = name or f"calibrations.{key}"
     frames = None
     if isinstance(value, dict):
         fields.keys(value, name, CALIBRATION_KEYS, ("file",))
@@ -449,7 +456,15 @@ def parse_model(data: dict, *, base_dir: Path, source: str) -> KneeModel:
         calibrations=_parse_calibrations(fields, data["calibrations"], Path(base_dir)),
         virtual=_parse_virtual(fields, data["virtual"], side) if "virtual" in data else {},
         landmark_sd_mm=_parse_landmark_sd(fields, data["landmark_sd_mm"]) if "landmark_sd_mm" in data else {},
+        flexion_axis=_parse_flexion_axis(fields, data.get("flexion_axis", ANATOMICAL_AXIS), Path(base_dir)),
     )
+
+
+def _parse_flexion_axis(fields: _Fields, value: Any, base_dir: Path) -> CalibrationSource | None:
+    """``"anatomical"``, or a trial (a file or ``{ file, frames }``) to correct the flexion axis on."""
+    if value == ANATOMICAL_AXIS:
+        return None
+    return _parse_calibration(fields, "flexion_axis", value, base_dir, name="flexion_axis")
 
 
 def load_model(path: str | os.PathLike) -> KneeModel:
@@ -496,6 +511,15 @@ def _relative_file(file: Path, folder: Path) -> str:
         return file.as_posix()
 
 
+def _source_value(source: CalibrationSource, folder: Path) -> str:
+    """A trial as TOML: its file relative to ``folder``, in a table with its frames if windowed."""
+    file = _toml_string(_relative_file(source.file, folder))
+    if source.frames is None:
+        return file
+    first, last = source.frames
+    return f"{{ file = {file}, frames = [{first}, {last}] }}"
+
+
 def write_model(path: str | os.PathLike, model: KneeModel) -> None:
     """Write a model file, atomically, that :func:`load_model` reads back as an equal model.
 
@@ -509,7 +533,10 @@ def write_model(path: str | os.PathLike, model: KneeModel) -> None:
     """
     path = Path(path)
     folder = path.resolve().parent
-    lines = [f"side = {_toml_string(model.side)}", "", "[landmarks]"]
+    lines = [f"side = {_toml_string(model.side)}"]
+    if model.flexion_axis is not None:
+        lines.append(f"flexion_axis = {_source_value(model.flexion_axis, folder)}")
+    lines += ["", "[landmarks]"]
     lines += [f"{key} = {_toml_string(label)}" for key, label in model.landmarks.items()]
     lines += ["", "[segments]"]
     lines += [
@@ -517,13 +544,7 @@ def write_model(path: str | os.PathLike, model: KneeModel) -> None:
         for segment, labels in model.segments.items()
     ]
     lines += ["", "[calibrations]"]
-    for name, source in model.calibrations.items():
-        file = _toml_string(_relative_file(source.file, folder))
-        if source.frames is None:
-            lines.append(f"{_toml_key(name)} = {file}")
-        else:
-            first, last = source.frames
-            lines.append(f"{_toml_key(name)} = {{ file = {file}, frames = [{first}, {last}] }}")
+    lines += [f"{_toml_key(name)} = {_source_value(source, folder)}" for name, source in model.calibrations.items()]
     for point in model.virtual.values():
         lines += ["", f"[virtual.{_toml_key(point.name)}]", *_virtual_lines(point)]
     if model.landmark_sd_mm:
