@@ -230,3 +230,14 @@ def test_simultaneous_band_is_pointwise_for_one_shared_error_and_wider_for_indep
     np.testing.assert_allclose(q, norm.ppf((1 + 0.9 ** (1 / 50)) / 2), rtol=0.03)
     inside = np.all((independent >= lo) & (independent <= hi), axis=2).mean(axis=(0, 1))
     np.testing.assert_allclose(inside, 0.9, atol=0.01)
+
+
+def test_rodrigues_rotations_match_scipy_including_tiny_angles():
+    from scipy.spatial.transform import Rotation
+
+    from probskin.inference.discrepancy import _rotations
+
+    rng = np.random.default_rng(9)
+    v = rng.normal(size=(200, 3)) * np.repeat([1.0, 1e-3, 1e-9, 0.0], 50)[:, None]
+    np.testing.assert_allclose(_rotations(v.reshape(4, 50, 3)).reshape(200, 3, 3),
+                               Rotation.from_rotvec(v).as_matrix(), atol=1e-14)

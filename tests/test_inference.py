@@ -32,7 +32,8 @@ def _gaussian_frames(n_frames=40, d=5, seed=0):
 
 def _check_moments(chains, mu, cov, z_rms_max=1.3, z_max=4.5, cov_tol=0.12):
     S = chains.samples.reshape(-1, *mu.shape)
-    ess = S.shape[0] / chains.tau * chains.thin  # τ-based effective sample size per frame
+    # τ-based effective sample size of the kept draws, spaced ``thin`` steps apart
+    ess = S.shape[0] * np.minimum(1.0, chains.thin / chains.tau)
     m = S.mean(axis=0)
     z = (m - mu) / np.sqrt(np.diagonal(cov, axis1=1, axis2=2) / ess[:, None])
     assert np.sqrt(np.mean(z**2)) < z_rms_max and np.abs(z).max() < z_max
@@ -117,14 +118,17 @@ def test_sample_end_to_end_bands_and_datatree(rotation_case, tmp_path):
     inside = (truth >= result.lower) & (truth <= result.upper)
     assert inside[result.frame_ok].mean() > 0.7
     assert np.all(result.lower[result.frame_ok] <= result.median[result.frame_ok])
-    paths = result.save(tmp_path)
+    paths = result.save(tmp_path, keep="full")
     dt = load_posterior(paths["posterior"])
     for group in ("posterior", "log_likelihood", "sample_stats", "observed_data", "constant_data"):
         assert group in dt.children
     assert dict(dt["posterior"]["flexion"].sizes)["frame"] == 40
     assert dt["log_likelihood"]["markers"].dims == ("chain", "draw", "frame", "marker")
+    # angles are stored in steps of 0.01°
     np.testing.assert_allclose(np.median(dt["posterior"]["internal_rotation"], axis=(0, 1)),
-                               np.rad2deg(result.median[:, 2]), atol=1e-3)
+                               np.rad2deg(result.median[:, 2]), atol=0.006)
+    # 500 draws by default, over all walkers
+    assert dt["posterior"].sizes["chain"] * dt["posterior"].sizes["draw"] >= 500
     again = sample(trial, cals, SamplerSettings(seed=2), ci=0.9)
     np.testing.assert_array_equal(again.median, result.median)
 

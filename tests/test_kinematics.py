@@ -101,3 +101,20 @@ def test_rigid_fit_with_gaps_flags_frames_below_three_markers():
     assert np.all(np.isnan(fit.R[2])) and np.isnan(fit.residual[2])
     with pytest.raises(ValueError, match="read-only"):
         fit.R[0, 0, 0] = 1.0
+
+
+@pytest.mark.parametrize("seq", ["ZXY", "XYZ", "ZYX", "YXZ", "XZY", "YZX"])
+def test_tait_bryan_formulas_match_scipy_for_every_sequence(seq):
+    from probskin.kinematics.angles import euler_matrix, matrix_euler
+
+    rng = np.random.default_rng(4)
+    euler = rng.uniform([-np.pi, -1.5, -np.pi], [np.pi, 1.5, np.pi], size=(400, 3))
+    np.testing.assert_allclose(euler_matrix(euler, seq), Rotation.from_euler(seq, euler).as_matrix(), atol=1e-13)
+    R = Rotation.random(400, random_state=5)
+    np.testing.assert_allclose(matrix_euler(R.as_matrix(), seq), R.as_euler(seq), atol=1e-10)
+
+
+def test_missing_orientation_gives_nan_angles():
+    R = np.stack([np.eye(3), np.full((3, 3), np.nan)])
+    out = knee_angles(R, R, "right")
+    assert np.all(out[0] == 0) and np.all(np.isnan(out[1]))

@@ -39,7 +39,7 @@ def _estimate(subject, out, method):
 
 def _sample(subject, out, seed):
     argv = ["sample", str(subject / "model.toml"), str(subject / "short.trc"), "--calibrations", CALIBRATIONS,
-            "--seed", str(seed), "--out", str(out)]
+            "--seed", str(seed), "--posterior", "full", "--out", str(out)]
     assert main(argv) == 0
 
 
@@ -154,7 +154,7 @@ def test_a_trc_writer_failing_midway_keeps_the_previous_file(subject, tmp_path, 
 
     monkeypatch.setattr(pathlib.Path, "write_text", full_disk)
     moved = MarkerTrial.from_arrays(trial.labels, trial.positions_m + 1.0, trial.rate_hz)
-    with pytest.raises(OSError, match="No space left"):
+    with pytest.raises(ValueError, match=f"Expected to write {path}, got an error: No space left"):
         write_trc(path, moved)
     monkeypatch.undo()
     assert path.read_bytes() == before and _leftovers(tmp_path) == []
@@ -186,7 +186,7 @@ def test_a_posterior_whose_netcdf_fails_leaves_no_posterior_file(subject, tmp_pa
                 fh.write(b"\x89HDF\r\n\x1a\n partial")
             raise OSError(5, "Input/output error")
 
-    with pytest.raises(OSError, match="Input/output error"):
+    with pytest.raises(ValueError, match=f"Expected to write {tmp_path / 'posterior.nc'}, got an error: Input/output"):
         replace(result, datatree=HalfWritten()).save(tmp_path)
     assert (tmp_path / "angles.csv").is_file()  # each file is atomic, written in turn
     assert not (tmp_path / "posterior.nc").exists() and _leftovers(tmp_path) == []

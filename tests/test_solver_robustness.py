@@ -112,7 +112,7 @@ def test_sentinel_coordinates_are_gaps_with_a_note(case):
     assert np.all(result.status == "converged")
     assert result.n_visible[BAD, 0] == len(cals[0].labels["thigh"]) - 1
     np.testing.assert_allclose(result.angles, truth, atol=np.deg2rad(0.01))
-    assert result.notes == (f"marker {label!r} has coordinates beyond 1e+06 m in 1 frame(s) of odd.trc, read as gaps",)
+    assert result.notes[:1] == (f"marker {label!r} has coordinates beyond 1e+06 m in 1 frame(s) of odd.trc, read as gaps",)
 
 
 @pytest.mark.parametrize("corrupt", ["one_marker_1km_away", "cluster_1km_away", "cluster_coincident"])
@@ -147,7 +147,8 @@ def test_absurd_frame_is_solved_alone_and_its_residual_shows_it(case, corrupt):
 def test_frames_whose_chains_are_too_short_get_no_bands_and_a_reason(case, tmp_path):
     cals, trial, truth, clean = case
     short = MarkerTrial.from_arrays(trial.labels, trial.positions_m[:6], trial.rate_hz, source="s.trc")
-    settings = SamplerSettings(seed=0, max_steps=1, min_tau_multiple=1e6)
+    # the fewest draws, an unreachable target and a cap below the first check
+    settings = SamplerSettings(seed=0, max_steps=1, draws=100, target_ess_bulk=1e6)
     with pytest.warns(SamplingWarning, match="before 6 of 6 frames reached"):
         result = sample(short, cals, settings)
     assert not result.frame_ok.any()
@@ -155,17 +156,17 @@ def test_frames_whose_chains_are_too_short_get_no_bands_and_a_reason(case, tmp_p
         assert np.all(np.isnan(band))
     assert np.all(np.isfinite(result.map_angles))  # the deterministic estimate is still there
     status = result.columns()["status"]
-    assert all("chain shorter than the required autocorrelation times" in s for s in status)
+    assert all("bulk ESS" in s and "< 200" in s for s in status)
     paths = result.save(tmp_path)
     diag = json.loads(Path(paths["diagnostics"]).read_text())
     assert diag["n_ok"] == 0 and diag["n_failed"] == 6
     assert [f["frame"] for f in diag["failed_frames"]] == list(range(1, 7))
-    assert all("chain shorter than the required autocorrelation times" in f["reasons"] for f in diag["failed_frames"])
+    assert all(any(r.startswith("bulk ESS") for r in f["reasons"]) for f in diag["failed_frames"])
     rows = Path(paths["angles"]).read_text().splitlines()
     header = rows[0].split(",")
     lower = header.index("flexion_lower")
     assert all(row.split(",")[lower] == "" for row in rows[1:])
-    assert all("chain shorter" in row.split(",")[header.index("status")] for row in rows[1:])
+    assert all("bulk ESS" in row.split(",")[header.index("status")] for row in rows[1:])
 
 
 def test_frames_far_from_their_markers_are_flagged_not_reported():

@@ -15,6 +15,7 @@ folding, and localization: an improved R-hat. Bayesian Analysis 16:667-718.
 
 from __future__ import annotations
 
+import os
 import warnings
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
@@ -25,13 +26,18 @@ import numpy as np
 from probskin.calibration import Calibration
 from probskin.estimation import estimate
 from probskin.inference.discrepancy import DiscrepancyPrior, centred, draw_perturbations, perturbed_angles
-from probskin.inference.ensemble import SamplingWarning, sample_frames
-from probskin.inference.posterior import build_posterior, knee_centre_sensitivity, noise_sigma
+from probskin.inference.ensemble import SamplingWarning, sample_frames, walker_count
+from probskin import conventions as cv
+from probskin.estimation.problem import N_POSE, reference_rotations
+from probskin.inference.posterior import build_posterior, knee_centre_sensitivity, model_constants, noise_sigma
+from probskin.inference.result import curve_parts, frame_checks, frame_summary
+from probskin.inference.store import KEEPS, MARKERS_SUFFIX, FileStore, MemoryStore, StoreLayout
 from probskin.io.markers import MarkerTrial
 from probskin.shapes import ShapeModel
 
-#: Draws kept per walker after convergence (evenly thinned).
-MAX_DRAWS = 100
+#: Draws kept per frame (over all walkers): a 90 % band's end from 500 nearly independent
+#: draws has a Monte Carlo SD of about 0.01 posterior SDs (docs/uncertainty.md).
+DEFAULT_DRAWS = 500
 #: Default prior width of λ about λ(δ(R)); see docs/uncertainty.md.
 DEFAULT_TAU = 0.07
 #: Stream of ``numpy.random.SeedSequence([seed, DISCREPANCY_STREAM])`` that draws the shape
@@ -55,8 +61,12 @@ class SamplerSettings:
         Student-t degrees of freedom.
     n_walkers : int or None
         Walkers per frame (default from the dimension).
-    min_tau_multiple : float
-        Chains at least this many autocorrelation times long.
+    draws : int
+        Draws kept per frame (over all walkers, rounded up to a whole number per walker):
+        what the bands, the stored posterior and leave-one-out use.
+    target_ess_bulk, target_ess_tail : float
+        Sampling of a block stops once every frame's knee angles reach this bulk and tail
+        effective sample size, with R-hat below 1.05, on the kept draws.
     max_steps : int
         Cap on production steps per block.
     seed : int
@@ -74,12 +84,18 @@ class SamplerSettings:
     likelihood: str = "gaussian"
     nu: float = 4.0
     n_walkers: int | None = None
-    min_tau_multiple: float = 50.0
+    draws: int = DEFAULT_DRAWS
+    target_ess_bulk: float = 400.0
+    target_ess_tail: float = 200.0
     max_steps: int = 6000
     seed: int = 0
     jobs: int = 1
     frames_per_block: int = 100
     discrepancy: DiscrepancyPrior | None = DiscrepancyPrior()
+
+    def __post_init__(self):
+        """Refuse settings the sampler cannot use, before any work (``ValueError`` naming the option)."""
+        _check_settings(self)
 
     def to_dict(self) -> dict:
         """JSON-ready record of the settings."""
@@ -88,49 +104,108 @@ class SamplerSettings:
         return out
 
 
+#: Fewest walkers per frame: the DE move draws two walkers from the other half of the ensemble.
+MIN_WALKERS = 4
+#: Fewest kept draws per frame: R-hat and ESS need at least 4 per split chain.
+MIN_DRAWS = 100
+
+
+def chain_options(settings: SamplerSettings, d: int) -> dict:
+    """The :func:`~probskin.inference.ensemble.sample_frames` options of ``settings`` for a
+    posterior of dimension ``d``."""
+    walkers = walker_count(d, settings.n_walkers)
+    return dict(n_walkers=walkers, draws=-(-settings.draws // walkers), target_ess_bulk=settings.target_ess_bulk,
+                target_ess_tail=settings.target_ess_tail, max_steps=settings.max_steps)
+
+
+def _check_settings(s: SamplerSettings) -> None:
+    def number(name, flag, value, advice):
+        if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) \
+                or not np.isfinite(value) or not value > 0:
+            raise ValueError(f"Expected {name} ({flag}) to be a finite number above 0, got {value!r}; {advice}.")
+
+    def integer(name, flag, value, low):
+        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
+            raise ValueError(f"Expected {name} ({flag}) to be a whole number of at least {low}, got {value!r}.")
+
+    number("tau", "--tau", s.tau, "give the prior width of λ, e.g. 0.07")
+    if s.likelihood not in ("gaussian", "student_t"):
+        raise ValueError(f"Expected likelihood (--likelihood) 'gaussian' or 'student_t', got {s.likelihood!r}.")
+    number("nu", "--nu", s.nu, "give the Student-t degrees of freedom, e.g. 4")
+    if s.n_walkers is not None:
+        integer("n_walkers", "sampler.n_walkers", s.n_walkers, MIN_WALKERS)
+    number("target_ess_bulk", "sampler.target_ess_bulk", s.target_ess_bulk, "give e.g. 400")
+    number("target_ess_tail", "sampler.target_ess_tail", s.target_ess_tail, "give e.g. 200")
+    integer("draws", "--draws", s.draws, MIN_DRAWS)
+    integer("max_steps", "sampler.max_steps", s.max_steps, 1)
+    integer("frames_per_block", "frames_per_block", s.frames_per_block, 1)
+    integer("seed", "--seed", s.seed, 0)
+    integer("jobs", "--jobs", s.jobs, 1)
+
+
 def _sample_block(task):
+    """Sample one block of frames; return what the store keeps and the frames' summaries."""
     posterior_args, seed, settings, context = task
     post = build_posterior(**posterior_args)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", SamplingWarning)
-        chains = sample_frames(
-            post.log_prob, post.center, post.chol, seed=seed, n_walkers=settings.n_walkers,
-            min_tau_multiple=settings.min_tau_multiple, max_steps=settings.max_steps,
-        )
-    keep = np.unique(np.linspace(0, chains.samples.shape[1] - 1, min(MAX_DRAWS, chains.samples.shape[1])).astype(int))
-    samples = chains.samples[:, keep]
-    derived = post.evaluate(samples, outputs=("logp", "loglik", "angles", "lam"))
+        chains = sample_frames(post.log_prob, post.center, post.chol, seed=seed, **chain_options(settings, post.d))
+    samples = chains.samples
+    keep = context["layout"].keep
+    derived = post.evaluate(samples, outputs=("logp", "loglik", "angles", "lam") if keep == "full"
+                            else ("logp", "angles", "lam"))
     total = derived["angles"]
+    shape = posterior_args["shape"]
+    map_angles = posterior_args["estimate"].angles
     sensitivity = np.full((post.n_frames, 3, 3), np.nan)
     if settings.discrepancy is not None:
-        shape = posterior_args["shape"]
         sensitivity = knee_centre_sensitivity(post, shape, settings.tau, settings.nu)
         rng = np.random.default_rng(np.random.SeedSequence([settings.seed, DISCREPANCY_STREAM]))
         w, d, n, _ = total.shape
-        map_angles = posterior_args["estimate"].angles
         draws = draw_perturbations(settings.discrepancy, shape, context["calibrations"], map_angles,
                                    context["angle_rate"], w * d, rng)
         flat = total.reshape(w * d, n, 3)
         total = centred(flat, perturbed_angles(flat, map_angles, sensitivity, shape, context["calibrations"],
                                                draws)).reshape(w, d, n, 3)
-    return {
-        "samples": samples,
-        "lp": derived["logp"],
-        "loglik": derived["loglik"],
-        "angles": total,
-        "angles_markers": derived["angles"],
-        "sensitivity": sensitivity,
-        "lam": derived["lam"],
-        "tau": chains.tau,
-        "acceptance": chains.acceptance,
-        "reached": chains.reached,
-        "n_steps": chains.n_steps,
-        "thin": chains.thin * (keep[1] - keep[0] if keep.size > 1 else 1),
-        "center": post.center,
-        "chol": post.chol,
-        "pf": post.pf,
-        "warnings": [str(w.message) for w in caught],
-    }
+    summary = frame_summary(total, context["ci"])
+    ok, _ = frame_checks(chains.rhat, chains.ess_bulk, chains.ess_tail, chains.acceptance,
+                         np.arange(post.n_frames))
+    curve_median, curve_sd, largest = curve_parts(total[:, :, ok])
+    summary.update({
+        "rhat": chains.rhat, "ess_bulk": chains.ess_bulk, "ess_tail": chains.ess_tail, "tau": chains.tau,
+        "acceptance": chains.acceptance, "n_steps": chains.n_steps,
+        "curve_median": _on_frames(curve_median, ok), "curve_sd": _on_frames(curve_sd, ok),
+        "curve_largest": largest, "warnings": [str(w.message) for w in caught],
+    })
+    deg_total, deg_markers = np.rad2deg(total), np.rad2deg(derived["angles"])
+    R_th, R_sh = reference_rotations(post.pf, post.layout)
+    arrays = {("posterior", name): deg_total[..., i] for i, name in enumerate(cv.ANGLE_NAMES)}
+    arrays.update({("posterior", f"{name}{MARKERS_SUFFIX}"): deg_markers[..., i]
+                   for i, name in enumerate(cv.ANGLE_NAMES)})
+    if post.d > N_POSE:
+        arrays[("posterior", "lambda")] = derived["lam"]
+    if keep == "full":
+        arrays.update({("posterior", "thigh_rotation"): samples[..., 0:3],
+                       ("posterior", "thigh_translation"): samples[..., 3:6],
+                       ("posterior", "shank_rotation"): samples[..., 6:9],
+                       ("log_likelihood", "markers"): derived["loglik"]})
+    arrays.update({
+        ("sample_stats", "lp"): derived["logp"],
+        ("observed_data", "markers"): posterior_args["observed"],
+        ("constant_data", "R_map_thigh"): R_th,
+        ("constant_data", "R_map_shank"): R_sh,
+        ("constant_data", "map_angles"): np.rad2deg(map_angles),
+        ("constant_data", "time"): context["time_s"],
+        ("constant_data", "knee_centre_sensitivity"): sensitivity,
+    })
+    return arrays, summary
+
+
+def _on_frames(values: np.ndarray, ok: np.ndarray) -> np.ndarray:
+    """Values of the ok frames spread back to all frames of the block (NaN elsewhere)."""
+    out = np.full(ok.shape + values.shape[1:], np.nan)
+    out[ok] = values
+    return out
 
 
 def sample(
@@ -140,6 +215,8 @@ def sample(
     ci: float = 0.9,
     delta: str | None = None,
     progress: bool = False,
+    store: str | os.PathLike | None = None,
+    keep: str = "full",
 ):
     """Posterior of every frame's knee angles.
 
@@ -154,7 +231,14 @@ def sample(
     delta : str, optional
         Driving angle of a two-posture model.
     progress : bool
-        A progress bar over blocks of frames.
+        Progress bars for the deterministic fit and over the frames sampled.
+    store : path-like, optional
+        Stream the draws block by block into this ``posterior.nc`` instead of holding them
+        in memory (memory then stays bounded by a block; :mod:`.store`). The file appears
+        only when sampling has finished; an error or an interrupt leaves none.
+    keep : {"full", "compact"}
+        What the draws keep (:mod:`.store`): ``full`` adds the pose parameters and the
+        pointwise log-likelihood that leave-one-out needs.
 
     Returns
     -------
@@ -170,11 +254,14 @@ def sample(
             f"Expected one, two or four calibrations, got {len(calibrations)}; "
             "name one posture, two (A,B) or four (A,B,C,D) with --calibrations."
         )
+    if keep not in KEEPS:
+        raise ValueError(f"Expected the stored posterior to be one of {', '.join(KEEPS)}, got {keep!r}.")
     method = "lu" if len(calibrations) == 1 else "proposed"
     map_result = estimate(trial, calibrations, method=method, delta=delta)
     shape = ShapeModel.from_calibrations(calibrations, delta=delta)
     sigma = noise_sigma(map_result, calibrations)
-    observed = trial.select([*shape.labels["thigh"], *shape.labels["shank"]])
+    labels = [*shape.labels["thigh"], *shape.labels["shank"]]
+    observed = trial.select(labels)
     ok_idx = np.flatnonzero(map_result.ok)
     by_name = {cal.name: cal for cal in calibrations}
     ordered = [by_name[name] for name in shape.calibration_names]
@@ -182,26 +269,62 @@ def sample(
     size = settings.frames_per_block
     blocks = [ok_idx[i : i + size] for i in range(0, ok_idx.size, size)]
     seeds = np.random.SeedSequence(settings.seed).generate_state(max(len(blocks), 1))
+    d = model_constants(shape, settings.tau, settings.nu)[0].n_x
+    options = chain_options(settings, d)
+    layout = StoreLayout(
+        n_chain=options["n_walkers"], n_draw=options["draws"], frames=trial.frame_numbers[ok_idx],
+        markers=tuple(labels), lambda_dims=tuple(shape.delta) if d > N_POSE else (), keep=keep,
+        attrs={"probskin_shape": shape.kind, "probskin_calibrations": list(shape.calibration_names),
+               "probskin_units": "angles deg, rotations rad (chart about the MAP), translations m"},
+    )
     tasks = []
     for block, seed in zip(blocks, seeds):
         mask = np.zeros(trial.n_frames, bool)
         mask[block] = True
-        sub = map_result.select(mask)
         tasks.append((
-            dict(estimate=sub, observed=observed[mask], shape=shape, sigma=sigma, tau=settings.tau,
-                 likelihood=settings.likelihood, nu=settings.nu),
-            int(seed), settings, dict(calibrations=ordered, angle_rate=angle_rate[mask]),
+            dict(estimate=map_result.select(mask), observed=observed[mask], shape=shape, sigma=sigma,
+                 tau=settings.tau, likelihood=settings.likelihood, nu=settings.nu),
+            int(seed), settings, dict(calibrations=ordered, angle_rate=angle_rate[mask], ci=ci, layout=layout,
+                                      time_s=trial.time_s[mask]),
         ))
-    if settings.jobs > 1 and len(tasks) > 1:
-        with ProcessPoolExecutor(min(settings.jobs, len(tasks))) as pool:
-            it = pool.map(_sample_block, tasks)
-            parts = list(_progress(it, len(tasks), progress))
-    else:
-        parts = list(_progress(map(_sample_block, tasks), len(tasks), progress))
-    for part in parts:
-        for message in part["warnings"]:
+    sink = None
+    if blocks:
+        sink = FileStore(store, layout, sigma, size) if store is not None else MemoryStore(layout, sigma)
+    summaries = []
+    try:
+        for (arrays, summary), block, start in zip(_run_blocks(tasks, settings.jobs, progress), blocks,
+                                                   np.cumsum([0] + [len(b) for b in blocks])):
+            sink.write(int(start), arrays)
+            summaries.append(summary)
+        tree = sink.close() if sink is not None else None
+    except BaseException:
+        if isinstance(sink, FileStore):
+            sink.discard()
+        raise
+    for summary in summaries:
+        for message in summary["warnings"]:
             warnings.warn(message, SamplingWarning, stacklevel=2)
-    return assemble(trial, map_result, shape, sigma, settings, ci, blocks, parts, observed, ordered)
+    return assemble(trial, map_result, settings, ci, sigma, blocks, summaries, tree, ordered,
+                    posterior_file=store if isinstance(sink, FileStore) else None)
+
+
+def _run_blocks(tasks, jobs: int, progress: bool):
+    """Sampled blocks in order, as they finish (a process pool when ``jobs`` > 1)."""
+    n_frames = sum(len(t[0]["observed"]) for t in tasks)
+    bar = _progress(n_frames, progress)
+    try:
+        if jobs > 1 and len(tasks) > 1:
+            with ProcessPoolExecutor(min(jobs, len(tasks))) as pool:
+                for task, part in zip(tasks, pool.map(_sample_block, tasks)):
+                    bar.update(len(task[0]["observed"]))
+                    yield part
+        else:
+            for task in tasks:
+                part = _sample_block(task)
+                bar.update(len(task[0]["observed"]))
+                yield part
+    finally:
+        bar.close()
 
 
 def _angle_rate(angles: np.ndarray, time_s: np.ndarray) -> np.ndarray:
@@ -213,9 +336,7 @@ def _angle_rate(angles: np.ndarray, time_s: np.ndarray) -> np.ndarray:
     return np.nan_to_num(rate, nan=0.0)
 
 
-def _progress(iterable, total, enabled):
-    if not enabled:
-        return iterable
+def _progress(total: int, enabled: bool):
     from tqdm import tqdm
 
-    return tqdm(iterable, total=total, desc="sampling", unit="block")
+    return tqdm(total=total, desc="sampling", unit="frame", disable=not enabled)

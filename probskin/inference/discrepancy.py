@@ -296,7 +296,18 @@ def _landmark_frame_errors(calibrations: Sequence, side: str, offset: Mapping[st
 
 
 def _rotations(rotvec: np.ndarray) -> np.ndarray:
-    return Rotation.from_rotvec(rotvec.reshape(-1, 3)).as_matrix().reshape(rotvec.shape[:-1] + (3, 3))
+    """Rotation matrices of rotation vectors (..., 3) rad (Rodrigues' formula)."""
+    v = np.asarray(rotvec, float)
+    theta2 = np.sum(v * v, axis=-1)[..., None, None]
+    theta = np.sqrt(theta2)
+    small = theta2 < 1e-8
+    safe = np.where(small, 1.0, theta)
+    a = np.where(small, 1.0 - theta2 / 6.0, np.sin(safe) / safe)  # sin θ / θ
+    b = np.where(small, 0.5 - theta2 / 24.0, (1.0 - np.cos(safe)) / safe**2)  # (1 - cos θ) / θ²
+    K = np.zeros(v.shape[:-1] + (3, 3))
+    K[..., 0, 1], K[..., 0, 2], K[..., 1, 2] = -v[..., 2], v[..., 1], -v[..., 0]
+    K[..., 1, 0], K[..., 2, 0], K[..., 2, 1] = v[..., 2], -v[..., 1], v[..., 0]
+    return np.eye(3) + a * K + b * (K @ K)
 
 
 def perturbed_angles(angles: np.ndarray, map_angles: np.ndarray, sensitivity: np.ndarray, shape: ShapeModel,

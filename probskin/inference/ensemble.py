@@ -2,8 +2,9 @@
 
 The generic engine behind :func:`probskin.inference.sample`: it knows nothing about knees.
 Give it a vectorised per-frame log density, a centre and a Cholesky scale per frame; it
-starts the walkers in that ball, burns in, and extends the run until the chain is at least
-``min_tau_multiple`` integrated autocorrelation times long for every frame (or a cap).
+starts the walkers in that ball, burns in, and extends the run until, on the draws it will
+keep, every frame's derived quantities reach a target bulk and tail effective sample size
+with R-hat below a limit (or a step cap).
 """
 
 from __future__ import annotations
@@ -15,53 +16,64 @@ from typing import Callable
 import emcee
 import numpy as np
 
+from probskin.inference.convergence import ess_bulk, ess_tail, integrated_time, rhat
 from probskin.inference.moves import FrameDEMove, FrameIndependenceMove
 
 
 class SamplingWarning(UserWarning):
-    """The sampler stopped at its step cap before the chains were long enough."""
+    """The sampler stopped at its step cap before every frame reached its target ESS."""
 
 
 @dataclass(frozen=True)
 class FrameChains:
-    """Thinned post-burn-in chains of every frame.
+    """The kept post-burn-in draws of every frame, with their convergence diagnostics.
 
     Attributes
     ----------
     samples : ndarray, shape (n_walkers, n_draws, n_frames, d)
-        Walkers are ArviZ's chains, thinned steps its draws.
+        Walkers are ArviZ's chains, kept steps (evenly spaced over the run) its draws.
     log_prob : ndarray, shape (n_walkers, n_draws, n_frames)
     aux : ndarray, shape (n_walkers, n_draws, n_frames, k)
         The derived quantities returned with the log density.
+    ess_bulk, ess_tail, rhat : ndarray, shape (n_frames, k)
+        Of the kept draws of each derived quantity (of θ when k = 0), as ArviZ computes them
+        (:mod:`.convergence`).
     tau : ndarray, shape (n_frames,)
         Largest integrated autocorrelation time of the frame's derived quantities (its
         parameters when there are none), in steps.
     acceptance : ndarray, shape (n_frames,)
         Fraction of proposals accepted, all moves together.
     n_steps : int
-        Production steps (before thinning).
+        Production steps.
     thin : int
+        Steps between kept draws (on average).
     reached : ndarray of bool, shape (n_frames,)
-        Whether the chain reached ``min_tau_multiple`` autocorrelation times.
+        Whether the frame reached the target ESS and R-hat.
     """
 
     samples: np.ndarray
     log_prob: np.ndarray
     aux: np.ndarray
+    ess_bulk: np.ndarray
+    ess_tail: np.ndarray
+    rhat: np.ndarray
     tau: np.ndarray
     acceptance: np.ndarray
     n_steps: int
-    thin: int
+    thin: float
     reached: np.ndarray
 
 
 def _frame_tau(chain: np.ndarray) -> np.ndarray:
     """Per-frame integrated autocorrelation time: chain (steps, walkers, F, d) -> (F,)."""
-    steps, walkers, n_frames, d = chain.shape
-    taus = emcee.autocorr.integrated_time(
-        chain.reshape(steps, walkers, n_frames * d), quiet=True, tol=0
-    ).reshape(n_frames, d)
-    return taus.max(axis=1)
+    return integrated_time(chain).max(axis=-1)
+
+
+def walker_count(d: int, requested: int | None = None) -> int:
+    """Walkers per frame: ``requested`` or ``max(12, d + 2)``, rounded up to even (the
+    independence move needs no ensemble; the DE move needs a few walkers per half)."""
+    walkers = max(12, d + 2) if requested is None else int(requested)
+    return walkers + walkers % 2
 
 
 def sample_frames(
@@ -70,10 +82,13 @@ def sample_frames(
     chol: np.ndarray,
     seed: int,
     n_walkers: int | None = None,
+    draws: int = 42,
+    target_ess_bulk: float = 400.0,
+    target_ess_tail: float = 200.0,
+    max_rhat: float = 1.05,
     thin: int = 2,
     burn: int = 60,
-    block: int = 100,
-    min_tau_multiple: float = 50.0,
+    block: int = 50,
     max_steps: int = 6000,
     independence_weight: float = 0.8,
     independence_scale: float = 1.2,
@@ -96,14 +111,19 @@ def sample_frames(
     n_walkers : int, optional
         Default ``max(12, d + 2)`` rounded up to even (the independence move needs no
         ensemble; the DE move needs a few walkers per half).
+    draws : int
+        Draws kept per walker, evenly spaced over the run: the output's size.
+    target_ess_bulk, target_ess_tail : float
+        Stop when, on the kept draws, every frame's derived quantities have at least this
+        bulk and tail ESS (Vehtari et al. 2021) …
+    max_rhat : float
+        … and rank-normalised R-hat below this.
     thin : int
-        Keep every ``thin``-th step.
+        emcee stores every ``thin``-th step; the kept draws are chosen among those.
     burn : int
         Steps discarded before the chains are kept.
     block : int
-        Steps run between convergence checks.
-    min_tau_multiple : float
-        Stop when the kept chain is at least this many autocorrelation times long.
+        Stored steps between convergence checks.
     max_steps : int
         Cap on production steps; reaching it warns with :class:`SamplingWarning`.
     independence_weight : float
@@ -120,9 +140,7 @@ def sample_frames(
     """
     center = np.asarray(center, float)
     n_frames, d = center.shape
-    if n_walkers is None:
-        n_walkers = max(12, d + 2)
-    n_walkers += n_walkers % 2
+    n_walkers = walker_count(d, n_walkers)
     rng = np.random.default_rng(seed)
     indep = FrameIndependenceMove(center, independence_scale * chol)
     de = FrameDEMove(n_frames, d)
@@ -148,31 +166,43 @@ def sample_frames(
     for move in (indep, de):
         move.reset_counts()
     n_steps = 0
+    # at least ``draws`` stored steps before the first check, so every run keeps as many
+    state = sampler.run_mcmc(state, max(draws, block), thin_by=thin, progress=progress, skip_initial_state_check=True)
+    n_steps += max(draws, block) * thin
     while True:
-        state = sampler.run_mcmc(state, block, thin_by=thin, progress=progress, skip_initial_state_check=True)
-        n_steps += block * thin
-        chain = sampler.get_chain().reshape(-1, n_walkers, n_frames, d)
-        blobs = sampler.get_blobs().reshape(-1, n_walkers, n_frames, 1 + k)
-        tau = _frame_tau(blobs[..., 1:] if k else chain) * thin
-        reached = n_steps >= min_tau_multiple * tau
+        stored = sampler.iteration
+        keep = np.unique(np.linspace(0, stored - 1, draws).round().astype(int))
+        chain = sampler.get_chain()[keep].reshape(-1, n_walkers, n_frames, d)
+        blobs = sampler.get_blobs()[keep].reshape(-1, n_walkers, n_frames, 1 + k)
+        watched = (blobs[..., 1:] if k else chain).transpose(1, 0, 2, 3)  # (W, draws, F, k)
+        bulk, tail, rh = ess_bulk(watched), ess_tail(watched), rhat(watched)
+        reached = ((bulk.min(axis=-1) >= target_ess_bulk) & (tail.min(axis=-1) >= target_ess_tail)
+                   & (rh.max(axis=-1) < max_rhat))
         if reached.all() or n_steps >= max_steps:
             break
+        state = sampler.run_mcmc(state, block, thin_by=thin, progress=progress, skip_initial_state_check=True)
+        n_steps += block * thin
     if not reached.all():
         warnings.warn(
             f"Sampling stopped at {n_steps} steps before {int((~reached).sum())} of {n_frames} frames reached "
-            f"{min_tau_multiple:.0f} autocorrelation times (largest tau {tau.max():.0f} steps); "
-            "their diagnostics say so.",
+            f"a bulk ESS of {target_ess_bulk:.0f}, a tail ESS of {target_ess_tail:.0f} and R-hat below {max_rhat} "
+            "on the kept draws; their diagnostics say so.",
             SamplingWarning,
             stacklevel=2,
         )
+    all_steps = sampler.get_blobs().reshape(-1, n_walkers, n_frames, 1 + k)
+    tau = _frame_tau(all_steps[..., 1:] if k else sampler.get_chain().reshape(-1, n_walkers, n_frames, d)) * thin
     acceptance = (indep.accepted + de.accepted) / np.maximum(indep.proposed + de.proposed, 1)
     return FrameChains(
         samples=chain.transpose(1, 0, 2, 3),
         log_prob=blobs[..., 0].transpose(1, 0, 2),
         aux=blobs[..., 1:].transpose(1, 0, 2, 3),
+        ess_bulk=bulk,
+        ess_tail=tail,
+        rhat=rh,
         tau=tau,
         acceptance=acceptance,
         n_steps=n_steps,
-        thin=thin,
+        thin=n_steps / keep.size,
         reached=reached,
     )

@@ -34,6 +34,7 @@ from scipy.special import logsumexp
 
 from probskin.calibration import Calibration
 from probskin.estimation.problem import frame_parameters, set_visibility
+from probskin.inference import chain_options
 from probskin.inference.ensemble import SamplingWarning, sample_frames
 from probskin.inference.posterior import FramePosterior, laplace_fit, model_constants
 from probskin.shapes import ShapeModel
@@ -126,8 +127,8 @@ def refit_left_out(
         log p(y_i | y_-i), nats; NaN where leaving the marker out would leave its segment with
         fewer than three markers (its pose is then not determined, and no refit is run).
     reached : ndarray of bool, shape (n,)
-        Whether the refit's chain reached ``settings.min_tau_multiple`` autocorrelation times
-        (False where no refit was run).
+        Whether the refit's chain reached the target ESS and R-hat of ``settings`` (False
+        where no refit was run).
 
     Raises
     ------
@@ -160,8 +161,7 @@ def refit_left_out(
     pf = posterior_frame_parameters(datatree)
     # start each refit at its frame's full-data posterior median (close to the left-out MAP)
     x0 = np.median(posterior_theta(datatree), axis=(0, 1))
-    sampler_kw = dict(n_walkers=settings.n_walkers, min_tau_multiple=settings.min_tau_multiple,
-                      max_steps=settings.max_steps)
+    sampler_kw = chain_options(settings, layout.n_x)
     size = settings.frames_per_block
     chunks = [np.arange(i, min(i + size, frame_index.size)) for i in range(0, frame_index.size, size)]
     seeds = np.random.SeedSequence([settings.seed, _SEED_STREAM]).generate_state(len(chunks))

@@ -146,7 +146,7 @@ class FrameIndependenceMove(_FrameMove):
 
     def log_density(self, y):
         """Proposal log density (up to a constant) of points ``y`` (..., F, d)."""
-        z = np.einsum("fij,...fj->...fi", self._chol_inv, y - self.center)
+        z = (self._chol_inv @ (y - self.center)[..., None])[..., 0]
         q = np.sum(z * z, axis=-1)
         return -0.5 * (self.nu + self.d) * np.log1p(q / self.nu) - self._log_det
 
@@ -154,7 +154,7 @@ class FrameIndependenceMove(_FrameMove):
         """``n`` draws per frame, shape (n, F, d)."""
         z = random.normal(size=(n, self.n_frames, self.d))
         g = random.chisquare(self.nu, size=(n, self.n_frames, 1)) / self.nu
-        return self.center + np.einsum("fij,nfj->nfi", self.chol, z / np.sqrt(g))
+        return self.center + (self.chol @ (z / np.sqrt(g))[..., None])[..., 0]
 
     def propose(self, model, state):
         nw = state.coords.shape[0]

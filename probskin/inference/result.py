@@ -30,12 +30,9 @@ from typing import Mapping
 import numpy as np
 
 from probskin import conventions as cv
-from probskin.estimation.problem import Layout, reference_rotations
 from probskin.frozen import FrozenDict
+from probskin.inference.store import KEEPS, MARKERS_SUFFIX, encoding
 
-#: Suffix of the posterior variables holding the marker model's angles alone (conditional on
-#: the shape model and the landmarks); the plain names carry the full band.
-MARKERS_SUFFIX = "_markers"
 #: A frame's bands are reported only if every knee angle passes these.
 MAX_RHAT = 1.05
 MIN_ESS_BULK = 200.0
@@ -68,6 +65,9 @@ class PosteriorResult:
     diagnostics : Mapping
         Per-frame R-hat, ESS, τ, acceptance, and the failing frames with reasons.
     provenance : Mapping
+    posterior_file : str or None
+        The ``posterior.nc`` the draws were streamed into (``datatree`` is read from it
+        lazily), or None when they are held in memory.
     """
 
     datatree: object
@@ -85,6 +85,7 @@ class PosteriorResult:
     frame_ok: np.ndarray
     diagnostics: Mapping = field(default_factory=dict)
     provenance: Mapping = field(default_factory=dict)
+    posterior_file: str | None = None
 
     def __post_init__(self):
         for name in ("frame_numbers", "time_s", "map_angles", "median", "lower", "upper", "hdi_lower", "hdi_upper",
@@ -118,11 +119,27 @@ class PosteriorResult:
                                    for fr, ok in zip(self.frame_numbers, self.frame_ok)])
         return cols
 
-    def save(self, folder) -> dict[str, str]:
-        """Write ``angles.csv``, ``posterior.nc`` (h5netcdf) and ``diagnostics.json`` atomically."""
+    def save(self, folder, keep: str = "compact") -> dict[str, str]:
+        """Write ``angles.csv``, ``posterior.nc`` (netCDF-4) and ``diagnostics.json`` atomically.
+
+        Parameters
+        ----------
+        folder : path-like
+        keep : {"compact", "full"}
+            What ``posterior.nc`` holds (:mod:`.store`) when the draws are in memory; a
+            streamed posterior keeps what it was streamed with.
+
+        Returns
+        -------
+        dict
+            ``angles``, ``posterior`` (absent when no frame was sampled), ``diagnostics``.
+        """
+        from probskin.inference.store import check_netcdf
         from probskin.io.atomic import atomic_path
         from probskin.io.tables import write_csv, write_json
 
+        if keep not in KEEPS:
+            raise ValueError(f"Expected the stored posterior to be one of {', '.join(KEEPS)}, got {keep!r}.")
         folder = Path(folder)
         folder.mkdir(parents=True, exist_ok=True)
         paths = {k: folder / v for k, v in
@@ -130,163 +147,225 @@ class PosteriorResult:
         write_csv(paths["angles"], self.columns())
         # posterior.nc carries the same provenance record as diagnostics.json (set at saving, so
         # it is the record this result holds now)
-        tree = self.datatree.copy()
-        tree.attrs["probskin_provenance"] = json.dumps(dict(self.provenance), default=str)
-        with atomic_path(paths["posterior"]) as tmp:
-            tree.to_netcdf(tmp, engine="h5netcdf", encoding=_encoding(tree))
+        record = json.dumps(dict(self.provenance), default=str)
+        if self.datatree is None:
+            paths.pop("posterior")
+        elif self.posterior_file is not None:
+            _save_streamed(self.datatree, Path(self.posterior_file), paths["posterior"], record)
+        else:
+            tree = _kept(self.datatree, keep)
+            tree.attrs["probskin_provenance"] = record
+            with atomic_path(paths["posterior"], errors=(RuntimeError, ValueError), check=check_netcdf) as tmp:
+                tree.to_netcdf(tmp, engine="h5netcdf", encoding=_encoding(tree))
         write_json(paths["diagnostics"], {**self.diagnostics, "provenance": dict(self.provenance)})
         return {k: str(v) for k, v in paths.items()}
 
 
-def _encoding(dt) -> dict:
-    """Compressed single-precision storage for the sampled groups (draws are far noisier than
-    float32's 1e-7 relative precision); observed and constant data stay double."""
+def _kept(tree, keep: str):
+    """The tree with only the variables ``keep`` stores (:class:`~.store.StoreLayout`)."""
+    tree = tree.copy()
+    if keep == "full":
+        return tree
+    if "posterior" in tree.children:
+        ds = tree["posterior"].to_dataset()
+        ds = ds.drop_vars([n for n in ("thigh_rotation", "thigh_translation", "shank_rotation") if n in ds.data_vars])
+        used = {d for var in ds.data_vars.values() for d in var.dims}
+        tree["posterior"] = ds.drop_vars([c for c in ds.coords if c not in used])
+    if "log_likelihood" in tree.children:
+        del tree["log_likelihood"]
+    return tree
+
+
+def _encoding(tree) -> dict:
+    """The store's encodings (:func:`~.store.encoding`): packed angles, float32 draws,
+    compressed double constants."""
     enc = {}
-    for group in ("posterior", "log_likelihood", "sample_stats"):
-        if group in dt.children:
-            enc[f"/{group}"] = {
-                name: {"dtype": "float32", "zlib": True, "complevel": 4}
-                for name, var in dt[group].data_vars.items() if var.dtype.kind == "f"
-            }
+    for group, node in tree.children.items():
+        enc[f"/{group}"] = {}
+        for name, var in node.data_vars.items():
+            if var.dtype.kind != "f":
+                continue
+            sampled = group in ("posterior", "sample_stats", "log_likelihood")
+            angle = group == "posterior" and (name in cv.ANGLE_NAMES or name.endswith(MARKERS_SUFFIX))
+            enc[f"/{group}"][name] = encoding("angle" if angle else "draw" if sampled else "const")
     return enc
 
 
-def _frame_diagnostics(dt, parts, frames):
-    """Convergence checks on the sampled chains: the marker model's angles (the added
-    discrepancy and landmark draws are independent and would flatter R-hat and ESS)."""
-    import arviz as az
+def _save_streamed(tree, source: Path, target: Path, record: str) -> None:
+    """Put a streamed ``posterior.nc`` at ``target`` (moved if it is in the same folder, else
+    copied) with the provenance ``record``."""
+    import shutil
 
-    names = [f"{name}{MARKERS_SUFFIX}" for name in cv.ANGLE_NAMES]
-    rhat = az.rhat(dt, var_names=names)
-    bulk = az.ess(dt, var_names=names, method="bulk")
-    tail = az.ess(dt, var_names=names, method="tail")
-    tau = np.concatenate([p["tau"] for p in parts])
-    acc = np.concatenate([p["acceptance"] for p in parts])
-    reached = np.concatenate([p["reached"] for p in parts])
-    arr = lambda ds: np.stack([np.asarray(ds[n]) for n in names], axis=1)  # noqa: E731
-    R, B, T = arr(rhat), arr(bulk), arr(tail)
+    import h5netcdf
+
+    from probskin.io.atomic import atomic_path, write_error
+
+    from probskin.inference.store import check_netcdf
+
+    tree.close()  # xarray reopens the file on demand
+    if source.resolve() != target.resolve():
+        with atomic_path(target, errors=(RuntimeError,), check=check_netcdf) as tmp:
+            shutil.copyfile(source, tmp)
+            with h5netcdf.File(tmp, "a") as f:
+                f.attrs["probskin_provenance"] = record
+        return
+    try:
+        with h5netcdf.File(target, "a") as f:
+            f.attrs["probskin_provenance"] = record
+    except (OSError, RuntimeError) as err:
+        raise write_error(target, err) from None
+
+
+def frame_summary(angles: np.ndarray, ci: float) -> dict[str, np.ndarray]:
+    """Median, equal-tailed and highest-density bands of each frame's angle draws.
+
+    Parameters
+    ----------
+    angles : ndarray, shape (chain, draw, n, 3)
+    ci : float
+
+    Returns
+    -------
+    dict
+        ``median``, ``lower``, ``upper`` (equal-tailed, quantiles by linear interpolation),
+        ``hdi_lower``, ``hdi_upper`` (the narrowest interval holding ⌊ci·N⌋ + 1 draws), each
+        (n, 3) in the units of ``angles``; as ArviZ's ``eti`` and ``hdi``.
+    """
+    flat = np.sort(angles.reshape(-1, *angles.shape[2:]), axis=0)  # (N, n, 3)
+    n_draws = flat.shape[0]
+    edge = (1.0 - ci) / 2.0
+    lower, median, upper = np.quantile(flat, [edge, 0.5, 1.0 - edge], axis=0)
+    inc = min(int(np.floor(ci * n_draws)), n_draws - 1)
+    widths = flat[inc:] - flat[: n_draws - inc]
+    best = np.argmin(widths, axis=0)[None]
+    return {"median": median, "lower": lower, "upper": upper,
+            "hdi_lower": np.take_along_axis(flat, best, 0)[0], "hdi_upper": np.take_along_axis(flat, best + inc, 0)[0]}
+
+
+def frame_checks(rhat: np.ndarray, ess_bulk: np.ndarray, ess_tail: np.ndarray, acceptance: np.ndarray,
+                 frames: np.ndarray) -> tuple[np.ndarray, list[dict]]:
+    """Which frames pass the convergence checks, and why the others do not.
+
+    Parameters
+    ----------
+    rhat, ess_bulk, ess_tail : ndarray, shape (n, 3)
+        Of each frame's marker-model angles on the kept draws (the added discrepancy and
+        landmark draws are independent and would flatter R-hat and ESS).
+    acceptance : ndarray, shape (n,)
+    frames : ndarray, shape (n,)
+        Frame numbers.
+
+    Returns
+    -------
+    ok : ndarray of bool, shape (n,)
+    failed : list of dict
+        ``{"frame", "reasons"}`` of each failing frame.
+    """
     failed = []
     ok = np.ones(len(frames), bool)
     for i, frame in enumerate(frames):
         reasons = []
-        if np.any(~np.isfinite(R[i])) or np.max(R[i]) > MAX_RHAT:
-            reasons.append(f"R-hat {np.nanmax(R[i]):.3f} > {MAX_RHAT}")
-        if np.min(B[i]) < MIN_ESS_BULK:
-            reasons.append(f"bulk ESS {np.min(B[i]):.0f} < {MIN_ESS_BULK:.0f}")
-        if np.min(T[i]) < MIN_ESS_TAIL:
-            reasons.append(f"tail ESS {np.min(T[i]):.0f} < {MIN_ESS_TAIL:.0f}")
-        if acc[i] < MIN_ACCEPTANCE:
-            reasons.append(f"acceptance {acc[i]:.2f} < {MIN_ACCEPTANCE}")
-        if not reached[i]:
-            reasons.append("chain shorter than the required autocorrelation times")
+        if np.any(~np.isfinite(rhat[i])) or np.max(rhat[i]) > MAX_RHAT:
+            reasons.append(f"R-hat {np.nanmax(rhat[i]):.3f} > {MAX_RHAT}")
+        if np.min(ess_bulk[i]) < MIN_ESS_BULK:
+            reasons.append(f"bulk ESS {np.min(ess_bulk[i]):.0f} < {MIN_ESS_BULK:.0f}")
+        if np.min(ess_tail[i]) < MIN_ESS_TAIL:
+            reasons.append(f"tail ESS {np.min(ess_tail[i]):.0f} < {MIN_ESS_TAIL:.0f}")
+        if acceptance[i] < MIN_ACCEPTANCE:
+            reasons.append(f"acceptance {acceptance[i]:.2f} < {MIN_ACCEPTANCE}")
         if reasons:
             ok[i] = False
             failed.append({"frame": int(frame), "reasons": reasons})
-    per_frame = {
-        "frame": [int(f) for f in frames],
-        **{f"rhat_{n}": R[:, j].tolist() for j, n in enumerate(cv.ANGLE_NAMES)},
-        **{f"ess_bulk_{n}": B[:, j].tolist() for j, n in enumerate(cv.ANGLE_NAMES)},
-        **{f"ess_tail_{n}": T[:, j].tolist() for j, n in enumerate(cv.ANGLE_NAMES)},
-        "tau_steps": tau.tolist(),
-        "acceptance": acc.tolist(),
-    }
-    return ok, failed, per_frame
+    return ok, failed
 
 
-def assemble(trial, map_result, shape, sigma, settings, ci, blocks, parts, observed, calibrations) -> PosteriorResult:
-    """Collect the sampled blocks into a :class:`PosteriorResult`."""
+def curve_parts(draws: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The pieces of :func:`simultaneous_band` that blocks of frames can compute alone.
+
+    Parameters
+    ----------
+    draws : ndarray, shape (chain, draw, n, 3)
+
+    Returns
+    -------
+    median, sd : ndarray, shape (n, 3)
+    largest : ndarray, shape (chain · draw, 3)
+        Each draw's largest standardised distance from the median over the n frames
+        (-inf with no frames); the trial's is the largest over its blocks.
+    """
+    flat = draws.reshape(draws.shape[0] * draws.shape[1], *draws.shape[2:])
+    if flat.shape[1] == 0:
+        return np.zeros((0, 3)), np.zeros((0, 3)), np.full((flat.shape[0], 3), -np.inf)
+    median = np.median(flat, axis=0)
+    sd = np.maximum(flat.std(axis=0), 1e-12)
+    return median, sd, np.max(np.abs(flat - median) / sd, axis=1)
+
+
+def assemble(trial, map_result, settings, ci, sigma, blocks, summaries, tree, calibrations,
+             posterior_file=None) -> PosteriorResult:
+    """Collect the sampled blocks' summaries and the stored draws into a :class:`PosteriorResult`.
+
+    Parameters
+    ----------
+    trial : MarkerTrial
+    map_result : EstimateResult
+    settings : SamplerSettings
+    ci : float
+    sigma : ndarray, shape (2,), m
+    blocks : list of ndarray of int
+        Frame indices of each block, in order.
+    summaries : list of dict
+        Per block, from the sampler: ``median`` … (n, 3) rad, ``rhat``, ``ess_bulk``,
+        ``ess_tail``, ``tau``, ``acceptance``, ``curve_median``, ``curve_sd``, ``curve_largest``
+        (:func:`curve_parts` of the ok frames),
+        ``n_steps``.
+    tree : xarray.DataTree or None
+        The stored draws (None when no frame was sampled).
+    calibrations : sequence of Calibration
+    posterior_file : path-like, optional
+        The file ``tree`` was read from.
+    """
     from probskin.inference.discrepancy import band_statement, has_landmarks
-
-    import arviz as az
-    import xarray as xr
-
     from probskin.provenance import provenance
 
     n = trial.n_frames
     nan3 = np.full((n, 3), np.nan)
     idx = np.concatenate(blocks) if blocks else np.zeros(0, int)
     frames = trial.frame_numbers[idx]
-    labels = [*shape.labels["thigh"], *shape.labels["shank"]]
-    map_angles = np.array(map_result.angles)
-    result_kw = dict(median=nan3.copy(), lower=nan3.copy(), upper=nan3.copy(), hdi_lower=nan3.copy(),
-                     hdi_upper=nan3.copy(), curve_lower=nan3.copy(), curve_upper=nan3.copy())
-    diagnostics = {"n_frames": int(n), "n_sampled": int(idx.size), "sigma_mm": (sigma * 1000).tolist(),
+    result_kw = {k: nan3.copy() for k in ("median", "lower", "upper", "hdi_lower", "hdi_upper", "curve_lower",
+                                           "curve_upper")}
+    diagnostics = {"n_frames": int(n), "n_sampled": int(idx.size), "sigma_mm": (np.asarray(sigma) * 1000).tolist(),
                    "settings": settings.to_dict(), "ci": ci,
                    "band_includes": band_statement(settings.discrepancy, has_landmarks(calibrations)),
                    "thresholds": {"max_rhat": MAX_RHAT, "min_ess_bulk": MIN_ESS_BULK,
                                   "min_ess_tail": MIN_ESS_TAIL, "min_acceptance": MIN_ACCEPTANCE}}
     frame_ok = np.zeros(n, bool)
-    dt = None
     if idx.size:
-        cat = lambda key, axis=2: np.concatenate([p[key] for p in parts], axis=axis)  # noqa: E731
-        samples = cat("samples")
-        angles_deg = np.rad2deg(cat("angles"))
-        d = samples.shape[-1]
-        markers_deg = np.rad2deg(cat("angles_markers"))
-        post = {name: angles_deg[..., i] for i, name in enumerate(cv.ANGLE_NAMES)}
-        post.update({f"{name}{MARKERS_SUFFIX}": markers_deg[..., i] for i, name in enumerate(cv.ANGLE_NAMES)})
-        post["thigh_rotation"] = samples[..., 0:3]
-        post["thigh_translation"] = samples[..., 3:6]
-        post["shank_rotation"] = samples[..., 6:9]
-        dims = {name: ["frame"] for name in cv.ANGLE_NAMES}
-        dims.update({f"{name}{MARKERS_SUFFIX}": ["frame"] for name in cv.ANGLE_NAMES})
-        dims.update({k: ["frame", "axis"] for k in ("thigh_rotation", "thigh_translation", "shank_rotation")})
-        if d > 9:
-            post["lambda"] = cat("lam")
-            dims["lambda"] = ["frame", "lambda_dim"]
-        dims.update({"markers": ["frame", "marker"], "lp": ["frame"]})
-        layout = Layout(shape.kind, len(shape.labels["thigh"]), len(shape.labels["shank"]))
-        R_map = [np.concatenate(r) for r in zip(*(reference_rotations(p["pf"], layout) for p in parts))]
-        obs = observed[idx]
-        dt = az.from_dict(
-            {
-                "posterior": post,
-                "log_likelihood": {"markers": cat("loglik")},
-                "sample_stats": {"lp": cat("lp")},
-                "constant_data": {
-                    "R_map_thigh": R_map[0],
-                    "R_map_shank": R_map[1],
-                    "map_angles": np.rad2deg(map_angles[idx]),
-                    "time": trial.time_s[idx],
-                    "sigma": sigma,
-                    "knee_centre_sensitivity": np.concatenate([p["sensitivity"] for p in parts]),
-                },
-            },
-            dims={**dims, "R_map_thigh": ["frame", "row", "col"], "R_map_shank": ["frame", "row", "col"],
-                  "map_angles": ["frame", "angle"], "time": ["frame"], "sigma": ["segment"],
-                  "knee_centre_sensitivity": ["frame", "angle", "axis"]},
-            coords={"frame": frames, "marker": labels, "axis": ["x", "y", "z"], "angle": list(cv.ANGLE_NAMES),
-                    "segment": list(cv.SEGMENTS), "lambda_dim": list(shape.delta)},
-            attrs={"/": {"probskin_shape": shape.kind, "probskin_calibrations": list(shape.calibration_names),
-                         "probskin_units": "angles deg, rotations rad (chart about the MAP), translations m"}},
-        )
-        # the observed markers carry an axis dimension that the pointwise log-likelihood of the
-        # same name does not, so this group is built on its own
-        dt["observed_data"] = xr.DataTree(xr.Dataset(
-            {"markers": (("frame", "marker", "axis"), obs)},
-            coords={"frame": frames, "marker": labels, "axis": ["x", "y", "z"]},
-            attrs={"units": "m", "gaps": "NaN"},
-        ))
-        ok, failed, per_frame = _frame_diagnostics(dt, parts, frames)
-        eti = az.eti(dt, prob=ci, var_names=list(cv.ANGLE_NAMES))
-        hdi = az.hdi(dt, prob=ci, var_names=list(cv.ANGLE_NAMES))
-        med = np.stack([np.median(angles_deg[..., i], axis=(0, 1)) for i in range(3)], axis=1)
-        band = lambda ds, b: np.stack([np.asarray(ds[name].sel(ci_bound=b)) for name in cv.ANGLE_NAMES], 1)  # noqa: E731
+        cat = lambda key: np.concatenate([b[key] for b in summaries])  # noqa: E731
+        R, B, T, acc = cat("rhat"), cat("ess_bulk"), cat("ess_tail"), cat("acceptance")
+        ok, failed = frame_checks(R, B, T, acc, frames)
         okc = ok[:, None]
-        result_kw["median"][idx] = np.where(okc, np.deg2rad(med), np.nan)
-        result_kw["lower"][idx] = np.where(okc, np.deg2rad(band(eti, "lower")), np.nan)
-        result_kw["upper"][idx] = np.where(okc, np.deg2rad(band(eti, "upper")), np.nan)
-        result_kw["hdi_lower"][idx] = np.where(okc, np.deg2rad(band(hdi, "lower")), np.nan)
-        result_kw["hdi_upper"][idx] = np.where(okc, np.deg2rad(band(hdi, "upper")), np.nan)
-        curve = simultaneous_band(np.deg2rad(angles_deg[:, :, ok]), ci)
-        for key, value in zip(("curve_lower", "curve_upper"), curve):
-            result_kw[key][idx[ok]] = value
+        for key in ("median", "lower", "upper", "hdi_lower", "hdi_upper"):
+            result_kw[key][idx] = np.where(okc, cat(key), np.nan)
+        largest = np.max(np.stack([b["curve_largest"] for b in summaries]), axis=0)  # (draws, 3)
+        if ok.any():
+            q = np.quantile(largest, ci, axis=0)
+            med, sd = cat("curve_median"), cat("curve_sd")
+            result_kw["curve_lower"][idx[ok]] = (med - q * sd)[ok]
+            result_kw["curve_upper"][idx[ok]] = (med + q * sd)[ok]
         frame_ok[idx] = ok
         diagnostics.update({
             "n_ok": int(ok.sum()),
             "failed_frames": failed,
-            "n_steps_per_block": [int(p["n_steps"]) for p in parts],
-            "per_frame": per_frame,
+            "n_steps_per_block": [int(b["n_steps"]) for b in summaries],
+            "per_frame": {
+                "frame": [int(f) for f in frames],
+                **{f"rhat_{a}": R[:, j].tolist() for j, a in enumerate(cv.ANGLE_NAMES)},
+                **{f"ess_bulk_{a}": B[:, j].tolist() for j, a in enumerate(cv.ANGLE_NAMES)},
+                **{f"ess_tail_{a}": T[:, j].tolist() for j, a in enumerate(cv.ANGLE_NAMES)},
+                "tau_steps": cat("tau").tolist(),
+                "acceptance": acc.tolist(),
+            },
         })
     unsampled = [{"frame": int(f), "reasons": [f"not sampled: {s}"]}
                  for f, s in zip(trial.frame_numbers[~map_result.ok], map_result.status[~map_result.ok])]
@@ -297,8 +376,9 @@ def assemble(trial, map_result, shape, sigma, settings, ci, blocks, parts, obser
         seed=settings.seed,
         options={"tau": settings.tau, "likelihood": settings.likelihood, "nu": settings.nu, "ci": ci}))
     return PosteriorResult(
-        datatree=dt, frame_numbers=trial.frame_numbers, time_s=trial.time_s, map_angles=map_angles, ci=ci,
-        frame_ok=frame_ok, diagnostics=diagnostics, provenance=record, **result_kw,
+        datatree=tree, frame_numbers=trial.frame_numbers, time_s=trial.time_s, map_angles=np.array(map_result.angles),
+        ci=ci, frame_ok=frame_ok, diagnostics=diagnostics, provenance=record,
+        posterior_file=None if posterior_file is None else str(posterior_file), **result_kw,
     )
 
 
@@ -310,7 +390,7 @@ def simultaneous_band(draws: np.ndarray, ci: float) -> tuple[np.ndarray, np.ndar
     draws of different frames come from independent chains, so that part of a draw does not
     move as one curve and q is somewhat larger than a truly joint draw would give
     (conservative); the shape discrepancy and landmark error are shared by every frame of a
-    draw.
+    draw. :func:`sample` computes it block by block (:func:`curve_parts`).
 
     Parameters
     ----------
@@ -323,10 +403,8 @@ def simultaneous_band(draws: np.ndarray, ci: float) -> tuple[np.ndarray, np.ndar
     """
     if draws.shape[2] == 0:
         return np.zeros((0, 3)), np.zeros((0, 3))
-    flat = draws.reshape(-1, *draws.shape[2:])
-    median = np.median(flat, axis=0)
-    sd = np.maximum(flat.std(axis=0), 1e-12)
-    q = np.quantile(np.max(np.abs(flat - median) / sd, axis=1), ci, axis=0)  # (3,)
+    median, sd, largest = curve_parts(draws)
+    q = np.quantile(largest, ci, axis=0)  # (3,)
     return median - q * sd, median + q * sd
 
 

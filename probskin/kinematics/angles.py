@@ -1,6 +1,8 @@
-"""Grood & Suntay knee angles and their inverse, through scipy ``Rotation``.
+"""Grood & Suntay knee angles and their inverse.
 
-The sequence and signs come from :mod:`probskin.conventions`.
+The sequence and signs come from :mod:`probskin.conventions`. The intrinsic Tait-Bryan
+decomposition is written out in numpy (the sampler converts millions of rotations); the
+tests check it against scipy's ``Rotation``.
 
 References
 ----------
@@ -10,9 +12,71 @@ Grood ES, Suntay WJ (1983). J Biomech Eng 105:136-144.
 from __future__ import annotations
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from probskin import conventions as cv
+
+
+_AXIS = {"X": 0, "Y": 1, "Z": 2}
+
+
+def _sequence(seq: str) -> tuple[int, int, int, float]:
+    """Axes (i, j, k) and parity of an intrinsic Tait-Bryan sequence such as "ZXY"."""
+    if len(seq) != 3 or not seq.isupper() or len(set(seq)) != 3:
+        raise ValueError(f"Expected an intrinsic sequence of three distinct axes, got {seq!r}.")
+    i, j, k = (_AXIS[a] for a in seq)
+    return i, j, k, 1.0 if (j - i) % 3 == 1 else -1.0
+
+
+def _elementary(axis: int, angle: np.ndarray) -> np.ndarray:
+    c, s = np.cos(angle), np.sin(angle)
+    R = np.zeros(angle.shape + (3, 3))
+    a, b = (axis + 1) % 3, (axis + 2) % 3
+    R[..., axis, axis] = 1.0
+    R[..., a, a] = c
+    R[..., b, b] = c
+    R[..., a, b] = -s
+    R[..., b, a] = s
+    return R
+
+
+def euler_matrix(euler: np.ndarray, seq: str = cv.EULER_SEQUENCE) -> np.ndarray:
+    """Rotation matrices of intrinsic Tait-Bryan angles: R = R_i(e0) R_j(e1) R_k(e2).
+
+    Parameters
+    ----------
+    euler : ndarray, shape (..., 3), rad
+    seq : str
+        Intrinsic sequence (scipy's upper-case notation).
+
+    Returns
+    -------
+    ndarray, shape (..., 3, 3)
+    """
+    i, j, k, _ = _sequence(seq)
+    e = np.asarray(euler, float)
+    return _elementary(i, e[..., 0]) @ _elementary(j, e[..., 1]) @ _elementary(k, e[..., 2])
+
+
+def matrix_euler(R: np.ndarray, seq: str = cv.EULER_SEQUENCE) -> np.ndarray:
+    """Intrinsic Tait-Bryan angles of rotation matrices (inverse of :func:`euler_matrix`).
+
+    The middle angle is in [-π/2, π/2], the others in (-π, π], as scipy's ``as_euler``; at
+    gimbal lock (middle angle ±π/2) the split between the outer two is arbitrary.
+
+    Parameters
+    ----------
+    R : ndarray, shape (..., 3, 3)
+
+    Returns
+    -------
+    ndarray, shape (..., 3), rad
+    """
+    i, j, k, eps = _sequence(seq)
+    R = np.asarray(R, float)
+    middle = np.arcsin(np.clip(eps * R[..., i, k], -1.0, 1.0))
+    first = np.arctan2(-eps * R[..., j, k], R[..., k, k])
+    last = np.arctan2(-eps * R[..., i, j], R[..., i, i])
+    return np.stack([first, middle, last], axis=-1)
 
 
 def _signs(side: str) -> np.ndarray:
@@ -37,13 +101,9 @@ def knee_angles(R_lab_thigh: np.ndarray, R_lab_shank: np.ndarray, side: str) -> 
         Flexion, adduction (varus), internal rotation.
     """
     R_rel = np.swapaxes(np.asarray(R_lab_thigh, float), -1, -2) @ np.asarray(R_lab_shank, float)
-    lead = R_rel.shape[:-2]
-    flat = R_rel.reshape(-1, 3, 3)
-    out = np.full((flat.shape[0], 3), np.nan)
-    ok = np.all(np.isfinite(flat), axis=(1, 2))
-    if np.any(ok):
-        out[ok] = Rotation.from_matrix(flat[ok]).as_euler(cv.EULER_SEQUENCE) * _signs(side)
-    return out.reshape(lead + (3,))
+    with np.errstate(invalid="ignore"):
+        out = matrix_euler(R_rel) * _signs(side)
+    return np.where(np.all(np.isfinite(R_rel), axis=(-2, -1))[..., None], out, np.nan)
 
 
 def knee_rotation(angles: np.ndarray, side: str) -> np.ndarray:
@@ -59,7 +119,4 @@ def knee_rotation(angles: np.ndarray, side: str) -> np.ndarray:
     -------
     ndarray, shape (..., 3, 3)
     """
-    angles = np.asarray(angles, float)
-    euler = angles.reshape(-1, 3) * _signs(side)
-    R = Rotation.from_euler(cv.EULER_SEQUENCE, euler).as_matrix()
-    return R.reshape(angles.shape[:-1] + (3, 3))
+    return euler_matrix(np.asarray(angles, float) * _signs(side))

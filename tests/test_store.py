@@ -1,0 +1,105 @@
+"""Streaming the draws into posterior.nc: the same bands and tree as in memory, compact files,
+and nothing left behind by a failure."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from probskin.calibration import Calibration
+from probskin.inference import SamplerSettings, sample
+from probskin.inference import store as store_module
+from probskin.inference.result import load_posterior
+from probskin.io.markers import MarkerTrial
+from probskin.simulate import SimOptions, Subject
+
+BANDS = ("median", "lower", "upper", "hdi_lower", "hdi_upper", "curve_lower", "curve_upper")
+
+
+@pytest.fixture(scope="module")
+def case():
+    rng = np.random.default_rng(21)
+    subject = Subject.random(rng, SimOptions())
+    model = subject.model(Path("unused"))
+    cals = [Calibration.from_static(subject.static(p, rng), model, p) for p in ("extended", "flexed")]
+    motion, _ = subject.motion("flexion_2s", rng)
+    trial = MarkerTrial.from_arrays(motion.labels, motion.positions_m[:50], motion.rate_hz, source="f.trc")
+    # blocks of 20 frames: three blocks, the last one short
+    settings = SamplerSettings(seed=5, frames_per_block=20)
+    return cals, trial, settings, sample(trial, cals, settings)
+
+
+@pytest.mark.parametrize("keep", ["compact", "full"])
+def test_streamed_posterior_gives_the_in_memory_bands_and_tree(case, tmp_path, keep):
+    cals, trial, settings, memory = case
+    path = tmp_path / "posterior.nc"
+    streamed = sample(trial, cals, settings, store=path, keep=keep)
+    for band in BANDS:
+        np.testing.assert_array_equal(getattr(streamed, band), getattr(memory, band), err_msg=band)
+    assert streamed.diagnostics["per_frame"] == memory.diagnostics["per_frame"]
+    a, b = streamed.datatree, memory.datatree
+    for group in b.children:
+        if keep == "compact" and group == "log_likelihood":
+            assert group not in a.children
+            continue
+        for name, var in b[group].data_vars.items():
+            if keep == "compact" and name in ("thigh_rotation", "thigh_translation", "shank_rotation"):
+                assert name not in a[group].data_vars
+                continue
+            assert a[group][name].dims == var.dims, name
+            # angles in steps of 0.01° (decoded in single precision), other draws in float32
+            tol = 0.0051 if group == "posterior" and name != "lambda" else 1e-6 * (1 + np.abs(var.values))
+            np.testing.assert_array_less(np.abs(a[group][name].values - var.values), tol + 1e-12)
+        for coord in a[group].coords:
+            np.testing.assert_array_equal(a[group][coord].values, b[group][coord].values)
+    # saving into the folder it was streamed into moves nothing and records the provenance
+    paths = streamed.save(tmp_path)
+    assert Path(paths["posterior"]) == path and not list(tmp_path.glob("*.partial"))
+    assert "probskin_provenance" in load_posterior(path).attrs
+
+
+def test_compact_file_is_small_and_full_keeps_what_leave_one_out_needs(case, tmp_path):
+    _, trial, _, memory = case
+    compact = tmp_path / "c"
+    full = tmp_path / "f"
+    memory.save(compact)
+    memory.save(full, keep="full")
+    per_frame = {k: (p / "posterior.nc").stat().st_size / trial.n_frames for k, p in (("c", compact), ("f", full))}
+    assert per_frame["c"] < 20_000 < per_frame["f"]
+    tree = load_posterior(full / "posterior.nc")
+    assert {"log_likelihood", "posterior"} <= set(tree.children)
+    assert "thigh_rotation" in tree["posterior"].data_vars
+    with pytest.raises(ValueError, match="one of compact, full"):
+        memory.save(tmp_path / "x", keep="everything")
+
+
+def test_a_failure_while_streaming_leaves_no_file(case, tmp_path, monkeypatch):
+    cals, trial, settings, _ = case
+    calls = []
+    original = store_module.FileStore.write
+
+    def failing(self, start, block):
+        calls.append(start)
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+        original(self, start, block)
+
+    monkeypatch.setattr(store_module.FileStore, "write", failing)
+    with pytest.raises(KeyboardInterrupt):
+        sample(trial, cals, settings, store=tmp_path / "posterior.nc")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_full_disk_while_streaming_names_the_file(case, tmp_path, monkeypatch):
+    import errno
+
+    cals, trial, settings, _ = case
+
+    def full(self, start, block):
+        raise self._error(OSError(errno.ENOSPC, "No space left on device"))
+
+    monkeypatch.setattr(store_module.FileStore, "write", full)
+    target = tmp_path / "posterior.nc"
+    with pytest.raises(ValueError, match=f"Expected to write {target}.*No space left on device"):
+        sample(trial, cals, settings, store=target)
+    assert list(tmp_path.iterdir()) == []
