@@ -10,6 +10,10 @@ without them. Sources and cuts: tests/data/conformance/README.md.
 
 from __future__ import annotations
 
+import importlib.util
+import json
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -84,26 +88,56 @@ def _oracle_files():
     return files + [path for path in REAL_TRC if path.is_file()]
 
 
-@pytest.mark.parametrize("path", _oracle_files(), ids=lambda p: p.name)
-def test_probskin_reads_what_opensim_reads_with_the_same_labels_times_and_coordinates(path):
-    opensim = pytest.importorskip("opensim", reason="the opensim package (the TRC oracle) is not installed")
+#: Reads each TRC with OpenSim in a fresh interpreter: OpenSim's Moco library and probskin's
+#: CasADi clash on symbols when both are loaded in one process (whichever comes second fails).
+_OPENSIM_READER = """
+import json, sys
+import numpy as np
+import opensim
+out = {}
+for path in sys.argv[2:]:
     try:
-        table = opensim.TimeSeriesTableVec3(str(path))
-    except Exception as err:  # noqa: BLE001 - OpenSim raises its own exception types
+        table = opensim.TimeSeriesTableVec3(path)
+    except Exception as err:
+        out[path] = {"error": str(err).strip().splitlines()[0]}
+        continue
+    flat = table.flatten()
+    matrix = flat.getMatrix()
+    data = np.array(matrix.to_numpy(), copy=True)
+    out[path] = {"labels": list(table.getColumnLabels()), "times": list(table.getIndependentColumn()),
+                 "units": table.getTableMetaDataAsString("Units"), "data": np.where(np.isnan(data), None, data).tolist()}
+json.dump(out, open(sys.argv[1], "w"))
+"""
+
+
+@pytest.fixture(scope="module")
+def opensim_tables(tmp_path_factory):
+    if importlib.util.find_spec("opensim") is None:
+        pytest.skip("the opensim package (the TRC oracle) is not installed; pip install opensim")
+    out = tmp_path_factory.mktemp("opensim") / "tables.json"
+    files = [str(path) for path in _oracle_files()]
+    run = subprocess.run([sys.executable, "-c", _OPENSIM_READER, str(out), *files], capture_output=True, text=True,
+                         timeout=120)
+    if run.returncode != 0:
+        pytest.skip(f"the opensim package does not import here: {run.stderr.strip().splitlines()[-1:]}")
+    return json.loads(out.read_text())
+
+
+@pytest.mark.parametrize("path", _oracle_files(), ids=lambda p: p.name)
+def test_probskin_reads_what_opensim_reads_with_the_same_labels_times_and_coordinates(path, opensim_tables):
+    table = opensim_tables[str(path)]
+    if "error" in table:
         # only the files OpenSim is known to refuse may be refused
-        assert path.name in {"btk_sprint_calib.trc", "opensim_eformat.trc"}, f"OpenSim refuses {path.name}: {err}"
+        assert path.name in {"btk_sprint_calib.trc", "opensim_eformat.trc"}, f"OpenSim refuses {path.name}: {table}"
         assert read_trc(path).n_frames > 0  # probskin reads it all the same
         return
     trial = read_trc(path)
-    assert trial.labels == tuple(table.getColumnLabels())
+    assert trial.labels == tuple(table["labels"])
     # OpenSim keeps the Time column as written (rounded); probskin derives it from the frame
     # numbers and DataRate, which agree to half a frame plus the column's rounding
-    times = np.array(table.getIndependentColumn())
-    assert np.max(np.abs(trial.time_s - times)) <= 0.5e-3 + 1e-9
-    per_m = UNITS_PER_M[table.getTableMetaDataAsString("Units").strip().lower()]
-    flat = table.flatten()  # keep the table alive: to_numpy() views its memory
-    matrix = flat.getMatrix()
-    theirs = np.array(matrix.to_numpy(), copy=True).reshape(trial.n_frames, trial.n_markers, 3)
+    assert np.max(np.abs(trial.time_s - np.array(table["times"]))) <= 0.5e-3 + 1e-9
+    per_m = UNITS_PER_M[table["units"].strip().lower()]
+    theirs = np.array(table["data"], dtype=float).reshape(trial.n_frames, trial.n_markers, 3)
     np.testing.assert_array_equal(np.isnan(trial.positions_m), np.isnan(theirs))
     np.testing.assert_allclose(trial.positions_m * per_m, theirs, rtol=0, atol=1e-9, equal_nan=True)
 
