@@ -167,3 +167,36 @@ def test_walking2_example_runs_through_the_gaps(tmp_path, capsys):
         assert landmarks.sum() == 414 and np.all(result.ok[landmarks])
         error = result.angles_deg[landmarks, 0] - np.rad2deg(report.landmark_angles[landmarks, 0])
         assert np.sqrt(np.mean(error**2)) < 5.0
+
+
+@needs_gait
+def test_gait2354_flexion_axis_correction_keeps_flexion_and_says_what_it_did():
+    """Issue 13's acceptance on the walk, as measured: flexion still agrees with OpenSim's IK; the
+    walk shows no adduction that follows flexion (r = -0.29), so the correction turns the axis by
+    about 2 deg and the adduction range does not fall (5.4 -> 6.4 deg for local)."""
+    from dataclasses import replace
+
+    from probskin.calibration import calibrate, read_trial
+    from probskin.estimation import estimate
+    from probskin.io.model import CalibrationSource, load_model
+    from probskin.io.mot import read_mot
+
+    model = load_model(EXAMPLES / "gait2354" / "model.toml")
+    model = replace(model, flexion_axis=CalibrationSource("flexion_axis", (gait.DATA / gait.WALK).resolve()))
+    (standing,) = calibrate(model).values()
+    correction = standing.axis_correction
+    assert correction is not None and correction.tilt_deg < 4.0
+    assert not correction.before.follows_flexion and abs(correction.before.correlation) < 0.5
+    trial = read_trial(gait.DATA / gait.WALK, model)
+    mot = read_mot(gait.DATA / gait.REFERENCE)
+    reference = -mot.columns["knee_angle_r"]
+    result = estimate(trial, [standing], method="local")
+    assert any(note.startswith("flexion axis corrected on") for note in result.notes)
+    ok = result.ok
+    flexion = np.interp(mot.time_s, result.time_s[ok], result.angles_deg[ok, 0])
+    offset = float(np.mean(flexion - reference))
+    assert np.corrcoef(flexion, reference)[0, 1] >= 0.98
+    assert np.sqrt(np.mean((flexion - offset - reference) ** 2)) <= 3.0
+    assert -7.0 < offset < -4.5  # the Harrington hip centre's offset (docs/real-data.md), not the correction's
+    adduction = result.angles_deg[ok, 1]
+    assert abs(np.ptp(adduction) - correction.before.adduction_range_deg) < 2.0
