@@ -1,13 +1,22 @@
-"""The example notebooks run top to bottom on the venv's own Python (nbclient), outputs stripped.
+"""The example notebooks: committed executed (small outputs, probskin's figures shown), and
+re-executed top to bottom here in a real Jupyter kernel on the venv's own Python (nbclient).
 
 The kernel is a ``python3`` kernelspec written to a temporary folder that heads
 ``JUPYTER_PATH``, pointing at ``sys.executable``: the notebooks run on the interpreter (and
-the probskin) under test, whatever other kernels the machine has.
+the probskin) under test, whatever other kernels the machine has. ``MPLBACKEND`` is removed
+from the kernel's environment, so matplotlib picks what a fresh Jupyter kernel picks (the
+inline backend): a figure that only shows under a backend override fails here.
+
+After changing a notebook, execute it into the repository with
+``python tests/test_notebooks.py [NAME ...]`` (all notebooks without names).
 """
 
 import json
+import re
 import sys
+import tempfile
 import time
+from contextlib import contextmanager
 from pathlib import Path
 
 import pytest
@@ -21,14 +30,17 @@ NOTEBOOKS = sorted(p.stem for p in EXAMPLES.glob("*.ipynb"))
 REQUIRED = ("quickstart", "two_vs_four", "diagnostics", "real_recording")
 #: Seconds a notebook may take (each runs in well under this on two cores).
 TIMEOUT_S = 120
+#: Largest committed notebook, bytes: outputs are kept small (PNGs at a low resolution).
+MAX_BYTES = 500_000
+#: A cell that calls one of probskin's figure functions.
+PLOT_CALL = re.compile(r"\bplot_(angles|compare|diagnostics|residuals|normalised|trace|rank|pair)\(")
 
 
-@pytest.fixture(scope="module")
-def kernel(tmp_path_factory):
-    """A ``python3`` kernelspec running ``sys.executable``, first on the Jupyter path."""
-    root = tmp_path_factory.mktemp("jupyter")
+@contextmanager
+def _kernel_environment(root: Path):
+    """A ``python3`` kernelspec running ``sys.executable`` first on the Jupyter path, no backend override."""
     spec = root / "kernels" / "python3"
-    spec.mkdir(parents=True)
+    spec.mkdir(parents=True, exist_ok=True)
     (spec / "kernel.json").write_text(json.dumps({
         "argv": [sys.executable, "-m", "ipykernel_launcher", "-f", "{connection_file}"],
         "display_name": "probskin test kernel", "language": "python",
@@ -36,41 +48,86 @@ def kernel(tmp_path_factory):
     with pytest.MonkeyPatch.context() as mp:
         mp.setenv("JUPYTER_PATH", str(root))
         mp.setenv("JUPYTER_PLATFORM_DIRS", "1")  # no migration warning from jupyter_core
-        mp.setenv("MPLBACKEND", "Agg")
+        mp.delenv("MPLBACKEND", raising=False)  # .ci/run exports Agg; a user's fresh kernel has none
         yield "python3"
 
 
-def test_every_example_notebook_is_present_and_stripped():
+@pytest.fixture(scope="module")
+def kernel(tmp_path_factory):
+    with _kernel_environment(tmp_path_factory.mktemp("jupyter")) as name:
+        yield name
+
+
+def _execute(book, kernel: str, cwd: Path, record_timing: bool = True):
+    nbclient.NotebookClient(book, kernel_name=kernel, timeout=TIMEOUT_S, record_timing=record_timing,
+                            resources={"metadata": {"path": str(cwd)}}).execute()
+    return book
+
+
+def _figure_cells(book) -> list:
+    return [c for c in book.cells if c.cell_type == "code" and PLOT_CALL.search(c.source)]
+
+
+def _pngs(cell) -> int:
+    return sum("image/png" in out.get("data", {}) for out in cell.outputs)
+
+
+def _stderr(book) -> list[str]:
+    return [out.get("text", "") for cell in book.cells if cell.cell_type == "code"
+            for out in cell.outputs if out.get("name") == "stderr"]
+
+
+def test_every_example_notebook_is_committed_executed_with_small_outputs():
     assert set(REQUIRED) <= set(NOTEBOOKS)
     for name in NOTEBOOKS:
-        book = nbformat.read(EXAMPLES / f"{name}.ipynb", as_version=4)
+        path = EXAMPLES / f"{name}.ipynb"
+        book = nbformat.read(path, as_version=4)
         nbformat.validate(book)
         assert book.metadata.kernelspec.name == "python3"
-        for cell in book.cells:
-            if cell.cell_type == "code":
-                assert cell.outputs == [] and cell.execution_count is None, f"{name}: outputs not stripped"
+        counts = [c.execution_count for c in book.cells if c.cell_type == "code"]
+        assert counts == list(range(1, len(counts) + 1)), f"{name}: not executed top to bottom in one kernel"
+        assert _figure_cells(book) and all(_pngs(c) == 1 for c in _figure_cells(book)), f"{name}: figures missing"
+        assert not any(out.get("output_type") == "error" for c in book.cells if c.cell_type == "code"
+                       for out in c.outputs), name
+        assert path.stat().st_size < MAX_BYTES, f"{name}: {path.stat().st_size} bytes"
 
 
 @pytest.mark.parametrize("name", NOTEBOOKS)
-def test_notebook_runs_top_to_bottom(name, kernel):
+def test_notebook_runs_top_to_bottom_and_shows_probskins_figures(name, kernel):
     book = nbformat.read(EXAMPLES / f"{name}.ipynb", as_version=4)
     book.cells.append(nbformat.v4.new_code_cell("import sys; print(sys.executable)"))  # which Python ran it
-    client = nbclient.NotebookClient(book, kernel_name=kernel, timeout=TIMEOUT_S,
-                                     resources={"metadata": {"path": str(EXAMPLES)}})
     start = time.perf_counter()
-    client.execute()
+    _execute(book, kernel, EXAMPLES)
     elapsed = time.perf_counter() - start
-    stderr = [out.get("text", "") for cell in book.cells if cell.cell_type == "code"
-              for out in cell.outputs if out.get("name") == "stderr"]
-    assert not any("Warning" in text for text in stderr), stderr
+    assert not any("Warning" in text for text in _stderr(book)), _stderr(book)
     assert elapsed < TIMEOUT_S
     assert book.cells[-1].outputs[0]["text"].strip() == sys.executable
+    figures = _figure_cells(book)
+    assert figures
+    for cell in figures:  # one PNG each: shown, and not twice
+        assert _pngs(cell) == 1, cell.source
 
 
 def test_real_recording_notebook_stops_gracefully_without_the_shared_data(kernel, tmp_path):
-    book = nbformat.read(EXAMPLES / "real_recording.ipynb", as_version=4)
-    nbclient.NotebookClient(book, kernel_name=kernel, timeout=TIMEOUT_S,
-                            resources={"metadata": {"path": str(tmp_path)}}).execute()
+    book = _execute(nbformat.read(EXAMPLES / "real_recording.ipynb", as_version=4), kernel, tmp_path)
     printed = "".join(out.get("text", "") for cell in book.cells if cell.cell_type == "code" for out in cell.outputs)
     assert "is absent" in printed and "Nothing else will run." in printed
     assert "bands for" not in printed
+
+
+def _write_executed(names) -> None:
+    """Execute notebooks in place, without per-cell timings (so a re-run changes only outputs)."""
+    with tempfile.TemporaryDirectory() as root, _kernel_environment(Path(root)) as kernel:
+        for name in names:
+            path = EXAMPLES / f"{name}.ipynb"
+            book = nbformat.read(path, as_version=4)
+            for cell in book.cells:
+                if cell.cell_type == "code":
+                    cell.metadata.pop("execution", None)
+            _execute(book, kernel, EXAMPLES, record_timing=False)
+            nbformat.write(book, path)
+            print(f"{path}: {path.stat().st_size / 1e3:.0f} kB")
+
+
+if __name__ == "__main__":
+    _write_executed(sys.argv[1:] or NOTEBOOKS)

@@ -94,3 +94,30 @@ def test_readme_quickstart_keeps_its_two_commands():
     quickstart = _block("## Quickstart", "bash")
     assert ".venv/bin/probskin demo" in quickstart
     assert "bash .ci/run" in quickstart
+
+
+def test_help_explains_every_option_with_its_default(capsys):
+    import argparse
+    import os
+
+    from probskin.cli import _build_parser
+
+    parser = _build_parser()
+    top = parser.format_help()
+    assert "`" not in top and "probskin COMMAND --help" in top  # written for the terminal
+    (commands,) = [a for a in parser._actions if isinstance(a, argparse._SubParsersAction)]
+    for name, sub in commands.choices.items():
+        text = " ".join(sub.format_help().split())
+        for action in sub._actions:
+            if action.help == argparse.SUPPRESS or isinstance(action, argparse._HelpAction):
+                continue
+            assert action.help, f"{name} {action.dest}: no help"
+            if action.option_strings and action.default is not None and action.nargs != 0:
+                assert "(default" in " ".join(action.help.split()) or f"(default: {action.default})" in text, (
+                    f"{name} {action.option_strings[0]}: default not shown")
+    cores = len(os.sched_getaffinity(0))
+    for name in ("sample", "compare"):
+        jobs = next(a for a in commands.choices[name]._actions if a.dest == "jobs")
+        assert jobs.default == cores
+    batch = commands.choices["batch"].parse_args(["study.toml", "--out", "o"])
+    assert batch.jobs is None  # resolved to the available cores, unless --scheduler is given
