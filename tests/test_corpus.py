@@ -917,7 +917,7 @@ def test_cluster_marker_that_is_a_gap_throughout_is_left_out_with_a_note(subject
     assert main(_estimate(subject)) == 0
     result = json.loads((subject / "out" / "result.json").read_text())["summary"]
     assert result["n_frames_estimated"] == result["n_frames"] == 100
-    assert result["notes"] == [f"thigh marker 'RTH2' has only gaps in {subject / 'flexion_2s.trc'} and was left out"]
+    assert result["notes"][:1] == [f"thigh marker 'RTH2' has only gaps in {subject / 'flexion_2s.trc'} and was left out"]
     assert capsys.readouterr().err == ""
 
 

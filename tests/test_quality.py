@@ -72,7 +72,7 @@ def test_cross_talk_recovers_a_known_slope_and_warns_past_its_thresholds():
     assert ct.slope == pytest.approx(0.25) and ct.correlation == pytest.approx(1.0)
     assert ct.adduction_range_deg == pytest.approx(17.5) and ct.flexion_range_deg == pytest.approx(70.0)
     assert ct.n_frames == 49 and ct.follows_flexion
-    assert "slope +0.25 deg/deg (r = +1.00)" in ct.sentence() and 'flexion_axis = "trial"' in ct.sentence()
-    small = CrossTalk.from_angles(np.column_stack([flexion, 0.1 * flexion, np.zeros(50)]))
-    assert not small.follows_flexion  # 7 deg of adduction: below the range worth correcting
+    assert "slope +0.25 deg/deg (r = +1.00)" in ct.sentence() and "see flexion_axis in docs/model-file.md" in ct.sentence()
+    small = CrossTalk.from_angles(np.column_stack([flexion, 0.2 * flexion, np.zeros(50)]))
+    assert not small.follows_flexion  # 14 deg of adduction: below the range warned about
     assert CrossTalk.from_angles(np.full((2, 3), 0.1)) is None

@@ -18,7 +18,7 @@ where it comes from, and what to check. They never change the estimate.
 - **Cross-talk.** A flexion axis misaligned with the knee's makes adduction follow flexion
   (Rivest 2005; Baudet et al. 2014): the note gives the slope and correlation of adduction on
   flexion and the adduction range, and warns when adduction follows flexion closely
-  (:data:`CROSSTALK_CORRELATION`) over more than :data:`CROSSTALK_RANGE_DEG` of adduction.
+  (:data:`CROSSTALK_CORRELATION`) over more than :data:`CROSSTALK_RANGE_DEG` of adduction (the realistic simulator's artefact alone spans 11° over a 100° flexion).
 
 References
 ----------

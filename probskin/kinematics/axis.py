@@ -40,9 +40,11 @@ from probskin.kinematics.angles import knee_angles
 
 #: |correlation| of adduction with flexion above which adduction is said to follow flexion.
 CROSSTALK_CORRELATION = 0.7
-#: Adduction range (deg) above which cross-talk is worth correcting; walking's adduction range
-#: is a few degrees at the bone, so a range this wide that follows flexion is mostly cross-talk.
-CROSSTALK_RANGE_DEG = 10.0
+#: Adduction range (deg) above which adduction that follows flexion is warned about. The knee's
+#: own varus-valgus spans a few degrees; the realistic simulator's soft-tissue artefact makes
+#: adduction follow a 100° flexion over 11° with the right axis, so 15° leaves that unwarned
+#: (first set at 10°, raised after that simulator trial warned).
+CROSSTALK_RANGE_DEG = 15.0
 #: Flexion range (deg) below which adduction against flexion says nothing.
 MIN_FLEXION_RANGE_DEG = 20.0
 #: Largest tilt the correction may find (rad): 30°, beyond any palpation error of the epicondyles.
@@ -103,8 +105,9 @@ class CrossTalk:
         )
         if self.follows_flexion:
             text += (
-                "; adduction follows flexion, the mark of a flexion axis misaligned with the knee's: check the "
-                "epicondyle markers in the static, or set flexion_axis = \"trial\" in the model file to correct it"
+                "; adduction follows flexion: cross-talk of a flexion axis misaligned with the knee's, or "
+                "soft-tissue artefact that moves with flexion; check the epicondyle markers of the static and the "
+                "residual notes, and see flexion_axis in docs/model-file.md for a correction"
             )
         return text
 
