@@ -26,9 +26,10 @@ import numpy as np
 from probskin.conventions import UNITS_PER_M, units_per_metre
 from probskin.io.markers import MarkerTrial, check_marker_path, check_rate
 
-#: How lab systems spell the length units in POINT:UNITS, by prefix (the parameter is often cut
-#: to 4 characters: "mete" for "meters"), and the unit probskin reads them as.
-_UNIT_PREFIXES = (("milli", "mm"), ("centi", "cm"), ("met", "m"))
+#: How lab systems spell the length units in POINT:UNITS, and the unit probskin reads them as: a
+#: unit matches a word it starts with or that starts it (the parameter is often cut to 4
+#: characters: "mete" for "meters", "mill" for "millimeters").
+_UNIT_WORDS = (("millimet", "mm"), ("centimet", "cm"), ("met", "m"))
 #: The unit of a file without POINT:UNITS: millimetres, what Vicon, Qualisys, Motion Analysis
 #: and BTS write.
 _DEFAULT_UNIT = "mm"
@@ -52,8 +53,8 @@ def _unit(path: Path, point: dict, notes: list[str]) -> float:
         return UNITS_PER_M[_DEFAULT_UNIT]
     unit = units[0].lower()
     if unit not in UNITS_PER_M:
-        spelled = next((short for prefix, short in _UNIT_PREFIXES if unit.startswith(prefix[: len(unit)])
-                        and len(unit) >= 3), None)
+        spelled = next((short for word, short in _UNIT_WORDS
+                        if len(unit) >= 3 and (word.startswith(unit) or unit.startswith(word))), None)
         if spelled is not None:
             notes.append(f"{path} gives POINT:UNITS as {units[0]!r}; read as {spelled}")
             unit = spelled

@@ -136,9 +136,10 @@ def _labels(path: Path, line: str, announced: int | None) -> list[str]:
     if any(f for k, f in enumerate(rest) if k % 3):
         labels = [f for f in rest if f]
         if announced != len(labels):
+            count = "no NumMarkers" if announced is None else f"NumMarkers {announced}"
             raise ValueError(
                 f"Expected marker labels in columns 3, 6, 9, ... of line 4 of {path} (one per X/Y/Z triplet), "
-                f"got labels between them and NumMarkers {announced} for {len(labels)} labels; "
+                f"got labels between them and {count} for {len(labels)} labels; "
                 "align the labels with their columns."
             )
         return labels
