@@ -33,7 +33,7 @@ from probskin.io.study import load_study
 from probskin.simulate import simulate_study
 
 #: Small sampler settings: the tests check plumbing and reproducibility, not band quality.
-FAST_SAMPLER = "[sampler]\nmax_steps = 300\ndraws = 100\ntarget_ess_bulk = 20\ntarget_ess_tail = 20\nseed = 11\n"
+FAST_SAMPLER = "[sampler]\nmax_steps = 2000\ndraws = 300\ntarget_ess_bulk = 210\ntarget_ess_tail = 110\nseed = 11\n"
 
 STUDY = """\
 name = "test study"
@@ -122,7 +122,7 @@ def test_study_file_is_parsed(subjects):
     assert study.models["rotation"].applies_to("rotation_2s.trc")
     assert not study.models["rotation"].applies_to("flexion_2s.trc")
     assert study.models["extended"].applies_to("anything.c3d")
-    assert dict(study.sampler) == {"max_steps": 300, "draws": 100, "target_ess_bulk": 20.0, "target_ess_tail": 20.0,
+    assert dict(study.sampler) == {"max_steps": 2000, "draws": 300, "target_ess_bulk": 210.0, "target_ess_tail": 110.0,
                                    "seed": 11} and study.ci == 0.9
     assert study.curves["rotation"].zero == "external"
     assert [f.parent.name for f in study.subject_files()] == ["subject_01", "subject_02"]
@@ -135,7 +135,7 @@ def test_study_file_is_parsed(subjects):
      r"models.extended in .*bad.toml to be one \(rigid\), two \(linear\) or four \(bilinear\) postures, got 3"),
     ('delta = "flexion"', 'delta = "flex"', r"models.flexion.delta .*did you mean 'flexion'"),
     ('trials = ["flexion_*"] }', 'trial = ["flexion_*"] }', r"models.flexion of .*bad.toml, got unknown key 'trial'; did you mean 'trials'\?"),
-    ("max_steps = 300", "max_steps = 0", r"sampler.max_steps in .*bad.toml to be an integer >= 1, got 0"),
+    ("max_steps = 2000", "max_steps = 0", r"sampler.max_steps in .*bad.toml to be an integer >= 1, got 0"),
     ("seed = 11", "seed = 11\nci = 1.5", r"sampler.ci in .*bad.toml to be strictly between 0 and 1"),
     ('angle = "flexion"', 'angle = "flexon"', r"curves.flexion.angle .*did you mean 'flexion'"),
     ("[curves.flexion]", "[curves.compare]", r"Expected names in \[curves\] .* got 'compare', which is reserved"),
