@@ -117,6 +117,9 @@ def test_model_file_flexion_axis_reaches_every_calibration_and_estimate(tmp_path
     assert cal.axis_correction is not None and cal.axis_correction.tilt_deg < 1.0
     result = estimate(motion, [cal], method="local")
     assert any(note.startswith("flexion axis corrected on") for note in result.notes)
+    assert result.provenance["inputs"]["flexion_axis"]["path"] == str((tmp_path / "flexion.trc").resolve())
+    assert len(result.provenance["options"]["flexion_axis_tilt_deg"]) == 2
     (tmp_path / "model.toml").write_text(text.replace('side = "right"', 'side = "right"\nflexion_axis = "gone.trc"', 1))
     with pytest.raises(ValueError, match=r"Expected the trial of flexion_axis in .*model\.toml at .*gone\.trc, got no such"):
         calibrate(load_model(tmp_path / "model.toml"))
+

@@ -346,8 +346,10 @@ def estimate(
         n_visible=n_visible,
         status=status,
         provenance=provenance(
-            {"trial": trial.source, **{f"calibration:{c.name}": c.source for c in calibrations}},
-            options={"method": method, "shape": shape.kind, "delta": list(shape.delta), "solver": solver},
+            {"trial": trial.source, **{f"calibration:{c.name}": c.source for c in calibrations},
+             **({"flexion_axis": axis.source} if (axis := calibrations[0].axis_correction) else {})},
+            options={"method": method, "shape": shape.kind, "delta": list(shape.delta), "solver": solver,
+                     **({"flexion_axis_tilt_deg": [float(v) for v in np.rad2deg(axis.tilt_rad)]} if axis else {})},
         ),
         notes=tuple(notes),
     )
