@@ -430,7 +430,7 @@ def test_ctrl_c_stops_a_pool_within_seconds_and_says_exactly_what_it_kept(subjec
     # nothing was published after the stop (a queued unit would take far longer than this)
     assert max(kept.values()) <= (stopped_at + 0.5) * 1e9
     assert not [p for p in (out / "units").rglob(".*") if p.is_dir()]  # the stopped units' folders are gone
-    assert not (out / ".batch-stop").exists()
+    assert (out / ".batch-stop").read_text().strip()  # the stopped run's id, for units still running elsewhere
     # the log and the summary say what finished
     line = (out / "batch.log").read_text().splitlines()[-1]
     assert line.split()[3] == "interrupted" and f"{n_finished} run, 0 reused, 0 failed, {n_not_run} not finished" in line
@@ -572,6 +572,34 @@ def test_batch_on_a_tls_cluster_with_certificates_from_the_dask_config(subjects,
                               env=bare, timeout=120)
         assert proc.returncode == 2 and "Expected a CA certificate for a tls:// scheduler" in proc.stderr
         assert not (tmp_path / "tls2").exists()
+    finally:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            cluster.close()
+
+
+def test_ctrl_c_on_a_dask_cluster_discards_the_units_still_running_there(subjects, tmp_path):
+    """Dask cannot kill a running task: the stop file makes it discard its result instead."""
+    from dask.distributed import LocalCluster
+
+    study = _write(subjects, QUICK, "quick.toml")
+    out = tmp_path / "quick"
+    logging.getLogger("distributed").setLevel(logging.ERROR)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0",
+                               host="127.0.0.1", local_directory=str(tmp_path / "dask-scratch"))
+    try:
+        proc = _popen_batch(study, out, "--scheduler", cluster.scheduler_address)
+        _wait_for_units(proc, out, at_least=2)
+        proc.send_signal(signal.SIGINT)
+        _, stderr = proc.communicate(timeout=60)
+        assert proc.returncode == 130 and "Traceback" not in stderr, stderr[-2000:]
+        m = _INTERRUPTED.search(stderr)
+        assert m, stderr[-2000:]
+        time.sleep(3.0)  # the units that were running on the workers end meanwhile
+        assert len(_unit_files(out)) == int(m[1])  # ... and publish nothing
+        assert not [p for p in (out / "units").rglob(".*") if p.is_dir()]
     finally:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")

@@ -284,7 +284,8 @@ def run_study(
                 where = f"dask {getattr(client.scheduler, 'address', '')}" if client is not None else f"jobs {jobs}"
                 _log_run(out, run, time.perf_counter() - started, where)
                 paths = summarise(plan, run)
-                stop_file.unlink(missing_ok=True)
+                # an interrupted run leaves its stop file: a unit still running on a Dask worker
+                # then discards its result however late it ends (the next run has another id)
                 if state == "interrupted":
                     raise BatchInterrupted(out, n_ran, n_failed, run["n_unfinished"], n_reused) from None
     finally:
