@@ -1,6 +1,7 @@
 """Tests of probskin.io.c3d: the real walking C3D, files written by ezc3d, and refused files."""
 
 import os
+import struct
 
 import ezc3d
 import numpy as np
@@ -156,6 +157,50 @@ def test_missing_units_read_as_millimetres_with_a_note(tmp_path):
     trial = read_c3d(_write_c3d(tmp_path / "t.c3d", units=""))
     np.testing.assert_allclose(trial.marker("B")[3], np.array([103, 113, 123]) / 1000.0)
     assert trial.notes == (f"{tmp_path / 't.c3d'} has no POINT:UNITS; read its points as millimetres, the C3D default",)
+
+
+def _as_integer_c3d(src, dst, scale):
+    """Rewrite an Intel float C3D as an integer one: POINT:SCALE and the header's scale set to
+    ``scale`` (> 0 means integer data), each coordinate an int16 of ``scale`` file units, the
+    fourth word 0 for a point and -1 for a gap (ezc3d writes float files only)."""
+    data = bytearray(src.read_bytes())
+    start = (data[0] - 1) * 512
+    assert data[start + 3] == 84  # Intel byte order
+    at, groups, scale_at = start + 4, {}, None
+    while scale_at is None:  # the parameter records: name length, group id, name, offset to the next
+        n_chars, group = struct.unpack_from("bb", data, at)
+        name = data[at + 2 : at + 2 + abs(n_chars)].decode()
+        (offset,) = struct.unpack_from("<h", data, at + 2 + abs(n_chars))
+        body = at + 4 + abs(n_chars)
+        if group < 0:
+            groups[-group] = name
+        elif groups.get(group) == "POINT" and name == "SCALE":
+            scale_at = body + 2 + data[body + 1]  # after the type and the dimensions
+        at += 2 + abs(n_chars) + offset
+    struct.pack_into("<f", data, scale_at, scale)
+    struct.pack_into("<f", data, 12, scale)
+    (data_block,) = struct.unpack_from("<H", data, 16)
+    points = ezc3d.c3d(str(src))["data"]["points"]
+    words = []
+    for f in range(points.shape[2]):
+        for j in range(points.shape[1]):
+            xyz = points[:3, j, f]
+            words += [0, 0, 0, -1] if np.isnan(xyz).any() else [*np.round(xyz / scale).astype(int), 0]
+    body = struct.pack(f"<{len(words)}h", *words)
+    dst.write_bytes(bytes(data[: (data_block - 1) * 512]) + body + b"\0" * (-len(body) % 512))
+    return dst
+
+
+def test_integer_file_reads_like_the_float_one_within_its_scale_and_marks_gaps(tmp_path):
+    floats = _write_c3d(tmp_path / "float.c3d", labels=("RTH1", "RLFC", "RMFC"), n_frames=6)
+    ints = _as_integer_c3d(floats, tmp_path / "int.c3d", scale=0.3)
+    assert ezc3d.c3d(str(ints))["parameters"]["POINT"]["SCALE"]["value"][0] == pytest.approx(0.3)
+    a, b = read_c3d(floats), read_c3d(ints)
+    assert b.labels == a.labels and b.n_frames == 6
+    np.testing.assert_array_equal(np.isnan(b.positions_m), np.isnan(a.positions_m))  # the -1 word is a gap
+    assert np.isnan(b.marker("RTH1")[2]).all()
+    error = np.nanmax(np.abs(b.positions_m - a.positions_m))
+    assert 0.0 < error <= 0.15e-3 + 1e-9  # rounded to 0.3 mm steps: off by at most half a step
 
 
 @pytest.mark.parametrize("drop", [1000, 6000])
