@@ -408,7 +408,8 @@ _INTERRUPTED = re.compile(r"Interrupted: the (\d+) units finished in this run ar
                           r"started \((\d+) not run\), so run the same command again to resume\.")
 
 
-def test_ctrl_c_stops_a_pool_within_seconds_and_says_exactly_what_it_kept(subjects, tmp_path):
+@pytest.mark.parametrize("stop", ["ctrl-c", "sigterm"])
+def test_ctrl_c_stops_a_pool_within_seconds_and_says_exactly_what_it_kept(subjects, tmp_path, stop):
     study = _write(subjects, QUICK, "quick.toml")
     out = tmp_path / "quick"
     n_units = len(plan_study(load_study(study), out).units)
@@ -416,7 +417,10 @@ def test_ctrl_c_stops_a_pool_within_seconds_and_says_exactly_what_it_kept(subjec
     _wait_for_units(proc, out, at_least=2)
     stopped_at = time.time()
     start = time.monotonic()
-    os.killpg(proc.pid, signal.SIGINT)  # as a terminal's Ctrl-C: the main process and its workers
+    if stop == "ctrl-c":
+        os.killpg(proc.pid, signal.SIGINT)  # as a terminal's Ctrl-C: the main process and its workers
+    else:
+        proc.send_signal(signal.SIGTERM)  # as kill or a job scheduler's time limit: the main process only
     _, stderr = proc.communicate(timeout=60)
     seconds = time.monotonic() - start
     assert proc.returncode == 130, stderr[-2000:]

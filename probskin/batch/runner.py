@@ -168,6 +168,26 @@ def _tick(bar, outcome) -> None:
         bar.set_postfix_str(f"{bar.failed} failed")
 
 
+@contextmanager
+def _terminate_as_interrupt():
+    """SIGTERM (``kill``, a job scheduler's time limit) stops the run as Ctrl-C does, when in the main thread."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def interrupt(signum, frame):
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, interrupt)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
 def _log_run(out: Path, run: Mapping, seconds: float, where: str) -> None:
     line = (f"{time.strftime('%Y-%m-%d %H:%M:%S %z')} {run['state']} ({where}): {run['n_units']} units, "
             f"{run['n_ran']} run, {run['n_reused']} reused, {run['n_failed']} failed, "
@@ -216,7 +236,7 @@ def run_study(
         ``jobs < 1``, an unwritable or locked output folder, a missing dask, missing
         certificates or an unreachable scheduler.
     BatchInterrupted
-        On Ctrl-C, within seconds: the running units are stopped and discarded, no other
+        On Ctrl-C or SIGTERM, within seconds: the running units are stopped and discarded, no other
         unit starts; the finished ones stay, the log and summary say so, and a re-run
         resumes.
     """
@@ -264,12 +284,13 @@ def run_study(
 
             state = "stopped by an error"
             try:
-                if todo and client is not None:
-                    run_dask(todo, client, done, on_stop)
-                elif todo:
-                    from probskin.batch.local import run_local
+                with _terminate_as_interrupt():
+                    if todo and client is not None:
+                        run_dask(todo, client, done, on_stop)
+                    elif todo:
+                        from probskin.batch.local import run_local
 
-                    run_local(todo, jobs, done, on_stop)
+                        run_local(todo, jobs, done, on_stop)
                 state = "finished"
             except KeyboardInterrupt:
                 state = "interrupted"
