@@ -6,6 +6,7 @@ for it) and skip without it; the MOT reader tests do not.
 
 import importlib.util
 import json
+import os
 import sys
 from pathlib import Path
 
@@ -87,6 +88,11 @@ def test_read_mot_refuses_bad_files(tmp_path, text, message):
 def test_read_mot_missing_file(tmp_path):
     with pytest.raises(ValueError, match=r"Expected an OpenSim motion file at .*none\.mot, got no such file"):
         read_mot(tmp_path / "none.mot")
+    os.mkfifo(tmp_path / "pipe.mot")
+    with pytest.raises(ValueError, match=r"Expected an OpenSim motion file at .*pipe\.mot, got a named pipe"):
+        read_mot(tmp_path / "pipe.mot")
+    with pytest.raises(ValueError, match=r"motion file at .*, got a folder; give the \.mot or \.sto file"):
+        read_mot(tmp_path)
 
 
 @real_file("gait2354_subject01/subject01_walk1_ik.mot")

@@ -144,7 +144,7 @@ def read_c3d(path: str | os.PathLike) -> MarkerTrial:
         with the points.
     """
     path = Path(path)
-    check_marker_path(path, "C3D file", "give the trial's file")
+    check_marker_path(path, "a C3D file", "give the trial's file")
     try:
         c3d = ezc3d.c3d(str(path))
     except Exception as exc:  # ezc3d raises OSError or RuntimeError for unreadable files

@@ -27,7 +27,7 @@ def check_marker_path(path: Path, kind: str, advice: str) -> None:
     ----------
     path : Path
     kind : str
-        What the file should be, e.g. ``"TRC file"``.
+        What the file should be, with its article, e.g. ``"a TRC file"``.
     advice : str
         What to do when the path is a folder (e.g. ``"give the trial's file"``).
 
@@ -42,19 +42,19 @@ def check_marker_path(path: Path, kind: str, advice: str) -> None:
     except FileNotFoundError:
         if path.is_symlink():
             raise ValueError(
-                f"Expected a {kind} at {path}, got a symbolic link to nothing; point the link at the recording."
+                f"Expected {kind} at {path}, got a symbolic link to nothing; point the link at the recording."
             ) from None
-        raise ValueError(f"Expected a {kind} at {path}, got no such file; check the path.") from None
+        raise ValueError(f"Expected {kind} at {path}, got no such file; check the path.") from None
     except OSError as err:  # a link loop, a name too long, a folder without search permission
         raise ValueError(
-            f"Expected a {kind} at {path}, got an error ({err.strerror}); check the path."
+            f"Expected {kind} at {path}, got an error ({err.strerror}); check the path."
         ) from None
     if stat.S_ISDIR(mode):
-        raise ValueError(f"Expected a {kind} at {path}, got a folder; {advice}.")
+        raise ValueError(f"Expected {kind} at {path}, got a folder; {advice}.")
     if not stat.S_ISREG(mode):
         what = "a named pipe" if stat.S_ISFIFO(mode) else "a device or socket"
         raise ValueError(
-            f"Expected a {kind} at {path}, got {what}, not a regular file; copy the recording to a file first."
+            f"Expected {kind} at {path}, got {what}, not a regular file; copy the recording to a file first."
         )
 
 
@@ -260,7 +260,7 @@ def read_markers(path: str | os.PathLike) -> MarkerTrial:
         type.
     """
     path = Path(path)
-    check_marker_path(path, "marker file", "give the trial's .trc or .c3d file")
+    check_marker_path(path, "a marker file", "give the trial's .trc or .c3d file")
     suffix = path.suffix.lower()
     if suffix == ".trc":
         return MarkerTrial.from_trc(path)

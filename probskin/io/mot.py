@@ -26,6 +26,7 @@ from typing import Mapping, NamedTuple
 import numpy as np
 
 from probskin.frozen import FrozenDict
+from probskin.io.markers import check_marker_path
 
 _END = "endheader"
 
@@ -76,8 +77,7 @@ def read_mot(path: str | os.PathLike) -> MotTable:
         row count that disagrees with ``nRows``, or time stamps that do not increase.
     """
     path = Path(path)
-    if not path.is_file():
-        raise ValueError(f"Expected an OpenSim motion file at {path}, got no such file; check the path.")
+    check_marker_path(path, "an OpenSim motion file", "give the .mot or .sto file")
     lines = path.read_text(encoding="utf-8", errors="replace").replace("\r\n", "\n").split("\n")
     try:
         end = next(k for k, line in enumerate(lines) if line.strip().lower() == _END)

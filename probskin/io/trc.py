@@ -42,7 +42,7 @@ _AXES = "XYZ"
 
 
 def _read_lines(path: Path) -> list[str]:
-    check_marker_path(path, "TRC file", "give the trial's file")
+    check_marker_path(path, "a TRC file", "give the trial's file")
     try:
         data = path.read_bytes()
     except OSError as err:
