@@ -14,8 +14,6 @@ import shlex
 import shutil
 from pathlib import Path
 
-import pytest
-
 from probskin.cli import main
 from probskin.io.trc import read_trc, write_trc
 

@@ -202,11 +202,17 @@ def test_comparison_in_words():
         "b: 3 of 9"]
 
 
-def test_html_report_is_self_contained_with_provenance(study, tmp_path):
-    root = study["root"]
+@pytest.fixture(scope="module")
+def report(study, tmp_path_factory):
+    """The report of the study's estimates, posterior and comparison: its folder and page."""
+    root, folder = study["root"], tmp_path_factory.mktemp("page")
     out = html.write_report([root / "local", root / "lu", root / "proposed", root / "sample", root / "compare"],
-                            tmp_path / "report.html")
-    page = out.read_text(encoding="utf-8")
+                            folder / "report.html")
+    return folder, out.read_text(encoding="utf-8")
+
+
+def test_html_report_is_self_contained_with_provenance(study, report):
+    tmp_path, page = report
     assert page.startswith("<!DOCTYPE html>") and page.rstrip().endswith("</html>")
     assert not re.search(r"<script|<link|src=\"http|url\(", page)  # offline: nothing fetched
     assert page.count('src="data:image/png;base64,') >= 5 + 2 + 5 + 1 + 4
@@ -304,6 +310,8 @@ def test_report_reads_a_batch_folder(tmp_path):
 #: Strings a crafted result folder may hold; the folder names use the two without a '/'.
 HOSTILE = ("<script>alert(1)</script>", '"><img src=x onerror=alert(1)>', "<svg onload=alert(1)>")
 HOSTILE_NAMES = ('"><img src=x onerror=alert(2)>', "<svg onload=alert(2)>")
+#: What the fields are filled with: the tags, and LaTeX that matplotlib would parse as mathtext.
+POISON = (*HOSTILE, r"$\foo$ and $x_{$")
 #: Every tag and attribute the report itself writes.
 REPORT_TAGS = {"html", "head", "meta", "title", "style", "body", "h1", "h2", "h3", "h4", "p", "nav", "ol", "ul", "li",
                "a", "section", "table", "tr", "th", "td", "figure", "img", "figcaption", "div"}
@@ -316,7 +324,7 @@ def _poison(obj, keep=(), counter=None):
 
     def hostile():
         counter[0] += 1
-        return HOSTILE[counter[0] % len(HOSTILE)]
+        return POISON[counter[0] % len(POISON)]
 
     if isinstance(obj, str):
         return hostile()
@@ -341,8 +349,8 @@ def _poison_csv(path, rename=lambda name: name):
     from probskin.io.tables import read_csv, write_csv
 
     columns = read_csv(path)
-    write_csv(path, {rename(k): (np.array([HOSTILE[i % 3] for i in range(len(v))]) if v.dtype.kind == "U" else v)
-                     for k, v in columns.items()})
+    poisoned = lambda n: np.array([POISON[i % len(POISON)] for i in range(n)])  # noqa: E731
+    write_csv(path, {rename(k): (poisoned(len(v)) if v.dtype.kind == "U" else v) for k, v in columns.items()})
 
 
 def _poison_sample(folder):
@@ -362,7 +370,7 @@ def _poison_sample(folder):
     tree = load_posterior(folder / "posterior.nc")
     tree = tree.load()
     tree.close()
-    tree.attrs["probskin_shape"] = HOSTILE[0]
+    tree.attrs["probskin_shape"] = POISON[-1]
     tree.attrs["probskin_calibrations"] = list(HOSTILE)
     (folder / "posterior.nc").unlink()
     tree.to_netcdf(folder / "posterior.nc", engine="h5netcdf")
@@ -378,7 +386,7 @@ def _hostile_batch(folder):
         "unit": np.array(HOSTILE), "model": np.array(HOSTILE[::-1]), "status": np.array(["ok", "failed", HOSTILE[2]]),
         "n_frames_estimated": np.arange(n), "thigh_rms_mm": np.ones(n), "elpd_diff": np.zeros(n)})
     write_csv(folder / "curves.csv", {
-        "curve": np.array([HOSTILE[0]] * n), "trial": np.array([HOSTILE[1]] * n), "model": np.array([HOSTILE[2]] * n),
+        "curve": np.array([HOSTILE[0]] * n), "trial": np.array([POISON[-1]] * n), "model": np.array([HOSTILE[2]] * n),
         "method": np.array([HOSTILE[0]] * n), "angle": np.array(["flexion"] * n), "time": np.linspace(0, 1, n),
         "mean": np.zeros(n), "sd": np.ones(n), "n": np.full(n, 2)})
     write_json(folder / "study.json", _poison({
@@ -405,8 +413,8 @@ def _check_no_hostile_tag(page):
     assert tags <= REPORT_TAGS, tags - REPORT_TAGS
     assert attributes <= REPORT_ATTRIBUTES, attributes - REPORT_ATTRIBUTES
     assert all(v.startswith(("data:image/png;base64,", "#r", html.DOCS_URL)) for v in links)
-    for text in (*HOSTILE, *HOSTILE_NAMES):
-        assert text not in page
+    for hostile in (*HOSTILE, *HOSTILE_NAMES):
+        assert hostile not in page
 
 
 def test_hostile_strings_in_every_field_of_every_result_kind_reach_the_report_as_text(study, tmp_path):
@@ -446,8 +454,8 @@ def test_hostile_strings_in_every_field_of_every_result_kind_reach_the_report_as
     assert "<th>candidate</th>" in page  # the study's units tell compare rows apart
 
 
-def test_report_links_to_the_documentation_site_and_alt_texts_keep_decimals(study, tmp_path):
-    page = html.write_report([study["root"] / "sample"], tmp_path / "r.html").read_text(encoding="utf-8")
+def test_report_links_to_the_documentation_site_and_alt_texts_keep_decimals(study, report):
+    page = report[1]
     assert "docs/report.md" not in page and f'href="{html.DOCS_URL}report.html"' in page
     threshold = study["posterior"].diagnostics["thresholds"]["max_rhat"]
     assert f'alt="Per frame: R-hat over walkers (band reported below {threshold:.3g}), bulk' in page

@@ -101,6 +101,12 @@ class Figure(matplotlib.figure.Figure):
         return buf.getvalue()
 
 
+def _text(value) -> str:
+    """Any value as literal figure text: names and titles from result folders may hold ``$``,
+    which matplotlib would otherwise parse as mathtext (and fail on, for ``$\\foo$``)."""
+    return str(value).replace("$", r"\$")
+
+
 def _legend(fig, axes, title: str | None, ncols: int = 4) -> None:
     """One legend above the panels with every labelled line of ``axes`` (first label wins),
     headed by the figure's title."""
@@ -110,9 +116,9 @@ def _legend(fig, axes, title: str | None, ncols: int = 4) -> None:
             entries.setdefault(label, handle)
     if entries:
         fig.legend(list(entries.values()), list(entries), loc="outside upper center", ncols=min(ncols, len(entries)),
-                   fontsize=8, frameon=False, title=title, title_fontproperties={"size": 11})
+                   fontsize=8, frameon=False, title=_text(title) if title else None, title_fontproperties={"size": 11})
     elif title:
-        fig.suptitle(title)
+        fig.suptitle(_text(title))
 
 
 def plot_angles(result, baselines: Mapping[str, object] | None = None, label: str | None = None,
@@ -149,13 +155,13 @@ def plot_angles(result, baselines: Mapping[str, object] | None = None, label: st
             band = f"{ci:.0%} credible band" if ci is not None else "credible band"
             ax.fill_between(t, cols[f"{angle}_lower"], cols[f"{angle}_upper"], color=colour, alpha=0.3,
                             lw=0, label=band)
-        ax.plot(t, cols[angle], color=colour, lw=1.6, label=label)
+        ax.plot(t, cols[angle], color=colour, lw=1.6, label=_text(label))
         if f"{angle}_map" in cols:
             ax.plot(t, cols[f"{angle}_map"], color="black", lw=1.0, ls="--", label="MAP (deterministic fit)")
         for i, ((name, other), other_colour) in enumerate(zip(baselines.items(), others)):
             other_cols = other.columns()
             ax.plot(other_cols["time"], other_cols[angle], color=other_colour, lw=1.2,
-                    ls=_BASELINE_STYLES[i % len(_BASELINE_STYLES)], label=name)
+                    ls=_BASELINE_STYLES[i % len(_BASELINE_STYLES)], label=_text(name))
         ax.set_ylabel(ANGLE_LABELS[angle])
         ax.grid(alpha=0.3)
     _legend(fig, axes, title)
@@ -326,7 +332,7 @@ def plot_compare(result, title: str | None = None) -> Figure:
             text += f"\n{row['n_high_khat']} obs. with k̂ > 0.7"
         ax.annotate(text, (row["elpd"], yi), xytext=(8, 6), textcoords="offset points", fontsize=8)
     ax.axvline(best, color="black", lw=0.6, ls="--")
-    ax.set_yticks(y, names)
+    ax.set_yticks(y, [_text(n) for n in names])
     ax.set_ylim(y[-1] - 0.8, 0.8)
     lo = min(row["elpd"] - row["se"] for row in table)
     ax.set_xlim(lo - 0.15 * (best - lo + 1), best + 0.6 * (best - lo + 1))
@@ -343,7 +349,7 @@ def plot_compare(result, title: str | None = None) -> Figure:
                 band = posteriors[name].columns()
                 a.fill_between(np.asarray(band["time"], float), band[f"{angle}_lower"], band[f"{angle}_upper"],
                                color=colours[name], alpha=0.25, lw=0)
-            a.plot(t, cols[f"{name}_{angle}"], color=colours[name], lw=1.3, label=name)
+            a.plot(t, cols[f"{name}_{angle}"], color=colours[name], lw=1.3, label=_text(name))
         a.set_ylabel(ANGLE_LABELS[angle], fontsize=8)
         a.grid(alpha=0.3)
         if i < 2:
@@ -352,7 +358,7 @@ def plot_compare(result, title: str | None = None) -> Figure:
     axes[0].legend(fontsize=8, title_fontsize=8, title="posterior median" + (f", {ci:.0%} band" if ci else ""))
     axes[-1].set_xlabel("time (s)")
     if title:
-        fig.suptitle(title)
+        fig.suptitle(_text(title))
     return fig
 
 
@@ -412,13 +418,13 @@ def plot_normalised(methods: Mapping[str, Sequence[object]], extremes: Sequence[
         for level in (0.0, 1.0):
             ax.axhline(level, color="black", lw=0.6, ls="--")
         ax.set_xticks([0, 0.5, 1], ["0\nstart", "0.5\nturning point", "1\nend"])
-        ax.set_title(name)
+        ax.set_title(_text(name))
         ax.set_xlabel("normalised time")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8, loc="best")
     axes[0].set_ylabel(f"normalised {angle.replace('_', ' ')} (0 = {low}, 1 = {high})")
     if title:
-        fig.suptitle(title)
+        fig.suptitle(_text(title))
     return fig
 
 
@@ -463,12 +469,12 @@ def plot_study_curves(curves: Mapping, subjects: Mapping, curve: str, trial: str
         for level in (0.0, 1.0):
             ax.axhline(level, color="black", lw=0.6, ls="--")
         ax.set_xticks([0, 0.5, 1], ["0\nstart", "0.5\nturning point", "1\nend"])
-        ax.set_title(f"{method} ({model})")
+        ax.set_title(_text(f"{method} ({model})"))
         ax.set_xlabel("normalised time")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8, loc="best")
     axes[0].set_ylabel(f"normalised {angle.replace('_', ' ')}")
-    fig.suptitle(f"{curve}: {trial}")
+    fig.suptitle(_text(f"{curve}: {trial}"))
     return fig
 
 

@@ -51,7 +51,7 @@ figcaption { font-size: .88em; color: #444; margin-top: .3em; }
 nav ol { columns: 2; }
 table.units { width: 100%; table-layout: fixed; font-size: .78em; }
 table.units th, table.units td { overflow-wrap: anywhere; padding: .2em .3em; }
-table.units th:first-child { width: 22%; }
+table.units tr > :first-child { width: 20%; }
 """
 
 
@@ -339,7 +339,7 @@ def _truth_section(result, context) -> str:
         (f"<p>The simulator knows the bones' true knee angles. Each method's root-mean-square error against them, "
          f"per angle, and how often the posterior's bands hold the truth{_e(nominal)}. Lower errors mean the "
          "method compensates more of the soft-tissue artefact.</p>"),
-        _table(rows, header, fmt=".2f"),
+        _table(rows, header, fmt=".2f", css="units"),
         _provenance(result.provenance),
     ])
 

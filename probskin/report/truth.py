@@ -120,7 +120,7 @@ def save_truth(folder, table: Mapping[str, np.ndarray], truth_path, ci: float | 
         ``"table"`` and ``"meta"``.
     """
     from probskin.io.tables import write_csv, write_json
-    from probskin.provenance import file_sha256, versions
+    from probskin.provenance import file_sha256, recorded_path, versions
 
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
@@ -130,7 +130,7 @@ def save_truth(folder, table: Mapping[str, np.ndarray], truth_path, ci: float | 
     write_json(paths["meta"], {
         "kind": "probskin-truth", "trial": truth_path.name.removeprefix("truth_").removesuffix(".csv"), "ci": ci,
         "provenance": {"versions": versions(),
-                       "inputs": {"truth": {"path": str(truth_path), "sha256": file_sha256(truth_path)}}},
+                       "inputs": {"truth": {"path": recorded_path(truth_path), "sha256": file_sha256(truth_path)}}},
     })
     return paths
 
