@@ -24,7 +24,7 @@ import ezc3d
 import numpy as np
 
 from probskin.conventions import UNITS_PER_M, units_per_metre
-from probskin.io.markers import MarkerTrial, check_marker_path, check_rate
+from probskin.io.markers import MarkerTrial, check_regular_file, check_rate
 
 #: How lab systems spell the length units in POINT:UNITS, and the unit probskin reads them as: a
 #: unit matches a word it starts with or that starts it (the parameter is often cut to 4
@@ -144,7 +144,7 @@ def read_c3d(path: str | os.PathLike) -> MarkerTrial:
         with the points.
     """
     path = Path(path)
-    check_marker_path(path, "a C3D file", "give the trial's file")
+    check_regular_file(path, "a C3D file", "give the trial's file")
     try:
         c3d = ezc3d.c3d(str(path))
     except Exception as exc:  # ezc3d raises OSError or RuntimeError for unreadable files

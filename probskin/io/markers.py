@@ -20,7 +20,7 @@ MAX_RATE_HZ = 100_000.0
 MAX_FRAME_NUMBER = 2**31 - 1
 
 
-def check_marker_path(path: Path, kind: str, advice: str) -> None:
+def check_regular_file(path: Path, kind: str, advice: str) -> None:
     """Refuse a path that is not a regular, readable file, in one sentence naming it.
 
     Parameters
@@ -260,7 +260,7 @@ def read_markers(path: str | os.PathLike) -> MarkerTrial:
         type.
     """
     path = Path(path)
-    check_marker_path(path, "a marker file", "give the trial's .trc or .c3d file")
+    check_regular_file(path, "a marker file", "give the trial's .trc or .c3d file")
     suffix = path.suffix.lower()
     if suffix == ".trc":
         return MarkerTrial.from_trc(path)

@@ -26,7 +26,7 @@ from typing import Mapping, NamedTuple
 import numpy as np
 
 from probskin.frozen import FrozenDict
-from probskin.io.markers import check_marker_path
+from probskin.io.markers import check_regular_file
 
 _END = "endheader"
 
@@ -77,7 +77,7 @@ def read_mot(path: str | os.PathLike) -> MotTable:
         row count that disagrees with ``nRows``, or time stamps that do not increase.
     """
     path = Path(path)
-    check_marker_path(path, "an OpenSim motion file", "give the .mot or .sto file")
+    check_regular_file(path, "an OpenSim motion file", "give the .mot or .sto file")
     lines = path.read_text(encoding="utf-8", errors="replace").replace("\r\n", "\n").split("\n")
     try:
         end = next(k for k, line in enumerate(lines) if line.strip().lower() == _END)

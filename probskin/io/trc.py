@@ -33,7 +33,7 @@ import numpy as np
 
 from probskin.conventions import units_per_metre
 from probskin.io.atomic import atomic_path
-from probskin.io.markers import MAX_FRAME_NUMBER, MarkerTrial, check_marker_path, check_rate
+from probskin.io.markers import MAX_FRAME_NUMBER, MarkerTrial, check_regular_file, check_rate
 
 #: Decimals written per unit: a resolution of 1e-12 m, far below any lab's accuracy.
 _DECIMALS = {"mm": 9, "cm": 10, "m": 12}
@@ -42,7 +42,7 @@ _AXES = "XYZ"
 
 
 def _read_lines(path: Path) -> list[str]:
-    check_marker_path(path, "a TRC file", "give the trial's file")
+    check_regular_file(path, "a TRC file", "give the trial's file")
     try:
         data = path.read_bytes()
     except OSError as err:
