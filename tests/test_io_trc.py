@@ -531,3 +531,34 @@ def test_write_refuses_labels_that_would_not_read_back(tmp_path, label):
 def test_write_refuses_an_empty_trial(tmp_path):
     with pytest.raises(ValueError, match=r"at least one frame"):
         write_trc(tmp_path / "t.trc", _trial(n_frames=0))
+
+
+def test_reader_notes_reach_estimate_through_the_command_line(tmp_path, capsys):
+    import json
+    from dataclasses import replace
+
+    from probskin.cli import main
+    from probskin.io.model import write_model
+    from probskin.simulate import SimOptions, Subject
+
+    rng = np.random.default_rng(4)
+    subject = Subject.random(rng, SimOptions(sta="zero", noise_mm=0.0))
+    subject.static("extended", rng).to_trc(tmp_path / "static.trc")
+    subject.motion("flexion_2s", rng)[0].to_trc(tmp_path / "motion.trc")
+    model = subject.model(tmp_path / "model.toml")
+    write_model(tmp_path / "model.toml", replace(model, calibrations={
+        "extended": replace(model.calibrations["extended"], file=tmp_path / "static.trc")}))
+
+    def edit(lines):  # an unlabelled marker on every row, as Motion Analysis exports them
+        for k in range(FIRST_DATA_LINE - 1, len(lines)):
+            if lines[k]:
+                lines[k] += "1.0\t2.0\t3.0\t"
+
+    _edit(tmp_path / "motion.trc", edit)
+    out = tmp_path / "out"
+    assert main(["estimate", str(tmp_path / "model.toml"), str(tmp_path / "motion.trc"), "--method", "local",
+                 "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "note: " in printed and "ignored up to 1 unlabelled marker(s) per row" in printed
+    notes = json.loads((out / "result.json").read_text())["summary"]["notes"]
+    assert any("unlabelled marker(s)" in note for note in notes)
