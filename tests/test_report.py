@@ -152,6 +152,8 @@ def test_normalised_view_across_subjects(study):
     # two dotted subjects, the mean, mean ± SD and the two calibrated extremes
     assert [ln.get_linestyle() for ln in proposed.lines[:2]] == [":", ":"] and len(proposed.lines) == 7
     mean = proposed.lines[2].get_ydata()
+    assert proposed.lines[2].get_color() == fg.method_colour("proposed") and fig.axes[1].lines[2].get_color() == (
+        fg.method_colour("lu"))  # each method in its colour
     assert abs(mean[0] - 1) < 0.1 and abs(mean[50]) < 0.1  # the proposed method reaches the calibrated extremes
     with pytest.raises(ValueError, match="Expected one result per subject"):
         fg.plot_normalised({"lu": [study["lu"]]}, extremes)

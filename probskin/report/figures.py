@@ -410,11 +410,12 @@ def plot_normalised(methods: Mapping[str, Sequence[object]], extremes: Sequence[
             curves.append(y)
             ax.plot(u, y, color="tab:gray", lw=0.8, ls=":")
         mean, sd = mean_sd(np.array(curves))
-        ax.plot(u, mean, color="tab:blue", lw=1.8, marker="o", ms=4, markevery=max(n_points // 10, 1),
+        colour = method_colour(name) or "tab:blue"
+        ax.plot(u, mean, color=colour, lw=1.8, marker="o", ms=4, markevery=max(n_points // 10, 1),
                 label=f"mean of {len(curves)}")
         if len(curves) > 1:
-            ax.plot(u, mean + sd, color="tab:blue", lw=0.9, label="mean ± SD")
-            ax.plot(u, mean - sd, color="tab:blue", lw=0.9)
+            ax.plot(u, mean + sd, color=colour, lw=0.9, label="mean ± SD")
+            ax.plot(u, mean - sd, color=colour, lw=0.9)
         for level in (0.0, 1.0):
             ax.axhline(level, color="black", lw=0.6, ls="--")
         ax.set_xticks([0, 0.5, 1], ["0\nstart", "0.5\nturning point", "1\nend"])
@@ -463,9 +464,10 @@ def plot_study_curves(curves: Mapping, subjects: Mapping, curve: str, trial: str
                 ax.plot(np.asarray(subjects["time"], float)[one], np.asarray(subjects["value"], float)[one],
                         color="tab:gray", lw=0.8, ls=":")
         n = int(np.nanmax(np.asarray(curves["n"], float)[sel])) if sel.any() else 0
-        ax.plot(u, mean, color="tab:blue", lw=1.8, marker="o", ms=4, markevery=10, label=f"mean of {n}")
-        ax.plot(u, mean + sd, color="tab:blue", lw=0.9, label="mean ± SD")
-        ax.plot(u, mean - sd, color="tab:blue", lw=0.9)
+        colour = method_colour(method) or "tab:blue"
+        ax.plot(u, mean, color=colour, lw=1.8, marker="o", ms=4, markevery=10, label=f"mean of {n}")
+        ax.plot(u, mean + sd, color=colour, lw=0.9, label="mean ± SD")
+        ax.plot(u, mean - sd, color=colour, lw=0.9)
         for level in (0.0, 1.0):
             ax.axhline(level, color="black", lw=0.6, ls="--")
         ax.set_xticks([0, 0.5, 1], ["0\nstart", "0.5\nturning point", "1\nend"])
