@@ -473,6 +473,12 @@ class Calibration:
     def from_model(cls, model: KneeModel, name: str) -> "Calibration":
         """Read the posture ``name`` of ``model`` (its file, windowed if asked) and calibrate it."""
         src = model.calibration(name)
+        if not src.file.exists() and src.file.is_symlink():
+            raise ValueError(
+                f"Expected the static trial of calibrations.{name} in {model.path or 'the model file'} at "
+                f"{src.file}, got a symbolic link that leads nowhere (a loop or a missing target); point the "
+                "link at the recording."
+            )
         if not src.file.exists():
             raise ValueError(
                 f"Expected the static trial of calibrations.{name} in {model.path or 'the model file'} at "

@@ -709,7 +709,7 @@ def calibration_file_is_a_symlink_loop(s):
     os.symlink(s / "loop_b.trc", s / "loop_a.trc")
     os.symlink(s / "loop_a.trc", s / "loop_b.trc")
     _edit_model(s, 'extended = "static_extended.trc"', 'extended = "loop_a.trc"')
-    return _estimate(s), ["calibrations.extended", "loop_a.trc"]
+    return _estimate(s), ["calibrations.extended", "loop_a.trc", "symbolic link that leads nowhere", "point the link"]
 
 
 def _estimate_folder(s: Path) -> Path:
