@@ -17,6 +17,7 @@ from probskin.inference import SamplerSettings, sample
 from probskin.io.model import load_model
 from probskin.report import figures as fg
 from probskin.report import folders, html, mcmc, text
+from probskin.report import truth as truth_module
 
 
 @pytest.fixture(scope="module")
@@ -422,6 +423,9 @@ def _check_no_hostile_tag(page):
 def test_hostile_strings_in_every_field_of_every_result_kind_reach_the_report_as_text(study, tmp_path):
     import shutil
 
+    from probskin.io.tables import read_csv, write_csv
+    from probskin.report.truth import errors_against_truth, save_truth
+
     root = study["root"]
     estimate_dir, sample_dir, compare_dir = (tmp_path / f"{HOSTILE_NAMES[0]} {kind}" for kind in
                                              ("estimate", "sample", "compare"))
@@ -448,12 +452,20 @@ def test_hostile_strings_in_every_field_of_every_result_kind_reach_the_report_as
                 if col.startswith("two_") or "_minus_two_" in col else col)
     batch_dir = tmp_path / f"{HOSTILE_NAMES[0]} batch"
     _hostile_batch(batch_dir)
-    out = html.write_report([estimate_dir, sample_dir, compare_dir, batch_dir], tmp_path / "report.html")
+    truth_dir = tmp_path / f"{HOSTILE_NAMES[1]} truth"
+    truth_file = tmp_path / "truth_trial.csv"
+    write_csv(truth_file, {k: study["proposed"].columns()[k] for k in ("frame", "time", *cv.ANGLE_NAMES)})
+    save_truth(truth_dir, errors_against_truth({"proposed": study["proposed"], "posterior": study["posterior"]},
+                                               read_csv(truth_file)), truth_file, ci=0.9)
+    _poison_csv(truth_dir / "truth_errors.csv")
+    _rewrite_json(truth_dir / "truth.json", lambda meta: _poison(meta, keep=("ci",)))
+    out = html.write_report([estimate_dir, sample_dir, compare_dir, batch_dir, truth_dir], tmp_path / "report.html")
     page = out.read_text(encoding="utf-8")
     _check_no_hostile_tag(page)
     assert html._e(HOSTILE[0]) in page and html._e(HOSTILE_NAMES[1]) in page  # shown, as text
     assert "frame " + html._e(HOSTILE[1]) in page  # a failed-frame entry's frame, escaped
     assert "<th>candidate</th>" in page  # the study's units tell compare rows apart
+    assert "Truth: " in page and "<th>RMSE flexion (deg)</th>" in page
 
 
 def test_report_links_to_the_documentation_site_and_alt_texts_keep_decimals(study, report):
@@ -467,3 +479,31 @@ def test_comparison_records_the_winners_options(study):
     result = study["compare"]
     assert result.provenance["options"] == result.posteriors[result.best].provenance["options"]
     assert result.provenance["seed"] == result.posteriors[result.best].provenance["seed"]
+
+
+def test_errors_against_truth_match_frames_and_count_the_bands():
+    class Result:
+        def __init__(self, cols):
+            self.cols = cols
+
+        def columns(self):
+            return self.cols
+
+    frames = np.arange(1, 11, dtype=float)
+    truth = {"frame": frames, "time": frames / 50, **{a: np.zeros(10) for a in cv.ANGLE_NAMES}}
+    errors = np.array([3.0, -4.0] * 5)  # RMSE sqrt((9 + 16) / 2)
+    estimate = Result({"frame": frames[2:], **{a: errors[2:] for a in cv.ANGLE_NAMES}})  # a window of the trial
+    banded = {"frame": frames, **{a: errors for a in cv.ANGLE_NAMES}}
+    for a in cv.ANGLE_NAMES:  # bands of half-width 3.5 around the errors: they hold 0 where |error| is 3
+        banded[f"{a}_lower"], banded[f"{a}_upper"] = errors - 3.5, errors + 3.5
+    banded["flexion_lower"] = np.where(frames == 1, np.nan, banded["flexion_lower"])  # a frame without a band
+    table = truth_module.errors_against_truth({"lu": estimate, "posterior": Result(banded)}, truth)
+    assert list(table["method"]) == ["lu", "posterior"] and list(table["n_frames"]) == [8, 10]
+    np.testing.assert_allclose(table["rmse_flexion"], [np.sqrt(12.5)] * 2)
+    assert np.isnan(table["coverage_flexion"][0])
+    assert table["coverage_adduction"][1] == 0.5 and table["coverage_flexion"][1] == 4 / 9
+    np.testing.assert_allclose(table["band_width_internal_rotation"][1], 7.0)
+    lines = truth_module.format_truth_table(table)
+    assert lines[1].split()[:3] == ["lu", "8", f"{np.sqrt(12.5):.2f}"] and "44%" in lines[2]
+    with pytest.raises(ValueError, match="no frame number in common"):
+        truth_module.errors_against_truth({"x": Result({**banded, "frame": frames + 100})}, truth)
