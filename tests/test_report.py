@@ -476,9 +476,13 @@ def test_report_links_to_the_documentation_site_and_alt_texts_keep_decimals(stud
 
 
 def test_comparison_records_the_winners_options(study):
-    result = study["compare"]
-    assert result.provenance["options"] == result.posteriors[result.best].provenance["options"]
-    assert result.provenance["seed"] == result.posteriors[result.best].provenance["seed"]
+    for result in (study["compare"],  # the winner named first, and named last:
+                   compare(study["trial"].window(1, 8), {"rigid": [study["cals"]["extended"]],
+                                                         "two": list(study["cals"].values())},
+                           SamplerSettings(seed=1), refit=False)):
+        best = result.posteriors[result.best].provenance
+        assert result.provenance["options"] == best["options"] and result.provenance["seed"] == best["seed"]
+        assert result.provenance["options"]["shape"] == {"two": "linear", "rigid": "rigid"}[result.best]
 
 
 def test_errors_against_truth_match_frames_and_count_the_bands():
