@@ -7,8 +7,10 @@
 - :mod:`.mcmc`: ArviZ trace, rank and pair plots of one frame.
 - :mod:`.html`: :func:`write_report`, one offline HTML page with the figures embedded.
 - :mod:`.text`: the comparison table in words.
+- :mod:`.truth`: results of a simulated trial scored against the simulator's bone truth.
 
-Every figure function returns a new ``matplotlib.figure.Figure``. See docs/report.md.
+Every figure function returns a new :class:`probskin.report.figures.Figure`, a matplotlib
+figure that Jupyter shows inline. See docs/report.md.
 """
 
 from __future__ import annotations
@@ -29,13 +31,17 @@ _EXPORTS = {
     "plot_pair": "probskin.report.mcmc",
     "worst_frame": "probskin.report.mcmc",
     "describe_comparison": "probskin.report.text",
+    "errors_against_truth": "probskin.report.truth",
+    "method_colour": "probskin.report.figures",
     "write_report": "probskin.report.html",
 }
 
 __all__ = [
     "describe_comparison",
+    "errors_against_truth",
     "folder_kind",
     "load_folder",
+    "method_colour",
     "normalise_curve",
     "plot_angles",
     "plot_compare",
