@@ -1,7 +1,11 @@
-"""Speed, convergence and honesty of the posterior bands on two independent simulator families.
+"""Speed, memory, file size and honesty of the posterior bands on two simulator families.
 
 Prints (1) the time of a 300-frame two-posture trial, with the full band and with the marker
-model alone; (2) per simulator family, trial and number of calibrated postures (1: extended;
+model alone (wall and CPU time: the CPU time is what a loaded machine changes least);
+(2) ``probskin sample``'s streaming path (draws written block by block into a compact
+posterior.nc) at 300, 3,000 and 30,000 frames, each in a fresh process: frames/s, bulk ESS
+per second, peak resident memory of the main process and of its workers, and bytes per
+frame on disk; (3) per simulator family, trial and number of calibrated postures (1: extended;
 2: extended/flexed, internal/external for rotation trials; 4: the corners), the coverage of
 the 90 % equal-tailed bands against the simulated truth (mean over subjects, the lowest
 subject in brackets), the median band width, its ratio to the RMSE of the posterior median,
@@ -12,11 +16,18 @@ chosen on: in-sample. Family "modal" (probskin.simulate.modal, formulated indepe
 never used to choose anything: out-of-sample.
 
     python benchmarks/bench_sample.py [--subjects 10] [--jobs 2] [--families project,modal]
+                                      [--lengths 300,3000,30000] [--no-speed] [--no-coverage]
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import os
+import resource
+import subprocess
+import sys
+import tempfile
 import time
 import warnings
 from concurrent.futures import ProcessPoolExecutor
@@ -48,18 +59,68 @@ def postures(trial: str, n: int) -> tuple[str, ...]:
     return ("internal", "external") if trial.startswith("rotation") else ("extended", "flexed")
 
 
-def speed(jobs: int = 1):
+def _rotation_trial():
     _, subject, cals, rng = next(subjects(1, seed=7))
     motion, _ = subject.motion("rotation_6s", rng)
-    two = [cals["internal"], cals["external"]]
+    return motion, [cals["internal"], cals["external"]]
+
+
+def _cpu_s() -> float:
+    """CPU time of this process and its finished children, s."""
+    own, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + kids.ru_utime + kids.ru_stime
+
+
+def speed(jobs: int = 1):
+    motion, two = _rotation_trial()
     sample(motion, two, SamplerSettings(seed=0))  # compile and cache
     for label, settings in (("full band", SamplerSettings(seed=0, jobs=jobs)),
                             ("marker model alone", SamplerSettings(seed=0, jobs=jobs, discrepancy=None))):
-        t = time.perf_counter()
+        t, c = time.perf_counter(), _cpu_s()
         result = sample(motion, two, settings)
-        dt = time.perf_counter() - t
+        dt, dc = time.perf_counter() - t, _cpu_s() - c
         print(f"Speed, {jobs} process(es), {motion.n_frames}-frame rotation_6s, two calibrations, {label}: {dt:.1f} s "
-              f"({motion.n_frames / dt:.1f} frames/s); bands for {result.diagnostics['n_ok']}/{motion.n_frames} frames")
+              f"wall, {dc:.1f} s CPU ({motion.n_frames / dt:.1f} frames/s); bands for "
+              f"{result.diagnostics['n_ok']}/{motion.n_frames} frames", flush=True)
+
+
+def _one_length(n_frames: int, jobs: int) -> dict:
+    """Sample an ``n_frames`` trial (the 6-s rotation trial repeated) as ``probskin sample``
+    does, streaming into a compact posterior.nc; measured in this (fresh) process."""
+    from probskin.io.markers import MarkerTrial
+
+    motion, two = _rotation_trial()
+    reps = -(-n_frames // motion.n_frames)
+    positions = np.concatenate([motion.positions_m] * reps)[:n_frames]
+    trial = MarkerTrial.from_arrays(motion.labels, positions, motion.rate_hz, source=f"rotation_x{reps}.trc")
+    with tempfile.TemporaryDirectory() as tmp:
+        t, c = time.perf_counter(), _cpu_s()
+        result = sample(trial, two, SamplerSettings(seed=0, jobs=jobs), store=Path(tmp) / "posterior.nc",
+                        keep="compact")
+        result.save(tmp)
+        dt, dc = time.perf_counter() - t, _cpu_s() - c
+        size = (Path(tmp) / "posterior.nc").stat().st_size
+    per = result.diagnostics["per_frame"]
+    bulk = np.min([per[f"ess_bulk_{a}"] for a in ("flexion", "adduction", "internal_rotation")], axis=0)
+    return {"frames": n_frames, "wall_s": dt, "cpu_s": dc, "ok": result.diagnostics["n_ok"],
+            "ess_per_s": float(np.sum(bulk) / dt), "bytes_per_frame": size / n_frames,
+            "rss_main_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+            "rss_worker_mb": resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024}
+
+
+def lengths(values: list[int], jobs: int):
+    print(f"\nStreaming into a compact posterior.nc, {jobs} process(es), the 300-frame rotation_6s trial repeated "
+          "(each length in a fresh process; RSS: peak resident memory; ESS/s: the smallest of the three angles' "
+          "bulk ESS, summed over frames, per second):")
+    print(f"  {'frames':>7} {'wall s':>8} {'CPU s':>8} {'frames/s':>9} {'ESS/s':>9} {'RSS main MB':>12} "
+          f"{'RSS worker MB':>14} {'kB/frame':>9} {'bands':>7}", flush=True)
+    for n in values:
+        out = subprocess.run([sys.executable, __file__, "--one-length", str(n), "--jobs", str(jobs)],
+                             capture_output=True, text=True, check=True)
+        r = json.loads(out.stdout.strip().splitlines()[-1])
+        print(f"  {r['frames']:>7} {r['wall_s']:>8.1f} {r['cpu_s']:>8.1f} {r['frames'] / r['wall_s']:>9.1f} "
+              f"{r['ess_per_s']:>9.0f} {r['rss_main_mb']:>12.0f} {r['rss_worker_mb']:>14.0f} "
+              f"{r['bytes_per_frame'] / 1000:>9.1f} {r['ok'] / r['frames']:>7.1%}", flush=True)
 
 
 def _subject(family: str, k: int, seed: int):
@@ -123,13 +184,25 @@ def main():
     p.add_argument("--subjects", type=int, default=10)
     p.add_argument("--jobs", type=int, default=2)
     p.add_argument("--families", default="project,modal")
+    p.add_argument("--lengths", default="300,3000,30000", help="trial lengths of the streaming table ('' for none)")
     p.add_argument("--no-speed", dest="speed", action="store_false")
+    p.add_argument("--no-coverage", dest="coverage", action="store_false")
+    p.add_argument("--one-length", type=int, help=argparse.SUPPRESS)
     args = p.parse_args()
+    if args.one_length:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            print(json.dumps(_one_length(args.one_length, args.jobs)))
+        return
+    print(f"{os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.1f} at start", flush=True)
     if args.speed:
         for jobs in sorted({1, args.jobs}):
             speed(jobs)
-    for family in args.families.split(","):
-        coverage(family, args.subjects, args.jobs)
+    if args.lengths:
+        lengths([int(v) for v in args.lengths.split(",")], args.jobs)
+    if args.coverage:
+        for family in args.families.split(","):
+            coverage(family, args.subjects, args.jobs)
 
 
 if __name__ == "__main__":

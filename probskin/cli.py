@@ -485,7 +485,7 @@ def _build_parser() -> argparse.ArgumentParser:
                        help="what posterior.nc keeps: compact (angles, λ, log posterior; about 7 kB per frame) or "
                             "full (also the poses and the pointwise log-likelihood; about 38 kB per frame)")
         q.add_argument("--jobs", type=int, default=_cores(),
-                       help=f"worker processes sampling blocks of 100 frames (default: the available cores, "
+                       help=f"worker processes sampling blocks of 50 frames (default: the available cores, "
                             f"{_cores()} here)")
 
     q = command("info", "validate a model file and report its calibrated postures")

@@ -290,7 +290,7 @@ def compare(
                 print(f"candidate {name}: refitting {high.size} observations with Pareto k > {KHAT_THRESHOLD}",
                       flush=True)
             elpd_refit, _ = refit_left_out(post.datatree, candidates[name], frame_pos[high], marker[high], settings,
-                                           delta=deltas.get(name))
+                                           delta=deltas.get(name), progress=progress)
             ok = np.isfinite(elpd_refit)
             done = high[ok]
             lpd = logsumexp(ll.reshape(-1, ll.shape[-1]), axis=0) - np.log(ll.shape[0] * ll.shape[1])

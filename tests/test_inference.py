@@ -98,7 +98,12 @@ def test_casadi_density_matches_an_independent_numpy_likelihood(rotation_case):
     pred = np.concatenate([np.einsum("fij,fmj->fmi", R_th, p_th) + t_th[:, None],
                            np.einsum("fij,fmj->fmi", R_sh, p_sh) + t_sh[:, None]], axis=1)
     sq = np.sum((observed - pred) ** 2, axis=-1)
-    w = np.concatenate([np.full(len(shape.labels["thigh"]), sigma[0] ** -2), np.full(len(shape.labels["shank"]), sigma[1] ** -2)])
+    # per-frame weights: Lu's ratio 1/ε_thigh : 1/ε_shank at the pooled noise level
+    W = est.segment_weights
+    level = np.sqrt(sigma[0] ** -2 * sigma[1] ** -2 / (W[:, 0] * W[:, 1]))
+    w_seg = np.clip(W * level[:, None], sigma**-2 / 10, sigma**-2 * 10)
+    w = np.concatenate([np.repeat(w_seg[:, :1], len(shape.labels["thigh"]), 1),
+                        np.repeat(w_seg[:, 1:], len(shape.labels["shank"]), 1)], axis=1)
     ll = -0.5 * w * sq + 1.5 * np.log(w) - 1.5 * np.log(2 * np.pi)
     np.testing.assert_allclose(out["loglik"][0], ll, rtol=1e-9, atol=1e-9)
     from probskin.kinematics import knee_angles
@@ -169,3 +174,19 @@ def test_jobs_do_not_change_the_result_and_student_t_runs(rotation_case):
     assert ok.mean() > 0.9
     # same data, heavier-tailed noise model: medians agree within a fraction of a degree
     assert np.rad2deg(np.nanmax(np.abs(robust.median[ok] - one.median[ok]))) < 1.0
+
+
+def test_posterior_mode_is_the_deterministic_estimate_for_one_posture(rotation_case):
+    """With Lu's per-frame segment weights in the likelihood, the posterior of a rigid shape is
+    centred on Lu's estimate (the flat priors leave only the Haar term, a tiny pull)."""
+    from probskin.estimation import estimate
+    from probskin.kinematics import knee_angles
+
+    cals, trial, _ = rotation_case
+    est = estimate(trial, cals[:1], method="lu")
+    shape = ShapeModel.from_calibrations(cals[:1])
+    observed = trial.select([*shape.labels["thigh"], *shape.labels["shank"]])
+    post = build_posterior(est, observed, shape, noise_sigma(est, cals[:1]), tau=0.1)
+    R0_th, R0_sh = reference_rotations(post.pf, post.layout)
+    mode = knee_angles(R0_th @ cayley_numpy(post.center[:, 0:3]), R0_sh @ cayley_numpy(post.center[:, 6:9]), "right")
+    np.testing.assert_allclose(np.rad2deg(mode), np.rad2deg(est.angles), atol=0.02)

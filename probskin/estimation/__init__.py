@@ -264,6 +264,7 @@ def estimate(
         mismatch = np.linalg.norm(kjc_th - kjc_sh, axis=1) * cv.MM_PER_M
         lam = np.zeros((n, 0))
         status = np.where(valid, CONVERGED, TOO_FEW)
+        weights = np.full((n, 2), np.nan)
     else:
         floor = RESIDUAL_FLOOR_M2
         weights = np.stack(
@@ -345,6 +346,7 @@ def estimate(
         knee_mismatch_mm=mismatch,
         n_visible=n_visible,
         status=status,
+        segment_weights=weights,
         provenance=provenance(
             {"trial": trial.source, **{f"calibration:{c.name}": c.source for c in calibrations},
              **({"flexion_axis": axis.source} if (axis := calibrations[0].axis_correction) else {})},

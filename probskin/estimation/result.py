@@ -44,6 +44,9 @@ class EstimateResult:
     status : ndarray of str, shape (n_frames,)
         ``converged``, ``converged_after_retry``, ``too_few_markers``, ``collinear_markers`` or
         ``failed: <reason>``.
+    segment_weights : ndarray, shape (n_frames, 2), 1/m²
+        The weights 1/ε_k of the thigh and shank markers in the global fit (lu, proposed; the
+        sampler's likelihood keeps their ratio); NaN for local.
     provenance : Mapping[str, object]
         Versions, inputs and their hashes, options.
     notes : tuple of str
@@ -68,12 +71,13 @@ class EstimateResult:
     knee_mismatch_mm: np.ndarray
     n_visible: np.ndarray
     status: np.ndarray
+    segment_weights: np.ndarray
     provenance: Mapping[str, object] = field(default_factory=dict)
     notes: tuple[str, ...] = ()
 
     #: The per-frame fields (leading axis n_frames).
     PER_FRAME = ("frame_numbers", "time_s", "R_lab_thigh", "R_lab_shank", "t_thigh", "t_shank", "angles", "lam",
-                 "rms_mm", "knee_mismatch_mm", "n_visible", "status")
+                 "rms_mm", "knee_mismatch_mm", "n_visible", "status", "segment_weights")
 
     def __post_init__(self):
         for name in self.PER_FRAME:

@@ -29,7 +29,13 @@ from probskin.inference.discrepancy import DiscrepancyPrior, centred, draw_pertu
 from probskin.inference.ensemble import SamplingWarning, sample_frames, walker_count
 from probskin import conventions as cv
 from probskin.estimation.problem import N_POSE, reference_rotations
-from probskin.inference.posterior import build_posterior, knee_centre_sensitivity, model_constants, noise_sigma
+from probskin.inference.posterior import (
+    build_posterior,
+    frame_weights,
+    knee_centre_sensitivity,
+    model_constants,
+    noise_sigma,
+)
 from probskin.inference.result import curve_parts, frame_checks, frame_summary
 from probskin.inference.store import KEEPS, MARKERS_SUFFIX, FileStore, MemoryStore, StoreLayout
 from probskin.io.markers import MarkerTrial
@@ -90,7 +96,7 @@ class SamplerSettings:
     max_steps: int = 6000
     seed: int = 0
     jobs: int = 1
-    frames_per_block: int = 100
+    frames_per_block: int = 50
     discrepancy: DiscrepancyPrior | None = DiscrepancyPrior()
 
     def __post_init__(self):
@@ -196,6 +202,7 @@ def _sample_block(task):
         ("constant_data", "R_map_shank"): R_sh,
         ("constant_data", "map_angles"): np.rad2deg(map_angles),
         ("constant_data", "time"): context["time_s"],
+        ("constant_data", "weights"): frame_weights(posterior_args["estimate"], posterior_args["sigma"]),
         ("constant_data", "knee_centre_sensitivity"): sensitivity,
     })
     return arrays, summary
@@ -257,7 +264,7 @@ def sample(
     if keep not in KEEPS:
         raise ValueError(f"Expected the stored posterior to be one of {', '.join(KEEPS)}, got {keep!r}.")
     method = "lu" if len(calibrations) == 1 else "proposed"
-    map_result = estimate(trial, calibrations, method=method, delta=delta)
+    map_result = estimate(trial, calibrations, method=method, delta=delta, progress=progress)
     shape = ShapeModel.from_calibrations(calibrations, delta=delta)
     sigma = noise_sigma(map_result, calibrations)
     labels = [*shape.labels["thigh"], *shape.labels["shank"]]

@@ -75,9 +75,8 @@ def posterior_frame_parameters(datatree) -> np.ndarray:
     """
     observed = np.asarray(datatree["observed_data"]["markers"])
     const = datatree["constant_data"]
-    sigma = np.asarray(const["sigma"])
-    return frame_parameters(observed, np.broadcast_to(1.0 / sigma**2, (observed.shape[0], 2)),
-                            np.asarray(const["R_map_thigh"]), np.asarray(const["R_map_shank"]))
+    weights = np.asarray(const["weights"])
+    return frame_parameters(observed, weights, np.asarray(const["R_map_thigh"]), np.asarray(const["R_map_shank"]))
 
 
 def _refit_block(task):
@@ -102,6 +101,7 @@ def refit_left_out(
     marker_index: np.ndarray,
     settings,
     delta: str | None = None,
+    progress: bool = False,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Exact leave-one-out log predictive density of chosen marker observations.
 
@@ -120,6 +120,8 @@ def refit_left_out(
         frames per block).
     delta : str, optional
         Driving angle of a two-posture model, as given to :func:`~probskin.inference.sample`.
+    progress : bool
+        A progress bar over the refits.
 
     Returns
     -------
@@ -167,11 +169,19 @@ def refit_left_out(
     seeds = np.random.SeedSequence([settings.seed, _SEED_STREAM]).generate_state(len(chunks))
     tasks = [(layout, settings.likelihood, pf[frame_index[c]], ps, x0[frame_index[c]], marker_index[c], int(s),
               sampler_kw) for c, s in zip(chunks, seeds)]
-    if settings.jobs > 1 and len(tasks) > 1:
-        with ProcessPoolExecutor(min(settings.jobs, len(tasks))) as pool:
-            parts = list(pool.map(_refit_block, tasks))
-    else:
-        parts = [_refit_block(t) for t in tasks]
+    from tqdm import tqdm
+
+    parts = []
+    with tqdm(total=frame_index.size, desc="refits", unit="refit", disable=not progress) as bar:
+        if settings.jobs > 1 and len(tasks) > 1:
+            with ProcessPoolExecutor(min(settings.jobs, len(tasks))) as pool:
+                for chunk, part in zip(chunks, pool.map(_refit_block, tasks)):
+                    parts.append(part)
+                    bar.update(chunk.size)
+        else:
+            for chunk, task in zip(chunks, tasks):
+                parts.append(_refit_block(task))
+                bar.update(chunk.size)
     elpd[todo] = np.concatenate([p[0] for p in parts])
     reached[todo] = np.concatenate([p[1] for p in parts])
     return elpd, reached

@@ -222,6 +222,30 @@ def laplace_fit(layout: Layout, likelihood: str, pf: np.ndarray, ps: np.ndarray,
     return FramePosterior(layout=layout, likelihood=likelihood, pf=pf, ps=ps, center=center, chol=chol)
 
 
+#: Largest factor by which a frame's segment weight may depart from 1/σ_k² (a segment whose
+#: rigid fit happens to be near-perfect in one frame must not make that frame overconfident).
+MAX_WEIGHT_FACTOR = 10.0
+
+
+def frame_weights(estimate: EstimateResult, sigma: np.ndarray) -> np.ndarray:
+    """Per-frame likelihood weights of the thigh and shank markers, 1/m², shape (n_frames, 2).
+
+    The deterministic fit weights segment k of each frame by 1/ε_k (its rigid-fit residual;
+    Lu & O'Connor 1999); the likelihood keeps that ratio between the segments, so the
+    posterior's mode is the paper's estimate, and keeps the noise level of the pooled σ_k:
+    the weights' geometric mean in each frame is that of 1/σ_k². Each weight stays within
+    :data:`MAX_WEIGHT_FACTOR` of 1/σ_k². Where the fit has no weights (local) or a frame has
+    none, 1/σ_k².
+    """
+    pooled = 1.0 / np.asarray(sigma, float) ** 2
+    W = np.asarray(estimate.segment_weights, float)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        w = W * np.sqrt(np.prod(pooled) / np.prod(W, axis=1, keepdims=True))
+    w = np.clip(w, pooled / MAX_WEIGHT_FACTOR, pooled * MAX_WEIGHT_FACTOR)
+    good = np.all(np.isfinite(w) & (W > 0), axis=1, keepdims=True)
+    return np.where(good, w, pooled)
+
+
 def build_posterior(
     estimate: EstimateResult,
     observed: np.ndarray,
@@ -241,7 +265,7 @@ def build_posterior(
         Cluster markers (thigh then shank) of the same frames as ``estimate``.
     shape : ShapeModel
     sigma : ndarray, shape (2,), m
-        Per-segment noise.
+        Per-segment noise (the likelihood's level; the weights of :func:`frame_weights`).
     tau : float
         Prior standard deviation of λ about λ(δ(R)) (ignored for rigid shapes).
     likelihood : {"gaussian", "student_t"}
@@ -256,7 +280,7 @@ def build_posterior(
     ok = estimate.ok
     layout, ps = model_constants(shape, tau, nu)
     n = int(ok.sum())
-    weights = np.broadcast_to(1.0 / sigma**2, (n, 2))
+    weights = frame_weights(estimate, sigma)[ok]
     x0 = np.concatenate([np.zeros((n, 3)), estimate.t_thigh[ok], np.zeros((n, 3)), estimate.lam[ok]], axis=1)
     pf = frame_parameters(observed[ok], weights, estimate.R_lab_thigh[ok], estimate.R_lab_shank[ok])
     return laplace_fit(layout, likelihood, pf, ps, x0)

@@ -105,6 +105,7 @@ class StoreLayout:
                 _Var("constant_data", "R_map_shank", ("frame", "row", "col"), "const"),
                 _Var("constant_data", "map_angles", ("frame", "angle"), "const", "deg"),
                 _Var("constant_data", "time", ("frame",), "const", "s"),
+                _Var("constant_data", "weights", ("frame", "segment"), "const", "1/m^2"),
                 _Var("constant_data", "knee_centre_sensitivity", ("frame", "angle", "axis"), "const", "rad/m")]
         return out
 
