@@ -838,6 +838,13 @@ def study_model_name_latex(s):
 
 
 @case
+def study_posture_name_latex(s):
+    _edit_model(s, 'extended = "static_extended.trc"', '"$e$" = "static_extended.trc"')
+    return _batch(s, study=_STUDY.replace('extended = ["extended"]', 'extended = ["$e$"]')), [
+        "posture names of models.extended", "study.toml", "'$e$'", "rename the calibration in"]
+
+
+@case
 def batch_tls_without_certificates(s):
     return _batch(s)[:-2] + ["--scheduler", "tls://127.0.0.1:1"], ["CA certificate", "tls:// scheduler", "got none",
                                                                      "distributed.comm.tls.ca-file"]

@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import Mapping, Sequence
 
 from probskin.batch.units import Unit, hash_file, input_files, unit_key, unit_seed
+from probskin.io.names import check_name
 from probskin.io.study import METHOD_POSTURES, Study
 
 _UNSAFE = re.compile(r"[^A-Za-z0-9_.-]+")
@@ -77,6 +78,7 @@ def _check_posture(model, posture: str, field_name: str, source: str) -> None:
             f"Expected posture {posture!r} of {field_name} in {source} to be a calibration of {model.path} "
             f"({', '.join(model.calibration_names)}), got no such posture; {hint}"
         )
+    check_name(posture, f"posture names of {field_name} in {source}", f"rename the calibration in {model.path}")
 
 
 def _work(study: Study, specs) -> list[tuple]:
