@@ -19,8 +19,9 @@ from probskin.io.trc import read_trc, write_trc
 
 ROOT = Path(__file__).resolve().parents[1]
 README = ROOT / "README.md"
-#: Frames kept of every simulated motion trial (enough for the compare's PSIS and the study's curves).
-FRAMES = 10
+#: Frames kept of every simulated motion trial: enough for every command to run, few enough to keep this quick
+#: (the study's normalised curves, which need a trial's turning point, are not what this test checks).
+FRAMES = 6
 
 
 def _block(heading: str, language: str) -> str:
