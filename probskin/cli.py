@@ -113,7 +113,7 @@ SAMPLE_FILES = ("angles.csv", "posterior.nc", "diagnostics.json")
 COMPARE_FILES = ("compare.csv", "compare_angles.csv", "compare_pointwise.csv", "compare.json", "compare.png")
 
 
-def _prepare_out(path: str, files: tuple[str, ...] = (), create: bool = True) -> Path:
+def _prepare_out(path: str, files: tuple[str, ...] = (), create: bool = True, folders: tuple[str, ...] = ()) -> Path:
     """Check that the --out folder can be written, with no folder where one of ``files`` goes.
 
     With ``create=False`` nothing is created: the results go in later, all at once, through
@@ -121,7 +121,7 @@ def _prepare_out(path: str, files: tuple[str, ...] = (), create: bool = True) ->
     """
     from probskin.io.atomic import check_writable_folder, write_error
 
-    out = check_writable_folder(path, files)
+    out = check_writable_folder(path, files, folders=folders)
     if create:
         try:
             out.mkdir(parents=True, exist_ok=True)
@@ -288,7 +288,7 @@ def _cmd_compare(args) -> int:
         raise ValueError(f"Expected at least two --candidate options to compare, got {len(candidates)}.")
     _check_ci(args.ci)
     settings = _sampler_settings(args)
-    out = _prepare_out(args.out, (*COMPARE_FILES, *candidates), create=False)
+    out = _prepare_out(args.out, COMPARE_FILES, create=False, folders=tuple(candidates))
     model = load_model(args.model)
     names = list(dict.fromkeys(p for postures in candidates.values() for p in postures))
     _check_postures(model, names)
@@ -409,7 +409,7 @@ def _cmd_batch(args) -> int:
     try:
         result = run_study(args.study, args.out, jobs=jobs, scheduler=args.scheduler, progress=True)
     except KeyboardInterrupt as err:  # BatchInterrupted says what was kept; a bare one came before any unit
-        text = str(err) or f"Interrupted before any unit ran: {args.out} is as it was, so run the command again."
+        text = str(err) or f"Interrupted: finished units stay in {args.out}; run the same command again to resume."
         print(text, file=sys.stderr)
         return 130
     print(f"{result.n_units} units: {result.n_ran} run, {result.n_reused} reused from an earlier run, "
