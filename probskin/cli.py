@@ -55,6 +55,8 @@ def _cmd_info(args) -> int:
                 for name, cal in cals.items()
             },
         }
+        correction = next(iter(cals.values())).axis_correction
+        out["flexion_axis"] = None if correction is None else correction.summary()
         print(json.dumps(out, indent=2))
         return 0
     print(f"model {model.path} ({model.side} leg)")
@@ -66,6 +68,9 @@ def _cmd_info(args) -> int:
         f, a, r = _deg(cal.angles)
         noise = "/".join(f"{cal.noise_mm[seg]:.2f}" for seg in cv.SEGMENTS)
         print(f"  {name:<20} {cal.n_frames:>6d} {cal.residual_mm:>9.2f} {noise:>12} {f:>9.1f} {a:>8.1f} {r:>11.1f}")
+    correction = next(iter(cals.values())).axis_correction
+    if correction is not None:
+        print(f"  {correction.sentence()}")
     return 0
 
 
