@@ -103,3 +103,57 @@ def test_a_full_disk_while_streaming_names_the_file(case, tmp_path, monkeypatch)
     with pytest.raises(ValueError, match=f"Expected to write {target}.*No space left on device"):
         sample(trial, cals, settings, store=target)
     assert list(tmp_path.iterdir()) == []
+
+
+def test_ctrl_c_during_a_parallel_sample_stops_the_workers_at_once(tmp_path):
+    """A real process: SIGINT while two workers sample gives exit 130, one sentence, no
+    traceback from the workers, and no posterior file."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    script = tmp_path / "run.py"
+    script.write_text(
+        "import numpy as np\n"
+        "from pathlib import Path\n"
+        "from probskin.calibration import Calibration\n"
+        "from probskin.inference import SamplerSettings, sample\n"
+        "from probskin.simulate import SimOptions, Subject\n"
+        "rng = np.random.default_rng(3)\n"
+        "s = Subject.random(rng, SimOptions())\n"
+        "m = s.model(Path('x'))\n"
+        "cals = [Calibration.from_static(s.static(p, rng), m, p) for p in ('extended', 'flexed')]\n"
+        "motion, _ = s.motion('flexion_6s', rng)\n"
+        "print('ready', flush=True)\n"
+        "try:\n"
+        f"    sample(motion, cals, SamplerSettings(jobs=2, frames_per_block=20), store=Path({str(tmp_path)!r}) / 'p.nc')\n"
+        "except KeyboardInterrupt:\n"
+        "    print('interrupted', flush=True)\n"
+        "    raise SystemExit(130)\n"
+    )
+    proc = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env={**os.environ, "PYTHONWARNINGS": "ignore"})
+    assert proc.stdout.readline().strip() == "ready"
+    time.sleep(4.0)  # the workers are sampling
+    proc.send_signal(signal.SIGINT)
+    start = time.monotonic()
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130 and "interrupted" in out
+    assert time.monotonic() - start < 10
+    assert "Traceback" not in err, err
+    assert not list(tmp_path.glob("p.nc*"))
+
+
+def test_too_little_disk_is_refused_before_sampling(case, tmp_path, monkeypatch):
+    import shutil
+    from collections import namedtuple
+
+    cals, trial, settings, _ = case
+    usage = namedtuple("usage", "total used free")
+    monkeypatch.setattr(shutil, "disk_usage", lambda path: usage(10**9, 10**9 - 200_000, 200_000))
+    target = tmp_path / "posterior.nc"
+    with pytest.raises(ValueError, match=rf"Expected to write {target}.*No space left on device \(\d+ MB needed, 0 MB free"):
+        sample(trial, cals, settings, store=target)
+    assert list(tmp_path.iterdir()) == []

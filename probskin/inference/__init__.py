@@ -15,9 +15,9 @@ folding, and localization: an improved R-hat. Bayesian Analysis 16:667-718.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import warnings
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from typing import Sequence
 
@@ -36,6 +36,7 @@ from probskin.inference.posterior import (
     model_constants,
     noise_sigma,
 )
+from probskin.inference.pool import ordered_map
 from probskin.inference.result import curve_parts, frame_checks, frame_summary
 from probskin.inference.store import KEEPS, MARKERS_SUFFIX, FileStore, MemoryStore, StoreLayout
 from probskin.io.markers import MarkerTrial
@@ -298,11 +299,13 @@ def sample(
     if blocks:
         sink = FileStore(store, layout, sigma, size) if store is not None else MemoryStore(layout, sigma)
     summaries = []
+    starts = np.cumsum([0] + [len(b) for b in blocks])
     try:
-        for (arrays, summary), block, start in zip(_run_blocks(tasks, settings.jobs, progress), blocks,
-                                                   np.cumsum([0] + [len(b) for b in blocks])):
-            sink.write(int(start), arrays)
-            summaries.append(summary)
+        # closing: a failed write also stops the workers at once
+        with contextlib.closing(_run_blocks(tasks, settings.jobs, progress)) as parts:
+            for (arrays, summary), start in zip(parts, starts):
+                sink.write(int(start), arrays)
+                summaries.append(summary)
         tree = sink.close() if sink is not None else None
     except BaseException:
         if isinstance(sink, FileStore):
@@ -316,20 +319,12 @@ def sample(
 
 
 def _run_blocks(tasks, jobs: int, progress: bool):
-    """Sampled blocks in order, as they finish (a process pool when ``jobs`` > 1)."""
-    n_frames = sum(len(t[0]["observed"]) for t in tasks)
-    bar = _progress(n_frames, progress)
+    """Sampled blocks in order, as they finish (worker processes when ``jobs`` > 1)."""
+    bar = _progress(sum(len(t[0]["observed"]) for t in tasks), progress)
     try:
-        if jobs > 1 and len(tasks) > 1:
-            with ProcessPoolExecutor(min(jobs, len(tasks))) as pool:
-                for task, part in zip(tasks, pool.map(_sample_block, tasks)):
-                    bar.update(len(task[0]["observed"]))
-                    yield part
-        else:
-            for task in tasks:
-                part = _sample_block(task)
-                bar.update(len(task[0]["observed"]))
-                yield part
+        for task, part in zip(tasks, ordered_map(_sample_block, tasks, jobs)):
+            bar.update(len(task[0]["observed"]))
+            yield part
     finally:
         bar.close()
 

@@ -26,7 +26,6 @@ cross-validation and WAIC. Stat Comput 27:1413-1432.
 from __future__ import annotations
 
 import warnings
-from concurrent.futures import ProcessPoolExecutor
 from typing import Sequence
 
 import numpy as np
@@ -36,6 +35,7 @@ from probskin.calibration import Calibration
 from probskin.estimation.problem import frame_parameters, set_visibility
 from probskin.inference import chain_options
 from probskin.inference.ensemble import SamplingWarning, sample_frames
+from probskin.inference.pool import ordered_map
 from probskin.inference.posterior import FramePosterior, laplace_fit, model_constants
 from probskin.shapes import ShapeModel
 
@@ -43,6 +43,11 @@ __all__ = ["refit_left_out", "posterior_theta", "posterior_frame_parameters"]
 
 #: Offset of the refits' seeds from the sampler's, so refits never reuse a block's stream.
 _SEED_STREAM = 7919
+#: Draws and bulk ESS of a refit: log p(y_i | y_-i) from 100 effective draws has a Monte Carlo
+#: SD of about 0.1 × (the left-out marker's likelihood's coefficient of variation), far below
+#: the SE of an ELPD difference summed over thousands of observations.
+REFIT_DRAWS = 200
+REFIT_ESS_BULK = 100.0
 
 
 def posterior_theta(datatree) -> np.ndarray:
@@ -129,7 +134,7 @@ def refit_left_out(
         log p(y_i | y_-i), nats; NaN where leaving the marker out would leave its segment with
         fewer than three markers (its pose is then not determined, and no refit is run).
     reached : ndarray of bool, shape (n,)
-        Whether the refit's chain reached the target ESS and R-hat of ``settings`` (False
+        Whether the refit's chain reached its target bulk ESS (:data:`REFIT_ESS_BULK`; False
         where no refit was run).
 
     Raises
@@ -163,7 +168,13 @@ def refit_left_out(
     pf = posterior_frame_parameters(datatree)
     # start each refit at its frame's full-data posterior median (close to the left-out MAP)
     x0 = np.median(posterior_theta(datatree), axis=(0, 1))
+    # a refit estimates one expectation (the left-out marker's mean likelihood), not a band's
+    # tails: fewer draws and a bulk-ESS target of REFIT_ESS_BULK suffice
     sampler_kw = chain_options(settings, layout.n_x)
+    # (R-hat from so few draws per walker is too noisy to wait for over hundreds of refits)
+    sampler_kw.update(draws=-(-min(settings.draws, REFIT_DRAWS) // sampler_kw["n_walkers"]),
+                      target_ess_bulk=min(settings.target_ess_bulk, REFIT_ESS_BULK), target_ess_tail=0.0,
+                      max_rhat=np.inf)
     size = settings.frames_per_block
     chunks = [np.arange(i, min(i + size, frame_index.size)) for i in range(0, frame_index.size, size)]
     seeds = np.random.SeedSequence([settings.seed, _SEED_STREAM]).generate_state(len(chunks))
@@ -173,15 +184,9 @@ def refit_left_out(
 
     parts = []
     with tqdm(total=frame_index.size, desc="refits", unit="refit", disable=not progress) as bar:
-        if settings.jobs > 1 and len(tasks) > 1:
-            with ProcessPoolExecutor(min(settings.jobs, len(tasks))) as pool:
-                for chunk, part in zip(chunks, pool.map(_refit_block, tasks)):
-                    parts.append(part)
-                    bar.update(chunk.size)
-        else:
-            for chunk, task in zip(chunks, tasks):
-                parts.append(_refit_block(task))
-                bar.update(chunk.size)
+        for chunk, part in zip(chunks, ordered_map(_refit_block, tasks, settings.jobs)):
+            parts.append(part)
+            bar.update(chunk.size)
     elpd[todo] = np.concatenate([p[0] for p in parts])
     reached[todo] = np.concatenate([p[1] for p in parts])
     return elpd, reached

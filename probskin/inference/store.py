@@ -21,7 +21,9 @@ What is stored (``keep``):
 
 from __future__ import annotations
 
+import errno
 import os
+import shutil
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -126,6 +128,11 @@ class StoreLayout:
         sizes = self.sizes()
         return tuple(sizes[d] for d in var.dims)
 
+    def nbytes(self) -> int:
+        """Size of the stored variables before compression (an upper bound of the file's)."""
+        itemsize = {"angle": 2, "draw": 4, "const": 8}
+        return int(sum(np.prod(self.shape(v)) * itemsize[v.kind] for v in self.variables())) + (1 << 20)
+
 
 def encoding(var_kind: str) -> dict:
     """xarray ``to_netcdf`` encoding of a variable kind (the file store writes the same)."""
@@ -204,6 +211,13 @@ class FileStore:
         self.path = Path(path)
         self.partial = self.path.with_name(self.path.name + ".partial")
         self.layout = layout
+        self._file = None
+        # HDF5 cannot always recover from a full disk mid-write (it may even crash), so the
+        # space is checked before the first byte: the uncompressed size bounds the file's
+        needed, free = layout.nbytes(), shutil.disk_usage(self.path.parent).free
+        if free < needed:
+            raise self._error(OSError(errno.ENOSPC, f"No space left on device ({needed / 1e6:.0f} MB needed, "
+                                                    f"{free / 1e6:.0f} MB free)"))
         try:
             self._file = h5netcdf.File(self.partial, "w")
             self._create(layout, sigma, block_frames)
@@ -287,7 +301,7 @@ class FileStore:
     def discard(self) -> None:
         """Close and delete the unfinished file."""
         try:
-            if getattr(self, "_file", None) is not None:
+            if self._file is not None:
                 self._file.close()
         except (OSError, RuntimeError):
             pass
