@@ -43,11 +43,12 @@ __all__ = ["refit_left_out", "posterior_theta", "posterior_frame_parameters"]
 
 #: Offset of the refits' seeds from the sampler's, so refits never reuse a block's stream.
 _SEED_STREAM = 7919
-#: Draws and bulk ESS of a refit: log p(y_i | y_-i) from 100 effective draws has a Monte Carlo
-#: SD of about 0.1 × (the left-out marker's likelihood's coefficient of variation), far below
-#: the SE of an ELPD difference summed over thousands of observations.
-REFIT_DRAWS = 200
-REFIT_ESS_BULK = 100.0
+#: Draws and bulk ESS of a refit: log p(y_i | y_-i) from 200 effective draws has a Monte Carlo
+#: SD of about 0.07 × (the left-out marker's likelihood's coefficient of variation), far below
+#: the SE of an ELPD difference summed over thousands of observations. (Fewer draws do not
+#: save steps: the first convergence check comes after 100 steps in any case.)
+REFIT_DRAWS = 400
+REFIT_ESS_BULK = 200.0
 
 
 def posterior_theta(datatree) -> np.ndarray:
@@ -169,7 +170,7 @@ def refit_left_out(
     # start each refit at its frame's full-data posterior median (close to the left-out MAP)
     x0 = np.median(posterior_theta(datatree), axis=(0, 1))
     # a refit estimates one expectation (the left-out marker's mean likelihood), not a band's
-    # tails: fewer draws and a bulk-ESS target of REFIT_ESS_BULK suffice
+    # tails: REFIT_DRAWS draws and a bulk-ESS target of REFIT_ESS_BULK suffice
     sampler_kw = chain_options(settings, layout.n_x)
     # (R-hat from so few draws per walker is too noisy to wait for over hundreds of refits)
     sampler_kw.update(draws=-(-min(settings.draws, REFIT_DRAWS) // sampler_kw["n_walkers"]),
