@@ -219,7 +219,9 @@ class FileStore:
             raise self._error(OSError(errno.ENOSPC, f"No space left on device ({needed / 1e6:.0f} MB needed, "
                                                     f"{free / 1e6:.0f} MB free)"))
         try:
-            self._file = h5netcdf.File(self.partial, "w")
+            # no HDF5 file lock: worker processes forked while the file is open inherit its
+            # descriptor, and an inherited lock would keep this process from reading it back
+            self._file = h5netcdf.File(self.partial, "w", locking=False)
             self._create(layout, sigma, block_frames)
         except (OSError, RuntimeError) as err:
             self.discard()
