@@ -20,6 +20,7 @@ from contextlib import contextmanager
 from pathlib import Path
 
 import pytest
+from _paths import REAL_DATA
 
 nbformat = pytest.importorskip("nbformat")
 nbclient = pytest.importorskip("nbclient")
@@ -104,8 +105,9 @@ def test_notebook_runs_top_to_bottom_and_shows_probskins_figures(name, kernel):
     assert book.cells[-1].outputs[0]["text"].strip() == sys.executable
     figures = _figure_cells(book)
     assert figures
-    for cell in figures:  # one PNG each: shown, and not twice
-        assert _pngs(cell) == 1, cell.source
+    for cell in figures:  # one PNG each: shown, and not twice (the real recording's only with its data)
+        expected = 0 if "HAVE_DATA" in cell.source and not REAL_DATA.is_dir() else 1
+        assert _pngs(cell) == expected, cell.source
 
 
 def test_real_recording_notebook_stops_gracefully_without_the_shared_data(kernel, tmp_path):

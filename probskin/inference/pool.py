@@ -9,6 +9,7 @@ once, instead of being waited for.
 
 from __future__ import annotations
 
+import collections
 import signal
 import sys
 from concurrent.futures import ProcessPoolExecutor
@@ -50,10 +51,14 @@ def ordered_map(fn: Callable, tasks: Sequence, jobs: int) -> Iterator:
         yield from map(fn, tasks)
         return
     pool = ProcessPoolExecutor(min(jobs, len(tasks)), initializer=_init_worker)
-    futures = [pool.submit(fn, task) for task in tasks]
+    futures = collections.deque(pool.submit(fn, task) for task in tasks)
     try:
-        for future in futures:
-            yield future.result()
+        while futures:
+            # a result is let go as soon as it is handed on: memory stays bounded by a few
+            # blocks however long the trial (keeping the futures kept every block's draws)
+            result = futures.popleft().result()
+            yield result
+            del result
     except BaseException:
         _stop(pool, futures)
         raise
