@@ -577,7 +577,9 @@ def _build_parser() -> argparse.ArgumentParser:
     q.add_argument("--jobs", type=int, default=None,
                    help=f"local worker processes; 1 runs in this process (default: the available cores, "
                         f"{_cores()} here)")
-    q.add_argument("--scheduler", metavar="ADDRESS", help="a Dask scheduler, tcp://HOST:PORT, instead of --jobs")
+    q.add_argument("--scheduler", metavar="ADDRESS",
+                   help="a Dask scheduler instead of --jobs: tls://HOST:PORT with certificates from the Dask "
+                        "config (docs/batch.md), or tcp://HOST:PORT, which is unauthenticated: trusted networks only")
     q.set_defaults(run=_cmd_batch)
     return p
 
