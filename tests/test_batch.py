@@ -292,16 +292,8 @@ def _unit_files(out: Path) -> dict[str, float]:
 def _start_and_stop(study: Path, out: Path, sig, at_least: int) -> tuple[int, str]:
     """Start ``probskin batch`` in a subprocess, send ``sig`` once ``at_least`` units exist;
     return its exit code and stderr."""
-    proc = subprocess.Popen([sys.executable, "-m", "probskin.cli", "batch", str(study), "--out", str(out)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            env={**os.environ, "PYTHONWARNINGS": "ignore"})
-    deadline = time.monotonic() + 120
-    while len(_unit_files(out)) < at_least:
-        if proc.poll() is not None:
-            pytest.fail(f"the batch stopped early: {proc.communicate()[1][-2000:]}")
-        assert time.monotonic() < deadline, "the batch wrote no units in time"
-        time.sleep(0.005)
-    assert proc.poll() is None, "the study finished before it could be interrupted; give it more units"
+    proc = _popen_batch(study, out)
+    _wait_for_units(proc, out, at_least)
     proc.send_signal(sig)
     _, stderr = proc.communicate(timeout=60)
     return proc.returncode, stderr

@@ -23,12 +23,18 @@ from typing import Sequence
 
 import numpy as np
 
+from probskin import conventions as cv
 from probskin.calibration import Calibration
 from probskin.estimation import estimate
-from probskin.inference.discrepancy import DiscrepancyPrior, centred, draw_perturbations, perturbed_angles
-from probskin.inference.ensemble import SamplingWarning, sample_frames, walker_count
-from probskin import conventions as cv
 from probskin.estimation.problem import N_POSE, reference_rotations
+from probskin.inference.discrepancy import (
+    DiscrepancyPrior,
+    centred,
+    draw_perturbations,
+    perturbed_angles,
+)
+from probskin.inference.ensemble import SamplingWarning, sample_frames, walker_count
+from probskin.inference.pool import ordered_map
 from probskin.inference.posterior import (
     build_posterior,
     frame_weights,
@@ -36,9 +42,14 @@ from probskin.inference.posterior import (
     model_constants,
     noise_sigma,
 )
-from probskin.inference.pool import ordered_map
 from probskin.inference.result import curve_parts, frame_checks, frame_summary
-from probskin.inference.store import KEEPS, MARKERS_SUFFIX, FileStore, MemoryStore, StoreLayout
+from probskin.inference.store import (
+    KEEPS,
+    MARKERS_SUFFIX,
+    FileStore,
+    MemoryStore,
+    StoreLayout,
+)
 from probskin.io.markers import MarkerTrial
 from probskin.shapes import ShapeModel
 
@@ -175,11 +186,10 @@ def _sample_block(task):
         total = centred(flat, perturbed_angles(flat, map_angles, sensitivity, shape, context["calibrations"],
                                                draws)).reshape(w, d, n, 3)
     summary = frame_summary(total, context["ci"])
-    ok, _ = frame_checks(chains.rhat, chains.ess_bulk, chains.ess_tail, chains.acceptance,
-                         np.arange(post.n_frames))
+    ok, failed = frame_checks(chains.rhat, chains.ess_bulk, chains.ess_tail, chains.acceptance, context["frames"])
     curve_median, curve_sd, largest = curve_parts(total[:, :, ok])
     summary.update({
-        "rhat": chains.rhat, "ess_bulk": chains.ess_bulk, "ess_tail": chains.ess_tail, "tau": chains.tau,
+        "ok": ok, "failed": failed, "rhat": chains.rhat, "ess_bulk": chains.ess_bulk, "ess_tail": chains.ess_tail, "tau": chains.tau,
         "acceptance": chains.acceptance, "n_steps": chains.n_steps,
         "curve_median": _on_frames(curve_median, ok), "curve_sd": _on_frames(curve_sd, ok),
         "curve_largest": largest, "warnings": [str(w.message) for w in caught],
@@ -293,7 +303,7 @@ def sample(
             dict(estimate=map_result.select(mask), observed=observed[mask], shape=shape, sigma=sigma,
                  tau=settings.tau, likelihood=settings.likelihood, nu=settings.nu),
             int(seed), settings, dict(calibrations=ordered, angle_rate=angle_rate[mask], ci=ci, layout=layout,
-                                      time_s=trial.time_s[mask]),
+                                      time_s=trial.time_s[mask], frames=trial.frame_numbers[mask]),
         ))
     sink = None
     if blocks:
@@ -308,14 +318,14 @@ def sample(
                 summaries.append(summary)
         tree = sink.close() if sink is not None else None
     except BaseException:
-        if isinstance(sink, FileStore):
+        if sink is not None:
             sink.discard()
         raise
     for summary in summaries:
         for message in summary["warnings"]:
             warnings.warn(message, SamplingWarning, stacklevel=2)
     return assemble(trial, map_result, settings, ci, sigma, blocks, summaries, tree, ordered,
-                    posterior_file=store if isinstance(sink, FileStore) else None)
+                    posterior_file=store if tree is not None else None)
 
 
 def _run_blocks(tasks, jobs: int, progress: bool):

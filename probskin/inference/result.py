@@ -198,9 +198,8 @@ def _save_streamed(tree, source: Path, target: Path, record: str) -> None:
 
     import h5netcdf
 
-    from probskin.io.atomic import atomic_path, write_error
-
     from probskin.inference.store import check_netcdf
+    from probskin.io.atomic import atomic_path, write_error
 
     tree.close()  # xarray reopens the file on demand
     if source.resolve() != target.resolve():
@@ -315,8 +314,9 @@ def assemble(trial, map_result, settings, ci, sigma, blocks, summaries, tree, ca
     blocks : list of ndarray of int
         Frame indices of each block, in order.
     summaries : list of dict
-        Per block, from the sampler: ``median`` … (n, 3) rad, ``rhat``, ``ess_bulk``,
-        ``ess_tail``, ``tau``, ``acceptance``, ``curve_median``, ``curve_sd``, ``curve_largest``
+        Per block, from the sampler: ``median`` … (n, 3) rad, ``ok`` and ``failed``
+        (:func:`frame_checks`), ``rhat``, ``ess_bulk``, ``ess_tail``, ``tau``, ``acceptance``,
+        ``curve_median``, ``curve_sd``, ``curve_largest``
         (:func:`curve_parts` of the ok frames),
         ``n_steps``.
     tree : xarray.DataTree or None
@@ -342,8 +342,8 @@ def assemble(trial, map_result, settings, ci, sigma, blocks, summaries, tree, ca
     frame_ok = np.zeros(n, bool)
     if idx.size:
         cat = lambda key: np.concatenate([b[key] for b in summaries])  # noqa: E731
-        R, B, T, acc = cat("rhat"), cat("ess_bulk"), cat("ess_tail"), cat("acceptance")
-        ok, failed = frame_checks(R, B, T, acc, frames)
+        R, B, T, acc, ok = cat("rhat"), cat("ess_bulk"), cat("ess_tail"), cat("acceptance"), cat("ok")
+        failed = [f for b in summaries for f in b["failed"]]
         okc = ok[:, None]
         for key in ("median", "lower", "upper", "hdi_lower", "hdi_upper"):
             result_kw[key][idx] = np.where(okc, cat(key), np.nan)

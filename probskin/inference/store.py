@@ -144,6 +144,14 @@ def encoding(var_kind: str) -> dict:
     return {"zlib": True, "complevel": 4, "shuffle": True}
 
 
+def _frames_at(var: _Var, value: np.ndarray, start: int) -> tuple:
+    """The index of a block's ``value`` of ``var`` at frame positions ``start …`` of the store."""
+    index = [slice(None)] * value.ndim
+    axis = var.dims.index("frame")
+    index[axis] = slice(start, start + value.shape[axis])
+    return tuple(index)
+
+
 def check_netcdf(path) -> None:
     """Read a written netCDF file's structure back (a truncated file raises)."""
     import h5netcdf
@@ -171,12 +179,12 @@ class MemoryStore:
         """Store a block's arrays (keyed ``(group, name)``, frame axis as in the layout) at
         frame positions ``start …``."""
         for v in self.layout.variables():
-            a = self._arrays[(v.group, v.name)]
-            axis = v.dims.index("frame")
             value = np.asarray(block[(v.group, v.name)])
-            index = [slice(None)] * a.ndim
-            index[axis] = slice(start, start + value.shape[axis])
-            a[tuple(index)] = value
+            self._arrays[(v.group, v.name)][_frames_at(v, value, start)] = value
+
+    def discard(self) -> None:
+        """Forget what was written (nothing is on disk)."""
+        self._arrays = {}
 
     def close(self):
         """The DataTree of everything written."""
@@ -274,10 +282,7 @@ class FileStore:
         try:
             for key, (v, var) in self._vars.items():
                 value = np.asarray(block[key])
-                axis = v.dims.index("frame")
-                index = [slice(None)] * value.ndim
-                index[axis] = slice(start, start + value.shape[axis])
-                var[tuple(index)] = _pack_angles(value) if v.kind == "angle" else value
+                var[_frames_at(v, value, start)] = _pack_angles(value) if v.kind == "angle" else value
             self._file.flush()
         except (OSError, RuntimeError) as err:
             raise self._error(err) from None
