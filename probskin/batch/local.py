@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import os
 import signal
-import sys
 import threading
 import time
 from contextlib import contextmanager
@@ -34,8 +33,6 @@ THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"
 PRELOAD = ("probskin.batch", "probskin.estimation", "probskin.inference", "probskin.compare")
 #: Seconds a stopped worker has to remove its temporary folder before it is killed.
 GRACE_S = 5.0
-#: ``prctl`` option: the signal a Linux process gets when its parent dies.
-PR_SET_PDEATHSIG = 1
 
 
 def _exit_when_parent_dies(alive) -> None:
@@ -47,14 +44,10 @@ def _exit_when_parent_dies(alive) -> None:
             pass
         os._exit(1)  # the main process is gone: stop writing into its output folder now
 
-    threading.Thread(target=watch, name="probskin-parent-watch", daemon=True).start()
-    if sys.platform.startswith("linux"):
-        try:
-            import ctypes
+    from probskin.inference.pool import die_with_parent
 
-            ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
-        except (OSError, AttributeError):
-            pass  # the pipe above still ends the worker
+    threading.Thread(target=watch, name="probskin-parent-watch", daemon=True).start()
+    die_with_parent()  # where it is unavailable, the pipe above still ends the worker
 
 
 def _raise_exit(signum, frame):
