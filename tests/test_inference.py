@@ -65,6 +65,29 @@ def test_sampler_is_reproducible_per_seed():
     assert not np.array_equal(a.samples, c.samples)
 
 
+def test_ctrl_c_inside_the_density_stops_between_steps_without_emcee_printing(capfd):
+    # emcee prints a traceback for any exception raised inside the density; the interrupt
+    # must wait for the step to end and surface as a plain KeyboardInterrupt
+    import os
+    import signal
+
+    mu, cov, log_prob = _gaussian_frames(n_frames=5, d=3)
+    calls = []
+
+    def interrupted_density(theta):
+        calls.append(1)
+        if len(calls) == 30:
+            os.kill(os.getpid(), signal.SIGINT)  # delivered while the density runs
+        return log_prob(theta)
+
+    with pytest.raises(KeyboardInterrupt):
+        sample_frames(interrupted_density, mu, np.linalg.cholesky(cov), seed=1, max_steps=400)
+    assert len(calls) <= 32  # stopped within the step that was hit
+    out, err = capfd.readouterr()
+    assert "emcee" not in out + err and "Traceback" not in err
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
 @pytest.fixture(scope="module")
 def rotation_case():
     rng = np.random.default_rng(11)

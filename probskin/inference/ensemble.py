@@ -9,9 +9,12 @@ with R-hat below a limit (or a step cap).
 
 from __future__ import annotations
 
+import contextlib
+import signal
+import threading
 import warnings
 from dataclasses import dataclass
-from typing import Callable
+from collections.abc import Callable, Iterator
 
 import emcee
 import numpy as np
@@ -67,6 +70,46 @@ class FrameChains:
 def _frame_tau(chain: np.ndarray) -> np.ndarray:
     """Per-frame integrated autocorrelation time: chain (steps, walkers, F, d) -> (F,)."""
     return integrated_time(chain).max(axis=-1)
+
+
+@contextlib.contextmanager
+def _interrupt_between_steps() -> Iterator[Callable[[], bool]]:
+    """Hold Ctrl-C until the current step is done, so it never lands inside the density.
+
+    emcee wraps the log density in a handler that prints a traceback for *any* exception
+    before re-raising it, so a ``KeyboardInterrupt`` raised mid-evaluation reaches the user
+    as a page of emcee output. While this context is active, SIGINT only sets a flag that
+    the step loop checks (and turns into ``KeyboardInterrupt`` between steps, or on leaving
+    the context when it came after the last one). It does
+    nothing outside the main thread or where SIGINT is not Python's default handler (pool
+    workers ignore it).
+
+    Yields
+    ------
+    callable
+        ``() -> bool``: whether SIGINT arrived.
+    """
+    hit = []
+    if (threading.current_thread() is not threading.main_thread()
+            or signal.getsignal(signal.SIGINT) is not signal.default_int_handler):
+        yield lambda: False
+        return
+    previous = signal.signal(signal.SIGINT, lambda *_: hit.append(True))
+    try:
+        yield lambda: bool(hit)
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    if hit:  # arrived after the last step
+        raise KeyboardInterrupt
+
+
+def _run(sampler: emcee.EnsembleSampler, state, steps: int, interrupted: Callable[[], bool], **kwargs):
+    """``sampler.run_mcmc(state, steps, **kwargs)``, raising ``KeyboardInterrupt`` between steps."""
+    last = state
+    for last in sampler.sample(state, iterations=steps, skip_initial_state_check=True, **kwargs):
+        if interrupted():
+            raise KeyboardInterrupt
+    return last
 
 
 def walker_count(d: int, requested: int | None = None) -> int:
@@ -157,31 +200,32 @@ def sample_frames(
         n_walkers, n_frames * d, log_prob, vectorize=True,
         moves=[(indep, independence_weight), (de, 1.0 - independence_weight)],
     )
-    state = emcee.State(
-        start.reshape(n_walkers, -1),
-        random_state=np.random.RandomState(rng.integers(2**31)).get_state(),
-    )
-    state = sampler.run_mcmc(state, burn, progress=progress, skip_initial_state_check=True)
-    sampler.reset()
-    for move in (indep, de):
-        move.reset_counts()
-    n_steps = 0
-    # at least ``draws`` stored steps before the first check, so every run keeps as many
-    state = sampler.run_mcmc(state, max(draws, block), thin_by=thin, progress=progress, skip_initial_state_check=True)
-    n_steps += max(draws, block) * thin
-    while True:
-        stored = sampler.iteration
-        keep = np.unique(np.linspace(0, stored - 1, draws).round().astype(int))
-        chain = sampler.get_chain()[keep].reshape(-1, n_walkers, n_frames, d)
-        blobs = sampler.get_blobs()[keep].reshape(-1, n_walkers, n_frames, 1 + k)
-        watched = (blobs[..., 1:] if k else chain).transpose(1, 0, 2, 3)  # (W, draws, F, k)
-        bulk, tail, rh = ess_bulk(watched), ess_tail(watched), rhat(watched)
-        reached = ((bulk.min(axis=-1) >= target_ess_bulk) & (tail.min(axis=-1) >= target_ess_tail)
-                   & (rh.max(axis=-1) < max_rhat))
-        if reached.all() or n_steps >= max_steps:
-            break
-        state = sampler.run_mcmc(state, block, thin_by=thin, progress=progress, skip_initial_state_check=True)
-        n_steps += block * thin
+    with _interrupt_between_steps() as interrupted:
+        state = emcee.State(
+            start.reshape(n_walkers, -1),
+            random_state=np.random.RandomState(rng.integers(2**31)).get_state(),
+        )
+        state = _run(sampler, state, burn, interrupted, progress=progress)
+        sampler.reset()
+        for move in (indep, de):
+            move.reset_counts()
+        n_steps = 0
+        # at least ``draws`` stored steps before the first check, so every run keeps as many
+        state = _run(sampler, state, max(draws, block), interrupted, thin_by=thin, progress=progress)
+        n_steps += max(draws, block) * thin
+        while True:
+            stored = sampler.iteration
+            keep = np.unique(np.linspace(0, stored - 1, draws).round().astype(int))
+            chain = sampler.get_chain()[keep].reshape(-1, n_walkers, n_frames, d)
+            blobs = sampler.get_blobs()[keep].reshape(-1, n_walkers, n_frames, 1 + k)
+            watched = (blobs[..., 1:] if k else chain).transpose(1, 0, 2, 3)  # (W, draws, F, k)
+            bulk, tail, rh = ess_bulk(watched), ess_tail(watched), rhat(watched)
+            reached = ((bulk.min(axis=-1) >= target_ess_bulk) & (tail.min(axis=-1) >= target_ess_tail)
+                       & (rh.max(axis=-1) < max_rhat))
+            if reached.all() or n_steps >= max_steps:
+                break
+            state = _run(sampler, state, block, interrupted, thin_by=thin, progress=progress)
+            n_steps += block * thin
     if not reached.all():
         warnings.warn(
             f"Sampling stopped at {n_steps} steps before {int((~reached).sum())} of {n_frames} frames reached "
