@@ -7,15 +7,15 @@ posterior.nc) at 300, 3,000 and 30,000 frames, each in a fresh process: frames/s
 per second, peak resident memory of the main process and of its workers, and bytes per
 frame on disk; (3) per simulator family, trial and number of calibrated postures (1: extended;
 2: extended/flexed, internal/external for rotation trials; 4: the corners), the coverage of
-the 90 % equal-tailed bands against the simulated truth (mean over subjects, the lowest
-subject in brackets), the median band width, its ratio to the RMSE of the posterior median,
+the 90 % equal-tailed bands against the simulated truth (mean over subjects with its standard
+error, and how many subjects fall below 0.60), the median band width, its ratio to the RMSE of the posterior median,
 and the RMSE of the posterior median against the MAP's.
 
 Family "project" (probskin.simulate, with palpation error) is the one every default was
 chosen on: in-sample. Family "modal" (probskin.simulate.modal, formulated independently) was
 never used to choose anything: out-of-sample.
 
-    python benchmarks/bench_sample.py [--subjects 10] [--jobs 2] [--families project,modal]
+    python benchmarks/bench_sample.py [--subjects 30] [--frame-step 4] [--jobs 2] [--families project,modal]
                                       [--lengths 300,3000,30000] [--no-speed] [--no-coverage]
 """
 
@@ -38,6 +38,7 @@ from _common import CORNERS, subjects
 
 from probskin.calibration import Calibration
 from probskin.inference import SamplerSettings, sample
+from probskin.io.markers import MarkerTrial
 from probskin.simulate import POSTURES, SimOptions, Subject
 from probskin.simulate.modal import ModalOptions, ModalSubject
 
@@ -135,12 +136,16 @@ def _subject(family: str, k: int, seed: int):
 
 
 def _one_subject(task):
-    family, k, ci = task
+    family, k, ci, step = task
     _, trials, seed = FAMILIES[family]
     subject, cals, rng = _subject(family, k, seed)
     rows = []
     for trial in trials:
         motion, truth = subject.motion(trial, rng)
+        # every ``step``-th frame: the artefact and lag are simulated at the full rate first
+        motion = MarkerTrial.from_arrays(motion.labels, motion.positions_m[::step], motion.rate_hz / step,
+                                         source=motion.source)
+        truth = truth[::step]
         for n in N_POSTURES:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
@@ -156,32 +161,38 @@ def _one_subject(task):
     return rows
 
 
-def coverage(family: str, n_subjects: int, jobs: int, ci: float = 0.9):
+def coverage(family: str, n_subjects: int, jobs: int, step: int, ci: float = 0.9):
     label, trials, _ = FAMILIES[family]
-    tasks = [(family, k, ci) for k in range(n_subjects)]
+    tasks = [(family, k, ci, step) for k in range(n_subjects)]
     with ProcessPoolExecutor(jobs) as pool:
         runs = [row for rows in pool.map(_one_subject, tasks) for row in rows]
-    print(f"\nFamily {family!r} ({label}); {n_subjects} subjects. Coverage of the {ci:.0%} bands: mean over "
-          "subjects (lowest subject); width: median, deg; w/rmse: width over the RMSE of the posterior median; "
+    print(f"\nFamily {family!r} ({label}); {n_subjects} subjects, every {step}th frame. Coverage of the {ci:.0%} "
+          "bands: mean over subjects ± its standard error (the SD over subjects / sqrt(subjects): a systematic error "
+          "makes a subject's coverage nearly all or nothing, so the number of subjects, not of frames, sets it); "
+          "<0.6: subjects below 0.60; width: median, deg; w/rmse: width over the RMSE of the posterior median; "
           "rmse med/map: posterior median and MAP against the truth, deg (flexion, adduction, internal rotation).")
-    print(f"  {'trial':<12}{'n':>2}{'coverage':>33}{'width':>18}{'w/rmse':>16}{'rmse med':>19}{'rmse map':>19}"
-          f"{'ok':>6}")
+    print(f"  {'trial':<12}{'n':>2}{'coverage':>36}{'<0.6':>10}{'width':>17}{'w/rmse':>16}{'rmse med':>19}"
+          f"{'rmse map':>19}{'ok':>6}")
+    fmt = lambda v, f: " ".join(f"{x:{f}}" for x in v)  # noqa: E731
     for trial in trials:
         for n in N_POSTURES:
             sel = [r for r in runs if r["trial"] == trial and r["n"] == n]
             cs = np.array([r["coverage"] for r in sel])
+            se = cs.std(axis=0, ddof=1) / np.sqrt(len(cs))
             w = np.median([r["width"] for r in sel], axis=0)
             e = np.sqrt(np.mean(np.concatenate([r["sq_median"] for r in sel]), axis=0))
             em = np.sqrt(np.mean(np.concatenate([r["sq_map"] for r in sel]), axis=0))
-            cov = " ".join(f"{c:.2f} ({lo:.2f})" for c, lo in zip(cs.mean(axis=0), cs.min(axis=0)))
-            fmt = lambda v, f: " ".join(f"{x:{f}}" for x in v)  # noqa: E731
-            print(f"  {trial:<12}{n:>2}  {cov}  {fmt(w, '5.1f')}  {fmt(w / e, '4.1f')}  {fmt(e, '5.2f')}  "
+            cov = " ".join(f"{c:.2f}±{s:.2f}" for c, s in zip(cs.mean(axis=0), se))
+            low = " ".join(f"{int(k):>2}" for k in (cs < 0.6).sum(axis=0))
+            print(f"  {trial:<12}{n:>2}  {cov}  {low}  {fmt(w, '5.1f')}  {fmt(w / e, '4.1f')}  {fmt(e, '5.2f')}  "
                   f"{fmt(em, '5.2f')}  {np.mean([r['ok'] for r in sel]):.0%}")
 
 
 def main():
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--subjects", type=int, default=10)
+    p.add_argument("--subjects", type=int, default=30)
+    p.add_argument("--frame-step", type=int, default=4,
+                   help="coverage: sample every k-th frame of each trial (more subjects for the same time)")
     p.add_argument("--jobs", type=int, default=2)
     p.add_argument("--families", default="project,modal")
     p.add_argument("--lengths", default="300,3000,30000", help="trial lengths of the streaming table ('' for none)")
@@ -202,7 +213,7 @@ def main():
         lengths([int(v) for v in args.lengths.split(",")], args.jobs)
     if args.coverage:
         for family in args.families.split(","):
-            coverage(family, args.subjects, args.jobs)
+            coverage(family, args.subjects, args.jobs, args.frame_step)
 
 
 if __name__ == "__main__":
