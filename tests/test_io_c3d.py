@@ -241,3 +241,30 @@ def test_empty_file(tmp_path):
 def test_missing_file(tmp_path):
     with pytest.raises(ValueError, match=r"Expected a C3D file at .*nothere\.c3d, got no such file"):
         read_c3d(tmp_path / "nothere.c3d")
+
+
+def _with_unlisted_analogs(src, dst, per_frame=2):
+    """Rewrite an Intel float C3D as BTS writes sample28: the header (word 3) counts
+    ``per_frame`` analog samples per frame, present after each frame's points, that ANALOG:USED
+    (0) does not list."""
+    data = bytearray(src.read_bytes())
+    n_points, analogs, first, last = struct.unpack_from("<4H", data, 2)
+    assert analogs == 0
+    struct.pack_into("<H", data, 4, per_frame)
+    (data_block,) = struct.unpack_from("<H", data, 16)
+    start, frame = (data_block - 1) * 512, 16 * n_points
+    body = b"".join(data[start + f * frame: start + (f + 1) * frame] + struct.pack(f"<{per_frame}f", *[7.0] * per_frame)
+                    for f in range(last - first + 1))
+    dst.write_bytes(bytes(data[:start]) + body + b"\0" * (-len(body) % 512))
+    return dst
+
+
+def test_analog_samples_the_parameters_do_not_list_are_stepped_over(tmp_path):
+    floats = _write_c3d(tmp_path / "float.c3d", n_frames=40)
+    bts = _with_unlisted_analogs(floats, tmp_path / "bts.c3d")
+    assert ezc3d.c3d(str(bts))["data"]["points"][0, 0, 1] != ezc3d.c3d(str(floats))["data"]["points"][0, 0, 1]
+    a, b = read_c3d(floats), read_c3d(bts)
+    np.testing.assert_array_equal(b.positions_m, a.positions_m)  # the gap at frame 2 included
+    (note,) = b.notes
+    assert note == (f"{bts}'s header counts 2 analog sample(s) per frame, its ANALOG parameters 0; the data fill "
+                    "the file at the header's frame size, so the points were read at it")

@@ -10,8 +10,12 @@ What lab systems write beyond the standard is read with a note in the trial's ``
 units spelled out or cut to the parameter's width (``"millimeters"``, ``"mete"``), no
 ``POINT:UNITS`` at all (read as millimetres, the C3D default of every major system), one
 subject prefix on every label (``"Matt:C7"``, Vicon's subject labels, read as ``"C7"``) and
-duplicate labels (the second ``"C7"`` read as ``"C7#2"``). A file with analog channels but no
-points is refused, naming what it holds.
+duplicate labels (the second ``"C7"`` read as ``"C7#2"``), and a header that counts analog
+samples per frame which the ANALOG parameters do not (BTS, c3d.org sample28): where the
+header's frame size fills the file and the parameters' does not, ezc3d would read every frame
+after the first shifted, so the points are read at the header's frame size. A file with analog
+channels but no points is refused, naming what it holds; a file shorter than its header's
+frame range is refused as truncated.
 """
 
 from __future__ import annotations
@@ -19,12 +23,13 @@ from __future__ import annotations
 import os
 import struct
 from pathlib import Path
+from typing import NamedTuple
 
 import ezc3d
 import numpy as np
 
 from probskin.conventions import UNITS_PER_M, units_per_metre
-from probskin.io.markers import MarkerTrial, check_regular_file, check_rate
+from probskin.io.markers import MarkerTrial, check_rate, check_regular_file
 
 #: How lab systems spell the length units in POINT:UNITS, and the unit probskin reads them as: a
 #: unit matches a word it starts with or that starts it (the parameter is often cut to 4
@@ -90,35 +95,101 @@ def _clean_labels(path: Path, labels: list[str], notes: list[str]) -> list[str]:
 
 #: Processor type (byte 4 of the parameter section) -> byte order of the header's words.
 _BYTE_ORDER = {84: "<", 85: "<", 86: ">"}  # Intel, DEC, MIPS
+_DEC = 85
 _BLOCK = 512
 #: A header frame number of 65535 means "see POINT:FRAMES" (long files), where no check is made.
 _FRAME_OVERFLOW = 0xFFFF
 
 
-def _announced_frames(path: Path, float_data: bool) -> tuple[int, int] | None:
+class _Layout(NamedTuple):
+    """What the raw header says of the data section (ezc3d rewrites its header on reading)."""
+
+    order: str  # byte order of the words, "<" or ">"
+    processor: int  # 84 Intel, 85 DEC, 86 MIPS
+    n_points: int
+    analog_words: int  # analog samples per frame, all channels (header word 3)
+    first: int  # first and last frame (header words 4 and 5)
+    last: int
+    data_start: int  # byte offset of the data section (header word 9)
+    size: int  # bytes in the file
+
+
+def _raw_layout(path: Path) -> _Layout | None:
+    """The header's words and the processor type, or None where they cannot be read."""
+    with open(path, "rb") as f:
+        head = f.read(_BLOCK)
+        if len(head) < 20:
+            return None
+        f.seek((head[0] - 1) * _BLOCK + 3)
+        processor = int.from_bytes(f.read(1) or b"\0", "little")
+    order = _BYTE_ORDER.get(processor)
+    if order is None:
+        return None
+    n_points, analogs, first, last = struct.unpack(order + "4H", head[2:10])
+    (data_block,) = struct.unpack(order + "H", head[16:18])
+    if data_block < 1:
+        return None
+    return _Layout(order, processor, n_points, analogs, first, last, (data_block - 1) * _BLOCK, path.stat().st_size)
+
+
+def _announced_frames(layout: _Layout | None, float_data: bool) -> tuple[int, int] | None:
     """Frames the raw header announces and frames the file holds, or None if not checkable.
 
     ezc3d reads a truncated file without complaint and rewrites its header to the frames it
     found, so the check reads the header words itself: first and last frame, points and
     analog samples per frame, and the first data block give the size the data must have.
     """
-    with open(path, "rb") as f:
-        head = f.read(_BLOCK)
-        if len(head) < 20:
-            return None
-        f.seek((head[0] - 1) * _BLOCK + 3)
-        order = _BYTE_ORDER.get(int.from_bytes(f.read(1) or b"\0", "little"))
-    if order is None:
+    if layout is None or layout.last == _FRAME_OVERFLOW or layout.last < layout.first:
         return None
-    n_points, analogs, first, last = struct.unpack(order + "4H", head[2:10])
-    (data_block,) = struct.unpack(order + "H", head[16:18])
-    if last == _FRAME_OVERFLOW or last < first or data_block < 1:
-        return None
-    frame_bytes = (4 * n_points + analogs) * (4 if float_data else 2)
+    frame_bytes = (4 * layout.n_points + layout.analog_words) * (4 if float_data else 2)
     if frame_bytes == 0:
         return None
-    held = (path.stat().st_size - (data_block - 1) * _BLOCK) // frame_bytes
-    return last - first + 1, max(int(held), 0)
+    held = (layout.size - layout.data_start) // frame_bytes
+    return layout.last - layout.first + 1, max(int(held), 0)
+
+
+def _fits(layout: _Layout, n_frames: int, frame_bytes: int) -> bool:
+    """Whether ``n_frames`` frames of ``frame_bytes`` fill the data section (up to a block's padding)."""
+    need = n_frames * frame_bytes
+    return need <= layout.size - layout.data_start < need + _BLOCK
+
+
+def _points_at_header_stride(path: Path, layout: _Layout | None, shape: tuple[int, int], ezc3d_analog_words: int,
+                             float_data: bool, scale: float, notes: list[str]) -> np.ndarray | None:
+    """The points read at the header's frame size where ezc3d's frame size does not fit the file.
+
+    ezc3d steps through the data by ``ANALOG:USED`` channels per frame. A file whose header
+    counts analog samples that its parameters do not (a BTS file, c3d.org sample28, with 6 in
+    the header and ``ANALOG:USED`` 0) is then read one frame right and every later frame
+    shifted. Where the header's frame size fills the data section and ezc3d's does not, the
+    points are read at the header's, as (4, n_points, n_frames) like ezc3d's, the fourth row
+    −1 for a gap; None otherwise.
+    """
+    n_points, n_frames = shape
+    if layout is None or layout.n_points != n_points or n_frames == 0:
+        return None
+    word = 4 if float_data else 2
+    ours = 4 * n_points + layout.analog_words
+    theirs = 4 * n_points + ezc3d_analog_words
+    if ours == theirs or not _fits(layout, n_frames, ours * word) or _fits(layout, n_frames, theirs * word):
+        return None
+    if float_data and layout.processor == _DEC:
+        raise ValueError(
+            f"Expected the analog samples per frame of {path} to agree between its header ({layout.analog_words}) "
+            f"and its parameters ({ezc3d_analog_words}), got a DEC float file where they do not; re-export it."
+        )
+    dtype = np.dtype(layout.order + ("f4" if float_data else "i2"))
+    words = np.frombuffer(path.read_bytes(), dtype=dtype, count=n_frames * ours, offset=layout.data_start)
+    words = words.reshape(n_frames, ours)[:, : 4 * n_points].reshape(n_frames, n_points, 4).astype(float)
+    points = np.transpose(words, (2, 1, 0)).copy()
+    if not float_data:
+        points[:3] *= scale  # integer coordinates count POINT:SCALE steps
+    points[3] = np.where(points[3] < 0, -1.0, 0.0)
+    notes.append(
+        f"{path}'s header counts {layout.analog_words} analog sample(s) per frame, its ANALOG parameters "
+        f"{ezc3d_analog_words}; the data fill the file at the header's frame size, so the points were read at it"
+    )
+    return points
 
 
 def read_c3d(path: str | os.PathLike) -> MarkerTrial:
@@ -154,7 +225,9 @@ def read_c3d(path: str | os.PathLike) -> MarkerTrial:
         ) from None
     point = c3d["parameters"]["POINT"]
     scale = point["SCALE"]["value"] if "SCALE" in point else [-1.0]
-    counts = _announced_frames(path, float_data=float(scale[0]) < 0)
+    float_data = float(scale[0]) < 0
+    layout = _raw_layout(path)
+    counts = _announced_frames(layout, float_data)
     if counts is not None and counts[1] < counts[0]:
         raise ValueError(
             f"Expected {counts[0]} frames in {path} (its header's frame range), got a file that ends after "
@@ -169,6 +242,11 @@ def read_c3d(path: str | os.PathLike) -> MarkerTrial:
             f"Expected 3D marker points in {path}, got {holds}; export the trial with its markers."
         )
     notes: list[str] = []
+    analogs = c3d["data"].get("analogs")
+    analog_words = analogs.shape[1] * (analogs.shape[2] // points.shape[2]) if analogs is not None and points.shape[2] else 0
+    reread = _points_at_header_stride(path, layout, points.shape[1:], analog_words, float_data, abs(float(scale[0])), notes)
+    if reread is not None:
+        points, residuals = reread, reread[3:]
     labels = _point_labels(point)
     if len(labels) < points.shape[1]:
         raise ValueError(
