@@ -327,7 +327,7 @@ def _cmd_report(args) -> int:
         raise ValueError(f"Expected --out to name an .html file, got a folder {out}; add a file name.")
     check_writable_folder(out.parent)
     _headless()
-    print(f"wrote {write_report(args.folders, out, frame=args.frame)}")
+    print(f"wrote {write_report(args.folders, out, frame=args.frame, progress=True)}")
     return 0
 
 
@@ -380,7 +380,7 @@ def _cmd_demo(args) -> int:
         scored[f"{method} ({result.shape_kind})"] = result
         step(f"estimated flexion_4s by {method} ({', '.join(names)}): {out / 'estimate' / folder}")
     settings = SamplerSettings(seed=args.seed, jobs=args.jobs)
-    posterior = sample(flexion, [cals[n] for n in DEMO_TWO], settings)
+    posterior = sample(flexion, [cals[n] for n in DEMO_TWO], settings, progress=True)
     posterior.save(out / "sample")
     folders.append(out / "sample")
     scored["posterior median (linear)"] = posterior
@@ -392,13 +392,13 @@ def _cmd_demo(args) -> int:
     print(f"flexion_4s against the simulated bone truth (RMSE, and how often the {posterior.ci:.0%} bands hold it):")
     print("\n".join(format_truth_table(errors)))
     candidates = {"two": [cals[n] for n in DEMO_TWO], "four": [cals[n] for n in DEMO_FOUR]}
-    result = compare(trial("combined_6s"), candidates, settings)
+    result = compare(trial("combined_6s"), candidates, settings, progress=True)
     result.save(out / "compare")
     _save_png(plot_compare(result, title="combined_6s: two vs four calibrations"), out / "compare" / "compare.png")
     folders.append(out / "compare")
     step(f"compared two vs four calibrations on combined_6s: {out / 'compare'}")
     _print_comparison(result)
-    report = write_report(folders, out / "report.html")
+    report = write_report(folders, out / "report.html", progress=True)
     step("wrote the report")
     print(report.resolve())
     return 0

@@ -233,8 +233,10 @@ def test_report_command_and_its_errors(study, tmp_path, capsys):
     frame = int(study["posterior"].frame_numbers[5])
     assert main(["report", str(root / "lu"), str(root / "sample"), "--frame", str(frame),
                  "--out", str(tmp_path / "r.html")]) == 0
-    assert f"MCMC plots of frame {frame} (the frame asked for)" in (tmp_path / "r.html").read_text()
-    capsys.readouterr()
+    page = (tmp_path / "r.html").read_text()
+    assert f"MCMC plots of frame {frame} (the frame asked for)" in page
+    # the progress bar counts the figures as they are drawn, each one embedded in the page
+    assert re.search(rf"report: {page.count('src=\"data:image/png')}figure \[", capsys.readouterr().err)
     for argv, message in (
         ([str(study["subject"]), "--out", str(tmp_path / "x.html")], "Expected a result folder written by probskin"),
         ([str(root / "lu"), "--out", str(tmp_path / "x.pdf")], "Expected --out to name an .html file"),

@@ -10,11 +10,14 @@ Each kind of folder has one section writer in :data:`SECTIONS`.
 from __future__ import annotations
 
 import base64
+import contextlib
 import html
 import io
 import json
 import re
-from collections.abc import Mapping, Sequence
+import sys
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from contextvars import ContextVar
 from pathlib import Path
 
 import numpy as np
@@ -91,9 +94,27 @@ def _table(rows: Sequence[Sequence], header: Sequence[str] | None = None, fmt: s
     return "\n".join(out)
 
 
+#: Called after each figure is drawn (the report's progress bar; nothing by default).
+_FIGURE_DRAWN: ContextVar[Callable[[], None]] = ContextVar("figure_drawn", default=lambda: None)
+
+
+@contextlib.contextmanager
+def _progress_bar(enabled: bool) -> Iterator[None]:
+    """A progress bar on stderr that advances as each figure of the report is drawn."""
+    from tqdm.auto import tqdm
+
+    with tqdm(desc="report", unit="figure", disable=not enabled, file=sys.stderr, mininterval=0.5) as bar:
+        token = _FIGURE_DRAWN.set(lambda: bar.update(1))
+        try:
+            yield
+        finally:
+            _FIGURE_DRAWN.reset(token)
+
+
 def _figure(fig, caption: str) -> str:
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=DPI)
+    _FIGURE_DRAWN.get()()
     data = base64.b64encode(buf.getvalue()).decode("ascii")
     alt = re.split(r"(?<=[.!?])\s+", caption.strip(), maxsplit=1)[0]  # the first sentence, decimals kept
     return (f'<figure><img alt="{_e(alt)}" src="data:image/png;base64,{data}">'
@@ -423,7 +444,7 @@ def render_report(results: Sequence, frame: int | None = None) -> str:
     ])
 
 
-def write_report(folders: Sequence, out, frame: int | None = None) -> Path:
+def write_report(folders: Sequence, out, frame: int | None = None, progress: bool = False) -> Path:
     """Read result folders and write their report as one HTML file, atomically.
 
     Parameters
@@ -434,6 +455,9 @@ def write_report(folders: Sequence, out, frame: int | None = None) -> Path:
         The HTML file; its folder is created if needed.
     frame : int, optional
         See :func:`render_report`.
+    progress : bool
+        Show a progress bar (tqdm, on stderr) of the figures drawn, once every folder has been
+        read and checked.
 
     Returns
     -------
@@ -450,7 +474,12 @@ def write_report(folders: Sequence, out, frame: int | None = None) -> Path:
     if not folders:
         raise ValueError("Expected at least one result folder to report on, got none.")
     results = [load_folder(f) for f in folders]
-    page = render_report(results, frame)
+    if frame is not None:  # every input checked before the progress bar starts: errors come alone
+        for result in results:
+            if result.kind == "sample" and result.diagnostics.get("per_frame"):
+                mcmc.check_frame(result.datatree, frame)
+    with _progress_bar(progress):
+        page = render_report(results, frame)
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     write_text(out, page)

@@ -36,7 +36,8 @@ def worst_frame(diagnostics: Mapping) -> int:
     return int(per_frame["frame"][int(np.argmax(rhat.max(axis=0)))])
 
 
-def _check_frame(dt, frame: int) -> None:
+def check_frame(dt, frame: int) -> None:
+    """Raise ``ValueError`` unless ``frame`` was sampled in the posterior ``dt``."""
     frames = np.asarray(dt["posterior"]["frame"])
     if int(frame) not in set(frames.tolist()):
         raise ValueError(
@@ -49,7 +50,7 @@ def _figure(plot, dt, frame: int, kind: str, var_names):
 
     from probskin.report.figures import Figure
 
-    _check_frame(dt, frame)
+    check_frame(dt, frame)
     with warnings.catch_warnings():
         # arviz-plots 1.3's rank plot calls a deprecated xarray method internally
         warnings.filterwarnings("ignore", message="Dataset.to_array is deprecated", category=FutureWarning)
