@@ -527,13 +527,14 @@ def flexion_axis_correction(model: KneeModel, calibration: Calibration) -> AxisC
 
     Each segment's cluster, in the shape of ``calibration`` (the model's first posture), is fitted
     rigidly to every frame of the trial; the correction is found on those poses
-    (:meth:`AxisCorrection.from_trial`).
+    (:meth:`AxisCorrection.from_trial`), and is no tilt at all where the tilt fitted there would
+    raise adduction's variance (``AxisCorrection.applied`` is then False).
 
     Raises
     ------
     ValueError
-        If the trial is missing, unreadable, its window is outside it, or fewer than ten of its
-        frames show both clusters.
+        If the trial is missing, unreadable, its window is outside it, fewer than ten of its
+        frames show both clusters, or its flexion ranges over less than 20°.
     """
     src = model.flexion_axis
     if not src.file.exists():

@@ -23,5 +23,8 @@ def test_info_shows_the_correction_and_its_cross_talk(tmp_path, capsys):
     info = json.loads(capsys.readouterr().out)["flexion_axis"]
     assert info["source"] == str((tmp_path / "flexion.trc").resolve()) and abs(info["tilt_deg"][1]) < 1.0
     assert info["before"]["flexion_range_deg"] > 20 and set(info["after"]) == set(info["before"])
+    # zero artefact, the axis right: the fit finds a few hundredths of a degree, which lower adduction's SD
+    assert info["applied"] is True and abs(info["fitted_tilt_deg"]) < 0.1 and info["tilt_deg"][1] == info["fitted_tilt_deg"]
+    assert info["after"]["adduction_sd_deg"] < info["before"]["adduction_sd_deg"]
     assert main(["info", str(tmp_path / "model.toml")]) == 0
     assert "flexion axis corrected on" in capsys.readouterr().out

@@ -177,32 +177,42 @@ def test_walking2_example_runs_through_the_gaps(tmp_path, capsys):
 
 @needs_gait
 def test_gait2354_flexion_axis_correction_keeps_flexion_and_says_what_it_did():
-    """Issue 13's acceptance on the walk, as measured: flexion still agrees with OpenSim's IK; the
-    walk shows no adduction that follows flexion (r = -0.29), so the correction turns the axis by
-    about 2 deg and the adduction range does not fall (5.4 -> 6.4 deg for local)."""
+    """Issue 13's acceptance on the walk, as measured (out-of-sample: the method was chosen on the
+    simulator): the walk shows no adduction that follows flexion (r = -0.29); the fitted tilt
+    (-1.9 deg) would raise adduction's range (5.4 -> 6.4 deg for local) and SD (1.19 -> 1.46), so
+    the variance check keeps the axis as calibrated: the range does not fall, it stays 5.4 deg.
+    Flexion still agrees with OpenSim's IK."""
     from dataclasses import replace
 
     from probskin.calibration import calibrate, read_trial
     from probskin.estimation import estimate
     from probskin.io.model import CalibrationSource, load_model
     from probskin.io.mot import read_mot
+    from probskin.kinematics.axis import AxisCorrection, CrossTalk
 
     model = load_model(EXAMPLES / "gait2354" / "model.toml")
+    (plain,) = calibrate(model).values()
     model = replace(model, flexion_axis=CalibrationSource("flexion_axis", (gait.DATA / gait.WALK).resolve()))
     (standing,) = calibrate(model).values()
     correction = standing.axis_correction
-    assert correction is not None and correction.tilt_deg < 4.0
-    assert not correction.before.follows_flexion and abs(correction.before.correlation) < 0.5
+    assert correction is not None and not correction.applied and correction.tilt_deg == 0.0
+    assert np.rad2deg(correction.fitted_tilt_rad) == pytest.approx(-1.93, abs=0.01)
+    assert not correction.before.follows_flexion and correction.before.correlation == pytest.approx(-0.29, abs=0.01)
+    assert correction.before.adduction_sd_deg == pytest.approx(1.19, abs=0.01)
     trial = read_trial(gait.DATA / gait.WALK, model)
     mot = read_mot(gait.DATA / gait.REFERENCE)
     reference = -mot.columns["knee_angle_r"]
     result = estimate(trial, [standing], method="local")
-    assert any(note.startswith("flexion axis corrected on") for note in result.notes)
+    assert any(note.startswith("flexion axis kept as calibrated after a check on") for note in result.notes)
     ok = result.ok
     flexion = np.interp(mot.time_s, result.time_s[ok], result.angles_deg[ok, 0])
     offset = float(np.mean(flexion - reference))
     assert np.corrcoef(flexion, reference)[0, 1] >= 0.98
     assert np.sqrt(np.mean((flexion - offset - reference) ** 2)) <= 3.0
     assert -7.0 < offset < -4.5  # the Harrington hip centre's offset (docs/real-data.md), not the correction's
-    adduction = result.angles_deg[ok, 1]
-    assert abs(np.ptp(adduction) - correction.before.adduction_range_deg) < 2.0
+    np.testing.assert_array_equal(result.angles, estimate(trial, [plain], method="local").angles)
+    assert np.ptp(result.angles_deg[ok, 1]) == pytest.approx(5.39, abs=0.01)
+    # the fitted tilt, had it been applied (the method before the check)
+    fitted = estimate(trial, [plain.with_axis_correction(AxisCorrection([0.0, correction.fitted_tilt_rad]))], method="local")
+    crosstalk = CrossTalk.from_angles(fitted.angles[fitted.ok])
+    assert crosstalk.adduction_range_deg == pytest.approx(6.40, abs=0.01) and crosstalk.adduction_sd_deg == pytest.approx(1.46, abs=0.01)

@@ -2,7 +2,7 @@
 
 A flexion axis misaligned with the knee's own axis makes adduction follow flexion (Rivest 2005;
 Baudet et al. 2014). :class:`CrossTalk` measures it: the slope and correlation of adduction on
-flexion and the adduction range.
+flexion, adduction's range and standard deviation.
 
 :class:`AxisCorrection` re-expresses the knee rotation in frames turned by one fixed rotation
 ``R_c``, applied to both segments' anatomical frames alike (``R_thigh R_c``, ``R_shank R_c``):
@@ -13,11 +13,22 @@ without knee rotation keeps zero angles and the flexion zero stays. ``R_c`` tilt
 about ε·sin(flexion) to adduction, while a frontal-plane tilt adds ε·(1 − cos(flexion)), the same
 shape as the knee's own coupled varus-valgus; so the tilt is the one that leaves the least
 adduction unexplained by ``a + b (1 − cos(flexion))`` (a variant of Rivest's 2005 criterion,
-which minimises adduction's variance outright and so also removes the knee's coupled adduction).
+which minimises adduction's variance outright and so also removes the knee's coupled adduction,
+as does Baudet's principal-component correction).
+
+The tilt is then checked with Rivest's own criterion: it is applied only if it lowers the
+variance of adduction over the trial. Soft-tissue artefact that moves with flexion also
+projects on the sine, and the sine and 1 − cos shapes are far from orthogonal over a trial's
+flexion range, so the fit can return a tilt that splits artefact between the two and *adds*
+adduction that follows flexion; such a tilt is not applied (the correction keeps the frames as
+calibrated, and says so). The check was chosen on the project's simulator (its realistic
+artefact, the axis right: the worst subject's adduction RMSE rose by 2.6° without it, by 0.0°
+with it; docs/real-data.md), where it leaves a 10° axis error's removal as it was.
 
 What it cannot correct: a frontal-plane tilt of the axis (confounded with coupled adduction),
-and cross-talk of the soft-tissue artefact, which is no fixed tilt. On trials with little flexion
-the sine and 1 − cos shapes are hard to tell apart and the tilt is poorly determined.
+and cross-talk of the soft-tissue artefact, which is no fixed tilt. A trial with less than
+:data:`MIN_FLEXION_RANGE_DEG` of flexion cannot tell the tilt at all (a rotation trial at 90°
+gave the 30° bound) and is refused.
 
 References
 ----------
@@ -45,7 +56,9 @@ CROSSTALK_CORRELATION = 0.7
 #: adduction follow a 100° flexion over 11° with the right axis, so 15° leaves that unwarned
 #: (first set at 10°, raised after that simulator trial warned).
 CROSSTALK_RANGE_DEG = 15.0
-#: Flexion range (deg) below which adduction against flexion says nothing.
+#: Flexion range (deg) below which adduction against flexion says nothing, and the flexion axis
+#: cannot be corrected: on the zero-artefact simulator a 13° range misses the tilt by up to
+#: 4.2°, a 23° range by 1.2°, 33° and more by 0.5° at most.
 MIN_FLEXION_RANGE_DEG = 20.0
 #: Largest tilt the correction may find (rad): 30°, beyond any palpation error of the epicondyles.
 MAX_TILT = np.deg2rad(30.0)
@@ -66,6 +79,8 @@ class CrossTalk:
     adduction_range_deg, flexion_range_deg : float
         Max − min over the frames.
     n_frames : int
+    adduction_sd_deg : float
+        Standard deviation of adduction over the frames (Rivest's 2005 criterion).
     """
 
     slope: float
@@ -73,6 +88,7 @@ class CrossTalk:
     adduction_range_deg: float
     flexion_range_deg: float
     n_frames: int
+    adduction_sd_deg: float = float("nan")
 
     @classmethod
     def from_angles(cls, angles: np.ndarray) -> "CrossTalk | None":
@@ -85,7 +101,7 @@ class CrossTalk:
         sf, sa = float(np.sqrt(np.sum(df**2))), float(np.sqrt(np.sum(da**2)))
         slope = float(np.sum(df * da) / sf**2) if sf > 0 else 0.0
         r = float(np.sum(df * da) / (sf * sa)) if sf > 0 and sa > 0 else 0.0
-        return cls(slope, r, float(np.ptp(adduction)), float(np.ptp(flexion)), int(ok.sum()))
+        return cls(slope, r, float(np.ptp(adduction)), float(np.ptp(flexion)), int(ok.sum()), float(np.std(adduction)))
 
     @property
     def follows_flexion(self) -> bool:
@@ -128,13 +144,18 @@ class AxisCorrection:
     source : str
         The trial it was found on.
     before, after : CrossTalk or None
-        Cross-talk on that trial in the anatomical and in the corrected frames.
+        Cross-talk on that trial in the anatomical and in the corrected frames (the same when
+        the fitted tilt was not applied).
+    fitted_tilt_rad : float or None
+        The tilt about the proximal axis the fit found on the trial, applied or not; None for a
+        correction given directly.
     """
 
     tilt_rad: np.ndarray
     source: str = ""
     before: CrossTalk | None = None
     after: CrossTalk | None = None
+    fitted_tilt_rad: float | None = None
 
     def __post_init__(self):
         tilt = np.array(self.tilt_rad, dtype=float).reshape(2)
@@ -145,6 +166,11 @@ class AxisCorrection:
     def matrix(self) -> np.ndarray:
         """``R_c``, shape (3, 3): columns are the corrected axes in the anatomical frame."""
         return _tilt_matrix(self.tilt_rad)
+
+    @property
+    def applied(self) -> bool:
+        """Whether the frames are turned: False where the fitted tilt failed the variance check."""
+        return bool(np.any(self.tilt_rad != 0.0)) or self.fitted_tilt_rad is None
 
     @property
     def tilt_deg(self) -> float:
@@ -172,7 +198,8 @@ class AxisCorrection:
     def from_trial(
         cls, R_lab_thigh: np.ndarray, R_lab_shank: np.ndarray, side: str, source: str = ""
     ) -> "AxisCorrection":
-        """The tilt about the proximal axis that leaves the least adduction unexplained.
+        """The tilt about the proximal axis that leaves the least adduction unexplained, if it
+        lowers adduction's variance on the trial; no tilt otherwise.
 
         Parameters
         ----------
@@ -185,16 +212,29 @@ class AxisCorrection:
         Raises
         ------
         ValueError
-            If fewer than :data:`MIN_FRAMES` frames have both orientations.
+            If fewer than :data:`MIN_FRAMES` frames have both orientations, or flexion ranges
+            over less than :data:`MIN_FLEXION_RANGE_DEG`.
+
+        References
+        ----------
+        Rivest LP (2005). J Biomech 38:1604-1611 (adduction's variance as the criterion).
         """
         R_th, R_sh = np.asarray(R_lab_thigh, float), np.asarray(R_lab_shank, float)
         ok = np.isfinite(R_th).all(axis=(1, 2)) & np.isfinite(R_sh).all(axis=(1, 2))
+        trial = source or "the trial"
         if ok.sum() < MIN_FRAMES:
             raise ValueError(
-                f"Expected at least {MIN_FRAMES} frames with both clusters in {source or 'the trial'} to correct the "
+                f"Expected at least {MIN_FRAMES} frames with both clusters in {trial} to correct the "
                 f"flexion axis, got {int(ok.sum())}; choose a longer trial for flexion_axis."
             )
         R_th, R_sh = R_th[ok], R_sh[ok]
+        before = CrossTalk.from_angles(knee_angles(R_th, R_sh, side))
+        if before.flexion_range_deg < MIN_FLEXION_RANGE_DEG:
+            raise ValueError(
+                f"Expected a flexion range of at least {MIN_FLEXION_RANGE_DEG:.0f} deg in {trial} to correct the "
+                f"flexion axis, got {before.flexion_range_deg:.1f} deg; choose a flexion-extension trial for "
+                "flexion_axis."
+            )
 
         def unexplained(tilt):
             angles = cls([0.0, tilt[0]]).angles(R_th, R_sh, side)
@@ -202,31 +242,47 @@ class AxisCorrection:
             coef = np.linalg.lstsq(basis, angles[:, 1], rcond=None)[0]
             return (angles[:, 1] - basis @ coef) / np.sqrt(len(angles))
 
-        fit = least_squares(unexplained, np.zeros(1), bounds=(-MAX_TILT, MAX_TILT), x_scale=0.1)
-        tilt = [0.0, float(fit.x[0])]
-        return cls(tilt, source, CrossTalk.from_angles(knee_angles(R_th, R_sh, side)),
-                   CrossTalk.from_angles(cls(tilt).angles(R_th, R_sh, side)))
+        fitted = float(least_squares(unexplained, np.zeros(1), bounds=(-MAX_TILT, MAX_TILT), x_scale=0.1).x[0])
+        after = CrossTalk.from_angles(cls([0.0, fitted]).angles(R_th, R_sh, side))
+        if after.adduction_sd_deg < before.adduction_sd_deg:
+            return cls([0.0, fitted], source, before, after, fitted)
+        return cls([0.0, 0.0], source, before, before, fitted)
 
     def summary(self) -> dict:
         """The correction and its cross-talk before and after, for JSON (degrees)."""
         crosstalk = lambda ct: None if ct is None else {  # noqa: E731
             "slope": ct.slope, "correlation": ct.correlation,
             "adduction_range_deg": ct.adduction_range_deg, "flexion_range_deg": ct.flexion_range_deg,
+            "adduction_sd_deg": ct.adduction_sd_deg,
         }
         return {"source": self.source, "tilt_deg": [float(v) for v in np.rad2deg(self.tilt_rad)],
+                "applied": self.applied,
+                "fitted_tilt_deg": None if self.fitted_tilt_rad is None else float(np.rad2deg(self.fitted_tilt_rad)),
                 "before": crosstalk(self.before), "after": crosstalk(self.after)}
 
     def sentence(self) -> str:
         """What the correction is and did, in words."""
+        if not self.applied:
+            b = self.before
+            return (
+                f"flexion axis kept as calibrated after a check on {self.source or 'a trial'}: the tilt that fits "
+                f"adduction's sine cross-talk there ({np.rad2deg(self.fitted_tilt_rad):+.1f} deg about the proximal "
+                "axis) would raise adduction's standard deviation, so it would add cross-talk rather than remove it "
+                "(what the sine picks up is no fixed axis error; soft-tissue artefact that moves with flexion is the "
+                "usual cause)"
+                + ("" if b is None else f"; there, adduction ranges over {b.adduction_range_deg:.1f} deg (SD "
+                   f"{b.adduction_sd_deg:.1f}, slope {b.slope:+.2f} deg/deg on flexion, r = {b.correlation:+.2f})")
+            )
         text = (
             f"flexion axis corrected on {self.source or 'a trial'}: turned {np.rad2deg(self.tilt_rad[1]):+.1f} deg "
             "about the proximal axis"
         )
         if self.before is not None and self.after is not None:
             text += (
-                f"; there, adduction ranged over {self.before.adduction_range_deg:.1f} deg (slope "
-                f"{self.before.slope:+.2f} deg/deg on flexion, r = {self.before.correlation:+.2f}) before and "
-                f"{self.after.adduction_range_deg:.1f} deg (slope {self.after.slope:+.2f}, r = "
-                f"{self.after.correlation:+.2f}) after"
+                f"; there, adduction ranged over {self.before.adduction_range_deg:.1f} deg (SD "
+                f"{self.before.adduction_sd_deg:.1f}, slope {self.before.slope:+.2f} deg/deg on flexion, r = "
+                f"{self.before.correlation:+.2f}) before and {self.after.adduction_range_deg:.1f} deg (SD "
+                f"{self.after.adduction_sd_deg:.1f}, slope {self.after.slope:+.2f}, r = {self.after.correlation:+.2f}) "
+                "after"
             )
         return text
