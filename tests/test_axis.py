@@ -28,9 +28,10 @@ from probskin.simulate import SimOptions, Subject
 
 SEEDS = (0, 1, 2)
 TEN = np.deg2rad(10.0)
+EXACT = SimOptions(sta="zero", noise_mm=0.0)
 
 
-def _case(seed, trial="flexion_2s", options=SimOptions(sta="zero", noise_mm=0.0)):
+def _case(seed, trial="flexion_2s", options=EXACT):
     rng = np.random.default_rng(seed)
     subject = Subject.random(rng, options)
     model = subject.model(Path("unused"))
@@ -217,15 +218,17 @@ def survey():
             rows = _survey_rows(family1, ("flexion_6s", "combined_6s"), method)
             _print_survey(f"simulator (in-sample), {sta} artefact, {method}, flexion_6s and combined_6s:", rows)
 
-    def modal(seed, trial):
-        rng = np.random.default_rng(seed)
-        subject = ModalSubject.random(rng, ModalOptions())
-        cal = Calibration.from_static(subject.static("extended", rng), subject.model(Path("unused")), "extended")
-        return (cal, *subject.motion(trial, rng), np.rad2deg(subject.params["axis_tilt"][1]))
-    for method in ("local", "lu"):
+    exact = ModalOptions(sta=False, palpation=False, noise_mm=0.0, knee_translation=False)
+    for options, method in ((exact, "local"), (ModalOptions(), "local"), (ModalOptions(), "lu")):
+        def modal(seed, trial, options=options):
+            rng = np.random.default_rng(seed)
+            subject = ModalSubject.random(rng, options)
+            cal = Calibration.from_static(subject.static("extended", rng), subject.model(Path("unused")), "extended")
+            return (cal, *subject.motion(trial, rng), np.rad2deg(subject.params["axis_tilt"][1]))
         rows = _survey_rows(modal, ("flexion_4s", "combined_4s", "gait"), method)
-        _print_survey(f"modal simulator (out-of-sample), {method}, flexion_4s, combined_4s and gait "
-                      "(its truth is the epicondylar frames; its knee flexes about an axis tilted up to 4 deg):", rows)
+        _print_survey(f"modal simulator (out-of-sample), {'no artefact' if options is exact else 'its artefact'}, {method}, "
+                      "flexion_4s, combined_4s and gait (its truth is the epicondylar frames; its knee flexes about an "
+                      "axis tilted up to 4 deg):", rows)
         fitted = np.array([[r["right"]["fitted_deg"], r["extra"]] for r in rows])
         ranges = np.array([[r["right"][k]["range"] for k in ("none", "unchecked", "checked")] for r in rows])
         rise = ranges[:, 1:] - ranges[:, :1]

@@ -22,8 +22,9 @@ projects on the sine, and the sine and 1 − cos shapes are far from orthogonal 
 flexion range, so the fit can return a tilt that splits artefact between the two and *adds*
 adduction that follows flexion; such a tilt is not applied (the correction keeps the frames as
 calibrated, and says so). The check was chosen on the project's simulator (its realistic
-artefact, the axis right: the worst subject's adduction RMSE rose by 2.6° without it, by 0.0°
-with it; docs/real-data.md), where it leaves a 10° axis error's removal as it was.
+artefact, the axis right: the worst subject's adduction RMSE rose by 3.4° with ``local`` and
+2.6° with ``lu`` without it, by 0.0° with it; rotation's by 3.0° and 2.5°, 1.6° and 2.0° with
+it), where it leaves a 10° axis error's removal without artefact as it was (docs/real-data.md).
 
 What it cannot correct: a frontal-plane tilt of the axis (confounded with coupled adduction),
 and cross-talk of the soft-tissue artefact, which is no fixed tilt. A trial with less than
