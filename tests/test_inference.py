@@ -23,9 +23,9 @@ def _gaussian_frames(n_frames=40, d=5, seed=0):
     cov = A @ A.transpose(0, 2, 1) / d + 0.1 * np.eye(d)
     prec = np.linalg.inv(cov)
 
-    def log_prob(theta):
-        z = theta - mu
-        return -0.5 * np.einsum("wfi,fij,wfj->wf", z, prec, z), theta[..., :1] ** 2
+    def log_prob(theta, frames):
+        z = theta - mu[frames]
+        return -0.5 * np.einsum("wfi,fij,wfj->wf", z, prec[frames], z), theta[..., :1] ** 2
 
     return mu, cov, log_prob
 
@@ -45,10 +45,13 @@ def _check_moments(chains, mu, cov, z_rms_max=1.3, z_max=4.5, cov_tol=0.12):
 def test_multiframe_sampler_matches_known_gaussian_posteriors(independence_weight, proposal_scale):
     # the independence proposal is deliberately mis-scaled: Metropolis-Hastings must correct it;
     # weight 0 runs the per-frame differential-evolution move alone
+    # each frame stops once it reaches its target ESS, so the target sets the Monte Carlo error
+    # the moments are checked against: ask for enough effective draws that the tolerances are
+    # several of its SEs, and for runs long enough that emcee's τ (the yardstick) is estimable
     mu, cov, log_prob = _gaussian_frames()
     chol = np.linalg.cholesky(cov) * proposal_scale
     chains = sample_frames(log_prob, mu + 0.2, chol, seed=3, independence_weight=independence_weight,
-                           n_walkers=16, max_steps=20000)
+                           n_walkers=16, draws=150, target_ess_bulk=1500, target_ess_tail=750, max_steps=20000)
     assert chains.reached.all()
     _check_moments(chains, mu, cov)
     # derived quantities ride along with their own draws
@@ -74,11 +77,11 @@ def test_ctrl_c_inside_the_density_stops_between_steps_without_emcee_printing(ca
     mu, cov, log_prob = _gaussian_frames(n_frames=5, d=3)
     calls = []
 
-    def interrupted_density(theta):
+    def interrupted_density(theta, frames):
         calls.append(1)
         if len(calls) == 30:
             os.kill(os.getpid(), signal.SIGINT)  # delivered while the density runs
-        return log_prob(theta)
+        return log_prob(theta, frames)
 
     with pytest.raises(KeyboardInterrupt):
         sample_frames(interrupted_density, mu, np.linalg.cholesky(cov), seed=1, max_steps=400)

@@ -86,25 +86,46 @@ class FrameSolution:
     iterations: np.ndarray
 
 
-#: Largest number of frames evaluated by one mapped function; bigger sets are split. Building
-#: a map costs time roughly in proportion to its size, so maps stay small and are reused.
-MAX_MAP = 512
+#: Largest number of points (frames × repeats) evaluated by one mapped function; bigger sets are
+#: split. Building a map costs time roughly in proportion to its size, so maps stay small and
+#: are reused.
+MAX_MAP = 1024
 
 
 @lru_cache(maxsize=256)
-def _mapped(F: ca.Function, n: int):
-    """``F`` mapped over ``n`` frames (the shape parameters shared) and its buffer."""
-    mapped = compiled(F).map(f"{F.name()}_map{n}", "serial", n, [2], [])
+def _mapped(F: ca.Function, m: int, r: int):
+    """``F`` mapped over ``m`` frames (their own parameters, the shape parameters shared), then
+    over ``r`` repeats of those frames (all parameters shared), and the map's buffer.
+
+    The nested map reads each frame's parameters once however many points (walkers, draws)
+    share them, instead of a copy of the parameter table per point.
+    """
+    mapped = compiled(F).map(f"{F.name()}_map{m}", "serial", m, [2], [])
+    if r > 1:
+        mapped = mapped.map(f"{F.name()}_map{m}x{r}", "serial", r, [1, 2], [])
     return mapped, mapped.buffer()
 
 
 def _bucket(n: int) -> int:
-    """Round a frame count up: powers of two to 32, then multiples of 32 (little padding)."""
-    return 1 << max(0, int(n - 1).bit_length()) if n <= 32 else -(-n // 32) * 32
+    """Round a frame count up so that few map sizes serve every count with little padding:
+    to even up to 64, to a multiple of 8 up to 256, then to a multiple of 32."""
+    if n <= 1:
+        return 1
+    step = 2 if n <= 64 else 8 if n <= 256 else 32
+    return -(-n // step) * step
+
+
+def _spans(n: int, size: int) -> list[tuple[int, int]]:
+    """``range(n)`` cut into nearly equal pieces of at most ``size``."""
+    if n <= size:
+        return [(0, n)]
+    k = -(-n // size)
+    edges = np.linspace(0, n, k + 1).round().astype(int)
+    return list(zip(edges[:-1], edges[1:]))
 
 
 def evaluate_frames(F: ca.Function, x: np.ndarray, pf: np.ndarray, ps: np.ndarray) -> list[np.ndarray]:
-    """Evaluate a per-frame CasADi function for N frames in one call.
+    """Evaluate a per-frame CasADi function for N points in few calls.
 
     Parameters
     ----------
@@ -125,25 +146,30 @@ def evaluate_frames(F: ca.Function, x: np.ndarray, pf: np.ndarray, ps: np.ndarra
     n, m = x.shape[0], pf.shape[0]
     if n % m:
         raise ValueError(f"Expected the number of points ({n}) to be a multiple of the frames ({m}).")
-    outs = [np.empty((n, F.size2_out(i), F.size1_out(i))) for i in range(F.n_out())]
+    r = n // m
+    X = np.ascontiguousarray(x, dtype=float).reshape(r, m, -1)
+    outs = [np.empty((r, m, F.size2_out(i), F.size1_out(i))) for i in range(F.n_out())]
     psb = np.ascontiguousarray(ps, dtype=float)
-    for start in range(0, n, MAX_MAP):
-        stop = min(start + MAX_MAP, n)
-        nb = _bucket(stop - start)
-        rows = np.arange(start, start + nb).clip(max=stop - 1)
-        xb = np.ascontiguousarray(x[rows], dtype=float)
-        pfb = np.ascontiguousarray(pf[rows % m], dtype=float)
-        res = [np.empty((nb,) + o.shape[1:]) for o in outs]
-        _, (buf, run) = _mapped(F, nb)
-        buf.set_arg(0, memoryview(xb))
-        buf.set_arg(1, memoryview(pfb))
-        buf.set_arg(2, memoryview(psb))
-        for i, r in enumerate(res):
-            buf.set_res(i, memoryview(r))
-        run()
-        for o, r in zip(outs, res):
-            o[start:stop] = r[: stop - start]
-    return outs
+    for f0, f1 in _spans(m, MAX_MAP):
+        mb = _bucket(f1 - f0)
+        whole = mb == m  # every frame, no padding: the walkers' rows are contiguous
+        frames = np.arange(f0, f0 + mb).clip(max=f1 - 1)
+        pfb = np.ascontiguousarray(pf if whole else pf[frames], dtype=float)
+        for w0, w1 in _spans(r, max(1, MAX_MAP // mb)):
+            rb = w1 - w0
+            xb = X[w0:w1] if whole else np.ascontiguousarray(X[w0:w1][:, frames])
+            res = [o[w0:w1] if whole else np.empty((rb, mb) + o.shape[2:]) for o in outs]
+            _, (buf, run) = _mapped(F, mb, rb)
+            buf.set_arg(0, memoryview(xb))
+            buf.set_arg(1, memoryview(pfb))
+            buf.set_arg(2, memoryview(psb))
+            for i, res_i in enumerate(res):
+                buf.set_res(i, memoryview(res_i))
+            run()
+            if not whole:
+                for o, res_i in zip(outs, res):
+                    o[w0:w1, f0:f1] = res_i[:, : f1 - f0]
+    return [o.reshape((n,) + o.shape[2:]) for o in outs]
 
 
 def _evaluate(F: ca.Function, x: np.ndarray, pf: np.ndarray, ps: np.ndarray, n_x: int):

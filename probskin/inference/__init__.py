@@ -190,7 +190,7 @@ def _sample_block(task):
     curve_median, curve_sd, largest = curve_parts(total[:, :, ok])
     summary.update({
         "ok": ok, "failed": failed, "rhat": chains.rhat, "ess_bulk": chains.ess_bulk, "ess_tail": chains.ess_tail, "tau": chains.tau,
-        "acceptance": chains.acceptance, "n_steps": chains.n_steps,
+        "acceptance": chains.acceptance, "n_steps": int(chains.n_steps.max()),
         "curve_median": _on_frames(curve_median, ok), "curve_sd": _on_frames(curve_sd, ok),
         "curve_largest": largest, "warnings": [str(w.message) for w in caught],
     })

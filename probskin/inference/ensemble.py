@@ -4,7 +4,8 @@ The generic engine behind :func:`probskin.inference.sample`: it knows nothing ab
 Give it a vectorised per-frame log density, a centre and a Cholesky scale per frame; it
 starts the walkers in that ball, burns in, and extends the run until, on the draws it will
 keep, every frame's derived quantities reach a target bulk and tail effective sample size
-with R-hat below a limit (or a step cap).
+with R-hat below a limit (or a step cap). Each frame stops as soon as it has: the frames
+still running go on alone, so one slow frame does not keep the others sampling.
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ import emcee
 import numpy as np
 
 from probskin.inference.convergence import ess_bulk, ess_tail, integrated_time, rhat
-from probskin.inference.moves import FrameDEMove, FrameIndependenceMove
+from probskin.inference.moves import INDEPENDENCE_NU, FrameDEMove, FrameIndependenceMove
 
 
 class SamplingWarning(UserWarning):
@@ -46,10 +47,10 @@ class FrameChains:
         parameters when there are none), in steps.
     acceptance : ndarray, shape (n_frames,)
         Fraction of proposals accepted, all moves together.
-    n_steps : int
-        Production steps.
-    thin : int
-        Steps between kept draws (on average).
+    n_steps : ndarray of int, shape (n_frames,)
+        Production steps of each frame (a frame stops once it reaches its target).
+    thin : ndarray, shape (n_frames,)
+        Steps between kept draws of each frame (on average).
     reached : ndarray of bool, shape (n_frames,)
         Whether the frame reached the target ESS and R-hat.
     """
@@ -62,8 +63,8 @@ class FrameChains:
     rhat: np.ndarray
     tau: np.ndarray
     acceptance: np.ndarray
-    n_steps: int
-    thin: float
+    n_steps: np.ndarray
+    thin: np.ndarray
     reached: np.ndarray
 
 
@@ -103,13 +104,23 @@ def _interrupt_between_steps() -> Iterator[Callable[[], bool]]:
         raise KeyboardInterrupt
 
 
-def _run(sampler: emcee.EnsembleSampler, state, steps: int, interrupted: Callable[[], bool], **kwargs):
-    """``sampler.run_mcmc(state, steps, **kwargs)``, raising ``KeyboardInterrupt`` between steps."""
+def _run(sampler: emcee.EnsembleSampler, state, iterations: int, interrupted: Callable[[], bool], thin: int = 1,
+         store: bool = False, progress: bool = False):
+    """Advance ``state`` by ``iterations × thin`` steps, raising ``KeyboardInterrupt`` between
+    steps; returns the last state and, with ``store``, the coordinates and blobs of every
+    ``thin``-th step, each (iterations, n_walkers, ...)."""
+    chain, blobs = [], []
     last = state
-    for last in sampler.sample(state, iterations=steps, skip_initial_state_check=True, **kwargs):
+    for last in sampler.sample(state, iterations=iterations, thin_by=thin, store=False,
+                               skip_initial_state_check=True, progress=progress):
         if interrupted():
             raise KeyboardInterrupt
-    return last
+        if store:
+            chain.append(last.coords.copy())
+            blobs.append(np.array(last.blobs, float))
+    if not store:
+        return last, None, None
+    return last, np.stack(chain), np.stack(blobs)
 
 
 def walker_count(d: int, requested: int | None = None) -> int:
@@ -119,8 +130,61 @@ def walker_count(d: int, requested: int | None = None) -> int:
     return walkers + walkers % 2
 
 
+class _Ensemble:
+    """One emcee sampler over the frames still being sampled, with its two per-frame moves.
+
+    Frames leave as they reach their target; the sampler is then rebuilt over the others
+    (:meth:`without`), so a finished frame costs nothing more. The moves' random numbers come
+    from one generator shared by every rebuild, so the chains depend only on the seed.
+    """
+
+    def __init__(self, log_prob_frames, center, chol, frames, n_walkers, n_aux, weight, nu, random):
+        self.frames = frames
+        self.d = center.shape[1]
+        n = frames.size
+        self.indep = FrameIndependenceMove(center[frames], chol[frames], nu=nu, random=random)
+        self.de = FrameDEMove(n, self.d, random=random)
+        self.indep.n_aux = self.de.n_aux = n_aux
+        self._args = (log_prob_frames, center, chol, n_walkers, n_aux, weight, nu, random)
+
+        def log_prob(coords):
+            lp, aux = log_prob_frames(coords.reshape(coords.shape[0], n, self.d), frames)
+            blobs = np.concatenate([lp[..., None], aux], axis=-1).reshape(coords.shape[0], -1)
+            return np.column_stack([lp.sum(axis=1), blobs])
+
+        moves = [(self.indep, weight), (self.de, 1.0 - weight)] if weight < 1.0 else [self.indep]
+        moves = [self.de] if weight <= 0.0 else moves
+        self.sampler = emcee.EnsembleSampler(n_walkers, n * self.d, log_prob, vectorize=True, moves=moves)
+
+    def counts(self) -> tuple[np.ndarray, np.ndarray]:
+        """Proposals accepted and made per frame since this ensemble was built."""
+        return self.indep.accepted + self.de.accepted, self.indep.proposed + self.de.proposed
+
+    def without(self, done: np.ndarray, state) -> tuple["_Ensemble", "emcee.State"]:
+        """The ensemble over the frames not ``done`` (mask over :attr:`frames`), and its state."""
+        keep = ~done
+        nw = state.coords.shape[0]
+        coords = state.coords.reshape(nw, self.frames.size, self.d)[:, keep].reshape(nw, -1)
+        blobs = np.asarray(state.blobs, float).reshape(nw, self.frames.size, -1)[:, keep]
+        sub = _Ensemble(self._args[0], self._args[1], self._args[2], self.frames[keep], *self._args[3:])
+        new = emcee.State(coords, log_prob=blobs[..., 0].sum(axis=1), blobs=blobs.reshape(nw, -1),
+                          random_state=state.random_state)
+        return sub, new
+
+
+#: Steps discarded before the chains are kept. The walkers start as draws from the Laplace
+#: approximation, which the independence move proposes from and which is close to the
+#: posterior; burn-in only has to forget a poor approximation, and R-hat on the split kept
+#: chains reports a frame that has not.
+BURN = 30
+#: Fewest stored steps between two convergence checks of the frames still running; the
+#: interval grows with the run (an eighth of it), so a slow frame is not checked hundreds of
+#: times.
+CHECK_EVERY = 10
+
+
 def sample_frames(
-    log_prob_frames: Callable[[np.ndarray], np.ndarray],
+    log_prob_frames: Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]],
     center: np.ndarray,
     chol: np.ndarray,
     seed: int,
@@ -130,123 +194,140 @@ def sample_frames(
     target_ess_tail: float = 200.0,
     max_rhat: float = 1.05,
     thin: int = 2,
-    burn: int = 60,
-    block: int = 50,
+    burn: int = BURN,
+    block: int = CHECK_EVERY,
     max_steps: int = 6000,
-    independence_weight: float = 0.8,
-    independence_scale: float = 1.2,
+    independence_weight: float = 0.9,
+    independence_scale: float = 1.0,
+    independence_nu: float = INDEPENDENCE_NU,
     progress: bool = False,
 ) -> FrameChains:
-    """Sample every frame's posterior with one ensemble sampler.
+    """Sample every frame's posterior with one ensemble sampler; each frame stops on its own.
 
     Parameters
     ----------
     log_prob_frames : callable
-        ``theta (n_walkers, n_frames, d) -> (log density (n_walkers, n_frames), derived
-        (n_walkers, n_frames, k))``; -inf allowed. The chain's length is judged on the derived
-        quantities (e.g. the knee angles), or on θ when k = 0.
+        ``(theta (n_walkers, n, d), frames (n,) int) -> (log density (n_walkers, n), derived
+        (n_walkers, n, k))`` for the frames ``frames`` (indices into the ``n_frames`` of
+        ``center``); -inf allowed. The chain's length is judged on the derived quantities
+        (e.g. the knee angles), or on θ when k = 0.
     center : ndarray, shape (n_frames, d)
         Starting centre (the MAP) and the independence proposal's location.
     chol : ndarray, shape (n_frames, d, d)
         Lower Cholesky factor of the Laplace covariance.
     seed : int
-        Seeds the walkers' start and emcee's random state: same seed, same chains.
+        Seeds the walkers' start, the moves and emcee's random state: same seed, same chains.
     n_walkers : int, optional
         Default ``max(12, d + 2)`` rounded up to even (the independence move needs no
         ensemble; the DE move needs a few walkers per half).
     draws : int
-        Draws kept per walker, evenly spaced over the run: the output's size.
+        Draws kept per walker, evenly spaced over the frame's run: the output's size.
     target_ess_bulk, target_ess_tail : float
-        Stop when, on the kept draws, every frame's derived quantities have at least this
-        bulk and tail ESS (Vehtari et al. 2021) …
+        A frame stops when, on its kept draws, its derived quantities have at least this bulk
+        and tail ESS (Vehtari et al. 2021) …
     max_rhat : float
-        … and rank-normalised R-hat below this.
+        … and rank-normalised R-hat below this. Frames that have stopped leave the sampler;
+        the others go on.
     thin : int
-        emcee stores every ``thin``-th step; the kept draws are chosen among those.
+        Every ``thin``-th step is stored; the kept draws are chosen among those.
     burn : int
         Steps discarded before the chains are kept.
     block : int
-        Stored steps between convergence checks.
+        Fewest stored steps between convergence checks (the first check comes after
+        ``max(draws, block)``; later intervals grow to an eighth of the run).
     max_steps : int
-        Cap on production steps; reaching it warns with :class:`SamplingWarning`.
+        Cap on a frame's production steps; reaching it warns with :class:`SamplingWarning`.
     independence_weight : float
         Probability of the Laplace independence move at each step (the rest is DE).
     independence_scale : float
-        The independence proposal's scale relative to the Laplace covariance's; a little
-        above 1 keeps its tails wider than the posterior's.
+        The independence proposal's scale relative to the Laplace covariance's.
+    independence_nu : float
+        The independence proposal's degrees of freedom (:data:`~.moves.INDEPENDENCE_NU`).
     progress : bool
-        emcee's progress bar per block.
+        emcee's progress bar per run between checks.
 
     Returns
     -------
     FrameChains
     """
     center = np.asarray(center, float)
+    chol = np.asarray(chol, float)
     n_frames, d = center.shape
     n_walkers = walker_count(d, n_walkers)
     rng = np.random.default_rng(seed)
-    indep = FrameIndependenceMove(center, independence_scale * chol)
-    de = FrameDEMove(n_frames, d)
     start = center + np.einsum("fij,wfj->wfi", chol, rng.normal(size=(n_walkers, n_frames, d)))
-    k = log_prob_frames(start[:1])[1].shape[-1]
-    indep.n_aux = de.n_aux = k
-
-    def log_prob(coords):
-        lp, aux = log_prob_frames(coords.reshape(coords.shape[0], n_frames, d))
-        blobs = np.concatenate([lp[..., None], aux], axis=-1).reshape(coords.shape[0], -1)
-        return np.column_stack([lp.sum(axis=1), blobs])
-
-    sampler = emcee.EnsembleSampler(
-        n_walkers, n_frames * d, log_prob, vectorize=True,
-        moves=[(indep, independence_weight), (de, 1.0 - independence_weight)],
-    )
+    frames = np.arange(n_frames)
+    k = log_prob_frames(start[:1], frames)[1].shape[-1]
+    watched_dim = k if k else d
+    out = dict(samples=np.full((n_walkers, draws, n_frames, d), np.nan),
+               blobs=np.full((n_walkers, draws, n_frames, 1 + k), np.nan),
+               bulk=np.full((n_frames, watched_dim), np.nan), tail=np.full((n_frames, watched_dim), np.nan),
+               rhat=np.full((n_frames, watched_dim), np.nan), tau=np.full(n_frames, np.nan),
+               steps=np.zeros(n_frames, int), reached=np.zeros(n_frames, bool))
+    accepted, proposed = np.zeros(n_frames), np.zeros(n_frames)
+    move_rng = np.random.default_rng(rng.integers(2**63))
+    ensemble = _Ensemble(log_prob_frames, center, independence_scale * chol, frames, n_walkers, k,
+                         independence_weight, independence_nu, move_rng)
     with _interrupt_between_steps() as interrupted:
         state = emcee.State(
             start.reshape(n_walkers, -1),
             random_state=np.random.RandomState(rng.integers(2**31)).get_state(),
         )
-        state = _run(sampler, state, burn, interrupted, progress=progress)
-        sampler.reset()
-        for move in (indep, de):
-            move.reset_counts()
-        n_steps = 0
-        # at least ``draws`` stored steps before the first check, so every run keeps as many
-        state = _run(sampler, state, max(draws, block), interrupted, thin_by=thin, progress=progress)
-        n_steps += max(draws, block) * thin
+        state, _, _ = _run(ensemble.sampler, state, burn, interrupted, progress=progress)
+        ensemble.indep.reset_counts()
+        ensemble.de.reset_counts()
+        chain = np.zeros((0, n_walkers, n_frames, d))
+        blobs = np.zeros((0, n_walkers, n_frames, 1 + k))
+        length = max(draws, block)  # at least ``draws`` stored steps before the first check
         while True:
-            stored = sampler.iteration
+            state, new_chain, new_blobs = _run(ensemble.sampler, state, length, interrupted, thin=thin, store=True,
+                                               progress=progress)
+            n_active = ensemble.frames.size
+            chain = np.concatenate([chain, new_chain.reshape(length, n_walkers, n_active, d)])
+            blobs = np.concatenate([blobs, new_blobs.reshape(length, n_walkers, n_active, 1 + k)])
+            stored = chain.shape[0]
             keep = np.unique(np.linspace(0, stored - 1, draws).round().astype(int))
-            chain = sampler.get_chain()[keep].reshape(-1, n_walkers, n_frames, d)
-            blobs = sampler.get_blobs()[keep].reshape(-1, n_walkers, n_frames, 1 + k)
-            watched = (blobs[..., 1:] if k else chain).transpose(1, 0, 2, 3)  # (W, draws, F, k)
+            kept_chain, kept_blobs = chain[keep], blobs[keep]
+            watched = (kept_blobs[..., 1:] if k else kept_chain).transpose(1, 0, 2, 3)  # (W, draws, F, k)
             bulk, tail, rh = ess_bulk(watched), ess_tail(watched), rhat(watched)
             reached = ((bulk.min(axis=-1) >= target_ess_bulk) & (tail.min(axis=-1) >= target_ess_tail)
                        & (rh.max(axis=-1) < max_rhat))
-            if reached.all() or n_steps >= max_steps:
+            n_steps = stored * thin
+            done = reached | (n_steps >= max_steps)
+            if done.any():
+                f = ensemble.frames[done]
+                out["samples"][:, :, f] = kept_chain[:, :, done].transpose(1, 0, 2, 3)
+                out["blobs"][:, :, f] = kept_blobs[:, :, done].transpose(1, 0, 2, 3)
+                out["bulk"][f], out["tail"][f], out["rhat"][f] = bulk[done], tail[done], rh[done]
+                out["tau"][f] = _frame_tau(blobs[:, :, done, 1:] if k else chain[:, :, done]) * thin
+                out["steps"][f], out["reached"][f] = n_steps, reached[done]
+            # the moves count per frame from their ensemble's start; add them up as it retires
+            acc, prop = ensemble.counts()
+            accepted[ensemble.frames] += acc
+            proposed[ensemble.frames] += prop
+            if done.all():
                 break
-            state = _run(sampler, state, block, interrupted, thin_by=thin, progress=progress)
-            n_steps += block * thin
-    if not reached.all():
+            ensemble, state = ensemble.without(done, state)
+            chain, blobs = chain[:, :, ~done], blobs[:, :, ~done]
+            length = max(block, stored // 8)
+    if not out["reached"].all():
         warnings.warn(
-            f"Sampling stopped at {n_steps} steps before {int((~reached).sum())} of {n_frames} frames reached "
-            f"a bulk ESS of {target_ess_bulk:.0f}, a tail ESS of {target_ess_tail:.0f} and R-hat below {max_rhat} "
-            "on the kept draws; their diagnostics say so.",
+            f"Sampling stopped at {max_steps} steps before {int((~out['reached']).sum())} of {n_frames} frames "
+            f"reached a bulk ESS of {target_ess_bulk:.0f}, a tail ESS of {target_ess_tail:.0f} and R-hat below "
+            f"{max_rhat} on the kept draws; their diagnostics say so.",
             SamplingWarning,
             stacklevel=2,
         )
-    all_steps = sampler.get_blobs().reshape(-1, n_walkers, n_frames, 1 + k)
-    tau = _frame_tau(all_steps[..., 1:] if k else sampler.get_chain().reshape(-1, n_walkers, n_frames, d)) * thin
-    acceptance = (indep.accepted + de.accepted) / np.maximum(indep.proposed + de.proposed, 1)
     return FrameChains(
-        samples=chain.transpose(1, 0, 2, 3),
-        log_prob=blobs[..., 0].transpose(1, 0, 2),
-        aux=blobs[..., 1:].transpose(1, 0, 2, 3),
-        ess_bulk=bulk,
-        ess_tail=tail,
-        rhat=rh,
-        tau=tau,
-        acceptance=acceptance,
-        n_steps=n_steps,
-        thin=n_steps / keep.size,
-        reached=reached,
+        samples=out["samples"],
+        log_prob=out["blobs"][..., 0],
+        aux=out["blobs"][..., 1:],
+        ess_bulk=out["bulk"],
+        ess_tail=out["tail"],
+        rhat=out["rhat"],
+        tau=out["tau"],
+        acceptance=accepted / np.maximum(proposed, 1),
+        n_steps=out["steps"],
+        thin=out["steps"] / draws,
+        reached=out["reached"],
     )

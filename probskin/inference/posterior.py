@@ -102,29 +102,33 @@ class FramePosterior:
     def _functions(self):
         return log_posterior_model(self.layout, self.likelihood)
 
-    def evaluate(self, theta: np.ndarray, outputs=("logp",)) -> dict[str, np.ndarray]:
-        """Evaluate the density at ``theta`` (..., n_frames, d) for all leading indices.
+    def evaluate(self, theta: np.ndarray, outputs=("logp",), frames: np.ndarray | None = None) -> dict[str, np.ndarray]:
+        """Evaluate the density at ``theta`` (..., n, d) for all leading indices.
 
+        ``frames`` (n,) picks the frames ``theta`` is of (default all ``n_frames``).
         Returns a dict of the requested outputs (``logp``, ``loglik``, ``angles``, ``lam``),
         each of shape ``theta.shape[:-1] + (k,)`` (``logp`` without the last axis).
         """
         density = self._functions()[0]
+        pf = self.pf if frames is None else self.pf[frames]
+        n = pf.shape[0]
         lead = theta.shape[:-2]
         names = density.name_out()
-        res = evaluate_frames(density, theta.reshape(-1, self.d), self.pf, self.ps)
+        res = evaluate_frames(density, theta.reshape(-1, self.d), pf, self.ps)
         out = {}
         for name in outputs:
             v = res[names.index(name)][:, 0, :]
-            shape = lead + (self.n_frames,) + ((v.shape[1],) if name != "logp" else ())
+            shape = lead + (n,) + ((v.shape[1],) if name != "logp" else ())
             out[name] = v.reshape(shape)
         return out
 
-    def log_prob(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Log density and knee angles: theta (W, n_frames, d) -> (W, n_frames), (W, n_frames, 3).
+    def log_prob(self, theta: np.ndarray, frames: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Log density and knee angles: theta (W, n, d) -> (W, n), (W, n, 3), of the frames
+        ``frames`` (n,) (default all): the sampler's ``log_prob_frames``.
 
         The log density is -inf where it is not finite.
         """
-        out = self.evaluate(theta, outputs=("logp", "angles"))
+        out = self.evaluate(theta, outputs=("logp", "angles"), frames=frames)
         lp = out["logp"]
         return np.where(np.isfinite(lp), lp, -np.inf), out["angles"]
 
