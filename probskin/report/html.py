@@ -101,7 +101,7 @@ _FIGURE_DRAWN: ContextVar[Callable[[], None]] = ContextVar("figure_drawn", defau
 @contextlib.contextmanager
 def _progress_bar(enabled: bool) -> Iterator[None]:
     """A progress bar on stderr that advances as each figure of the report is drawn."""
-    from tqdm.auto import tqdm
+    from tqdm import tqdm
 
     with tqdm(desc="report", unit="figure", disable=not enabled, file=sys.stderr, mininterval=0.5) as bar:
         token = _FIGURE_DRAWN.set(lambda: bar.update(1))
