@@ -24,6 +24,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import lru_cache
+from itertools import pairwise
 
 import casadi as ca
 import numpy as np
@@ -121,7 +122,7 @@ def _spans(n: int, size: int) -> list[tuple[int, int]]:
         return [(0, n)]
     k = -(-n // size)
     edges = np.linspace(0, n, k + 1).round().astype(int)
-    return list(zip(edges[:-1], edges[1:]))
+    return list(pairwise(edges.tolist()))
 
 
 def evaluate_frames(F: ca.Function, x: np.ndarray, pf: np.ndarray, ps: np.ndarray) -> list[np.ndarray]:

@@ -37,10 +37,10 @@ from probskin.inference.ensemble import SamplingWarning, sample_frames, walker_c
 from probskin.inference.pool import ordered_map
 from probskin.inference.posterior import (
     build_posterior,
-    frame_weights,
     knee_centre_sensitivity,
     model_constants,
     noise_sigma,
+    prepare_model,
 )
 from probskin.inference.result import curve_parts, frame_checks, frame_summary
 from probskin.inference.store import (
@@ -213,7 +213,7 @@ def _sample_block(task):
         ("constant_data", "R_map_shank"): R_sh,
         ("constant_data", "map_angles"): np.rad2deg(map_angles),
         ("constant_data", "time"): context["time_s"],
-        ("constant_data", "weights"): frame_weights(posterior_args["estimate"], posterior_args["sigma"]),
+        ("constant_data", "weights"): post.weights,
         ("constant_data", "knee_centre_sensitivity"): sensitivity,
     })
     return arrays, summary
@@ -287,7 +287,8 @@ def sample(
     size = settings.frames_per_block
     blocks = [ok_idx[i : i + size] for i in range(0, ok_idx.size, size)]
     seeds = np.random.SeedSequence(settings.seed).generate_state(max(len(blocks), 1))
-    d = model_constants(shape, settings.tau, settings.nu)[0].n_x
+    model_layout = model_constants(shape, settings.tau, settings.nu)[0]
+    d = model_layout.n_x
     options = chain_options(settings, d)
     layout = StoreLayout(
         n_chain=options["n_walkers"], n_draw=options["draws"], frames=trial.frame_numbers[ok_idx],
@@ -307,6 +308,7 @@ def sample(
         ))
     sink = None
     if blocks:
+        prepare_model(model_layout, settings.likelihood)  # before the workers fork: they inherit it
         sink = FileStore(store, layout, sigma, size) if store is not None else MemoryStore(layout, sigma)
     summaries = []
     starts = np.cumsum([0] + [len(b) for b in blocks])

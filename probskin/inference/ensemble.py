@@ -14,8 +14,8 @@ import contextlib
 import signal
 import threading
 import warnings
-from dataclasses import dataclass
 from collections.abc import Callable, Iterator
+from dataclasses import dataclass
 
 import emcee
 import numpy as np
@@ -41,7 +41,8 @@ class FrameChains:
         The derived quantities returned with the log density.
     ess_bulk, ess_tail, rhat : ndarray, shape (n_frames, k)
         Of the kept draws of each derived quantity (of θ when k = 0), as ArviZ computes them
-        (:mod:`.convergence`).
+        (:mod:`.convergence`); the tail ESS is NaN when its target is 0, R-hat when its limit
+        is ∞ (neither is then computed).
     tau : ndarray, shape (n_frames,)
         Largest integrated autocorrelation time of the frame's derived quantities (its
         parameters when there are none), in steps.
@@ -66,6 +67,13 @@ class FrameChains:
     n_steps: np.ndarray
     thin: np.ndarray
     reached: np.ndarray
+
+
+def _diagnostics(watched: np.ndarray, tail: bool, r_hat: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Bulk ESS, tail ESS and R-hat of (W, draws, F, k) draws, each (F, k); the tail ESS and
+    R-hat are NaN where they are not wanted (a target of 0, a limit of ∞)."""
+    nan = np.full(watched.shape[2:], np.nan)
+    return ess_bulk(watched), ess_tail(watched) if tail else nan, rhat(watched) if r_hat else nan
 
 
 def _frame_tau(chain: np.ndarray) -> np.ndarray:
@@ -160,7 +168,7 @@ class _Ensemble:
         """Proposals accepted and made per frame since this ensemble was built."""
         return self.indep.accepted + self.de.accepted, self.indep.proposed + self.de.proposed
 
-    def without(self, done: np.ndarray, state) -> tuple["_Ensemble", "emcee.State"]:
+    def without(self, done: np.ndarray, state) -> tuple[_Ensemble, emcee.State]:
         """The ensemble over the frames not ``done`` (mask over :attr:`frames`), and its state."""
         keep = ~done
         nw = state.coords.shape[0]
@@ -259,6 +267,8 @@ def sample_frames(
     frames = np.arange(n_frames)
     k = log_prob_frames(start[:1], frames)[1].shape[-1]
     watched_dim = k if k else d
+    # a tail target of 0 or an R-hat limit of ∞ cannot fail: those are not computed
+    check_tail, check_rhat = target_ess_tail > 0, bool(np.isfinite(max_rhat))
     out = dict(samples=np.full((n_walkers, draws, n_frames, d), np.nan),
                blobs=np.full((n_walkers, draws, n_frames, 1 + k), np.nan),
                bulk=np.full((n_frames, watched_dim), np.nan), tail=np.full((n_frames, watched_dim), np.nan),
@@ -289,9 +299,12 @@ def sample_frames(
             keep = np.unique(np.linspace(0, stored - 1, draws).round().astype(int))
             kept_chain, kept_blobs = chain[keep], blobs[keep]
             watched = (kept_blobs[..., 1:] if k else kept_chain).transpose(1, 0, 2, 3)  # (W, draws, F, k)
-            bulk, tail, rh = ess_bulk(watched), ess_tail(watched), rhat(watched)
-            reached = ((bulk.min(axis=-1) >= target_ess_bulk) & (tail.min(axis=-1) >= target_ess_tail)
-                       & (rh.max(axis=-1) < max_rhat))
+            bulk, tail, rh = _diagnostics(watched, check_tail, check_rhat)
+            reached = bulk.min(axis=-1) >= target_ess_bulk
+            if check_tail:
+                reached &= tail.min(axis=-1) >= target_ess_tail
+            if check_rhat:
+                reached &= rh.max(axis=-1) < max_rhat
             n_steps = stored * thin
             done = reached | (n_steps >= max_steps)
             if done.any():

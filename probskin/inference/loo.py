@@ -36,7 +36,12 @@ from probskin.estimation.problem import frame_parameters, set_visibility
 from probskin.inference import chain_options
 from probskin.inference.ensemble import SamplingWarning, sample_frames
 from probskin.inference.pool import ordered_map
-from probskin.inference.posterior import FramePosterior, laplace_fit, model_constants
+from probskin.inference.posterior import (
+    FramePosterior,
+    laplace_fit,
+    model_constants,
+    prepare_model,
+)
 from probskin.shapes import ShapeModel
 
 __all__ = ["refit_left_out", "posterior_theta", "posterior_frame_parameters"]
@@ -45,10 +50,14 @@ __all__ = ["refit_left_out", "posterior_theta", "posterior_frame_parameters"]
 _SEED_STREAM = 7919
 #: Draws and bulk ESS of a refit: log p(y_i | y_-i) from 200 effective draws has a Monte Carlo
 #: SD of about 0.07 × (the left-out marker's likelihood's coefficient of variation), far below
-#: the SE of an ELPD difference summed over thousands of observations. (Fewer draws do not
-#: save steps: the first convergence check comes after 100 steps in any case.)
+#: the SE of an ELPD difference summed over thousands of observations. (200 draws missed the
+#: brute-force refit value by 0.12 nats.)
 REFIT_DRAWS = 400
 REFIT_ESS_BULK = 200.0
+#: Refits per independent sampler (one seed each; the result depends on it, not on ``jobs``).
+#: A refit is one small frame that usually stops at its first check, so more of them share
+#: each step's fixed cost than frames share a block of :func:`~probskin.inference.sample`.
+REFIT_BLOCK = 200
 
 
 def posterior_theta(datatree) -> np.ndarray:
@@ -122,8 +131,8 @@ def refit_left_out(
         datatree's ``marker`` coordinate) of sampled frame ``frame_index[i]`` (position on
         the datatree's ``frame`` dimension). The marker must be visible in that frame.
     settings : SamplerSettings
-        As used for the full-data posterior (τ, likelihood, walkers, chain length, seed, jobs,
-        frames per block).
+        As used for the full-data posterior (τ, likelihood, walkers, chain length, seed, jobs);
+        the refits are sampled :data:`REFIT_BLOCK` at a time.
     delta : str, optional
         Driving angle of a two-posture model, as given to :func:`~probskin.inference.sample`.
     progress : bool
@@ -172,17 +181,21 @@ def refit_left_out(
     # a refit estimates one expectation (the left-out marker's mean likelihood), not a band's
     # tails: REFIT_DRAWS draws and a bulk-ESS target of REFIT_ESS_BULK suffice
     sampler_kw = chain_options(settings, layout.n_x)
-    # (R-hat from so few draws per walker is too noisy to wait for over hundreds of refits)
+    # (R-hat from so few draws per walker is too noisy to wait for over hundreds of refits).
+    # Half the draws effective need no thinning: with the independence move accepting some
+    # 80 %, consecutive steps are nearly independent, so every step is kept and the first
+    # check comes after REFIT_DRAWS / walkers steps
     sampler_kw.update(draws=-(-min(settings.draws, REFIT_DRAWS) // sampler_kw["n_walkers"]),
                       target_ess_bulk=min(settings.target_ess_bulk, REFIT_ESS_BULK), target_ess_tail=0.0,
-                      max_rhat=np.inf)
-    size = settings.frames_per_block
+                      max_rhat=np.inf, thin=1)
+    size = REFIT_BLOCK
     chunks = [np.arange(i, min(i + size, frame_index.size)) for i in range(0, frame_index.size, size)]
     seeds = np.random.SeedSequence([settings.seed, _SEED_STREAM]).generate_state(len(chunks))
     tasks = [(layout, settings.likelihood, pf[frame_index[c]], ps, x0[frame_index[c]], marker_index[c], int(s),
               sampler_kw) for c, s in zip(chunks, seeds)]
     from tqdm import tqdm
 
+    prepare_model(layout, settings.likelihood)  # before the workers fork: they inherit it
     parts = []
     with tqdm(total=frame_index.size, desc="refits", unit="refit", disable=not progress) as bar:
         for chunk, part in zip(chunks, ordered_map(_refit_block, tasks, settings.jobs)):

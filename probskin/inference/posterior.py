@@ -24,6 +24,7 @@ import numpy as np
 
 from probskin.calibration import Calibration
 from probskin.estimation import EstimateResult
+from probskin.estimation.compiled import compiled
 from probskin.estimation.problem import (
     Layout,
     cayley_numpy,
@@ -102,6 +103,13 @@ class FramePosterior:
     def _functions(self):
         return log_posterior_model(self.layout, self.likelihood)
 
+    @property
+    def weights(self) -> np.ndarray:
+        """Likelihood weights of the thigh and shank markers (:func:`frame_weights`), 1/m²,
+        shape (n_frames, 2)."""
+        k = 4 * self.layout.n_markers
+        return self.pf[:, k : k + 2]
+
     def evaluate(self, theta: np.ndarray, outputs=("logp",), frames: np.ndarray | None = None) -> dict[str, np.ndarray]:
         """Evaluate the density at ``theta`` (..., n, d) for all leading indices.
 
@@ -131,6 +139,16 @@ class FramePosterior:
         out = self.evaluate(theta, outputs=("logp", "angles"), frames=frames)
         lp = out["logp"]
         return np.where(np.isfinite(lp), lp, -np.inf), out["angles"]
+
+
+def prepare_model(layout: Layout, likelihood: str) -> None:
+    """Build the compiled density and its derivatives in this process (once; they are cached).
+
+    Called before a pool of workers is forked, it saves each worker building and loading its
+    own (some 0.2 s each, per pool).
+    """
+    for F in log_posterior_model(layout, likelihood):
+        compiled(F)
 
 
 def _newton(layout, likelihood, x, pf, ps):
@@ -329,4 +347,4 @@ def knee_centre_sensitivity(post: FramePosterior, shape: ShapeModel, tau: float,
 
 
 __all__ = ["noise_sigma", "FramePosterior", "model_constants", "laplace_fit", "build_posterior",
-           "knee_centre_sensitivity"]
+           "knee_centre_sensitivity", "prepare_model"]
