@@ -74,7 +74,7 @@ def main():
     study = work / "study.toml"
     study.write_text(
         'name = "silence"\nsubjects = ["subjects/subject_*/model.toml"]\n'
-        'trials = ["rotation_2s.trc", "combined_6s.trc"]\nmethods = ["lu", "proposed", "sample", "compare"]\n'
+        'trials = ["rotation_2s.trc", "combined_6s.trc"]\nmethods = ["proposed", "sample", "compare"]\n'
         '[models]\nrotation = { postures = ["internal", "external"], delta = "internal_rotation", '
         'trials = ["rotation_*"] }\nflexion = { postures = ["extended", "flexed"], delta = "flexion", '
         'trials = ["combined_*"] }\nfour = { postures = ["flexed_internal", "flexed_external", '
