@@ -4,7 +4,8 @@ Each candidate is a set of calibration postures (one: rigid, Lu's model; two: li
 bilinear). Every candidate's posterior is sampled on the same trial; the pointwise
 log-likelihood of every observed marker in every frame sampled by all candidates (gaps and
 frames missing from any candidate left out, so all candidates are scored on the same data)
-goes to ``arviz.loo``. Observations whose Pareto k̂ exceeds 0.7 (PSIS unreliable) are then
+goes to PSIS-LOO (:func:`psis_loo`: what ``arviz.loo`` returns, its Pareto smoothing run on
+the worker pool). Observations whose Pareto k̂ exceeds 0.7 (PSIS unreliable) are then
 refitted exactly: their frame is sampled again with the marker left out
 (:mod:`probskin.inference.loo`), as ``arviz.reloo`` does one refit at a time. The corrected
 pointwise values go to ``arviz.compare``.
@@ -198,6 +199,92 @@ def _warning(n_high: int, n_obs: int) -> str:
             "estimates are unreliable, so treat small ELPD differences with caution")
 
 
+#: Observations per Pareto-smoothing task on the worker pool.
+PSIS_CHUNK = 1000
+
+
+def _psis_chunk(task):
+    """ArviZ's Pareto-smoothed log weights (chain, draw, n) and k̂ (n,) of log-likelihoods
+    (chain, draw, n) at relative efficiency ``r_eff``."""
+    import arviz_stats  # noqa: F401 - registers the ``azstats`` accessor
+    import xarray as xr
+
+    ll, r_eff = task
+    log_weights, khat = xr.DataArray(ll, dims=("chain", "draw", "observation")).azstats.psislw(
+        r_eff=r_eff, dim=["chain", "draw"])
+    return log_weights.transpose("chain", "draw", "observation").values, khat.values
+
+
+def _lppd(ll: np.ndarray) -> np.ndarray:
+    """Pointwise log predictive density of draws (chain, draw, n): log of the mean likelihood."""
+    from scipy.special import logsumexp
+
+    return logsumexp(ll, axis=(0, 1)) - np.log(ll.shape[0] * ll.shape[1])
+
+
+def psis_loo(trees: Mapping, jobs: int = 1) -> dict:
+    """PSIS-LOO of each tree's pointwise log-likelihood: what ``arviz.loo(tree, pointwise=True)``
+    returns, computed faster.
+
+    ArviZ smooths the importance weights and sums them over the draws one observation at a
+    time in Python (about 1.3 ms each: 4 s for 3,000 observations). Here ArviZ's own
+    smoothing (``azstats.psislw``, the same r_eff from the posterior's mean ESS) runs on
+    ``jobs`` worker processes, :data:`PSIS_CHUNK` observations a task, and the weighted sums
+    are taken for all observations at once. ``tests/test_compare.py`` checks the result
+    against ``arviz.loo``.
+
+    Parameters
+    ----------
+    trees : Mapping[str, xarray.DataTree]
+        Each with ``log_likelihood`` (one variable, dims chain, draw, observation) and
+        ``posterior`` groups, as given to ``arviz.loo``.
+    jobs : int
+
+    Returns
+    -------
+    dict[str, arviz_stats.ELPDDataLOO]
+    """
+    import xarray as xr
+    from arviz_stats import ELPDDataLOO
+    from scipy.special import logsumexp
+
+    from probskin.inference.pool import ordered_map
+
+    tasks, owners, lls = [], [], {}
+    for name, tree in trees.items():
+        ds = tree["log_likelihood"].to_dataset()
+        ll = np.asarray(ds[next(iter(ds.data_vars))].transpose("chain", "draw", ...), float)
+        lls[name] = ll
+        n_samples = ll.shape[0] * ll.shape[1]
+        ess = tree["posterior"].to_dataset().azstats.ess(method="mean")
+        r_eff = float(np.mean(np.concatenate([np.ravel(ess[v]) for v in ess.data_vars]))) / n_samples
+        for start in range(0, ll.shape[-1], PSIS_CHUNK):
+            tasks.append((ll[..., start : start + PSIS_CHUNK], r_eff))
+            owners.append(name)
+    smoothed = {name: [] for name in trees}
+    for name, part in zip(owners, ordered_map(_psis_chunk, tasks, jobs)):
+        smoothed[name].append(part)
+    out = {}
+    for name, ll in lls.items():
+        log_weights = np.concatenate([p[0] for p in smoothed[name]], axis=-1)
+        khat = np.concatenate([p[1] for p in smoothed[name]])
+        n_samples, n = ll.shape[0] * ll.shape[1], ll.shape[-1]
+        elpd_i = logsumexp(log_weights + ll, axis=(0, 1))
+        obs = {"observation": np.arange(n)}
+        elpd_da = xr.DataArray(elpd_i, dims=("observation",), coords=obs)
+        p_da = xr.DataArray(_lppd(ll) - elpd_i, dims=("observation",), coords=obs)
+        elpd, se, p, _ = elpd_da.azstats.loo_summary(p_da)
+        good_k = min(1 - 1 / np.log10(n_samples), 0.7) if n_samples > 1 else 0.7  # as arviz.loo
+        out[name] = ELPDDataLOO(
+            elpd=elpd, se=se, p=p, n_samples=n_samples, n_data_points=n, scale="log",
+            warning=bool(np.any(khat > good_k)), good_k=good_k, elpd_i=elpd_da,
+            pareto_k=xr.DataArray(khat, dims=("observation",), coords=obs), approx_posterior=False,
+            log_weights=xr.DataArray(np.moveaxis(log_weights, -1, 0), dims=("observation", "chain", "draw"),
+                                     coords=obs),
+        )
+    return out
+
+
 def _with_refits(loo, lpd, index, elpd_refit):
     """``loo`` with exact refit values at ``index``, updated as ``arviz.reloo`` does.
 
@@ -252,8 +339,8 @@ def compare(
     -------
     CompareResult
     """
-    import arviz as az
-    from scipy.special import logsumexp
+    from arviz_base import from_dict
+    from arviz_stats import compare as arviz_compare
 
     from probskin.inference.loo import refit_left_out
 
@@ -271,18 +358,20 @@ def compare(
         frames = f if frames is None else np.intersect1d(frames, f)
     if frames.size == 0:
         raise ValueError("Expected frames sampled by every candidate, got none; check the trial's gaps.")
-    loos, refits, pointwise = {}, {}, {}
+    observations, trees = {}, {}
     for name, post in posteriors.items():
         ll, frame_pos, marker = _pointwise(post, frames)
-        tree = az.from_dict(
+        observations[name] = (ll, frame_pos, marker)
+        trees[name] = from_dict(
             {"log_likelihood": {"markers": ll}, "observed_data": {"markers": np.zeros(ll.shape[-1])},
              "posterior": {"lp": np.asarray(post.datatree["sample_stats"]["lp"])[:, :, np.unique(frame_pos)].sum(-1)}},
             dims={"markers": ["observation"]},
         )
-        with warnings.catch_warnings():
-            # high Pareto k is refitted, or reported per candidate in words (the warning column)
-            warnings.filterwarnings("ignore", message="Estimated shape parameter of Pareto", category=UserWarning)
-            loo = az.loo(tree, pointwise=True)
+    plain = psis_loo(trees, settings.jobs)
+    loos, refits, pointwise = {}, {}, {}
+    for name, post in posteriors.items():
+        ll, frame_pos, marker = observations[name]
+        loo = plain[name]
         high = np.flatnonzero(np.asarray(loo.pareto_k) > _khat_limit(loo))
         done = np.zeros(0, int)
         if refit and high.size:
@@ -293,8 +382,7 @@ def compare(
                                            delta=deltas.get(name), progress=progress)
             ok = np.isfinite(elpd_refit)
             done = high[ok]
-            lpd = logsumexp(ll.reshape(-1, ll.shape[-1]), axis=0) - np.log(ll.shape[0] * ll.shape[1])
-            loo = _with_refits(loo, lpd, done, elpd_refit[ok])
+            loo = _with_refits(loo, _lppd(ll), done, elpd_refit[ok])
         loos[name], refits[name] = loo, done.size
         if not pointwise:
             labels = np.asarray(post.datatree["observed_data"]["marker"])
@@ -303,7 +391,7 @@ def compare(
     n_obs = next(iter(loos.values())).n_data_points
     with warnings.catch_warnings():
         warnings.filterwarnings("ignore", message="Estimated shape parameter of Pareto", category=UserWarning)
-        table = az.compare(loos, round_to="none")
+        table = arviz_compare(loos, round_to="none")
     rows = []
     for name in table.index:
         khat = np.asarray(loos[name].pareto_k)

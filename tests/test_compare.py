@@ -1,5 +1,6 @@
 """Leave-one-out model comparison: exact refits against brute-force importance sampling and PSIS."""
 
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -101,6 +102,38 @@ def test_refit_agrees_with_psis_where_psis_is_reliable_and_refuses_gaps(case):
     obs = np.asarray(dt["observed_data"]["markers"]).copy()
     with pytest.raises(ValueError, match="within"):
         refit_left_out(dt, case["cals"], [obs.shape[0]], [0], SETTINGS)
+
+
+def test_psis_loo_is_arvizs_loo(monkeypatch):
+    import arviz as az
+
+    import probskin.compare as compare_module
+
+    rng = np.random.default_rng(2)
+    trees = {}
+    for name, scale in (("a", 0.5), ("b", 3.0)):  # b has observations with high Pareto k
+        ll = rng.normal(size=(12, 42, 25)) * rng.uniform(0.1, scale, 25) - 3
+        trees[name] = az.from_dict({"log_likelihood": {"y": ll}, "posterior": {"lp": rng.normal(size=(12, 42))}},
+                                   dims={"y": ["observation"]})
+    monkeypatch.setattr(compare_module, "PSIS_CHUNK", 10)  # several tasks per candidate, on two workers
+    ours = compare_module.psis_loo(trees, jobs=2)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)  # high Pareto k, on purpose
+        refs = {name: az.loo(tree, pointwise=True) for name, tree in trees.items()}
+    for name, ref in refs.items():
+        mine = ours[name]
+        for key in ("elpd", "se", "p", "good_k"):
+            np.testing.assert_allclose(getattr(mine, key), getattr(ref, key), rtol=1e-12)
+        for key in ("elpd_i", "pareto_k", "log_weights"):
+            np.testing.assert_allclose(getattr(mine, key).transpose(*getattr(ref, key).dims), getattr(ref, key),
+                                       rtol=1e-12, atol=1e-12)
+        assert (mine.warning, mine.n_samples, mine.n_data_points) == (ref.warning, ref.n_samples, ref.n_data_points)
+    assert ours["b"].warning
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        mine, theirs = az.compare(ours, round_to="none"), az.compare(refs, round_to="none")
+    np.testing.assert_allclose(mine[["elpd", "elpd_diff", "dse"]].to_numpy(float),
+                               theirs[["elpd", "elpd_diff", "dse"]].to_numpy(float), rtol=1e-12)
 
 
 def test_compare_refits_every_high_k_observation(case):

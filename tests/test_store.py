@@ -128,7 +128,7 @@ def test_ctrl_c_during_a_parallel_sample_stops_the_workers_at_once(tmp_path):
         "from probskin.io.markers import MarkerTrial\n"
         "motion, _ = s.motion('flexion_6s', rng)\n"
         "# long enough that the workers are still sampling when the signal comes, however fast\n"
-        "motion = MarkerTrial.from_arrays(motion.labels, np.concatenate([motion.positions_m] * 40), motion.rate_hz,\n"
+        "motion = MarkerTrial.from_arrays(motion.labels, np.concatenate([motion.positions_m] * 10), motion.rate_hz,\n"
         "                                 source='long.trc')\n"
         "print('ready', flush=True)\n"
         "try:\n"
@@ -140,7 +140,10 @@ def test_ctrl_c_during_a_parallel_sample_stops_the_workers_at_once(tmp_path):
     proc = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             env={**os.environ, "PYTHONWARNINGS": "ignore"})
     assert proc.stdout.readline().strip() == "ready"
-    time.sleep(4.0)  # the workers are sampling
+    deadline = time.monotonic() + 60
+    while not list(tmp_path.glob("p.nc.partial")) and time.monotonic() < deadline:
+        time.sleep(0.05)  # the store is created just before the blocks go to the workers
+    time.sleep(1.5)  # the workers are sampling
     proc.send_signal(signal.SIGINT)
     start = time.monotonic()
     out, err = proc.communicate(timeout=60)

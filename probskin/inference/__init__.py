@@ -34,7 +34,7 @@ from probskin.inference.discrepancy import (
     perturbed_angles,
 )
 from probskin.inference.ensemble import SamplingWarning, sample_frames, walker_count
-from probskin.inference.pool import ordered_map
+from probskin.inference.pool import held_interrupt, ordered_map
 from probskin.inference.posterior import (
     build_posterior,
     knee_centre_sensitivity,
@@ -309,15 +309,19 @@ def sample(
     sink = None
     if blocks:
         prepare_model(model_layout, settings.likelihood)  # before the workers fork: they inherit it
-        sink = FileStore(store, layout, sigma, size) if store is not None else MemoryStore(layout, sigma)
     summaries = []
     starts = np.cumsum([0] + [len(b) for b in blocks])
     try:
-        # closing: a failed write also stops the workers at once
-        with contextlib.closing(_run_blocks(tasks, settings.jobs, progress)) as parts:
+        if blocks:
+            sink = FileStore(store, layout, sigma, size) if store is not None else MemoryStore(layout, sigma)
+        # closing: a failed write also stops the workers at once; Ctrl-C is held as a flag
+        # and raised between two blocks (pool.held_interrupt says why)
+        with held_interrupt() as interrupted, contextlib.closing(_run_blocks(tasks, settings.jobs, progress)) as parts:
             for (arrays, summary), start in zip(parts, starts):
                 sink.write(int(start), arrays)
                 summaries.append(summary)
+                if interrupted():
+                    raise KeyboardInterrupt
         tree = sink.close() if sink is not None else None
     except BaseException:
         if sink is not None:

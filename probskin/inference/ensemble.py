@@ -10,11 +10,8 @@ still running go on alone, so one slow frame does not keep the others sampling.
 
 from __future__ import annotations
 
-import contextlib
-import signal
-import threading
 import warnings
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import emcee
@@ -22,6 +19,7 @@ import numpy as np
 
 from probskin.inference.convergence import ess_bulk, ess_tail, integrated_time, rhat
 from probskin.inference.moves import INDEPENDENCE_NU, FrameDEMove, FrameIndependenceMove
+from probskin.inference.pool import held_interrupt
 
 
 class SamplingWarning(UserWarning):
@@ -81,41 +79,12 @@ def _frame_tau(chain: np.ndarray) -> np.ndarray:
     return integrated_time(chain).max(axis=-1)
 
 
-@contextlib.contextmanager
-def _interrupt_between_steps() -> Iterator[Callable[[], bool]]:
-    """Hold Ctrl-C until the current step is done, so it never lands inside the density.
-
-    emcee wraps the log density in a handler that prints a traceback for *any* exception
-    before re-raising it, so a ``KeyboardInterrupt`` raised mid-evaluation reaches the user
-    as a page of emcee output. While this context is active, SIGINT only sets a flag that
-    the step loop checks (and turns into ``KeyboardInterrupt`` between steps, or on leaving
-    the context when it came after the last one). It does
-    nothing outside the main thread or where SIGINT is not Python's default handler (pool
-    workers ignore it).
-
-    Yields
-    ------
-    callable
-        ``() -> bool``: whether SIGINT arrived.
-    """
-    hit = []
-    if (threading.current_thread() is not threading.main_thread()
-            or signal.getsignal(signal.SIGINT) is not signal.default_int_handler):
-        yield lambda: False
-        return
-    previous = signal.signal(signal.SIGINT, lambda *_: hit.append(True))
-    try:
-        yield lambda: bool(hit)
-    finally:
-        signal.signal(signal.SIGINT, previous)
-    if hit:  # arrived after the last step
-        raise KeyboardInterrupt
-
-
 def _run(sampler: emcee.EnsembleSampler, state, iterations: int, interrupted: Callable[[], bool], thin: int = 1,
          store: bool = False, progress: bool = False):
     """Advance ``state`` by ``iterations × thin`` steps, raising ``KeyboardInterrupt`` between
-    steps; returns the last state and, with ``store``, the coordinates and blobs of every
+    steps (emcee prints a traceback for any exception raised inside the density, so Ctrl-C is
+    held as a flag, :func:`~probskin.inference.pool.held_interrupt`, and turned into an
+    interrupt here); returns the last state and, with ``store``, the coordinates and blobs of every
     ``thin``-th step, each (iterations, n_walkers, ...)."""
     chain, blobs = [], []
     last = state
@@ -278,7 +247,7 @@ def sample_frames(
     move_rng = np.random.default_rng(rng.integers(2**63))
     ensemble = _Ensemble(log_prob_frames, center, independence_scale * chol, frames, n_walkers, k,
                          independence_weight, independence_nu, move_rng)
-    with _interrupt_between_steps() as interrupted:
+    with held_interrupt() as interrupted:
         state = emcee.State(
             start.reshape(n_walkers, -1),
             random_state=np.random.RandomState(rng.integers(2**31)).get_state(),

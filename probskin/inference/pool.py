@@ -5,17 +5,29 @@ ignore SIGINT (the main process owns Ctrl-C, so a terminal's interrupt does not 
 traceback from every worker) and die with the main process (Linux ``PR_SET_PDEATHSIG``).
 On an interrupt or an error the queued blocks are cancelled and the running ones ended at
 once, instead of being waited for.
+
+While the main process waits for a block, Ctrl-C only sets a flag that the wait checks
+(:func:`held_interrupt`): Python raises ``KeyboardInterrupt`` in whatever code runs next, and
+when that is a weakref callback or a finaliser (the pool's bookkeeping runs many) the
+exception is printed as "ignored" and lost, leaving the process waiting on its workers.
 """
 
 from __future__ import annotations
 
 import collections
+import contextlib
+import itertools
 import signal
 import sys
+import threading
 from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import TimeoutError as FutureTimeout
 from typing import Callable, Iterable, Iterator, Sequence
 
-__all__ = ["ordered_map", "die_with_parent"]
+__all__ = ["ordered_map", "die_with_parent", "held_interrupt"]
+
+#: Seconds between two looks at the interrupt flag while waiting for a block.
+POLL_S = 0.05
 
 #: ``prctl`` option: the signal a Linux process gets when its parent dies.
 PR_SET_PDEATHSIG = 1
@@ -37,6 +49,58 @@ def _init_worker() -> None:
     die_with_parent()
 
 
+class _Flag:
+    """A SIGINT handler that only records that the signal came."""
+
+    def __init__(self):
+        self.hit = False
+
+    def __call__(self, *_):
+        self.hit = True
+
+
+@contextlib.contextmanager
+def held_interrupt() -> Iterator[Callable[[], bool]]:
+    """Hold Ctrl-C as a flag while the context is active; raise ``KeyboardInterrupt`` on
+    leaving it if SIGINT came.
+
+    The code inside checks the flag where an interrupt is safe (between two sampler steps,
+    between two waits for a worker) and raises there itself. Nested contexts share the
+    outermost one's flag. It does nothing outside the main thread or where SIGINT is not
+    Python's default handler (pool workers ignore it).
+
+    Yields
+    ------
+    callable
+        ``() -> bool``: whether SIGINT arrived.
+    """
+    current = signal.getsignal(signal.SIGINT)
+    if isinstance(current, _Flag):  # an outer context holds it, and raises on leaving
+        yield lambda: current.hit
+        return
+    if threading.current_thread() is not threading.main_thread() or current is not signal.default_int_handler:
+        yield lambda: False
+        return
+    flag = _Flag()
+    signal.signal(signal.SIGINT, flag)
+    try:
+        yield lambda: flag.hit
+    finally:
+        signal.signal(signal.SIGINT, current)
+    if flag.hit:  # arrived after the last check
+        raise KeyboardInterrupt
+
+
+def _result(future, interrupted: Callable[[], bool]):
+    """``future.result()``, raising ``KeyboardInterrupt`` within :data:`POLL_S` of Ctrl-C."""
+    while True:
+        try:
+            return future.result(timeout=POLL_S)
+        except FutureTimeout:
+            if interrupted():
+                raise KeyboardInterrupt from None
+
+
 def ordered_map(fn: Callable, tasks: Sequence, jobs: int) -> Iterator:
     """``fn(task)`` for every task, yielded in order as they finish.
 
@@ -55,13 +119,21 @@ def ordered_map(fn: Callable, tasks: Sequence, jobs: int) -> Iterator:
     if jobs <= 1 or len(tasks) <= 1:
         yield from map(fn, tasks)
         return
-    pool = ProcessPoolExecutor(min(jobs, len(tasks)), initializer=_init_worker)
-    futures = collections.deque(pool.submit(fn, task) for task in tasks)
+    workers = min(jobs, len(tasks))
+    pool = ProcessPoolExecutor(workers, initializer=_init_worker)
+    pending = iter(tasks)
+    # a few tasks in flight per worker: none waits, and a long trial's tasks are not all
+    # pickled and queued at once
+    futures = collections.deque(pool.submit(fn, task) for task in itertools.islice(pending, 2 * workers))
     try:
         while futures:
+            with held_interrupt() as interrupted:
+                result = _result(futures[0], interrupted)
+            futures.popleft()
+            for task in itertools.islice(pending, 1):
+                futures.append(pool.submit(fn, task))
             # a result is let go as soon as it is handed on: memory stays bounded by a few
             # blocks however long the trial (keeping the futures kept every block's draws)
-            result = futures.popleft().result()
             yield result
             del result
     except BaseException:
@@ -74,7 +146,13 @@ def ordered_map(fn: Callable, tasks: Sequence, jobs: int) -> Iterator:
 def _stop(pool: ProcessPoolExecutor, futures: Iterable) -> None:
     for future in futures:
         future.cancel()
+    manager = getattr(pool, "_executor_manager_thread", None)
     # the running blocks would finish first otherwise; their results are not wanted
     for process in list(getattr(pool, "_processes", {}).values()):
         process.terminate()
     pool.shutdown(wait=False, cancel_futures=True)
+    # let the pool's manager thread see its workers gone and close its pipes now: left
+    # running, it races the interpreter's exit, which writes to a pipe it is closing
+    # ("OSError: Bad file descriptor" printed at exit)
+    if manager is not None:
+        manager.join(timeout=5.0)

@@ -234,6 +234,9 @@ class FileStore:
         except (OSError, RuntimeError) as err:
             self.discard()
             raise self._error(err) from None
+        except BaseException:  # Ctrl-C while the variables are created leaves no file either
+            self.discard()
+            raise
 
     def _create(self, layout, sigma, block_frames):
         import h5py
