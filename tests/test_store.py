@@ -73,6 +73,34 @@ def test_compact_file_is_small_and_full_keeps_what_leave_one_out_needs(case, tmp
         memory.save(tmp_path / "x", keep="everything")
 
 
+def test_saved_and_streamed_files_store_every_variable_alike(case, tmp_path):
+    """One rule (store.kind_of) says how each variable is stored, whether the draws were held in
+    memory and saved or streamed: knee angles as 16-bit integers, other draws float32,
+    constants float64."""
+    import h5py
+
+    cals, trial, settings, memory = case
+    memory.save(tmp_path / "saved", keep="full")
+    sample(trial, cals, settings, store=tmp_path / "streamed.nc", keep="full")
+
+    def dtypes(path):
+        out = {}
+        with h5py.File(path, "r") as f:
+            for group in f.values():
+                for name, var in group.items():
+                    if isinstance(var, h5py.Dataset) and var.dtype.kind in "fi" and "frame" not in name:
+                        out[f"{group.name}/{name}"] = var.dtype
+        return out
+
+    saved, streamed = dtypes(tmp_path / "saved" / "posterior.nc"), dtypes(tmp_path / "streamed.nc")
+    assert saved == streamed
+    assert saved["/posterior/flexion"] == np.int16 and saved["/posterior/flexion_markers"] == np.int16
+    assert saved["/posterior/lambda"] == np.float32 and saved["/log_likelihood/markers"] == np.float32
+    assert saved["/constant_data/R_map_thigh"] == np.float64
+    assert store_module.kind_of("sample_stats", "lp") == "draw"
+    assert store_module.kind_of("observed_data", "markers") == "const"
+
+
 def test_a_failure_while_streaming_leaves_no_file(case, tmp_path, monkeypatch):
     cals, trial, settings, _ = case
     calls = []

@@ -31,7 +31,7 @@ import numpy as np
 
 from probskin import conventions as cv
 from probskin.frozen import FrozenDict
-from probskin.inference.store import KEEPS, MARKERS_SUFFIX, encoding
+from probskin.inference.store import KEEPS, encoding, kind_of
 
 #: A frame's bands are reported only if every knee angle passes these.
 MAX_RHAT = 1.05
@@ -177,18 +177,11 @@ def _kept(tree, keep: str):
 
 
 def _encoding(tree) -> dict:
-    """The store's encodings (:func:`~.store.encoding`): packed angles, float32 draws,
-    compressed double constants."""
-    enc = {}
-    for group, node in tree.children.items():
-        enc[f"/{group}"] = {}
-        for name, var in node.data_vars.items():
-            if var.dtype.kind != "f":
-                continue
-            sampled = group in ("posterior", "sample_stats", "log_likelihood")
-            angle = group == "posterior" and (name in cv.ANGLE_NAMES or name.endswith(MARKERS_SUFFIX))
-            enc[f"/{group}"][name] = encoding("angle" if angle else "draw" if sampled else "const")
-    return enc
+    """The store's encodings of every float variable (:func:`~.store.encoding` of
+    :func:`~.store.kind_of`): packed angles, float32 draws, compressed double constants."""
+    return {f"/{group}": {name: encoding(kind_of(group, name)) for name, var in node.data_vars.items()
+                          if var.dtype.kind == "f"}
+            for group, node in tree.children.items()}
 
 
 def _save_streamed(tree, source: Path, target: Path, record: str) -> None:

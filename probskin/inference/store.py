@@ -32,7 +32,7 @@ import numpy as np
 from probskin import conventions as cv
 
 __all__ = ["StoreLayout", "MemoryStore", "FileStore", "KEEPS", "ANGLE_QUANTUM_DEG", "MARKERS_SUFFIX", "encoding",
-           "check_netcdf"]
+           "kind_of", "check_netcdf"]
 
 KEEPS = ("compact", "full")
 #: Resolution of the stored angles, deg: far below any band's Monte Carlo error (about 0.01
@@ -46,13 +46,31 @@ MARKERS_SUFFIX = "_markers"
 _SAMPLE_GROUPS = ("posterior", "sample_stats", "log_likelihood")
 
 
+#: The knee angles' posterior variables: the full band and the marker model alone.
+_ANGLE_VARIABLES = frozenset(f"{name}{suffix}" for name in cv.ANGLE_NAMES for suffix in ("", MARKERS_SUFFIX))
+
+
+def kind_of(group: str, name: str) -> str:
+    """How variable ``name`` of ``group`` is stored: ``"angle"`` (the knee angles: 16-bit
+    integers of :data:`ANGLE_QUANTUM_DEG`), ``"draw"`` (any other draw: float32) or
+    ``"const"`` (observed data and constants: float64). The one rule for the file store and
+    for saving a tree held in memory."""
+    if group == "posterior" and name in _ANGLE_VARIABLES:
+        return "angle"
+    return "draw" if group in _SAMPLE_GROUPS else "const"
+
+
 @dataclass(frozen=True)
 class _Var:
     group: str
     name: str
     dims: tuple[str, ...]
-    kind: str  # "angle" (packed int16), "draw" (float32) or "const" (float64)
     units: str = ""
+
+    @property
+    def kind(self) -> str:
+        """:func:`kind_of` the variable."""
+        return kind_of(self.group, self.name)
 
 
 @dataclass(frozen=True)
@@ -92,23 +110,23 @@ class StoreLayout:
 
     def variables(self) -> list[_Var]:
         s = ("chain", "draw", "frame")
-        out = [_Var("posterior", f"{n}{suffix}", s, "angle", "deg")
+        out = [_Var("posterior", f"{n}{suffix}", s, "deg")
                for suffix in ("", MARKERS_SUFFIX) for n in cv.ANGLE_NAMES]
         if self.lambda_dims:
-            out.append(_Var("posterior", "lambda", s + ("lambda_dim",), "draw"))
+            out.append(_Var("posterior", "lambda", s + ("lambda_dim",)))
         if self.keep == "full":
-            out += [_Var("posterior", "thigh_rotation", s + ("axis",), "draw", "rad (chart about the MAP)"),
-                    _Var("posterior", "thigh_translation", s + ("axis",), "draw", "m"),
-                    _Var("posterior", "shank_rotation", s + ("axis",), "draw", "rad (chart about the MAP)"),
-                    _Var("log_likelihood", "markers", s + ("marker",), "draw", "nats")]
-        out += [_Var("sample_stats", "lp", s, "draw", "nats"),
-                _Var("observed_data", "markers", ("frame", "marker", "axis"), "const", "m"),
-                _Var("constant_data", "R_map_thigh", ("frame", "row", "col"), "const"),
-                _Var("constant_data", "R_map_shank", ("frame", "row", "col"), "const"),
-                _Var("constant_data", "map_angles", ("frame", "angle"), "const", "deg"),
-                _Var("constant_data", "time", ("frame",), "const", "s"),
-                _Var("constant_data", "weights", ("frame", "segment"), "const", "1/m^2"),
-                _Var("constant_data", "knee_centre_sensitivity", ("frame", "angle", "axis"), "const", "rad/m")]
+            out += [_Var("posterior", "thigh_rotation", s + ("axis",), "rad (chart about the MAP)"),
+                    _Var("posterior", "thigh_translation", s + ("axis",), "m"),
+                    _Var("posterior", "shank_rotation", s + ("axis",), "rad (chart about the MAP)"),
+                    _Var("log_likelihood", "markers", s + ("marker",), "nats")]
+        out += [_Var("sample_stats", "lp", s, "nats"),
+                _Var("observed_data", "markers", ("frame", "marker", "axis"), "m"),
+                _Var("constant_data", "R_map_thigh", ("frame", "row", "col")),
+                _Var("constant_data", "R_map_shank", ("frame", "row", "col")),
+                _Var("constant_data", "map_angles", ("frame", "angle"), "deg"),
+                _Var("constant_data", "time", ("frame",), "s"),
+                _Var("constant_data", "weights", ("frame", "segment"), "1/m^2"),
+                _Var("constant_data", "knee_centre_sensitivity", ("frame", "angle", "axis"), "rad/m")]
         return out
 
     def sizes(self) -> dict[str, int]:
@@ -135,7 +153,8 @@ class StoreLayout:
 
 
 def encoding(var_kind: str) -> dict:
-    """xarray ``to_netcdf`` encoding of a variable kind (the file store writes the same)."""
+    """xarray ``to_netcdf`` encoding of a variable kind (:func:`kind_of`; the file store
+    writes the same)."""
     if var_kind == "angle":
         return {"dtype": "int16", "scale_factor": np.float32(ANGLE_QUANTUM_DEG), "_FillValue": _INT16_FILL,
                 "zlib": True, "complevel": 4, "shuffle": True}
