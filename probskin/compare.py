@@ -4,8 +4,8 @@ Each candidate is a set of calibration postures (one: rigid, Lu's model; two: li
 bilinear). Every candidate's posterior is sampled on the same trial; the pointwise
 log-likelihood of every observed marker in every frame sampled by all candidates (gaps and
 frames missing from any candidate left out, so all candidates are scored on the same data)
-goes to PSIS-LOO (:func:`psis_loo`: what ``arviz.loo`` returns, its Pareto smoothing run on
-the worker pool). Observations whose Pareto k̂ exceeds 0.7 (PSIS unreliable) are then
+goes to PSIS-LOO (:func:`psis_loo`: what ``arviz.loo`` returns, for all observations at
+once). Observations whose Pareto k̂ exceeds 0.7 (PSIS unreliable) are then
 refitted exactly: their frame is sampled again with the marker left out
 (:mod:`probskin.inference.loo`), as ``arviz.reloo`` does one refit at a time. The corrected
 pointwise values go to ``arviz.compare``.
@@ -20,6 +20,8 @@ References
 ----------
 Vehtari A, Gelman A, Gabry J (2017). Practical Bayesian model evaluation using leave-one-out
 cross-validation and WAIC. Stat Comput 27:1413-1432.
+Vehtari A, Simpson D, Gelman A, Yao Y, Gabry J (2024). Pareto smoothed importance sampling.
+Journal of Machine Learning Research 25(72):1-58.
 """
 
 from __future__ import annotations
@@ -199,20 +201,98 @@ def _warning(n_high: int, n_obs: int) -> str:
             "estimates are unreliable, so treat small ELPD differences with caution")
 
 
-#: Observations per Pareto-smoothing task on the worker pool.
-PSIS_CHUNK = 1000
+#: Observations smoothed together by :func:`psislw` (bounds its memory: some 16 MB).
+PSIS_CHUNK = 500
+_PRIOR_BS, _PRIOR_K = 3, 10  # ArviZ's (and loo's) weakly informative prior of the GPD fit
 
 
-def _psis_chunk(task):
-    """ArviZ's Pareto-smoothed log weights (chain, draw, n) and k̂ (n,) of log-likelihoods
-    (chain, draw, n) at relative efficiency ``r_eff``."""
-    import arviz_stats  # noqa: F401 - registers the ``azstats`` accessor
-    import xarray as xr
+def psislw(ll: np.ndarray, r_eff: float) -> tuple[np.ndarray, np.ndarray]:
+    """Pareto-smoothed importance-sampling log weights of leaving each observation out.
 
-    ll, r_eff = task
-    log_weights, khat = xr.DataArray(ll, dims=("chain", "draw", "observation")).azstats.psislw(
-        r_eff=r_eff, dim=["chain", "draw"])
-    return log_weights.transpose("chain", "draw", "observation").values, khat.values
+    ArviZ's ``psislw`` (the right tail of the ratios 1/p(y_i | θ) fitted by a generalised
+    Pareto distribution, Zhang & Stephens' estimate with ArviZ's prior, the tail replaced by
+    its quantiles, the weights normalised) step for step, for all observations at once:
+    ArviZ takes them one at a time in Python, some 0.7 ms each (2 s for 3,000 observations).
+    ``tests/test_compare.py`` checks it against ArviZ's.
+
+    Parameters
+    ----------
+    ll : ndarray, shape (chain, draw, n)
+        Pointwise log-likelihood.
+    r_eff : float
+        Relative efficiency of the draws (ESS / draws), which sets the tail's length.
+
+    Returns
+    -------
+    log_weights : ndarray, shape (chain, draw, n)
+        Normalised over the draws of each observation.
+    khat : ndarray, shape (n,)
+        Pareto k̂ of each observation (NaN where the tail is not Pareto-like at all).
+
+    References
+    ----------
+    Zhang J, Stephens MA (2009). A new and efficient estimation method for the generalized
+    Pareto distribution. Technometrics 51:316-325.
+    Vehtari A, Simpson D, Gelman A, Yao Y, Gabry J (2024). Pareto smoothed importance
+    sampling. Journal of Machine Learning Research 25(72):1-58.
+    """
+    from scipy.special import logsumexp
+
+    n_chain, n_draw, n = ll.shape
+    n_samples = n_chain * n_draw
+    ratios = np.moveaxis(-np.asarray(ll, float), -1, 0).reshape(n, n_samples)
+    tail = int(np.floor(3 * (n_samples / r_eff) ** 0.5) if n_samples * r_eff > 225 else np.floor(n_samples / 5))
+    if tail < 5:
+        raise ValueError(f"Expected at least 5 draws in the Pareto tail, got {tail} of {n_samples} draws.")
+    m_est = 30 + int(tail**0.5)
+    grid = 1 - np.sqrt(m_est / (np.arange(1, m_est + 1, dtype=float) - 0.5))
+    probs = np.arange(0.5, tail) / tail
+    log_weights, khat = np.empty_like(ratios), np.empty(n)
+    for start in range(0, n, PSIS_CHUNK):
+        lw = ratios[start : start + PSIS_CHUNK].copy()
+        lw -= lw.max(axis=1, keepdims=True)
+        order = np.argsort(lw, axis=1)
+        tail_at = order[:, n_samples - tail :]
+        top = np.take_along_axis(lw, tail_at, axis=1)
+        cutoff = np.exp(np.take_along_axis(lw, order[:, n_samples - tail - 1 : n_samples - tail], axis=1)[:, 0])
+        largest = top.max(axis=1)
+        if np.any(np.abs(largest - top.min(axis=1)) < np.finfo(float).tiny):
+            raise ValueError("Expected the largest importance ratios of every observation to differ, got equal ones.")
+        k, sigma = _gpd_fit(np.exp(top) - cutoff[:, None], grid)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            kk, ss, mu = k[:, None], sigma[:, None], cutoff[:, None]
+            quantiles = np.where(kk == 0, mu - ss * np.log1p(-probs), mu + ss * np.expm1(-kk * np.log1p(-probs)) / kk)
+            smoothed = np.log(np.where(ss <= 0, np.nan, quantiles))
+        smoothed = np.where(smoothed > largest[:, None], largest[:, None], smoothed)
+        rows = np.flatnonzero(np.isfinite(k))
+        lw[rows[:, None], tail_at[rows]] = smoothed[rows]
+        log_weights[start : start + PSIS_CHUNK] = lw - logsumexp(lw, axis=1, keepdims=True)
+        khat[start : start + PSIS_CHUNK] = k
+    return np.moveaxis(log_weights.reshape(n, n_chain, n_draw), 0, -1), khat
+
+
+def _gpd_fit(x: np.ndarray, grid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Generalised Pareto shape k̂ and scale σ of each row of exceedances ``x`` (n, m), sorted
+    ascending (Zhang & Stephens 2009, with ArviZ's prior on k): ArviZ's ``_gpdfit`` by rows."""
+    from scipy.special import logsumexp
+
+    m = x.shape[1]
+    xstar = x[:, int((m / 4 + 0.5) - 1)]  # first quartile
+    flat = xstar <= x[:, 0]  # far from a generalised Pareto: no estimate
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+        b = grid[None, :] / (_PRIOR_BS * xstar[:, None]) + 1 / x[:, -1:]
+        k_b = np.log1p(-b[:, :, None] * x[:, None, :]).mean(axis=2)
+        len_scale = m * (np.log(-b / k_b) - k_b - 1)
+        w = np.exp(len_scale - logsumexp(len_scale, axis=1, keepdims=True))
+        w = np.where(w >= 10 * np.finfo(float).eps, w, 0.0)  # negligible weights dropped
+        w /= w.sum(axis=1, keepdims=True)
+        b_post = np.sum(np.where(w > 0, b * w, 0.0), axis=1)
+        k = np.log1p(-b_post[:, None] * x).mean(axis=1)
+        sigma = -k / b_post
+        k = (m * k + _PRIOR_K * 0.5) / (m + _PRIOR_K)
+    sigma = np.where(np.isnan(k), np.nan, sigma)
+    k = np.where(np.isnan(k), np.inf, k)
+    return np.where(flat, np.nan, k), np.where(flat, np.nan, sigma)
 
 
 def _lppd(ll: np.ndarray) -> np.ndarray:
@@ -222,15 +302,14 @@ def _lppd(ll: np.ndarray) -> np.ndarray:
     return logsumexp(ll, axis=(0, 1)) - np.log(ll.shape[0] * ll.shape[1])
 
 
-def psis_loo(trees: Mapping, jobs: int = 1) -> dict:
+def psis_loo(trees: Mapping) -> dict:
     """PSIS-LOO of each tree's pointwise log-likelihood: what ``arviz.loo(tree, pointwise=True)``
-    returns, computed faster.
+    returns, computed for all observations at once.
 
     ArviZ smooths the importance weights and sums them over the draws one observation at a
-    time in Python (about 1.3 ms each: 4 s for 3,000 observations). Here ArviZ's own
-    smoothing (``azstats.psislw``, the same r_eff from the posterior's mean ESS) runs on
-    ``jobs`` worker processes, :data:`PSIS_CHUNK` observations a task, and the weighted sums
-    are taken for all observations at once. ``tests/test_compare.py`` checks the result
+    time in Python (about 1.3 ms each: 4 s for 3,000 observations). Here the same smoothing
+    (:func:`psislw`, at ArviZ's r_eff: the posterior's mean ESS over its draws) and the same
+    sums run on all observations together. ``tests/test_compare.py`` checks the result
     against ``arviz.loo``.
 
     Parameters
@@ -238,7 +317,6 @@ def psis_loo(trees: Mapping, jobs: int = 1) -> dict:
     trees : Mapping[str, xarray.DataTree]
         Each with ``log_likelihood`` (one variable, dims chain, draw, observation) and
         ``posterior`` groups, as given to ``arviz.loo``.
-    jobs : int
 
     Returns
     -------
@@ -248,27 +326,14 @@ def psis_loo(trees: Mapping, jobs: int = 1) -> dict:
     from arviz_stats import ELPDDataLOO
     from scipy.special import logsumexp
 
-    from probskin.inference.pool import ordered_map
-
-    tasks, owners, lls = [], [], {}
+    out = {}
     for name, tree in trees.items():
         ds = tree["log_likelihood"].to_dataset()
         ll = np.asarray(ds[next(iter(ds.data_vars))].transpose("chain", "draw", ...), float)
-        lls[name] = ll
-        n_samples = ll.shape[0] * ll.shape[1]
+        n_samples, n = ll.shape[0] * ll.shape[1], ll.shape[-1]
         ess = tree["posterior"].to_dataset().azstats.ess(method="mean")
         r_eff = float(np.mean(np.concatenate([np.ravel(ess[v]) for v in ess.data_vars]))) / n_samples
-        for start in range(0, ll.shape[-1], PSIS_CHUNK):
-            tasks.append((ll[..., start : start + PSIS_CHUNK], r_eff))
-            owners.append(name)
-    smoothed = {name: [] for name in trees}
-    for name, part in zip(owners, ordered_map(_psis_chunk, tasks, jobs)):
-        smoothed[name].append(part)
-    out = {}
-    for name, ll in lls.items():
-        log_weights = np.concatenate([p[0] for p in smoothed[name]], axis=-1)
-        khat = np.concatenate([p[1] for p in smoothed[name]])
-        n_samples, n = ll.shape[0] * ll.shape[1], ll.shape[-1]
+        log_weights, khat = psislw(ll, r_eff)
         elpd_i = logsumexp(log_weights + ll, axis=(0, 1))
         obs = {"observation": np.arange(n)}
         elpd_da = xr.DataArray(elpd_i, dims=("observation",), coords=obs)
@@ -367,7 +432,7 @@ def compare(
              "posterior": {"lp": np.asarray(post.datatree["sample_stats"]["lp"])[:, :, np.unique(frame_pos)].sum(-1)}},
             dims={"markers": ["observation"]},
         )
-    plain = psis_loo(trees, settings.jobs)
+    plain = psis_loo(trees)
     loos, refits, pointwise = {}, {}, {}
     for name, post in posteriors.items():
         ll, frame_pos, marker = observations[name]

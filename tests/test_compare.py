@@ -104,6 +104,28 @@ def test_refit_agrees_with_psis_where_psis_is_reliable_and_refuses_gaps(case):
         refit_left_out(dt, case["cals"], [obs.shape[0]], [0], SETTINGS)
 
 
+@pytest.mark.parametrize("r_eff", [0.9, 0.3])
+def test_psis_log_weights_and_khat_are_arvizs(r_eff):
+    import arviz_stats  # noqa: F401 - the azstats accessor
+    import xarray as xr
+
+    from probskin.compare import psislw
+
+    rng = np.random.default_rng(4)
+    ll = rng.normal(size=(12, 42, 60)) * rng.uniform(0.05, 4, 60) - 3
+    ll[:, :, 5] = np.round(ll[:, :, 5])  # ties
+    ll[:, :, 6] = -np.abs(rng.standard_t(1, size=(12, 42)))  # a heavy tail: k > 0.7
+    ll[:, :, 7] = -3.0
+    ll[0, :30, 7] = -5 - np.linspace(0, 1, 30)  # the tail's first quartile at its minimum: no k
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        lw_ref, k_ref = xr.DataArray(ll, dims=("chain", "draw", "obs")).azstats.psislw(r_eff=r_eff, dim=["chain", "draw"])
+    lw, k = psislw(ll, r_eff)
+    np.testing.assert_allclose(k, k_ref.values, rtol=0, atol=1e-12)  # NaN where ArviZ's is NaN
+    np.testing.assert_allclose(lw, lw_ref.transpose("chain", "draw", "obs").values, rtol=0, atol=1e-12)
+    assert np.isnan(k[7]) and k[6] > 0.7
+
+
 def test_psis_loo_is_arvizs_loo(monkeypatch):
     import arviz as az
 
@@ -115,8 +137,8 @@ def test_psis_loo_is_arvizs_loo(monkeypatch):
         ll = rng.normal(size=(12, 42, 25)) * rng.uniform(0.1, scale, 25) - 3
         trees[name] = az.from_dict({"log_likelihood": {"y": ll}, "posterior": {"lp": rng.normal(size=(12, 42))}},
                                    dims={"y": ["observation"]})
-    monkeypatch.setattr(compare_module, "PSIS_CHUNK", 10)  # several tasks per candidate, on two workers
-    ours = compare_module.psis_loo(trees, jobs=2)
+    monkeypatch.setattr(compare_module, "PSIS_CHUNK", 10)  # several chunks per candidate
+    ours = compare_module.psis_loo(trees)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)  # high Pareto k, on purpose
         refs = {name: az.loo(tree, pointwise=True) for name, tree in trees.items()}
