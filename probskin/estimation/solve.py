@@ -107,6 +107,12 @@ def _mapped(F: ca.Function, m: int, r: int):
     return mapped, mapped.buffer()
 
 
+@lru_cache(maxsize=256)
+def _out_shapes(F: ca.Function) -> tuple[tuple[int, int], ...]:
+    """(n_cols, n_rows) of each output of ``F``."""
+    return tuple((F.size2_out(i), F.size1_out(i)) for i in range(F.n_out()))
+
+
 def _bucket(n: int) -> int:
     """Round a frame count up so that few map sizes serve every count with little padding:
     to even up to 64, to a multiple of 8 up to 256, then to a multiple of 32."""
@@ -149,12 +155,12 @@ def evaluate_frames(F: ca.Function, x: np.ndarray, pf: np.ndarray, ps: np.ndarra
         raise ValueError(f"Expected the number of points ({n}) to be a multiple of the frames ({m}).")
     r = n // m
     X = np.ascontiguousarray(x, dtype=float).reshape(r, m, -1)
-    outs = [np.empty((r, m, F.size2_out(i), F.size1_out(i))) for i in range(F.n_out())]
+    outs = [np.empty((r, m) + shape) for shape in _out_shapes(F)]
     psb = np.ascontiguousarray(ps, dtype=float)
     for f0, f1 in _spans(m, MAX_MAP):
         mb = _bucket(f1 - f0)
         whole = mb == m  # every frame, no padding: the walkers' rows are contiguous
-        frames = np.arange(f0, f0 + mb).clip(max=f1 - 1)
+        frames = None if whole else np.arange(f0, f0 + mb).clip(max=f1 - 1)
         pfb = np.ascontiguousarray(pf if whole else pf[frames], dtype=float)
         for w0, w1 in _spans(r, max(1, MAX_MAP // mb)):
             rb = w1 - w0

@@ -67,18 +67,23 @@ class _FrameMove(Move):
         return np.asarray(blobs, float).reshape(n, self.n_frames, 1 + self.n_aux)
 
     def _accept(self, model, state, subset, proposal, log_hastings):
-        """Evaluate ``proposal`` (ns, F, d) for the walkers in ``subset`` and accept per frame;
-        returns the accepted (walker, frame) pairs, (ns, F)."""
+        """Evaluate ``proposal`` (ns, F, d) for the walkers ``subset`` (indices, or None for
+        all) and accept per frame; returns the accepted (walker, frame) pairs, (ns, F)."""
         ns = proposal.shape[0]
         _, blobs = model.compute_log_prob_fn(proposal.reshape(ns, -1))
         new = self._blobs(blobs, ns)
         X = self._frames(state.coords)
         old = self._blobs(state.blobs, state.coords.shape[0])
         log_u = np.log(self.random.uniform(size=(ns, self.n_frames)))
-        ratio = new[..., 0] - old[subset, :, 0] + log_hastings
+        current = old if subset is None else old[subset]
+        ratio = new[..., 0] - current[..., 0] + log_hastings
         ok = np.isfinite(new[..., 0]) & (log_u < ratio)
-        X[subset] = np.where(ok[..., None], proposal, X[subset])
-        old[subset] = np.where(ok[..., None], new, old[subset])
+        if subset is None:
+            np.copyto(X, proposal, where=ok[..., None])
+            np.copyto(old, new, where=ok[..., None])
+        else:
+            X[subset] = np.where(ok[..., None], proposal, X[subset])
+            old[subset] = np.where(ok[..., None], new, current)
         state.coords = X.reshape(state.coords.shape)
         state.blobs = old.reshape(old.shape[0], -1)
         state.log_prob = old[..., 0].sum(axis=1)
@@ -114,9 +119,10 @@ class FrameDEMove(_FrameMove):
         nw = state.coords.shape[0]
         half = self.random.permutation(nw) < nw // 2
         accepted = np.zeros(nw, bool)
-        for subset in (half, ~half):
+        for walkers, others in ((half, ~half), (~half, half)):
+            subset = np.flatnonzero(walkers)
             S = self._frames(state.coords)[subset]
-            C = self._frames(state.coords)[~subset]
+            C = self._frames(state.coords)[others]
             ns, nc = S.shape[0], C.shape[0]
             j = self.random.integers(nc, size=(ns, self.n_frames))
             k = (j + 1 + self.random.integers(nc - 1, size=(ns, self.n_frames))) % nc
@@ -187,7 +193,7 @@ class FrameIndependenceMove(_FrameMove):
         g = random.chisquare(self.nu, size=(self.n_frames, 1, n)) / self.nu
         u = z / np.sqrt(g)
         y = (self.center[:, :, None] + self.chol @ u).transpose(2, 0, 1)
-        return np.ascontiguousarray(y), self._log_q(np.sum(u * u, axis=1).T, self._log_det)
+        return np.ascontiguousarray(y), self._log_q(np.einsum("fdw,fdw->wf", u, u), self._log_det)
 
     def _current_log_density(self, X):
         """Proposal log density of the current points, reusing what is known of them."""
@@ -204,11 +210,10 @@ class FrameIndependenceMove(_FrameMove):
 
     def propose(self, model, state):
         nw = state.coords.shape[0]
-        subset = np.ones(nw, bool)
         X = self._frames(state.coords)
         current = self._current_log_density(X)
         proposal, proposed = self.draw(self.random, nw)
-        ok = self._accept(model, state, subset, proposal, current - proposed)
+        ok = self._accept(model, state, None, proposal, current - proposed)
         self._known = (self._frames(state.coords).copy(), np.where(ok, proposed, current))
         return state, ok.any(axis=1)
 
