@@ -4,8 +4,9 @@ A trial's frames have independent posteriors. Sampling them with one ``EnsembleS
 per frame would pay emcee's per-step overhead (~0.2 ms) hundreds of times per step; sampling
 the concatenated vector with ordinary ensemble moves would accept or reject all frames
 together. These moves do neither: the sampler's coordinates are the concatenation
-``(n_walkers, n_frames * d)``, the log-probability function returns the per-frame log
-densities (and optionally k derived quantities per frame, e.g. the knee angles) as blobs
+``(n_walkers, n_frames * d)``, the log-probability function (vectorised: ``(n_walkers,
+1 + n_frames * (1 + k))``, the total first) returns the per-frame log densities (and
+optionally k derived quantities per frame, e.g. the knee angles) as blobs
 ``(n_walkers, n_frames * (1 + k))``, and each move proposes and accepts *per frame*:
 
     accept frame f of walker w  with probability  min(1, p_f(y_wf) / p_f(x_wf) · h_wf),
@@ -70,8 +71,10 @@ class _FrameMove(Move):
         """Evaluate ``proposal`` (ns, F, d) for the walkers ``subset`` (indices, or None for
         all) and accept per frame; returns the accepted (walker, frame) pairs, (ns, F)."""
         ns = proposal.shape[0]
-        _, blobs = model.compute_log_prob_fn(proposal.reshape(ns, -1))
-        new = self._blobs(blobs, ns)
+        # the model's own vectorised function: emcee's compute_log_prob would convert each
+        # walker's row in Python (some 0.2 ms a call) to give back the same numbers
+        results = np.asarray(model.log_prob_fn(proposal.reshape(ns, -1)), float)
+        new = self._blobs(results[:, 1:], ns)
         X = self._frames(state.coords)
         old = self._blobs(state.blobs, state.coords.shape[0])
         log_u = np.log(self.random.uniform(size=(ns, self.n_frames)))
