@@ -170,8 +170,11 @@ def _sample_block(task):
         chains = sample_frames(post.log_prob, post.center, post.chol, seed=seed, **chain_options(settings, post.d))
     samples = chains.samples
     keep = context["layout"].keep
-    derived = post.evaluate(samples, outputs=("logp", "loglik", "angles", "lam") if keep == "full"
-                            else ("logp", "angles", "lam"))
+    # the chains carry each kept draw's log density and knee angles, and λ is θ's last part;
+    # only the pointwise log-likelihood needs the density evaluated again
+    derived = {"logp": chains.log_prob, "angles": chains.aux, "lam": samples[..., N_POSE:]}
+    if keep == "full":
+        derived["loglik"] = post.evaluate(samples, outputs=("loglik",))["loglik"]
     total = derived["angles"]
     shape = posterior_args["shape"]
     map_angles = posterior_args["estimate"].angles
