@@ -58,6 +58,20 @@ def test_multiframe_sampler_matches_known_gaussian_posteriors(independence_weigh
     np.testing.assert_allclose(chains.aux[..., 0], chains.samples[..., 0] ** 2)
 
 
+def test_each_frame_stops_once_its_own_draws_reach_the_targets():
+    # frame 0's proposal is far too narrow, so it mixes slowly; the others stop at the first
+    # check, and frame 0 still reaches the targets on draws spread over its longer run
+    mu, cov, log_prob = _gaussian_frames(n_frames=8, d=3)
+    chol = np.linalg.cholesky(cov)
+    chol[0] *= 0.2
+    chains = sample_frames(log_prob, mu, chol, seed=2, independence_weight=0.95, max_steps=20000)
+    assert chains.reached.all()
+    first = max(42, 10) * 2  # the first check: ``draws`` stored steps, every second step stored
+    assert np.median(chains.n_steps[1:]) == first and chains.n_steps[0] > 10 * chains.n_steps[1:].max()
+    assert np.all(chains.ess_bulk >= 400) and np.all(chains.ess_tail >= 200) and np.all(chains.rhat < 1.05)
+    np.testing.assert_allclose(chains.thin, chains.n_steps / 42)
+
+
 def test_sampler_is_reproducible_per_seed():
     mu, cov, log_prob = _gaussian_frames(n_frames=5, d=3)
     chol = np.linalg.cholesky(cov)

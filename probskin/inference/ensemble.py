@@ -283,14 +283,14 @@ def sample_frames(
                 out["bulk"][f], out["tail"][f], out["rhat"][f] = bulk[done], tail[done], rh[done]
                 out["tau"][f] = _frame_tau(blobs[:, :, done, 1:] if k else chain[:, :, done]) * thin
                 out["steps"][f], out["reached"][f] = n_steps, reached[done]
-            # the moves count per frame from their ensemble's start; add them up as it retires
-            acc, prop = ensemble.counts()
-            accepted[ensemble.frames] += acc
-            proposed[ensemble.frames] += prop
-            if done.all():
-                break
-            ensemble, state = ensemble.without(done, state)
-            chain, blobs = chain[:, :, ~done], blobs[:, :, ~done]
+                # the moves count per frame from their ensemble's start: add them up as it retires
+                acc, prop = ensemble.counts()
+                accepted[ensemble.frames] += acc
+                proposed[ensemble.frames] += prop
+                if done.all():
+                    break
+                ensemble, state = ensemble.without(done, state)
+                chain, blobs = chain[:, :, ~done], blobs[:, :, ~done]
             length = max(block, stored // 8)
     if not out["reached"].all():
         warnings.warn(
