@@ -14,6 +14,7 @@ import shutil
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -1026,12 +1027,28 @@ def test_a_read_only_file_system_is_refused_before_any_work(subject, small_disk)
 # --------------------------------------------------------------------------- interrupts
 def test_ctrl_c_during_sample_exits_130_with_one_sentence_and_nothing_written(subject):
     argv = _sample(subject, "--jobs", "1")
-    proc = subprocess.Popen([sys.executable, "-m", "probskin.cli", *argv], stdout=subprocess.PIPE,
+    proc = subprocess.Popen([sys.executable, "-m", "probskin.cli", *argv], stdout=subprocess.DEVNULL,
                             stderr=subprocess.PIPE, text=True, env={**os.environ, "PYTHONWARNINGS": "ignore"})
-    time.sleep(4.0)  # imports, calibration and the MAP fit: sampling is under way
+    chunks, started = [], threading.Event()
+
+    def read_stderr():
+        # the signal goes as soon as the sampling bar appears (imports, calibration and the
+        # MAP fit are done), however fast the machine
+        while chunk := proc.stderr.read(1):
+            chunks.append(chunk)
+            if chunk == ":" and "sampling" in "".join(chunks[-12:]):
+                started.set()
+        started.set()
+
+    reader = threading.Thread(target=read_stderr, daemon=True)
+    reader.start()
+    assert started.wait(timeout=120)
     assert proc.poll() is None, "sample finished before it could be interrupted"
     proc.send_signal(signal.SIGINT)
-    _, stderr = proc.communicate(timeout=60)
+    proc.wait(timeout=60)
+    reader.join(timeout=10)
+    proc.stderr.close()
+    stderr = "".join(chunks)
     assert proc.returncode == 130, stderr[-2000:]
     assert "Traceback" not in stderr and "KeyboardInterrupt" not in stderr
     last = stderr.strip().splitlines()[-1].split("\r")[-1]
