@@ -152,11 +152,24 @@ def lock(out: Path):
 
 
 def _progress(total: int, initial: int, enabled: bool):
+    """The study's bar of finished units; it redraws every second (elapsed time, rate) so a run
+    whose units each take minutes is not silent between them. ``bar.stop()`` ends the redraws."""
     if not enabled:
         return None
+    import threading
+
     from tqdm import tqdm
 
-    return tqdm(total=total, initial=initial, desc="study", unit="unit", file=sys.stderr, dynamic_ncols=True)
+    bar = tqdm(total=total, initial=initial, desc="study", unit="unit", file=sys.stderr, dynamic_ncols=True)
+    stopped = threading.Event()
+
+    def redraw() -> None:
+        while not stopped.wait(1.0):
+            bar.refresh()
+
+    threading.Thread(target=redraw, name="study-progress", daemon=True).start()
+    bar.stop = stopped.set
+    return bar
 
 
 def _tick(bar, outcome) -> None:
@@ -297,6 +310,7 @@ def run_study(
                 raise
             finally:
                 if bar is not None:
+                    bar.stop()
                     bar.close()
                 n_ran = sum(is_finished(u) for u in todo)  # on disk: what this run kept
                 n_failed = sum(o["status"] == "failed" for o in outcomes.values())
