@@ -122,7 +122,9 @@ class _Ensemble:
         self.indep = FrameIndependenceMove(center[frames], chol[frames], nu=nu, random=random)
         self.de = FrameDEMove(n, self.d, random=random)
         self.indep.n_aux = self.de.n_aux = n_aux
-        self._args = (log_prob_frames, center, chol, n_walkers, n_aux, weight, nu, random)
+        # the same ensemble over a subset of the frames (:meth:`without`)
+        self._over = lambda subset: _Ensemble(log_prob_frames, center, chol, subset, n_walkers, n_aux, weight, nu,
+                                              random)
 
         def log_prob(coords):
             lp, aux = log_prob_frames(coords.reshape(coords.shape[0], n, self.d), frames)
@@ -143,7 +145,7 @@ class _Ensemble:
         nw = state.coords.shape[0]
         coords = state.coords.reshape(nw, self.frames.size, self.d)[:, keep].reshape(nw, -1)
         blobs = np.asarray(state.blobs, float).reshape(nw, self.frames.size, -1)[:, keep]
-        sub = _Ensemble(self._args[0], self._args[1], self._args[2], self.frames[keep], *self._args[3:])
+        sub = self._over(self.frames[keep])
         new = emcee.State(coords, log_prob=blobs[..., 0].sum(axis=1), blobs=blobs.reshape(nw, -1),
                           random_state=state.random_state)
         return sub, new
