@@ -303,7 +303,8 @@ class Calibration:
         The model file's palpation SDs (mm per coordinate) for landmarks that differ from the
         literature defaults (``[landmark_sd_mm]``); empty: the defaults.
     n_frames : int
-        Frames averaged.
+        Frames averaged: those of the static (or window) in which every landmark and cluster
+        marker is visible.
     source : str
         The file (and window) the posture was read from.
     speed_mm_s : float
@@ -395,6 +396,18 @@ class Calibration:
                     f"Expected marker {label!r} to be visible in {where}, got only gaps"
                     f"{zeros if label in at_origin else ''}; fill the gap or choose another static trial."
                 )
+        # average the frames where every needed marker is seen: a landmark and a cluster averaged
+        # over different frames of a moving leg put the landmark in the wrong place on the cluster
+        common = visible.all(axis=1)
+        if not common.any():
+            rarest = int(np.argmin(visible.sum(axis=0)))
+            raise ValueError(
+                f"Expected frames in {where} in which every landmark and cluster marker is visible, got none "
+                f"(each frame has a gap in one of them; {needed[rarest]!r} is seen in only "
+                f"{int(visible[:, rarest].sum())} of {trial.n_frames}); choose a window where all of them are seen, "
+                "or fill the gaps."
+            )
+        positions, visible = positions[common], visible[common]
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)
             mean = np.nanmean(positions, axis=0)
@@ -478,7 +491,7 @@ class Calibration:
             knee_centre=FrozenDict(centre),
             scatter_mm=FrozenDict(scatter),
             residual_mm=float(np.sqrt(np.mean(cdev**2)) * cv.MM_PER_M),
-            n_frames=trial.n_frames,
+            n_frames=int(common.sum()),
             source=trial.source,
             speed_mm_s=speed,
             noise_mm=FrozenDict(noise),

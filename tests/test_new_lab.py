@@ -1,0 +1,84 @@
+"""Defects a new lab met on its first files: each input made small, each fixed behaviour checked."""
+
+import textwrap
+
+import numpy as np
+import pytest
+
+from probskin.calibration import Calibration, QuasiStaticWarning
+from probskin.io.markers import MarkerTrial
+from probskin.io.model import load_model
+
+RATE_HZ = 100.0
+WALK_M_S = np.array([1.2, 0.0, 0.0])
+LANDMARKS = ("RGT", "RLE", "RME", "RLM", "RMM")
+
+MODEL = """\
+side = "right"
+[landmarks]
+lateral_epicondyle = "RLE"
+medial_epicondyle  = "RME"
+lateral_malleolus  = "RLM"
+medial_malleolus   = "RMM"
+greater_trochanter = "RGT"
+[segments]
+thigh = ["T1", "T2", "T3"]
+shank = ["S1", "S2", "S3"]
+[calibrations]
+standing = "static.trc"
+"""
+
+
+def _leg(n_frames: int = 60, speed=WALK_M_S) -> MarkerTrial:
+    """A straight right leg carried forward at ``speed`` (m/s) for ``n_frames`` frames."""
+    kjc, ajc, gt = np.array([0, 0.5, 0]), np.array([0, 0.1, 0]), np.array([0, 0.92, 0])
+    points = {
+        "RGT": gt, "RLE": kjc + [0, 0, 0.05], "RME": kjc - [0, 0, 0.05],
+        "RLM": ajc + [0, 0, 0.035], "RMM": ajc - [0, 0, 0.035],
+        "T1": kjc + [0.06, 0.20, 0.03], "T2": kjc + [0.07, 0.12, -0.02], "T3": kjc + [0.02, 0.15, 0.07],
+        "S1": kjc + [0.05, -0.10, 0.03], "S2": kjc + [0.06, -0.20, -0.01], "S3": kjc + [0.01, -0.15, 0.06],
+    }
+    labels = list(points)
+    shift = (np.arange(n_frames) / RATE_HZ)[:, None] * np.asarray(speed)
+    positions = np.stack([points[k] for k in labels])[None] + shift[:, None, :]
+    return MarkerTrial.from_arrays(labels, positions, RATE_HZ, source="static.trc")
+
+
+def _with_gaps(trial: MarkerTrial, labels, frames: slice) -> MarkerTrial:
+    positions = np.array(trial.positions_m)
+    for label in labels:
+        positions[frames, trial.index(label)] = np.nan
+    return MarkerTrial.from_arrays(trial.labels, positions, trial.rate_hz, source=trial.source)
+
+
+@pytest.fixture
+def model(tmp_path):
+    (tmp_path / "model.toml").write_text(textwrap.dedent(MODEL), encoding="utf-8")
+    return load_model(tmp_path / "model.toml")
+
+
+# --------------------------------------------------------------------------- calibration windows
+def test_landmarks_seen_in_part_of_a_moving_window_are_averaged_with_the_same_frames(model):
+    # walking2.c3d's landmarks exist in frames 424-837 only; a window reaching past 837 averaged
+    # the clusters over all its frames and the landmarks over two, which put the knee 25 deg of
+    # flexion off (RMSE over the walk) with no error
+    leg = _leg()
+    gappy = _with_gaps(leg, LANDMARKS, slice(20, None))
+    with pytest.warns(QuasiStaticWarning):
+        cal = Calibration.from_static(gappy, model, "standing")
+    with pytest.warns(QuasiStaticWarning):
+        first = Calibration.from_static(leg.window(1, 20), model, "standing")
+    assert cal.n_frames == 20
+    for segment in ("thigh", "shank"):
+        np.testing.assert_allclose(cal.local[segment], first.local[segment], atol=1e-9)
+    np.testing.assert_allclose(cal.angles, first.angles, atol=1e-9)
+
+
+def test_a_window_where_the_markers_are_never_seen_together_is_refused_in_one_sentence(model):
+    leg = _with_gaps(_with_gaps(_leg(speed=[0, 0, 0]), ["RLE"], slice(30, None)), ["T1"], slice(0, 30))
+    with pytest.raises(ValueError) as err:
+        Calibration.from_static(leg, model, "standing")
+    message = str(err.value)
+    assert message.startswith("Expected frames in calibration 'standing' (static.trc) in which every landmark "
+                              "and cluster marker is visible, got none"), message
+    assert "'RLE' is seen in only 30 of 60" in message and "\n" not in message
