@@ -116,17 +116,36 @@ def _check_postures(model, names) -> None:
 ESTIMATE_FILES = ("angles.csv", "residuals.csv", "result.json", "angles.mot")
 SAMPLE_FILES = ("angles.csv", "posterior.nc", "diagnostics.json")
 COMPARE_FILES = ("compare.csv", "compare_angles.csv", "compare_pointwise.csv", "compare.json", "compare.png")
+#: Files that only one command writes: they say which command's results a folder holds.
+OWN_FILES = {"estimate": ("result.json", "residuals.csv", "angles.mot"),
+             "sample": ("posterior.nc", "diagnostics.json"), "compare": COMPARE_FILES}
 
 
-def _prepare_out(path: str, files: tuple[str, ...] = (), create: bool = True, folders: tuple[str, ...] = ()) -> Path:
+def _check_not_another_commands(out: Path, command: str) -> None:
+    """Refuse an --out folder holding another command's results (they would be mixed with these)."""
+    for other, names in OWN_FILES.items():
+        found = [name for name in names if other != command and (out / name).is_file()]
+        if found:
+            raise ValueError(
+                f"Expected an --out folder without the results of another command, got probskin {other}'s "
+                f"{', '.join(found)} in {out}; choose another --out folder for {command}, or remove them."
+            )
+
+
+def _prepare_out(path: str, files: tuple[str, ...] = (), create: bool = True, folders: tuple[str, ...] = (),
+                 command: str | None = None) -> Path:
     """Check that the --out folder can be written, with no folder where one of ``files`` goes.
 
     With ``create=False`` nothing is created: the results go in later, all at once, through
-    :func:`probskin.io.atomic.atomic_folder`.
+    :func:`probskin.io.atomic.atomic_folder`. With ``command``, a folder holding the results of
+    another command (:data:`OWN_FILES`) is refused: the two would be mixed, and read back as
+    neither.
     """
     from probskin.io.atomic import check_writable_folder, write_error
 
     out = check_writable_folder(path, files, folders=folders)
+    if command is not None:
+        _check_not_another_commands(out, command)
     if create:
         try:
             out.mkdir(parents=True, exist_ok=True)
@@ -158,11 +177,11 @@ def _cmd_estimate(args) -> int:
     from probskin.estimation import estimate
     from probskin.io.atomic import atomic_folder
 
-    out = _prepare_out(args.out, ESTIMATE_FILES, create=False)
+    out = _prepare_out(args.out, ESTIMATE_FILES, create=False, command="estimate")
     model, cals, trial = _load_inputs(args)
     result = estimate(trial, cals, method=args.method, delta=args.delta, solver=args.solver, progress=True)
     result = _with_model(result, model)
-    with atomic_folder(out) as stage:
+    with atomic_folder(out, stale=ESTIMATE_FILES) as stage:
         paths = result.save(stage, formats=("csv", args.format) if args.format != "csv" else ("csv",))
     _print_notes(result.notes)
     s = result.summary()
@@ -198,7 +217,7 @@ def _cmd_sample(args) -> int:
 
     _check_ci(args.ci)
     settings = _sampler_settings(args, likelihood=args.likelihood, nu=args.nu)
-    out = _prepare_out(args.out, SAMPLE_FILES, create=False)
+    out = _prepare_out(args.out, SAMPLE_FILES, create=False, command="sample")
     model, cals, trial = _load_inputs(args)
     with atomic_folder(out) as stage:
         # the draws stream into the staging folder: memory stays bounded by a block of frames
@@ -293,7 +312,7 @@ def _cmd_compare(args) -> int:
         raise ValueError(f"Expected at least two --candidate options to compare, got {len(candidates)}.")
     _check_ci(args.ci)
     settings = _sampler_settings(args)
-    out = _prepare_out(args.out, COMPARE_FILES, create=False, folders=tuple(candidates))
+    out = _prepare_out(args.out, COMPARE_FILES, create=False, folders=tuple(candidates), command="compare")
     model = load_model(args.model)
     names = list(dict.fromkeys(p for postures in candidates.values() for p in postures))
     _check_postures(model, names)

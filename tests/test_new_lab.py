@@ -82,3 +82,43 @@ def test_a_window_where_the_markers_are_never_seen_together_is_refused_in_one_se
     assert message.startswith("Expected frames in calibration 'standing' (static.trc) in which every landmark "
                               "and cluster marker is visible, got none"), message
     assert "'RLE' is seen in only 30 of 60" in message and "\n" not in message
+
+
+# --------------------------------------------------------------------------- result folders
+@pytest.fixture
+def lab(tmp_path, model):
+    """The model above with a still static, and a 5-frame walk of the same leg."""
+    _leg(20, speed=[0, 0, 0]).to_trc(tmp_path / "static.trc")
+    _leg(5, speed=[0.01, 0, 0]).to_trc(tmp_path / "walk.trc")
+    return tmp_path
+
+
+def _estimate(lab, out, *extra, trial="walk.trc"):
+    from probskin.cli import main
+
+    return main(["estimate", str(lab / "model.toml"), str(lab / trial), "--method", "lu", "--out", str(out), *extra])
+
+
+def test_estimate_into_a_folder_of_sample_results_is_refused_before_any_work(lab, capsys):
+    # a sample folder with estimate's angles.csv, result.json and residuals.csv written into it
+    # was read back by report as a posterior without bands: a KeyError traceback
+    out = lab / "out"
+    out.mkdir()
+    for name in ("diagnostics.json", "posterior.nc", "angles.csv"):
+        (out / name).write_text("earlier\n")
+    capsys.readouterr()
+    assert _estimate(lab, out) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == (f"Expected an --out folder without the results of another command, got probskin sample's "
+                   f"posterior.nc, diagnostics.json in {out}; choose another --out folder for estimate, or remove "
+                   "them."), err
+    assert sorted(p.name for p in out.iterdir()) == ["angles.csv", "diagnostics.json", "posterior.nc"]
+    assert (out / "angles.csv").read_text() == "earlier\n"
+
+
+def test_estimate_again_without_mot_leaves_no_stale_mot_beside_the_new_results(lab, capsys):
+    out = lab / "out"
+    assert _estimate(lab, out, "--format", "mot") == 0
+    assert (out / "angles.mot").is_file()
+    assert _estimate(lab, out, trial="static.trc") == 0  # the same command again: its results are replaced
+    assert sorted(p.name for p in out.iterdir()) == ["angles.csv", "residuals.csv", "result.json"]

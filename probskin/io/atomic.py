@@ -205,18 +205,22 @@ def check_writable_folder(path: str | os.PathLike, files: tuple[str, ...] = (), 
         probe = tempfile.mkdtemp(prefix=".probskin-probe-", dir=base)
         os.rmdir(probe)
     except OSError as err:
-        raise WriteError(f"Expected a writable output folder at {out}, got an error: {err.strerror}; {advice}.") from None
+        raise WriteError(f"Expected a writable output folder at {out}, got an error: {err.strerror}; "
+                         f"{advice}.") from None
     return out
 
 
 @contextmanager
-def atomic_folder(out: str | os.PathLike):
+def atomic_folder(out: str | os.PathLike, stale: tuple[str, ...] = ()):
     """Write a command's results into ``out`` all at once, or not at all.
 
     Yields a staging folder inside ``out`` (``out`` and its parents are created); when the
     block succeeds each entry of the staging folder is moved onto ``out/<name>`` (files by
-    rename, folders by :func:`replace_folder`). If the block raises (a failed write, bad
-    input, Ctrl-C), the staging folder is removed, and so is ``out`` if this call created it.
+    rename, folders by :func:`replace_folder`), and the files named in ``stale`` that this run
+    did not write are removed (an earlier run's optional outputs, e.g. ``angles.mot``, which
+    would otherwise sit beside results they do not belong to). If the block raises (a failed
+    write, bad input, Ctrl-C), the staging folder is removed, and so is ``out`` if this call
+    created it.
 
     Raises
     ------
@@ -267,6 +271,10 @@ def atomic_folder(out: str | os.PathLike):
                     replace_folder(entry, out / entry.name)
                 else:
                     os.replace(entry, out / entry.name)
+            written = {entry.name for entry in entries}
+            for name in stale:
+                if name not in written and (out / name).is_file():
+                    (out / name).unlink()
             os.rmdir(stage)
         except WriteError as err:
             text = str(err).replace(str(stage), str(out))
