@@ -122,3 +122,21 @@ def test_estimate_again_without_mot_leaves_no_stale_mot_beside_the_new_results(l
     assert (out / "angles.mot").is_file()
     assert _estimate(lab, out, trial="static.trc") == 0  # the same command again: its results are replaced
     assert sorted(p.name for p in out.iterdir()) == ["angles.csv", "residuals.csv", "result.json"]
+
+
+def test_report_refuses_a_posterior_folder_whose_angles_have_no_bands_in_one_sentence(lab, capsys):
+    # what a sample folder with an estimate written into it looked like (made by an earlier
+    # version, or by copying files): report stopped with KeyError: 'flexion_upper'
+    import json
+
+    from probskin.cli import main
+
+    out = lab / "out"
+    assert _estimate(lab, out) == 0
+    (out / "diagnostics.json").write_text(json.dumps({"n_frames": 5, "ci": 0.9, "n_failed": 0, "settings": {}}))
+    capsys.readouterr()
+    assert main(["report", str(out), "--out", str(lab / "report.html")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith(f"Expected a complete, consistent result folder at {out}, got angles.csv without the "
+                          "columns flexion_lower, flexion_upper, flexion_map,"), err
+    assert "\n" not in err and not (lab / "report.html").exists()

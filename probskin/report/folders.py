@@ -66,6 +66,11 @@ REQUIRED_KEYS = {
 SUMMARY_KEYS = ("method", "shape", "calibrations", "side", "n_frames", "n_frames_estimated", "status_counts",
                 "median_rms_mm")
 TABLE_KEYS = ("candidate", "elpd", "se", "elpd_diff", "dse", "p_loo", "warning")
+#: Columns of the tables the report reads: an estimate's angles and residuals, a posterior's angles.
+ANGLES_COLUMNS = ("frame", "time", "flexion", "adduction", "internal_rotation")
+RESIDUALS_COLUMNS = ("frame", "time", "thigh_rms_mm", "shank_rms_mm", "knee_mismatch_mm", "status")
+SAMPLE_ANGLES_COLUMNS = (*ANGLES_COLUMNS, *(f"{a}_{b}" for a in ANGLES_COLUMNS[2:] for b in ("lower", "upper", "map")),
+                         "status")
 
 
 def _refuse(folder, problem: str) -> ValueError:
@@ -93,6 +98,14 @@ def _check_rows(folder, name: str, n_rows: int | None) -> None:
         raise _refuse(folder, f"{name} cut short (a row with missing fields or no final line end)")
     if n_rows is not None and len(rows) - 1 != n_rows:
         raise _refuse(folder, f"{name} with {len(rows) - 1} rows where its record says {n_rows} frames")
+
+
+def _check_columns(folder, name: str, table: Mapping, columns) -> Mapping:
+    """``table`` (read from ``name``) has every column in ``columns``, those the report reads."""
+    missing = [c for c in columns if c not in table]
+    if missing:
+        raise _refuse(folder, f"{name} without the column{'s' if len(missing) > 1 else ''} {', '.join(missing)}")
+    return table
 
 
 def _open_posterior(folder: Path):
@@ -254,8 +267,10 @@ def _load_estimate(folder: Path) -> EstimateFolder:
     _require(folder, "result.json's summary", meta["summary"], SUMMARY_KEYS)
     for name in ("angles.csv", "residuals.csv"):
         _check_rows(folder, name, int(meta["summary"]["n_frames"]))
+    angles = _check_columns(folder, "angles.csv", read_csv(folder / "angles.csv"), ANGLES_COLUMNS)
+    residuals = _check_columns(folder, "residuals.csv", read_csv(folder / "residuals.csv"), RESIDUALS_COLUMNS)
     return EstimateFolder(folder, _frozen(meta["summary"]), _frozen(meta.get("provenance", {})),
-                          _frozen(read_csv(folder / "angles.csv")), _frozen(read_csv(folder / "residuals.csv")))
+                          _frozen(angles), _frozen(residuals))
 
 
 def _load_sample(folder: Path) -> SampleFolder:
@@ -269,8 +284,8 @@ def _load_sample(folder: Path) -> SampleFolder:
         shape = str(dt.attrs.get("probskin_shape", ""))
         calibrations = tuple(str(c) for c in np.atleast_1d(dt.attrs.get("probskin_calibrations", ())))
         dt.close()
-    return SampleFolder(folder, _frozen(meta), _frozen(provenance), _frozen(read_csv(folder / "angles.csv")),
-                        shape, calibrations)
+    angles = _check_columns(folder, "angles.csv", read_csv(folder / "angles.csv"), SAMPLE_ANGLES_COLUMNS)
+    return SampleFolder(folder, _frozen(meta), _frozen(provenance), _frozen(angles), shape, calibrations)
 
 
 def _load_compare(folder: Path) -> CompareFolder:
