@@ -214,6 +214,16 @@ def main():
     p.add_argument("--no-coverage", dest="coverage", action="store_false")
     p.add_argument("--one-length", type=int, help=argparse.SUPPRESS)
     args = p.parse_args()
+    only = tuple(filter(None, args.trials.split(",")))
+    families = args.families.split(",")
+    unknown = sorted(set(families) - set(FAMILIES))
+    if unknown:
+        p.error(f"unknown family {', '.join(unknown)}; the families are {', '.join(FAMILIES)}")
+    known = {t for f in families for t in FAMILIES[f][1]}
+    if set(only) - known:
+        p.error(f"no family asked for has trial {', '.join(sorted(set(only) - known))}; "
+                f"they have {', '.join(sorted(known))}")
+    prior = DiscrepancyPrior(length_scale=tuple(float(v) for v in args.length_scale.split(",")), lag_s=args.lag)
     if args.one_length:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
@@ -226,9 +236,7 @@ def main():
     if args.lengths:
         lengths([int(v) for v in args.lengths.split(",")], args.jobs)
     if args.coverage:
-        only = tuple(filter(None, args.trials.split(",")))
-        prior = DiscrepancyPrior(length_scale=tuple(float(v) for v in args.length_scale.split(",")), lag_s=args.lag)
-        for family in args.families.split(","):
+        for family in families:
             coverage(family, args.subjects, args.jobs, args.frame_step, only=only, prior=prior)
 
 
