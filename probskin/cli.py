@@ -607,13 +607,22 @@ def _build_parser() -> argparse.ArgumentParser:
 ALL_OR_NOTHING = ("estimate", "sample", "compare", "simulate", "report")
 
 
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    """A warning as one line, ``Category: sentence``, without the library's file and source line."""
+    print(f"{category.__name__}: {message}", file=sys.stderr if file is None else file)
+
+
 def main(argv=None) -> int:
     """Run the command line; returns the exit code."""
+    import warnings
+
     parser = _build_parser()
     args = None
     try:
         args = parser.parse_args(argv)
-        return args.run(args)
+        with warnings.catch_warnings():
+            warnings.showwarning = _show_warning
+            return args.run(args)
     except KeyboardInterrupt:
         command = getattr(args, "command", None)
         if command in ALL_OR_NOTHING:

@@ -140,3 +140,21 @@ def test_report_refuses_a_posterior_folder_whose_angles_have_no_bands_in_one_sen
     assert err.startswith(f"Expected a complete, consistent result folder at {out}, got angles.csv without the "
                           "columns flexion_lower, flexion_upper, flexion_map,"), err
     assert "\n" not in err and not (lab / "report.html").exists()
+
+
+def test_a_warning_is_printed_as_one_line_without_the_library_source(lab, capsys):
+    # a window of a walk warns; the command line printed the library's file, line number and
+    # source line (`return cls.from_static(trial, model, name)`) around the sentence
+    import warnings
+
+    from probskin.cli import main
+
+    _leg(20).to_trc(lab / "static.trc")
+    capsys.readouterr()
+    with warnings.catch_warnings():
+        warnings.simplefilter("default")
+        assert main(["info", str(lab / "model.toml")]) == 0
+    err = capsys.readouterr().err
+    assert err == (f"QuasiStaticWarning: Calibration 'standing' ({lab / 'static.trc'}) is not quasi-static: its "
+                   "cluster markers move at 1200 mm/s (95th percentile), above 50 mm/s, so choose frames where the "
+                   "subject holds still.\n"), err
