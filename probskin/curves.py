@@ -1,4 +1,5 @@
-"""The seed paper's normalised view of a trial (section IV.B), without drawing anything.
+"""Angle curves: the seed paper's normalised view of a trial (section IV.B), and a curve's
+agreement with a reference curve, without drawing anything.
 
 Moltedo & Sakka compare estimators across subjects on normalised axes: time 0 at the start
 of the motion, 0.5 when the first target posture is reached and 1 at the end; angle 0 and 1
@@ -6,6 +7,9 @@ at the calibrated extreme postures' values (flexion: extended, flexed; internal 
 external, internal). :func:`normalise_curve` puts one trial on those axes and
 :func:`mean_sd` summarises subjects. NumPy only: the batch summary computes the study's
 curves with it and :func:`probskin.report.figures.plot_normalised` draws them.
+:func:`agreement` compares a curve with a reference sampled at other times, such as OpenSim's
+inverse kinematics: the offset between them, the RMSE before and after removing it, and the
+correlation.
 
 References
 ----------
@@ -14,6 +18,8 @@ internal/external rotation (section IV.B, Figs. 2 and 3).
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -103,4 +109,72 @@ def mean_sd(curves: np.ndarray):
     return mean, sd
 
 
-__all__ = ["mean_sd", "normalise_curve"]
+@dataclass(frozen=True)
+class Agreement:
+    """How a curve agrees with a reference curve, at the reference's samples (degrees).
+
+    Attributes
+    ----------
+    n : int
+        Reference samples compared: those inside the curve's estimated time span.
+    offset_deg : float
+        Mean of curve − reference.
+    rmse_deg : float
+        RMSE of curve − reference.
+    centred_rmse_deg : float
+        RMSE once the offset is removed: the shapes' disagreement.
+    r : float
+        Pearson correlation.
+    """
+
+    n: int
+    offset_deg: float
+    rmse_deg: float
+    centred_rmse_deg: float
+    r: float
+
+
+def agreement(time_s, angle_deg, reference_time_s, reference_deg) -> Agreement:
+    """A curve against a reference curve sampled at other times (e.g. OpenSim's IK).
+
+    The curve is interpolated linearly onto the reference's times; frames without an estimate
+    (NaN) are left out, and so are reference samples outside the span of estimated frames.
+
+    Parameters
+    ----------
+    time_s : ndarray, shape (n_frames,), s
+    angle_deg : ndarray, shape (n_frames,), deg
+        NaN at frames without an estimate.
+    reference_time_s : ndarray, shape (n_samples,), s
+    reference_deg : ndarray, shape (n_samples,), deg
+
+    Returns
+    -------
+    Agreement
+
+    Raises
+    ------
+    ValueError
+        If fewer than three reference samples fall inside the curve's estimated span.
+    """
+    t, a = np.asarray(time_s, float), np.asarray(angle_deg, float)
+    t_ref, ref = np.asarray(reference_time_s, float), np.asarray(reference_deg, float)
+    ok = np.isfinite(t) & np.isfinite(a)
+    if ok.any():
+        inside = np.isfinite(t_ref) & np.isfinite(ref) & (t_ref >= t[ok].min()) & (t_ref <= t[ok].max())
+    else:
+        inside = np.zeros(t_ref.shape, bool)
+    if inside.sum() < 3:
+        raise ValueError(
+            f"Expected at least three reference samples inside the curve's estimated time span, got {inside.sum()}; "
+            "check that the two curves cover the same trial and time base."
+        )
+    error = np.interp(t_ref[inside], t[ok], a[ok]) - ref[inside]
+    offset = float(np.mean(error))
+    return Agreement(
+        int(inside.sum()), offset, float(np.sqrt(np.mean(error**2))), float(np.sqrt(np.mean((error - offset) ** 2))),
+        float(np.corrcoef(error + ref[inside], ref[inside])[0, 1]),
+    )
+
+
+__all__ = ["Agreement", "agreement", "mean_sd", "normalise_curve"]

@@ -25,6 +25,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from probskin.calibration import Calibration, calibrate
+from probskin.curves import agreement
 from probskin.estimation import estimate
 from probskin.frozen import FrozenDict
 from probskin.io.model import load_model, write_model
@@ -428,13 +429,10 @@ def _walk_survey():
                 result = estimate(trial, [k], method=method)
                 ok = result.ok
                 ct = CrossTalk.from_angles(result.angles[ok])
-                flexion = np.interp(mot.time_s, result.time_s[ok], result.angles_deg[ok, 0])
-                offset = float(np.mean(flexion - reference))
-                rmse = float(np.sqrt(np.mean((flexion - offset - reference) ** 2)))
-                r = float(np.corrcoef(flexion, reference)[0, 1])
+                fit = agreement(result.time_s, result.angles_deg[:, 0], mot.time_s, reference)
                 line += (f" | {label}: adduction range {ct.adduction_range_deg:.2f} SD {ct.adduction_sd_deg:.2f} "
-                         f"r(add, flex) {ct.correlation:+.2f}; flexion vs IK r {r:.4f} RMSE {rmse:.2f} "
-                         f"(offset {offset:+.2f})")
+                         f"r(add, flex) {ct.correlation:+.2f}; flexion vs IK r {fit.r:.4f} RMSE "
+                         f"{fit.centred_rmse_deg:.2f} (offset {fit.offset_deg:+.2f})")
             print(line)
 
 

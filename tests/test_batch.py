@@ -29,7 +29,7 @@ from probskin.batch import (
 )
 from probskin.batch.runner import lock
 from probskin.cli import main
-from probskin.curves import normalise_curve
+from probskin.curves import agreement, normalise_curve
 from probskin.io.study import load_study
 from probskin.simulate import simulate_study
 
@@ -214,6 +214,27 @@ def test_normalised_curve_known_answer():
     gappy[:20] = np.nan
     assert np.isnan(normalise_curve(t, gappy, 10.0, 110.0, turn="midpoint")[1][0])
 
+
+
+def test_curve_agreement_known_answer():
+    # a reference sampled at other times, a curve that is the reference plus 3 deg plus a
+    # sine of amplitude 2 deg: offset 3, centred RMSE 2 / sqrt(2) over whole periods
+    t_ref = np.linspace(0.0, 2.0, 81)
+    ref = 40 + 30 * np.sin(2 * np.pi * t_ref / 2.0)
+    t = np.linspace(-0.5, 2.5, 1201)
+    curve = 43 + 30 * np.sin(2 * np.pi * t / 2.0) + 2 * np.sin(2 * np.pi * 5 * t)
+    fit = agreement(t, curve, t_ref[:-1], ref[:-1])  # 80 samples: whole periods of both sines
+    assert fit.n == 80
+    assert fit.offset_deg == pytest.approx(3.0, abs=2e-3)
+    assert fit.centred_rmse_deg == pytest.approx(2 / np.sqrt(2), abs=2e-3)
+    assert fit.rmse_deg == pytest.approx(np.hypot(3.0, 2 / np.sqrt(2)), abs=2e-3)
+    assert fit.r == pytest.approx(np.corrcoef(np.interp(t_ref[:-1], t, curve), ref[:-1])[0, 1])
+    # frames without an estimate are left out, and so are reference samples outside their span
+    gappy = curve.copy()
+    gappy[t > 1.0] = np.nan
+    assert agreement(t, gappy, t_ref, ref).n == int(np.sum(t_ref <= t[~np.isnan(gappy)].max()))
+    with pytest.raises(ValueError, match="at least three reference samples"):
+        agreement(t, np.full_like(t, np.nan), t_ref, ref)
 
 # --------------------------------------------------------------------------- pool and dask
 def test_local_pool_and_dask_cluster_give_identical_results(subjects, tmp_path):

@@ -16,6 +16,7 @@ from _paths import real_file
 
 from probskin.calibration import QuasiStaticWarning
 from probskin.cli import main as cli
+from probskin.curves import agreement
 from probskin.io.mot import read_mot
 from probskin.io.tables import write_mot
 
@@ -124,16 +125,17 @@ def test_gait2354_model_resolves_and_info_works(capsys):
 def test_gait2354_flexion_agrees_with_opensim_ik():
     comparison = gait.compare()
     assert comparison.time_s.size == 73 and np.isfinite(list(comparison.curves.values())).all()
-    by = {(a.method, a.zero): a for a in comparison.agreements}
+    by = comparison.agreements
     for method in gait.METHODS:
         # the acceptance: flexion with the standing static as zero
         standing = by[method, "standing"]
-        assert standing.rmse_deg <= 5.0 and standing.correlation >= 0.98, standing
+        assert standing.n == 73 and standing.rmse_deg <= 5.0 and standing.r >= 0.98, standing
         # anatomical flexion has the same shape, shifted by the static's anatomical flexion
         # (-4.7 deg; docs/real-data.md traces it to the hip centre): its RMSE is above 5 deg
         anatomical = by[method, "anatomical"]
-        assert anatomical.correlation >= 0.98 and anatomical.rmse_deg <= 7.5, anatomical
-        assert anatomical.bias_deg == pytest.approx(standing.bias_deg + comparison.standing_flexion_deg)
+        assert anatomical.r >= 0.98 and anatomical.rmse_deg <= 7.5, anatomical
+        assert anatomical.offset_deg == pytest.approx(standing.offset_deg + comparison.standing_flexion_deg)
+        assert anatomical.centred_rmse_deg == pytest.approx(standing.centred_rmse_deg)
 
 
 @needs_gait
@@ -205,11 +207,9 @@ def test_gait2354_flexion_axis_correction_keeps_flexion_and_says_what_it_did():
     result = estimate(trial, [standing], method="local")
     assert any(note.startswith("flexion axis kept as calibrated after a check on") for note in result.notes)
     ok = result.ok
-    flexion = np.interp(mot.time_s, result.time_s[ok], result.angles_deg[ok, 0])
-    offset = float(np.mean(flexion - reference))
-    assert np.corrcoef(flexion, reference)[0, 1] >= 0.98
-    assert np.sqrt(np.mean((flexion - offset - reference) ** 2)) <= 3.0
-    assert -7.0 < offset < -4.5  # the Harrington hip centre's offset (docs/real-data.md), not the correction's
+    fit = agreement(result.time_s, result.angles_deg[:, 0], mot.time_s, reference)
+    assert fit.n == mot.time_s.size and fit.r >= 0.98 and fit.centred_rmse_deg <= 3.0
+    assert -7.0 < fit.offset_deg < -4.5  # the Harrington hip centre's offset (docs/real-data.md), not the correction's
     np.testing.assert_array_equal(result.angles, estimate(trial, [plain], method="local").angles)
     assert np.ptp(result.angles_deg[ok, 1]) == pytest.approx(5.39, abs=0.01)
     # the fitted tilt, had it been applied (the method before the check)
@@ -252,8 +252,6 @@ def test_gait2354_functional_axis_lowers_adduction_range_and_keeps_flexion():
                for note in result.notes)
     ok = result.ok
     assert np.ptp(result.angles_deg[ok, 1]) == pytest.approx(5.21, abs=0.01)  # 5.39 without the correction
-    flexion = np.interp(mot.time_s, result.time_s[ok], result.angles_deg[ok, 0])
-    offset = float(np.mean(flexion - reference))
-    assert np.corrcoef(flexion, reference)[0, 1] == pytest.approx(0.9954, abs=1e-4)
-    assert np.sqrt(np.mean((flexion - offset - reference) ** 2)) == pytest.approx(2.48, abs=0.01)
-    assert offset == pytest.approx(-5.82, abs=0.01)
+    fit = agreement(result.time_s, result.angles_deg[:, 0], mot.time_s, reference)
+    assert fit.n == mot.time_s.size and fit.r == pytest.approx(0.9954, abs=1e-4)
+    assert fit.centred_rmse_deg == pytest.approx(2.48, abs=0.01) and fit.offset_deg == pytest.approx(-5.82, abs=0.01)

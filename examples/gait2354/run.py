@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from probskin.calibration import calibrate, read_trial
+from probskin.curves import agreement
 from probskin.estimation import estimate
 from probskin.inference import SamplerSettings, sample
 from probskin.io.atomic import atomic_path
@@ -39,26 +40,6 @@ DATA = REPOSITORY.parent / "shared" / "data" / "real" / "gait2354_subject01"
 WALK = "subject01_walk1.trc"
 REFERENCE = "subject01_walk1_ik.mot"
 METHODS = ("local", "lu")
-
-
-@dataclass(frozen=True)
-class Agreement:
-    """Flexion of one method against the reference over the reference's times (degrees)."""
-
-    method: str
-    zero: str
-    rmse_deg: float
-    bias_deg: float
-    correlation: float
-
-
-def agreement(method: str, zero: str, flexion_deg: np.ndarray, reference_deg: np.ndarray) -> Agreement:
-    """RMSE, mean difference (probskin − OpenSim) and Pearson correlation of two curves."""
-    error = flexion_deg - reference_deg
-    return Agreement(
-        method, zero, float(np.sqrt(np.mean(error**2))), float(np.mean(error)),
-        float(np.corrcoef(flexion_deg, reference_deg)[0, 1]),
-    )
 
 
 @dataclass(frozen=True)
@@ -75,7 +56,8 @@ class Comparison:
         probskin's flexion at the reference's times, degrees; zero ``"anatomical"`` or
         ``"standing"``.
     results : dict of method to EstimateResult
-    agreements : list of Agreement
+    agreements : dict of (method, zero) to probskin.curves.Agreement
+        Each curve against OpenSim's (offset: probskin − OpenSim).
     standing_flexion_deg : float
         The standing static's anatomical flexion.
     posterior : PosteriorResult
@@ -88,7 +70,7 @@ class Comparison:
     reference_deg: np.ndarray
     curves: dict
     results: dict
-    agreements: list
+    agreements: dict
     standing_flexion_deg: float
     posterior: object
     band_deg: np.ndarray
@@ -102,7 +84,7 @@ def compare() -> Comparison:
     mot = read_mot(DATA / REFERENCE)
     time, reference = mot.time_s, -mot.columns["knee_angle_r"]
     standing_deg = float(np.rad2deg(standing.angles[0]))
-    results, curves, agreements = {}, {}, []
+    results, curves, agreements = {}, {}, {}
     for method in METHODS:
         result = estimate(trial, [standing], method=method)
         ok = result.ok
@@ -110,7 +92,7 @@ def compare() -> Comparison:
         results[method] = result
         for zero, curve in (("anatomical", flexion), ("standing", flexion - standing_deg)):
             curves[method, zero] = curve
-            agreements.append(agreement(method, zero, curve, reference))
+            agreements[method, zero] = agreement(time, curve, time, reference)
     # posterior bands with the single standing calibration: Lu's rigid model, so the band
     # reflects marker noise and misfit only, not the artefact (docs/uncertainty.md)
     posterior = sample(trial, [standing], SamplerSettings(seed=1), ci=0.9)
@@ -168,8 +150,8 @@ def main(argv=None) -> int:
     print(f"standing static: anatomical flexion {comparison.standing_flexion_deg:.1f} deg")
     print(f"knee flexion vs OpenSim IK, {time[0]:.2f}-{time[-1]:.2f} s, {time.size} samples")
     print(f"  {'method':<7} {'zero':<11} {'RMSE deg':>9} {'bias deg':>9} {'r':>7}")
-    for a in comparison.agreements:
-        print(f"  {a.method:<7} {a.zero:<11} {a.rmse_deg:>9.2f} {a.bias_deg:>9.2f} {a.correlation:>7.4f}")
+    for (method, zero), a in comparison.agreements.items():
+        print(f"  {method:<7} {zero:<11} {a.rmse_deg:>9.2f} {a.offset_deg:>9.2f} {a.r:>7.4f}")
     width = np.nanmedian(comparison.band_deg[:, 1] - comparison.band_deg[:, 0])
     inside = np.mean((comparison.reference_deg >= comparison.band_deg[:, 0])
                      & (comparison.reference_deg <= comparison.band_deg[:, 1]))
