@@ -158,3 +158,37 @@ def test_a_warning_is_printed_as_one_line_without_the_library_source(lab, capsys
     assert err == (f"QuasiStaticWarning: Calibration 'standing' ({lab / 'static.trc'}) is not quasi-static: its "
                    "cluster markers move at 1200 mm/s (95th percentile), above 50 mm/s, so choose frames where the "
                    "subject holds still.\n"), err
+
+
+# --------------------------------------------------------------------------- the side
+def _walk(flexion_deg) -> MarkerTrial:
+    """The leg of :func:`_leg`, its shank flexed about the knee's medio-lateral axis frame by frame."""
+    from scipy.spatial.transform import Rotation
+
+    leg = _leg(len(flexion_deg), speed=[0, 0, 0])
+    kjc = np.array([0, 0.5, 0])
+    turn = Rotation.from_euler("z", -np.deg2rad(flexion_deg)[:, None]).as_matrix()  # flexion turns the shank back
+    positions = np.array(leg.positions_m)
+    for label in ("S1", "S2", "S3", "RLM", "RMM"):
+        j = leg.index(label)
+        positions[:, j] = np.einsum("fij,fj->fi", turn, positions[:, j] - kjc) + kjc
+    return MarkerTrial.from_arrays(leg.labels, positions, RATE_HZ, source="walk.trc")
+
+
+def test_a_walk_with_the_side_swapped_is_refused_though_its_median_flexion_looks_plausible(lab, capsys):
+    # a walk is near extension most of the time: with the side swapped, Gait2354's walk and
+    # walking2's left leg had median flexions of -19 deg (the check's limit is -20) and swung
+    # to -61 and -70 deg of "hyperextension" with no word
+    flexion = np.r_[np.full(30, 5.0), np.linspace(5, 65, 10), np.linspace(65, 5, 10)]
+    _walk(flexion).to_trc(lab / "walk.trc")
+    assert _estimate(lab, lab / "right") == 0
+    from probskin.io.tables import read_csv
+
+    np.testing.assert_allclose(read_csv(lab / "right" / "angles.csv")["flexion"], flexion, atol=0.1)
+    (lab / "model.toml").write_text(textwrap.dedent(MODEL).replace('"right"', '"left"'), encoding="utf-8")
+    capsys.readouterr()
+    assert _estimate(lab, lab / "left") == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith(f"Expected a knee flexion above -20 deg in most frames of {lab / 'walk.trc'}, got "), err
+    assert err.endswith("the model's side (left) or the lateral/medial landmark labels are probably swapped.")
+    assert "\n" not in err and not (lab / "left").exists()

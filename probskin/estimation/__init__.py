@@ -45,6 +45,9 @@ RESIDUAL_FLOOR_M2 = 1e-8
 #: A frame whose segment marker RMS residual exceeds this (mm) is flagged and gets no angles;
 #: the real recordings peak at about 24 mm, the simulator at about 10 mm.
 MAX_FRAME_RMS_MM = 100.0
+#: Share of a trial's frames that may lie below ``calibration.MIN_PLAUSIBLE_FLEXION`` before the
+#: side is taken to be swapped (walking2 with the side swapped: half of its frames, down to -70 deg).
+HYPEREXTENDED_SHARE = 0.1
 #: Frames solved per batch (memory stays small and the progress bar moves on long trials).
 CHUNK = 2000
 #: Largest factor (either way) between a cluster's inter-marker distances in a trial and in its
@@ -201,7 +204,8 @@ def estimate(
     ValueError
         On an unknown method, a wrong number of calibrations, a cluster label absent from
         the trial, a segment with fewer than three markers that are ever visible, clusters
-        whose size disagrees with the calibration (wrong units), or a median flexion below
+        whose size disagrees with the calibration (wrong units), or a median flexion (or that
+        of a tenth of the frames, :data:`HYPEREXTENDED_SHARE`) below
         ``calibration.MIN_PLAUSIBLE_FLEXION`` (the side or lateral/medial labels swapped).
         A cluster marker that is a gap in every frame is left out, with a note in
         ``EstimateResult.notes``.
@@ -294,6 +298,16 @@ def estimate(
             f"Expected a median knee flexion above {np.rad2deg(MIN_PLAUSIBLE_FLEXION):.0f} deg in "
             f"{trial.source or 'the trial'}, got {np.rad2deg(np.median(angles[estimated, 0])):.0f} deg; the model's "
             f"side ({shape.side}) or the lateral/medial landmark labels are probably swapped."
+        )
+    # a walk spends most of its frames near extension, so with the side swapped its median stays
+    # above the limit while its swing reads as 70 deg of hyperextension: look at the low tail too
+    if estimated.any() and np.quantile(angles[estimated, 0], HYPEREXTENDED_SHARE) < MIN_PLAUSIBLE_FLEXION:
+        low = np.rad2deg(np.quantile(angles[estimated, 0], HYPEREXTENDED_SHARE))
+        raise ValueError(
+            f"Expected a knee flexion above {np.rad2deg(MIN_PLAUSIBLE_FLEXION):.0f} deg in most frames of "
+            f"{trial.source or 'the trial'}, got {low:.0f} deg or less in a tenth of them (down to "
+            f"{np.rad2deg(np.min(angles[estimated, 0])):.0f} deg); the model's side ({shape.side}) or the "
+            "lateral/medial landmark labels are probably swapped."
         )
     rms_mm = _segment_rms_mm(sq, observed, n_th)
     # a fit this far from its markers is not a knee pose (swapped, corrupt or misplaced markers):
