@@ -213,6 +213,7 @@ def _sampler_settings(args, **extra):
 
 def _cmd_sample(args) -> int:
     from probskin.inference import sample
+    from probskin.inference.discrepancy import parts_sentence
     from probskin.io.atomic import atomic_folder
 
     _check_ci(args.ci)
@@ -232,6 +233,8 @@ def _cmd_sample(args) -> int:
         f"{d['n_failed']} frames without bands (see diagnostics.json); wrote {paths['angles']}"
     )
     print(d["band_includes"])
+    if "band_parts_sd_deg" in d:
+        print(parts_sentence(d["band_parts_sd_deg"]))
     return 0
 
 

@@ -211,6 +211,18 @@ def test_the_full_band_contains_the_marker_band_and_says_what_it_holds(rigid_sub
     assert "landmark palpation error" in full.diagnostics["band_includes"]
     assert "rigid soft-tissue artefact" in markers.diagnostics["band_includes"]
     assert band_statement(None) == markers.diagnostics["band_includes"]
+    # the band's parts: independent, so their variances add to the full band's; the marker
+    # part is the marker band's, and a prior without landmarks has no landmark part
+    parts = np.deg2rad([full.diagnostics["band_parts_sd_deg"][p] for p in ("markers", "landmarks", "shape")])
+    total_sd = [np.median(post[name].values.std(axis=(0, 1))) for name in cv.ANGLE_NAMES]
+    np.testing.assert_allclose(np.sqrt(np.sum(parts**2, axis=0)), np.deg2rad(total_sd), rtol=0.05)
+    assert np.all(parts[1] > 2 * parts[0]) and np.all(parts[2] > 0)
+    assert list(markers.diagnostics["band_parts_sd_deg"]) == ["markers"]
+    np.testing.assert_allclose(markers.diagnostics["band_parts_sd_deg"]["markers"], parts[0] * 180 / np.pi, rtol=0.2)
+    no_landmarks = sample(trial, cals, SamplerSettings(seed=2, max_steps=2000,
+                                                       discrepancy=DiscrepancyPrior(landmarks=False)))
+    sd = no_landmarks.diagnostics["band_parts_sd_deg"]
+    assert max(sd["landmarks"]) < 1e-9 and sd["shape"] == pytest.approx(np.rad2deg(parts[2]).tolist(), rel=1e-6)
 
 
 def test_simultaneous_band_is_pointwise_for_one_shared_error_and_wider_for_independent_ones():

@@ -31,6 +31,7 @@ from probskin.inference.discrepancy import (
     DiscrepancyPrior,
     centred,
     draw_perturbations,
+    part_sds,
     perturbed_angles,
 )
 from probskin.inference.ensemble import SamplingWarning, sample_frames, walker_count
@@ -188,6 +189,9 @@ def _sample_block(task):
         flat = total.reshape(w * d, n, 3)
         total = centred(flat, perturbed_angles(flat, map_angles, sensitivity, shape, context["calibrations"],
                                                draws)).reshape(w, d, n, 3)
+        parts = part_sds(flat, map_angles, sensitivity, shape, context["calibrations"], draws)
+    else:
+        parts = {"markers": total.reshape(-1, *total.shape[2:]).std(axis=0)}
     summary = frame_summary(total, context["ci"])
     ok, failed = frame_checks(chains.rhat, chains.ess_bulk, chains.ess_tail, chains.acceptance, context["frames"])
     curve_median, curve_sd, largest = curve_parts(total[:, :, ok])
@@ -196,6 +200,7 @@ def _sample_block(task):
         "acceptance": chains.acceptance, "n_steps": int(chains.n_steps.max()),
         "curve_median": _on_frames(curve_median, ok), "curve_sd": _on_frames(curve_sd, ok),
         "curve_largest": largest, "warnings": [str(w.message) for w in caught],
+        "part_sd": {part: sd[ok] for part, sd in parts.items()},
     })
     deg_total, deg_markers = np.rad2deg(total), np.rad2deg(derived["angles"])
     R_th, R_sh = reference_rotations(post.pf, post.layout)

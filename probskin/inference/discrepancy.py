@@ -355,6 +355,52 @@ def perturbed_angles(angles: np.ndarray, map_angles: np.ndarray, sensitivity: np
     return knee_angles(np.swapaxes(dR[0], -1, -2), knee_rotation(consistent, side) @ np.swapaxes(dR[1], -1, -2), side)
 
 
+#: The parts of the band whose SDs :func:`part_sds` reports, in that order.
+BAND_PARTS = ("markers", "landmarks", "shape")
+
+
+def part_sds(angles: np.ndarray, map_angles: np.ndarray, sensitivity: np.ndarray, shape: ShapeModel,
+             calibrations: Sequence, draws: Perturbations) -> dict[str, np.ndarray]:
+    """Each frame's SD of each part of the band: the marker model's draws, and the effect on
+    them of the landmark error alone and of the shape discrepancy alone.
+
+    The parts are independent, so their variances add to about the full band's; this says
+    which one a trial's band is made of (more postures narrow the shape part, a better
+    palpation the landmark part, neither the marker part).
+
+    Parameters
+    ----------
+    angles, map_angles, sensitivity, shape, calibrations, draws
+        As for :func:`perturbed_angles`.
+
+    Returns
+    -------
+    dict of str to ndarray, shape (n, 3), rad
+        Keyed by :data:`BAND_PARTS`; a part the draws do not hold is zero (to rounding).
+    """
+    zero = np.zeros_like(draws.omega)
+    alone = {"landmarks": Perturbations(zero, zero, draws.landmarks),
+             "shape": Perturbations(draws.omega, draws.translation, FrozenDict())}
+    out = {"markers": angles.std(axis=0)}
+    for part, only in alone.items():
+        effect = perturbed_angles(angles, map_angles, sensitivity, shape, calibrations, only) - angles
+        out[part] = effect.std(axis=0)
+    return out
+
+
+def parts_sentence(parts_deg: Mapping[str, Sequence[float]]) -> str:
+    """One line of the band's SD by part (median over frames, deg), for the CLI and the report.
+
+    Parameters
+    ----------
+    parts_deg : mapping of str to sequence of 3 floats
+        As ``diagnostics.json["band_parts_sd_deg"]``.
+    """
+    cells = ", ".join(f"{part} {' / '.join(f'{v:.1f}' for v in parts_deg[part])}" for part in BAND_PARTS
+                      if part in parts_deg)
+    return f"Band SD by part, median over frames (flexion / adduction / internal rotation, deg): {cells}."
+
+
 def centred(markers: np.ndarray, perturbed: np.ndarray) -> np.ndarray:
     """Perturbed draws shifted, frame by frame, so that the perturbation moves no median.
 
@@ -377,6 +423,6 @@ def centred(markers: np.ndarray, perturbed: np.ndarray) -> np.ndarray:
     return perturbed - np.median(effect, axis=0)
 
 
-__all__ = ["DiscrepancyPrior", "Perturbations", "centred", "band_statement", "has_landmarks", "effective_distance", "draw_perturbations",
-           "perturbed_angles",
+__all__ = ["BAND_PARTS", "DiscrepancyPrior", "Perturbations", "band_statement", "centred", "draw_perturbations",
+           "effective_distance", "has_landmarks", "part_sds", "parts_sentence", "perturbed_angles",
            "LANDMARK_SD_MM", "ROTATION_RATE", "TRANSLATION_RATE", "LENGTH_SCALE", "LAG_S"]

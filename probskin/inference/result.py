@@ -310,8 +310,9 @@ def assemble(trial, map_result, settings, ci, sigma, blocks, summaries, tree, ca
         Per block, from the sampler: ``median`` … (n, 3) rad, ``ok`` and ``failed``
         (:func:`frame_checks`), ``rhat``, ``ess_bulk``, ``ess_tail``, ``tau``, ``acceptance``,
         ``curve_median``, ``curve_sd``, ``curve_largest``
-        (:func:`curve_parts` of the ok frames),
-        ``n_steps``.
+        (:func:`curve_parts` of the ok frames), ``part_sd`` (each part's SD on the ok frames,
+        :func:`probskin.inference.discrepancy.part_sds`; only ``markers`` without a
+        discrepancy prior), ``n_steps``.
     tree : xarray.DataTree or None
         The stored draws (None when no frame was sampled).
     calibrations : sequence of Calibration
@@ -347,6 +348,10 @@ def assemble(trial, map_result, settings, ci, sigma, blocks, summaries, tree, ca
             result_kw["curve_lower"][idx[ok]] = (med - q * sd)[ok]
             result_kw["curve_upper"][idx[ok]] = (med + q * sd)[ok]
         frame_ok[idx] = ok
+        if ok.any():
+            diagnostics["band_parts_sd_deg"] = {
+                part: np.rad2deg(np.median(np.concatenate([b["part_sd"][part] for b in summaries]), axis=0)).tolist()
+                for part in summaries[0]["part_sd"]}
         diagnostics.update({
             "n_ok": int(ok.sum()),
             "failed_frames": failed,

@@ -179,6 +179,9 @@ def _sample_rows(result) -> list:
                     f"bands, {d.get('n_failed')} without")),
         ("credible mass of the bands", d.get("ci")),
         ("what the bands include", d.get("band_includes", "not recorded: marker noise only (an older result)")),
+        ("band SD by part, median over frames (deg)",
+         "; ".join(f"{part} {' / '.join(_num(v, '.2f') for v in sd)}" for part, sd in d["band_parts_sd_deg"].items())
+         + " (flexion / adduction / internal rotation)" if d.get("band_parts_sd_deg") else "not recorded"),
         ("prior width τ of λ", settings.get("tau")),
         ("likelihood", settings.get("likelihood")),
         ("noise σ thigh, shank (mm)", ", ".join(_num(x) for x in d.get("sigma_mm", []))),
