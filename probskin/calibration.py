@@ -71,6 +71,8 @@ QUASI_STATIC_SPEED_MM_S = 50.0
 #: 100 mm cluster gives about 10 mm; walking2 averaged over the whole walk 400 mm. Above it, the
 #: averaged shape and landmarks describe no posture.
 MAX_STATIC_NOISE_MM = 20.0
+#: Length (s) of the held window a calibration that moves is pointed to (:func:`stillest_window`).
+STILL_WINDOW_S = 1.0
 #: Percentile of the per-frame, per-marker speeds compared with the threshold.
 QUASI_STATIC_PERCENTILE = 95.0
 #: Speeds are central differences over this baseline (s), which averages out marker noise
@@ -112,6 +114,71 @@ def quasi_static_speed_mm_s(trial: MarkerTrial, labels: Iterable[str]) -> float:
     speed = marker_speed(trial, labels)
     finite = speed[np.isfinite(speed)]
     return float(np.percentile(finite, QUASI_STATIC_PERCENTILE) * cv.MM_PER_M) if finite.size else float("nan")
+
+
+def _needed_labels(model: KneeModel) -> list[str]:
+    """The markers a calibration averages: the landmarks' (or their virtual points'), then the clusters'."""
+    return list(dict.fromkeys([*model.landmark_labels.values(), *(lab for seg in cv.SEGMENTS
+                                                                   for lab in model.segments[seg])]))
+
+
+def stillest_window(trial: MarkerTrial, model: KneeModel, duration_s: float = STILL_WINDOW_S):
+    """The window of a recording in which every marker a calibration needs is seen and the
+    clusters move least.
+
+    A window's speed is the one a calibration is checked with (:func:`quasi_static_speed_mm_s`
+    of the cluster markers); windows start every tenth of their length.
+
+    Parameters
+    ----------
+    trial : MarkerTrial
+        The whole recording.
+    model : KneeModel
+    duration_s : float
+        Window length, s (the whole trial if it is shorter).
+
+    Returns
+    -------
+    tuple (first, last, speed) or None
+        First and last frame numbers of the window and its speed, mm/s; None when no window
+        has every needed marker seen in all its frames.
+    """
+    needed = _needed_labels(model)
+    clusters = [lab for seg in cv.SEGMENTS for lab in model.segments[seg]]
+    try:
+        trial = with_virtual_points(trial.with_sentinels_as_gaps(needed), model, required=needed)
+        seen = np.all(np.isfinite(trial.select(needed)), axis=(1, 2))
+    except ValueError:
+        return None
+    n, frames = trial.n_frames, trial.frame_numbers
+    k = min(max(int(round(duration_s * trial.rate_hz)), 1), n)
+    best = None
+    for i in sorted({*range(0, n - k + 1, max(1, k // 10)), n - k}):
+        if not seen[i : i + k].all():
+            continue
+        # the speed a calibration of this window would be checked with
+        speed = quasi_static_speed_mm_s(trial.window(int(frames[i]), int(frames[i + k - 1])), clusters)
+        if np.isfinite(speed) and (best is None or speed < best[2]):
+            best = (int(frames[i]), int(frames[i + k - 1]), speed)
+    return best
+
+
+def _still_hint(whole: MarkerTrial | None, model: KneeModel, name: str, duration_s: float) -> str:
+    """Where in ``whole`` a calibration could be taken instead, as a sentence; empty without
+    ``whole`` or when it is no longer than the window sought.
+
+    It looks for a window as long as the one that moved, up to :data:`STILL_WINDOW_S`."""
+    duration_s = min(duration_s, STILL_WINDOW_S)
+    if whole is None or round(duration_s * whole.rate_hz) >= whole.n_frames:
+        return ""  # the recording is no longer than the window that moved: nowhere else to look
+    found = stillest_window(whole, model, duration_s)
+    if found is None:
+        return ""
+    first, last, speed = found
+    where = f"its stillest {duration_s:.2g} s is frames {first}-{last} ({speed:.0f} mm/s)"
+    if speed > QUASI_STATIC_SPEED_MM_S:
+        return f" No {duration_s:.2g} s of {whole.source or 'the recording'} holds still: {where}."
+    return f" In {whole.source or 'the recording'}, {where}: frames = [{first}, {last}] in calibrations.{name}."
 
 
 def _required_virtual(model: KneeModel, labels: Iterable[str]) -> set[str]:
@@ -350,7 +417,8 @@ class Calibration:
         )
 
     @classmethod
-    def from_static(cls, trial: MarkerTrial, model: KneeModel, name: str) -> "Calibration":
+    def from_static(cls, trial: MarkerTrial, model: KneeModel, name: str,
+                    whole: MarkerTrial | None = None) -> "Calibration":
         """Calibrate one posture from its static trial.
 
         The model's virtual points are added to the trial first (:func:`with_virtual_points`).
@@ -362,6 +430,9 @@ class Calibration:
         model : KneeModel
         name : str
             Posture name, used in messages and results.
+        whole : MarkerTrial, optional
+            The recording ``trial`` was cut from: a posture that moves is then pointed to the
+            recording's stillest window (:func:`stillest_window`).
 
         Returns
         -------
@@ -384,7 +455,7 @@ class Calibration:
         where = f"calibration {name!r} ({trial.source or 'static trial'})"
         labels = {seg: tuple(model.segments[seg]) for seg in cv.SEGMENTS}
         landmark_labels = model.landmark_labels
-        needed = list(dict.fromkeys([*landmark_labels.values(), *labels["thigh"], *labels["shank"]]))
+        needed = _needed_labels(model)
         at_origin = {label for label in needed if label in trial.labels and np.all(trial.marker(label) == 0.0)}
         trial = with_virtual_points(trial.with_sentinels_as_gaps(needed), model, required=needed)
         positions = trial.select(needed)  # raises with the closest labels if one is missing
@@ -468,6 +539,7 @@ class Calibration:
                 f"about a rigid copy at most {MAX_STATIC_NOISE_MM:.0f} mm), got {noise[worst]:.0f} mm: the segment "
                 "turned, or markers were relabelled, during these frames; choose frames where the subject holds "
                 "still (frames = [a, b] in the model file) or check the labels."
+                + _still_hint(whole, model, name, trial.n_frames / trial.rate_hz)
             )
         speed = quasi_static_speed_mm_s(trial, (*labels["thigh"], *labels["shank"]))
         if speed > QUASI_STATIC_SPEED_MM_S:
@@ -476,6 +548,7 @@ class Calibration:
                     f"Calibration {name!r} ({trial.source or 'static trial'}) is not quasi-static: its "
                     f"cluster markers move at {speed:.0f} mm/s ({QUASI_STATIC_PERCENTILE:.0f}th percentile), "
                     f"above {QUASI_STATIC_SPEED_MM_S:.0f} mm/s, so choose frames where the subject holds still."
+                    + _still_hint(whole, model, name, trial.n_frames / trial.rate_hz)
                 ),
                 stacklevel=2,
             )
@@ -514,13 +587,13 @@ class Calibration:
                 f"Expected the static trial of calibrations.{name} in {model.path or 'the model file'} at "
                 f"{src.file}, got no such file; correct the file name (relative to the model file)."
             )
-        trial = read_markers(src.file)
+        whole = trial = read_markers(src.file)
         if src.frames is not None:
             try:
                 trial = trial.window(*src.frames)
             except ValueError as err:
                 raise ValueError(f"In calibrations.{name}.frames of the model file: {err}") from None
-        return cls.from_static(trial, model, name)
+        return cls.from_static(trial, model, name, whole=whole)
 
 
 def calibrate(model: KneeModel, names=None) -> dict[str, Calibration]:

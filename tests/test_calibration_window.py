@@ -12,6 +12,7 @@ from probskin.calibration import (
     QuasiStaticWarning,
     marker_speed,
     quasi_static_speed_mm_s,
+    stillest_window,
 )
 from probskin.io.markers import MarkerTrial
 from probskin.io.model import load_model
@@ -100,7 +101,9 @@ def test_a_moving_window_warns_in_one_sentence(tmp_path):
     message = str(warning.message)
     assert message == (
         f"Calibration 'moving' ({tmp_path / 'trial.trc'}[61:120]) is not quasi-static: its cluster markers "
-        "move at 1200 mm/s (95th percentile), above 50 mm/s, so choose frames where the subject holds still."
+        "move at 1200 mm/s (95th percentile), above 50 mm/s, so choose frames where the subject holds still. "
+        f"In {tmp_path / 'trial.trc'}, its stillest 0.6 s is frames 1-60 (0 mm/s): frames = [1, 60] in "
+        "calibrations.moving."
     )
     assert issubclass(QuasiStaticWarning, UserWarning)
     assert cal.speed_mm_s == pytest.approx(1200.0)
@@ -117,6 +120,31 @@ def test_a_window_across_the_start_of_motion_warns(tmp_path):
     )
     _trial().to_trc(tmp_path / "trial.trc")
     with pytest.warns(QuasiStaticWarning, match=r"Calibration 'moving' .* is not quasi-static"):
+        Calibration.from_model(load_model(tmp_path / "model.toml"), "moving")
+
+
+def test_the_stillest_window_is_found_and_a_recording_without_one_is_said_so(tmp_path):
+    model = _model(tmp_path)
+    trial = _trial()
+    assert stillest_window(trial, model, 0.6) == (1, 60, 0.0)
+    # a window reaching into the motion picks up its speed as a calibration there would
+    first, last, speed = stillest_window(trial, model, 0.8)
+    clusters = ["T1", "T2", "T3", "S1", "S2", "S3"]
+    assert (first, last) == (1, 80) and speed == pytest.approx(quasi_static_speed_mm_s(trial.window(1, 80), clusters))
+    assert 0.5 * QUASI_STATIC_SPEED_MM_S < speed < 1200.0
+    # a needed marker unseen in the still part: the stillest window it is seen in moves
+    positions = np.array(trial.positions_m)
+    positions[:50, trial.index("RGT")] = np.nan
+    gappy = MarkerTrial.from_arrays(trial.labels, positions, RATE_HZ, source="trial.trc")
+    assert stillest_window(gappy, model, 0.6)[0] > 50
+    positions[:, trial.index("RGT")] = np.nan
+    assert stillest_window(MarkerTrial.from_arrays(trial.labels, positions, RATE_HZ), model) is None
+    # the whole trial is the window: no still second in it, and the warning says so
+    (tmp_path / "model.toml").write_text(
+        textwrap.dedent(MODEL).replace('moving = { file = "trial.trc", frames = [61, 120] }',
+                                       'moving = { file = "trial.trc" }'), encoding="utf-8")
+    with pytest.warns(QuasiStaticWarning, match=r"No 1 s of .*trial.trc holds still: its stillest 1 s is frames "
+                                                r"1-100 \(\d+ mm/s\)\.$"):
         Calibration.from_model(load_model(tmp_path / "model.toml"), "moving")
 
 
