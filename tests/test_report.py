@@ -198,6 +198,15 @@ def test_comparison_in_words():
     assert text.describe_comparison([{"candidate": "four", "elpd_diff": 0.0, "dse": 0.0},
                                      {"candidate": "two", "elpd_diff": -3726.0, "dse": 46.0, "dse_blocks": 276.0}]) == (
         "four is best; two is worse by 3726 ± 46 (81 SE), 14 SE over blocks of frames (± 276).")
+    # a 3-frame trial: no SE over blocks of frames, and the sentence says what that leaves
+    assert text.describe_comparison([{"candidate": "four", "elpd_diff": 0.0, "dse": 0.0},
+                                     {"candidate": "two", "elpd_diff": -95.0, "dse": 2.5,
+                                      "dse_blocks": float("nan")}]) == (
+        "four is best; two is worse by 95.0 ± 2.5 (38 SE) — too few frames for the SE over blocks of frames, "
+        "which allows for a misfit correlated in time, so this SE is optimistic.")
+    assert "optimistic" in text.describe_comparison([{"candidate": "four", "elpd_diff": 0.0, "dse": 0.0},
+                                                     {"candidate": "two", "elpd_diff": -95.0, "dse": 2.5,
+                                                      "dse_blocks": None}])  # NaN as compare.json holds it
     assert text.describe_comparison([{"candidate": "a", "elpd_diff": 0.0, "dse": 0.0},
                                      {"candidate": "b", "elpd_diff": 0.0, "dse": 0.0}]) == (
         "a is best; b scores the same (identical pointwise log-likelihoods).")

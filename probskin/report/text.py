@@ -22,7 +22,8 @@ def describe_comparison(table: Sequence[dict]) -> str:
     :data:`CLEAR_DIFFERENCE_SE` standard errors the sentence says the data do not separate
     the two, and below :data:`WEAK_DIFFERENCE_SE` that the difference is weak. Where a row's
     ``dse_blocks`` (the SE over blocks of frames, :func:`probskin.compare.block_dse`) exceeds
-    ``dse`` by :data:`BLOCK_WARNING_FACTOR`, the sentence gives the ratio to it as well.
+    ``dse`` by :data:`BLOCK_WARNING_FACTOR`, the sentence gives the ratio to it as well; where it
+    is NaN (fewer frames than blocks), it says the standard error is optimistic.
 
     Examples
     --------
@@ -43,8 +44,12 @@ def describe_comparison(table: Sequence[dict]) -> str:
                 text += ", which the data do not separate from the best"
             elif ratio < WEAK_DIFFERENCE_SE:
                 text += ", a weak difference"
-            blocks = float(row.get("dse_blocks") or 0.0)
-            if ratio >= CLEAR_DIFFERENCE_SE and blocks > BLOCK_WARNING_FACTOR * dse:
+            blocks = row.get("dse_blocks", 0.0)  # absent from older results; None: NaN read back from JSON
+            blocks = float("nan") if blocks is None else float(blocks)
+            if ratio >= CLEAR_DIFFERENCE_SE and math.isnan(blocks):
+                text += (" — too few frames for the SE over blocks of frames, which allows for a misfit "
+                         "correlated in time, so this SE is optimistic")
+            elif ratio >= CLEAR_DIFFERENCE_SE and blocks > BLOCK_WARNING_FACTOR * dse:
                 block_ratio = diff / blocks
                 if block_ratio >= WEAK_DIFFERENCE_SE:
                     text += f", {block_ratio:.0f} SE over blocks of frames (± {blocks:.{decimals}f})"
