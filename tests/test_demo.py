@@ -45,7 +45,7 @@ def _truth_rows(printed: list[str]) -> dict[str, list[str]]:
     rows = {}
     for line in printed[start + 2:]:
         name, _, rest = line.strip().rpartition(")")
-        if not name:
+        if not name or not line.startswith("  "):  # the table's rows are indented
             break
         rows[name + ")"] = rest.split()
     return rows
@@ -56,6 +56,8 @@ def test_demo_prints_and_reports_each_methods_error_against_the_truth(demo):
     rows = _truth_rows(printed)
     assert list(rows) == ["local (rigid)", "lu (rigid)", "proposed (linear)", "proposed (bilinear)",
                           "posterior median (linear)"]
+    note = printed[printed.index(next(p for p in printed if p.startswith("  posterior median"))) + 1]
+    assert note.startswith("(This subject's landmarks are exact") and "docs/uncertainty.md" in note
     # the printed RMSEs are the truth folder's, and they are the errors of the saved angles
     table = read_csv(out / "truth" / "truth_errors.csv")
     truth = read_csv(out / "subject" / "subject_01" / "truth_flexion_4s.csv")
