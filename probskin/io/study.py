@@ -201,7 +201,11 @@ class Study:
         return list(files)
 
     def trial_matches(self, model_file: str | os.PathLike) -> dict[str, list[Path]]:
-        """Per trial pattern, the files it matches in one subject's folder (resolved, sorted).
+        """Per trial pattern, the files it matches in one subject's folder (sorted).
+
+        A trial keeps the name it has in the subject's folder: a symbolic link there (to a
+        recording kept elsewhere) is named, and matched by models' and curves' ``trials``, by
+        the link's name, not its target's.
 
         Raises
         ------
@@ -212,7 +216,7 @@ class Study:
         folder = Path(model_file).resolve().parent
         matches = {}
         for k, pattern in enumerate(self.trials, start=1):
-            found = _expand(folder, pattern)
+            found = _expand(folder, pattern, resolve=False)
             if not found and not _is_pattern(pattern):
                 raise ValueError(
                     f"Expected trials[{k}] ({pattern!r}) in {self.source} to name a file in {folder}, "
@@ -239,14 +243,17 @@ def _is_pattern(text: str) -> bool:
     return any(c in text for c in "*?[")
 
 
-def _expand(folder: Path, pattern: str) -> list[Path]:
+def _expand(folder: Path, pattern: str, resolve: bool = True) -> list[Path]:
+    """The files ``pattern`` names in ``folder``, absolute; symbolic links followed to their
+    targets if ``resolve``, else kept (with ``..`` and ``.`` removed)."""
     path = Path(pattern).expanduser()
+    absolute = (lambda p: Path(p).resolve()) if resolve else (lambda p: Path(os.path.abspath(p)))  # noqa: E731
     if _is_pattern(pattern):
         # an absolute pattern discards the escaped folder in the join
         hits = glob.glob(os.path.join(glob.escape(str(folder)), str(path)), recursive=True)
-        return sorted(Path(h).resolve() for h in hits if Path(h).is_file())
+        return sorted(absolute(h) for h in hits if Path(h).is_file())
     path = path if path.is_absolute() else folder / path
-    return [path.resolve()] if path.is_file() else []
+    return [absolute(path)] if path.is_file() else []
 
 
 def _matches(trial: str, pattern: str) -> bool:
