@@ -36,8 +36,9 @@ import numpy as np
 
 from probskin import conventions as cv
 from probskin.calibration import Calibration
+from probskin.estimation import calibration_list
 from probskin.frozen import FrozenDict
-from probskin.inference import SamplerSettings, sample
+from probskin.inference import SamplerSettings, check_settings, sample
 from probskin.io.markers import MarkerTrial
 
 #: Pareto k̂ above which a leave-one-out estimate is unreliable (Vehtari et al. 2024); ArviZ
@@ -409,8 +410,14 @@ def compare(
 
     from probskin.inference.loo import refit_left_out
 
+    check_settings(settings)
+    if not isinstance(candidates, Mapping):
+        raise ValueError(f"Expected candidates as a mapping of name to calibrations, got a "
+                         f"{type(candidates).__name__}; pass e.g. {{'two': [extended, flexed], 'four': [...]}}.")
     if len(candidates) < 2:
         raise ValueError(f"Expected at least two candidates to compare, got {len(candidates)}.")
+    candidates = {name: calibration_list(cals, f"the calibrations of candidate {name!r}")
+                  for name, cals in candidates.items()}
     deltas = dict(deltas or {})
     posteriors = {}
     for name, cals in candidates.items():

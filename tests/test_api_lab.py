@@ -3,9 +3,17 @@ on files probskin did not make: what the public API (docs/api.md) and the study 
 (docs/batch.md) promise, checked on the inputs a lab really has."""
 
 import textwrap
+import warnings
 
+import pytest
+
+import probskin
 from probskin.batch import plan_study
+from probskin.compare import compare
+from probskin.estimation import estimate
+from probskin.inference import SamplerSettings, sample
 from probskin.io.study import load_study
+from probskin.simulate import simulate_study
 
 MODEL = """\
 side = "right"
@@ -55,3 +63,40 @@ def test_a_linked_trial_is_named_and_matched_by_its_link(tmp_path):
     plan = plan_study(load_study(_linked_study(tmp_path, '"walk"')), tmp_path / "out")
     assert [u.id for u in plan.units] == ["s01/walk/lu-extended"]
     assert plan.trials["s01"] == (("walk", "walk.trc"),)
+
+
+@pytest.fixture(scope="module")
+def subject(tmp_path_factory):
+    """A simulated subject: its model, two calibrations and a 10-frame flexion trial."""
+    folder = simulate_study(tmp_path_factory.mktemp("sim"), 1, 5)[0]
+    model = probskin.load_model(folder / "model.toml")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        cals = probskin.calibrate(model, ["extended", "flexed"])
+    trial = probskin.read_trial(folder / "flexion_2s.trc", model).window(1, 10)
+    return model, cals, trial
+
+
+@pytest.mark.parametrize("call", [
+    lambda cals, trial: estimate(trial, cals, method="proposed"),
+    lambda cals, trial: sample(trial, cals, SamplerSettings(seed=1)),
+    lambda cals, trial: compare(trial, {"two": cals, "one": [cals["extended"]]}, SamplerSettings(seed=1)),
+], ids=["estimate", "sample", "compare"])
+def test_the_dict_calibrate_returns_is_refused_in_one_sentence(subject, call):
+    # calibrate() returns a dict; passed on as it is, list() of it gave the posture names and an
+    # AttributeError ('str' object has no attribute 'angles') from deep in the shape model
+    _, cals, trial = subject
+    with pytest.raises(ValueError, match=r"got a mapping of extended, flexed; pass list\(calibrations.values\(\)\)"):
+        call(cals, trial)
+
+
+def test_calibrations_of_the_wrong_kind_are_refused_in_one_sentence(subject):
+    _, cals, trial = subject
+    with pytest.raises(ValueError, match=r"got one Calibration \('extended'\); pass it in a list"):
+        estimate(trial, cals["extended"], method="lu")
+    with pytest.raises(ValueError, match="got str 'extended' at position 1; calibrate the postures first"):
+        estimate(trial, ["extended", "flexed"])
+    with pytest.raises(ValueError, match="Expected settings as a SamplerSettings, got a dict"):
+        sample(trial, list(cals.values()), {"seed": 1})
+    with pytest.raises(ValueError, match="Expected candidates as a mapping of name to calibrations, got a list"):
+        compare(trial, list(cals.values()))

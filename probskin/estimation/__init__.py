@@ -22,7 +22,7 @@ internal/external rotation.
 
 from __future__ import annotations
 
-from typing import Sequence
+from typing import Iterable, Mapping, Sequence
 
 import numpy as np
 
@@ -54,7 +54,42 @@ CHUNK = 2000
 #: calibration; the soft-tissue artefact changes them by 10-20 %, other units by 10× or more.
 MAX_CLUSTER_SCALE = 2.0
 
-__all__ = ["estimate", "EstimateResult", "METHODS", "initial_poses"]
+__all__ = ["estimate", "EstimateResult", "METHODS", "calibration_list", "initial_poses"]
+
+
+def calibration_list(calibrations, what: str = "calibrations") -> list[Calibration]:
+    """The calibrations as a list, or a ``ValueError`` saying in one sentence what to pass instead.
+
+    Parameters
+    ----------
+    calibrations : sequence of Calibration
+    what : str
+        The argument's name in the message.
+
+    Raises
+    ------
+    ValueError
+        If ``calibrations`` is the dict :func:`probskin.calibrate` returns, one Calibration,
+        a string, or holds anything that is not a Calibration (a posture name, say).
+    """
+    hint = "e.g. list(probskin.calibrate(model, ['extended', 'flexed']).values())"
+    if isinstance(calibrations, Mapping):
+        raise ValueError(
+            f"Expected {what} as a sequence of Calibration, got a mapping of {', '.join(map(str, calibrations))}; "
+            "pass list(calibrations.values()), or the postures you want in order."
+        )
+    if isinstance(calibrations, Calibration):
+        raise ValueError(f"Expected {what} as a sequence of Calibration, got one Calibration "
+                         f"({calibrations.name!r}); pass it in a list, [calibration].")
+    if isinstance(calibrations, (str, bytes)) or not isinstance(calibrations, Iterable):
+        raise ValueError(f"Expected {what} as a sequence of Calibration, got {calibrations!r}; pass calibrations, "
+                         f"{hint}.")
+    out = list(calibrations)
+    for k, cal in enumerate(out, start=1):
+        if not isinstance(cal, Calibration):
+            raise ValueError(f"Expected {what} as a sequence of Calibration, got {type(cal).__name__} {cal!r} at "
+                             f"position {k}; calibrate the postures first, {hint}.")
+    return out
 
 
 def _observed(trial: MarkerTrial, labels) -> np.ndarray:
@@ -212,7 +247,7 @@ def estimate(
     """
     if method not in METHODS:
         raise ValueError(f"Expected method to be one of {', '.join(METHODS)}, got {method!r}.")
-    calibrations = list(calibrations)
+    calibrations = calibration_list(calibrations)
     if not calibrations:
         raise ValueError("Expected at least one calibration, got none.")
     if method == "proposed":

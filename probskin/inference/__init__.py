@@ -25,7 +25,7 @@ import numpy as np
 
 from probskin import conventions as cv
 from probskin.calibration import Calibration
-from probskin.estimation import estimate
+from probskin.estimation import calibration_list, estimate
 from probskin.estimation.problem import N_POSE, reference_rotations
 from probskin.inference.discrepancy import (
     DiscrepancyPrior,
@@ -234,6 +234,13 @@ def _on_frames(values: np.ndarray, ok: np.ndarray) -> np.ndarray:
     return out
 
 
+def check_settings(settings) -> None:
+    """Refuse, in one sentence, settings that are not a :class:`SamplerSettings` (a dict of them, say)."""
+    if not isinstance(settings, SamplerSettings):
+        raise ValueError(f"Expected settings as a SamplerSettings, got a {type(settings).__name__}; pass "
+                         "SamplerSettings(...) with the settings as keywords, e.g. SamplerSettings(seed=1).")
+
+
 def sample(
     trial: MarkerTrial,
     calibrations: Sequence[Calibration],
@@ -272,9 +279,10 @@ def sample(
     """
     from probskin.inference.result import assemble
 
+    check_settings(settings)
     if not 0.0 < ci < 1.0:
         raise ValueError(f"Expected a credible mass --ci strictly between 0 and 1, got {ci}.")
-    calibrations = list(calibrations)
+    calibrations = calibration_list(calibrations)
     if len(calibrations) not in (1, 2, 4):
         raise ValueError(
             f"Expected one, two or four calibrations, got {len(calibrations)}; "
