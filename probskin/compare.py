@@ -40,6 +40,7 @@ from probskin.estimation import calibration_list
 from probskin.frozen import FrozenDict
 from probskin.inference import SamplerSettings, check_settings, sample
 from probskin.io.markers import MarkerTrial
+from probskin.io.names import check_name
 
 #: Pareto k̂ above which a leave-one-out estimate is unreliable (Vehtari et al. 2024); ArviZ
 #: lowers it to 1 - 1/log10(S) for S < 2200 draws, and so does this module.
@@ -388,7 +389,9 @@ def compare(
     ----------
     trial : MarkerTrial
     candidates : Mapping[str, sequence of Calibration]
-        Name -> postures (1, 2 or 4). At least two candidates.
+        Name -> postures (1, 2 or 4). At least two candidates. Names are letters, digits,
+        ``_`` and ``-`` (:func:`probskin.io.names.check_name`): each becomes a folder of
+        :meth:`CompareResult.save`.
     settings : SamplerSettings
     ci : float
     progress : bool
@@ -404,6 +407,14 @@ def compare(
     Returns
     -------
     CompareResult
+
+    Raises
+    ------
+    ValueError
+        Before any sampling, on fewer than two candidates, a name that is not safe as a folder
+        name, calibrations that are not a sequence of Calibration, or ``deltas`` naming a
+        candidate that does not exist or an angle that is not a knee angle; then as
+        :func:`~probskin.inference.sample`.
     """
     from arviz_base import from_dict
     from arviz_stats import compare as arviz_compare
@@ -416,9 +427,18 @@ def compare(
                          f"{type(candidates).__name__}; pass e.g. {{'two': [extended, flexed], 'four': [...]}}.")
     if len(candidates) < 2:
         raise ValueError(f"Expected at least two candidates to compare, got {len(candidates)}.")
+    for name in candidates:  # each becomes a folder of CompareResult.save and a figure label
+        check_name(name, "candidate names", "rename the candidate")
     candidates = {name: calibration_list(cals, f"the calibrations of candidate {name!r}")
                   for name, cals in candidates.items()}
     deltas = dict(deltas or {})
+    for name, delta in deltas.items():  # checked before any candidate is sampled
+        if name not in candidates:
+            raise ValueError(f"Expected deltas for the candidates {', '.join(map(repr, candidates))}, got {name!r}; "
+                             "name a candidate.")
+        if delta is not None and delta not in cv.ANGLE_NAMES:
+            raise ValueError(f"Expected the delta of candidate {name!r} to be one of {', '.join(cv.ANGLE_NAMES)}, "
+                             f"got {delta!r}.")
     posteriors = {}
     for name, cals in candidates.items():
         if progress:

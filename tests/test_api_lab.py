@@ -100,3 +100,17 @@ def test_calibrations_of_the_wrong_kind_are_refused_in_one_sentence(subject):
         sample(trial, list(cals.values()), {"seed": 1})
     with pytest.raises(ValueError, match="Expected candidates as a mapping of name to calibrations, got a list"):
         compare(trial, list(cals.values()))
+
+
+def test_compare_checks_candidate_names_and_deltas_before_sampling(subject, tmp_path):
+    # a delta for a misspelt candidate was silently ignored (that candidate used the default
+    # angle), a misspelt angle failed only after the first candidate had been sampled, and a
+    # candidate named 'a/b' or '../b' was saved outside its folder
+    _, cals, trial = subject
+    candidates = {"two": list(cals.values()), "one": [cals["extended"]]}
+    with pytest.raises(ValueError, match=r"Expected deltas for the candidates 'two', 'one', got 'tow'; name a"):
+        compare(trial, candidates, deltas={"tow": "flexion"})
+    with pytest.raises(ValueError, match="Expected the delta of candidate 'two' to be one of flexion, adduction"):
+        compare(trial, {"one": [cals["extended"]], "two": list(cals.values())}, deltas={"two": "flexon"})
+    with pytest.raises(ValueError, match=r"Expected candidate names made of letters.*got '\.\./b'"):
+        compare(trial, {"two": list(cals.values()), "../b": [cals["extended"]]})
