@@ -114,3 +114,25 @@ def test_compare_checks_candidate_names_and_deltas_before_sampling(subject, tmp_
         compare(trial, {"one": [cals["extended"]], "two": list(cals.values())}, deltas={"two": "flexon"})
     with pytest.raises(ValueError, match=r"Expected candidate names made of letters.*got '\.\./b'"):
         compare(trial, {"two": list(cals.values()), "../b": [cals["extended"]]})
+
+
+def test_figures_refuse_what_they_cannot_draw_in_one_sentence(subject, tmp_path):
+    # plot_residuals of a posterior, plot_compare of an estimate and plot_angles of a folder's
+    # path were AttributeErrors ('SampleFolder' object has no attribute 'residual_columns')
+    from probskin.report.figures import plot_angles, plot_compare, plot_residuals
+    from probskin.report.folders import load_folder
+
+    _, cals, trial = subject
+    lu = estimate(trial, [cals["extended"]], method="lu")
+    lu.save(tmp_path / "lu")
+    with pytest.raises(ValueError, match=r"got a path \(.*lu\); load the folder first with probskin.report.folders"):
+        plot_angles(str(tmp_path / "lu"))
+    with pytest.raises(ValueError, match="for plot_angles, got a path"):
+        plot_angles(lu, {"lu folder": tmp_path / "lu"})
+    with pytest.raises(ValueError, match="Expected a CompareResult or compare folder for plot_compare, got an object "
+                                         "of type EstimateFolder"):
+        plot_compare(load_folder(tmp_path / "lu"))
+    with pytest.raises(ValueError, match="Expected an EstimateResult or estimate folder for plot_residuals, got an "
+                                         "object of type dict"):
+        plot_residuals(lu.columns())
+    assert plot_residuals(load_folder(tmp_path / "lu")) is not None

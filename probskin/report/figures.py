@@ -121,6 +121,18 @@ def _legend(fig, axes, title: str | None, ncols: int = 4) -> None:
         fig.suptitle(_text(title))
 
 
+def _result_with(result, attribute: str, kinds: str, figure: str):
+    """``result`` if it has ``attribute`` (a method every result of ``kinds`` has), else a ``ValueError``
+    saying in one sentence what ``figure`` takes."""
+    if callable(getattr(result, attribute, None)):
+        return result
+    if isinstance(result, (str, bytes)) or hasattr(result, "__fspath__"):
+        raise ValueError(f"Expected {kinds} for {figure}, got a path ({result}); load the folder first with "
+                         "probskin.report.folders.load_folder(path).")
+    raise ValueError(f"Expected {kinds} for {figure}, got an object of type {type(result).__name__}; "
+                     "pass one of those.")
+
+
 def plot_angles(result, baselines: Mapping[str, object] | None = None, label: str | None = None,
                 title: str | None = None) -> Figure:
     """The three knee angles over time; with the posterior median, band and MAP for a posterior.
@@ -140,13 +152,22 @@ def plot_angles(result, baselines: Mapping[str, object] | None = None, label: st
     Returns
     -------
     matplotlib.figure.Figure
+
+    Raises
+    ------
+    ValueError
+        If ``result`` or a baseline is not a result (a folder's path, say: load it with
+        :func:`probskin.report.folders.load_folder`). :func:`plot_residuals` and
+        :func:`plot_compare` refuse likewise what they cannot draw (a posterior's residuals).
     """
-    cols = result.columns()
+    kinds = "a result or result folder (estimate or sample)"
+    cols = _result_with(result, "columns", kinds, "plot_angles").columns()
+    baselines = {name: _result_with(other, "columns", kinds, "plot_angles")
+                 for name, other in (baselines or {}).items()}
     t = np.asarray(cols["time"], float)
     banded = f"{cv.ANGLE_NAMES[0]}_lower" in cols
     ci = getattr(result, "ci", None)
     label = label or ("posterior median" if banded else "estimate")
-    baselines = dict(baselines or {})
     colour, *others = _colours([label, *baselines])
     fig = Figure(figsize=(10, 7.5), layout="constrained")
     axes = fig.subplots(3, 1, sharex=True)
@@ -189,7 +210,8 @@ def plot_residuals(result, title: str | None = None) -> Figure:
         Rows: thigh and shank RMS residual (mm); knee mismatch (mm); λ when the shape
         interpolates. Frames whose status is not converged are ticked in red.
     """
-    cols = result.residual_columns()
+    cols = _result_with(result, "residual_columns", "an EstimateResult or estimate folder",
+                        "plot_residuals").residual_columns()
     t = np.asarray(cols["time"], float)
     lam = [k for k in cols if k.startswith("lambda_")]
     fig = Figure(figsize=(10, 2.4 * (2 + bool(lam)) + 0.6), layout="constrained")
@@ -312,8 +334,8 @@ def plot_compare(result, title: str | None = None) -> Figure:
         median with its credible band (when ``result`` has ``posteriors``), coloured by the
         candidate's shape model (:func:`candidate_colours`).
     """
+    cols = _result_with(result, "angle_columns", "a CompareResult or compare folder", "plot_compare").angle_columns()
     table = list(result.table)
-    cols = result.angle_columns()
     names = [row["candidate"] for row in table]
     fig = Figure(figsize=(12, 6.5), layout="constrained")
     grid = fig.add_gridspec(3, 2, width_ratios=(1, 1.6))
