@@ -155,10 +155,22 @@ def agreement(time_s, angle_deg, reference_time_s, reference_deg) -> Agreement:
     Raises
     ------
     ValueError
-        If fewer than three reference samples fall inside the curve's estimated span.
+        If a curve's times and angles are not 1-D arrays of one length (all three angles of a
+        result, say), or its times do not increase, or fewer than three reference samples
+        fall inside the curve's estimated span.
     """
     t, a = np.asarray(time_s, float), np.asarray(angle_deg, float)
     t_ref, ref = np.asarray(reference_time_s, float), np.asarray(reference_deg, float)
+    for what, times, values in (("the curve", t, a), ("the reference", t_ref, ref)):
+        if times.ndim != 1 or values.shape != times.shape:
+            raise ValueError(
+                f"Expected the times and angles of {what} as two 1-D arrays of one length, got shapes "
+                f"{times.shape} and {values.shape}; pass one angle, e.g. result.angles_deg[:, 0]."
+            )
+        known = times[np.isfinite(times)]
+        if np.any(np.diff(known) <= 0):
+            raise ValueError(f"Expected the times of {what} to increase, got them out of order or repeated; "
+                             "sort the samples by time.")
     ok = np.isfinite(t) & np.isfinite(a)
     if ok.any():
         inside = np.isfinite(t_ref) & np.isfinite(ref) & (t_ref >= t[ok].min()) & (t_ref <= t[ok].max())

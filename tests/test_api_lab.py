@@ -5,6 +5,7 @@ on files probskin did not make: what the public API (docs/api.md) and the study 
 import textwrap
 import warnings
 
+import numpy as np
 import pytest
 
 import probskin
@@ -136,3 +137,19 @@ def test_figures_refuse_what_they_cannot_draw_in_one_sentence(subject, tmp_path)
                                          "object of type dict"):
         plot_residuals(lu.columns())
     assert plot_residuals(load_folder(tmp_path / "lu")) is not None
+
+
+def test_agreement_refuses_curves_of_the_wrong_shape_or_order():
+    # all three angles of a result against one reference angle gave numpy's 'operands could not
+    # be broadcast together'; times out of order gave a silently wrong interpolation
+    from probskin.curves import agreement
+
+    t = np.arange(20) / 10.0
+    curve = np.sin(t)
+    assert agreement(t, curve, t, curve).rmse_deg == pytest.approx(0.0)
+    with pytest.raises(ValueError, match=r"curve as two 1-D arrays of one length, got shapes \(20,\) and \(20, 3\)"):
+        agreement(t, np.c_[curve, curve, curve], t, curve)
+    with pytest.raises(ValueError, match=r"reference as two 1-D arrays of one length, got shapes \(20,\) and \(10,\)"):
+        agreement(t, curve, t, curve[:10])
+    with pytest.raises(ValueError, match="Expected the times of the curve to increase"):
+        agreement(t[::-1], curve, t, curve)
