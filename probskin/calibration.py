@@ -611,8 +611,11 @@ def calibrate(model: KneeModel, names=None) -> dict[str, Calibration]:
     Raises
     ------
     ValueError
-        If a name is given twice, or as :meth:`Calibration.from_model`.
+        If ``names`` is a string rather than a list, a name is given twice, or as
+        :meth:`Calibration.from_model`.
     """
+    if isinstance(names, str):
+        raise ValueError(f"Expected a list of posture names, got the string {names!r}; write [{names!r}].")
     names = model.calibration_names if names is None else tuple(names)
     twice = next((name for k, name in enumerate(names) if name in names[:k]), None)
     if twice is not None:

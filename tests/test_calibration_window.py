@@ -220,3 +220,13 @@ def test_a_static_whose_segments_turn_is_refused_in_one_sentence():
     assert "choose frames where the subject holds still" in message and "\n" not in message
     # each half alone calibrates
     assert Calibration.from_static(both.window(1, extended.n_frames), model, "extended").noise_mm["shank"] < 1.0
+
+
+def test_calibrate_refuses_one_posture_name_written_as_a_string(tmp_path):
+    from probskin.calibration import calibrate
+
+    model = _model(tmp_path)
+    message = r"^Expected a list of posture names, got the string 'still'; write \['still'\]\.$"
+    with pytest.raises(ValueError, match=message):
+        calibrate(model, "still")
+    assert list(calibrate(model, ["still"])) == ["still"]
