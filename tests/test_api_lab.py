@@ -103,6 +103,15 @@ def test_calibrations_of_the_wrong_kind_are_refused_in_one_sentence(subject):
         compare(trial, list(cals.values()))
 
 
+@pytest.mark.parametrize("method", ["local", "lu", "proposed"])
+def test_an_unknown_delta_is_refused_whatever_the_method(subject, method):
+    # lu and local have no interpolation coordinate and used to ignore a misspelt one
+    _, cals, trial = subject
+    with pytest.raises(ValueError, match=r"^Expected delta to be one of flexion, adduction, internal_rotation, "
+                                         r"got 'knee'\.$"):
+        estimate(trial, list(cals.values()), method=method, delta="knee")
+
+
 def test_compare_checks_candidate_names_and_deltas_before_sampling(subject, tmp_path):
     # a delta for a misspelt candidate was silently ignored (that candidate used the default
     # angle), a misspelt angle failed only after the first candidate had been sampled, and a

@@ -247,6 +247,8 @@ def estimate(
     """
     if method not in METHODS:
         raise ValueError(f"Expected method to be one of {', '.join(METHODS)}, got {method!r}.")
+    if delta is not None and delta not in cv.ANGLE_NAMES:  # refused whatever the method uses
+        raise ValueError(f"Expected delta to be one of {', '.join(cv.ANGLE_NAMES)}, got {delta!r}.")
     calibrations = calibration_list(calibrations)
     if not calibrations:
         raise ValueError("Expected at least one calibration, got none.")
