@@ -99,6 +99,24 @@ def test_residual_and_diagnostics_figures(study):
         fg.plot_diagnostics({"per_frame": {}})
 
 
+def test_band_parts_figure_draws_each_part_and_their_sum_as_saved(study):
+    import json
+
+    saved = json.loads((study["root"] / "sample" / "diagnostics.json").read_text(encoding="utf-8"))
+    fig = fg.plot_band_parts(saved)
+    assert len(fig.axes) == 3
+    per_frame = saved["per_frame"]
+    for ax, angle in zip(fig.axes, ("flexion", "adduction", "internal_rotation")):
+        total, markers, landmarks, shape = (line.get_ydata() for line in ax.lines)
+        np.testing.assert_allclose(landmarks, np.asarray(per_frame[f"band_sd_landmarks_{angle}"], float))
+        np.testing.assert_allclose(total, np.sqrt(markers**2 + landmarks**2 + shape**2))
+        # medians over the frames with bands are diagnostics.json's band_parts_sd_deg
+        assert np.nanmedian(shape) == pytest.approx(saved["band_parts_sd_deg"]["shape"][["flexion", "adduction",
+                                                    "internal_rotation"].index(angle)])
+    with pytest.raises(ValueError, match="Expected per-frame band parts"):
+        fg.plot_band_parts({"per_frame": {"frame": [1]}})
+
+
 def test_compare_figure_from_memory_and_folder(study):
     for result in (study["compare"], folders.load_folder(study["root"] / "compare")):
         fig = fg.plot_compare(result)
@@ -244,6 +262,7 @@ def test_report_command_and_its_errors(study, tmp_path, capsys):
                  "--out", str(tmp_path / "r.html")]) == 0
     page = (tmp_path / "r.html").read_text()
     assert f"MCMC plots of frame {frame} (the frame asked for)" in page
+    assert "<h4>What the band is made of</h4>" in page
     # the progress bar counts the figures as they are drawn, each one embedded in the page
     assert re.search(rf"report: {page.count('src=\"data:image/png')}figure \[", capsys.readouterr().err)
     for argv, message in (

@@ -200,7 +200,7 @@ def _sample_block(task):
         "acceptance": chains.acceptance, "n_steps": int(chains.n_steps.max()),
         "curve_median": _on_frames(curve_median, ok), "curve_sd": _on_frames(curve_sd, ok),
         "curve_largest": largest, "warnings": [str(w.message) for w in caught],
-        "part_sd": {part: sd[ok] for part, sd in parts.items()},
+        "part_sd": parts,
     })
     deg_total, deg_markers = np.rad2deg(total), np.rad2deg(derived["angles"])
     R_th, R_sh = reference_rotations(post.pf, post.layout)

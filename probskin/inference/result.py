@@ -310,7 +310,7 @@ def assemble(trial, map_result, settings, ci, sigma, blocks, summaries, tree, ca
         Per block, from the sampler: ``median`` … (n, 3) rad, ``ok`` and ``failed``
         (:func:`frame_checks`), ``rhat``, ``ess_bulk``, ``ess_tail``, ``tau``, ``acceptance``,
         ``curve_median``, ``curve_sd``, ``curve_largest``
-        (:func:`curve_parts` of the ok frames), ``part_sd`` (each part's SD on the ok frames,
+        (:func:`curve_parts` of the ok frames), ``part_sd`` (each part's SD per frame,
         :func:`probskin.inference.discrepancy.part_sds`; only ``markers`` without a
         discrepancy prior), ``n_steps``.
     tree : xarray.DataTree or None
@@ -336,6 +336,7 @@ def assemble(trial, map_result, settings, ci, sigma, blocks, summaries, tree, ca
     frame_ok = np.zeros(n, bool)
     if idx.size:
         cat = lambda key: np.concatenate([b[key] for b in summaries])  # noqa: E731
+        cat_parts = lambda part: np.concatenate([b["part_sd"][part] for b in summaries])  # noqa: E731
         R, B, T, acc, ok = cat("rhat"), cat("ess_bulk"), cat("ess_tail"), cat("acceptance"), cat("ok")
         failed = [f for b in summaries for f in b["failed"]]
         okc = ok[:, None]
@@ -348,10 +349,9 @@ def assemble(trial, map_result, settings, ci, sigma, blocks, summaries, tree, ca
             result_kw["curve_lower"][idx[ok]] = (med - q * sd)[ok]
             result_kw["curve_upper"][idx[ok]] = (med + q * sd)[ok]
         frame_ok[idx] = ok
+        parts = {part: np.rad2deg(cat_parts(part)) for part in summaries[0]["part_sd"]}
         if ok.any():
-            diagnostics["band_parts_sd_deg"] = {
-                part: np.rad2deg(np.median(np.concatenate([b["part_sd"][part] for b in summaries]), axis=0)).tolist()
-                for part in summaries[0]["part_sd"]}
+            diagnostics["band_parts_sd_deg"] = {part: np.median(sd[ok], axis=0).tolist() for part, sd in parts.items()}
         diagnostics.update({
             "n_ok": int(ok.sum()),
             "failed_frames": failed,
@@ -363,6 +363,8 @@ def assemble(trial, map_result, settings, ci, sigma, blocks, summaries, tree, ca
                 **{f"ess_tail_{a}": T[:, j].tolist() for j, a in enumerate(cv.ANGLE_NAMES)},
                 "tau_steps": cat("tau").tolist(),
                 "acceptance": acc.tolist(),
+                **{f"band_sd_{part}_{a}": np.where(ok, sd[:, j], np.nan).tolist()
+                   for part, sd in parts.items() for j, a in enumerate(cv.ANGLE_NAMES)},
             },
         })
     unsampled = [{"frame": int(f), "reasons": [f"not sampled: {s}"]}

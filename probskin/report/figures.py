@@ -293,6 +293,53 @@ def plot_diagnostics(diagnostics: Mapping, title: str | None = None) -> Figure:
     return fig
 
 
+#: Colours of the band's parts (``diagnostics.json`` ``per_frame`` ``band_sd_<part>_<angle>``).
+PART_COLOURS = {"markers": "tab:gray", "landmarks": "tab:purple", "shape": "tab:green"}
+
+
+def plot_band_parts(diagnostics: Mapping, title: str | None = None) -> Figure:
+    """What each frame's band is made of: the SD of each of its parts, per knee angle.
+
+    Parameters
+    ----------
+    diagnostics : Mapping
+        ``PosteriorResult.diagnostics`` or a ``diagnostics.json`` (``per_frame`` with
+        ``band_sd_<part>_<angle>``, deg).
+    title : str, optional
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        One panel per angle: each part's SD (markers, landmark error, shape discrepancy) and the
+        root sum of their squares, deg, against the frame. The shape part grows away from the
+        calibrated postures; the landmark part is a trial's shared offset.
+
+    Raises
+    ------
+    ValueError
+        If the diagnostics hold no per-frame band parts (no frame sampled, or an older result).
+    """
+    per_frame = diagnostics.get("per_frame") or {}
+    parts = [p for p in PART_COLOURS if f"band_sd_{p}_{cv.ANGLE_NAMES[0]}" in per_frame]
+    if not parts:
+        raise ValueError("Expected per-frame band parts in the diagnostics, got none; no frame was sampled, or the "
+                         "result predates them: sample the trial again.")
+    frames = np.asarray(per_frame["frame"], float)
+    fig = Figure(figsize=(10, 7), layout="constrained")
+    axes = fig.subplots(3, 1, sharex=True)
+    for ax, angle in zip(axes, cv.ANGLE_NAMES):
+        sds = {p: np.asarray(per_frame[f"band_sd_{p}_{angle}"], float) for p in parts}
+        ax.plot(frames, np.sqrt(sum(v**2 for v in sds.values())), color="black", lw=1.2, label="all parts")
+        for part, sd in sds.items():
+            ax.plot(frames, sd, color=PART_COLOURS[part], lw=1.0, label=part)
+        ax.set_ylabel(f"{angle.replace('_', ' ')}\nSD (deg)")
+        ax.set_ylim(bottom=0)
+        ax.grid(alpha=0.3)
+    _legend(fig, axes, title, ncols=4)
+    axes[-1].set_xlabel("frame")
+    return fig
+
+
 def candidate_colours(table: Sequence[Mapping]) -> dict[str, str]:
     """Colours of comparison candidates: each takes its shape model's method colour.
 
@@ -502,5 +549,6 @@ def plot_study_curves(curves: Mapping, subjects: Mapping, curve: str, trial: str
     return fig
 
 
-__all__ = ["ANGLE_LABELS", "METHOD_COLOURS", "Figure", "candidate_colours", "method_colour", "plot_angles",
-           "plot_compare", "plot_diagnostics", "plot_normalised", "plot_residuals", "plot_study_curves"]
+__all__ = ["ANGLE_LABELS", "METHOD_COLOURS", "PART_COLOURS", "Figure", "candidate_colours", "method_colour",
+           "plot_angles", "plot_band_parts", "plot_compare", "plot_diagnostics", "plot_normalised", "plot_residuals",
+           "plot_study_curves"]

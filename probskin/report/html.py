@@ -237,6 +237,14 @@ def _sample_body(result, estimates, frame: int | None, arviz: bool) -> str:
         parts.append('<p class="note">No frame was sampled: there are no diagnostics or MCMC plots.</p>')
         return "\n".join(parts)
     t = d.get("thresholds", {})
+    if "band_sd_markers_flexion" in d["per_frame"]:
+        parts += ["<h4>What the band is made of</h4>",
+                  _figure(figures.plot_band_parts(d),
+                          "Per frame, the SD of each part of the band: the marker model (grey), landmark palpation "
+                          "error (purple) and the shape model's rigid discrepancy (green), and all three together "
+                          "(black). The shape part is zero at the calibrated postures and grows away from them; the "
+                          "landmark part is one offset shared by the whole trial. A large landmark part narrows with "
+                          "a more careful palpation, a large shape part with postures closer to the motion.")]
     parts += ["<h4>Convergence per frame</h4>",
               _figure(figures.plot_diagnostics(d),
                       f"Per frame: R-hat over walkers (band reported below {_num(t.get('max_rhat'))}), bulk and "
