@@ -162,3 +162,20 @@ def test_agreement_refuses_curves_of_the_wrong_shape_or_order():
         agreement(t, curve, t, curve[:10])
     with pytest.raises(ValueError, match="Expected the times of the curve to increase"):
         agreement(t[::-1], curve, t, curve)
+
+
+def test_a_marker_trial_refuses_a_rate_that_is_no_number_and_times_that_go_back():
+    from probskin.io.markers import MarkerTrial
+
+    positions = np.zeros((3, 1, 3))
+    message = r"^Expected a sampling rate in Hz as a number, got '100'; write e\.g\. 100\.0\.$"
+    with pytest.raises(ValueError, match=message):
+        MarkerTrial.from_arrays(["A"], positions, "100")
+    good = MarkerTrial.from_arrays(["A"], positions, 100)
+    assert good.rate_hz == 100.0 and isinstance(good.rate_hz, float)
+    for time in ([0.0, np.nan, 0.02], [0.0, 0.02, 0.01]):
+        with pytest.raises(ValueError, match="Expected (finite time stamps|time stamps and frame numbers that "
+                                             "increase)"):
+            MarkerTrial(("A",), 100.0, positions, np.array(time), np.arange(1, 4))
+    with pytest.raises(ValueError, match="frame numbers that increase"):
+        MarkerTrial(("A",), 100.0, positions, np.array([0.0, 0.01, 0.02]), np.array([1, 1, 2]))

@@ -79,6 +79,15 @@ def check_rate(rate_hz: float, where: str) -> float:
     return float(rate_hz)
 
 
+def _rate_hz(value) -> float:
+    """A sampling rate as a float, or a ``ValueError`` for one that is not a positive number."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ValueError(f"Expected a sampling rate in Hz as a number, got {value!r}; write e.g. 100.0.")
+    if not (np.isfinite(value) and value > 0):
+        raise ValueError(f"Expected a positive sampling rate, got {value!r} Hz.")
+    return float(value)
+
+
 @dataclass(frozen=True)
 class MarkerTrial:
     """Marker trajectories of one recording.
@@ -131,12 +140,17 @@ class MarkerTrial:
             raise ValueError(
                 f"Expected {positions.shape[0]} time stamps and frame numbers, got {time.shape[0]} and {frames.shape[0]}."
             )
-        if not (np.isfinite(self.rate_hz) and self.rate_hz > 0):
-            raise ValueError(f"Expected a positive sampling rate, got {self.rate_hz!r} Hz.")
+        rate = _rate_hz(self.rate_hz)
+        if time.size and not np.all(np.isfinite(time)):
+            raise ValueError(f"Expected finite time stamps in {self.source or 'the trial'}, got NaN or inf; "
+                             "derive them from the frame numbers and the rate (MarkerTrial.from_arrays).")
+        if np.any(np.diff(time) <= 0) or np.any(np.diff(frames) <= 0):
+            raise ValueError(f"Expected time stamps and frame numbers that increase in {self.source or 'the trial'}, "
+                             "got some that repeat or go back; sort the frames or drop the repeated ones.")
         for arr in (positions, time, frames):
             arr.flags.writeable = False
         object.__setattr__(self, "labels", labels)
-        object.__setattr__(self, "rate_hz", float(self.rate_hz))
+        object.__setattr__(self, "rate_hz", rate)
         object.__setattr__(self, "positions_m", positions)
         object.__setattr__(self, "time_s", time)
         object.__setattr__(self, "frame_numbers", frames)
@@ -148,6 +162,7 @@ class MarkerTrial:
         cls, labels, positions_m, rate_hz: float, *, first_frame: int = 1, source: str = "", notes=()
     ) -> "MarkerTrial":
         """Build a trial from arrays, with time and frame numbers derived from the rate."""
+        rate_hz = _rate_hz(rate_hz)
         n = np.shape(positions_m)[0]
         frames = np.arange(first_frame, first_frame + n)
         return cls(tuple(labels), rate_hz, positions_m, (frames - 1) / rate_hz, frames, source, tuple(notes))
