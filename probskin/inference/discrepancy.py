@@ -389,7 +389,7 @@ def part_sds(angles: np.ndarray, map_angles: np.ndarray, sensitivity: np.ndarray
 
 
 def parts_sentence(parts_deg: Mapping[str, Sequence[float]]) -> str:
-    """One line of the band's SD by part (median over frames, deg), for the CLI and the report.
+    """One line of the band's SD by part (median over frames, deg), as ``probskin sample`` prints it.
 
     Parameters
     ----------
