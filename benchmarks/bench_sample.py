@@ -16,7 +16,8 @@ chosen on: in-sample. Family "modal" (probskin.simulate.modal, formulated indepe
 never used to choose anything: out-of-sample.
 
     python benchmarks/bench_sample.py [--subjects 30] [--frame-step 4] [--jobs 2] [--families project,modal]
-                                      [--trials gait,...] [--length-scale 1,1] [--lag 0.1] [--lengths 300,3000,30000]
+                                      [--trials gait,...] [--length-scale 1,1] [--lag 0.1] [--landmark-sd name=mm,...]
+                                      [--lengths 300,3000,30000]
                                       [--no-speed] [--no-coverage]
 """
 
@@ -39,7 +40,7 @@ from _common import CORNERS, subjects
 
 from probskin.calibration import Calibration
 from probskin.inference import SamplerSettings, sample
-from probskin.inference.discrepancy import LAG_S, LENGTH_SCALE, DiscrepancyPrior
+from probskin.inference.discrepancy import LAG_S, LANDMARK_SD_MM, LENGTH_SCALE, DiscrepancyPrior
 from probskin.io.markers import MarkerTrial
 from probskin.simulate import POSTURES, SimOptions, Subject
 from probskin.simulate.modal import ModalOptions, ModalSubject
@@ -174,7 +175,9 @@ def coverage(family: str, n_subjects: int, jobs: int, step: int, ci: float = 0.9
     with ProcessPoolExecutor(jobs) as pool:
         runs = [row for rows in pool.map(_one_subject, tasks) for row in rows]
     print(f"\nFamily {family!r} ({label}); {n_subjects} subjects, every {step}th frame; length scales "
-          f"{', '.join(f'{v:g}' for v in prior.length_scale)} rad, tissue lag {prior.lag_s:g} s. Coverage of the "
+          f"{', '.join(f'{v:g}' for v in prior.length_scale)} rad, tissue lag {prior.lag_s:g} s"
+          + "".join(f", {k} SD {v:g} mm (default {LANDMARK_SD_MM[k]:g})" for k, v in prior.landmark_sd_mm.items()
+                    if v != LANDMARK_SD_MM[k]) + ". Coverage of the "
           f"{ci:.0%} bands: mean over subjects ± its standard error (the SD over subjects / sqrt(subjects): a "
           "systematic error makes a subject's coverage nearly all or nothing, so the number of subjects, not of "
           "frames, sets it); "
@@ -209,6 +212,9 @@ def main():
                    help="coverage: the discrepancy's length scales, flexion and internal rotation, rad (how the "
                         "defaults were chosen, on the project family)")
     p.add_argument("--lag", type=float, default=LAG_S, help="coverage: the discrepancy's tissue lag, s")
+    p.add_argument("--landmark-sd", default="",
+                   help="coverage: landmark palpation SDs in place of the defaults, mm per coordinate "
+                        "(e.g. lateral_malleolus=5,medial_malleolus=5), as a lab's [landmark_sd_mm] would")
     p.add_argument("--lengths", default="300,3000,30000", help="trial lengths of the streaming table ('' for none)")
     p.add_argument("--no-speed", dest="speed", action="store_false")
     p.add_argument("--no-coverage", dest="coverage", action="store_false")
@@ -223,7 +229,13 @@ def main():
     if set(only) - known:
         p.error(f"no family asked for has trial {', '.join(sorted(set(only) - known))}; "
                 f"they have {', '.join(sorted(known))}")
-    prior = DiscrepancyPrior(length_scale=tuple(float(v) for v in args.length_scale.split(",")), lag_s=args.lag)
+    try:
+        items = (item.split("=") for item in filter(None, args.landmark_sd.split(",")))
+        landmark_sd = {k.strip(): float(v) for k, v in items}
+        prior = DiscrepancyPrior(length_scale=tuple(float(v) for v in args.length_scale.split(",")), lag_s=args.lag,
+                                 landmark_sd_mm={**LANDMARK_SD_MM, **landmark_sd})
+    except ValueError as err:
+        p.error(str(err))
     if args.one_length:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
