@@ -41,6 +41,7 @@ from probskin.frozen import FrozenDict
 from probskin.inference import SamplerSettings, check_settings, sample
 from probskin.io.markers import MarkerTrial
 from probskin.io.names import check_name
+from probskin.shapes import check_delta
 
 #: Pareto k̂ above which a leave-one-out estimate is unreliable (Vehtari et al. 2024); ArviZ
 #: lowers it to 1 - 1/log10(S) for S < 2200 draws, and so does this module.
@@ -436,9 +437,7 @@ def compare(
         if name not in candidates:
             raise ValueError(f"Expected deltas for the candidates {', '.join(map(repr, candidates))}, got {name!r}; "
                              "name a candidate.")
-        if delta is not None and delta not in cv.ANGLE_NAMES:
-            raise ValueError(f"Expected the delta of candidate {name!r} to be one of {', '.join(cv.ANGLE_NAMES)}, "
-                             f"got {delta!r}.")
+        check_delta(delta, f"the delta of candidate {name!r}")
     posteriors = {}
     for name, cals in candidates.items():
         if progress:

@@ -38,6 +38,12 @@ MAX_BILINEAR_CONDITION = 1e3
 KINDS = ("rigid", "linear", "bilinear")
 
 
+def check_delta(delta: str | None, what: str = "delta") -> None:
+    """Refuse, in one sentence, an interpolation coordinate that is not a knee angle (None: the default)."""
+    if delta is not None and delta not in cv.ANGLE_NAMES:
+        raise ValueError(f"Expected {what} to be one of {', '.join(cv.ANGLE_NAMES)}, got {delta!r}.")
+
+
 def _readonly(a) -> np.ndarray:
     a = np.array(a, dtype=float)
     a.flags.writeable = False
@@ -160,8 +166,7 @@ class ShapeModel:
         diff = second.angles - first.angles
         if delta is None:
             delta = cv.ANGLE_NAMES[int(np.argmax(np.abs(diff)))]
-        if delta not in cv.ANGLE_NAMES:
-            raise ValueError(f"Expected delta to be one of {', '.join(cv.ANGLE_NAMES)}, got {delta!r}.")
+        check_delta(delta)
         i = cv.ANGLE_NAMES.index(delta)
         if abs(diff[i]) < MIN_DELTA_SPAN:
             raise ValueError(

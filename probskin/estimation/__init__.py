@@ -36,7 +36,7 @@ from probskin.io.markers import MarkerTrial
 from probskin.kinematics import fit_rigid, knee_angles, transform_points
 from probskin.kinematics.rigid import MIN_MARKERS
 from probskin.provenance import provenance
-from probskin.shapes import ShapeModel
+from probskin.shapes import ShapeModel, check_delta
 
 METHODS = ("local", "lu", "proposed")
 #: Floor of the per-marker rigid-fit residual in the weights 1/ε_k (m²): (0.1 mm)², so a
@@ -247,8 +247,7 @@ def estimate(
     """
     if method not in METHODS:
         raise ValueError(f"Expected method to be one of {', '.join(METHODS)}, got {method!r}.")
-    if delta is not None and delta not in cv.ANGLE_NAMES:  # refused whatever the method uses
-        raise ValueError(f"Expected delta to be one of {', '.join(cv.ANGLE_NAMES)}, got {delta!r}.")
+    check_delta(delta)  # refused whatever the method, though only proposed uses it
     calibrations = calibration_list(calibrations)
     if not calibrations:
         raise ValueError("Expected at least one calibration, got none.")
