@@ -118,8 +118,7 @@ def quasi_static_speed_mm_s(trial: MarkerTrial, labels: Iterable[str]) -> float:
 
 def _needed_labels(model: KneeModel) -> list[str]:
     """The markers a calibration averages: the landmarks' (or their virtual points'), then the clusters'."""
-    return list(dict.fromkeys([*model.landmark_labels.values(), *(lab for seg in cv.SEGMENTS
-                                                                   for lab in model.segments[seg])]))
+    return list(dict.fromkeys([*model.landmark_labels.values(), *model.cluster_labels]))
 
 
 def stillest_window(trial: MarkerTrial, model: KneeModel, duration_s: float = STILL_WINDOW_S):
@@ -144,7 +143,6 @@ def stillest_window(trial: MarkerTrial, model: KneeModel, duration_s: float = ST
         has every needed marker seen in all its frames.
     """
     needed = _needed_labels(model)
-    clusters = [lab for seg in cv.SEGMENTS for lab in model.segments[seg]]
     try:
         trial = with_virtual_points(trial.with_sentinels_as_gaps(needed), model, required=needed)
         seen = np.all(np.isfinite(trial.select(needed)), axis=(1, 2))
@@ -157,7 +155,7 @@ def stillest_window(trial: MarkerTrial, model: KneeModel, duration_s: float = ST
         if not seen[i : i + k].all():
             continue
         # the speed a calibration of this window would be checked with
-        speed = quasi_static_speed_mm_s(trial.window(int(frames[i]), int(frames[i + k - 1])), clusters)
+        speed = quasi_static_speed_mm_s(trial.window(int(frames[i]), int(frames[i + k - 1])), model.cluster_labels)
         if np.isfinite(speed) and (best is None or speed < best[2]):
             best = (int(frames[i]), int(frames[i + k - 1]), speed)
     return best
@@ -271,8 +269,7 @@ def read_trial(path: str | os.PathLike, model: KneeModel) -> MarkerTrial:
     ValueError
         As :func:`probskin.io.markers.read_markers` and :func:`with_virtual_points`.
     """
-    clusters = [label for seg in cv.SEGMENTS for label in model.segments[seg]]
-    return with_virtual_points(read_markers(path).with_sentinels_as_gaps(clusters), model)
+    return with_virtual_points(read_markers(path).with_sentinels_as_gaps(model.cluster_labels), model)
 
 
 def _check_dimensions(lm: Mapping[str, np.ndarray], proximal: str, where: str) -> None:
@@ -529,7 +526,7 @@ class Calibration:
                     f"in {where}, got {np.rad2deg(angles[i]):.0f} deg; the lateral and medial labels of the "
                     "epicondyles or of the malleoli are probably swapped in the model file."
                 )
-        cluster = [needed.index(lab) for lab in (*labels["thigh"], *labels["shank"])]
+        cluster = [needed.index(lab) for lab in model.cluster_labels]
         cdev = dev[:, cluster][visible[:, cluster]]
         noise = {seg: _rigid_noise_mm(positions[:, [needed.index(lab) for lab in labels[seg]]]) for seg in cv.SEGMENTS}
         worst = max(cv.SEGMENTS, key=lambda seg: np.nan_to_num(noise[seg]))
@@ -541,7 +538,7 @@ class Calibration:
                 "still (frames = [a, b] in the model file) or check the labels."
                 + _still_hint(whole, model, name, trial.n_frames / trial.rate_hz)
             )
-        speed = quasi_static_speed_mm_s(trial, (*labels["thigh"], *labels["shank"]))
+        speed = quasi_static_speed_mm_s(trial, model.cluster_labels)
         if speed > QUASI_STATIC_SPEED_MM_S:
             warnings.warn(
                 QuasiStaticWarning(

@@ -206,6 +206,11 @@ class KneeModel:
         return tuple(self.calibrations)
 
     @property
+    def cluster_labels(self) -> tuple[str, ...]:
+        """The cluster markers' labels, thigh then shank."""
+        return tuple(label for segment in SEGMENTS for label in self.segments[segment])
+
+    @property
     def landmark_labels(self) -> dict[str, str]:
         """Landmark name to marker label: the epicondyles, the malleoli, then the proximal one."""
         names = DISTAL_THIGH_LANDMARKS + SHANK_LANDMARKS + (self.proximal_landmark,)
