@@ -33,13 +33,12 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
-from bench_sample import FAMILIES, N_POSTURES, postures
+from bench_sample import FAMILIES, N_POSTURES, chosen_trials, postures
 
 from probskin.calibration import Calibration
 from probskin.estimation import estimate
 from probskin.inference import SamplerSettings, sample
 from probskin.inference.discrepancy import DiscrepancyPrior, effective_distance
-from probskin.io.markers import MarkerTrial
 from probskin.shapes import ShapeModel
 from probskin.simulate import POSTURES, SimOptions, Subject
 from probskin.simulate.modal import ModalOptions, ModalSubject
@@ -77,13 +76,7 @@ def _one_subject(task):
     family, k, step, chosen, counts = task
     subject, (cals, exact_cals), rng = _twin_subjects(family, k)
     rows = []
-    for trial in FAMILIES[family][1]:
-        motion, truth = subject.motion(trial, rng)  # every trial, so the chosen ones see bench_sample's draws
-        if trial not in chosen:
-            continue
-        motion = MarkerTrial.from_arrays(motion.labels, motion.positions_m[::step], motion.rate_hz / step,
-                                         source=motion.source)
-        truth = truth[::step]
+    for trial, motion, truth in chosen_trials(subject, family, rng, chosen, step):  # bench_sample's draws
         for n in counts:
             names = postures(trial, n)
             palpated, exact = [cals[p] for p in names], [exact_cals[p] for p in names]

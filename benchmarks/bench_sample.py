@@ -138,19 +138,23 @@ def _subject(family: str, k: int, seed: int):
     return subject, cals, rng
 
 
+def chosen_trials(subject, family: str, rng, chosen, step: int):
+    """Yield (trial, motion, truth) of the ``chosen`` trials of a subject, every ``step``-th frame.
+
+    Every trial of the family is simulated, in order, so the chosen ones see the same draws
+    whichever are chosen; the artefact and lag are simulated at the full rate first."""
+    for trial in FAMILIES[family][1]:
+        motion, truth = subject.motion(trial, rng)
+        if trial in chosen:
+            yield trial, MarkerTrial.from_arrays(motion.labels, motion.positions_m[::step], motion.rate_hz / step,
+                                                 source=motion.source), truth[::step]
+
+
 def _one_subject(task):
     family, k, ci, step, chosen, prior = task
-    _, trials, seed = FAMILIES[family]
-    subject, cals, rng = _subject(family, k, seed)
+    subject, cals, rng = _subject(family, k, FAMILIES[family][2])
     rows = []
-    for trial in trials:
-        motion, truth = subject.motion(trial, rng)  # every trial, so the chosen ones see the same draws
-        if trial not in chosen:
-            continue
-        # every ``step``-th frame: the artefact and lag are simulated at the full rate first
-        motion = MarkerTrial.from_arrays(motion.labels, motion.positions_m[::step], motion.rate_hz / step,
-                                         source=motion.source)
-        truth = truth[::step]
+    for trial, motion, truth in chosen_trials(subject, family, rng, chosen, step):
         for n in N_POSTURES:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
