@@ -336,7 +336,6 @@ def assemble(trial, map_result, settings, ci, sigma, blocks, summaries, tree, ca
     frame_ok = np.zeros(n, bool)
     if idx.size:
         cat = lambda key: np.concatenate([b[key] for b in summaries])  # noqa: E731
-        cat_parts = lambda part: np.concatenate([b["part_sd"][part] for b in summaries])  # noqa: E731
         R, B, T, acc, ok = cat("rhat"), cat("ess_bulk"), cat("ess_tail"), cat("acceptance"), cat("ok")
         failed = [f for b in summaries for f in b["failed"]]
         okc = ok[:, None]
@@ -349,7 +348,8 @@ def assemble(trial, map_result, settings, ci, sigma, blocks, summaries, tree, ca
             result_kw["curve_lower"][idx[ok]] = (med - q * sd)[ok]
             result_kw["curve_upper"][idx[ok]] = (med + q * sd)[ok]
         frame_ok[idx] = ok
-        parts = {part: np.rad2deg(cat_parts(part)) for part in summaries[0]["part_sd"]}
+        parts = {part: np.rad2deg(np.concatenate([b["part_sd"][part] for b in summaries]))
+                 for part in summaries[0]["part_sd"]}
         if ok.any():
             diagnostics["band_parts_sd_deg"] = {part: np.median(sd[ok], axis=0).tolist() for part, sd in parts.items()}
         diagnostics.update({
