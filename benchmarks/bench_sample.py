@@ -8,8 +8,10 @@ per second, peak resident memory of the main process and of its workers, and byt
 frame on disk; (3) per simulator family, trial and number of calibrated postures (1: extended;
 2: extended/flexed, internal/external for rotation trials; 4: the corners), the coverage of
 the 90 % equal-tailed bands against the simulated truth (mean over subjects with its standard
-error, and how many subjects fall below 0.60), the median band width, its ratio to the RMSE of the posterior median,
-and the RMSE of the posterior median against the MAP's.
+error, and how many subjects fall below 0.60 beside the most that an exactly honest band would
+leave at 95 %: each subject's posterior draws taken in turn as its truth), the median band
+width, its ratio to the RMSE of the posterior median, and the RMSE of the posterior median
+against the MAP's.
 
 Family "project" (probskin.simulate, with palpation error) is the one every default was
 chosen on: in-sample. Family "modal" (probskin.simulate.modal, formulated independently) was
@@ -39,6 +41,7 @@ import numpy as np
 from _common import CORNERS, subjects
 
 from probskin.calibration import Calibration
+from probskin.conventions import ANGLE_NAMES
 from probskin.inference import SamplerSettings, sample
 from probskin.inference.discrepancy import LAG_S, LANDMARK_SD_MM, LENGTH_SCALE, DiscrepancyPrior
 from probskin.io.markers import MarkerTrial
@@ -150,6 +153,31 @@ def chosen_trials(subject, family: str, rng, chosen, step: int):
                                                  source=motion.source), truth[::step]
 
 
+def honest_low(result, threshold: float = 0.6) -> np.ndarray:
+    """Per angle, the chance that this subject's coverage falls below ``threshold`` if the band
+    were exactly honest: each posterior draw taken in turn as the truth, shape (3,).
+
+    A draw is a whole trajectory (its landmark offset and discrepancy are shared by every frame,
+    as a real subject's are), so its coverage by the band is what the band's own model says one
+    subject's coverage is; how often it falls below ``threshold`` depends on how much of the
+    band is a per-trial offset, which is what the measured count is to be judged against."""
+    ok = result.frame_ok
+    post = result.datatree["posterior"]
+    draws = np.stack([np.deg2rad(post[a].values) for a in ANGLE_NAMES], axis=-1)  # chain, draw, frame, angle
+    draws = draws.reshape(-1, *draws.shape[2:])[:, ok]
+    inside = (draws >= result.lower[ok]) & (draws <= result.upper[ok])
+    return (inside.mean(axis=1) < threshold).mean(axis=0)
+
+
+def tail_count(p: np.ndarray, q: float = 0.95) -> int:
+    """The ``q`` quantile of the number of successes among independent trials of chances ``p``
+    (the Poisson-binomial distribution, by convolution)."""
+    dist = np.ones(1)
+    for pk in p:
+        dist = np.convolve(dist, [1.0 - pk, pk])
+    return int(np.searchsorted(np.cumsum(dist), q))
+
+
 def _one_subject(task):
     family, k, ci, step, chosen, prior = task
     subject, cals, rng = _subject(family, k, FAMILIES[family][2])
@@ -163,7 +191,7 @@ def _one_subject(task):
             ok = r.frame_ok
             inside = (truth >= r.lower) & (truth <= r.upper)
             rows.append(dict(
-                trial=trial, n=n, coverage=inside[ok].mean(axis=0),
+                trial=trial, n=n, coverage=inside[ok].mean(axis=0), honest_low=honest_low(r),
                 width=np.rad2deg(np.median((r.upper - r.lower)[ok], axis=0)),
                 sq_median=np.rad2deg(r.median - truth)[ok] ** 2, sq_map=np.rad2deg(r.map_angles - truth)[ok] ** 2,
                 ok=ok.mean(),
@@ -185,11 +213,13 @@ def coverage(family: str, n_subjects: int, jobs: int, step: int, ci: float = 0.9
           f"{ci:.0%} bands: mean over subjects ± its standard error (the SD over subjects / sqrt(subjects): a "
           "systematic error makes a subject's coverage nearly all or nothing, so the number of subjects, not of "
           "frames, sets it); "
-          "<0.6: subjects below 0.60; width: median, deg; w/rmse: width over the RMSE of the posterior median; "
+          "<0.6: subjects below 0.60 / the most an exactly honest band leaves at 95 %; "
+          "width: median, deg; w/rmse: width over the RMSE of the posterior median; "
           "rmse med/map: posterior median and MAP against the truth, deg (flexion, adduction, internal rotation).")
-    print(f"  {'trial':<12}{'n':>2}{'coverage':>36}{'<0.6':>10}{'width':>17}{'w/rmse':>16}{'rmse med':>19}"
+    print(f"  {'trial':<12}{'n':>2}{'coverage':>36}{'<0.6 (of bound)':>18}{'width':>17}{'w/rmse':>16}{'rmse med':>19}"
           f"{'rmse map':>19}{'ok':>6}")
     fmt = lambda v, f: " ".join(f"{x:{f}}" for x in v)  # noqa: E731
+    tally = {trial: [] for trial in trials}  # per cell: subjects below 0.60, their honest chances, over the bound
     for trial in trials:
         for n in N_POSTURES:
             sel = [r for r in runs if r["trial"] == trial and r["n"] == n]
@@ -199,9 +229,21 @@ def coverage(family: str, n_subjects: int, jobs: int, step: int, ci: float = 0.9
             e = np.sqrt(np.mean(np.concatenate([r["sq_median"] for r in sel]), axis=0))
             em = np.sqrt(np.mean(np.concatenate([r["sq_map"] for r in sel]), axis=0))
             cov = " ".join(f"{c:.2f}±{s:.2f}" for c, s in zip(cs.mean(axis=0), se))
-            low = " ".join(f"{int(k):>2}" for k in (cs < 0.6).sum(axis=0))
+            hp = np.array([r["honest_low"] for r in sel])  # (subjects, 3)
+            count, bound = (cs < 0.6).sum(axis=0), [tail_count(hp[:, j]) for j in range(3)]
+            low = " ".join(f"{k:>2}/{b:<2}" for k, b in zip(count, bound))
+            tally[trial].append((count, hp, count > bound))
             print(f"  {trial:<12}{n:>2}  {cov}  {low}  {fmt(w, '5.1f')}  {fmt(w / e, '4.1f')}  {fmt(e, '5.2f')}  "
                   f"{fmt(em, '5.2f')}  {np.mean([r['ok'] for r in sel]):.0%}")
+    print("  Subjects below 0.60 against an exactly honest band (each subject's posterior draws taken in turn as "
+          "its truth; the <0.6 column gives measured/95 % bound per angle), summed over postures and angles:")
+    for trial, cells in tally.items():
+        measured = sum(int(c.sum()) for c, _, _ in cells)
+        chances = np.concatenate([hp.ravel() for _, hp, _ in cells])
+        over = sum(int(o.sum()) for _, _, o in cells)
+        print(f"    {trial:<12} measured {measured:3d}; honest band {chances.sum():5.1f}, "
+              f"at most {tail_count(chances):3d} at 95 % (cells taken as independent); cells over their bound: "
+              f"{over} of {3 * len(cells)} (by chance alone {0.05 * 3 * len(cells):.1f} on average)")
 
 
 def main():
