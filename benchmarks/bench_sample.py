@@ -55,6 +55,8 @@ FAMILIES = {
               ("flexion_4s", "rotation_4s", "combined_4s", "gait"), 4242),
 }
 N_POSTURES = (1, 2, 4)
+#: The trials of the seed's protocol, the ones issue 12's acceptance names (by name prefix).
+SEED_TRIALS = ("flexion", "rotation", "combined")
 
 
 def postures(trial: str, n: int) -> tuple[str, ...]:
@@ -107,10 +109,13 @@ def _one_length(n_frames: int, jobs: int) -> dict:
         result.save(tmp)
         dt, dc = time.perf_counter() - t, _cpu_s() - c
         size = (Path(tmp) / "posterior.nc").stat().st_size
+        others = {f.name: f.stat().st_size for f in Path(tmp).iterdir() if f.is_file() and f.name != "posterior.nc"}
     per = result.diagnostics["per_frame"]
     bulk = np.min([per[f"ess_bulk_{a}"] for a in ("flexion", "adduction", "internal_rotation")], axis=0)
     return {"frames": n_frames, "wall_s": dt, "cpu_s": dc, "ok": result.diagnostics["n_ok"],
             "ess_per_s": float(np.sum(bulk) / dt), "bytes_per_frame": size / n_frames,
+            "other_bytes_per_frame": sum(others.values()) / n_frames,
+            "diagnostics_bytes_per_frame": others.get("diagnostics.json", 0) / n_frames,
             "rss_main_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
             "rss_worker_mb": resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024}
 
@@ -118,16 +123,18 @@ def _one_length(n_frames: int, jobs: int) -> dict:
 def lengths(values: list[int], jobs: int):
     print(f"\nStreaming into a compact posterior.nc, {jobs} process(es), the 300-frame rotation_6s trial repeated "
           "(each length in a fresh process; RSS: peak resident memory; ESS/s: the smallest of the three angles' "
-          "bulk ESS, summed over frames, per second):")
+          "bulk ESS, summed over frames, per second; kB/frame: posterior.nc, others: every other file sample "
+          "writes, diag.: diagnostics.json alone):")
     print(f"  {'frames':>7} {'wall s':>8} {'CPU s':>8} {'frames/s':>9} {'ESS/s':>9} {'RSS main MB':>12} "
-          f"{'RSS worker MB':>14} {'kB/frame':>9} {'bands':>7}", flush=True)
+          f"{'RSS worker MB':>14} {'kB/frame':>9} {'others':>7} {'diag.':>6} {'bands':>7}", flush=True)
     for n in values:
         out = subprocess.run([sys.executable, __file__, "--one-length", str(n), "--jobs", str(jobs)],
                              capture_output=True, text=True, check=True)
         r = json.loads(out.stdout.strip().splitlines()[-1])
         print(f"  {r['frames']:>7} {r['wall_s']:>8.1f} {r['cpu_s']:>8.1f} {r['frames'] / r['wall_s']:>9.1f} "
               f"{r['ess_per_s']:>9.0f} {r['rss_main_mb']:>12.0f} {r['rss_worker_mb']:>14.0f} "
-              f"{r['bytes_per_frame'] / 1000:>9.1f} {r['ok'] / r['frames']:>7.1%}", flush=True)
+              f"{r['bytes_per_frame'] / 1000:>9.1f} {r['other_bytes_per_frame'] / 1000:>7.1f} "
+              f"{r['diagnostics_bytes_per_frame'] / 1000:>6.1f} {r['ok'] / r['frames']:>7.1%}", flush=True)
 
 
 def _subject(family: str, k: int, seed: int):
@@ -237,11 +244,15 @@ def coverage(family: str, n_subjects: int, jobs: int, step: int, ci: float = 0.9
                   f"{fmt(em, '5.2f')}  {np.mean([r['ok'] for r in sel]):.0%}")
     print("  Subjects below 0.60 against an exactly honest band (each subject's posterior draws taken in turn as "
           "its truth; the <0.6 column gives measured/95 % bound per angle), summed over postures and angles:")
-    for trial, cells in tally.items():
+    groups = list(tally.items())
+    seed = [cell for trial, cells in groups if trial.startswith(SEED_TRIALS) for cell in cells]
+    if seed and len(seed) < sum(len(cells) for _, cells in groups):
+        groups.append(("seed's trials", seed))
+    for trial, cells in groups:
         measured = sum(int(c.sum()) for c, _, _ in cells)
         chances = np.concatenate([hp.ravel() for _, hp, _ in cells])
         over = sum(int(o.sum()) for _, _, o in cells)
-        print(f"    {trial:<12} measured {measured:3d}; honest band {chances.sum():5.1f}, "
+        print(f"    {trial:<13} measured {measured:3d}; honest band {chances.sum():5.1f}, "
               f"at most {tail_count(chances):3d} at 95 % (cells taken as independent); cells over their bound: "
               f"{over} of {3 * len(cells)} (by chance alone {0.05 * 3 * len(cells):.1f} on average)")
 
