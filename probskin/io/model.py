@@ -445,6 +445,25 @@ def _parse_virtual(fields: _Fields, data: Any, default_side: str) -> dict[str, V
     return points
 
 
+def _check_hip_side(fields: _Fields, landmarks: Mapping[str, str], virtual: Mapping[str, VirtualPoint],
+                    side: str) -> None:
+    """Refuse a proximal landmark that is a hip centre regressed for the other hip (through aliases).
+
+    Its thigh axis would run from the knee to the opposite hip, some 25 deg off in the frontal
+    plane, and every angle would carry it without an error.
+    """
+    for key, label in landmarks.items():
+        point = virtual.get(label)
+        while point is not None and point.kind == "marker":
+            point = virtual.get(point.inputs[0])
+        if point is not None and point.kind == "regression" and point.side != side:
+            raise ValueError(
+                f"Expected the hip centre of landmarks.{key} in {fields.source} to be the {side} hip's, as the "
+                f"model's side, got virtual.{point.name}.side = {point.side!r}; set virtual.{point.name}.side "
+                f'to "{side}" or leave it out (it defaults to the model\'s side).'
+            )
+
+
 def parse_model(data: dict, *, base_dir: Path, source: str) -> KneeModel:
     """Validate a parsed model table and build the model.
 
@@ -469,7 +488,8 @@ def parse_model(data: dict, *, base_dir: Path, source: str) -> KneeModel:
         than right/left, not exactly one proximal landmark, a segment with fewer than three
         markers or a duplicate, a marker in both segments, a bad frame window, or a bad
         ``[virtual]`` table (an unknown method or key, missing pelvis markers, a midpoint of
-        fewer than two markers, an input defined later in the file).
+        fewer than two markers, an input defined later in the file), or a landmark that is a hip
+        centre regressed for the other hip.
     """
     fields = _Fields(source)
     if not isinstance(data, dict):
@@ -479,7 +499,7 @@ def parse_model(data: dict, *, base_dir: Path, source: str) -> KneeModel:
         )
     fields.keys(data, "the top level", TOP_LEVEL_KEYS, REQUIRED_TOP_LEVEL_KEYS)
     side = _parse_side(fields, data["side"])
-    return KneeModel(
+    model = KneeModel(
         side=side,
         landmarks=_parse_landmarks(fields, data["landmarks"]),
         segments=_parse_segments(fields, data["segments"]),
@@ -488,6 +508,8 @@ def parse_model(data: dict, *, base_dir: Path, source: str) -> KneeModel:
         landmark_sd_mm=_parse_landmark_sd(fields, data["landmark_sd_mm"]) if "landmark_sd_mm" in data else {},
         flexion_axis=_parse_flexion_axis(fields, data.get("flexion_axis", ANATOMICAL_AXIS), Path(base_dir)),
     )
+    _check_hip_side(fields, model.landmarks, model.virtual, side)
+    return model
 
 
 def _parse_flexion_axis(fields: _Fields, value: Any, base_dir: Path) -> FlexionAxisSource | None:

@@ -1,0 +1,55 @@
+"""A third new lab's inputs: what probskin handled badly (silently wrong, or a confusing failure)."""
+
+import pytest
+
+from probskin.cli import main
+from probskin.io.model import load_model
+
+LEFT_MODEL = """\
+side = "left"
+
+[landmarks]
+lateral_epicondyle = "L.Knee.Lat"
+medial_epicondyle  = "L.Knee.Med"
+lateral_malleolus  = "L.Ankle.Lat"
+medial_malleolus   = "L.Ankle.Med"
+hip_centre         = "{hip}"
+
+[segments]
+thigh = ["L.Thigh.Upper", "L.Thigh.Front", "L.Thigh.Rear"]
+shank = ["L.Shank.Upper", "L.Shank.Front", "L.Shank.Rear"]
+
+[calibrations]
+standing = "static.trc"
+
+[virtual.LHJC]
+method     = "harrington2007"
+right_asis = "R.ASIS"
+left_asis  = "L.ASIS"
+sacrum     = "V.Sacral"
+{side}
+[virtual.HJC]
+marker = "LHJC"
+"""
+
+
+@pytest.mark.parametrize("hip", ["LHJC", "HJC"])
+def test_a_hip_centre_regressed_for_the_other_hip_is_refused(tmp_path, hip, capsys):
+    # copied from a right-knee model, side = "right" put the left knee's hip centre at the right
+    # hip: the Gait2354 standing static then read 20.5 deg of adduction (-0.3 with the left hip)
+    # and the walk's adduction followed flexion, with no error
+    path = tmp_path / "model.toml"
+    path.write_text(LEFT_MODEL.format(hip=hip, side='side = "right"'))
+    with pytest.raises(ValueError, match=r"virtual\.LHJC\.side") as err:
+        load_model(path)
+    assert "'right'" in str(err.value) and "left" in str(err.value)
+    assert main(["info", str(path)]) == 2
+    message = capsys.readouterr().err.strip()
+    assert len(message.splitlines()) == 1 and "Traceback" not in message
+
+
+@pytest.mark.parametrize("side", ["", 'side = "left"'])
+def test_a_hip_centre_regressed_for_the_models_own_hip_is_accepted(tmp_path, side):
+    path = tmp_path / "model.toml"
+    path.write_text(LEFT_MODEL.format(hip="HJC", side=side))
+    assert load_model(path).virtual["LHJC"].side == "left"
