@@ -437,7 +437,7 @@ def compare(
         if name not in candidates:
             raise ValueError(f"Expected deltas for the candidates {', '.join(map(repr, candidates))}, got {name!r}; "
                              "name a candidate.")
-        check_delta(delta, f"the delta of candidate {name!r}")
+        check_delta(delta, f"the delta of candidate {name!r}", len(candidates[name]))
     posteriors = {}
     for name, cals in candidates.items():
         if progress:

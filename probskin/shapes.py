@@ -38,10 +38,16 @@ MAX_BILINEAR_CONDITION = 1e3
 KINDS = ("rigid", "linear", "bilinear")
 
 
-def check_delta(delta: str | None, what: str = "delta") -> None:
-    """Refuse, in one sentence, an interpolation coordinate that is not a knee angle (None: the default)."""
+def check_delta(delta: str | None, what: str = "delta", n_postures: int | None = None) -> None:
+    """Refuse, in one sentence, an interpolation coordinate that is not a knee angle (None: the default),
+    or one given for ``n_postures`` = 4, whose bilinear shape has its own two (flexion × internal rotation)."""
     if delta is not None and delta not in cv.ANGLE_NAMES:
         raise ValueError(f"Expected {what} to be one of {', '.join(cv.ANGLE_NAMES)}, got {delta!r}.")
+    if delta is not None and n_postures == 4:
+        raise ValueError(
+            f"Expected no {what} for four postures, whose bilinear shape is interpolated over flexion × internal "
+            f"rotation, got {delta!r}; leave it out, or name two postures for a shape along {delta}."
+        )
 
 
 def _readonly(a) -> np.ndarray:
@@ -209,6 +215,7 @@ class ShapeModel:
         if len(calibrations) == 2:
             return cls.linear(*calibrations, delta=delta)
         if len(calibrations) == 4:
+            check_delta(delta, n_postures=4)
             return cls.bilinear(calibrations)
         raise ValueError(
             f"Expected one, two or four calibrations, got {len(calibrations)}; "

@@ -53,3 +53,40 @@ def test_a_hip_centre_regressed_for_the_models_own_hip_is_accepted(tmp_path, sid
     path = tmp_path / "model.toml"
     path.write_text(LEFT_MODEL.format(hip="HJC", side=side))
     assert load_model(path).virtual["LHJC"].side == "left"
+
+
+FOUR = "flexed_internal,flexed_external,extended_internal,extended_external"
+
+
+@pytest.fixture(scope="module")
+def subject(tmp_path_factory):
+    out = tmp_path_factory.mktemp("sim")
+    assert main(["simulate", str(out), "--subjects", "1", "--seed", "3"]) == 0
+    return out / "subject_01"
+
+
+@pytest.mark.parametrize("command", ["estimate", "sample"])
+def test_a_delta_given_with_four_postures_is_refused_not_ignored(subject, tmp_path, command, capsys):
+    # --delta adduction with four postures ran the bilinear shape over flexion x internal rotation
+    # and said nothing: the user asked for a coordinate the bilinear model does not use
+    out = tmp_path / "out"
+    extra = ["--method", "proposed"] if command == "estimate" else ["--jobs", "1"]
+    code = main([command, str(subject / "model.toml"), str(subject / "flexion_2s.trc"), *extra,
+                 "--calibrations", FOUR, "--delta", "adduction", "--out", str(out)])
+    message = capsys.readouterr().err.strip()
+    assert code == 2, message
+    assert "four postures" in message and "'adduction'" in message and len(message.splitlines()) == 1
+    assert not out.exists()
+
+
+def test_compare_refuses_a_delta_for_a_four_posture_candidate_before_sampling(subject):
+    import probskin
+    from probskin.compare import compare
+    from probskin.inference import SamplerSettings
+
+    model = probskin.load_model(subject / "model.toml")
+    cals = probskin.calibrate(model, ["extended", "flexed", *FOUR.split(",")])
+    candidates = {"two": [cals["extended"], cals["flexed"]], "four": [cals[p] for p in FOUR.split(",")]}
+    trial = probskin.read_trial(subject / "flexion_2s.trc", model)
+    with pytest.raises(ValueError, match="four postures"):
+        compare(trial, candidates, SamplerSettings(seed=1), deltas={"four": "flexion"})
