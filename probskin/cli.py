@@ -618,6 +618,37 @@ def _show_warning(message, category, filename, lineno, file=None, line=None) -> 
     print(f"{category.__name__}: {message}", file=sys.stderr if file is None else file)
 
 
+#: Exit code when the reader of stdout has gone (``| head``): a program killed by SIGPIPE, 128 + 13.
+EXIT_PIPE_CLOSED = 141
+
+
+def _stdout_closed() -> bool:
+    """Whether stdout is a pipe whose reader has gone; if so, stdout is pointed at os.devnull (so the
+    interpreter's last flush cannot fail again)."""
+    try:
+        sys.stdout.flush()
+        closed = False
+    except BrokenPipeError:
+        closed = True
+    except (OSError, ValueError):
+        return False
+    if not closed:  # nothing was pending: ask the kernel (a pipe without a reader polls as an error)
+        try:
+            import select
+
+            poller = select.poll()
+            poller.register(sys.stdout.fileno(), select.POLLOUT)
+            closed = any(events & select.POLLERR for _, events in poller.poll(0))
+        except (OSError, ValueError, AttributeError):  # no fileno (captured), no poll (Windows)
+            return False
+    if closed:
+        try:
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        except (OSError, ValueError):
+            pass
+    return closed
+
+
 def main(argv=None) -> int:
     """Run the command line; returns the exit code."""
     import warnings
@@ -639,6 +670,11 @@ def main(argv=None) -> int:
         return 130
     except (_UsageError, ValueError) as err:
         print(str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__, file=sys.stderr)
+        return 2
+    except BrokenPipeError as err:
+        if _stdout_closed():  # the reader stopped early (| head): nothing to say, and no one to say it to
+            return EXIT_PIPE_CLOSED
+        print(f"Expected a readable and writable path, got {err.filename or ''}: {err.strerror}.", file=sys.stderr)
         return 2
     except OSError as err:
         print(f"Expected a readable and writable path, got {err.filename or ''}: {err.strerror}.", file=sys.stderr)

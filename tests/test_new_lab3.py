@@ -90,3 +90,19 @@ def test_compare_refuses_a_delta_for_a_four_posture_candidate_before_sampling(su
     trial = probskin.read_trial(subject / "flexion_2s.trc", model)
     with pytest.raises(ValueError, match="four postures"):
         compare(trial, candidates, SamplerSettings(seed=1), deltas={"four": "flexion"})
+
+
+def test_output_read_by_a_pipe_that_closes_early_ends_quietly(subject):
+    # `probskin info MODEL | head -5` printed "Expected a readable and writable path, got : Broken pipe."
+    # and exited 2, as for bad input; now it ends as a program whose pipe closed (128 + SIGPIPE)
+    import subprocess
+    import sys
+
+    code = "import sys; from probskin.cli import main; sys.exit(main())"
+    proc = subprocess.Popen([sys.executable, "-c", code, "info", str(subject / "model.toml")],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    proc.stdout.close()  # before the interpreter has even imported probskin: every write finds no reader
+    err = proc.stderr.read().decode()
+    proc.stderr.close()
+    assert proc.wait(timeout=300) == 141, err
+    assert err == ""
