@@ -60,6 +60,19 @@ MIN_AXIS_SINE = 0.05
 MM_PER_M = 1000.0
 #: Length units accepted in marker files, and how many of each make a metre.
 UNITS_PER_M = {"mm": MM_PER_M, "cm": MM_PER_M / 10, "m": 1.0}
+#: How lab systems spell the length units out, and the unit probskin reads them as: a unit
+#: matches a word it starts with or that starts it (C3D's POINT:UNITS is often cut to 4
+#: characters: "mete" for "meters", "mill" for "millimeters"; OpenSim reads "millimeters" in a TRC).
+UNIT_WORDS = (("millimet", "mm"), ("centimet", "cm"), ("met", "m"))
+
+
+def spelled_unit(unit: str) -> str | None:
+    """The unit of :data:`UNITS_PER_M` that ``unit`` spells out or cuts short (``"Millimeters"``,
+    ``"mete"``), or None for any other text (``"mm"`` itself included)."""
+    unit = unit.strip().lower()
+    if unit in UNITS_PER_M or len(unit) < 3:
+        return None
+    return next((short for word, short in UNIT_WORDS if word.startswith(unit) or unit.startswith(word)), None)
 
 
 def units_per_metre(unit: str, where: str) -> float:

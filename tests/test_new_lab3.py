@@ -106,3 +106,33 @@ def test_output_read_by_a_pipe_that_closes_early_ends_quietly(subject):
     proc.stderr.close()
     assert proc.wait(timeout=300) == 141, err
     assert err == ""
+
+
+@pytest.mark.parametrize("written, per_m", [("millimeters", 1000.0), ("Millimetres", 1000.0), ("centimeters", 100.0),
+                                           ("meters", 1.0)])
+def test_a_trc_whose_units_are_spelled_out_is_read_with_a_note(subject, tmp_path, written, per_m):
+    # OpenSim reads Units "millimeters" or "meters" in a TRC (and probskin's C3D reader did too), but
+    # read_trc refused them: "Expected length units mm, cm, m in the Units field ..., got 'millimeters'"
+    from probskin.io.markers import read_markers
+
+    original = read_markers(subject / "flexion_2s.trc")
+    short = {1000.0: "mm", 100.0: "cm", 1.0: "m"}[per_m]
+    path = tmp_path / "spelled.trc"
+    original.to_trc(path, units=short)
+    lines = path.read_text().split("\n")
+    lines[2] = lines[2].replace(f"\t{short}\t", f"\t{written}\t")
+    path.write_text("\n".join(lines))
+    trial = read_markers(path)
+    assert trial.positions_m == pytest.approx(original.positions_m, abs=1e-9)
+    assert any(repr(written) in note and f"read as {short}" in note for note in trial.notes), trial.notes
+
+
+def test_a_trc_in_inches_is_still_refused(subject, tmp_path):
+    from probskin.io.markers import read_markers
+
+    path = tmp_path / "inches.trc"
+    lines = (subject / "flexion_2s.trc").read_text().split("\n")
+    lines[2] = lines[2].replace("\tmm\t", "\tinches\t")
+    path.write_text("\n".join(lines))
+    with pytest.raises(ValueError, match="got 'inches'"):
+        read_markers(path)

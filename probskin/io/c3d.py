@@ -28,13 +28,9 @@ from typing import NamedTuple
 import ezc3d
 import numpy as np
 
-from probskin.conventions import UNITS_PER_M, units_per_metre
+from probskin.conventions import UNITS_PER_M, spelled_unit, units_per_metre
 from probskin.io.markers import MarkerTrial, check_rate, check_regular_file
 
-#: How lab systems spell the length units in POINT:UNITS, and the unit probskin reads them as: a
-#: unit matches a word it starts with or that starts it (the parameter is often cut to 4
-#: characters: "mete" for "meters", "mill" for "millimeters").
-_UNIT_WORDS = (("millimet", "mm"), ("centimet", "cm"), ("met", "m"))
 #: The unit of a file without POINT:UNITS: millimetres, what Vicon, Qualisys, Motion Analysis
 #: and BTS write.
 _DEFAULT_UNIT = "mm"
@@ -57,12 +53,10 @@ def _unit(path: Path, point: dict, notes: list[str]) -> float:
         notes.append(f"{path} has no POINT:UNITS; read its points as millimetres, the C3D default")
         return UNITS_PER_M[_DEFAULT_UNIT]
     unit = units[0].lower()
-    if unit not in UNITS_PER_M:
-        spelled = next((short for word, short in _UNIT_WORDS
-                        if len(unit) >= 3 and (word.startswith(unit) or unit.startswith(word))), None)
-        if spelled is not None:
-            notes.append(f"{path} gives POINT:UNITS as {units[0]!r}; read as {spelled}")
-            unit = spelled
+    spelled = spelled_unit(unit)
+    if spelled is not None:
+        notes.append(f"{path} gives POINT:UNITS as {units[0]!r}; read as {spelled}")
+        unit = spelled
     return units_per_metre(unit, f"POINT:UNITS of {path}")
 
 

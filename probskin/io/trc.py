@@ -10,9 +10,9 @@ A TRC file is tab-separated text::
     <blank line>
     <frame>  <time>  <x1>  <y1>  <z1>  <x2>  ...
 
-Positions are in the header's units (mm, cm or m) and become metres; an empty field or NaN
-is a gap. Time is derived from the frame numbers and ``DataRate`` (the Time column is often
-rounded, e.g. to 1 ms), starting at the first row's Time value.
+Positions are in the header's units (mm, cm or m, or spelled out: ``millimeters``) and become
+metres; an empty field or NaN is a gap. Time is derived from the frame numbers and ``DataRate``
+(the Time column is often rounded, e.g. to 1 ms), starting at the first row's Time value.
 
 The reader accepts what OpenSim's TRC adapter accepts, and what lab systems write beyond it:
 runs of tabs or spaces between the header's keys and values, padding around fields, trailing
@@ -31,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-from probskin.conventions import units_per_metre
+from probskin.conventions import spelled_unit, units_per_metre
 from probskin.io.atomic import atomic_path
 from probskin.io.markers import MAX_FRAME_NUMBER, MarkerTrial, check_regular_file, check_rate
 
@@ -274,7 +274,9 @@ def read_trc(path: str | os.PathLike) -> MarkerTrial:
     rate = _rate(path, header)
     n_announced = _count(path, header, "NumFrames", 1)
     markers_announced = _count(path, header, "NumMarkers", 0)
-    per_m = units_per_metre(_header_value(path, header, "Units"), f"the Units field on line 3 of {path}")
+    units = _header_value(path, header, "Units")
+    spelled = spelled_unit(units)
+    per_m = units_per_metre(spelled or units, f"the Units field on line 3 of {path}")
     labels = _labels(path, lines[3], markers_announced)
     n_markers = len(labels)
     if n_markers == 0:
@@ -282,7 +284,7 @@ def read_trc(path: str | os.PathLike) -> MarkerTrial:
             f"Expected marker labels on line 4 of {path}, got none; the file holds only unlabelled markers, "
             "label them in the capture software and export again."
         )
-    notes = []
+    notes = [] if spelled is None else [f"{path} gives its Units as {units!r}; read as {spelled}"]
     if markers_announced is None:
         notes.append(f"{path} has no NumMarkers on line 3; read the {n_markers} markers labelled on line 4")
     elif markers_announced != n_markers:
