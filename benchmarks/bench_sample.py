@@ -245,9 +245,9 @@ def coverage(family: str, n_subjects: int, jobs: int, step: int, ci: float = 0.9
     print("  Subjects below 0.60 against an exactly honest band (each subject's posterior draws taken in turn as "
           "its truth; the <0.6 column gives measured/95 % bound per angle), summed over postures and angles:")
     groups = list(tally.items())
-    seed = [cell for trial, cells in groups if trial.startswith(SEED_TRIALS) for cell in cells]
-    if seed and len(seed) < sum(len(cells) for _, cells in groups):
-        groups.append(("seed's trials", seed))
+    seed = [(trial, cells) for trial, cells in groups if trial.startswith(SEED_TRIALS)]
+    if len(seed) > 1:
+        groups.append(("seed's trials", [cell for _, cells in seed for cell in cells]))
     for trial, cells in groups:
         measured = sum(int(c.sum()) for c, _, _ in cells)
         chances = np.concatenate([hp.ravel() for _, hp, _ in cells])
