@@ -122,7 +122,7 @@ def test_compare_checks_candidate_names_and_deltas_before_sampling(subject, tmp_
         compare(trial, candidates, deltas={"tow": "flexion"})
     with pytest.raises(ValueError, match="Expected the delta of candidate 'two' to be one of flexion, adduction"):
         compare(trial, {"one": [cals["extended"]], "two": list(cals.values())}, deltas={"two": "flexon"})
-    with pytest.raises(ValueError, match=r"Expected candidate names made of letters.*got '\.\./b'"):
+    with pytest.raises(ValueError, match=r"Expected candidate names made of ASCII letters.*got '\.\./b'"):
         compare(trial, {"two": list(cals.values()), "../b": [cals["extended"]]})
 
 

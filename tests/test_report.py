@@ -304,7 +304,7 @@ def test_compare_command_writes_tables_figure_and_words(study, tmp_path, capsys)
 @pytest.mark.parametrize("candidates, message", [
     (["two=extended,flexed"], "Expected at least two --candidate options"),
     (["a=extended", "a=flexed"], "Expected distinct candidate names"),
-    (["a/b=extended", "c=flexed"], "Expected --candidate names made of letters, digits"),
+    (["a/b=extended", "c=flexed"], "Expected --candidate names made of ASCII letters, digits"),
     (["a=extended,flexed,internal", "b=flexed"], "Expected a candidate as NAME=A"),
     (["a=extnded", "b=flexed"], "did you mean 'extended'"),
 ])

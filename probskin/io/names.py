@@ -2,7 +2,7 @@
 
 Candidate names (``--candidate NAME=…``), the study's model and curve names and the postures
 a command uses become folder names, CSV cells and legend entries; so they are made of
-letters, digits, ``_`` and ``-`` (not first), which no file system, shell or matplotlib's
+ASCII letters, digits, ``_`` and ``-`` (not first), which no file system, shell or matplotlib's
 mathtext (``$…$``) reads specially, and which no output file name (they all hold a ``.``)
 can equal.
 """
@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import re
 
-#: A safe name: letters, digits, ``_`` and ``-``, not starting with ``-``.
+#: A safe name: ASCII letters, digits, ``_`` and ``-``, not starting with ``-``.
 NAME_PATTERN = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_-]*")
 #: The longest name (most file systems allow 255 bytes per path component).
 MAX_NAME = 100
@@ -28,11 +28,11 @@ def check_name(name: object, what: str, advice: str = "rename it") -> str:
     Raises
     ------
     ValueError
-        "Expected <what> made of letters, digits, '_' and '-' (it becomes a file name), got <name>; <advice>."
+        "Expected <what> made of ASCII letters, digits, '_' and '-' (it becomes a file name), got <name>; <advice>."
     """
     if not is_safe_name(name):
         raise ValueError(
-            f"Expected {what} made of letters, digits, '_' and '-' (at most {MAX_NAME}, not starting with '-'; "
+            f"Expected {what} made of ASCII letters, digits, '_' and '-' (at most {MAX_NAME}, not starting with '-'; "
             f"it becomes a file name and a figure label), got {name!r}; {advice}."
         )
     return name

@@ -283,7 +283,7 @@ class _Fields(Fields):
         if not is_safe_name(value) or value in RESERVED_NAMES:
             why = "is reserved" if value in RESERVED_NAMES else "becomes a folder name"
             raise ValueError(
-                f"Expected names in [{table}] of {self.source} made of letters, digits, '_' and '-', "
+                f"Expected names in [{table}] of {self.source} made of ASCII letters, digits, '_' and '-', "
                 f"other than {', '.join(map(repr, RESERVED_NAMES))}, got {value!r}, which {why}; rename it."
             )
         return value
