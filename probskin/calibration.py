@@ -121,6 +121,56 @@ def _needed_labels(model: KneeModel) -> list[str]:
     return list(dict.fromkeys([*model.landmark_labels.values(), *model.cluster_labels]))
 
 
+#: Label prefixes that name a side, right then left; longer words first ("Right" before "R").
+SIDE_PREFIXES = (("Right", "Left"), ("right", "left"), ("RIGHT", "LEFT"), ("R", "L"), ("r", "l"))
+
+
+def other_side_label(label: str) -> tuple[str, str] | None:
+    """The side a label's prefix names and the same label for the other side, or None.
+
+    ``"RLFC"`` gives ``("right", "LLFC")``, ``"L.Knee.Lat"`` gives ``("left", "R.Knee.Lat")``,
+    ``"RightKnee"`` gives ``("right", "LeftKnee")``; a label whose prefix is no side reads as one
+    too (``"Lat"``), which is why a caller keeps only labels whose mirror exists.
+    """
+    for right, left in SIDE_PREFIXES:
+        for side, prefix, other in (("right", right, left), ("left", left, right)):
+            if label.startswith(prefix) and len(label) > len(prefix):
+                return side, other + label[len(prefix):]
+    return None
+
+
+def check_label_sides(model: KneeModel, labels, where: str) -> None:
+    """Refuse a model that mixes the two legs' markers, as the labels' side prefixes tell.
+
+    A landmark or cluster marker whose label names the other side (``"RHJC"`` in a left model)
+    while the recording also holds its mirror (``"LHJC"``), among labels that name the model's
+    side, is the other leg's marker: its angles would be wrong without any other error (a left
+    walk's hip centre taken from the right hip read 18.9 deg of standing adduction, under the
+    swapped-label limit). Only labels whose mirror is in ``labels`` count, so a prefix that is no
+    side (``"Lat"``, ``"Rear"``) is left alone, and a lab whose every label names the other side
+    is left to the side checks.
+
+    Raises
+    ------
+    ValueError
+        Naming the first model entry whose label names the other side, and its mirror.
+    """
+    present = set(labels) | set(model.virtual)
+    entries = [(f"landmarks.{key}", label) for key, label in model.landmark_labels.items()]
+    entries += [(f"segments.{seg}", label) for seg in cv.SEGMENTS for label in model.segments[seg]]
+    sided = [(key, label, *found) for key, label in entries
+             if (found := other_side_label(label)) is not None and found[1] in present]
+    if not any(side == model.side for _, _, side, _ in sided):
+        return
+    for key, label, side, mirror in sided:
+        if side != model.side:
+            raise ValueError(
+                f"Expected the {model.side} leg's markers in {where}, got {key} = {label!r}, which names the "
+                f"{side} side, while the recording also has {mirror!r} and the model's other labels name the "
+                f"{model.side} side; use {mirror!r} in the model file, or check its side."
+            )
+
+
 def stillest_window(trial: MarkerTrial, model: KneeModel, duration_s: float = STILL_WINDOW_S):
     """The window of a recording in which every marker a calibration needs is seen and the
     clusters move least.
@@ -440,8 +490,9 @@ class Calibration:
         ValueError
             If a landmark or cluster label is absent (or an input of the virtual point that
             stands for it), a needed marker has only gaps, the landmarks are degenerate or give
-            segment lengths no knee has (wrong units), or the posture's angles are implausible
-            (the side or lateral/medial labels swapped).
+            segment lengths no knee has (wrong units), the posture's angles are implausible
+            (the side or lateral/medial labels swapped), or the model mixes the two legs' markers
+            (:func:`check_label_sides`).
 
         Warns
         -----
@@ -454,6 +505,7 @@ class Calibration:
         landmark_labels = model.landmark_labels
         needed = _needed_labels(model)
         at_origin = {label for label in needed if label in trial.labels and np.all(trial.marker(label) == 0.0)}
+        check_label_sides(model, trial.labels, where)
         trial = with_virtual_points(trial.with_sentinels_as_gaps(needed), model, required=needed)
         positions = trial.select(needed)  # raises with the closest labels if one is missing
         visible = np.all(np.isfinite(positions), axis=-1)

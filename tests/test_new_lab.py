@@ -192,3 +192,41 @@ def test_a_walk_with_the_side_swapped_is_refused_though_its_median_flexion_looks
     assert err.startswith(f"Expected a knee flexion above -20 deg in most frames of {lab / 'walk.trc'}, got "), err
     assert err.endswith("the model's side (left) or the lateral/medial landmark labels are probably swapped.")
     assert "\n" not in err and not (lab / "left").exists()
+
+
+# --------------------------------------------------------------------------- the other leg's markers
+def _both_legs() -> MarkerTrial:
+    """The right leg of :func:`_leg` and, beside it, a left leg labelled L… (mirrored across x-y)."""
+    right = _leg(10, speed=np.zeros(3))
+    mirrored = np.array(right.positions_m) * [1.0, 1.0, -1.0] + [0.0, 0.0, -0.2]
+    left_labels = ["L" + label[1:] for label in LANDMARKS]
+    labels = [*right.labels, *left_labels]
+    positions = np.concatenate([right.positions_m, mirrored[:, [right.index(k) for k in LANDMARKS]]], axis=1)
+    return MarkerTrial.from_arrays(labels, positions, RATE_HZ, source="static.trc")
+
+
+def test_a_landmark_of_the_other_leg_is_refused_where_its_mirror_is_recorded(tmp_path):
+    # a left model of walking2 with hip_centre = "RHJC" (the right hip's) calibrated to 18.9 deg
+    # of adduction, under the swapped-label limit, with no error
+    (tmp_path / "model.toml").write_text(MODEL.replace('lateral_epicondyle = "RLE"', 'lateral_epicondyle = "LLE"'))
+    wrong = load_model(tmp_path / "model.toml")
+    with pytest.raises(ValueError, match=r"Expected the right leg's markers in calibration 'standing' \(static.trc\), "
+                                         r"got landmarks.lateral_epicondyle = 'LLE', which names the left side, while "
+                                         r"the recording also has 'RLE'.*use 'RLE' in the model file"):
+        Calibration.from_static(_both_legs(), wrong, "standing")
+
+
+def test_both_legs_recorded_and_the_model_on_one_calibrates_as_the_leg_alone(model):
+    alone = Calibration.from_static(_leg(10, speed=np.zeros(3)), model, "standing")
+    both = Calibration.from_static(_both_legs(), model, "standing")
+    np.testing.assert_allclose(both.angles, alone.angles, atol=1e-12)
+
+
+@pytest.mark.parametrize("label, expected", [
+    ("RLFC", ("right", "LLFC")), ("L.Knee.Lat", ("left", "R.Knee.Lat")), ("RightKnee", ("right", "LeftKnee")),
+    ("left_knee", ("left", "right_knee")), ("T1", None), ("R", None),
+])
+def test_a_labels_side_prefix_and_its_mirror(label, expected):
+    from probskin.calibration import other_side_label
+
+    assert other_side_label(label) == expected
