@@ -50,6 +50,10 @@ def test_folder_kinds_are_recognised(study):
         folders.folder_kind(root / "missing")
     with pytest.raises(ValueError, match="Expected a result folder written by probskin"):
         folders.folder_kind(study["subject"])
+    # a file inside a result folder (report out/lu/result.json) had been called "no such folder"
+    with pytest.raises(ValueError, match=r"Expected a result folder at .*result.json, got a file; give the folder "
+                                         r"that holds it \(.*lu\)"):
+        folders.folder_kind(root / "lu" / "result.json")
 
 
 def test_loaded_folders_mirror_the_results_they_were_saved_from(study):

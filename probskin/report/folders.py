@@ -42,6 +42,9 @@ def folder_kind(folder) -> str:
         If ``folder`` is not a folder holding one of the kinds' files.
     """
     folder = Path(folder)
+    if folder.is_file():
+        raise ValueError(f"Expected a result folder at {folder}, got a file; give the folder that holds it "
+                         f"({folder.parent}), the --out folder of estimate, sample or compare.")
     if not folder.is_dir():
         raise ValueError(f"Expected a result folder at {folder}, but there is no such folder.")
     for kind, names in FOLDER_KINDS:
