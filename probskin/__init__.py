@@ -1,7 +1,8 @@
 """probskin: knee angles from skin markers, corrected for the soft-tissue artefact, with bands.
 
 The names a notebook needs are re-exported here and load lazily, so ``import probskin``
-stays cheap and the command line starts fast.
+stays cheap and the command line starts fast. ``compare`` is not among them: its module
+has the name (``from probskin.compare import compare``).
 """
 
 from __future__ import annotations
@@ -20,6 +21,9 @@ _EXPORTS = {
     "read_trial": "probskin.calibration",
     "ShapeModel": "probskin.shapes",
     "knee_angles": "probskin.kinematics",
+    "estimate": "probskin.estimation",
+    "sample": "probskin.inference",
+    "SamplerSettings": "probskin.inference",
 }
 
 __all__ = sorted(_EXPORTS) + ["__version__"]

@@ -179,3 +179,20 @@ def test_a_marker_trial_refuses_a_rate_that_is_no_number_and_times_that_go_back(
             MarkerTrial(("A",), 100.0, positions, np.array(time), np.arange(1, 4))
     with pytest.raises(ValueError, match="frame numbers that increase"):
         MarkerTrial(("A",), 100.0, positions, np.array([0.0, 0.01, 0.02]), np.array([1, 1, 2]))
+
+
+def test_the_top_level_re_exports_what_a_notebook_needs():
+    # STYLE.md: probskin re-exports load_model, read_markers, calibrate, estimate, sample, …;
+    # estimate and sample had to be imported from their modules
+    import subprocess
+    import sys
+
+    from probskin.estimation import estimate
+    from probskin.inference import SamplerSettings, sample
+
+    assert probskin.estimate is estimate and probskin.sample is sample and probskin.SamplerSettings is SamplerSettings
+    assert {"estimate", "sample", "SamplerSettings", "load_model", "calibrate"} <= set(probskin.__all__)
+    # and lazily: importing probskin alone loads neither CasADi nor emcee
+    code = "import sys, probskin; print('casadi' in sys.modules, 'emcee' in sys.modules)"
+    assert subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          check=True).stdout.split() == ["False", "False"]
