@@ -116,20 +116,6 @@ def _check_postures(model, names) -> None:
 ESTIMATE_FILES = ("angles.csv", "residuals.csv", "result.json", "angles.mot")
 SAMPLE_FILES = ("angles.csv", "posterior.nc", "diagnostics.json")
 COMPARE_FILES = ("compare.csv", "compare_angles.csv", "compare_pointwise.csv", "compare.json", "compare.png")
-#: Files that only one command writes: they say which command's results a folder holds.
-OWN_FILES = {"estimate": ("result.json", "residuals.csv", "angles.mot"),
-             "sample": ("posterior.nc", "diagnostics.json"), "compare": COMPARE_FILES}
-
-
-def _check_not_another_commands(out: Path, command: str) -> None:
-    """Refuse an --out folder holding another command's results (they would be mixed with these)."""
-    for other, names in OWN_FILES.items():
-        found = [name for name in names if other != command and (out / name).is_file()]
-        if found:
-            raise ValueError(
-                f"Expected an --out folder without the results of another command, got probskin {other}'s "
-                f"{', '.join(found)} in {out}; choose another --out folder for {command}, or remove them."
-            )
 
 
 def _prepare_out(path: str, files: tuple[str, ...] = (), create: bool = True, folders: tuple[str, ...] = (),
@@ -138,14 +124,14 @@ def _prepare_out(path: str, files: tuple[str, ...] = (), create: bool = True, fo
 
     With ``create=False`` nothing is created: the results go in later, all at once, through
     :func:`probskin.io.atomic.atomic_folder`. With ``command``, a folder holding the results of
-    another command (:data:`OWN_FILES`) is refused: the two would be mixed, and read back as
-    neither.
+    another command (:func:`probskin.io.atomic.check_not_another_commands`) is refused: the two
+    would be mixed, and read back as neither.
     """
-    from probskin.io.atomic import check_writable_folder, write_error
+    from probskin.io.atomic import check_not_another_commands, check_writable_folder, write_error
 
     out = check_writable_folder(path, files, folders=folders)
     if command is not None:
-        _check_not_another_commands(out, command)
+        check_not_another_commands(out, command, "--out folder")
     if create:
         try:
             out.mkdir(parents=True, exist_ok=True)

@@ -155,10 +155,13 @@ class CompareResult:
 
     def save(self, folder) -> dict[str, str]:
         """Write ``compare.csv``, ``compare_angles.csv``, ``compare.json`` and each candidate's
-        posterior in ``folder/<candidate>/``."""
+        posterior in ``folder/<candidate>/``; a folder holding another command's results is
+        refused (ValueError)."""
+        from probskin.io.atomic import check_not_another_commands
         from probskin.io.tables import write_csv, write_json
 
         folder = Path(folder)
+        check_not_another_commands(folder, "compare")
         folder.mkdir(parents=True, exist_ok=True)
         paths = {"compare": folder / "compare.csv", "angles": folder / "compare_angles.csv",
                  "pointwise": folder / "compare_pointwise.csv", "json": folder / "compare.json"}

@@ -196,3 +196,29 @@ def test_the_top_level_re_exports_what_a_notebook_needs():
     code = "import sys, probskin; print('casadi' in sys.modules, 'emcee' in sys.modules)"
     assert subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                           check=True).stdout.split() == ["False", "False"]
+
+
+def test_saving_a_result_into_another_commands_folder_is_refused(subject, tmp_path):
+    # the CLI refused an --out folder holding another command's results, but EstimateResult.save
+    # into a sample folder mixed the two, and report then read the folder as neither
+    from probskin.estimation import estimate
+    from probskin.inference import SamplerSettings, sample
+
+    _, cals, trial = subject
+    cals = list(cals.values())
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # ten frames: the ESS targets need not be met to test saving
+        posterior = sample(trial, cals, SamplerSettings(seed=1))
+    posterior.save(tmp_path / "bands")
+    result = estimate(trial, cals, method="proposed")
+    before = sorted(p.name for p in (tmp_path / "bands").iterdir())
+    with pytest.raises(ValueError, match=r"^Expected a folder without the results of another command, got probskin "
+                                         r"sample's posterior.nc, diagnostics.json in .*bands; choose another folder "
+                                         r"for estimate, or remove them.$"):
+        result.save(tmp_path / "bands")
+    assert sorted(p.name for p in (tmp_path / "bands").iterdir()) == before  # nothing written
+    result.save(tmp_path / "fit")
+    result.save(tmp_path / "fit")  # its own kind again: a re-run
+    with pytest.raises(ValueError, match="got probskin estimate's result.json, residuals.csv in .*fit; choose another "
+                                         "folder for sample"):
+        posterior.save(tmp_path / "fit")

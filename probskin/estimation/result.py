@@ -167,12 +167,19 @@ class EstimateResult:
         Returns
         -------
         dict of role to written path
+
+        Raises
+        ------
+        ValueError
+            If ``folder`` holds another command's results (``sample``'s, ``compare``'s).
         """
         from pathlib import Path
 
+        from probskin.io.atomic import check_not_another_commands
         from probskin.io.tables import write_csv, write_json, write_mot
 
         folder = Path(folder)
+        check_not_another_commands(folder, "estimate")
         folder.mkdir(parents=True, exist_ok=True)
         paths = {
             "angles": folder / "angles.csv",

@@ -133,14 +133,20 @@ class PosteriorResult:
         -------
         dict
             ``angles``, ``posterior`` (absent when no frame was sampled), ``diagnostics``.
+
+        Raises
+        ------
+        ValueError
+            If ``keep`` is unknown, or ``folder`` holds another command's results.
         """
         from probskin.inference.store import check_netcdf
-        from probskin.io.atomic import atomic_path
+        from probskin.io.atomic import atomic_path, check_not_another_commands
         from probskin.io.tables import write_csv, write_json
 
         if keep not in KEEPS:
             raise ValueError(f"Expected the stored posterior to be one of {', '.join(KEEPS)}, got {keep!r}.")
         folder = Path(folder)
+        check_not_another_commands(folder, "sample")
         folder.mkdir(parents=True, exist_ok=True)
         paths = {k: folder / v for k, v in
                  (("angles", "angles.csv"), ("posterior", "posterior.nc"), ("diagnostics", "diagnostics.json"))}

@@ -210,6 +210,35 @@ def check_writable_folder(path: str | os.PathLike, files: tuple[str, ...] = (), 
     return out
 
 
+#: Files that only one command's results hold: they say which command a folder's results are of.
+OWN_FILES = {"estimate": ("result.json", "residuals.csv", "angles.mot"),
+             "sample": ("posterior.nc", "diagnostics.json"),
+             "compare": ("compare.csv", "compare_angles.csv", "compare_pointwise.csv", "compare.json", "compare.png")}
+
+
+def check_not_another_commands(folder: str | os.PathLike, command: str, what: str = "folder") -> None:
+    """Refuse a folder that holds another command's results (:data:`OWN_FILES`).
+
+    Saving into it would mix the two, and the folder would be read back (by ``report``) as
+    neither. The results' ``save`` methods call this, and the CLI calls it on ``--out`` before
+    any work (``what="--out folder"``).
+
+    Raises
+    ------
+    ValueError
+        Naming the other command and its files.
+    """
+    folder = Path(folder)
+    for other, names in OWN_FILES.items():
+        found = [name for name in names if other != command and (folder / name).is_file()]
+        if found:
+            raise ValueError(
+                f"Expected {'an' if what[0] in 'aeiou-' else 'a'} {what} without the results of another command, "
+                f"got probskin {other}'s {', '.join(found)} in {folder}; choose another {what} for {command}, "
+                "or remove them."
+            )
+
+
 @contextmanager
 def atomic_folder(out: str | os.PathLike, stale: tuple[str, ...] = ()):
     """Write a command's results into ``out`` all at once, or not at all.
