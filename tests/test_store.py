@@ -174,7 +174,12 @@ def test_ctrl_c_during_a_parallel_sample_stops_the_workers_at_once(tmp_path):
     time.sleep(1.5)  # the workers are sampling
     proc.send_signal(signal.SIGINT)
     start = time.monotonic()
-    out, err = proc.communicate(timeout=60)
+    try:
+        out, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:  # hung: end it rather than leave it behind the test run
+            proc.kill()
+            proc.communicate()
     assert proc.returncode == 130 and "interrupted" in out
     assert time.monotonic() - start < 10
     assert "Traceback" not in err, err

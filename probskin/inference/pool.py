@@ -147,6 +147,12 @@ def _stop(pool: ProcessPoolExecutor, futures: Iterable) -> None:
     for future in futures:
         future.cancel()
     manager = getattr(pool, "_executor_manager_thread", None)
+    # the queue's feeder thread may be writing a block's task into the workers' pipe, which no
+    # one reads once they are ended; the interpreter's exit would wait for it for ever (a
+    # Ctrl-C test hung there with the process's last thread in a pipe write)
+    calls = getattr(pool, "_call_queue", None)
+    if calls is not None:
+        calls.cancel_join_thread()
     # the running blocks would finish first otherwise; their results are not wanted
     for process in list(getattr(pool, "_processes", {}).values()):
         process.terminate()
