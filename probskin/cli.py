@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from probskin import conventions as cv
+from probskin.io.atomic import OWN_FILES
 
 
 class _Parser(argparse.ArgumentParser):
@@ -115,7 +116,7 @@ def _check_postures(model, names) -> None:
 #: What each command writes into its --out folder (checked for folders in the way before any work).
 ESTIMATE_FILES = ("angles.csv", "residuals.csv", "result.json", "angles.mot")
 SAMPLE_FILES = ("angles.csv", "posterior.nc", "diagnostics.json")
-COMPARE_FILES = ("compare.csv", "compare_angles.csv", "compare_pointwise.csv", "compare.json", "compare.png")
+COMPARE_FILES = OWN_FILES["compare"]
 
 
 def _prepare_out(path: str, files: tuple[str, ...] = (), create: bool = True, folders: tuple[str, ...] = (),
@@ -657,12 +658,9 @@ def main(argv=None) -> int:
     except (_UsageError, ValueError) as err:
         print(str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__, file=sys.stderr)
         return 2
-    except BrokenPipeError as err:
-        if _stdout_closed():  # the reader stopped early (| head): nothing to say, and no one to say it to
-            return EXIT_PIPE_CLOSED
-        print(f"Expected a readable and writable path, got {err.filename or ''}: {err.strerror}.", file=sys.stderr)
-        return 2
     except OSError as err:
+        if isinstance(err, BrokenPipeError) and _stdout_closed():
+            return EXIT_PIPE_CLOSED  # the reader stopped early (| head): nothing to say, and no one to say it to
         print(f"Expected a readable and writable path, got {err.filename or ''}: {err.strerror}.", file=sys.stderr)
         return 2
 
