@@ -38,7 +38,7 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
-from _common import CORNERS, subjects
+from _common import CORNERS, subjects, two_postures
 
 from probskin.calibration import Calibration
 from probskin.conventions import ANGLE_NAMES
@@ -65,7 +65,7 @@ def postures(trial: str, n: int) -> tuple[str, ...]:
         return ("extended",)
     if n == 4:
         return CORNERS
-    return ("internal", "external") if trial.startswith("rotation") else ("extended", "flexed")
+    return two_postures(trial)
 
 
 def _rotation_trial():
