@@ -393,8 +393,8 @@ def compare(
     ----------
     trial : MarkerTrial
     candidates : Mapping[str, sequence of Calibration]
-        Name -> postures (1, 2 or 4). At least two candidates. Names are letters, digits,
-        ``_`` and ``-`` (:func:`probskin.io.names.check_name`): each becomes a folder of
+        Name -> postures (1, 2 or 4). At least two candidates. Names are ASCII letters,
+        digits, ``_`` and ``-`` (:func:`probskin.io.names.check_name`): each becomes a folder of
         :meth:`CompareResult.save`.
     settings : SamplerSettings
     ci : float
@@ -417,7 +417,8 @@ def compare(
     ValueError
         Before any sampling, on fewer than two candidates, a name that is not safe as a folder
         name, calibrations that are not a sequence of Calibration, or ``deltas`` naming a
-        candidate that does not exist or an angle that is not a knee angle; then as
+        candidate that does not exist, an angle that is not a knee angle, or any delta for a
+        four-posture candidate; then as
         :func:`~probskin.inference.sample`.
     """
     from arviz_base import from_dict
