@@ -297,6 +297,13 @@ def plot_diagnostics(diagnostics: Mapping, title: str | None = None) -> Figure:
 PART_COLOURS = {"markers": "tab:gray", "landmarks": "tab:purple", "shape": "tab:green"}
 
 
+def band_parts(diagnostics: Mapping) -> list[str]:
+    """The band's parts whose per-frame SDs ``diagnostics`` holds (``per_frame``
+    ``band_sd_<part>_<angle>``), in :data:`PART_COLOURS` order; empty for none."""
+    per_frame = diagnostics.get("per_frame") or {}
+    return [p for p in PART_COLOURS if f"band_sd_{p}_{cv.ANGLE_NAMES[0]}" in per_frame]
+
+
 def plot_band_parts(diagnostics: Mapping, title: str | None = None) -> Figure:
     """What each frame's band is made of: the SD of each of its parts, per knee angle.
 
@@ -319,11 +326,11 @@ def plot_band_parts(diagnostics: Mapping, title: str | None = None) -> Figure:
     ValueError
         If the diagnostics hold no per-frame band parts (no frame sampled, or an older result).
     """
-    per_frame = diagnostics.get("per_frame") or {}
-    parts = [p for p in PART_COLOURS if f"band_sd_{p}_{cv.ANGLE_NAMES[0]}" in per_frame]
+    parts = band_parts(diagnostics)
     if not parts:
         raise ValueError("Expected per-frame band parts in the diagnostics, got none; no frame was sampled, or the "
                          "result predates them: sample the trial again.")
+    per_frame = diagnostics["per_frame"]
     frames = np.asarray(per_frame["frame"], float)
     fig = Figure(figsize=(10, 7), layout="constrained")
     axes = fig.subplots(3, 1, sharex=True)
@@ -549,6 +556,6 @@ def plot_study_curves(curves: Mapping, subjects: Mapping, curve: str, trial: str
     return fig
 
 
-__all__ = ["ANGLE_LABELS", "METHOD_COLOURS", "PART_COLOURS", "Figure", "candidate_colours", "method_colour",
-           "plot_angles", "plot_band_parts", "plot_compare", "plot_diagnostics", "plot_normalised", "plot_residuals",
-           "plot_study_curves"]
+__all__ = ["ANGLE_LABELS", "METHOD_COLOURS", "PART_COLOURS", "Figure", "band_parts", "candidate_colours",
+           "method_colour", "plot_angles", "plot_band_parts", "plot_compare", "plot_diagnostics", "plot_normalised",
+           "plot_residuals", "plot_study_curves"]

@@ -237,7 +237,7 @@ def _sample_body(result, estimates, frame: int | None, arviz: bool) -> str:
         parts.append('<p class="note">No frame was sampled: there are no diagnostics or MCMC plots.</p>')
         return "\n".join(parts)
     t = d.get("thresholds", {})
-    if "band_sd_markers_flexion" in d["per_frame"]:
+    if figures.band_parts(d):
         parts += ["<h4>What the band is made of</h4>",
                   _figure(figures.plot_band_parts(d),
                           "Per frame, the SD of each part of the band: the marker model (grey), landmark palpation "
