@@ -402,9 +402,11 @@ def _cmd_demo(args) -> int:
     save_truth(out / "truth", errors, truth_path, ci=posterior.ci)
     print(f"flexion_4s against the simulated bone truth (RMSE, and how often the {posterior.ci:.0%} bands hold it):")
     print("\n".join(format_truth_table(errors)))
-    print("(This subject's landmarks are exact, while the bands carry the literature's palpation error, so they "
-          "hold its truth nearly everywhere; with palpation error, over 30 subjects, they cover 0.84-0.96 of the "
-          "seated trials' frames: docs/uncertainty.md.)")
+    print("(This subject's landmarks are exact, while the bands carry the literature's palpation error and an "
+          "artefact part sized on real bone motion, so they hold its truth nearly everywhere, and the landmark "
+          "posterior takes part of its knee's own coupling of adduction to flexion for cross-talk, which moves the "
+          "median off the exact MAP. Against real bone motion, each lab left out of the fit, two-posture bands "
+          "cover 0.86 / 0.91 / 0.92 of the frames: docs/uncertainty.md.)")
     candidates = {"two": [cals[n] for n in DEMO_TWO], "four": [cals[n] for n in DEMO_FOUR]}
     result = compare(trial("combined_6s"), candidates, settings, progress=True)
     result.save(out / "compare")

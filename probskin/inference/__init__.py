@@ -18,7 +18,7 @@ from __future__ import annotations
 import contextlib
 import os
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Sequence
 
 import numpy as np
@@ -234,10 +234,11 @@ def _perturbed(prior: DiscrepancyPrior, shape: ShapeModel, context: dict, map_an
     The perturbations are zero-mean, but carried through the Grood & Suntay decomposition their
     effect on an angle drifts at second order (about σ²: a few tenths of a degree for one
     posture), with a sign that depends on whether the error is written on the bone's side or the
-    cluster's, which nothing in the data can tell. So the effect is centred frame by frame on the
-    median effect of the *prior*'s draws: the band widens without its median drifting, while a
-    landmark posterior that has moved the offsets (``context["landmark_offsets"]``) moves the
-    median with them (a first-order correction of the cross-talk the trial shows).
+    cluster's, which nothing in the data can tell. So the effect is centred frame by frame on its
+    median: the band widens without its median drifting. A landmark posterior
+    (``context["landmark_posterior"]``) then moves the median by what the trial told
+    (:meth:`~probskin.inference.discrepancy.LandmarkPosterior.median_shift`: a first-order
+    correction of the cross-talk the trial shows).
 
     Returns
     -------
@@ -246,24 +247,19 @@ def _perturbed(prior: DiscrepancyPrior, shape: ShapeModel, context: dict, map_an
         The draws applied.
     """
     cals = context["calibrations"]
-
-    def drawn(offsets):
-        rng = np.random.default_rng(np.random.SeedSequence([seed, DISCREPANCY_STREAM]))
-        return draw_perturbations(prior, shape, cals, map_angles, context["angle_rate"], flat.shape[0], rng,
-                                  time_s=context["time_s"], landmark_offsets=offsets)
-
-    prior_draws = drawn(None)
-    effect = perturbed_angles(flat, map_angles, sensitivity, shape, cals, prior_draws) - flat
-    centre = np.median(effect, axis=0)
-    offsets = context.get("landmark_offsets")
-    if offsets is None:
-        return flat + effect - centre, prior_draws
-    draws = drawn(offsets)
-    return perturbed_angles(flat, map_angles, sensitivity, shape, cals, draws) - centre, draws
+    posterior = context.get("landmark_posterior")
+    rng = np.random.default_rng(np.random.SeedSequence([seed, DISCREPANCY_STREAM]))
+    draws = draw_perturbations(prior, shape, cals, map_angles, context["angle_rate"], flat.shape[0], rng,
+                               time_s=context["time_s"], landmark_offsets=None if posterior is None else posterior.offsets)
+    effect = perturbed_angles(flat, map_angles, sensitivity, shape, cals, draws) - flat
+    total = flat + effect - np.median(effect, axis=0)
+    if posterior is not None:
+        total = total + posterior.median_shift(np.median(flat, axis=0), map_angles, sensitivity, shape, cals)
+    return total, draws
 
 
 def _landmark_offsets(settings: SamplerSettings, map_result, observed: np.ndarray, shape: ShapeModel, sigma,
-                      calibrations: Sequence[Calibration], n_draws: int):
+                      calibrations: Sequence[Calibration], n_draws: int, angle_rate: np.ndarray, time_s: np.ndarray):
     """The landmark offsets' posterior draws given the trial, or None when the prior is used.
 
     Fitted on up to :data:`~probskin.inference.discrepancy.COUPLING_FRAMES` evenly spaced
@@ -284,7 +280,9 @@ def _landmark_offsets(settings: SamplerSettings, map_result, observed: np.ndarra
     post = build_posterior(subset, observed[mask], shape, sigma, settings.tau, settings.likelihood, settings.nu)
     sensitivity = knee_centre_sensitivity(post, shape, settings.tau, settings.nu)
     rng = np.random.default_rng(np.random.SeedSequence([settings.seed, LANDMARK_STREAM]))
-    return landmark_posterior(prior, shape, calibrations, subset.angles, sensitivity, n_draws, rng)
+    artefact = draw_perturbations(replace(prior, landmarks=False), shape, calibrations, subset.angles,
+                                  angle_rate[mask], n_draws, rng, time_s=time_s[mask])
+    return landmark_posterior(prior, shape, calibrations, subset.angles, sensitivity, n_draws, rng, artefact)
 
 
 def _on_frames(values: np.ndarray, ok: np.ndarray) -> np.ndarray:
@@ -373,8 +371,8 @@ def sample(
                "probskin_units": "angles deg, rotations rad (chart about the MAP), translations m"},
     )
     posterior_landmarks = _landmark_offsets(settings, map_result, observed, shape, sigma, ordered,
-                                            options["n_walkers"] * options["draws"]) if blocks else None
-    offsets = None if posterior_landmarks is None else posterior_landmarks.offsets
+                                            options["n_walkers"] * options["draws"], angle_rate,
+                                            trial.time_s) if blocks else None
     tasks = []
     for block, seed in zip(blocks, seeds):
         mask = np.zeros(trial.n_frames, bool)
@@ -384,7 +382,7 @@ def sample(
                  tau=settings.tau, likelihood=settings.likelihood, nu=settings.nu),
             int(seed), settings, dict(calibrations=ordered, angle_rate=angle_rate[mask], ci=ci, layout=layout,
                                       time_s=trial.time_s[mask], frames=trial.frame_numbers[mask],
-                                      landmark_offsets=offsets),
+                                      landmark_posterior=posterior_landmarks),
         ))
     sink = None
     if blocks:

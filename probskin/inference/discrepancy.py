@@ -436,11 +436,11 @@ class LandmarkPosterior:
     Attributes
     ----------
     offsets : Mapping[str, ndarray of shape (n_draws, 3)], m
-        Draws of the offsets (importance-resampled from the prior's).
-    ess : float
-        Effective sample size of the importance weights over the pool.
-    pool : int
-        Prior draws weighed.
+        Draws of the offsets (importance-resampled from the pool).
+    pool : Mapping[str, ndarray of shape (K, 3)], m
+        The prior draws weighed.
+    weights : ndarray, shape (K,)
+        Their normalised importance weights.
     slopes : Mapping[str, dict]
         Per coupled angle: the slope against flexion of the estimate (``estimate``), its SD
         under the model (``sd``: the knee's own coupling and what a line does not follow), and
@@ -450,15 +450,43 @@ class LandmarkPosterior:
     """
 
     offsets: Mapping[str, np.ndarray]
-    ess: float
-    pool: int
+    pool: Mapping[str, np.ndarray]
+    weights: np.ndarray
     slopes: Mapping[str, dict]
     frames: int
 
+    @property
+    def ess(self) -> float:
+        """Effective sample size of the weights, 1 / Σ w²."""
+        return float(1.0 / np.sum(np.square(self.weights)))
+
+    def median_shift(self, angles: np.ndarray, map_angles: np.ndarray, sensitivity: np.ndarray, shape: ShapeModel,
+                     calibrations: Sequence) -> np.ndarray:
+        """How far the posterior moves each frame's median from the prior's, (n, 3) rad.
+
+        The weighted minus the unweighted median, over the pool, of the offsets' effect on
+        ``angles`` (n, 3): both from the same draws, so the difference holds what the trial
+        told and none of the pool's Monte Carlo noise (uniform weights give zero), nor the
+        second-order drift both share."""
+        k = len(self.weights)
+        n = angles.shape[0]
+        zero = np.zeros((k, n, 2, 3))
+        effect = perturbed_angles(np.broadcast_to(angles, (k, n, 3)), map_angles, sensitivity, shape, calibrations,
+                                  Perturbations(zero, zero, FrozenDict(self.pool))) - angles
+        return weighted_median(effect, self.weights) - np.median(effect, axis=0)
+
     def to_dict(self) -> dict:
         """JSON-ready summary (without the draws)."""
-        return {"ess": self.ess, "pool": self.pool, "frames": self.frames,
+        return {"ess": self.ess, "pool": len(self.weights), "frames": self.frames,
                 "slopes": {k: dict(v) for k, v in self.slopes.items()}}
+
+
+def weighted_median(values: np.ndarray, weights: np.ndarray) -> np.ndarray:
+    """The weighted median over the first axis of ``values`` (K, ...), weights (K,) summing to 1."""
+    order = np.argsort(values, axis=0)
+    cumulative = np.cumsum(np.asarray(weights)[order], axis=0)
+    first = np.argmax(cumulative >= 0.5, axis=0)
+    return np.take_along_axis(np.take_along_axis(values, order, axis=0), first[None], axis=0)[0]
 
 
 def flexion_slopes(flexion: np.ndarray, values: np.ndarray) -> np.ndarray:
@@ -468,7 +496,8 @@ def flexion_slopes(flexion: np.ndarray, values: np.ndarray) -> np.ndarray:
 
 
 def landmark_weights(prior: DiscrepancyPrior, shape: ShapeModel, calibrations: Sequence, map_angles: np.ndarray,
-                     sensitivity: np.ndarray, pool: Mapping[str, np.ndarray]) -> tuple[np.ndarray, dict]:
+                     sensitivity: np.ndarray, pool: Mapping[str, np.ndarray],
+                     artefact: Perturbations | None = None) -> tuple[np.ndarray, dict]:
     """Importance weights of prior landmark offsets given the trial's coupling to flexion.
 
     A misplaced landmark turns the anatomical frames, so the flexion axis the estimate uses is
@@ -476,12 +505,14 @@ def landmark_weights(prior: DiscrepancyPrior, shape: ShapeModel, calibrations: S
     the misalignment (cross-talk). Each offset of the pool predicts what the estimate would be
     without it (:func:`perturbed_angles` of the MAP); the straight-line slope of its adduction
     and internal rotation against flexion over the trial should then be the knee's own
-    coupling, ``N(μ, σ²)`` (:data:`COUPLING_PRIOR`), blurred by what a line does not follow:
-    ``SD² = σ² + (c · s_res / R_f)²`` with ``s_res`` the estimate's residual SD about its own
-    line, ``R_f`` the trial's flexion range (5th to 95th percentile) and ``c`` =
-    :data:`COUPLING_RESIDUAL_FACTOR`. A trial with little flexion has a large ``SD`` and leaves
-    the offsets at their prior; one with a wide range narrows the part of them that tilts the
-    flexion axis (the Bayesian form of Rivest's (2005) correction).
+    coupling, ``N(μ, σ²)`` (:data:`COUPLING_PRIOR`), blurred by what a line does not follow and
+    by the slope the artefact itself makes: ``SD² = σ² + (c · s_res / R_f)² + σ_art²`` with
+    ``s_res`` the estimate's residual SD about its own line, ``R_f`` the trial's flexion range
+    (5th to 95th percentile), ``c`` = :data:`COUPLING_RESIDUAL_FACTOR`, and ``σ_art`` the SD of
+    the slope the discrepancy's draws (``artefact``) induce. A trial with little flexion, or
+    whose artefact can tilt the line as much as a landmark can (one posture), leaves the offsets
+    at their prior; one with a wide range and a well pinned shape narrows the part of them that
+    tilts the flexion axis (the Bayesian form of Rivest's (2005) correction).
 
     Parameters
     ----------
@@ -492,6 +523,9 @@ def landmark_weights(prior: DiscrepancyPrior, shape: ShapeModel, calibrations: S
     sensitivity : ndarray, shape (n, 3, 3), rad/m
     pool : mapping of str to ndarray (K, 3), m
         Prior draws of the offsets.
+    artefact : Perturbations, optional
+        Draws of the cluster-to-bone discrepancy on the same frames, without landmarks
+        (:func:`draw_perturbations`): the slope they induce blurs the coupling's.
 
     Returns
     -------
@@ -508,13 +542,19 @@ def landmark_weights(prior: DiscrepancyPrior, shape: ShapeModel, calibrations: S
     flexion = map_angles[:, 0]
     lo, hi = np.percentile(flexion, [5.0, 95.0])
     span = max(hi - lo, 1e-3)
+    shaped = None
+    if artefact is not None:
+        m = artefact.omega.shape[0]
+        shaped = perturbed_angles(np.broadcast_to(map_angles, (m, n, 3)), map_angles, sensitivity, shape,
+                                  calibrations, Perturbations(artefact.omega, artefact.translation, FrozenDict()))
     log_w = np.zeros(k)
     summary, slopes = {}, {}
     for name, (mu, sd_knee) in prior.coupling_prior.items():
         i = cv.ANGLE_NAMES.index(name)
         est = float(flexion_slopes(flexion, map_angles[:, i]))
         resid = map_angles[:, i] - map_angles[:, i].mean() - est * (flexion - flexion.mean())
-        sd = float(np.hypot(sd_knee, COUPLING_RESIDUAL_FACTOR * resid.std() / span))
+        art = 0.0 if shaped is None else float(flexion_slopes(flexion, shaped[..., i]).std())
+        sd = float(np.sqrt(sd_knee**2 + (COUPLING_RESIDUAL_FACTOR * resid.std() / span) ** 2 + art**2))
         slopes[name] = flexion_slopes(flexion, corrected[..., i])
         log_w += -0.5 * ((slopes[name] - mu) / sd) ** 2
         summary[name] = {"estimate": est, "sd": sd, "prior_sd": float(slopes[name].std())}
@@ -533,7 +573,8 @@ def systematic_resample(weights: np.ndarray, n: int, rng: np.random.Generator) -
 
 
 def landmark_posterior(prior: DiscrepancyPrior, shape: ShapeModel, calibrations: Sequence, map_angles: np.ndarray,
-                       sensitivity: np.ndarray, n_draws: int, rng: np.random.Generator) -> LandmarkPosterior:
+                       sensitivity: np.ndarray, n_draws: int, rng: np.random.Generator,
+                       artefact: Perturbations | None = None) -> LandmarkPosterior:
     """Landmark offsets drawn from their posterior given the trial (:func:`landmark_weights`).
 
     :data:`LANDMARK_POOL_FACTOR` × ``n_draws`` prior draws are weighed and ``n_draws`` of them
@@ -549,17 +590,18 @@ def landmark_posterior(prior: DiscrepancyPrior, shape: ShapeModel, calibrations:
         ∂(angles)/∂(shank knee centre) of those frames.
     n_draws : int
     rng : numpy Generator
+    artefact : Perturbations, optional
+        As for :func:`landmark_weights`.
 
     Returns
     -------
     LandmarkPosterior
     """
     pool = prior_landmark_offsets(prior, calibrations, LANDMARK_POOL_FACTOR * n_draws, rng)
-    weights, slopes = landmark_weights(prior, shape, calibrations, map_angles, sensitivity, pool)
+    weights, slopes = landmark_weights(prior, shape, calibrations, map_angles, sensitivity, pool, artefact)
     keep = systematic_resample(weights, n_draws, rng)
-    return LandmarkPosterior(offsets=FrozenDict({k: v[keep] for k, v in pool.items()}),
-                             ess=float(1.0 / np.sum(weights**2)), pool=len(weights), slopes=FrozenDict(slopes),
-                             frames=int(map_angles.shape[0]))
+    return LandmarkPosterior(offsets=FrozenDict({k: v[keep] for k, v in pool.items()}), pool=FrozenDict(pool),
+                             weights=weights, slopes=FrozenDict(slopes), frames=int(map_angles.shape[0]))
 
 
 def _landmark_frame_errors(calibrations: Sequence, side: str, offset: Mapping[str, np.ndarray]):
