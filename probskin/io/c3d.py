@@ -1,6 +1,7 @@
 """C3D marker files, read through ezc3d into a :class:`~probskin.io.markers.MarkerTrial`.
 
-Only the 3D points are read (analogs, force plates and events are ignored). Positions are
+Only the 3D points are read (analogs and force plates are ignored; :func:`read_c3d_events`
+reads the gait events of the EVENT group). Positions are
 converted from ``POINT:UNITS`` to metres; a point is a gap in a frame where ezc3d reports a
 negative residual (−1 marks an unreconstructed point) or a NaN coordinate. Frame numbers are
 1-based as in the C3D header. Float and integer files read alike (ezc3d applies
@@ -219,6 +220,19 @@ def _points_at_header_stride(path: Path, layout: _Layout | None, shape: tuple[in
     return points
 
 
+def _open(path: Path):
+    """The file as ezc3d reads it, or a ``ValueError`` for a path that is not a readable C3D file."""
+    check_regular_file(path, "a C3D file", "give the trial's file")
+    _check_sections(path)
+    try:
+        return ezc3d.c3d(str(path))
+    except Exception as exc:  # ezc3d raises OSError or RuntimeError for unreadable files
+        raise ValueError(
+            f"Expected a C3D file at {path}, got a file ezc3d cannot read ({exc}); "
+            "check that it is a C3D file and not truncated."
+        ) from None
+
+
 def read_c3d(path: str | os.PathLike) -> MarkerTrial:
     """Read the marker trajectories of a C3D file.
 
@@ -242,15 +256,7 @@ def read_c3d(path: str | os.PathLike) -> MarkerTrial:
         with the points.
     """
     path = Path(path)
-    check_regular_file(path, "a C3D file", "give the trial's file")
-    _check_sections(path)
-    try:
-        c3d = ezc3d.c3d(str(path))
-    except Exception as exc:  # ezc3d raises OSError or RuntimeError for unreadable files
-        raise ValueError(
-            f"Expected a C3D file at {path}, got a file ezc3d cannot read ({exc}); "
-            "check that it is a C3D file and not truncated."
-        ) from None
+    c3d = _open(path)
     point = c3d["parameters"]["POINT"]
     scale = point["SCALE"]["value"] if "SCALE" in point else [-1.0]
     float_data = float(scale[0]) < 0
@@ -295,3 +301,38 @@ def read_c3d(path: str | os.PathLike) -> MarkerTrial:
     return MarkerTrial.from_arrays(
         labels, positions, rate_hz, first_frame=first_frame, source=str(path), notes=notes
     )
+
+
+def read_c3d_events(path: str | os.PathLike):
+    """Read the foot strikes and foot offs of a C3D file's EVENT group.
+
+    Vicon writes ``EVENT:CONTEXTS`` (``"Right"``, ``"Left"``) and ``EVENT:LABELS``
+    (``"Foot Strike"``, ``"Foot Off"``); Qualisys writes labels alone (``"RHS"``, ``"LTO"``).
+    ``EVENT:TIMES`` holds minutes and seconds (2 × n) from frame 1 at ``POINT:RATE``; events
+    outside the file's frames are dropped with a note (:func:`probskin.io.events.events_from_c3d_group`).
+
+    Parameters
+    ----------
+    path : str or path-like
+
+    Returns
+    -------
+    GaitEvents or None
+        None when the file has no EVENT group or no foot event in it.
+
+    Raises
+    ------
+    ValueError
+        As :func:`read_c3d` for a file that is missing or not a C3D file.
+    """
+    from probskin.io.events import events_from_c3d_group
+
+    path = Path(path)
+    c3d = _open(path)
+    group = c3d["parameters"].get("EVENT")
+    rates = c3d["parameters"]["POINT"]["RATE"]["value"] if "RATE" in c3d["parameters"]["POINT"] else []
+    if group is None or len(rates) == 0:
+        return None
+    header = c3d["header"]["points"]
+    first, last = int(header["first_frame"]) + 1, int(header["last_frame"]) + 1
+    return events_from_c3d_group(group, path.name, first, last, check_rate(float(rates[0]), f"POINT:RATE of {path}"))

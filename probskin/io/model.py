@@ -24,6 +24,10 @@ A model file is TOML (see ``DESIGN.md``, section "Model file")::
     midpoint = ["RLE", "RME"]
     [virtual.ALIAS]
     marker = "RLE"
+    [events]                             # optional: markers that find foot strikes and offs
+    heel   = "RHEE"
+    toe    = "RTOE"
+    pelvis = "SACR"                      # or ["RPSI", "LPSI"] (their mean)
 
 :func:`parse_model` validates the parsed table and is where every rule lives;
 :func:`load_model` reads a file and :func:`write_model` writes one back. Calibration files
@@ -54,7 +58,8 @@ from probskin.io.atomic import write_text
 from probskin.io.tomlfile import Fields, describe, read_toml
 
 #: Keys of the top-level table, in the order they are written; all but ``virtual`` required.
-TOP_LEVEL_KEYS = ("side", "landmarks", "segments", "calibrations", "virtual", "landmark_sd_mm", "flexion_axis")
+TOP_LEVEL_KEYS = ("side", "landmarks", "segments", "calibrations", "virtual", "landmark_sd_mm", "flexion_axis",
+                  "events")
 REQUIRED_TOP_LEVEL_KEYS = TOP_LEVEL_KEYS[:4]
 LANDMARK_KEYS = DISTAL_THIGH_LANDMARKS + SHANK_LANDMARKS + PROXIMAL_THIGH_LANDMARKS
 CALIBRATION_KEYS = ("file", "frames")
@@ -73,6 +78,29 @@ VIRTUAL_KIND_KEYS = {"regression": "method", "midpoint": "midpoint", "marker": "
 REGRESSION_KEYS = ("method", "right_asis", "left_asis", "sacrum", "right_psis", "left_psis", "side")
 VIRTUAL_KEYS = {"regression": REGRESSION_KEYS, "midpoint": ("midpoint",), "marker": ("marker",)}
 MIN_MIDPOINT_MARKERS = 2
+#: Keys of the ``[events]`` table, all required: the model side's heel and toe markers and the
+#: pelvis marker(s) the foot is measured against (:mod:`probskin.quantities.events`).
+EVENT_MARKER_KEYS = ("heel", "toe", "pelvis")
+
+
+@dataclass(frozen=True)
+class EventMarkers:
+    """The markers that find the model side's gait events (Zeni et al. 2008).
+
+    Attributes
+    ----------
+    heel, toe : str
+        Marker labels on the model side's foot.
+    pelvis : tuple of str
+        One or more pelvis markers (a sacrum, or both PSIS), averaged per frame.
+    """
+
+    heel: str
+    toe: str
+    pelvis: tuple[str, ...]
+
+    def __post_init__(self):
+        object.__setattr__(self, "pelvis", tuple(self.pelvis))
 
 
 @dataclass(frozen=True)
@@ -171,6 +199,9 @@ class KneeModel:
         flexion axis (:mod:`probskin.kinematics.axis`), and its method (a plain
         :class:`CalibrationSource` given here becomes one with the default method); None
         (``flexion_axis = "anatomical"``, the default) for the landmarks' axis.
+    events : EventMarkers or None
+        The heel, toe and pelvis markers that detect gait events (``[events]``); None if the
+        file has none.
     path : Path or None
         The model file, if read from one; not part of equality.
     """
@@ -182,6 +213,7 @@ class KneeModel:
     virtual: Mapping[str, VirtualPoint] = field(default_factory=dict)
     landmark_sd_mm: Mapping[str, float] = field(default_factory=dict)
     flexion_axis: FlexionAxisSource | None = None
+    events: EventMarkers | None = None
     path: Path | None = field(default=None, compare=False)
 
     def __post_init__(self):
@@ -507,9 +539,24 @@ def parse_model(data: dict, *, base_dir: Path, source: str) -> KneeModel:
         virtual=_parse_virtual(fields, data["virtual"], side) if "virtual" in data else {},
         landmark_sd_mm=_parse_landmark_sd(fields, data["landmark_sd_mm"]) if "landmark_sd_mm" in data else {},
         flexion_axis=_parse_flexion_axis(fields, data.get("flexion_axis", ANATOMICAL_AXIS), Path(base_dir)),
+        events=_parse_events(fields, data["events"]) if "events" in data else None,
     )
     _check_hip_side(fields, model.landmarks, model.virtual, side)
     return model
+
+
+def _parse_events(fields: _Fields, data: Any) -> EventMarkers:
+    data = fields.table(data, "events")
+    fields.keys(data, "events", EVENT_MARKER_KEYS, EVENT_MARKER_KEYS)
+    pelvis = data["pelvis"]
+    if isinstance(pelvis, list):
+        pelvis = tuple(fields.label(label, "events.pelvis") for label in pelvis)
+        if not pelvis:
+            raise fields.error("events.pelvis", "a marker label or a list of them", "an empty list",
+                               'name the sacrum marker, e.g. "SACR"')
+    else:
+        pelvis = (fields.label(pelvis, "events.pelvis"),)
+    return EventMarkers(fields.label(data["heel"], "events.heel"), fields.label(data["toe"], "events.toe"), pelvis)
 
 
 def _parse_flexion_axis(fields: _Fields, value: Any, base_dir: Path) -> FlexionAxisSource | None:
@@ -611,6 +658,10 @@ def write_model(path: str | os.PathLike, model: KneeModel) -> None:
         lines += ["", f"[virtual.{_toml_key(point.name)}]", *_virtual_lines(point)]
     if model.landmark_sd_mm:
         lines += ["", "[landmark_sd_mm]", *(f"{key} = {value!r}" for key, value in model.landmark_sd_mm.items())]
+    if model.events is not None:
+        pelvis = ", ".join(_toml_string(label) for label in model.events.pelvis)
+        lines += ["", "[events]", f"heel = {_toml_string(model.events.heel)}", f"toe = {_toml_string(model.events.toe)}",
+                  f"pelvis = [{pelvis}]"]
     write_text(path, "\n".join(lines) + "\n")
 
 

@@ -1,0 +1,219 @@
+"""Key values of knee-angle curves per posterior draw and per cycle, and their summaries.
+
+:func:`key_values` is a pure function from per-draw trajectories (n_draws, n_frames, 3) deg and
+the trial's cycles to a :class:`KeyValues` table (n_draws, n_cycles, n_quantities): each draw
+is one whole trajectory (one landmark offset and one discrepancy function shared by its
+frames, :mod:`probskin.inference`), so a range of motion or a peak is computed draw by draw and
+its interval carries the posterior's correlations between frames. Contrasts of trials and
+exports are built on the same table.
+
+Quantities of a gait cycle (angles in deg, timings in % of the cycle; stance is foot strike to
+the same side's foot off, swing the rest):
+
+- ``flexion_initial_contact``: flexion at 0 %;
+- ``peak_flexion_stance`` and its timing: the loading-response peak, the largest flexion in
+  the first half of stance;
+- ``min_flexion_stance``: the mid-stance extension, the smallest flexion in the second half of
+  stance;
+- ``peak_flexion_swing`` and its timing: the largest flexion in swing;
+- ``rom_<angle>``: largest minus smallest over the cycle, for each angle;
+- ``max_`` and ``min_adduction``, ``max_`` and ``min_internal_rotation``.
+
+The whole trial taken as one cycle (a seated trial) has the ranges of motion and the extremes
+of all three angles. :meth:`KeyValues.summary` splits the spread in two: between-cycle
+variability (the subject's: SD over cycles of each cycle's median) and estimation uncertainty
+(probskin's: the credible interval over draws). NumPy only.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from probskin import conventions as cv
+from probskin.quantities.cycles import CYCLE_POINTS, Cycle, normalise
+
+DEG, PERCENT = "deg", "% cycle"
+#: Label of the rows summarising all cycles of a trial.
+MEAN = "mean"
+_EXTREMES = tuple((f"{end}_{angle}", DEG) for angle in cv.ANGLE_NAMES[1:] for end in ("max", "min"))
+_ROM = tuple((f"rom_{angle}", DEG) for angle in cv.ANGLE_NAMES)
+GAIT_QUANTITIES = (
+    ("flexion_initial_contact", DEG),
+    ("peak_flexion_stance", DEG), ("peak_flexion_stance_timing", PERCENT),
+    ("min_flexion_stance", DEG),
+    ("peak_flexion_swing", DEG), ("peak_flexion_swing_timing", PERCENT),
+    *_ROM, *_EXTREMES,
+)
+TRIAL_QUANTITIES = (*_ROM, ("max_flexion", DEG), ("min_flexion", DEG), *_EXTREMES)
+CSV_COLUMNS = ("quantity", "cycle", "median", "lower", "upper", "unit", "between_cycle_sd", "start_s", "end_s",
+               "events")
+
+
+@dataclass(frozen=True)
+class KeyValues:
+    """Key values of one trial, per draw and per cycle.
+
+    Attributes
+    ----------
+    names, units : tuple of str, length n_quantities
+    cycles : tuple of Cycle, length n_cycles
+    values : ndarray, shape (n_draws, n_cycles, n_quantities), read-only
+        In ``units``; NaN for a cycle with frames without draws.
+    events : str
+        How the cycles were found (``"Zeni et al. 2008 … from RHEE, RTOE, SACR"``, or that the
+        whole trial is one cycle).
+    """
+
+    names: tuple[str, ...]
+    units: tuple[str, ...]
+    cycles: tuple[Cycle, ...]
+    values: np.ndarray
+    events: str = ""
+
+    def __post_init__(self):
+        arr = np.array(self.values, float)
+        arr.flags.writeable = False
+        object.__setattr__(self, "values", arr)
+
+    def complete(self) -> np.ndarray:
+        """Which cycles have every value in every draw, shape (n_cycles,)."""
+        return np.isfinite(self.values).all(axis=(0, 2))
+
+    def mean_over_cycles(self) -> np.ndarray:
+        """Each draw's mean over the complete cycles, shape (n_draws, n_quantities) (NaN if none)."""
+        ok = self.complete()
+        if not ok.any():
+            return np.full((self.values.shape[0], len(self.names)), np.nan)
+        return self.values[:, ok].mean(axis=1)
+
+    def summary(self, ci: float) -> dict[str, np.ndarray]:
+        """The ``quantities.csv`` columns: a row per quantity × cycle, then the quantity's ``mean`` row.
+
+        ``median``, ``lower``, ``upper``: the posterior median and equal-tailed ``ci`` interval over
+        draws (of the cycle's value, or of the mean over complete cycles); ``between_cycle_sd``
+        (mean rows only): the SD (ddof 1) over complete cycles of each cycle's median, NaN with
+        fewer than two.
+        """
+        edge = (1.0 - ci) / 2.0
+        with np.errstate(invalid="ignore"):
+            q = np.quantile(self.values, [0.5, edge, 1.0 - edge], axis=0)  # (3, n_cycles, n_q)
+            q_mean = np.quantile(self.mean_over_cycles(), [0.5, edge, 1.0 - edge], axis=0)  # (3, n_q)
+        ok = self.complete()
+        spread = q[0, ok].std(axis=0, ddof=1) if ok.sum() > 1 else np.full(len(self.names), np.nan)
+        rows = {c: [] for c in CSV_COLUMNS}
+        for j, (name, unit) in enumerate(zip(self.names, self.units)):
+            for k, cycle in enumerate(self.cycles):
+                for col, value in zip(CSV_COLUMNS, (name, cycle.label, *q[:, k, j], unit, np.nan,
+                                                    cycle.start_s, cycle.end_s, self.events)):
+                    rows[col].append(value)
+            first, last = (self.cycles[0].start_s, self.cycles[-1].end_s) if self.cycles else (np.nan, np.nan)
+            for col, value in zip(CSV_COLUMNS, (name, MEAN, *q_mean[:, j], unit, spread[j], first, last,
+                                                self.events)):
+                rows[col].append(value)
+        return {c: np.array(v, dtype=object) for c, v in rows.items()}
+
+    def save(self, path, ci: float) -> None:
+        """Write :meth:`summary` as ``quantities.csv``, atomically."""
+        from probskin.io.tables import write_csv
+
+        write_csv(path, self.summary(ci))
+
+
+def _cycle_values(curves: np.ndarray, cycle: Cycle) -> np.ndarray:
+    """Key values (n_draws, n_quantities) of one cycle's normalised curves (n_draws, n_points, 3)."""
+    percent = np.linspace(0.0, 100.0, curves.shape[1])
+    flexion = curves[..., 0]
+    rom = curves.max(axis=1) - curves.min(axis=1)  # (n_draws, 3)
+    extremes = [f(curves[..., j], axis=1) for j in (1, 2) for f in (np.max, np.min)]
+    if cycle.foot_off_s is None:
+        return np.column_stack([rom, flexion.max(axis=1), flexion.min(axis=1), *extremes])
+    off = cycle.foot_off_percent
+    loading, midstance, swing = percent <= off / 2, (percent >= off / 2) & (percent <= off), percent >= off
+
+    def peak(mask, largest=True):
+        part = np.where(mask, flexion, -np.inf if largest else np.inf)
+        at = np.argmax(part, axis=1) if largest else np.argmin(part, axis=1)
+        return np.take_along_axis(flexion, at[:, None], axis=1)[:, 0], percent[at]
+
+    stance_peak, stance_at = peak(loading)
+    swing_peak, swing_at = peak(swing)
+    return np.column_stack([flexion[:, 0], stance_peak, stance_at, peak(midstance, largest=False)[0], swing_peak,
+                            swing_at, rom, *extremes])
+
+
+def key_values(draws_deg: np.ndarray, time_s: np.ndarray, cycles, events: str = "",
+               n_points: int = CYCLE_POINTS) -> KeyValues:
+    """Key values of every draw in every cycle.
+
+    Parameters
+    ----------
+    draws_deg : ndarray, shape (n_draws, n_frames, 3), deg
+        Whole trajectories of flexion, adduction and internal rotation (one draw: the truth);
+        NaN at frames without draws.
+    time_s : ndarray, shape (n_frames,), s
+    cycles : sequence of Cycle
+        Gait cycles (each with a foot off), or the whole trial alone.
+    events : str
+        How the cycles were found, kept with the table.
+    n_points : int
+        Points of the normalised cycle (101: 0, 1, …, 100 %).
+
+    Returns
+    -------
+    KeyValues
+
+    Raises
+    ------
+    ValueError
+        If the draws are not (n_draws, n_frames, 3) over ``time_s``, or gait cycles and the whole
+        trial are mixed.
+    """
+    draws = np.asarray(draws_deg, float)
+    t = np.asarray(time_s, float)
+    if draws.ndim != 3 or draws.shape[1:] != (t.size, 3) or t.size < 2:
+        raise ValueError(f"Expected draws of shape (n_draws, {t.size}, 3) over at least two frames, got "
+                         f"{draws.shape}; pass every frame of the trial, NaN where a frame has no draws.")
+    cycles = tuple(cycles)
+    gait = {c.foot_off_s is not None for c in cycles}
+    if len(gait) > 1:
+        raise ValueError("Expected gait cycles or the whole trial, got both; key values of one table share "
+                         "their quantities.")
+    names = GAIT_QUANTITIES if gait != {False} else TRIAL_QUANTITIES
+    values = np.full((draws.shape[0], len(cycles), len(names)), np.nan)
+    for k, cycle in enumerate(cycles):
+        curves = normalise(draws, t, cycle, n_points)
+        if np.isfinite(curves).all():
+            values[:, k] = _cycle_values(curves, cycle)
+    return KeyValues(tuple(n for n, _ in names), tuple(u for _, u in names), cycles, values, events)
+
+
+def posterior_draws(result) -> np.ndarray:
+    """A posterior's knee-angle draws as whole trajectories over every frame of the trial.
+
+    Draw ``i`` of every frame is the same index into (chain, draw): the discrepancy and landmark
+    offsets are drawn from one stream for every block of frames (:mod:`probskin.inference`), so
+    it is one trajectory.
+
+    Parameters
+    ----------
+    result : PosteriorResult
+
+    Returns
+    -------
+    ndarray, shape (n_chain · n_draw, n_frames, 3), deg
+        NaN at frames that were not sampled.
+    """
+    post = result.datatree["posterior"]
+    frames = np.asarray(post["frame"].values)
+    index = np.searchsorted(result.frame_numbers, frames)
+    first = post[cv.ANGLE_NAMES[0]]
+    n = first.sizes["chain"] * first.sizes["draw"]
+    out = np.full((n, result.frame_numbers.size, 3), np.nan)
+    for j, name in enumerate(cv.ANGLE_NAMES):
+        out[:, index, j] = post[name].transpose("chain", "draw", "frame").values.reshape(n, -1)
+    return out
+
+
+__all__ = ["GAIT_QUANTITIES", "KeyValues", "MEAN", "TRIAL_QUANTITIES", "key_values", "posterior_draws"]
