@@ -24,6 +24,11 @@ Formulation (see ``docs/simulator-modal.md``):
 - Palpated landmarks (statics only): per-subject systematic offset plus per-static offset,
   mostly tangential to the skin.
 - White Gaussian noise on every marker.
+- Gait events: the gait curves start at the side's foot strike (phase 0) and its foot off is at
+  :data:`FOOT_OFF_PHASE`; every gait record carries them (``events``). With
+  ``ModalOptions(foot_markers=True)`` the gait trial also has heel, toe and sacrum markers (the
+  foot planted in stance, swung forward in swing) for event detection; off by default, so the
+  other markers and their noise are unchanged.
 
 Run ``python -m probskin.simulate.modal`` for the amplitude check of the docs.
 """
@@ -39,8 +44,9 @@ from scipy.linalg import expm
 from scipy.spatial.transform import Rotation
 
 from probskin import conventions as cv
+from probskin.io.events import GaitEvents
 from probskin.io.markers import MarkerTrial
-from probskin.io.model import CalibrationSource, KneeModel
+from probskin.io.model import CalibrationSource, EventMarkers, KneeModel
 from probskin.kinematics import knee_angles
 from probskin.simulate.protocol import POSTURES
 
@@ -61,6 +67,16 @@ LANDMARK_STEMS = {
 _LANDMARK_SEGMENT = {"GT": "thigh", "LE": "thigh", "ME": "thigh", "LM": "shank", "MM": "shank"}
 #: Outward skin normal of each landmark in its bone frame (right-leg form): +z lateral.
 _LANDMARK_NORMAL = {"GT": 2, "LE": 2, "ME": 2, "LM": 2, "MM": 2}
+#: Gait phase of the side's foot off (phase 0 is its foot strike): the end of stance.
+FOOT_OFF_PHASE = 0.60
+#: Foot markers of the gait trial (``foot_markers``): heel height above the floor in stance,
+#: toe ahead of the heel, swing clearance (m); the swing's forward speed at lift-off and at
+#: contact, in strides per swing duration (a cubic Hermite profile: never slower, so the foot
+#: is farthest ahead of the pelvis at contact and farthest behind it at lift-off).
+HEEL_HEIGHT, FOOT_LENGTH, HEEL_CLEARANCE, TOE_CLEARANCE = 0.03, 0.20, 0.06, 0.03
+SWING_END_SPEED = 0.6
+#: Sacrum marker behind and above the hip centres (m).
+SACRUM_BEHIND, SACRUM_ABOVE = 0.10, 0.05
 #: Mode order in a plate's amplitude vector.
 MODE_NAMES = ("rot_x", "rot_y", "rot_z", "tr_x", "tr_y", "tr_z", "strain_uu", "strain_vv", "shear_uv")
 #: Basis functions of the mode amplitudes.
@@ -124,6 +140,9 @@ SOURCES = {
     "gait: cycle 1.0-1.2 s, 2-3 cycles, knee 5 -> 15-22 -> 5 -> 58-66 deg, hip 25-35 to -15..-5 deg": "assumed "
     "(typical normal gait curves)",
     "noise_mm": "option (i.i.d. Gaussian per coordinate)",
+    "foot off at 60 % of the gait cycle": "assumed (typical normal gait; Perry 1992)",
+    "foot markers: planted in stance, cubic Hermite swing, heel 30 mm high, toe 200 mm ahead": "assumed "
+    "(kinematic stand-ins for event detection, not attached to the tibia)",
 }
 
 # Palpation SDs per tangential axis (m): (systematic, per-static).
@@ -149,6 +168,14 @@ class ModalOptions:
     knee_translation : bool
         False: flexion axis through the knee centre and no anterior translation, so the recipe
         shank frame is fixed in the tibia (tests).
+    foot_markers : bool
+        True: the gait trial also has heel, toe and sacrum markers (``R_HEE``, ``R_TOE``,
+        ``SACR``) and the model names them in ``[events]``; their noise is drawn after every
+        other marker's, so the other markers are the same either way.
+    gait_cycles : int or None
+        Cycles of the gait trial; None: the subject's (2 or 3).
+    gait_start_phase : float
+        Gait phase at the trial's first frame, in [0, 1) (0: a foot strike).
     """
 
     side: str = "right"
@@ -157,6 +184,15 @@ class ModalOptions:
     palpation: bool = True
     sta: bool = True
     knee_translation: bool = True
+    foot_markers: bool = False
+    gait_cycles: int | None = None
+    gait_start_phase: float = 0.0
+
+    def __post_init__(self):
+        if self.gait_cycles is not None and (isinstance(self.gait_cycles, bool) or self.gait_cycles < 1):
+            raise ValueError(f"Expected gait_cycles to be a whole number of at least 1, got {self.gait_cycles!r}.")
+        if not 0.0 <= self.gait_start_phase < 1.0:
+            raise ValueError(f"Expected gait_start_phase in [0, 1), got {self.gait_start_phase!r}.")
 
 
 def _u(rng, lo, hi, size=None):
@@ -362,16 +398,52 @@ class ModalSubject:
         return {"thigh": tuple(f"{self.prefix}TPL{k}" for k in range(1, 5)),
                 "shank": tuple(f"{self.prefix}SPL{k}" for k in range(1, 5))}
 
+    @property
+    def event_markers(self) -> EventMarkers:
+        """The gait trial's heel, toe and sacrum labels (present with ``foot_markers``)."""
+        return EventMarkers(self.prefix + "HEE", self.prefix + "TOE", ("SACR",))
+
     def model(self, folder: Path) -> KneeModel:
-        """The subject's model: palpated landmarks (statics), plate clusters, the 8 postures."""
+        """The subject's model: palpated landmarks (statics), plate clusters, the 8 postures, and
+        the event markers with ``foot_markers``."""
         folder = Path(folder)
         return KneeModel(
             side=self.options.side,
             landmarks=self.landmark_labels,
             segments=self.cluster_labels,
             calibrations={p: CalibrationSource(p, folder / f"static_{p}.trc") for p in MODAL_POSTURES},
+            events=self.event_markers if self.options.foot_markers else None,
             path=folder / "model.toml",
         )
+
+    def gait_events(self, n_frames: int) -> GaitEvents:
+        """The true foot strikes and foot offs of the gait trial of ``n_frames`` frames (times, s)."""
+        g, opts = self.params["gait"], self.options
+        last = (n_frames - 1) / opts.rate_hz
+        k = np.arange(0, int(np.ceil(last / g["cycle_s"])) + 2)
+        times = {kind: (k + phase - opts.gait_start_phase) * g["cycle_s"]
+                 for kind, phase in (("foot_strike", 0.0), ("foot_off", FOOT_OFF_PHASE))}
+        inside = {kind: t[(t >= 0) & (t <= last)] for kind, t in times.items()}
+        return GaitEvents({opts.side: inside["foot_strike"]}, {opts.side: inside["foot_off"]},
+                          "the modal simulator's gait phase (truth)")
+
+    def _foot_points(self, t: np.ndarray, hjc: np.ndarray) -> np.ndarray:
+        """Heel, toe and sacrum in the lab (right-leg form), (n, 3, 3): the foot planted in stance
+        (heel ahead of the hip by half the stance's travel at contact), swung one stride in swing."""
+        g, p = self.params["gait"], self.params
+        cycles = self.options.gait_start_phase + t / g["cycle_s"]
+        k, phase = np.floor(cycles), cycles % 1.0
+        speed = g["stride_m"] / g["cycle_s"]
+        contact_x = speed * (k - self.options.gait_start_phase) * g["cycle_s"] + FOOT_OFF_PHASE * g["stride_m"] / 2
+        u = np.clip((phase - FOOT_OFF_PHASE) / (1.0 - FOOT_OFF_PHASE), 0.0, 1.0)
+        m = SWING_END_SPEED
+        travel = -2 * u**3 + 3 * u**2 + m * (2 * u**3 - 3 * u**2 + u)
+        lift = np.sin(np.pi * u)
+        heel = np.stack([contact_x + g["stride_m"] * travel, HEEL_HEIGHT + HEEL_CLEARANCE * lift, hjc[:, 2]], axis=1)
+        toe = heel + np.stack([np.full_like(t, FOOT_LENGTH), (TOE_CLEARANCE - HEEL_CLEARANCE) * lift - HEEL_HEIGHT / 2,
+                               np.zeros_like(t)], axis=1)
+        sacrum = hjc + np.array([-SACRUM_BEHIND, SACRUM_ABOVE, 0.0]) - np.array([0.0, 0.0, p["hip_medial"]])
+        return np.stack([heel, toe, sacrum], axis=1)
 
     # ------------------------------------------------------------------ anatomy
     def _femur_points(self):
@@ -529,10 +601,11 @@ class ModalSubject:
             rest = (90 * DEG, 90 * DEG, 0.0)
         elif name == "gait":
             g = p["gait"]
-            n = int(round(g["n_cycles"] * g["cycle_s"] * opts.rate_hz))
+            n_cycles = g["n_cycles"] if opts.gait_cycles is None else opts.gait_cycles
+            n = int(round(n_cycles * g["cycle_s"] * opts.rate_hz))
             t = np.arange(n) * dt
             knee_c, hip_c = self._gait_curves()
-            phase = (t / g["cycle_s"]) % 1.0
+            phase = (opts.gait_start_phase + t / g["cycle_s"]) % 1.0
             flexion, hip = knee_c(phase), hip_c(phase)
             voluntary = g["rotation_amp"] * np.sin(2 * np.pi * phase)
             height = p["thigh_length"] + p["hip_proximal"] + p["shank_length"] + 0.07
@@ -606,6 +679,11 @@ class ModalSubject:
             pos += [clusters[seg][:, j] for j in range(4)]
         positions = np.stack(pos, axis=1)
         positions = positions + rng.normal(0, 1, positions.shape) * opts.noise_mm * MM
+        if name == "gait" and opts.foot_markers:
+            foot = self._foot_points(t, hjc)
+            foot = foot + rng.normal(0, 1, foot.shape) * opts.noise_mm * MM
+            labels += [self.event_markers.heel, self.event_markers.toe, *self.event_markers.pelvis]
+            positions = np.concatenate([positions, foot], axis=1)
 
         # ---- mirror a left leg, then the truth by the conventions' recipe
         mirror = np.array([1.0, 1.0, cv.side_sign(opts.side)])
@@ -616,9 +694,12 @@ class ModalSubject:
         truth = knee_angles(R_th, R_sh, opts.side)
         trial = MarkerTrial.from_arrays(labels, positions, opts.rate_hz,
                                         source=f"modal:{'static_' if static else ''}{name}")
-        return {"trial": trial, "truth": truth, "R_lab_thigh": R_th, "R_lab_shank": R_sh, "kjc_lab": kjc,
-                "landmarks_true": true_lm, "sta_m": sta, "palpation_static": palp_static,
-                "inputs": {"hip": hip, "flexion": flexion, "rotation": rotation}}
+        record = {"trial": trial, "truth": truth, "R_lab_thigh": R_th, "R_lab_shank": R_sh, "kjc_lab": kjc,
+                  "landmarks_true": true_lm, "sta_m": sta, "palpation_static": palp_static,
+                  "inputs": {"hip": hip, "flexion": flexion, "rotation": rotation}}
+        if name == "gait":
+            record["events"] = self.gait_events(n)
+        return record
 
     # ------------------------------------------------------------------ public recordings
     def static(self, posture: str, rng: np.random.Generator) -> MarkerTrial:
@@ -639,7 +720,8 @@ class ModalSubject:
         return rec["trial"], rec["truth"]
 
     def motion_record(self, trial: str, rng: np.random.Generator) -> dict:
-        """Like :meth:`motion`, with true frames, STA per marker (bone frame, m) and mode inputs."""
+        """Like :meth:`motion`, with true frames, STA per marker (bone frame, m) and mode inputs; a gait
+        record also has its true ``events`` (:meth:`gait_events`)."""
         if trial not in MODAL_TRIALS:
             raise ValueError(f"Expected a trial of {MODAL_TRIALS}, got {trial!r}.")
         return self._simulate(trial, rng, static=False)
