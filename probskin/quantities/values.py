@@ -77,6 +77,12 @@ class KeyValues:
         arr.flags.writeable = False
         object.__setattr__(self, "values", arr)
 
+    @classmethod
+    def from_posterior(cls, result, cycles, events: str = "") -> "KeyValues":
+        """The key values of a :class:`~probskin.inference.result.PosteriorResult`'s draws
+        (:func:`posterior_draws`) in ``cycles``; see :func:`key_values`."""
+        return key_values(posterior_draws(result), result.time_s, cycles, events)
+
     def complete(self) -> np.ndarray:
         """Which cycles have every value in every draw, shape (n_cycles,)."""
         return np.isfinite(self.values).all(axis=(0, 2))
@@ -158,7 +164,8 @@ def key_values(draws_deg: np.ndarray, time_s: np.ndarray, cycles, events: str = 
     events : str
         How the cycles were found, kept with the table.
     n_points : int
-        Points of the normalised cycle (101: 0, 1, …, 100 %).
+        Points of a normalised gait cycle (101: 0, 1, …, 100 %); the whole trial has at least
+        one per frame.
 
     Returns
     -------
@@ -183,7 +190,9 @@ def key_values(draws_deg: np.ndarray, time_s: np.ndarray, cycles, events: str = 
     names = GAIT_QUANTITIES if gait != {False} else TRIAL_QUANTITIES
     values = np.full((draws.shape[0], len(cycles), len(names)), np.nan)
     for k, cycle in enumerate(cycles):
-        curves = normalise(draws, t, cycle, n_points)
+        # the whole trial keeps (at least) every frame, so its extremes are the frames' own
+        points = n_points if cycle.foot_off_s is not None else max(n_points, t.size)
+        curves = normalise(draws, t, cycle, points)
         if np.isfinite(curves).all():
             values[:, k] = _cycle_values(curves, cycle)
     return KeyValues(tuple(n for n, _ in names), tuple(u for _, u in names), cycles, values, events)
