@@ -115,7 +115,7 @@ def _check_postures(model, names) -> None:
 
 #: What each command writes into its --out folder (checked for folders in the way before any work).
 ESTIMATE_FILES = ("angles.csv", "residuals.csv", "result.json", "angles.mot")
-SAMPLE_FILES = ("angles.csv", "posterior.nc", "diagnostics.json")
+SAMPLE_FILES = ("angles.csv", "posterior.nc", "diagnostics.json", "quantities.csv")
 COMPARE_FILES = OWN_FILES["compare"]
 
 
@@ -200,6 +200,7 @@ def _sampler_settings(args, **extra):
 
 def _cmd_sample(args) -> int:
     from probskin.inference import sample
+    from probskin.quantities import KeyValues, trial_cycles, trial_events
     from probskin.inference.discrepancy import landmark_sentence, parts_sentence
     from probskin.io.atomic import atomic_folder
 
@@ -207,13 +208,19 @@ def _cmd_sample(args) -> int:
     settings = _sampler_settings(args, likelihood=args.likelihood, nu=args.nu)
     out = _prepare_out(args.out, SAMPLE_FILES, create=False, command="sample")
     model, cals, trial = _load_inputs(args)
+    events = trial_events(args.trial, trial, model, args.events)
+    cycles, method, event_notes = trial_cycles(events, model.side, trial.time_s)
     with atomic_folder(out) as stage:
         # the draws stream into the staging folder: memory stays bounded by a block of frames
         result = _with_model(sample(trial, cals, settings, ci=args.ci, delta=args.delta, progress=True,
                                     store=stage / "posterior.nc", keep=args.posterior), model)
+        table = KeyValues.from_posterior(result, cycles, method) if result.datatree is not None else None
         paths = {k: _written(stage, out, v) for k, v in result.save(stage).items()}
+        if table is not None:
+            table.save(stage / "quantities.csv", result.ci)
+            paths["quantities"] = out / "quantities.csv"
     d = result.diagnostics
-    _print_notes(d.get("notes", []))
+    _print_notes([*d.get("notes", []), *event_notes])
     print(
         f"posterior ({len(cals)} calibration{'s' if len(cals) > 1 else ''}: {', '.join(c.name for c in cals)}) on "
         f"{trial.source}: bands for {d.get('n_ok', 0)}/{d['n_frames']} frames; "
@@ -224,6 +231,10 @@ def _cmd_sample(args) -> int:
         print(parts_sentence(d["band_parts_sd_deg"]))
     if "landmark_posterior" in d:
         print(landmark_sentence(d["landmark_posterior"]))
+    if table is not None:
+        complete = int(table.complete().sum())
+        print(f"key values of {complete}/{len(cycles)} cycle(s) with draws at every frame (cycles: {method}): "
+              f"wrote {paths['quantities']}")
     return 0
 
 
@@ -540,6 +551,10 @@ def _build_parser() -> argparse.ArgumentParser:
                    help="distribution of the marker residuals; student_t tolerates outlying markers")
     q.add_argument("--nu", type=float, default=4.0, help="degrees of freedom of the Student-t likelihood")
     sampler(q)
+    q.add_argument("--events", metavar="FILE.csv",
+                   help="gait events (columns side,event,time_s) cutting the trial into cycles for quantities.csv "
+                        "(default: the C3D file's EVENT group, else detected from the model's [events] markers, "
+                        "else the whole trial is one cycle)")
     q.add_argument("--out", required=True, help="output folder")
     q.set_defaults(run=_cmd_sample)
 
