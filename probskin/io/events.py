@@ -6,7 +6,7 @@ and the ``time`` column of ``angles.csv``. C3D files measure their event times t
 frame), so :func:`read_c3d_events` keeps them as written and only drops events outside the
 file's frames.
 
-The CSV format (``docs/formats.md``)::
+The CSV format (``docs/quantities.md``)::
 
     side,event,time_s
     right,foot_strike,0.512
