@@ -21,6 +21,7 @@ from probskin.quantities import (
     key_values,
     normalise,
     trial_cycles,
+    trial_events,
     whole_trial,
 )
 from probskin.quantities.cycles import Cycle
@@ -230,6 +231,7 @@ def gait_folder(tmp_path_factory):
     return folder, subject, rec
 
 
+@pytest.mark.filterwarnings("ignore::probskin.inference.ensemble.SamplingWarning")  # few draws: short chains
 def test_sample_writes_quantities_from_detected_events(gait_folder, tmp_path, capsys):
     folder, _, rec = gait_folder
     out = tmp_path / "post"
@@ -244,15 +246,18 @@ def test_sample_writes_quantities_from_detected_events(gait_folder, tmp_path, ca
     assert {r["cycle"] for r in rows} == {"1", "2", "mean"} and len(rows) == 13 * 3
     swing = [r for r in rows if r["quantity"] == "peak_flexion_swing" and r["cycle"] == "mean"][0]
     assert float(swing["lower"]) <= float(swing["median"]) <= float(swing["upper"]) and float(swing["between_cycle_sd"]) >= 0
-    # the same events given as a CSV give the same cycles
+    # the true events given as a CSV cut the same cycles as the detected ones, within a frame
     events = rec["events"]
-    lines = ["side,event,time_s"] + [f"right,{kind},{t!r}" for kind, times in
+    lines = ["side,event,time_s"] + [f"right,{kind},{float(t)!r}" for kind, times in
                                      (("foot_strike", events.foot_strike_s), ("foot_off", events.foot_off_s))
                                      for t in times["right"]]
     (tmp_path / "events.csv").write_text("\n".join(lines) + "\n")
-    code = main(["sample", str(folder / "model.toml"), str(folder / "gait.trc"), "--calibrations", "extended,flexed",
-                 "--draws", "100", "--jobs", "1", "--events", str(tmp_path / "events.csv"), "--out", str(tmp_path / "b")])
-    assert code == 0 and "the events file" in capsys.readouterr().out
+    model, trial = load_model(folder / "model.toml"), rec["trial"]
+    given = trial_cycles(trial_events(folder / "gait.trc", trial, model, tmp_path / "events.csv"), "right", trial.time_s)
+    found = trial_cycles(trial_events(folder / "gait.trc", trial, model), "right", trial.time_s)
+    assert "the events file" in given[1] and "Zeni" in found[1]
+    starts = [[c.start_s for c in cycles] for cycles in (given[0], found[0])]
+    assert len(starts[0]) == len(starts[1]) == 2 and np.abs(np.subtract(*starts)).max() <= 1 / trial.rate_hz
 
 
 def test_key_value_intervals_cover_the_truth_on_out_of_sample_gait():
