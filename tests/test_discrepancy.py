@@ -339,8 +339,32 @@ def test_the_landmark_posterior_narrows_where_flexion_reveals_the_axis_and_not_w
     assert slopes["flexion_2s"]["adduction"]["sd"] < slopes["rotation_2s"]["adduction"]["sd"]
 
 
+def test_a_slope_no_landmark_offset_explains_leaves_the_weights_nearly_uniform(palpated_flexion, monkeypatch):
+    """A trial unlike those the coupling prior was learned from must not pick the pool's most
+    extreme offsets: here the rotation trial's adduction made to follow its half degree of flexion
+    at 3 rad/rad (the modal simulator's rotation trials show such slopes, their adduction
+    following the internal rotation that moves the flexion a little). The Student-t weighs a
+    slope that far out nearly alike for every offset, where a Gaussian gives a few of them all
+    the weight."""
+    from probskin.inference import discrepancy
+    from probskin.inference.discrepancy import landmark_weights, prior_landmark_offsets
+
+    trial, truth, cals = palpated_flexion["rotation_2s"]
+    shape, angles, S = _posterior_parts(trial, cals)
+    steep = angles.copy()
+    steep[:, 1] = 3.0 * (angles[:, 0] - angles[:, 0].mean())
+    prior = DiscrepancyPrior()
+    pool = prior_landmark_offsets(prior, cals, 4000, np.random.default_rng(4))
+    w, summary = landmark_weights(prior, shape, cals, steep, S, pool)
+    assert summary["adduction"]["estimate"] == pytest.approx(3.0, rel=0.01)
+    assert 1 / np.sum(w**2) > 0.9 * len(w)
+    monkeypatch.setattr(discrepancy, "COUPLING_NU", 1e12)  # the t's limit: a Gaussian
+    w_gauss, _ = landmark_weights(prior, shape, cals, steep, S, pool)
+    assert 1 / np.sum(w_gauss**2) < 0.05 * len(w)
+
+
 def test_sample_with_the_landmark_posterior_moves_the_median_towards_the_truth(palpated_flexion):
-    trial, truth, cals = palpated_flexion["flexion_2s"]
+    trial, truth, cals = palpated_flexion["rotation_2s"]
     runs = {flag: sample(trial, cals, SamplerSettings(seed=3, discrepancy=DiscrepancyPrior(landmark_posterior=flag)))
             for flag in (False, True)}
     ok = runs[False].frame_ok & runs[True].frame_ok

@@ -141,6 +141,14 @@ COUPLING_PRIOR = FrozenDict({"adduction": (-0.028, 0.097), "internal_rotation": 
 #: non-linear coupling and artefact, correlated over the trial): its SD is this factor times the
 #: residual SD over the flexion range (√12 ≈ 3.5 for one independent residual, less for several).
 COUPLING_RESIDUAL_FACTOR = 2.0
+#: Degrees of freedom of the Student-t the slopes are weighed with (:func:`landmark_weights`): the
+#: coupling prior was learned from nine flexion-driven trials, and a trial unlike them (a rotation
+#: trial, whose adduction follows its internal rotation and so looks coupled to the few degrees of
+#: flexion that come with it) can show a slope far outside it that no landmark offset explains. A
+#: Gaussian would then pick the most extreme offsets of the pool (on the modal simulator's
+#: rotation trials it did, and cost up to 6 deg of adduction); the t's heavy tails let a slope that
+#: far out leave the weights nearly uniform, and weigh a slope within a few SD as the Gaussian does.
+COUPLING_NU = 4.0
 #: Frames of a trial the landmark offsets' likelihood is evaluated on (evenly spaced).
 COUPLING_FRAMES = 200
 #: Prior draws of the landmark offsets weighed per posterior draw kept (importance resampling).
@@ -505,7 +513,9 @@ def landmark_weights(prior: DiscrepancyPrior, shape: ShapeModel, calibrations: S
     the misalignment (cross-talk). Each offset of the pool predicts what the estimate would be
     without it (:func:`perturbed_angles` of the MAP); the straight-line slope of its adduction
     and internal rotation against flexion over the trial should then be the knee's own
-    coupling, ``N(μ, σ²)`` (:data:`COUPLING_PRIOR`), blurred by what a line does not follow and
+    coupling, ``μ ± σ`` (:data:`COUPLING_PRIOR`; weighed as a Student-t with :data:`COUPLING_NU`
+    degrees of freedom, so a trial unlike those it was learned from cannot force extreme
+    offsets), blurred by what a line does not follow and
     by the slope the artefact itself makes: ``SD² = σ² + (c · s_res / R_f)² + σ_art²`` with
     ``s_res`` the estimate's residual SD about its own line, ``R_f`` the trial's flexion range
     (5th to 95th percentile), ``c`` = :data:`COUPLING_RESIDUAL_FACTOR`, and ``σ_art`` the SD of
@@ -556,7 +566,7 @@ def landmark_weights(prior: DiscrepancyPrior, shape: ShapeModel, calibrations: S
         art = 0.0 if shaped is None else float(flexion_slopes(flexion, shaped[..., i]).std())
         sd = float(np.sqrt(sd_knee**2 + (COUPLING_RESIDUAL_FACTOR * resid.std() / span) ** 2 + art**2))
         slopes[name] = flexion_slopes(flexion, corrected[..., i])
-        log_w += -0.5 * ((slopes[name] - mu) / sd) ** 2
+        log_w += -0.5 * (COUPLING_NU + 1.0) * np.log1p(((slopes[name] - mu) / sd) ** 2 / COUPLING_NU)
         summary[name] = {"estimate": est, "sd": sd, "prior_sd": float(slopes[name].std())}
     w = np.exp(log_w - log_w.max())
     w /= w.sum()
@@ -756,6 +766,6 @@ def landmark_sentence(summary: Mapping) -> str:
 __all__ = ["BAND_PARTS", "DiscrepancyPrior", "LandmarkPosterior", "Perturbations", "band_statement",
            "draw_perturbations", "effective_distance", "flexion_slopes", "floor_draws", "has_landmarks",
            "landmark_posterior", "landmark_sentence", "landmark_weights", "part_sds", "parts_sentence", "perturbed_angles",
-           "prior_landmark_offsets", "systematic_resample", "COUPLING_PRIOR", "FLOOR_ROTATION", "FLOOR_TRANSLATION",
+           "prior_landmark_offsets", "systematic_resample", "COUPLING_PRIOR", "COUPLING_NU", "FLOOR_ROTATION", "FLOOR_TRANSLATION",
            "FLOOR_TIME_S", "KNEE_RATE_SCALE", "KNEE_TRANSLATION_SCALE", "LANDMARK_SD_MM", "LITERATURE_ROTATION_RATE",
            "LITERATURE_TRANSLATION_RATE", "ROTATION_RATE", "TRANSLATION_RATE", "LENGTH_SCALE", "LAG_S"]
