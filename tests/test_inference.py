@@ -164,7 +164,7 @@ def test_sample_end_to_end_bands_and_datatree(rotation_case, tmp_path):
     assert inside[result.frame_ok].mean() > 0.7
     assert np.all(result.lower[result.frame_ok] <= result.median[result.frame_ok])
     paths = result.save(tmp_path, keep="full")
-    dt = load_posterior(paths["posterior"])
+    dt = load_posterior(paths["posterior"]).datatree
     for group in ("posterior", "log_likelihood", "sample_stats", "observed_data", "constant_data"):
         assert group in dt.children
     assert dict(dt["posterior"]["flexion"].sizes)["frame"] == 40

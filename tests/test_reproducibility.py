@@ -92,7 +92,7 @@ def test_sample_diagnostics_are_identical_for_the_same_seed(sampled):
 
 
 def test_posterior_netcdf_values_are_equal_for_the_same_seed(sampled):
-    a, b, c = (load_posterior(sampled / name / "posterior.nc") for name in "abc")
+    a, b, c = (load_posterior(sampled / name).datatree for name in "abc")
     groups = ("posterior", "log_likelihood", "sample_stats", "observed_data", "constant_data")
     for group in groups:
         assert group in a.children
@@ -114,7 +114,7 @@ def test_sample_outputs_record_versions_seed_and_input_hashes(subject, sampled):
     _check_provenance(record, subject, inputs, seed=11)
     assert {"method", "shape", "delta", "solver", "tau", "likelihood", "nu", "ci"} <= set(record["options"])
     assert diagnostics["settings"]["seed"] == 11
-    netcdf = json.loads(load_posterior(sampled / "a" / "posterior.nc").attrs["probskin_provenance"])
+    netcdf = json.loads(load_posterior(sampled / "a").datatree.attrs["probskin_provenance"])
     assert netcdf == record
 
 

@@ -55,7 +55,7 @@ def test_streamed_posterior_gives_the_in_memory_bands_and_tree(case, tmp_path, k
     # saving into the folder it was streamed into moves nothing and records the provenance
     paths = streamed.save(tmp_path)
     assert Path(paths["posterior"]) == path and not list(tmp_path.glob("*.partial"))
-    assert "probskin_provenance" in load_posterior(path).attrs
+    assert "probskin_provenance" in load_posterior(path).datatree.attrs
 
 
 def test_compact_file_is_small_and_full_keeps_what_leave_one_out_needs(case, tmp_path):
@@ -66,11 +66,47 @@ def test_compact_file_is_small_and_full_keeps_what_leave_one_out_needs(case, tmp
     memory.save(full, keep="full")
     per_frame = {k: (p / "posterior.nc").stat().st_size / trial.n_frames for k, p in (("c", compact), ("f", full))}
     assert per_frame["c"] < 20_000 < per_frame["f"]
-    tree = load_posterior(full / "posterior.nc")
+    tree = store_module.open_datatree(full / "posterior.nc")
     assert {"log_likelihood", "posterior"} <= set(tree.children)
     assert "thigh_rotation" in tree["posterior"].data_vars
     with pytest.raises(ValueError, match="one of compact, full"):
         memory.save(tmp_path / "x", keep="everything")
+
+
+def test_load_posterior_reads_a_sample_folder_back_as_the_result_sample_returned(case, tmp_path):
+    # load_posterior(folder) was a 30-line h5py traceback; given posterior.nc it returned a
+    # DataTree, not the PosteriorResult that sample() returns
+    _, _, _, memory = case
+    memory.save(tmp_path / "bands")
+    for path in (tmp_path / "bands", tmp_path / "bands" / "posterior.nc", str(tmp_path / "bands")):
+        loaded = load_posterior(path)
+        assert type(loaded) is type(memory) and loaded.ci == memory.ci
+        for band in (*BANDS, "map_angles"):  # angles.csv keeps 6 decimals of a degree
+            np.testing.assert_allclose(getattr(loaded, band), getattr(memory, band), atol=1e-8, equal_nan=True)
+        np.testing.assert_array_equal(loaded.frame_ok, memory.frame_ok)
+        np.testing.assert_array_equal(loaded.frame_numbers, memory.frame_numbers)
+        assert loaded.diagnostics["n_ok"] == memory.diagnostics["n_ok"] and "provenance" not in loaded.diagnostics
+        assert loaded.provenance["seed"] == memory.provenance["seed"] == 5
+        assert loaded.posterior_file == str(tmp_path / "bands" / "posterior.nc")
+        np.testing.assert_allclose(loaded.datatree["posterior"]["flexion"].values,
+                                   memory.datatree["posterior"]["flexion"].values, atol=0.0051)
+        assert list(loaded.columns()) == list(memory.columns()) and list(loaded.columns()["status"]) == list(
+            memory.columns()["status"])
+        loaded.datatree.close()
+
+
+def test_load_posterior_refuses_what_is_no_sample_folder_in_one_sentence(case, tmp_path):
+    _, _, _, memory = case
+    memory.save(tmp_path / "bands")
+    (tmp_path / "bands" / "diagnostics.json").unlink()
+    with pytest.raises(ValueError, match=r"^Expected a folder written by probskin sample at .*bands, got one without "
+                                         r"diagnostics\.json; give the --out folder of probskin sample\.$"):
+        load_posterior(tmp_path / "bands" / "posterior.nc")
+    with pytest.raises(ValueError, match=r"^Expected a sample folder or its posterior\.nc at .*gone, but there is no "):
+        load_posterior(tmp_path / "gone")
+    with pytest.raises(ValueError, match=r"^Expected the path of a sample folder or of its posterior\.nc, got an "
+                                         r"object of type PosteriorResult\.$"):
+        load_posterior(memory)
 
 
 def test_saved_and_streamed_files_store_every_variable_alike(case, tmp_path):

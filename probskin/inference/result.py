@@ -23,6 +23,7 @@ Frames the deterministic fit could not estimate (too few markers) are not in the
 from __future__ import annotations
 
 import json
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Mapping
@@ -428,11 +429,73 @@ def _merged_provenance(estimate_provenance, sampling_provenance) -> dict:
     return merged
 
 
-def load_posterior(path):
-    """Reload a saved ``posterior.nc`` as an ArviZ DataTree."""
-    import xarray as xr
+#: PosteriorResult field -> suffix of its columns in ``angles.csv`` (:meth:`PosteriorResult.columns`).
+_SAVED_BANDS = {"median": "", "lower": "_lower", "upper": "_upper", "hdi_lower": "_hdi_lower",
+                "hdi_upper": "_hdi_upper", "curve_lower": "_curve_lower", "curve_upper": "_curve_upper",
+                "map_angles": "_map"}
 
-    return xr.open_datatree(path, engine="h5netcdf")
+
+def load_posterior(path) -> PosteriorResult:
+    """Read back a saved posterior as the :class:`PosteriorResult` that :func:`~probskin.inference.sample` returns.
+
+    Parameters
+    ----------
+    path : path-like
+        The folder ``probskin sample`` (or :meth:`PosteriorResult.save`) wrote, or the
+        ``posterior.nc`` inside it.
+
+    Returns
+    -------
+    PosteriorResult
+        Medians, bands and MAP from ``angles.csv`` (6 decimals of a degree), ``diagnostics``
+        and ``provenance`` from ``diagnostics.json``, and ``datatree`` read lazily from
+        ``posterior.nc`` (``posterior_file``), or None when no frame was sampled. The draws
+        alone, without the folder around them, are
+        :func:`probskin.inference.store.open_datatree`.
+
+    Raises
+    ------
+    ValueError
+        If ``path`` is not a path, names nothing, or is not a sample folder (or a file in
+        one) whose files are complete.
+    """
+    from probskin.inference.store import open_datatree
+    from probskin.io.tables import read_csv, read_json
+
+    if not isinstance(path, (str, os.PathLike)):
+        raise ValueError(f"Expected the path of a sample folder or of its posterior.nc, got an object of type "
+                         f"{type(path).__name__}.")
+    path = Path(path)
+    if not path.exists():
+        raise ValueError(f"Expected a sample folder or its posterior.nc at {path}, but there is no such file or folder.")
+    folder, netcdf = (path.parent, path) if path.is_file() else (path, path / "posterior.nc")
+    missing = [name for name in ("angles.csv", "diagnostics.json") if not (folder / name).is_file()]
+    if missing:
+        raise ValueError(f"Expected a folder written by probskin sample at {folder}, got one without "
+                         f"{' and '.join(missing)}; give the --out folder of probskin sample.")
+    diagnostics = read_json(folder / "diagnostics.json")
+    cols = read_csv(folder / "angles.csv")
+    names = ["frame", "time", "status", *(f"{a}{s}" for s in _SAVED_BANDS.values() for a in cv.ANGLE_NAMES)]
+    absent = [name for name in names if name not in cols]
+    if not isinstance(diagnostics, Mapping) or "ci" not in diagnostics or absent:
+        problem = f"angles.csv without {', '.join(absent[:3])}" if absent else "diagnostics.json without ci"
+        raise ValueError(f"Expected a complete sample folder at {folder}, got {problem}; sample the trial again.")
+    diagnostics = dict(diagnostics)
+    provenance = diagnostics.pop("provenance", {})
+    bands = {field: np.deg2rad(np.column_stack([cols[f"{a}{suffix}"] for a in cv.ANGLE_NAMES]))
+             for field, suffix in _SAVED_BANDS.items()}
+    tree = None
+    if netcdf.is_file():
+        try:
+            tree = open_datatree(netcdf)
+        except Exception as err:  # noqa: BLE001 - h5py and xarray raise many kinds on a damaged file
+            raise ValueError(f"Expected a readable posterior.nc at {netcdf}, got an error "
+                             f"({type(err).__name__}); sample the trial again.") from None
+    return PosteriorResult(
+        datatree=tree, frame_numbers=np.asarray(cols["frame"]).astype(int), time_s=np.asarray(cols["time"], float),
+        ci=float(diagnostics["ci"]), frame_ok=np.asarray(cols["status"]) == "ok", diagnostics=diagnostics,
+        provenance=provenance, posterior_file=None if tree is None else str(netcdf), **bands,
+    )
 
 
 __all__ = ["PosteriorResult", "assemble", "load_posterior", "simultaneous_band"]

@@ -32,7 +32,7 @@ import numpy as np
 from probskin import conventions as cv
 
 __all__ = ["StoreLayout", "MemoryStore", "FileStore", "KEEPS", "ANGLE_QUANTUM_DEG", "MARKERS_SUFFIX", "encoding",
-           "kind_of", "check_netcdf"]
+           "kind_of", "check_netcdf", "open_datatree"]
 
 KEEPS = ("compact", "full")
 #: Resolution of the stored angles, deg: far below any band's Monte Carlo error (about 0.01
@@ -181,6 +181,18 @@ def check_netcdf(path) -> None:
                 var.shape  # noqa: B018 - touching each variable reads its header
 
 
+def open_datatree(path):
+    """The ArviZ DataTree of a ``posterior.nc`` (:mod:`.result`), read lazily from the file.
+
+    :func:`probskin.inference.result.load_posterior` reads the folder around it (bands,
+    diagnostics) into a ``PosteriorResult``; this is the draws alone. Close the tree (or
+    ``load()`` it into memory first) when done with it.
+    """
+    import xarray as xr
+
+    return xr.open_datatree(path, engine="h5netcdf")
+
+
 def _pack_angles(values: np.ndarray) -> np.ndarray:
     q = np.round(np.asarray(values, float) / ANGLE_QUANTUM_DEG)
     return np.where(np.isfinite(q), np.clip(q, -32767, 32767), _INT16_FILL).astype(np.int16)
@@ -316,8 +328,6 @@ class FileStore:
 
     def close(self):
         """Finish the file, check it, move it onto ``path`` and return its DataTree (read lazily)."""
-        from probskin.inference.result import load_posterior
-
         try:
             self._file.close()
             check_netcdf(self.partial)
@@ -325,7 +335,7 @@ class FileStore:
         except (OSError, RuntimeError) as err:
             self.partial.unlink(missing_ok=True)
             raise self._error(err) from None
-        return load_posterior(self.path)
+        return open_datatree(self.path)
 
     def discard(self) -> None:
         """Close and delete the unfinished file."""

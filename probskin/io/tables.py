@@ -93,6 +93,15 @@ def write_json(path: str | os.PathLike, obj) -> None:
     write_text(path, json_text(obj) + "\n")
 
 
+def read_json(path) -> object:
+    """A JSON file, or a ``ValueError`` naming it and the line where it stops being JSON."""
+    try:
+        with open(path, encoding="utf-8") as fh:
+            return json.load(fh)
+    except json.JSONDecodeError as err:
+        raise ValueError(f"Expected JSON in {path}, got a parse error at line {err.lineno}.") from None
+
+
 def json_text(obj) -> str:
     """``obj`` as indented, standard JSON: NaN and infinities (not a value JSON has) become
     ``null``, numpy arrays and scalars plain lists and numbers, mappings objects."""

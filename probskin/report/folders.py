@@ -12,7 +12,6 @@ and :data:`LOADERS`.
 
 from __future__ import annotations
 
-import json
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -21,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from probskin.frozen import FrozenDict
-from probskin.io.tables import read_csv
+from probskin.io.tables import read_csv, read_json
 
 #: Folder kind -> files that must all be present, most specific kind first.
 FOLDER_KINDS = (
@@ -112,19 +111,12 @@ def _check_columns(folder, name: str, table: Mapping, columns) -> Mapping:
 
 
 def _open_posterior(folder: Path):
-    from probskin.inference.result import load_posterior
+    from probskin.inference.store import open_datatree
 
     try:
-        return load_posterior(folder / "posterior.nc")
+        return open_datatree(folder / "posterior.nc")
     except Exception as err:  # noqa: BLE001 - h5py and xarray raise many kinds on a damaged file
         raise _refuse(folder, f"a posterior.nc that cannot be read ({type(err).__name__})") from None
-
-
-def _read_json(path) -> dict:
-    try:
-        return json.loads(Path(path).read_text(encoding="utf-8"))
-    except json.JSONDecodeError as err:
-        raise ValueError(f"Expected JSON in {path}, got a parse error at line {err.lineno}.") from None
 
 
 @dataclass(frozen=True)
@@ -191,11 +183,11 @@ class SampleFolder:
         ValueError
             If the folder has no ``posterior.nc`` (no frame could be sampled).
         """
-        from probskin.inference.result import load_posterior
+        from probskin.inference.store import open_datatree
 
         if not self.posterior_path.is_file():
             raise ValueError(f"Expected {self.posterior_path}, but there is no such file; no frame was sampled.")
-        tree = load_posterior(self.posterior_path)
+        tree = open_datatree(self.posterior_path)
         try:
             return tree.load()
         finally:
@@ -265,7 +257,7 @@ def _frozen(mapping) -> Mapping:
 
 
 def _load_estimate(folder: Path) -> EstimateFolder:
-    meta = _read_json(folder / "result.json")
+    meta = read_json(folder / "result.json")
     _require(folder, "result.json", meta, REQUIRED_KEYS["estimate"][1])
     _require(folder, "result.json's summary", meta["summary"], SUMMARY_KEYS)
     for name in ("angles.csv", "residuals.csv"):
@@ -277,7 +269,7 @@ def _load_estimate(folder: Path) -> EstimateFolder:
 
 
 def _load_sample(folder: Path) -> SampleFolder:
-    meta = _read_json(folder / "diagnostics.json")
+    meta = read_json(folder / "diagnostics.json")
     _require(folder, "diagnostics.json", meta, REQUIRED_KEYS["sample"][1])
     _check_rows(folder, "angles.csv", int(meta["n_frames"]))
     provenance = meta.pop("provenance", {})
@@ -292,7 +284,7 @@ def _load_sample(folder: Path) -> SampleFolder:
 
 
 def _load_compare(folder: Path) -> CompareFolder:
-    meta = _read_json(folder / "compare.json")
+    meta = read_json(folder / "compare.json")
     _require(folder, "compare.json", meta, REQUIRED_KEYS["compare"][1])
     for row in meta["table"]:
         _require(folder, "a row of compare.json's table", row, TABLE_KEYS)
@@ -310,7 +302,7 @@ def _load_compare(folder: Path) -> CompareFolder:
 
 
 def _load_batch(folder: Path) -> BatchFolder:
-    study = _read_json(folder / "study.json")
+    study = read_json(folder / "study.json")
     _require(folder, "study.json", study, REQUIRED_KEYS["batch"][1])
     _check_rows(folder, "summary.csv", None)
     provenance = {"versions": study.get("versions", {}), "inputs": {"study": study.get("study", {})},
@@ -323,7 +315,7 @@ def _load_batch(folder: Path) -> BatchFolder:
 
 
 def _load_truth(folder: Path) -> TruthFolder:
-    meta = _read_json(folder / "truth.json")
+    meta = read_json(folder / "truth.json")
     provenance = meta.pop("provenance", {})
     return TruthFolder(folder, _frozen(meta), _frozen(provenance), _frozen(read_csv(folder / "truth_errors.csv")))
 
