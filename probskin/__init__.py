@@ -24,6 +24,7 @@ _EXPORTS = {
     "estimate": "probskin.estimation",
     "sample": "probskin.inference",
     "SamplerSettings": "probskin.inference",
+    "load_posterior": "probskin.inference.result",
 }
 
 __all__ = sorted(_EXPORTS) + ["__version__"]

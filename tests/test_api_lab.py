@@ -128,17 +128,20 @@ def test_compare_checks_candidate_names_and_deltas_before_sampling(subject, tmp_
 
 def test_figures_refuse_what_they_cannot_draw_in_one_sentence(subject, tmp_path):
     # plot_residuals of a posterior, plot_compare of an estimate and plot_angles of a folder's
-    # path were AttributeErrors ('SampleFolder' object has no attribute 'residual_columns')
+    # path were AttributeErrors ('SampleFolder' object has no attribute 'residual_columns');
+    # a folder's path is now read as its folder
     from probskin.report.figures import plot_angles, plot_compare, plot_residuals
     from probskin.report.folders import load_folder
 
     _, cals, trial = subject
     lu = estimate(trial, [cals["extended"]], method="lu")
     lu.save(tmp_path / "lu")
-    with pytest.raises(ValueError, match=r"got a path \(.*lu\); load the folder first with probskin.report.folders"):
-        plot_angles(str(tmp_path / "lu"))
-    with pytest.raises(ValueError, match="for plot_angles, got a path"):
-        plot_angles(lu, {"lu folder": tmp_path / "lu"})
+    drawn = plot_angles(str(tmp_path / "lu")).axes[0].lines[0].get_ydata()
+    np.testing.assert_allclose(drawn, lu.angles_deg[:, 0], atol=1e-6)
+    assert len(plot_angles(lu, {"lu folder": tmp_path / "lu"}).axes[0].lines) == 2  # the estimate, the baseline
+    with pytest.raises(ValueError, match=r"^Expected a CompareResult or compare folder for plot_compare, got the "
+                                         r"estimate folder .*lu; pass one of those\.$"):
+        plot_compare(tmp_path / "lu")
     with pytest.raises(ValueError, match="Expected a CompareResult or compare folder for plot_compare, got an object "
                                          "of type EstimateFolder"):
         plot_compare(load_folder(tmp_path / "lu"))

@@ -121,6 +121,42 @@ def test_band_parts_figure_draws_each_part_and_their_sum_as_saved(study):
         fg.plot_band_parts({"per_frame": {"frame": [1]}})
 
 
+def test_every_figure_takes_a_result_or_the_path_of_its_folder(study):
+    # plot_band_parts(posterior) and plot_diagnostics(posterior) were AttributeErrors
+    # ('PosteriorResult' object has no attribute 'get'): they took only posterior.diagnostics
+    root, posterior = study["root"], study["posterior"]
+    frame = mcmc.worst_frame(posterior.diagnostics)
+    expected = fg.plot_band_parts(posterior.diagnostics).axes[0].lines[0].get_ydata()
+    for given in (posterior, root / "sample", str(root / "sample"), folders.load_folder(root / "sample")):
+        np.testing.assert_allclose(fg.plot_band_parts(given).axes[0].lines[0].get_ydata(), expected)
+        assert len(fg.plot_diagnostics(given).axes) == 4
+        assert mcmc.worst_frame(given) == frame
+    assert len(fg.plot_angles(root / "sample", {"lu": root / "lu"}).axes[0].lines) == 3  # median, MAP, lu
+    assert len(fg.plot_residuals(root / "proposed").axes) == 3
+    assert [t.get_text() for t in fg.plot_compare(root / "compare").axes[0].get_yticklabels()] == [
+        r["candidate"] for r in study["compare"].table]
+    for plot in (mcmc.plot_trace, mcmc.plot_pair):
+        assert plot(posterior, frame).axes and plot(root / "sample", frame).axes
+    assert plt.get_fignums() == []
+
+
+def test_figures_refuse_a_result_of_another_kind_in_one_sentence(study):
+    root = study["root"]
+    with pytest.raises(ValueError, match=r"^Expected a PosteriorResult, a sample folder or their diagnostics for "
+                                         r"plot_band_parts, got the estimate folder .*lu; pass one of those\.$"):
+        fg.plot_band_parts(root / "lu")
+    with pytest.raises(ValueError, match=r"^Expected a PosteriorResult, a sample folder or their diagnostics for "
+                                         r"plot_diagnostics, got an object of type EstimateResult; pass one of those"):
+        fg.plot_diagnostics(study["lu"])
+    with pytest.raises(ValueError, match=r"^Expected a posterior \(DataTree, PosteriorResult or sample folder\) for "
+                                         r"plot_trace, got an object of type EstimateResult"):
+        mcmc.plot_trace(study["lu"], 1)
+    with pytest.raises(ValueError, match=r"^Expected a batch folder for plot_study_curves, got the sample folder "):
+        fg.plot_study_curves(root / "sample", "flexion", "flexion_2s")
+    with pytest.raises(ValueError, match="^Expected a result folder at .*missing, but there is no such folder"):
+        fg.plot_angles(root / "missing")
+
+
 def test_compare_figure_from_memory_and_folder(study):
     for result in (study["compare"], folders.load_folder(study["root"] / "compare")):
         fig = fg.plot_compare(result)
@@ -393,7 +429,7 @@ def _poison_csv(path, rename=lambda name: name):
 def _poison_sample(folder):
     import xarray as xr
 
-    from probskin.inference.result import load_posterior
+    from probskin.inference.store import open_datatree
 
     def diagnostics(d):
         d = _poison(d, keep=("ci",))
@@ -404,7 +440,7 @@ def _poison_sample(folder):
 
     _rewrite_json(folder / "diagnostics.json", diagnostics)
     _poison_csv(folder / "angles.csv")
-    tree = load_posterior(folder / "posterior.nc")
+    tree = open_datatree(folder / "posterior.nc")
     tree = tree.load()
     tree.close()
     tree.attrs["probskin_shape"] = POISON[-1]

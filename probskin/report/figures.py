@@ -20,6 +20,7 @@ cross-validation and WAIC. Stat Comput 27:1413-1432.
 from __future__ import annotations
 
 import io
+import os
 from collections.abc import Mapping, Sequence
 
 import matplotlib.figure
@@ -122,15 +123,27 @@ def _legend(fig, axes, title: str | None, ncols: int = 4) -> None:
 
 
 def _result_with(result, attribute: str, kinds: str, figure: str):
-    """``result`` if it has ``attribute`` (a method every result of ``kinds`` has), else a ``ValueError``
-    saying in one sentence what ``figure`` takes."""
-    if callable(getattr(result, attribute, None)):
+    """``result``, or the result folder a path names (:func:`~probskin.report.folders.load_folder`),
+    if it has ``attribute`` (what every result of ``kinds`` has); else a ``ValueError`` saying in
+    one sentence what ``figure`` takes."""
+    got = f"an object of type {type(result).__name__}"
+    if isinstance(result, (str, os.PathLike)):
+        from probskin.report.folders import load_folder
+
+        path, result = result, load_folder(result)
+        got = f"the {result.kind} folder {path}"
+    if hasattr(result, attribute):
         return result
-    if isinstance(result, (str, bytes)) or hasattr(result, "__fspath__"):
-        raise ValueError(f"Expected {kinds} for {figure}, got a path ({result}); load the folder first with "
-                         "probskin.report.folders.load_folder(path).")
-    raise ValueError(f"Expected {kinds} for {figure}, got an object of type {type(result).__name__}; "
-                     "pass one of those.")
+    raise ValueError(f"Expected {kinds} for {figure}, got {got}; pass one of those.")
+
+
+def _diagnostics(result, figure: str) -> Mapping:
+    """The per-frame diagnostics of a posterior: ``result`` itself if it is a mapping (a
+    ``diagnostics.json`` read, or ``PosteriorResult.diagnostics``), else its ``diagnostics``."""
+    if isinstance(result, Mapping):
+        return result
+    return _result_with(result, "diagnostics", "a PosteriorResult, a sample folder or their diagnostics",
+                        figure).diagnostics
 
 
 def plot_angles(result, baselines: Mapping[str, object] | None = None, label: str | None = None,
@@ -139,12 +152,14 @@ def plot_angles(result, baselines: Mapping[str, object] | None = None, label: st
 
     Parameters
     ----------
-    result : EstimateResult, PosteriorResult, EstimateFolder or SampleFolder
-        Anything whose ``columns()`` are an ``angles.csv``: a posterior's bands
-        (``<angle>_lower``/``_upper``) are shaded and its MAP (``<angle>_map``) dashed.
-    baselines : Mapping[str, result], optional
-        Other estimates of the same trial (e.g. ``{"local": …, "lu": …}``), drawn as lines.
-        Each is coloured by its method (:func:`method_colour`) when its name starts with one.
+    result : EstimateResult, PosteriorResult, or the path of an estimate or sample folder
+        Anything whose ``columns()`` are an ``angles.csv`` (also an ``EstimateFolder`` or
+        ``SampleFolder``): a posterior's bands (``<angle>_lower``/``_upper``) are shaded and
+        its MAP (``<angle>_map``) dashed.
+    baselines : Mapping[str, result or path], optional
+        Other estimates of the same trial (e.g. ``{"local": …, "lu": "out/lu"}``), drawn as
+        lines. Each is coloured by its method (:func:`method_colour`) when its name starts
+        with one.
     label : str, optional
         Legend entry of ``result``'s curve (default "posterior median" or "estimate").
     title : str, optional
@@ -156,12 +171,13 @@ def plot_angles(result, baselines: Mapping[str, object] | None = None, label: st
     Raises
     ------
     ValueError
-        If ``result`` or a baseline is not a result (a folder's path, say: load it with
-        :func:`probskin.report.folders.load_folder`). :func:`plot_residuals` and
-        :func:`plot_compare` refuse likewise what they cannot draw (a posterior's residuals).
+        If ``result`` or a baseline is neither such a result nor such a folder (a comparison,
+        say). Every ``plot_*`` function refuses likewise what it cannot draw (a posterior's
+        residuals), and reads a folder's path with :func:`probskin.report.folders.load_folder`.
     """
     kinds = "a result or result folder (estimate or sample)"
-    cols = _result_with(result, "columns", kinds, "plot_angles").columns()
+    result = _result_with(result, "columns", kinds, "plot_angles")
+    cols = result.columns()
     baselines = {name: _result_with(other, "columns", kinds, "plot_angles")
                  for name, other in (baselines or {}).items()}
     t = np.asarray(cols["time"], float)
@@ -200,8 +216,8 @@ def plot_residuals(result, title: str | None = None) -> Figure:
 
     Parameters
     ----------
-    result : EstimateResult or EstimateFolder
-        Anything whose ``residual_columns()`` are a ``residuals.csv``.
+    result : EstimateResult, or the path of an estimate folder
+        Anything whose ``residual_columns()`` are a ``residuals.csv`` (also an ``EstimateFolder``).
     title : str, optional
 
     Returns
@@ -238,14 +254,14 @@ def plot_residuals(result, title: str | None = None) -> Figure:
     return fig
 
 
-def plot_diagnostics(diagnostics: Mapping, title: str | None = None) -> Figure:
+def plot_diagnostics(diagnostics, title: str | None = None) -> Figure:
     """Per-frame convergence of a posterior: R-hat, bulk and tail ESS, τ and acceptance.
 
     Parameters
     ----------
-    diagnostics : Mapping
-        ``PosteriorResult.diagnostics`` or a ``diagnostics.json`` (``per_frame``,
-        ``thresholds``, ``failed_frames``).
+    diagnostics : PosteriorResult, the path of a sample folder, or Mapping
+        A posterior (also a ``SampleFolder``), or its ``diagnostics``: a ``diagnostics.json``
+        read (``per_frame``, ``thresholds``, ``failed_frames``).
     title : str, optional
 
     Returns
@@ -257,8 +273,10 @@ def plot_diagnostics(diagnostics: Mapping, title: str | None = None) -> Figure:
     Raises
     ------
     ValueError
-        If no frame was sampled (no ``per_frame`` diagnostics).
+        If no frame was sampled (no ``per_frame`` diagnostics), or ``diagnostics`` is none of
+        the above.
     """
+    diagnostics = _diagnostics(diagnostics, "plot_diagnostics")
     per_frame = diagnostics.get("per_frame")
     if not per_frame:
         raise ValueError("Expected per-frame diagnostics, got none; no frame of this trial was sampled.")
@@ -304,14 +322,14 @@ def band_parts(diagnostics: Mapping) -> list[str]:
     return [p for p in PART_COLOURS if f"band_sd_{p}_{cv.ANGLE_NAMES[0]}" in per_frame]
 
 
-def plot_band_parts(diagnostics: Mapping, title: str | None = None) -> Figure:
+def plot_band_parts(diagnostics, title: str | None = None) -> Figure:
     """What each frame's band is made of: the SD of each of its parts, per knee angle.
 
     Parameters
     ----------
-    diagnostics : Mapping
-        ``PosteriorResult.diagnostics`` or a ``diagnostics.json`` (``per_frame`` with
-        ``band_sd_<part>_<angle>``, deg).
+    diagnostics : PosteriorResult, the path of a sample folder, or Mapping
+        A posterior (also a ``SampleFolder``), or its ``diagnostics``: a ``diagnostics.json``
+        read (``per_frame`` with ``band_sd_<part>_<angle>``, deg).
     title : str, optional
 
     Returns
@@ -324,8 +342,10 @@ def plot_band_parts(diagnostics: Mapping, title: str | None = None) -> Figure:
     Raises
     ------
     ValueError
-        If the diagnostics hold no per-frame band parts (no frame sampled, or an older result).
+        If the diagnostics hold no per-frame band parts (no frame sampled, or an older result),
+        or ``diagnostics`` is none of the above.
     """
+    diagnostics = _diagnostics(diagnostics, "plot_band_parts")
     parts = band_parts(diagnostics)
     if not parts:
         raise ValueError("Expected per-frame band parts in the diagnostics, got none; no frame was sampled, or the "
@@ -374,8 +394,9 @@ def plot_compare(result, title: str | None = None) -> Figure:
 
     Parameters
     ----------
-    result : CompareResult or CompareFolder
-        Its ``table`` (best first) and ``angle_columns()`` (``compare_angles.csv``).
+    result : CompareResult, or the path of a compare folder
+        Its ``table`` (best first) and ``angle_columns()`` (``compare_angles.csv``; also a
+        ``CompareFolder``).
     title : str, optional
 
     Returns
@@ -388,7 +409,8 @@ def plot_compare(result, title: str | None = None) -> Figure:
         median with its credible band (when ``result`` has ``posteriors``), coloured by the
         candidate's shape model (:func:`candidate_colours`).
     """
-    cols = _result_with(result, "angle_columns", "a CompareResult or compare folder", "plot_compare").angle_columns()
+    result = _result_with(result, "angle_columns", "a CompareResult or compare folder", "plot_compare")
+    cols = result.angle_columns()
     table = list(result.table)
     names = [row["candidate"] for row in table]
     fig = Figure(figsize=(12, 6.5), layout="constrained")
@@ -444,9 +466,10 @@ def plot_normalised(methods: Mapping[str, Sequence[object]], extremes: Sequence[
 
     Parameters
     ----------
-    methods : Mapping[str, sequence of result]
+    methods : Mapping[str, sequence of result or path]
         Method name -> one result per subject (anything with ``columns()``, e.g. estimates or
-        posteriors of each subject's flexion trial), in the order of ``extremes``.
+        posteriors of each subject's flexion trial, or their folders), in the order of
+        ``extremes``.
     extremes : sequence of (float, float)
         Per subject, ``angle`` at the calibrated postures that map to 0 and 1, deg (flexion:
         extended, flexed; internal rotation: external, internal).
@@ -466,8 +489,8 @@ def plot_normalised(methods: Mapping[str, Sequence[object]], extremes: Sequence[
     Raises
     ------
     ValueError
-        If a method has not one result per subject, or see
-        :func:`probskin.curves.normalise_curve`.
+        If a method has not one result per subject, a result is neither an estimate nor a
+        posterior (nor their folder), or see :func:`probskin.curves.normalise_curve`.
     """
     if angle not in cv.ANGLE_NAMES:
         raise ValueError(f"Expected angle to be one of {', '.join(cv.ANGLE_NAMES)}, got {angle!r}.")
@@ -481,7 +504,8 @@ def plot_normalised(methods: Mapping[str, Sequence[object]], extremes: Sequence[
             raise ValueError(f"Expected one result per subject ({len(extremes)}) for {name!r}, got {len(results)}.")
         curves = []
         for result, (zero, one) in zip(results, extremes):
-            cols = result.columns()
+            cols = _result_with(result, "columns", "estimates or posteriors, or their folders",
+                                "plot_normalised").columns()
             u, y = normalise_curve(cols["time"], cols[angle], zero, one, n_points)
             curves.append(y)
             ax.plot(u, y, color="tab:gray", lw=0.8, ls=":")
@@ -505,16 +529,15 @@ def plot_normalised(methods: Mapping[str, Sequence[object]], extremes: Sequence[
     return fig
 
 
-def plot_study_curves(curves: Mapping, subjects: Mapping, curve: str, trial: str) -> Figure:
+def plot_study_curves(study, curve: str, trial: str) -> Figure:
     """A study's normalised curves of one trial (the seed's Fig. 2/3 view from ``batch``).
 
     Parameters
     ----------
-    curves : Mapping of str to ndarray
-        ``curves.csv`` columns: curve, trial, model, method, angle, time, mean, sd, n.
-    subjects : Mapping of str to ndarray
-        ``curves_subjects.csv`` columns (curve, trial, model, method, angle, subject, time,
-        value); may be empty.
+    study : BatchFolder, or the path of a folder written by ``batch``
+        Its ``curves`` (``curves.csv`` columns: curve, trial, model, method, angle, time,
+        mean, sd, n) and ``curves_subjects`` (``curves_subjects.csv`` columns: curve, trial,
+        model, method, angle, subject, time, value; may be empty).
     curve, trial : str
         Which curve and trial to draw: one panel per (method, model).
 
@@ -523,7 +546,14 @@ def plot_study_curves(curves: Mapping, subjects: Mapping, curve: str, trial: str
     matplotlib.figure.Figure
         Dotted: each subject; solid with circles: the mean; thin: mean ± SD; dashed: the
         calibrated extremes 0 and 1.
+
+    Raises
+    ------
+    ValueError
+        If ``study`` is neither a batch folder nor its path.
     """
+    study = _result_with(study, "curves_subjects", "a batch folder", "plot_study_curves")
+    curves, subjects = study.curves, study.curves_subjects
     pick = (np.asarray(curves["curve"]) == curve) & (np.asarray(curves["trial"]) == trial)
     combos = list(dict.fromkeys(zip(np.asarray(curves["method"])[pick], np.asarray(curves["model"])[pick])))
     fig = Figure(figsize=(4.4 * max(len(combos), 1), 4.0), layout="constrained")

@@ -359,7 +359,7 @@ def _batch_section(result, context) -> str:
         parts.append("<h3>Normalised curves across subjects</h3>")
         for curve, trial in dict.fromkeys(zip(np.asarray(curves["curve"]), np.asarray(curves["trial"]))):
             parts.append(_figure(
-                figures.plot_study_curves(curves, result.curves_subjects, curve, trial),
+                figures.plot_study_curves(result, curve, trial),
                 f"The seed's Fig. 2/3 view of {trial}: time 0 at the start, 0.5 at the turning point, 1 at the end; "
                 "angle 0 and 1 at each subject's calibrated extreme postures. Dotted: each subject; solid: mean ± SD. "
                 "An estimator free of the artefact's offset reaches 0 and 1 at the turns."))

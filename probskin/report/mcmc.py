@@ -10,7 +10,6 @@ released from pyplot, which Jupyter shows inline whatever the backend.
 from __future__ import annotations
 
 import warnings
-from collections.abc import Mapping
 
 import numpy as np
 
@@ -20,15 +19,22 @@ from probskin import conventions as cv
 SIZES = {"trace": (11, 6.5), "rank": (11, 3.4), "pair": (8, 8)}
 
 
-def worst_frame(diagnostics: Mapping) -> int:
+def worst_frame(diagnostics) -> int:
     """The sampled frame with the highest R-hat over the three angles: the one to inspect.
+
+    Parameters
+    ----------
+    diagnostics : PosteriorResult, the path of a sample folder, or Mapping
+        As :func:`probskin.report.figures.plot_diagnostics` takes.
 
     Raises
     ------
     ValueError
         If no frame was sampled.
     """
-    per_frame = diagnostics.get("per_frame")
+    from probskin.report.figures import _diagnostics
+
+    per_frame = _diagnostics(diagnostics, "worst_frame").get("per_frame")
     if not per_frame or not per_frame.get("frame"):
         raise ValueError("Expected per-frame diagnostics, got none; no frame of this trial was sampled.")
     rhat = np.stack([np.asarray(per_frame[f"rhat_{a}"], float) for a in cv.ANGLE_NAMES])
@@ -45,11 +51,26 @@ def check_frame(dt, frame: int) -> None:
         )
 
 
+def _tree(posterior, figure: str):
+    """The DataTree of a posterior: ``posterior`` itself, or the ``datatree`` of a
+    ``PosteriorResult``, a ``SampleFolder`` or the sample folder a path names."""
+    from probskin.report.figures import _result_with
+
+    if hasattr(posterior, "children"):  # an xarray DataTree
+        return posterior
+    tree = _result_with(posterior, "datatree", "a posterior (DataTree, PosteriorResult or sample folder)",
+                        figure).datatree
+    if tree is None:
+        raise ValueError(f"Expected a posterior with draws for {figure}, got none; no frame of this trial was sampled.")
+    return tree
+
+
 def _figure(plot, dt, frame: int, kind: str, var_names):
     import matplotlib.pyplot as plt
 
     from probskin.report.figures import Figure
 
+    dt = _tree(dt, f"plot_{kind}")
     check_frame(dt, frame)
     with warnings.catch_warnings():
         # arviz-plots 1.3's rank plot calls a deprecated xarray method internally
@@ -67,8 +88,9 @@ def plot_trace(dt, frame: int):
 
     Parameters
     ----------
-    dt : xarray.DataTree
-        A posterior (``PosteriorResult.datatree`` or a reloaded ``posterior.nc``).
+    dt : xarray.DataTree, PosteriorResult, or the path of a sample folder
+        A posterior: its draws (``PosteriorResult.datatree``), or a result or folder that
+        holds them (also a ``SampleFolder``).
     frame : int
         A sampled frame number.
 
@@ -89,7 +111,7 @@ def plot_rank(dt, frame: int):
 
     Parameters
     ----------
-    dt : xarray.DataTree
+    dt : xarray.DataTree, PosteriorResult, or the path of a sample folder
     frame : int
 
     Returns
@@ -106,7 +128,7 @@ def plot_pair(dt, frame: int):
 
     Parameters
     ----------
-    dt : xarray.DataTree
+    dt : xarray.DataTree, PosteriorResult, or the path of a sample folder
     frame : int
 
     Returns
@@ -115,6 +137,7 @@ def plot_pair(dt, frame: int):
     """
     import arviz as az
 
+    dt = _tree(dt, "plot_pair")
     names = list(cv.ANGLE_NAMES) + (["lambda"] if "lambda" in dt["posterior"].data_vars else [])
     return _figure(az.plot_pair, dt, frame, "pair", names)
 
