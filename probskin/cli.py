@@ -121,18 +121,21 @@ COMPARE_FILES = OWN_FILES["compare"]
 
 def _prepare_out(path: str, files: tuple[str, ...] = (), create: bool = True, folders: tuple[str, ...] = (),
                  command: str | None = None) -> Path:
-    """Check that the --out folder can be written, with no folder where one of ``files`` goes.
+    """Check that the --out folder can be written, with no folder where one of ``files`` goes,
+    and that of what is in the way of ``files`` and ``folders`` probskin wrote every file
+    (:func:`probskin.io.atomic.check_own_files`): a user's own ``angles.csv`` is not replaced.
 
     With ``create=False`` nothing is created: the results go in later, all at once, through
     :func:`probskin.io.atomic.atomic_folder`. With ``command``, a folder holding the results of
     another command (:func:`probskin.io.atomic.check_not_another_commands`) is refused: the two
     would be mixed, and read back as neither.
     """
-    from probskin.io.atomic import check_not_another_commands, check_writable_folder, write_error
+    from probskin.io.atomic import check_not_another_commands, check_own_files, check_writable_folder, write_error
 
     out = check_writable_folder(path, files, folders=folders)
     if command is not None:
         check_not_another_commands(out, command, "--out folder")
+    check_own_files(out, (*files, *folders))
     if create:
         try:
             out.mkdir(parents=True, exist_ok=True)
@@ -164,7 +167,8 @@ def _cmd_estimate(args) -> int:
     from probskin.estimation import estimate
     from probskin.io.atomic import atomic_folder
 
-    out = _prepare_out(args.out, ESTIMATE_FILES, create=False, command="estimate")
+    files = ESTIMATE_FILES if args.format == "mot" else tuple(f for f in ESTIMATE_FILES if f != "angles.mot")
+    out = _prepare_out(args.out, files, create=False, command="estimate")
     model, cals, trial = _load_inputs(args)
     result = estimate(trial, cals, method=args.method, delta=args.delta, solver=args.solver, progress=True)
     result = _with_model(result, model)
@@ -252,7 +256,8 @@ def _band_option(band: str) -> dict:
 # --------------------------------------------------------------------------- simulate
 def _cmd_simulate(args) -> int:
     from probskin.io.atomic import atomic_folder
-    from probskin.simulate import SimOptions, simulate_study
+    from probskin.simulate import POSTURES, TRIALS, SimOptions, simulate_study
+    from probskin.simulate.study import subject_names
 
     if args.subjects < 1:
         raise ValueError(f"Expected --subjects of at least 1, got {args.subjects}.")
@@ -262,7 +267,7 @@ def _cmd_simulate(args) -> int:
         raise ValueError(f"Expected --noise-mm to be a finite number of at least 0, got {args.noise_mm}.")
     options = SimOptions(side=args.side, landmarks=args.landmarks, sta=args.sta, noise_mm=args.noise_mm,
                          screw_home=args.screw_home, palpation=args.palpation)
-    out = _prepare_out(args.out, create=False)
+    out = _prepare_out(args.out, create=False, folders=tuple(subject_names(args.subjects)))
     with atomic_folder(out) as stage:
         folders = simulate_study(stage, args.subjects, args.seed, options)
     for folder in folders:
@@ -357,6 +362,8 @@ def _cmd_report(args) -> int:
 #: The demo's shape models: two postures along flexion, and the four corners (bilinear).
 DEMO_TWO = ("extended", "flexed")
 DEMO_FOUR = ("flexed_internal", "flexed_external", "extended_internal", "extended_external")
+#: The folders the demo writes into its --out (with report.html beside them).
+DEMO_FOLDERS = ("subject", "estimate", "sample", "truth", "compare")
 
 
 def _cmd_demo(args) -> int:
@@ -366,6 +373,7 @@ def _cmd_demo(args) -> int:
     from probskin.compare import compare
     from probskin.estimation import estimate
     from probskin.inference import SamplerSettings, sample
+    from probskin.io.atomic import claim_files
     from probskin.io.model import load_model
     from probskin.io.tables import read_csv
     from probskin.report.figures import plot_compare
@@ -375,7 +383,8 @@ def _cmd_demo(args) -> int:
 
     if args.jobs < 1:
         raise ValueError(f"Expected --jobs of at least 1, got {args.jobs}.")
-    out = _prepare_out(args.out)
+    out = _prepare_out(args.out, files=("report.html",), folders=DEMO_FOLDERS)
+    claim_files(out, [*(f"{name}/" for name in DEMO_FOLDERS), "report.html"])
     _headless()
     start = time.perf_counter()
 

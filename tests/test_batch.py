@@ -565,6 +565,31 @@ def test_resume_checks_the_hashes_of_reused_outputs(subjects, tmp_path, capsys):
                      "(angles.csv)"]
 
 
+def test_batch_replaces_no_file_it_did_not_write(subjects, tmp_path, capsys):
+    # a user's own summary.csv in --out, or a note in a unit's folder (which a re-run of the
+    # unit replaces whole), was replaced or deleted
+    study = _write(subjects, ONE_TRIAL, "one.toml")
+    out = tmp_path / "one"
+    out.mkdir()
+    (out / "summary.csv").write_text("my own summary\n")
+    capsys.readouterr()
+    assert main(["batch", str(study), "--out", str(out), "--jobs", "1"]) == 2
+    assert f"got {out / 'summary.csv'}, which probskin did not write" in capsys.readouterr().err
+    assert sorted(p.name for p in out.iterdir()) == ["summary.csv"]  # refused before any work
+    (out / "summary.csv").unlink()
+    assert main(["batch", str(study), "--out", str(out), "--jobs", "1"]) == 0
+    note = out / "units/subject_01/flexion_2s/lu-extended/notes.txt"
+    note.write_text("mine\n")
+    capsys.readouterr()
+    assert main(["batch", str(study), "--out", str(out), "--jobs", "1"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"Expected a batch unit folder in which probskin replaces only files it wrote, got {note},"), err
+    assert note.read_text() == "mine\n"
+    note.unlink()
+    assert main(["batch", str(study), "--out", str(out), "--jobs", "1"]) == 0  # its own files: reused or redone
+    assert "2 units: 0 run, 2 reused" in capsys.readouterr().out
+
+
 @pytest.mark.parametrize("key", ["rows", "warnings", "outputs", "status"])
 def test_resume_redoes_a_unit_whose_unit_json_lacks_a_key(subjects, tmp_path, capsys, key):
     study = _write(subjects, ONE_TRIAL, "one.toml")

@@ -112,3 +112,60 @@ def test_bad_input_gives_one_sentence_and_exit_2(subject, tmp_path, capsys, argv
     assert main([a.format(**fill) for a in argv]) == 2
     err = capsys.readouterr().err.strip()
     assert message in err and len(err.splitlines()) == 1 and "Traceback" not in err
+
+
+def _listing(folder):
+    """Every file below ``folder`` with its bytes."""
+    return {p.relative_to(folder).as_posix(): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+def test_a_file_probskin_did_not_write_is_never_replaced(subject, tmp_path, capsys):
+    # a user's own angles.csv in --out was silently replaced
+    estimate = ["estimate", str(subject / "model.toml"), str(subject / "flexion_2s.trc"), "--method", "lu", "--out"]
+    out = tmp_path / "mine"
+    out.mkdir()
+    (out / "angles.csv").write_text("my own angles\n")
+    capsys.readouterr()
+    assert main([*estimate, str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err == (f"Expected an --out folder in which probskin replaces only files it wrote, got {out / 'angles.csv'}, "
+                   "which probskin did not write (or which was changed since); move or rename it, or choose another "
+                   "--out folder.\n"), err
+    assert _listing(out) == {"angles.csv": b"my own angles\n"}  # nothing written
+    # probskin's own results are replaced by a re-run; one edited since is the user's
+    out = tmp_path / "fit"
+    assert main([*estimate, str(out), "--format", "mot"]) == 0
+    assert main([*estimate, str(out), "--format", "mot"]) == 0
+    (out / "result.json").write_text("edited\n")
+    before = _listing(out)
+    assert main([*estimate, str(out)]) == 2
+    assert "fit/result.json, which probskin did not write (or which was changed since)" in capsys.readouterr().err
+    assert _listing(out) == before
+    # an earlier run's angles.mot is removed beside new results without it, but not a user's own
+    (out / "result.json").unlink()
+    (out / "angles.mot").write_text("my own motion\n")
+    assert main([*estimate, str(out)]) == 0
+    assert (out / "angles.mot").read_text() == "my own motion\n"
+
+
+def test_simulate_again_keeps_a_users_file_in_a_subject_folder(tmp_path, capsys):
+    # simulate DIR replaced DIR/subject_01 whole: DIR/subject_01/mydata.txt disappeared, exit 0
+    out = tmp_path / "sim"
+    assert main(["simulate", str(out), "--seed", "4"]) == 0
+    assert main(["simulate", str(out), "--seed", "4"]) == 0  # its own files: replaced
+    (out / "subject_01" / "mydata.txt").write_text("mine\n")
+    before = _listing(out)
+    capsys.readouterr()
+    assert main(["simulate", str(out), "--seed", "5"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert f"got {out / 'subject_01' / 'mydata.txt'}, which probskin did not write" in err and "\n" not in err
+    assert _listing(out) == before
+
+
+def test_demo_refuses_a_report_it_did_not_write_before_any_work(tmp_path, capsys):
+    (tmp_path / "report.html").write_text("<p>my notes</p>\n")
+    capsys.readouterr()
+    assert main(["demo", "--out", str(tmp_path)]) == 2
+    assert f"got {tmp_path / 'report.html'}, which probskin did not write" in capsys.readouterr().err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["report.html"]
+

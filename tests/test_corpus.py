@@ -663,6 +663,15 @@ def out_candidate_folder_is_a_file(s):
 
 
 @case
+def out_holds_a_file_probskin_did_not_write(s):
+    # a user's own residuals.csv in --out was silently replaced
+    (s / "out").mkdir()
+    (s / "out" / "residuals.csv").write_text("my own residuals\n")
+    return _estimate(s), ["out/residuals.csv", "which probskin did not write", "move or rename it",
+                          "choose another --out folder"]
+
+
+@case
 def out_is_a_file(s):
     (s / "out").write_text("a file\n")
     return _sample(s), ["writable output folder", "out is not a directory", "Not a directory"]

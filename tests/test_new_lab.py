@@ -121,7 +121,9 @@ def test_estimate_again_without_mot_leaves_no_stale_mot_beside_the_new_results(l
     assert _estimate(lab, out, "--format", "mot") == 0
     assert (out / "angles.mot").is_file()
     assert _estimate(lab, out, trial="static.trc") == 0  # the same command again: its results are replaced
-    assert sorted(p.name for p in out.iterdir()) == ["angles.csv", "residuals.csv", "result.json"]
+    assert sorted(p.name for p in out.iterdir()) == [".probskin-manifest.json", "angles.csv", "residuals.csv",
+                                                     "result.json"]
+    assert "angles.mot" not in (out / ".probskin-manifest.json").read_text()  # what probskin wrote there now
 
 
 def test_report_refuses_a_posterior_folder_whose_angles_have_no_bands_in_one_sentence(lab, capsys):

@@ -22,13 +22,17 @@ from typing import Mapping
 
 from probskin.batch.planning import plan_study
 from probskin.batch.summary import summarise
-from probskin.batch.units import STOP_FILE, Unit, check_finished, is_finished
-from probskin.io.atomic import check_writable_folder, write_error, write_text
+from probskin.batch.units import STOP_FILE, Unit, check_finished, check_own_outputs, is_finished
+from probskin.io.atomic import check_own_files, check_writable_folder, claim_files, write_error, write_text
 from probskin.io.study import Study, load_study
 
 #: Rough relative cost of a unit: the longest are started first, which shortens the run.
 COST = {"compare": 3, "sample": 2, "proposed": 1, "lu": 1, "local": 0}
 LOCK_FILE = ".batch.lock"
+#: What a batch writes into its output folder: files, and folders of its own (the units' are
+#: checked against each unit's ``unit.json`` too, :func:`~probskin.batch.units.check_own_outputs`).
+BATCH_FILES = ("study.json", "summary.csv", "curves.csv", "curves_subjects.csv", "batch.log")
+BATCH_FOLDERS = ("units", "logs", "failed")
 
 
 @dataclass(frozen=True)
@@ -246,7 +250,8 @@ def run_study(
     ------
     ValueError
         On an invalid study (see :func:`probskin.io.study.parse_study`, :func:`plan_study`),
-        ``jobs < 1``, an unwritable or locked output folder, a missing dask, missing
+        ``jobs < 1``, an unwritable or locked output folder, a file in the way that probskin
+        did not write (:func:`probskin.io.atomic.check_own_files`), a missing dask, missing
         certificates or an unreachable scheduler.
     BatchInterrupted
         On Ctrl-C or SIGTERM, within seconds: the running units are stopped and discarded, no other
@@ -261,6 +266,7 @@ def run_study(
     out = Path(out).resolve()
     check_writable_folder(out)
     plan = plan_study(study, out)  # every check of the study and its inputs, before --out exists
+    check_own_files(out, BATCH_FILES + BATCH_FOLDERS)  # a user's own summary.csv is not replaced
     from probskin.batch.dask_cluster import connect, run_dask
 
     client, owned = connect(scheduler, tls) if scheduler is not None else (None, False)
@@ -283,6 +289,9 @@ def run_study(
                 if why:
                     notes.append(f"unit {unit.id} is run again: {why}")
                 todo.append(replace(unit, run_id=run_id))
+            for unit in todo:  # a unit run again replaces its folder: it must hold only what it wrote
+                check_own_outputs(unit)
+            claim_files(out, [*BATCH_FILES, *(f"{name}/" for name in BATCH_FOLDERS)])
             n_reused = len(plan.units) - len(todo)
             todo.sort(key=_cost, reverse=True)  # longest first: the last units to finish are short
             outcomes: dict[str, dict] = {}

@@ -26,7 +26,7 @@ from typing import Mapping, Sequence
 import numpy as np
 
 from probskin import conventions as cv
-from probskin.io.atomic import replace_folder, write_text
+from probskin.io.atomic import check_own_files, replace_folder, write_text
 from probskin.io.tables import write_json
 from probskin.provenance import file_sha256, versions
 
@@ -415,6 +415,24 @@ def check_finished(unit: Unit) -> tuple[bool, str]:
     if changed:
         return False, f"its outputs changed since it finished ({', '.join(changed[:3])})"
     return True, ""
+
+
+def check_own_outputs(unit: Unit) -> None:
+    """Refuse to run a unit again whose folder holds a file its ``unit.json`` does not list:
+    the new result replaces the whole folder, and that file is not probskin's to delete.
+
+    Raises
+    ------
+    ValueError
+        Naming the file (:func:`probskin.io.atomic.check_own_files`).
+    """
+    try:
+        record = json.loads((unit.folder / UNIT_FILE).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        record = {}
+    files = record.get("files") if isinstance(record, dict) else None
+    listed = {UNIT_FILE, *(f for f in files if isinstance(f, str))} if isinstance(files, list) else {UNIT_FILE}
+    check_own_files(unit.folder, ["."], "batch unit folder", listed=listed)
 
 
 def is_finished(unit: Unit) -> bool:

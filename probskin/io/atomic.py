@@ -9,6 +9,13 @@ Three helpers, one mechanism (write beside the destination, check, then rename):
   staging folder (and the result folder, if this call created it).
 - :func:`replace_folder` renames a finished folder onto another, replacing an older one.
 
+Only files probskin wrote are replaced: an output folder carries a manifest
+(:data:`MANIFEST`) naming every file a command wrote there, and :func:`check_own_files`
+refuses, in one sentence naming it, a file in the way that the manifest does not name (a
+user's own ``angles.csv`` in ``--out``, a note in a simulated subject's folder).
+:func:`atomic_folder` checks before it moves anything and records what it wrote;
+:func:`claim_files` records what a command will write by other means (``demo``, ``batch``).
+
 A failed write (no space, a read-only file system, no permission, a folder where a file
 should go) raises :class:`WriteError`, a ``ValueError`` whose one sentence names the
 destination, never the temporary file.
@@ -17,13 +24,16 @@ destination, never the temporary file.
 from __future__ import annotations
 
 import errno
+import json
 import os
 import shutil
 import tempfile
 import uuid
 from contextlib import contextmanager
-from pathlib import Path
-from typing import Callable
+from pathlib import Path, PurePosixPath
+from typing import Callable, Iterable
+
+from probskin.provenance import file_sha256
 
 #: Prefix of the staging folder of :func:`atomic_folder` (and of what it leaves to clean).
 STAGE_PREFIX = ".probskin-stage-"
@@ -239,6 +249,106 @@ def check_not_another_commands(folder: str | os.PathLike, command: str, what: st
             )
 
 
+#: The manifest of an output folder: each file probskin wrote there (its path relative to the
+#: folder) with its SHA-256 as written, the only files it replaces. A path ending in ``/``
+#: names a whole folder, and a path without a hash a file claimed before it is written
+#: (:func:`claim_files`): those are probskin's whatever their content.
+MANIFEST = ".probskin-manifest.json"
+
+
+def _listed(out: Path) -> dict[str, set[str] | None]:
+    """``out``'s manifest: path -> the SHA-256s its file may have (None: any); empty if it has
+    none, or one probskin cannot read."""
+    try:
+        record = json.loads((out / MANIFEST).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return {}
+    files = record.get("files") if isinstance(record, dict) else None
+    if not isinstance(files, dict):
+        return {}
+    return {name: None if value is None else set(value if isinstance(value, list) else [value])
+            for name, value in files.items() if isinstance(name, str)}
+
+
+def _owned(out: Path, name: str, listed: dict[str, set[str] | None]) -> bool:
+    """Whether the file ``out/name`` is one probskin wrote, by the manifest entries ``listed``."""
+    parts = PurePosixPath(name).parts
+    if any("/".join(parts[:i]) + "/" in listed for i in range(1, len(parts))):
+        return True
+    if name not in listed:
+        return False
+    hashes = listed[name]
+    return hashes is None or ((out / name).is_file() and file_sha256(out / name) in hashes)
+
+
+def _files_at(path: Path) -> list[Path]:
+    """The file at ``path``, or every file below the folder at ``path``."""
+    if path.is_dir() and not path.is_symlink():
+        return sorted(p for p in path.rglob("*") if not p.is_dir() or p.is_symlink())
+    return [path] if path.exists() or path.is_symlink() else []
+
+
+def check_own_files(out: str | os.PathLike, names: Iterable[str], what: str = "--out folder",
+                    listed: Iterable[str] | None = None) -> None:
+    """Refuse to go on if a file probskin would replace in ``out`` is not one it wrote there.
+
+    A file is probskin's if ``out``'s manifest (:data:`MANIFEST`) names it with the SHA-256 it
+    has now: a user's own ``angles.csv``, or one edited since, is not.
+
+    Parameters
+    ----------
+    out : path-like
+        The output folder (need not exist).
+    names : iterable of str
+        What the command writes into ``out``: files, and folders it replaces whole (every
+        file below them counts; ``"."`` is ``out`` itself).
+    what : str
+        How to call the folder in the message.
+    listed : iterable of str, optional
+        The files probskin wrote in ``out`` (relative paths, whatever their content), if
+        another record than the manifest lists them, e.g. a batch unit's ``unit.json``.
+
+    Raises
+    ------
+    ValueError
+        Naming the first file in the way that is not probskin's, and how many more there are.
+    """
+    out = Path(out)
+    listed = _listed(out) if listed is None else dict.fromkeys(listed)
+    foreign = [p for name in names for p in _files_at(out / name)
+               if not _owned(out, p.relative_to(out).as_posix(), listed)]
+    if foreign:
+        more = f" (and {len(foreign) - 1} more)" if len(foreign) > 1 else ""
+        raise ValueError(
+            f"Expected {'an' if what[0] in 'aeiou-' else 'a'} {what} in which probskin replaces only files it wrote, "
+            f"got {foreign[0]}{more}, which probskin did not write (or which was changed since); move or rename it, "
+            f"or choose another {what}."
+        )
+
+
+def _write_manifest(out: Path, entries: dict[str, set[str] | None]) -> None:
+    files = {name: None if hashes is None else (next(iter(hashes)) if len(hashes) == 1 else sorted(hashes))
+             for name, hashes in sorted(entries.items())}
+    write_text(out / MANIFEST, json.dumps({"written_by": "probskin", "files": files}, indent=1) + "\n")
+
+
+def claim_files(out: str | os.PathLike, names: Iterable[str]) -> None:
+    """Record in ``out``'s manifest that probskin writes ``names`` there (``name/`` for a whole
+    folder), before it writes them: they, and an interrupted run's files, are then probskin's
+    whatever their content. For commands that do not write through :func:`atomic_folder`.
+
+    Call :func:`check_own_files` first; entries whose files are gone are dropped.
+
+    Raises
+    ------
+    WriteError
+        If the manifest cannot be written.
+    """
+    out = Path(out)
+    kept = {name: hashes for name, hashes in _listed(out).items() if (out / name).exists()}
+    _write_manifest(out, {**kept, **dict.fromkeys(names)})
+
+
 @contextmanager
 def atomic_folder(out: str | os.PathLike, stale: tuple[str, ...] = ()):
     """Write a command's results into ``out`` all at once, or not at all.
@@ -247,9 +357,10 @@ def atomic_folder(out: str | os.PathLike, stale: tuple[str, ...] = ()):
     block succeeds each entry of the staging folder is moved onto ``out/<name>`` (files by
     rename, folders by :func:`replace_folder`), and the files named in ``stale`` that this run
     did not write are removed (an earlier run's optional outputs, e.g. ``angles.mot``, which
-    would otherwise sit beside results they do not belong to). If the block raises (a failed
-    write, bad input, Ctrl-C), the staging folder is removed, and so is ``out`` if this call
-    created it.
+    would otherwise sit beside results they do not belong to), if probskin wrote them. Every
+    file moved in is recorded in ``out``'s manifest (:data:`MANIFEST`). If the block raises (a
+    failed write, bad input, Ctrl-C), the staging folder is removed, and so is ``out`` if this
+    call created it.
 
     Raises
     ------
@@ -257,6 +368,9 @@ def atomic_folder(out: str | os.PathLike, stale: tuple[str, ...] = ()):
         If ``out`` cannot be created or an entry cannot be written or moved into place (the
         message names the destination, not the staging folder); an entry whose destination
         is a folder while it is a file (or the reverse) is refused before anything moves.
+    ValueError
+        If a file the results would replace is not one probskin wrote (:func:`check_own_files`),
+        before anything moves.
     """
     out = Path(out)
     created = nearest_existing(out)
@@ -295,15 +409,26 @@ def atomic_folder(out: str | os.PathLike, stale: tuple[str, ...] = ()):
                     kind = "a folder" if dest.is_dir() else "a file"
                     raise WriteError(f"Expected {dest} to be free for the results, got {kind} in the way; "
                                      "remove or rename it, or choose another output folder.")
+            written = {entry.name for entry in entries}
+            check_own_files(out, written, "output folder")
+            listed = _listed(out)
+            stale = [n for n in stale if n not in written and (out / n).is_file() and _owned(out, n, listed)]
+            files = {p.relative_to(stage).as_posix(): {file_sha256(p)} for entry in entries for p in _files_at(entry)}
+            kept = {name: hashes for name, hashes in listed.items() if (out / name).exists()
+                    and PurePosixPath(name).parts[0] not in written and name not in stale}
+            # listed before the move with both contents, so that an interrupted move leaves every
+            # file probskin's, and after it with the new ones
+            during = {name: None if (old := listed.get(name, set())) is None else hashes | old
+                      for name, hashes in files.items()}
+            _write_manifest(out, {**kept, **during})
             for entry in entries:
                 if entry.is_dir():
                     replace_folder(entry, out / entry.name)
                 else:
                     os.replace(entry, out / entry.name)
-            written = {entry.name for entry in entries}
             for name in stale:
-                if name not in written and (out / name).is_file():
-                    (out / name).unlink()
+                (out / name).unlink()
+            _write_manifest(out, {**kept, **files})
             os.rmdir(stage)
         except WriteError as err:
             text = str(err).replace(str(stage), str(out))

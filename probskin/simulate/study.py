@@ -96,8 +96,13 @@ def simulate_study(out: str | os.PathLike, n_subjects: int, seed: int,
         raise ValueError(f"Expected at least one subject, got {n_subjects}.")
     out = Path(out)
     folders = []
-    for k, rng in enumerate(np.random.default_rng(seed).spawn(n_subjects), start=1):
-        folder = out / f"subject_{k:02d}"
+    for name, rng in zip(subject_names(n_subjects), np.random.default_rng(seed).spawn(n_subjects)):
+        folder = out / name
         write_subject(folder, Subject.random(rng, options), rng)
         folders.append(folder)
     return folders
+
+
+def subject_names(n_subjects: int) -> list[str]:
+    """The folders :func:`simulate_study` writes: ``subject_01``, ``subject_02``, …"""
+    return [f"subject_{k:02d}" for k in range(1, n_subjects + 1)]
