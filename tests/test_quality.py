@@ -33,12 +33,33 @@ def _quality(result):
 
 
 @pytest.mark.parametrize("method", ["local", "lu"])
-def test_a_clean_trial_has_no_quality_note_but_its_cross_talk_line(case, method):
+def test_a_clean_trial_has_no_note_at_all(case, method):
+    # the cross-talk line was a note on every correct estimate of a simulated trial, with
+    # nothing to act on (the simulator's axis is the knee's)
     cal, motion, _ = case
     result = estimate(motion, [cal], method=method)
-    assert _quality(result) == []
+    assert result.notes == ()
+
+
+def test_a_misaligned_flexion_axis_raises_the_cross_talk_note(case):
+    # the thigh's frame turned 25 deg about its long axis (an epicondyle error): adduction
+    # follows flexion, and the note says what to check
+    from dataclasses import replace
+
+    from scipy.spatial.transform import Rotation
+
+    from probskin.frozen import FrozenDict
+    from probskin.kinematics import knee_angles
+
+    cal, motion, _ = case
+    turn = Rotation.from_rotvec([0.0, np.deg2rad(25.0), 0.0]).as_matrix()
+    R = cal.R_lab_thigh @ turn
+    wrong = replace(cal, R_lab_thigh=R, local=FrozenDict({**cal.local, "thigh": cal.local["thigh"] @ turn}),
+                    knee_centre=FrozenDict({**cal.knee_centre, "thigh": cal.knee_centre["thigh"] @ turn}),
+                    angles=knee_angles(R, cal.R_lab_shank, cal.side))
+    result = estimate(motion, [wrong], method="local")
     (line,) = [note for note in result.notes if note.startswith("cross-talk:")]
-    assert "adduction follows flexion" not in line  # the simulator's axis is the knee's
+    assert "adduction follows flexion" in line and "see flexion_axis in docs/model-file.md" in line
 
 
 @pytest.mark.parametrize("method", ["local", "lu"])

@@ -29,7 +29,7 @@ import numpy as np
 from probskin import conventions as cv
 from probskin.calibration import MIN_PLAUSIBLE_FLEXION, Calibration
 from probskin.estimation.problem import Layout, frame_parameters, shape_parameters
-from probskin.estimation.quality import MIN_FLEXION_RANGE_DEG, CrossTalk, mismatch_notes, residual_notes
+from probskin.estimation.quality import CrossTalk, mismatch_notes, residual_notes
 from probskin.estimation.result import EstimateResult
 from probskin.estimation.solve import COLLINEAR, CONVERGED, TOO_FEW, solve_frames
 from probskin.io.markers import MarkerTrial
@@ -244,6 +244,19 @@ def estimate(
         ``calibration.MIN_PLAUSIBLE_FLEXION`` (the side or lateral/medial labels swapped).
         A cluster marker that is a gap in every frame is left out, with a note in
         ``EstimateResult.notes``.
+
+    Notes
+    -----
+    ``EstimateResult.notes`` holds only what the user should act on (:mod:`.quality`): a
+    marker left out, residuals or a knee-centre mismatch beyond what the artefact explains,
+    and cross-talk when adduction follows flexion (:attr:`CrossTalk.follows_flexion
+    <probskin.kinematics.axis.CrossTalk.follows_flexion>`): over at least
+    ``MIN_FLEXION_RANGE_DEG`` (20°) of flexion, with a correlation of at least
+    ``CROSSTALK_CORRELATION`` (0.7) and more than ``CROSSTALK_RANGE_DEG`` (15°) of adduction.
+    The knee's own coupled varus-valgus spans a few degrees, and the realistic simulator's
+    artefact makes adduction follow a 100° flexion over 11° with the axis right, so a correct
+    estimate of the built-in simulated trials gets no such note; a flexion axis misaligned by
+    the epicondyle markers (or artefact beyond the literature's) does.
     """
     if method not in METHODS:
         raise ValueError(f"Expected method to be one of {', '.join(METHODS)}, got {method!r}.")
@@ -360,7 +373,7 @@ def estimate(
     if calibrations[0].axis_correction is not None:
         notes.append(calibrations[0].axis_correction.sentence())
     crosstalk = CrossTalk.from_angles(angles)
-    if crosstalk is not None and crosstalk.flexion_range_deg >= MIN_FLEXION_RANGE_DEG:
+    if crosstalk is not None and crosstalk.follows_flexion:  # a note only when there is something to check
         notes.append(crosstalk.sentence())
     return EstimateResult(
         method=method,

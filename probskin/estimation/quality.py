@@ -16,9 +16,12 @@ where it comes from, and what to check. They never change the estimate.
   or malleolus landmarks misplaced or mislabelled in the static, markers moved between static and
   trial, or the wrong side.
 - **Cross-talk.** A flexion axis misaligned with the knee's makes adduction follow flexion
-  (Rivest 2005; Baudet et al. 2014): the note gives the slope and correlation of adduction on
-  flexion and the adduction range, and warns when adduction follows flexion closely
-  (:data:`CROSSTALK_CORRELATION`) over more than :data:`CROSSTALK_RANGE_DEG` of adduction (the realistic simulator's artefact alone spans 11° over a 100° flexion).
+  (Rivest 2005; Baudet et al. 2014). The note appears only when it does, closely
+  (:data:`CROSSTALK_CORRELATION`) over more than :data:`CROSSTALK_RANGE_DEG` of adduction
+  and at least :data:`MIN_FLEXION_RANGE_DEG` of flexion (the knee's own coupled adduction
+  spans a few degrees, and the realistic simulator's artefact alone 11° over a 100° flexion,
+  so a correct estimate of a simulated trial has none); it gives the slope and correlation of
+  adduction on flexion and the adduction range, and what to check.
 
 References
 ----------
