@@ -149,6 +149,12 @@ def _written(stage: Path, out: Path, path) -> Path:
     return out / Path(path).relative_to(stage)
 
 
+def _wrote(paths) -> str:
+    """``wrote A, B and C``: every file (or folder) a command wrote, by name."""
+    names = [str(p) for p in paths]
+    return "wrote " + (", ".join(names[:-1]) + " and " + names[-1] if len(names) > 1 else "".join(names))
+
+
 def _with_model(result, model):
     """The result with the model file added to its provenance inputs (hashed)."""
     from probskin.provenance import file_sha256, recorded_path
@@ -178,7 +184,8 @@ def _cmd_estimate(args) -> int:
     s = result.summary()
     print(
         f"{args.method} ({s['shape']}: {', '.join(s['calibrations'])}) on {trial.source}: "
-        f"{s['n_frames_estimated']}/{s['n_frames']} frames estimated; wrote {_written(stage, out, paths['angles'])}"
+        f"{s['n_frames_estimated']}/{s['n_frames']} frames estimated; "
+        f"{_wrote(_written(stage, out, p) for p in paths.values())}"
     )
     return 0
 
@@ -228,7 +235,7 @@ def _cmd_sample(args) -> int:
     print(
         f"posterior ({len(cals)} calibration{'s' if len(cals) > 1 else ''}: {', '.join(c.name for c in cals)}) on "
         f"{trial.source}: bands for {d.get('n_ok', 0)}/{d['n_frames']} frames; "
-        f"{d['n_failed']} frames without bands (see diagnostics.json); wrote {paths['angles']}"
+        f"{d['n_failed']} frames without bands (see diagnostics.json); {_wrote(paths.values())}"
     )
     print(d["band_includes"])
     if "band_parts_sd_deg" in d:
@@ -271,7 +278,9 @@ def _cmd_simulate(args) -> int:
     with atomic_folder(out) as stage:
         folders = simulate_study(stage, args.subjects, args.seed, options)
     for folder in folders:
-        print(_written(stage, out, folder))
+        print(f"wrote {_written(stage, out, folder)}: model.toml, subject.json, truth_postures.csv, "
+              f"static_<posture>.trc of {len(POSTURES)} postures, and <trial>.trc with truth_<trial>.csv of "
+              f"{len(TRIALS)} trials")
     return 0
 
 
@@ -338,7 +347,8 @@ def _cmd_compare(args) -> int:
     print(f"PSIS-LOO on {result.n_observations} marker observations of {trial.source} ({len(result.frames)} frames); "
           f"refitted exactly where Pareto k > 0.7: {refitted}:")
     _print_comparison(result)
-    print(f"wrote {paths['compare']} and {out / 'compare.png'}")
+    print(f"{_wrote([*paths.values(), out / 'compare.png'])}, and each candidate's sample folder: "
+          + ", ".join(str(out / name) for name in candidates))
     return 0
 
 
@@ -454,7 +464,8 @@ def _cmd_batch(args) -> int:
         print(text, file=sys.stderr)
         return 130
     print(f"{result.n_units} units: {result.n_ran} run, {result.n_reused} reused from an earlier run, "
-          f"{result.n_failed} failed; wrote {result.paths['summary']} and {result.paths['study']}")
+          f"{result.n_failed} failed; {_wrote(result.paths.values())}, with each unit's folder in "
+          f"{Path(result.out) / 'units'} and its log in {Path(result.out) / 'logs'}")
     if result.n_failed:
         unit, error = result.failed[0]
         more = f" (and {result.n_failed - 1} more)" if result.n_failed > 1 else ""
@@ -494,6 +505,44 @@ def _cores() -> int:
     return len(os.sched_getaffinity(0))
 
 
+#: A simulated subject, as ``probskin simulate subjects`` writes it: the examples' inputs.
+_S = "subjects/subject_01"
+_FOUR = "flexed_internal,flexed_external,extended_internal,extended_external"
+#: Two runnable examples per command, ending its --help (:data:`_BEFORE` says what each needs
+#: first: ``probskin simulate subjects`` in the same folder, for most).
+EXAMPLES = {
+    "info": (f"probskin info {_S}/model.toml",
+             f"probskin info {_S}/model.toml --json"),
+    "estimate": (f"probskin estimate {_S}/model.toml {_S}/flexion_2s.trc --method lu --out out/lu",
+                 f"probskin estimate {_S}/model.toml {_S}/flexion_2s.trc --method proposed "
+                 "--calibrations extended,flexed --format mot --out out/proposed"),
+    "sample": (f"probskin sample {_S}/model.toml {_S}/flexion_2s.trc --calibrations extended,flexed --out out/bands",
+               f"probskin sample {_S}/model.toml {_S}/rotation_2s.trc --calibrations internal,external --ci 0.8 "
+               "--seed 1 --out out/rotation_bands"),
+    "simulate": ("probskin simulate subjects",
+                 "probskin simulate left_subjects --subjects 3 --seed 1 --side left"),
+    "compare": (f"probskin compare {_S}/model.toml {_S}/rotation_2s.trc --candidate one=extended "
+                "--candidate two=internal,external --out out/cmp",
+                f"probskin compare {_S}/model.toml {_S}/combined_6s.trc --candidate two=extended,flexed "
+                f"--candidate four={_FOUR} --no-refit --out out/cmp_four"),
+    "report": ("probskin report out/lu out/proposed out/bands --out report.html",
+               "probskin report out/cmp --frame 50 --out compare.html"),
+    "demo": ("probskin demo",
+             "probskin demo --out my-demo --seed 1 --jobs 1"),
+    "batch": ("probskin batch examples/study/study.toml --out out/study",
+              "probskin batch examples/study/study.toml --out out/study --jobs 1  # again: reuses every finished unit"),
+}
+#: What the examples of each command need first.
+_BEFORE = {"simulate": "", "demo": "", "report": ", after those of estimate, sample and compare",
+           "batch": ", from the repository's root after 'probskin simulate examples/study/subjects --subjects 3 --seed 1'"}
+
+
+def _epilog(name: str) -> str:
+    """The examples that end a command's help."""
+    before = _BEFORE.get(name, ", after 'probskin simulate subjects'")
+    return f"examples{before}:\n" + "\n".join(f"  {line}" for line in EXAMPLES[name])
+
+
 def _build_parser() -> argparse.ArgumentParser:
     from probskin import __version__
 
@@ -502,7 +551,7 @@ def _build_parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser, metavar="COMMAND")
 
     def command(name: str, text: str) -> argparse.ArgumentParser:
-        return sub.add_parser(name, help=text, description=text[0].upper() + text[1:] + ".",
+        return sub.add_parser(name, help=text, description=text[0].upper() + text[1:] + ".", epilog=_epilog(name),
                               formatter_class=_Formatter)
 
     def model_and_trial(q) -> None:
@@ -669,6 +718,10 @@ def main(argv=None) -> int:
     import warnings
 
     parser = _build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if not argv:  # 'probskin' alone: what it can do, as a usage error (exit 2, on stderr)
+        print(parser.format_help(), end="", file=sys.stderr)
+        return 2
     args = None
     try:
         args = parser.parse_args(argv)

@@ -170,6 +170,8 @@ class CompareResult:
         write_csv(paths["angles"], self.angle_columns())
         if self.pointwise:
             write_csv(paths["pointwise"], {k: np.asarray(v) for k, v in self.pointwise.items()})
+        else:
+            del paths["pointwise"]  # the paths returned are the files written
         for name, post in self.posteriors.items():
             post.save(folder / name)
         write_json(paths["json"], {"table": self.table, "n_observations": self.n_observations,

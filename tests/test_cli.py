@@ -78,11 +78,12 @@ def test_estimate_is_byte_reproducible(subject, tmp_path):
     assert (tmp_path / "a" / "angles.csv").read_bytes() == (tmp_path / "b" / "angles.csv").read_bytes()
 
 
-def test_sample_writes_bands_posterior_and_diagnostics(subject, tmp_path):
+def test_sample_writes_bands_posterior_and_diagnostics(subject, tmp_path, capsys):
     out = tmp_path / "post"
     code = main(["sample", str(subject / "model.toml"), str(subject / "flexion_2s.trc"), "--calibrations",
                  "extended,flexed", "--ci", "0.8", "--seed", "3", "--out", str(out)])
     assert code == 0
+    assert f"wrote {out / 'angles.csv'}, {out / 'posterior.nc'} and {out / 'diagnostics.json'}" in capsys.readouterr().out
     rows = _rows(out / "angles.csv")
     for angle in ("flexion", "adduction", "internal_rotation"):
         lo, mid, hi = (np.array([float(r[k] or "nan") for r in rows]) for k in (f"{angle}_lower", angle, f"{angle}_upper"))
@@ -169,3 +170,39 @@ def test_demo_refuses_a_report_it_did_not_write_before_any_work(tmp_path, capsys
     assert f"got {tmp_path / 'report.html'}, which probskin did not write" in capsys.readouterr().err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["report.html"]
 
+
+def test_probskin_alone_lists_the_commands(capsys):
+    # 'probskin' alone said only "the following arguments are required: COMMAND"
+    assert main([]) == 2
+    captured = capsys.readouterr()
+    assert captured.out == "" and captured.err.startswith("usage: probskin")
+    for name in ("info", "estimate", "sample", "simulate", "compare", "report", "demo", "batch"):
+        assert f"\n    {name} " in captured.err, name
+
+
+def test_every_command_help_ends_with_two_runnable_examples(tmp_path, monkeypatch, capsys):
+    import argparse
+    import shlex
+
+    from probskin.cli import EXAMPLES, _build_parser
+
+    parser = _build_parser()
+    (commands,) = [a for a in parser._actions if isinstance(a, argparse._SubParsersAction)]
+    assert set(EXAMPLES) == set(commands.choices)
+    for name, sub in commands.choices.items():
+        last = sub.format_help().rstrip("\n").splitlines()[-2:]
+        assert [line.strip() for line in last] == list(EXAMPLES[name]), name
+        for line in EXAMPLES[name]:
+            words = shlex.split(line, comments=True)
+            assert words[:2] == ["probskin", name]
+            assert parser.parse_args(words[1:]).command == name  # valid options and choices
+    # and they run: the quick ones here, in a folder where 'probskin simulate subjects' ran
+    monkeypatch.chdir(tmp_path)
+    for name in ("simulate", "info", "estimate"):
+        for line in EXAMPLES[name][:1] if name == "simulate" else EXAMPLES[name]:
+            assert main(shlex.split(line)[1:]) == 0, line
+    printed = capsys.readouterr().out
+    # every file written is named: estimate --format mot said only that it wrote angles.csv
+    for name in ("angles.csv", "residuals.csv", "result.json", "angles.mot"):
+        assert f"out/proposed/{name}" in printed, name
+    assert "wrote subjects/subject_01: model.toml, subject.json" in printed

@@ -324,6 +324,10 @@ def test_compare_command_writes_tables_figure_and_words(study, tmp_path, capsys)
     assert main(["compare", model, str(short), "--candidate", "two=extended,flexed", "--candidate",
                  "rigid=extended", "--seed", "3", "--tau", "0.05", "--out", str(tmp_path / "cmp")]) == 0
     stdout = capsys.readouterr().out
+    cmp = tmp_path / "cmp"
+    assert (f"wrote {cmp / 'compare.csv'}, {cmp / 'compare_angles.csv'}, {cmp / 'compare_pointwise.csv'}, "
+            f"{cmp / 'compare.json'} and {cmp / 'compare.png'}, and each candidate's sample folder: {cmp / 'two'}, "
+            f"{cmp / 'rigid'}") in stdout  # every file written, by name
     lines = (tmp_path / "cmp" / "compare.csv").read_text().splitlines()
     assert lines[0] == "candidate,elpd,se,elpd_diff,dse,p_loo,warning,n_refit,dse_blocks"
     best, other = (line.split(",")[0] for line in lines[1:3])
