@@ -6,9 +6,47 @@ signal stays ignored across exec: the interrupt tests' children (``probskin samp
 tests would see them finish normally (a CI run started in the background did). A handled
 signal is reset to its default on exec, so installing Python's handler here gives every
 child the disposition a terminal would.
+
+The run leaves no temporary folder of probskin's behind: the session gets a system temp
+folder of its own (``TMPDIR`` and :data:`tempfile.tempdir`, so the processes the tests start —
+notebook kernels, the command line in a subprocess — use it too), and fails at its end if it
+holds anything named :data:`PROBSKIN_TEMP_PREFIXES`: the notebooks' work folders
+(``probskin-quickstart-…``), a staging folder (``.probskin-stage-…``) or a probe
+(``.probskin-probe-…``) of :mod:`probskin.io.atomic`. pytest's own ``tmp_path`` folders stay
+where pytest puts them, and those of passing tests are removed at the end
+(``tmp_path_retention_policy`` in pyproject.toml).
 """
 
+import os
+import shutil
 import signal
+import tempfile
+from pathlib import Path
+
+import pytest
 
 if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
     signal.signal(signal.SIGINT, signal.default_int_handler)
+
+#: What probskin (and its example notebooks) name the folders and files they put in a temp folder.
+PROBSKIN_TEMP_PREFIXES = ("probskin", ".probskin")
+
+
+@pytest.fixture(scope="session", autouse=True)
+def no_probskin_temporaries_left(tmp_path_factory):
+    """The session's own temp folder, checked for probskin's leftovers at the end."""
+    tmp_path_factory.getbasetemp()  # pytest's folders are placed before the temp folder moves
+    private = Path(tempfile.mkdtemp(prefix="pytest-session-temp-"))
+    saved = os.environ.get("TMPDIR"), tempfile.tempdir
+    os.environ["TMPDIR"], tempfile.tempdir = str(private), str(private)
+    try:
+        yield private
+        left = sorted(p.name for p in private.iterdir() if p.name.startswith(PROBSKIN_TEMP_PREFIXES))
+    finally:
+        if saved[0] is None:
+            os.environ.pop("TMPDIR", None)
+        else:
+            os.environ["TMPDIR"] = saved[0]
+        tempfile.tempdir = saved[1]
+        shutil.rmtree(private, ignore_errors=True)
+    assert not left, f"the test run left probskin's temporary folders in the system temp folder: {', '.join(left)}"
