@@ -35,7 +35,10 @@ PROBSKIN_TEMP_PREFIXES = ("probskin", ".probskin")
 @pytest.fixture(scope="session", autouse=True)
 def no_probskin_temporaries_left(tmp_path_factory):
     """The session's own temp folder, checked for probskin's leftovers at the end."""
+    import multiprocessing.util
+
     tmp_path_factory.getbasetemp()  # pytest's folders are placed before the temp folder moves
+    multiprocessing.util.get_temp_dir()  # so is multiprocessing's (the fork server's socket): it removes it at exit
     private = Path(tempfile.mkdtemp(prefix="pytest-session-temp-"))
     saved = os.environ.get("TMPDIR"), tempfile.tempdir
     os.environ["TMPDIR"], tempfile.tempdir = str(private), str(private)
