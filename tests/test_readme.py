@@ -93,6 +93,14 @@ def test_readme_quickstart_keeps_its_two_commands():
     quickstart = _block("## Quickstart", "bash")
     assert ".venv/bin/probskin demo" in quickstart
     assert "bash .ci/run" in quickstart
+    # it did not say to activate the environment, so 'probskin' below it was not found
+    commands = [line for line in quickstart.splitlines() if line and not line.startswith("#")]
+    assert commands[1] == "source .venv/bin/activate"
+    # and it says what .ci/run runs
+    run = (ROOT / ".ci" / "run").read_text(encoding="utf-8")
+    assert '"$VENV/bin/python" -m pip install --quiet ".[test]"' in run
+    assert '"$VENV/bin/python" -m pytest -q -p no:cacheprovider "$@"' in run
+    assert 'runs\n`python -m pytest -q -p no:cacheprovider`' in README.read_text(encoding="utf-8")
 
 
 def test_help_explains_every_option_with_its_default(capsys):
