@@ -122,7 +122,7 @@ COMPARE_FILES = OWN_FILES["compare"]
 def _prepare_out(path: str, files: tuple[str, ...] = (), create: bool = True, folders: tuple[str, ...] = (),
                  command: str | None = None) -> Path:
     """Check that the --out folder can be written, with no folder where one of ``files`` goes,
-    and that of what is in the way of ``files`` and ``folders`` probskin wrote every file
+    and that every file in the way of ``files`` and ``folders`` is one probskin wrote
     (:func:`probskin.io.atomic.check_own_files`): a user's own ``angles.csv`` is not replaced.
 
     With ``create=False`` nothing is created: the results go in later, all at once, through
