@@ -93,6 +93,56 @@ def test_angle_figure_draws_band_median_map_and_baselines(study):
     assert plt.get_fignums() == []  # nothing left in pyplot's state
 
 
+def _truth_line(ax):
+    (line,) = [ln for ln in ax.lines if ln.get_label() == "truth"]
+    return line
+
+
+def test_angle_figure_draws_the_truth_at_the_results_frames(study):
+    from probskin.io.tables import read_csv
+
+    path = study["subject"] / "truth_flexion_2s.csv"
+    truth = read_csv(path)
+    window = estimate(study["trial"].window(5, 30), [study["cals"]["extended"]], method="lu")  # frames 5-30
+    for result, rows in ((study["posterior"], slice(None)), (window, slice(4, 30))):
+        cols = result.columns()
+        for given in (path, str(path), truth, {a: truth[a][rows] for a in cv.ANGLE_NAMES}):  # the last: no frames
+            fig = fg.plot_angles(result, truth=given)
+            for ax, angle in zip(fig.axes, cv.ANGLE_NAMES):
+                line = _truth_line(ax)
+                np.testing.assert_allclose(line.get_xdata(), cols["time"])
+                np.testing.assert_allclose(line.get_ydata(), truth[angle][rows])
+                assert line.get_color() == "black" and line.get_linestyle() == "-"
+    # the posterior's MAP is dashed black: the truth is told apart from it by its solid line
+    lines = fg.plot_angles(study["posterior"], truth=path).axes[0].lines
+    styles = {ln.get_label(): ln.get_linestyle() for ln in lines}
+    assert styles["MAP (deterministic fit)"] == "--" and styles["truth"] == "-"
+    assert "truth" not in [ln.get_label() for ln in fg.plot_angles(study["posterior"]).axes[0].lines]
+    fig = fg.plot_compare(study["compare"], truth=path)  # the comparison's 20 frames, in its right panels
+    for ax, angle in zip(fig.axes[1:], cv.ANGLE_NAMES):
+        np.testing.assert_allclose(_truth_line(ax).get_ydata(), truth[angle][:20])
+
+
+def test_angle_figure_refuses_a_truth_that_is_not_the_results(study):
+    from probskin.io.tables import read_csv
+
+    truth = read_csv(study["subject"] / "truth_flexion_2s.csv")
+    n = study["trial"].n_frames
+    short = {k: v[:10] for k, v in truth.items()}
+    with pytest.raises(ValueError, match=rf"^Expected a truth that covers every frame of the result \(1-{n}\), "
+                                         rf"got one without {n - 10} of them \(11, 12, 13, …\); give the truth of "
+                                         r"the same trial\.$"):
+        fg.plot_angles(study["lu"], truth=short)
+    with pytest.raises(ValueError, match=rf"^Expected a truth of one value per frame of the result \({n}\), got 10 "
+                                         "values and no frame column"):
+        fg.plot_angles(study["lu"], truth={a: short[a] for a in cv.ANGLE_NAMES})
+    with pytest.raises(ValueError, match="^Expected a truth with the angles flexion, adduction, internal_rotation, "
+                                         "got one without adduction"):
+        fg.plot_angles(study["lu"], truth={k: v for k, v in truth.items() if k != "adduction"})
+    with pytest.raises(ValueError, match=r"^Expected a truth table \(truth_<trial>.csv\) at .*missing.csv, but there"):
+        fg.plot_angles(study["lu"], truth=study["subject"] / "missing.csv")
+
+
 def test_residual_and_diagnostics_figures(study):
     fig = fg.plot_residuals(folders.load_folder(study["root"] / "proposed"))
     assert len(fig.axes) == 3  # RMS, knee mismatch, λ

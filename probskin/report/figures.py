@@ -146,8 +146,21 @@ def _diagnostics(result, figure: str) -> Mapping:
                         figure).diagnostics
 
 
+#: How the true angles are drawn (``truth=``): thin, solid and black, apart from the MAP's dashes.
+TRUTH_STYLE = {"color": "black", "lw": 0.9, "ls": "-", "label": "truth", "zorder": 5}
+
+
+def _truth(truth, frames) -> dict[str, np.ndarray] | None:
+    """The true angles at ``frames`` (:func:`probskin.report.truth.truth_at`), or None for no truth."""
+    if truth is None:
+        return None
+    from probskin.report.truth import truth_at
+
+    return truth_at(truth, frames)
+
+
 def plot_angles(result, baselines: Mapping[str, object] | None = None, label: str | None = None,
-                title: str | None = None) -> Figure:
+                title: str | None = None, truth=None) -> Figure:
     """The three knee angles over time; with the posterior median, band and MAP for a posterior.
 
     Parameters
@@ -163,6 +176,12 @@ def plot_angles(result, baselines: Mapping[str, object] | None = None, label: st
     label : str, optional
         Legend entry of ``result``'s curve (default "posterior median" or "estimate").
     title : str, optional
+    truth : path or Mapping[str, array_like], optional
+        The true angles of the trial, drawn at ``result``'s time as a thin solid black line
+        labelled "truth" (:data:`TRUTH_STYLE`): a simulator's ``truth_<trial>.csv`` (its path
+        or its columns, read with :func:`probskin.io.tables.read_csv`), or a mapping of each
+        angle name to its values in degrees, with a ``frame`` column or one value per frame of
+        ``result`` (:func:`probskin.report.truth.truth_at`).
 
     Returns
     -------
@@ -172,8 +191,9 @@ def plot_angles(result, baselines: Mapping[str, object] | None = None, label: st
     ------
     ValueError
         If ``result`` or a baseline is neither such a result nor such a folder (a comparison,
-        say). Every ``plot_*`` function refuses likewise what it cannot draw (a posterior's
-        residuals), and reads a folder's path with :func:`probskin.report.folders.load_folder`.
+        say), or ``truth`` lacks an angle or a frame of ``result``. Every ``plot_*`` function
+        refuses likewise what it cannot draw (a posterior's residuals), and reads a folder's
+        path with :func:`probskin.report.folders.load_folder`.
     """
     kinds = "a result or result folder (estimate or sample)"
     result = _result_with(result, "columns", kinds, "plot_angles")
@@ -181,6 +201,7 @@ def plot_angles(result, baselines: Mapping[str, object] | None = None, label: st
     baselines = {name: _result_with(other, "columns", kinds, "plot_angles")
                  for name, other in (baselines or {}).items()}
     t = np.asarray(cols["time"], float)
+    true = _truth(truth, cols["frame"])
     banded = f"{cv.ANGLE_NAMES[0]}_lower" in cols
     ci = getattr(result, "ci", None)
     label = label or ("posterior median" if banded else "estimate")
@@ -199,6 +220,8 @@ def plot_angles(result, baselines: Mapping[str, object] | None = None, label: st
             other_cols = other.columns()
             ax.plot(other_cols["time"], other_cols[angle], color=other_colour, lw=1.2,
                     ls=_BASELINE_STYLES[i % len(_BASELINE_STYLES)], label=_text(name))
+        if true is not None:
+            ax.plot(t, true[angle], **TRUTH_STYLE)
         ax.set_ylabel(ANGLE_LABELS[angle])
         ax.grid(alpha=0.3)
     _legend(fig, axes, title)
@@ -389,7 +412,7 @@ def candidate_colours(table: Sequence[Mapping]) -> dict[str, str]:
     return dict(zip((row["candidate"] for row in table), _colours(labels)))
 
 
-def plot_compare(result, title: str | None = None) -> Figure:
+def plot_compare(result, title: str | None = None, truth=None) -> Figure:
     """ELPD ± SE per candidate, and the candidates' posterior median angles over time.
 
     Parameters
@@ -398,6 +421,8 @@ def plot_compare(result, title: str | None = None) -> Figure:
         Its ``table`` (best first) and ``angle_columns()`` (``compare_angles.csv``; also a
         ``CompareFolder``).
     title : str, optional
+    truth : path or Mapping[str, array_like], optional
+        The trial's true angles, drawn in the right panels as in :func:`plot_angles`.
 
     Returns
     -------
@@ -407,10 +432,16 @@ def plot_compare(result, title: str | None = None) -> Figure:
         ELPD); numbers are written beside the points because on a trial's scale the bars are
         often narrower than the markers. Right: the three angles, each candidate's posterior
         median with its credible band (when ``result`` has ``posteriors``), coloured by the
-        candidate's shape model (:func:`candidate_colours`).
+        candidate's shape model (:func:`candidate_colours`), and the truth if given.
+
+    Raises
+    ------
+    ValueError
+        If ``result`` is not a comparison, or ``truth`` lacks an angle or a frame of it.
     """
     result = _result_with(result, "angle_columns", "a CompareResult or compare folder", "plot_compare")
     cols = result.angle_columns()
+    true = _truth(truth, cols["frame"])
     table = list(result.table)
     names = [row["candidate"] for row in table]
     fig = Figure(figsize=(12, 6.5), layout="constrained")
@@ -448,6 +479,8 @@ def plot_compare(result, title: str | None = None) -> Figure:
                 a.fill_between(np.asarray(band["time"], float), band[f"{angle}_lower"], band[f"{angle}_upper"],
                                color=colours[name], alpha=0.25, lw=0)
             a.plot(t, cols[f"{name}_{angle}"], color=colours[name], lw=1.3, label=_text(name))
+        if true is not None:
+            a.plot(t, true[angle], **TRUTH_STYLE)
         a.set_ylabel(ANGLE_LABELS[angle], fontsize=8)
         a.grid(alpha=0.3)
         if i < 2:
@@ -586,6 +619,6 @@ def plot_study_curves(study, curve: str, trial: str) -> Figure:
     return fig
 
 
-__all__ = ["ANGLE_LABELS", "METHOD_COLOURS", "PART_COLOURS", "Figure", "band_parts", "candidate_colours",
+__all__ = ["ANGLE_LABELS", "METHOD_COLOURS", "PART_COLOURS", "TRUTH_STYLE", "Figure", "band_parts", "candidate_colours",
            "method_colour", "plot_angles", "plot_band_parts", "plot_compare", "plot_diagnostics", "plot_normalised",
            "plot_residuals", "plot_study_curves"]

@@ -32,6 +32,72 @@ def _matched(cols: Mapping, truth: Mapping) -> tuple[np.ndarray, np.ndarray]:
     return rows, truth_rows
 
 
+def _truth_table(truth) -> Mapping:
+    """``truth`` itself if it is a mapping, else the ``truth_<trial>.csv`` it names, read."""
+    if isinstance(truth, Mapping):
+        return truth
+    from probskin.io.tables import read_csv
+
+    path = Path(truth)
+    if not path.is_file():
+        raise ValueError(f"Expected a truth table (truth_<trial>.csv) at {path}, but there is no such file.")
+    return read_csv(path)
+
+
+def truth_at(truth, frames) -> dict[str, np.ndarray]:
+    """The true knee angles at a result's frames, to be drawn against its time.
+
+    Parameters
+    ----------
+    truth : path or Mapping[str, array_like]
+        A truth table as the simulator writes it (``truth_<trial>.csv``: frame, time and the
+        three angles, deg), read or its path; or a mapping of each angle name to its values
+        (deg), with a ``frame`` column, or else one value per frame of the result.
+    frames : array_like, shape (n_frames,)
+        The result's frame numbers.
+
+    Returns
+    -------
+    dict of str to ndarray, shape (n_frames,)
+        Angle name -> its true value at each of ``frames``, deg.
+
+    Raises
+    ------
+    ValueError
+        If the truth lacks an angle, or does not hold every one of ``frames`` (without a
+        ``frame`` column: has another number of values).
+
+    Examples
+    --------
+    >>> truth = {"frame": [1, 2, 3], "flexion": [10, 20, 30], "adduction": [0, 1, 2],
+    ...          "internal_rotation": [5, 5, 5]}
+    >>> truth_at(truth, [2, 3])["flexion"]
+    array([20., 30.])
+    """
+    truth = _truth_table(truth)
+    frames = np.asarray(frames, float)
+    missing = [a for a in cv.ANGLE_NAMES if a not in truth]
+    if missing:
+        raise ValueError(f"Expected a truth with the angles {', '.join(cv.ANGLE_NAMES)}, got one without "
+                         f"{', '.join(missing)}; give the trial's truth_<trial>.csv or a mapping of every angle.")
+    if "frame" not in truth:
+        n = {len(np.asarray(truth[a])) for a in cv.ANGLE_NAMES}
+        if n != {frames.size}:
+            raise ValueError(f"Expected a truth of one value per frame of the result ({frames.size}), got "
+                             f"{', '.join(map(str, sorted(n)))} values and no frame column; give the truth of the "
+                             "same frames, or its frame numbers.")
+        return {a: np.asarray(truth[a], float) for a in cv.ANGLE_NAMES}
+    truth_frames = np.asarray(truth["frame"], float)
+    rows = {f: i for i, f in enumerate(truth_frames)}
+    absent = [f for f in frames if f not in rows]
+    if absent:
+        shown = ", ".join(f"{f:g}" for f in absent[:3]) + (", …" if len(absent) > 3 else "")
+        raise ValueError(f"Expected a truth that covers every frame of the result ({frames[0]:g}-{frames[-1]:g}), "
+                         f"got one without {len(absent)} of them ({shown}); give the truth of the same trial.")
+    index = np.array([rows[f] for f in frames], int)
+    return {a: np.asarray(truth[a], float)[index] for a in cv.ANGLE_NAMES}
+
+
 def errors_against_truth(results: Mapping[str, object], truth: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
     """Each result's error against the true knee angles, frame by frame.
 
