@@ -592,6 +592,45 @@ def test_hostile_strings_in_every_field_of_every_result_kind_reach_the_report_as
     assert "Truth: " in page and "<th>RMSE flexion (deg)</th>" in page
 
 
+def test_report_draws_the_truth_in_the_figures_of_its_trial_and_scores_the_candidates(study, tmp_path):
+    import json
+
+    from probskin.io.tables import read_csv, write_csv
+
+    root, subject = study["root"], study["subject"]
+    path = subject / "truth_flexion_2s.csv"
+    truth = read_csv(path)
+    scored = truth_module.errors_against_truth({"lu": study["lu"]}, truth)
+    paths = truth_module.save_truth(tmp_path / "truth", scored, path, ci=0.9, trial=subject / "flexion_2s.trc")
+    assert paths["angles"].read_bytes() == path.read_bytes()  # the folder keeps the truth it was scored against
+    meta = json.loads(paths["meta"].read_text(encoding="utf-8"))
+    assert meta["provenance"]["inputs"]["trial"]["sha256"] == study["lu"].provenance["inputs"]["trial"]["sha256"]
+    results = [folders.load_folder(root / n) for n in ("local", "lu", "proposed", "sample", "compare")]
+    page = html.render_report([*results, folders.load_folder(tmp_path / "truth")])
+    note = "Thin solid black: the true angles ("
+    # the overview, three estimates, the posterior, the comparison's figure and its two candidates
+    assert page.count(note) == 1 + 3 + 1 + 1 + 2
+    assert "The true angles are drawn as a thin solid black line" in page  # the truth section says where
+    table = study["compare"].table
+    errors = truth_module.errors_against_truth({r["candidate"]: study["compare"].posteriors[r["candidate"]]
+                                                for r in table}, truth)
+    assert "<th>RMSE against the truth, internal rotation (deg)</th>" in page
+    for i, row in enumerate(table):  # each candidate's row ends with its three RMSEs
+        cells = "".join(f"<td>{errors[f'rmse_{a}'][i]:.2f}</td>" for a in cv.ANGLE_NAMES)
+        assert re.search(rf"<tr><td>{row['candidate']}</td>[^\n]*{re.escape(cells)}</tr>", page)
+    assert html._e(truth_module.describe_pick(table[0]["candidate"], errors)) in page
+    # the truth of another trial file is drawn nowhere, and the comparison gets no RMSE
+    truth_module.save_truth(tmp_path / "other", scored, path, trial=subject / "flexion_4s.trc")
+    other = html.render_report([folders.load_folder(root / "lu"), folders.load_folder(root / "compare"),
+                                folders.load_folder(tmp_path / "other")])
+    assert note not in other and "RMSE against the truth" not in other
+    # a truth that stops short of the result's frames is left out with a sentence; the report is still made
+    write_csv(tmp_path / "truth_short.csv", {k: v[:10] for k, v in truth.items()})
+    truth_module.save_truth(tmp_path / "short", scored, tmp_path / "truth_short.csv", trial=subject / "flexion_2s.trc")
+    short = html.render_report([folders.load_folder(root / "lu"), folders.load_folder(tmp_path / "short")])
+    assert note not in short and "is not drawn: Expected a truth that covers every frame of the result" in short
+
+
 def test_report_links_to_the_documentation_site_and_alt_texts_keep_decimals(study, report):
     page = report[1]
     assert "docs/report.md" not in page and f'href="{html.DOCS_URL}report.html"' in page

@@ -239,12 +239,18 @@ class BatchFolder:
 
 @dataclass(frozen=True)
 class TruthFolder:
-    """A folder of results scored against a simulated trial's truth (:func:`probskin.report.truth.save_truth`)."""
+    """A folder of results scored against a simulated trial's truth (:func:`probskin.report.truth.save_truth`).
+
+    ``truth`` is its copy of the truth (``truth_angles.csv``: frame, time and the angles, deg),
+    empty for a folder written before the copy was kept; ``trial_key(folder)`` names the trial
+    it belongs to when ``save_truth`` was given it.
+    """
 
     path: Path
     meta: Mapping
     provenance: Mapping
     table: Mapping = field(repr=False)
+    truth: Mapping = field(default_factory=FrozenDict, repr=False)
     kind: str = "truth"
 
     @property
@@ -317,7 +323,12 @@ def _load_batch(folder: Path) -> BatchFolder:
 def _load_truth(folder: Path) -> TruthFolder:
     meta = read_json(folder / "truth.json")
     provenance = meta.pop("provenance", {})
-    return TruthFolder(folder, _frozen(meta), _frozen(provenance), _frozen(read_csv(folder / "truth_errors.csv")))
+    truth = {}
+    if (folder / "truth_angles.csv").is_file():
+        _check_rows(folder, "truth_angles.csv", None)
+        truth = _check_columns(folder, "truth_angles.csv", read_csv(folder / "truth_angles.csv"), ANGLES_COLUMNS)
+    return TruthFolder(folder, _frozen(meta), _frozen(provenance), _frozen(read_csv(folder / "truth_errors.csv")),
+                       _frozen(truth))
 
 
 #: Folder kind -> reader.

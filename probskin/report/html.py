@@ -142,6 +142,26 @@ def _median(values) -> float:
     return float(np.median(values)) if values.size else float("nan")
 
 
+def _truth_of(result, context, frames=None) -> tuple[Mapping | None, str]:
+    """The true angles of ``result``'s trial, from a truth folder among the report's of the same
+    trial file (same SHA-256), and a sentence for the figure's caption ("" without one).
+
+    ``frames`` are the frames to be drawn (default ``result``'s ``columns()``'); a truth that
+    does not cover them is left out, with a sentence saying so, rather than failing the report.
+    """
+    from probskin.report.truth import truth_at
+
+    key = trial_key(result)[0]
+    match = next((t for t in context["truths"] if key is not None and trial_key(t)[0] == key), None)
+    if match is None:
+        return None, ""
+    try:
+        truth_at(match.truth, result.columns()["frame"] if frames is None else frames)
+    except ValueError as err:
+        return None, f"The truth of this trial ({match.path}) is not drawn: {err}"
+    return match.truth, f"Thin solid black: the true angles ({match.path})."
+
+
 # --------------------------------------------------------------------------- estimate
 def _estimate_section(result, context) -> str:
     s = result.summary
@@ -154,11 +174,13 @@ def _estimate_section(result, context) -> str:
         *((f"median {seg} RMS residual (mm)", rms.get(seg)) for seg in cv.SEGMENTS),
         ("max knee-centre mismatch (mm)", s.get("max_knee_mismatch_mm")),
     ]
+    truth, truth_note = _truth_of(result, context)
     return "\n".join([
         "<h3>Summary</h3>", _table(rows), _provenance(result.provenance),
         "<h3>Knee angles</h3>",
-        _figure(figures.plot_angles(result, label=result.label),
-                "Knee angles over time (Grood & Suntay, degrees). Gaps are frames that could not be estimated."),
+        _figure(figures.plot_angles(result, label=result.label, truth=truth),
+                ("Knee angles over time (Grood & Suntay, degrees). Gaps are frames that could not be estimated. "
+                 + truth_note).strip()),
         "<h3>Residuals</h3>",
         _figure(figures.plot_residuals(result),
                 "Per-segment marker RMS residual, the distance between the knee centre seen from the thigh and "
@@ -237,15 +259,16 @@ def _baselines(result, estimates) -> tuple[dict, str]:
     return chosen, note
 
 
-def _sample_body(result, estimates, frame: int | None, arviz: bool) -> str:
+def _sample_body(result, context, frame: int | None, arviz: bool) -> str:
     d = result.diagnostics
     ci = d.get("ci", 0.9)
-    baselines, note = _baselines(result, estimates)
+    baselines, note = _baselines(result, context["estimates"])
+    truth, truth_note = _truth_of(result, context)
     parts = [_table(_sample_rows(result)), _provenance(result.provenance), "<h4>Knee angles</h4>",
-             _figure(figures.plot_angles(result, baselines),
+             _figure(figures.plot_angles(result, baselines, truth=truth),
                      f"Posterior median (solid) and {ci:.0%} equal-tailed credible band (shaded) of each knee angle; "
                      f"dashed: the MAP, the deterministic estimate that seeds the sampler. {note} "
-                     "Frames that failed a convergence check have no band.")]
+                     f"Frames that failed a convergence check have no band. {truth_note}".strip())]
     if not d.get("per_frame"):
         parts.append('<p class="note">No frame was sampled: there are no diagnostics or MCMC plots.</p>')
         return "\n".join(parts)
@@ -283,18 +306,28 @@ def _sample_body(result, estimates, frame: int | None, arviz: bool) -> str:
 
 
 def _sample_section(result, context) -> str:
-    return _sample_body(result, context["estimates"], context["frame"], arviz=True)
+    return _sample_body(result, context, context["frame"], arviz=True)
 
 
 # --------------------------------------------------------------------------- compare
 def _compare_section(result, context) -> str:
-    header = ("candidate", "postures", "elpd", "se", "elpd_diff", "dse", "dse over blocks of frames", "p_loo",
-              "refitted exactly", "Pareto k > 0.7 left")
-    rows = [(r["candidate"], ", ".join(r.get("postures", [])), r["elpd"], r["se"], r["elpd_diff"], r["dse"],
-             r.get("dse_blocks"), r["p_loo"], r.get("n_refit", ""), r.get("n_high_khat", "")) for r in result.table]
+    from probskin.report.truth import describe_pick, errors_against_truth
+
+    truth, truth_note = _truth_of(result, context, result.angle_columns()["frame"])
+    header = ["candidate", "postures", "elpd", "se", "elpd_diff", "dse", "dse over blocks of frames", "p_loo",
+              "refitted exactly", "Pareto k > 0.7 left"]
+    rows = [[r["candidate"], ", ".join(r.get("postures", [])), r["elpd"], r["se"], r["elpd_diff"], r["dse"],
+             r.get("dse_blocks"), r["p_loo"], r.get("n_refit", ""), r.get("n_high_khat", "")] for r in result.table]
+    pick = ""
+    if truth is not None:
+        errors = errors_against_truth({r["candidate"]: result.posteriors[r["candidate"]] for r in result.table}, truth)
+        header += [f"RMSE against the truth, {a.replace('_', ' ')} (deg)" for a in cv.ANGLE_NAMES]
+        for i, row in enumerate(rows):
+            row += [_num(errors[f"rmse_{a}"][i], ".2f") for a in cv.ANGLE_NAMES]
+        pick = " " + describe_pick(result.best, errors)
     warnings = pareto_warnings(result.table)
     parts = [
-        f'<p class="verdict">{_e(describe_comparison(result.table))}</p>',
+        f'<p class="verdict">{_e(describe_comparison(result.table) + pick)}</p>',
         _table(rows, header, fmt=".1f"),
         (f"<p>{_e(result.n_observations)} marker observations scored (frames sampled by every candidate × visible "
          "markers). Observations where PSIS is unreliable (Pareto k̂ > 0.7) are refitted exactly: their frame is "
@@ -306,14 +339,15 @@ def _compare_section(result, context) -> str:
         parts.append('<div class="note"><p>Pareto k̂ warnings:</p><ul>'
                      + "".join(f"<li>{_e(w)}</li>" for w in warnings) + "</ul></div>")
     parts += [_provenance(result.provenance),
-              _figure(figures.plot_compare(result),
+              _figure(figures.plot_compare(result, truth=truth),
                       "Left: ELPD ± SE per candidate (black) and each one's difference to the best ± dse (grey, "
                       "placed at the best's ELPD plus the difference). Right: each candidate's posterior median "
-                      "angles over time with their credible bands, coloured by shape model as in every figure.")]
+                      f"angles over time with their credible bands, coloured by shape model as in every figure. "
+                      f"{truth_note}".strip())]
     for row in result.table:
         name = row["candidate"]
         parts += [f"<h3>Candidate {_e(name)}</h3>", f'<p class="path">{_e(result.posteriors[name].path)}</p>',
-                  _sample_body(result.posteriors[name], context["estimates"], None, arviz=False)]
+                  _sample_body(result.posteriors[name], context, None, arviz=False)]
     return "\n".join(parts)
 
 
@@ -380,10 +414,12 @@ def _truth_section(result, context) -> str:
                      *(f"{c:.0%}" if np.isfinite(c) else "–" for c in cover),
                      *(float(t[f"band_width_{a}"][i]) for a in cv.ANGLE_NAMES)))
     nominal = f"; a {ci:.0%} band should hold it in about {ci:.0%} of frames" if isinstance(ci, (int, float)) else ""
+    drawn = (" The true angles are drawn as a thin solid black line in the figures of this trial's results among "
+             "the report's folders." if result.truth and trial_key(result)[0] is not None else "")
     return "\n".join([
         (f"<p>The simulator knows the bones' true knee angles. Each method's root-mean-square error against them, "
          f"per angle, and how often the posterior's bands hold the truth{_e(nominal)}. Lower errors mean the "
-         "method compensates more of the soft-tissue artefact.</p>"),
+         f"method compensates more of the soft-tissue artefact.{drawn}</p>"),
         _table(rows, header, fmt=".2f", css="units"),
         _provenance(result.provenance),
     ])
@@ -398,7 +434,7 @@ def _trial_name(result) -> str:
     return Path(path).name + (f" [{window}" if bracket else "")
 
 
-def _overview(results) -> str:
+def _overview(results, context) -> str:
     rows = [(f"{i}", SECTIONS[r.kind][0], r.label, _trial_name(r), str(r.path)) for i, r in enumerate(results, 1)]
     parts = ["<h2>Overview</h2>", _table(rows, ("#", "kind", "what", "trial", "folder"))]
     groups = {}
@@ -408,11 +444,13 @@ def _overview(results) -> str:
     for group in groups.values():
         if len(group) > 1:
             (name, first), *others = _named(group).items()
+            truth, truth_note = _truth_of(first, context)
             parts.append(_figure(
-                figures.plot_angles(first, dict(others), label=name, title=f"estimates of {_trial_name(first)}"),
+                figures.plot_angles(first, dict(others), label=name, title=f"estimates of {_trial_name(first)}",
+                                    truth=truth),
                 f"Every estimate of {_trial_name(first)} among the folders, overlaid: where the methods differ, the "
                 "soft-tissue artefact is handled differently (local ignores the joint, lu keeps one rigid shape, "
-                "proposed interpolates the calibrated shapes)."))
+                f"proposed interpolates the calibrated shapes). {truth_note}".strip()))
     return "\n".join(parts)
 
 
@@ -443,7 +481,8 @@ def render_report(results: Sequence, frame: int | None = None) -> str:
     """
     from probskin import __version__
 
-    context = {"estimates": [r for r in results if r.kind == "estimate"], "frame": frame}
+    context = {"estimates": [r for r in results if r.kind == "estimate"], "frame": frame,
+               "truths": [r for r in results if r.kind == "truth" and r.truth]}
     toc, body = [], []
     for i, result in enumerate(results, start=1):
         title, writer = SECTIONS[result.kind]
@@ -463,7 +502,7 @@ def render_report(results: Sequence, frame: int | None = None) -> str:
          "Angles follow Grood &amp; Suntay (degrees; flexion, adduction and internal rotation positive). "
          f'How to read each figure: <a href="{_e(DOCS_URL)}report.html">{_e(DOCS_URL)}report.html</a>.</p>'),
         "<nav><h2>Contents</h2><ol>", *toc, "</ol></nav>",
-        _overview(results),
+        _overview(results, context),
         *body, "</body></html>", "",
     ])
 

@@ -4,8 +4,10 @@ The simulator writes each trial's true knee angles (``truth_<trial>.csv``: frame
 the three angles in degrees, from the bones, not the skin). :func:`errors_against_truth`
 scores finished results of that trial — anything with an ``angles.csv``-like ``columns()``,
 in memory or read back from a folder — by their RMSE per angle and, for posteriors, by how
-often their bands hold the truth; :func:`save_truth` writes the table as a result folder of
-its own (kind ``truth``), which the report shows as a section. Nothing here re-runs anything.
+often their bands hold the truth; :func:`truth_at` gives the true angles at a result's frames,
+for a figure to draw them; :func:`save_truth` writes the table as a result folder of its own
+(kind ``truth``, with a copy of the truth and the trial it belongs to), which the report shows
+as a section and whose truth it draws in the figures of that trial. Nothing here re-runs anything.
 """
 
 from __future__ import annotations
@@ -17,9 +19,10 @@ import numpy as np
 
 from probskin import conventions as cv
 
-#: The files of a truth folder.
+#: The files of a truth folder: the errors, the record, and a copy of the truth scored against.
 TABLE_FILE = "truth_errors.csv"
 META_FILE = "truth.json"
+ANGLES_FILE = "truth_angles.csv"
 
 
 def _matched(cols: Mapping, truth: Mapping) -> tuple[np.ndarray, np.ndarray]:
@@ -167,8 +170,50 @@ def format_truth_table(table: Mapping[str, np.ndarray]) -> list[str]:
     return lines
 
 
-def save_truth(folder, table: Mapping[str, np.ndarray], truth_path, ci: float | None = None) -> dict[str, Path]:
-    """Write a truth folder: ``truth_errors.csv`` and ``truth.json`` (the truth file and its hash).
+def describe_pick(best: str, table: Mapping[str, np.ndarray]) -> str:
+    """Whether a comparison's pick is also the candidate closest to the truth, as one sentence.
+
+    Parameters
+    ----------
+    best : str
+        The candidate the ELPD ranks first.
+    table : Mapping[str, ndarray]
+        :func:`errors_against_truth` of the candidates (``method`` = candidate name).
+
+    Returns
+    -------
+    str
+
+    Examples
+    --------
+    >>> table = {"method": np.array(["four", "two"]), "rmse_flexion": np.array([0.5, 0.6]),
+    ...          "rmse_adduction": np.array([0.4, 0.3]), "rmse_internal_rotation": np.array([1.0, 8.3])}
+    >>> describe_pick("four", table)
+    "Against the truth, the ELPD's pick four has the lowest RMSE in flexion and internal rotation; two in adduction."
+    """
+    methods = [str(m) for m in table["method"]]
+    closest = {}
+    for angle in cv.ANGLE_NAMES:
+        rmse = np.asarray(table[f"rmse_{angle}"], float)
+        if np.isfinite(rmse).any():
+            closest[angle] = methods[int(np.nanargmin(rmse))]
+
+    def words(angles):
+        names = [a.replace("_", " ") for a in angles]
+        return " and ".join([", ".join(names[:-1]), names[-1]] if len(names) > 1 else names)
+
+    mine = [a for a, name in closest.items() if name == best]
+    if len(mine) == len(closest):
+        return f"Against the truth, the ELPD's pick {best} has the lowest RMSE in every angle."
+    others = "; ".join(f"{name} in {words([a for a in closest if closest[a] == name])}"
+                       for name in dict.fromkeys(n for n in closest.values() if n != best))
+    return (f"Against the truth, the ELPD's pick {best} has the lowest RMSE in "
+            f"{words(mine) if mine else 'no angle'}; {others}.")
+
+
+def save_truth(folder, table: Mapping[str, np.ndarray], truth_path, ci: float | None = None,
+               trial=None) -> dict[str, Path]:
+    """Write a truth folder: ``truth_errors.csv``, a copy of the truth, and ``truth.json``.
 
     Parameters
     ----------
@@ -176,29 +221,38 @@ def save_truth(folder, table: Mapping[str, np.ndarray], truth_path, ci: float | 
     table : Mapping[str, ndarray]
         :func:`errors_against_truth`.
     truth_path : path
-        The ``truth_<trial>.csv`` the table was scored against.
+        The ``truth_<trial>.csv`` the table was scored against; copied byte for byte into
+        ``truth_angles.csv``, so that the report can draw it.
     ci : float, optional
         Credible mass of the bands scored (their nominal coverage).
+    trial : path, optional
+        The trial file (``<trial>.trc``) whose truth this is, recorded with its SHA-256 like
+        the results' trial: the report draws the truth in the figures of results of that file.
+        Without it no figure gets the truth.
 
     Returns
     -------
     dict of str to pathlib.Path
-        ``"table"`` and ``"meta"``.
+        ``"table"``, ``"angles"`` and ``"meta"``.
     """
+    from probskin.io.atomic import atomic_path
     from probskin.io.tables import write_csv, write_json
-    from probskin.provenance import file_sha256, recorded_path, versions
+    from probskin.provenance import provenance
 
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
-    paths = {"table": folder / TABLE_FILE, "meta": folder / META_FILE}
+    paths = {"table": folder / TABLE_FILE, "angles": folder / ANGLES_FILE, "meta": folder / META_FILE}
     write_csv(paths["table"], table)
     truth_path = Path(truth_path)
+    with atomic_path(paths["angles"]) as tmp:
+        tmp.write_bytes(truth_path.read_bytes())
+    inputs = {"truth": truth_path, **({"trial": trial} if trial is not None else {})}
+    record = provenance(inputs)
     write_json(paths["meta"], {
         "kind": "probskin-truth", "trial": truth_path.name.removeprefix("truth_").removesuffix(".csv"), "ci": ci,
-        "provenance": {"versions": versions(),
-                       "inputs": {"truth": {"path": recorded_path(truth_path), "sha256": file_sha256(truth_path)}}},
+        "provenance": {"versions": record["versions"], "inputs": record["inputs"]},
     })
     return paths
 
 
-__all__ = ["errors_against_truth", "format_truth_table", "save_truth"]
+__all__ = ["describe_pick", "errors_against_truth", "format_truth_table", "save_truth", "truth_at"]
