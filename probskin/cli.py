@@ -298,14 +298,28 @@ def _save_png(fig, path: Path) -> None:
         fig.savefig(tmp, format="png", dpi=100)
 
 
-def _print_comparison(result) -> None:
+def _print_comparison(result, truth_errors=None) -> None:
+    """The comparison table, its sentence and its warnings; with ``truth_errors``
+    (:func:`~probskin.report.truth.errors_against_truth` of the candidates) each candidate's RMSE
+    against the truth beside its ELPD, and whether the pick is the closest."""
     from probskin.report.text import describe_comparison, pareto_warnings
+    from probskin.report.truth import describe_pick
 
-    print(f"  {'candidate':<16} {'elpd':>12} {'se':>8} {'elpd_diff':>11} {'dse':>8} {'dse_blocks':>11} {'p_loo':>8}")
+    head, rmse = "", {}
+    if truth_errors is not None:
+        short = ("flex", "add", "int rot")
+        head = "".join(f" {'RMSE ' + name:>13}" for name in short)
+        rmse = {str(m): "".join(f" {truth_errors[f'rmse_{a}'][i]:>11.2f} °" for a in cv.ANGLE_NAMES)
+                for i, m in enumerate(truth_errors["method"])}
+    print(f"  {'candidate':<16} {'elpd':>12} {'se':>8} {'elpd_diff':>11} {'dse':>8} {'dse_blocks':>11} {'p_loo':>8}"
+          + head)
     for row in result.table:
         print(f"  {row['candidate']:<16} {row['elpd']:>12.1f} {row['se']:>8.1f} {row['elpd_diff']:>11.1f} "
-              f"{row['dse']:>8.1f} {row.get('dse_blocks', float('nan')):>11.1f} {row['p_loo']:>8.1f}")
+              f"{row['dse']:>8.1f} {row.get('dse_blocks', float('nan')):>11.1f} {row['p_loo']:>8.1f}"
+              + rmse.get(row["candidate"], ""))
     print(describe_comparison(result.table))
+    if truth_errors is not None:
+        print(describe_pick(result.best, truth_errors))
     for line in pareto_warnings(result.table):
         print(f"warning: {line}")
 
@@ -373,7 +387,10 @@ def _cmd_report(args) -> int:
 DEMO_TWO = ("extended", "flexed")
 DEMO_FOUR = ("flexed_internal", "flexed_external", "extended_internal", "extended_external")
 #: The folders the demo writes into its --out (with report.html beside them).
-DEMO_FOLDERS = ("subject", "estimate", "sample", "truth", "compare")
+DEMO_FOLDERS = ("subject", "estimate", "sample", "truth", "compare", "truth_compare")
+#: Coverage of the demo's 90 % two-posture bands on flexion_4s, mean over the subjects of
+#: seeds 0-9 (flexion, adduction, internal rotation): docs/cli.md gives each seed's and how.
+DEMO_COVERAGE_SEEDS_0_9 = (0.9635, 0.935, 0.9575)
 
 
 def _cmd_demo(args) -> int:
@@ -401,8 +418,9 @@ def _cmd_demo(args) -> int:
     def step(text: str) -> None:
         print(f"[{time.perf_counter() - start:5.1f} s] {text}", flush=True)
 
-    (subject,) = simulate_study(out / "subject", 1, args.seed, SimOptions())
-    step(f"simulated one subject with the soft-tissue artefact: {subject}")
+    (subject,) = simulate_study(out / "subject", 1, args.seed, SimOptions(palpation=True))
+    step(f"simulated one subject with the soft-tissue artefact and landmarks palpated with the literature's "
+         f"errors: {subject}")
     model = load_model(subject / "model.toml")
     cals = calibrate(model, [*DEMO_TWO, *DEMO_FOUR])
 
@@ -429,21 +447,34 @@ def _cmd_demo(args) -> int:
          f"{out / 'sample'}")
     truth_path = subject / "truth_flexion_4s.csv"
     errors = errors_against_truth(scored, read_csv(truth_path))
-    save_truth(out / "truth", errors, truth_path, ci=posterior.ci)
+    save_truth(out / "truth", errors, truth_path, ci=posterior.ci, trial=subject / "flexion_4s.trc")
     print(f"flexion_4s against the simulated bone truth (RMSE, and how often the {posterior.ci:.0%} bands hold it):")
     print("\n".join(format_truth_table(errors)))
-    print("(This subject's landmarks are exact, while the bands carry the literature's palpation error and an "
-          "artefact part sized on real bone motion, so they hold its truth nearly everywhere, and the landmark "
-          "posterior takes part of its knee's own coupling of adduction to flexion for cross-talk, which moves the "
-          "median off the exact MAP. Against real bone motion, each lab left out of the fit, two-posture bands "
-          "cover 0.86 / 0.91 / 0.92 of the frames: docs/uncertainty.md.)")
+    coverage = " / ".join(f"{errors[f'coverage_{a}'][-1]:.0%}" for a in cv.ANGLE_NAMES)
+    print(f"The {posterior.ci:.0%} bands hold this subject's truth in {coverage} of the frames (flexion / adduction / "
+          "internal rotation).")
+    print("(Its landmarks were palpated with the literature's errors, which the bands' landmark part assumes; their "
+          "artefact part is sized on real bone motion, 2-4 times the literature's artefact that this simulator draws, "
+          "so on simulated subjects the bands are wider than the artefact needs. A trial's landmark error is one "
+          "offset, so one subject's coverage is nearly all or nothing: on the subjects of seeds 0-9 the bands held "
+          + " / ".join(f"{c:.0%}" for c in DEMO_COVERAGE_SEEDS_0_9) + " of the frames on average, and every frame "
+          "on most of them. Against real bone motion, each lab left out of the fit, two-posture bands cover "
+          "0.86 / 0.91 / 0.92 of the frames: docs/uncertainty.md.)")
     candidates = {"two": [cals[n] for n in DEMO_TWO], "four": [cals[n] for n in DEMO_FOUR]}
     result = compare(trial("combined_6s"), candidates, settings, progress=True)
     result.save(out / "compare")
-    _save_png(plot_compare(result, title="combined_6s: two vs four calibrations"), out / "compare" / "compare.png")
     folders.append(out / "compare")
-    step(f"compared two vs four calibrations on combined_6s: {out / 'compare'}")
-    _print_comparison(result)
+    compare_truth = subject / "truth_combined_6s.csv"
+    compare_errors = errors_against_truth({row["candidate"]: result.posteriors[row["candidate"]]
+                                           for row in result.table}, read_csv(compare_truth))
+    save_truth(out / "truth_compare", compare_errors, compare_truth, ci=result.posteriors[result.best].ci,
+               trial=subject / "combined_6s.trc")
+    folders.append(out / "truth_compare")
+    _save_png(plot_compare(result, title="combined_6s: two vs four calibrations", truth=compare_truth),
+              out / "compare" / "compare.png")
+    step(f"compared two vs four calibrations on combined_6s, and scored each one's posterior median against the "
+         f"truth: {out / 'compare'}, {out / 'truth_compare'}")
+    _print_comparison(result, compare_errors)
     report = write_report(folders, out / "report.html", progress=True)
     step("wrote the report")
     print(report.resolve())

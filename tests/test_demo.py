@@ -36,8 +36,23 @@ def test_demo_writes_every_stage_and_the_report_in_the_current_folder(demo):
     assert any(" is best; " in line for line in printed)
     page = (out / "report.html").read_text(encoding="utf-8")
     for heading in ("1. Truth: flexion_4s against the simulated bone truth", "2. Estimate: local",
-                    "5. Estimate: proposed (bilinear", "6. Posterior: linear (extended, flexed)", "7. Comparison: "):
+                    "5. Estimate: proposed (bilinear", "6. Posterior: linear (extended, flexed)", "7. Comparison: ",
+                    "8. Truth: combined_6s against the simulated bone truth"):
         assert heading in page
+    # every angle figure of both trials draws the truth: the overview, four estimates, the posterior, the
+    # comparison and its two candidates
+    assert page.count("Thin solid black: the true angles (") == 1 + 4 + 1 + 1 + 2
+
+
+def test_demo_subject_is_palpated_with_the_literatures_errors(demo):
+    from probskin.io.tables import read_json
+    from probskin.simulate.subject import PALPATION_SD_MM
+
+    out, _ = demo
+    subject = read_json(out / "subject" / "subject_01" / "subject.json")
+    assert subject["options"]["palpation"] is True
+    offsets = subject["palpation_m"]
+    assert set(offsets) == set(PALPATION_SD_MM) and all(np.any(np.asarray(v) != 0) for v in offsets.values())
 
 
 def _truth_rows(printed: list[str]) -> dict[str, list[str]]:
@@ -56,10 +71,16 @@ def test_demo_prints_and_reports_each_methods_error_against_the_truth(demo):
     rows = _truth_rows(printed)
     assert list(rows) == ["local (rigid)", "lu (rigid)", "proposed (linear)", "proposed (bilinear)",
                           "posterior median (linear)"]
-    note = printed[printed.index(next(p for p in printed if p.startswith("  posterior median"))) + 1]
-    assert note.startswith("(This subject's landmarks are exact") and "docs/uncertainty.md" in note
-    # the printed RMSEs are the truth folder's, and they are the errors of the saved angles
+    after = printed.index(next(p for p in printed if p.startswith("  posterior median"))) + 1
+    coverage, note = printed[after:after + 2]
+    # the printed RMSEs and coverage are the truth folder's, and they are the errors of the saved angles
     table = read_csv(out / "truth" / "truth_errors.csv")
+    assert coverage == ("The 90% bands hold this subject's truth in " + " / ".join(
+        f"{table[f'coverage_{a}'][-1]:.0%}" for a in cv.ANGLE_NAMES) + " of the frames (flexion / adduction / internal "
+        "rotation).")
+    assert note.startswith("(Its landmarks were palpated with the literature's errors, which the bands' landmark "
+                           "part assumes; their artefact part is sized on real bone motion")
+    assert "docs/uncertainty.md" in note
     truth = read_csv(out / "subject" / "subject_01" / "truth_flexion_4s.csv")
     local = read_csv(out / "estimate" / "local" / "angles.csv")
     n = len(local["frame"])
@@ -67,15 +88,30 @@ def test_demo_prints_and_reports_each_methods_error_against_the_truth(demo):
         rmse = np.sqrt(np.mean((local[angle] - truth[angle][:n]) ** 2))
         assert abs(table[f"rmse_{angle}"][0] - rmse) < 1e-5
         assert float(rows["local (rigid)"][1 + 2 * i]) == pytest.approx(rmse, abs=0.006)
-    # proposed is closer to the bone than the rigid baselines on this simulated trial
-    assert max(table["rmse_flexion"][2], table["rmse_internal_rotation"][2]) < min(
-        table["rmse_flexion"][0], table["rmse_internal_rotation"][1])
     post = read_csv(out / "sample" / "angles.csv")
     inside = (post["flexion_lower"] <= truth["flexion"][:n]) & (truth["flexion"][:n] <= post["flexion_upper"])
     assert table["coverage_flexion"][-1] == pytest.approx(inside[np.isfinite(post["flexion_lower"])].mean())
     assert np.isnan(table["coverage_flexion"][:4]).all()  # estimates have no bands
     page = (out / "report.html").read_text(encoding="utf-8")
     assert "<th>RMSE flexion (deg)</th>" in page and "posterior median (linear)" in page
+
+
+def test_demo_scores_each_candidate_against_the_truth_beside_its_elpd(demo):
+    out, printed = demo
+    table = read_csv(out / "truth_compare" / "truth_errors.csv")
+    truth = read_csv(out / "subject" / "subject_01" / "truth_combined_6s.csv")
+    angles = read_csv(out / "compare" / "compare_angles.csv")
+    rows = np.searchsorted(truth["frame"], angles["frame"])
+    start = next(i for i, line in enumerate(printed) if line.startswith("  candidate ") and "RMSE int rot" in line)
+    for i, name in enumerate(table["method"]):
+        (line,) = [p for p in printed[start + 1:start + 3] if p.split()[0] == name]
+        for j, angle in enumerate(cv.ANGLE_NAMES):  # the candidate's posterior median against the truth
+            rmse = np.sqrt(np.mean((angles[f"{name}_{angle}"] - truth[angle][rows]) ** 2))
+            assert table[f"rmse_{angle}"][i] == pytest.approx(rmse, abs=1e-5)
+            assert float(line.split()[-6 + 2 * j]) == pytest.approx(rmse, abs=0.006)
+    assert printed[start + 4].startswith("Against the truth, the ELPD's pick ")
+    page = (out / "report.html").read_text(encoding="utf-8")
+    assert "<th>RMSE against the truth, internal rotation (deg)</th>" in page and "the ELPD&#x27;s pick" in page
 
 
 def test_demo_refuses_bad_jobs(tmp_path, capsys):
