@@ -16,6 +16,7 @@ _EXPORTS = {
     "read_markers": "probskin.io.markers",
     "KneeModel": "probskin.io.model",
     "load_model": "probskin.io.model",
+    "fetch_example": "probskin.io.examples",
     "Calibration": "probskin.calibration",
     "calibrate": "probskin.calibration",
     "read_trial": "probskin.calibration",

@@ -1,7 +1,9 @@
-"""Where the shared real-data files are, for tests that skip without them.
+"""Where the real-data files are, for tests that skip without them.
 
 ``PROBSKIN_SHARED_DATA`` names the shared data folder (the one holding ``real/``); by
-default it is ``shared/data`` beside the repository.
+default it is ``shared/data`` beside the repository. A recording that the shared folder lacks
+(a user's clone, CI) is taken from where ``probskin fetch-example NAME`` put it (probskin's
+cache, ``$PROBSKIN_DATA``), so these tests run wherever the examples were fetched.
 """
 
 import os
@@ -9,12 +11,30 @@ from pathlib import Path
 
 import pytest
 
+from probskin.io.examples import cache_folder
+
 SHARED_DATA = Path(
     os.environ.get("PROBSKIN_SHARED_DATA") or Path(__file__).resolve().parents[2] / "shared" / "data"
 )
 REAL_DATA = SHARED_DATA / "real"
+#: The example (``probskin fetch-example NAME``) that holds each folder of ``REAL_DATA``.
+EXAMPLE_OF = {"gait2354_subject01": "gait2354", "opensim_walking2": "walking2"}
+
+
+def real_path(relative: str) -> Path:
+    """``REAL_DATA / relative`` (a folder of it, or ``folder/file``) if it is there, else the same
+    in the fetch cache if it is there, else ``REAL_DATA / relative`` (absent)."""
+    shared = REAL_DATA / relative
+    folder, _, rest = relative.partition("/")
+    if shared.exists() or folder not in EXAMPLE_OF:
+        return shared
+    fetched = cache_folder() / EXAMPLE_OF[folder] / rest
+    return fetched if fetched.exists() else shared
 
 
 def real_file(relative: str):
-    """A ``skipif`` mark for a test that needs ``REAL_DATA / relative``."""
-    return pytest.mark.skipif(not (REAL_DATA / relative).is_file(), reason=f"{relative} not in {REAL_DATA}")
+    """A ``skipif`` mark for a test that needs :func:`real_path` ``(relative)``."""
+    folder = relative.partition("/")[0]
+    fetch = f"; run 'probskin fetch-example {EXAMPLE_OF[folder]}'" if folder in EXAMPLE_OF else ""
+    return pytest.mark.skipif(not real_path(relative).is_file(),
+                              reason=f"{relative} neither in {REAL_DATA} nor in {cache_folder()}{fetch}")

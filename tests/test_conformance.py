@@ -20,7 +20,7 @@ from pathlib import Path
 import ezc3d
 import numpy as np
 import pytest
-from _paths import REAL_DATA
+from _paths import real_path
 
 from probskin.conventions import UNITS_PER_M
 from probskin.io.c3d import read_c3d
@@ -43,8 +43,8 @@ TRC = {
     "btk_cortex_unnamed.trc": None,
 }
 REFUSED = {"btk_cortex_unnamed.trc": "got none; the file holds only unlabelled markers"}
-#: The shared real recordings (not copied into the repository) join the oracle comparison.
-REAL_TRC = [REAL_DATA / "gait2354_subject01" / name for name in ("subject01_static.trc", "subject01_walk1.trc")]
+#: The real recordings (not in the repository: the shared data or the fetch cache) join the oracle comparison.
+REAL_TRC = [real_path(f"gait2354_subject01/{name}") for name in ("subject01_static.trc", "subject01_walk1.trc")]
 
 
 @pytest.mark.parametrize("name", sorted(TRC))

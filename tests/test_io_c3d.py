@@ -7,7 +7,7 @@ import struct
 import ezc3d
 import numpy as np
 import pytest
-from _paths import REAL_DATA, real_file
+from _paths import real_file, real_path
 
 from probskin.io import c3d as c3d_module
 from probskin.io.c3d import read_c3d
@@ -35,7 +35,7 @@ def _write_c3d(path, labels=("A", "B"), units="mm", first_frame=0, n_frames=5, r
 
 @real_file(WALKING)
 def test_real_walking_c3d():
-    trial = read_c3d(REAL_DATA / WALKING)
+    trial = read_c3d(real_path(WALKING))
     assert (trial.rate_hz, trial.n_frames, trial.n_markers) == (250.0, 1249, 44)
     assert {"RTH1", "RLFC", "RMFC", "RMMAL", "RLMAL", "RHJC"} <= set(trial.labels)
     assert all(label == label.strip() for label in trial.labels)
@@ -45,7 +45,7 @@ def test_real_walking_c3d():
     assert (gaps.any(axis=-1) == gaps.all(axis=-1)).all()  # a gap takes all three coordinates
     assert 0 < gaps.any(axis=-1).mean() < 1
     assert 1.0 < np.nanmax(np.abs(trial.positions_m)) < 10.0  # metres, not millimetres
-    assert read_markers(REAL_DATA / WALKING).labels == trial.labels
+    assert read_markers(real_path(WALKING)).labels == trial.labels
 
 
 @pytest.mark.parametrize("units, per_m", [("mm", 1000.0), ("cm", 100.0), ("m", 1.0)])
@@ -219,7 +219,7 @@ def test_truncated_file_is_refused(tmp_path, drop):
 
 @real_file(WALKING)
 def test_real_walking_c3d_cut_short_is_refused(tmp_path):
-    data = (REAL_DATA / WALKING).read_bytes()
+    data = (real_path(WALKING)).read_bytes()
     (tmp_path / "w.c3d").write_bytes(data[: int(0.9 * len(data))])
     with pytest.raises(ValueError, match="Expected 1249 frames .* ends after 112[0-9]; the file is truncated"):
         read_c3d(tmp_path / "w.c3d")

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from _paths import REAL_DATA, real_file
+from _paths import real_file, real_path
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
@@ -321,7 +321,7 @@ def test_notes_survive_window_and_added_markers(tmp_path):
 
 @real_file(f"{GAIT}/subject01_static.trc")
 def test_real_static_trial():
-    trial = read_trc(REAL_DATA / GAIT / "subject01_static.trc")
+    trial = read_trc(real_path(f"{GAIT}/subject01_static.trc"))
     assert (trial.rate_hz, trial.n_frames, trial.n_markers) == (60.0, 300, 49)
     assert trial.labels[:3] == ("R.ASIS", "L.ASIS", "V.Sacral")
     assert {"R.Knee.Lat", "R.Knee.Med", "R.Ankle.Lat", "R.Ankle.Med"} <= set(trial.labels)
@@ -333,7 +333,7 @@ def test_real_static_trial():
 
 @real_file(f"{GAIT}/subject01_walk1.trc")
 def test_real_walking_trial():
-    trial = read_trc(REAL_DATA / GAIT / "subject01_walk1.trc")
+    trial = read_trc(real_path(f"{GAIT}/subject01_walk1.trc"))
     assert (trial.rate_hz, trial.n_frames, trial.n_markers) == (60.0, 151, 41)
     assert trial.time_s[1] - trial.time_s[0] == pytest.approx(1 / 60, abs=1e-12)  # the file says 0.017
     assert trial.time_s[-1] == pytest.approx(2.5, abs=1e-12)

@@ -574,13 +574,16 @@ def _parse_flexion_axis(fields: _Fields, value: Any, base_dir: Path) -> FlexionA
     return FlexionAxisSource(src.name, src.file, src.frames, method)
 
 
-def load_model(path: str | os.PathLike) -> KneeModel:
+def load_model(path: str | os.PathLike, *, data_dir: str | os.PathLike | None = None) -> KneeModel:
     """Read and validate a model file.
 
     Parameters
     ----------
     path : str or path-like
         A TOML model file; calibration files in it are relative to its folder.
+    data_dir : str or path-like, optional
+        The folder its relative calibration (and flexion-axis) files are relative to instead,
+        e.g. where ``probskin fetch-example`` put an example's recordings.
 
     Returns
     -------
@@ -594,7 +597,8 @@ def load_model(path: str | os.PathLike) -> KneeModel:
     """
     path = Path(path)
     data = read_toml(path, "model file")
-    model = parse_model(data, base_dir=path.resolve().parent, source=str(path))
+    base_dir = path.resolve().parent if data_dir is None else Path(data_dir).resolve()
+    model = parse_model(data, base_dir=base_dir, source=str(path))
     return replace(model, path=path.resolve())
 
 

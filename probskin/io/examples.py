@@ -1,0 +1,384 @@
+"""The public recordings the examples use: where each file comes from, and fetching it.
+
+probskin's repository does not hold these recordings (they are other projects' data, under
+their own licences). Each example names its files with a source URL pinned to one commit of
+the repository that publishes them, their size and their SHA-256; :func:`fetch_example`
+downloads them (or copies them from a local folder, for a machine without internet) into a
+cache folder, checks both, and writes atomically. ``probskin fetch-example NAME`` is the
+command line's way to the same.
+
+The standard library does the work (``urllib.request``, ``hashlib``): pooch, the field's
+usual tool for this, would be a new dependency for four files.
+"""
+
+from __future__ import annotations
+
+import difflib
+import hashlib
+import http.client
+import os
+import sys
+import urllib.error
+import urllib.request
+from dataclasses import dataclass
+from pathlib import Path
+from types import MappingProxyType
+from typing import Iterator, Mapping
+
+from probskin.io.atomic import atomic_folder, check_own_files
+from probskin.provenance import file_sha256
+
+#: Environment variable naming the folder that fetched examples go into (one subfolder each).
+DATA_ENV = "PROBSKIN_DATA"
+#: Bytes read at a time.
+_CHUNK = 1 << 16
+#: Seconds a download may wait for the server before it fails.
+TIMEOUT_S = 60.0
+
+_MODELS = "https://raw.githubusercontent.com/opensim-org/opensim-models/20a888b9655e73fb84963d6e03eee3752cf6074b"
+_CORE = "https://raw.githubusercontent.com/opensim-org/opensim-core/0435b081dc383498e217f92ca63bb97616145c14"
+
+
+@dataclass(frozen=True)
+class ExampleFile:
+    """One file of an example.
+
+    Attributes
+    ----------
+    name : str
+        Its file name in the example's folder.
+    url : str
+        Where it is downloaded from, pinned to a commit (``file://`` URLs work too).
+    sha256 : str
+        SHA-256 of its bytes, hex.
+    size : int
+        Its size, bytes.
+    """
+
+    name: str
+    url: str
+    sha256: str
+    size: int
+
+
+@dataclass(frozen=True)
+class Example:
+    """A public recording that probskin's examples use.
+
+    Attributes
+    ----------
+    name : str
+        What ``probskin fetch-example NAME`` calls it.
+    description : str
+        One line: what the recording is.
+    files : tuple of ExampleFile
+    source : str
+        The repository, folder and commit the files come from.
+    licence : str
+        Their licence, an SPDX identifier.
+    citation : str
+        What to cite when using them.
+    """
+
+    name: str
+    description: str
+    files: tuple[ExampleFile, ...]
+    source: str
+    licence: str
+    citation: str
+
+    @property
+    def size(self) -> int:
+        """All its files' bytes."""
+        return sum(f.size for f in self.files)
+
+
+_OPENSIM = ("Delp SL, Anderson FC, Arnold AS, et al. (2007) OpenSim: open-source software to create and analyze "
+            "dynamic simulations of movement. IEEE Trans Biomed Eng 54:1940-1950. Seth A, Hicks JL, Uchida TK, "
+            "et al. (2018) OpenSim: simulating musculoskeletal dynamics and neuromuscular control to study human "
+            "and animal movement. PLoS Comput Biol 14:e1006223.")
+
+#: The examples, by name.
+EXAMPLES: Mapping[str, Example] = MappingProxyType({e.name: e for e in (
+    Example(
+        name="gait2354",
+        description="OpenSim's Gait2354 subject01: a standing static and a walk (TRC, 60 Hz), and OpenSim's "
+                    "inverse kinematics of the walk",
+        files=(
+            ExampleFile("subject01_static.trc", f"{_MODELS}/Pipelines/Gait2354_Simbody/subject01_static.trc",
+                        "8e55e20f0f468df98429c895a094135316adba3e9b475a75096a91da18c5bdf7", 495_520),
+            ExampleFile("subject01_walk1.trc", f"{_MODELS}/Pipelines/Gait2354_Simbody/subject01_walk1.trc",
+                        "b7ff1d0fee39a6b035f898b38c55d4f58ac3c941be5f83c3b4849e9bc5f9aad4", 209_181),
+            # the reference output OpenSim ships (OutputReference/), not the pipeline's own input copy
+            ExampleFile("subject01_walk1_ik.mot",
+                        f"{_MODELS}/Pipelines/Gait2354_Simbody/OutputReference/subject01_walk1_ik.mot",
+                        "00eeb2e669b9a05410cd242cdd96341d0f3032ded55943e0f73235e269c4cddc", 30_253),
+        ),
+        source="opensim-org/opensim-models, Pipelines/Gait2354_Simbody/ at commit "
+               "20a888b9655e73fb84963d6e03eee3752cf6074b",
+        licence="CC-BY-3.0",
+        citation="The Gait2354 model: Delp et al. (1990), Anderson & Pandy (1999, 2001). " + _OPENSIM,
+    ),
+    Example(
+        name="walking2",
+        description="Treadmill walking in C3D (250 Hz, 1249 frames, 44 points, with gaps), from OpenSim's tests",
+        files=(
+            ExampleFile("walking2.c3d", f"{_CORE}/OpenSim/Tests/shared/walking2.c3d",
+                        "8a901aef848b2a119983c30a14990b410048a1f1d62f274b468f096183029c7b", 1_365_568),
+        ),
+        source="opensim-org/opensim-core, OpenSim/Tests/shared/ at commit 0435b081dc383498e217f92ca63bb97616145c14",
+        licence="Apache-2.0",
+        citation=_OPENSIM,
+    ),
+)})
+
+
+@dataclass(frozen=True)
+class FetchResult:
+    """What :func:`fetch_example` did.
+
+    Attributes
+    ----------
+    example : Example
+    folder : Path
+        The folder holding every file of the example, each checked.
+    written : tuple of Path
+        The files it wrote (downloaded or copied).
+    present : tuple of Path
+        The files that were there already, with the right hash (left as they were).
+    """
+
+    example: Example
+    folder: Path
+    written: tuple[Path, ...]
+    present: tuple[Path, ...]
+
+
+def get_example(name: str) -> Example:
+    """The example called ``name`` (:data:`EXAMPLES`).
+
+    Raises
+    ------
+    ValueError
+        If there is none; the message lists the examples and the closest name.
+    """
+    try:
+        return EXAMPLES[name]
+    except (KeyError, TypeError):
+        close = difflib.get_close_matches(str(name), list(EXAMPLES), n=1)
+        hint = f"did you mean {close[0]!r}?" if close else "'probskin fetch-example --list' lists them."
+        raise ValueError(f"Expected an example name ({', '.join(EXAMPLES)}), got {name!r}; {hint}") from None
+
+
+def cache_folder() -> Path:
+    """The folder fetched examples go into, one subfolder per example.
+
+    ``$PROBSKIN_DATA`` if it is set, else ``probskin/examples`` in the platform's cache folder:
+    ``$XDG_CACHE_HOME`` or ``~/.cache`` on Linux, ``~/Library/Caches`` on macOS,
+    ``%LOCALAPPDATA%`` on Windows.
+    """
+    if os.environ.get(DATA_ENV):
+        return Path(os.environ[DATA_ENV]).expanduser()
+    if sys.platform == "win32":
+        base = Path(os.environ.get("LOCALAPPDATA") or Path.home() / "AppData" / "Local")
+    elif sys.platform == "darwin":
+        base = Path.home() / "Library" / "Caches"
+    else:
+        xdg = os.environ.get("XDG_CACHE_HOME")
+        base = Path(xdg) if xdg and Path(xdg).is_absolute() else Path.home() / ".cache"
+    return base / "probskin" / "examples"
+
+
+def check_example(name: str, folder: str | os.PathLike) -> Path:
+    """Check that ``folder`` holds every file of the example, each with its pinned SHA-256.
+
+    Parameters
+    ----------
+    name : str
+        The example (:data:`EXAMPLES`).
+    folder : path-like
+        Where its files should be, by their names.
+
+    Returns
+    -------
+    Path
+        ``folder``.
+
+    Raises
+    ------
+    ValueError
+        Naming the first file that is missing or differs (with both hashes).
+    """
+    example, folder = get_example(name), Path(folder)
+    for file in example.files:
+        path = folder / file.name
+        if not path.is_file():
+            raise ValueError(f"Expected {example.name}'s {file.name} in {folder}, got no such file; "
+                             f"run 'probskin fetch-example {example.name}', or name the folder that holds it.")
+        digest = file_sha256(path)
+        if digest != file.sha256:
+            raise ValueError(f"Expected {path} to be {example.name}'s {file.name} (SHA-256 {file.sha256}), "
+                             f"got a file with SHA-256 {digest}; replace it with the file from {file.url}.")
+    return folder
+
+
+def find_example(name: str, folders=(), *, folder: str | os.PathLike | None = None) -> Path:
+    """The folder holding the example's files: ``folder`` if given, else the first of ``folders``
+    that holds each of them with its pinned hash (:func:`check_example`), else the cache folder,
+    fetched into if need be (:func:`fetch_example`).
+
+    Parameters
+    ----------
+    name : str
+    folders : iterable of path-like
+        Where to look before the cache, e.g. a lab's copy; one that lacks a file, or holds
+        one that differs, is passed over.
+    folder : path-like, optional
+        The folder a user named: it must hold them (checked; nothing else is tried).
+
+    Returns
+    -------
+    Path
+
+    Raises
+    ------
+    ValueError
+        As :func:`check_example` for ``folder``; else as :func:`fetch_example`, if none of
+        ``folders`` holds them and they cannot be fetched.
+    """
+    if folder is not None:
+        return check_example(name, folder)
+    get_example(name)
+    for candidate in folders:
+        try:
+            return check_example(name, candidate)
+        except ValueError:
+            continue
+    return fetch_example(name).folder
+
+
+def _local_chunks(path: Path) -> Iterator[bytes]:
+    try:
+        with open(path, "rb") as fh:
+            while chunk := fh.read(_CHUNK):
+                yield chunk
+    except OSError as err:
+        raise ValueError(f"Expected to read {path}, got an error: {err.strerror or err}; check the file "
+                         "and its permissions.") from None
+
+
+def _url_chunks(example: Example, file: ExampleFile, timeout_s: float) -> Iterator[bytes]:
+    # a new opener each time: it reads the proxy settings of the environment as they are now
+    try:
+        with urllib.request.build_opener().open(file.url, timeout=timeout_s) as response:
+            while chunk := response.read(_CHUNK):
+                yield chunk
+    except (OSError, http.client.HTTPException, ValueError) as err:
+        if isinstance(err, urllib.error.HTTPError):  # the server answered: "HTTP Error 404: Not Found"
+            reason = str(err)
+        else:
+            reason = getattr(err, "reason", None) or err  # URLError wraps the socket's error
+            reason = getattr(reason, "strerror", None) or str(reason) or type(reason).__name__
+        raise ValueError(
+            f"Expected to download {example.name}'s {file.name} from {file.url}, got an error: "
+            f"{str(reason).rstrip('.')}; check the network connection, or get the files another way and run "
+            f"'probskin fetch-example {example.name} --from DIR' with the folder that holds them."
+        ) from None
+
+
+def _transfer(example: Example, file: ExampleFile, chunks: Iterator[bytes], target: Path, origin: str,
+              advice: str) -> None:
+    """Write ``chunks`` to ``target``, then check their size and SHA-256 against ``file``'s."""
+    h, n_bytes = hashlib.sha256(), 0
+    with open(target, "wb") as out:
+        for chunk in chunks:
+            n_bytes += len(chunk)
+            if n_bytes > file.size:
+                chunks.close()
+                raise ValueError(f"Expected {origin} to be {example.name}'s {file.name} of {file.size} bytes "
+                                 f"(SHA-256 {file.sha256}), got more bytes than that; {advice}")
+            h.update(chunk)
+            out.write(chunk)
+    digest = h.hexdigest()
+    if n_bytes != file.size or digest != file.sha256:
+        raise ValueError(f"Expected {origin} to be {example.name}'s {file.name} of {file.size} bytes with SHA-256 "
+                         f"{file.sha256}, got {n_bytes} bytes with SHA-256 {digest}; {advice}")
+
+
+def fetch_example(name: str, dest: str | os.PathLike | None = None, source: str | os.PathLike | None = None,
+                  *, timeout_s: float = TIMEOUT_S) -> FetchResult:
+    """Download an example's recordings (or copy them from a local folder), checked against
+    their pinned sizes and SHA-256s.
+
+    Files already in ``dest`` with the right hash are kept as they are; the others are
+    written all at once or not at all: each goes into a staging folder, is checked there, and
+    only when every one has passed are they moved into ``dest`` (so a wrong hash or a failed
+    download leaves nothing behind, not even ``dest`` if this call made it). A file of the
+    example's name that differs is replaced only if probskin wrote it there (an older
+    version); otherwise the call refuses, naming it. ``dest`` records what probskin wrote in
+    its manifest (``.probskin-manifest.json``, as every output folder).
+
+    Parameters
+    ----------
+    name : str
+        The example (:data:`EXAMPLES`; ``probskin fetch-example --list`` lists them).
+    dest : path-like, optional
+        The folder to put the files in (default: ``<cache_folder()>/<name>``).
+    source : path-like, optional
+        A local folder holding the files, copied instead of downloaded: a lab's copy, or a
+        machine without internet.
+    timeout_s : float
+        Seconds a download may wait for the server.
+
+    Returns
+    -------
+    FetchResult
+
+    Raises
+    ------
+    ValueError
+        An unknown name (with a did-you-mean); a file missing from ``source``; a file of the
+        wrong size or SHA-256 (naming it and both hashes); a download that fails (one sentence
+        naming the URL and what to do); a file in ``dest`` that differs and that probskin did
+        not write. :class:`probskin.io.atomic.WriteError` (a ``ValueError``) if ``dest``
+        cannot be written.
+
+    Examples
+    --------
+    >>> fetched = fetch_example("gait2354")  # doctest: +SKIP
+    >>> fetched.folder                       # doctest: +SKIP
+    PosixPath('/home/me/.cache/probskin/examples/gait2354')
+    """
+    example = get_example(name)
+    folder = Path(dest) if dest is not None else cache_folder() / example.name
+    source = None if source is None else Path(source)
+    if source is not None and not source.is_dir():
+        raise ValueError(f"Expected a folder holding {example.name}'s files to copy, got {source}, which is not "
+                         f"a folder; give the folder that holds {', '.join(f.name for f in example.files)}.")
+    present, missing = [], []
+    for file in example.files:
+        path = folder / file.name
+        if path.is_file() and path.stat().st_size == file.size and file_sha256(path) == file.sha256:
+            present.append(path)
+        else:
+            missing.append(file)
+    if source is not None:
+        for file in missing:
+            if not (source / file.name).is_file():
+                raise ValueError(f"Expected {example.name}'s {file.name} in {source}, got no such file; copy it "
+                                 f"there (from {file.url}), or fetch without --from.")
+    if not missing:
+        return FetchResult(example, folder, (), tuple(present))
+    check_own_files(folder, [f.name for f in missing], "--to folder")
+    with atomic_folder(folder) as stage:
+        for file in missing:
+            if source is None:
+                chunks, origin = _url_chunks(example, file, timeout_s), f"the download from {file.url}"
+                advice = ("the file at that address has changed or the download was corrupted; try again, or get "
+                          f"the files another way and run 'probskin fetch-example {example.name} --from DIR'.")
+            else:
+                chunks, origin = _local_chunks(source / file.name), str(source / file.name)
+                advice = f"replace it with the file from {file.url}, or fetch without --from."
+            _transfer(example, file, chunks, stage / file.name, origin, advice)
+    written = tuple(folder / f.name for f in missing)
+    return FetchResult(example, folder, written, tuple(present))
