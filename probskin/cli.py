@@ -505,6 +505,25 @@ def _cmd_batch(args) -> int:
     return 0
 
 
+# --------------------------------------------------------------------------- fetch-example
+def _cmd_fetch_example(args) -> int:
+    from probskin.io.examples import EXAMPLES, cache_folder, fetch_example
+
+    if args.list or args.name is None:
+        print(f"examples ('probskin fetch-example NAME' puts one in {cache_folder()}/NAME, or in --to):")
+        for example in EXAMPLES.values():
+            print(f"  {example.name:<10} {example.size / 1e6:4.2f} MB  {example.licence:<10}  {example.description}")
+        return 0
+    fetched = fetch_example(args.name, dest=args.to, source=args.source)
+    example = fetched.example
+    if fetched.written:
+        print(_wrote(fetched.written))
+    if fetched.present:
+        print(f"kept {', '.join(str(p) for p in fetched.present)} (already there, SHA-256 checked)")
+    print(f"{example.name}: {example.source}, licence {example.licence}; cite {example.citation}")
+    return 0
+
+
 #: The top-level help, for the terminal.
 _DESCRIPTION = """\
 Knee angles from skin-marker motion capture, corrected for the soft-tissue artefact, with
@@ -516,6 +535,7 @@ A first session:
   probskin simulate subjects --subjects 1         a simulated subject with its truth
   probskin info MODEL                             check a model file and its calibrations
   probskin estimate MODEL TRIAL --method proposed --calibrations extended,flexed --out DIR
+  probskin fetch-example gait2354                 a real recording, for the examples
 
 Run 'probskin COMMAND --help' for a command's options. Exit code 0 on success, 2 on bad
 input with one sentence on stderr.
@@ -562,10 +582,13 @@ EXAMPLES = {
              "probskin demo --out my-demo --seed 1 --jobs 1"),
     "batch": ("probskin batch examples/study/study.toml --out out/study",
               "probskin batch examples/study/study.toml --out out/study --jobs 1  # again: reuses every finished unit"),
+    "fetch-example": ("probskin fetch-example --list",
+                      "probskin fetch-example gait2354 --to gait2354-data"),
 }
 #: What the examples of each command need first.
 _BEFORE = {"simulate": "", "demo": "", "report": ", after those of estimate, sample and compare",
-           "batch": ", from the repository's root after 'probskin simulate examples/study/subjects --subjects 3 --seed 1'"}
+           "batch": ", from the repository's root after 'probskin simulate examples/study/subjects --subjects 3 --seed 1'",
+           "fetch-example": " (the second downloads 0.7 MB)"}
 
 
 def _epilog(name: str) -> str:
@@ -701,6 +724,17 @@ def _build_parser() -> argparse.ArgumentParser:
                    help="a Dask scheduler instead of --jobs: tls://HOST:PORT with certificates from the Dask "
                         "config (docs/batch.md), or tcp://HOST:PORT, which is unauthenticated: trusted networks only")
     q.set_defaults(run=_cmd_batch)
+
+    q = command("fetch-example", "download a public recording the examples use, checked against its pinned SHA-256")
+    which = q.add_mutually_exclusive_group()
+    which.add_argument("name", nargs="?", metavar="NAME", help="the example (--list lists them)")
+    which.add_argument("--list", action="store_true", help="list the examples with their sizes and licences")
+    q.add_argument("--to", metavar="DIR",
+                   help="folder to put the files in (default: $PROBSKIN_DATA/NAME, else probskin/examples/NAME "
+                        "in the user's cache folder)")
+    q.add_argument("--from", dest="source", metavar="DIR",
+                   help="copy the files from this folder instead of downloading them (each is checked alike)")
+    q.set_defaults(run=_cmd_fetch_example)
     return p
 
 

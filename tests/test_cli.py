@@ -2,6 +2,7 @@
 
 import csv
 import json
+import re
 
 import numpy as np
 import pytest
@@ -178,6 +179,45 @@ def test_probskin_alone_lists_the_commands(capsys):
     assert captured.out == "" and captured.err.startswith("usage: probskin")
     for name in ("info", "estimate", "sample", "simulate", "compare", "report", "demo", "batch"):
         assert f"\n    {name} " in captured.err, name
+    assert "\n    fetch-example\n" in captured.err
+
+
+def test_fetch_example_lists_fetches_names_each_file_and_refuses_an_unknown_name(tmp_path, monkeypatch, capsys):
+    import hashlib
+
+    from probskin.io import examples
+
+    remote = tmp_path / "remote"
+    remote.mkdir()
+    (remote / "walk.trc").write_bytes(b"a recording\n")
+    toy = examples.Example("toy", "a toy recording", (examples.ExampleFile(
+        "walk.trc", (remote / "walk.trc").as_uri(), hashlib.sha256(b"a recording\n").hexdigest(), 12),),
+        "nowhere", "CC0-1.0", "nobody")
+    monkeypatch.setattr(examples, "EXAMPLES", {**examples.EXAMPLES, "toy": toy})
+    monkeypatch.setenv("PROBSKIN_DATA", str(tmp_path / "cache"))
+    # no NAME, or --list: the examples with their sizes and licences
+    for argv in (["fetch-example"], ["fetch-example", "--list"]):
+        assert main(argv) == 0
+        out = capsys.readouterr().out
+        assert f"puts one in {tmp_path / 'cache'}/NAME" in out
+        assert re.search(r"\n  gait2354 +0\.73 MB  CC-BY-3\.0 +OpenSim's Gait2354", out)
+        assert re.search(r"\n  walking2 +1\.37 MB  Apache-2\.0 +Treadmill walking", out)
+    assert main(["fetch-example", "toy"]) == 0
+    out = capsys.readouterr().out.splitlines()
+    assert out[0] == f"wrote {tmp_path / 'cache' / 'toy' / 'walk.trc'}"
+    assert out[1] == "toy: nowhere, licence CC0-1.0; cite nobody"
+    assert main(["fetch-example", "toy", "--from", str(remote), "--to", str(tmp_path / "here")]) == 0
+    assert capsys.readouterr().out.startswith(f"wrote {tmp_path / 'here' / 'walk.trc'}\n")
+    assert main(["fetch-example", "toy", "--to", str(tmp_path / "here")]) == 0
+    assert capsys.readouterr().out.startswith(f"kept {tmp_path / 'here' / 'walk.trc'} (already there, SHA-256 checked)")
+    # an unknown name: exit 2, one sentence with a did-you-mean, nothing written
+    assert main(["fetch-example", "walking", "--to", str(tmp_path / "no")]) == 2
+    captured = capsys.readouterr()
+    assert captured.out == "" and captured.err == ("Expected an example name (gait2354, walking2, toy), got 'walking'; "
+                                                   "did you mean 'walking2'?\n")
+    assert main(["fetch-example", "toy", "--list"]) == 2
+    assert "argument --list: not allowed with argument NAME" in capsys.readouterr().err
+    assert not (tmp_path / "no").exists()
 
 
 def test_every_command_help_ends_with_two_runnable_examples(tmp_path, monkeypatch, capsys):
