@@ -403,17 +403,20 @@ def _walk_survey():
     from probskin.io.mot import read_mot
     from probskin.kinematics.axis import CrossTalk
 
-    if not (gait.DATA / gait.WALK).is_file():
-        print(f"Gait2354 walk: no shared data at {gait.DATA}; skipped")
+    from _paths import real_path
+
+    data = real_path("gait2354_subject01")
+    if not (data / gait.WALK).is_file():
+        print(f"Gait2354 walk: not in {data} (run 'probskin fetch-example gait2354'); skipped")
         return
-    model = load_model(gait.HERE / "model.toml")
+    model = load_model(gait.HERE / "model.toml", data_dir=data)
     (plain,) = calibrate(model).values()
-    trial = read_trial(gait.DATA / gait.WALK, model)
-    mot = read_mot(gait.DATA / gait.REFERENCE)
+    trial = read_trial(data / gait.WALK, model)
+    mot = read_mot(data / gait.REFERENCE)
     reference = -mot.columns["knee_angle_r"]
     print("Gait2354 walk (out-of-sample), the walk as the flexion_axis trial:")
     for axis_method in ("rivest", "sara"):
-        axis_model = replace(model, flexion_axis=FlexionAxisSource("flexion_axis", (gait.DATA / gait.WALK).resolve(),
+        axis_model = replace(model, flexion_axis=FlexionAxisSource("flexion_axis", (data / gait.WALK).resolve(),
                                                                    method=axis_method))
         (cal,) = calibrate(axis_model).values()
         c = cal.axis_correction

@@ -20,7 +20,7 @@ from contextlib import contextmanager
 from pathlib import Path
 
 import pytest
-from _paths import REAL_DATA
+from _paths import real_path
 
 nbformat = pytest.importorskip("nbformat")
 nbclient = pytest.importorskip("nbclient")
@@ -33,6 +33,10 @@ REQUIRED = ("quickstart", "two_vs_four", "diagnostics", "real_recording")
 TIMEOUT_S = 120
 #: Largest committed notebook, bytes: outputs are kept small (PNGs at a low resolution).
 MAX_BYTES = 500_000
+#: Whether the real recording notebook's data is here (the shared folder or the fetch cache).
+HAVE_GAIT2354 = real_path("gait2354_subject01/subject01_walk1.trc").is_file()
+#: A proxy that refuses every connection: a download fails at once, online or not.
+NO_NETWORK = "http://127.0.0.1:9"
 #: A cell that calls one of probskin's figure functions.
 PLOT_CALL = re.compile(r"\bplot_(angles|compare|diagnostics|residuals|normalised|trace|rank|pair)\(")
 
@@ -93,8 +97,19 @@ def test_every_example_notebook_is_committed_executed_with_small_outputs():
         assert path.stat().st_size < MAX_BYTES, f"{name}: {path.stat().st_size} bytes"
 
 
+def _offline(monkeypatch, cache: Path) -> None:
+    """Kernels started from now on cannot download (and fetch into ``cache``)."""
+    monkeypatch.setenv("PROBSKIN_DATA", str(cache))
+    for name in ("https_proxy", "http_proxy"):
+        monkeypatch.setenv(name, NO_NETWORK)
+    for name in ("no_proxy", "NO_PROXY"):
+        monkeypatch.delenv(name, raising=False)
+
+
 @pytest.mark.parametrize("name", NOTEBOOKS)
-def test_notebook_runs_top_to_bottom_and_shows_probskins_figures(name, kernel):
+def test_notebook_runs_top_to_bottom_and_shows_probskins_figures(name, kernel, monkeypatch, tmp_path):
+    if not HAVE_GAIT2354:  # the tests never download: the real recording's cells then do nothing
+        _offline(monkeypatch, tmp_path / "cache")
     book = nbformat.read(EXAMPLES / f"{name}.ipynb", as_version=4)
     book.cells.append(nbformat.v4.new_code_cell("import sys; print(sys.executable)"))  # which Python ran it
     start = time.perf_counter()
@@ -106,15 +121,19 @@ def test_notebook_runs_top_to_bottom_and_shows_probskins_figures(name, kernel):
     figures = _figure_cells(book)
     assert figures
     for cell in figures:  # one PNG each: shown, and not twice (the real recording's only with its data)
-        expected = 0 if "HAVE_DATA" in cell.source and not REAL_DATA.is_dir() else 1
+        expected = 0 if "HAVE_DATA" in cell.source and not HAVE_GAIT2354 else 1
         assert _pngs(cell) == expected, cell.source
 
 
-def test_real_recording_notebook_stops_gracefully_without_the_shared_data(kernel, tmp_path):
-    book = _execute(nbformat.read(EXAMPLES / "real_recording.ipynb", as_version=4), kernel, tmp_path)
+def test_real_recording_notebook_stops_gracefully_when_the_recordings_can_be_neither_found_nor_fetched(
+        kernel, tmp_path, monkeypatch):
+    monkeypatch.setenv("PROBSKIN_SHARED_DATA", str(tmp_path / "absent"))
+    _offline(monkeypatch, tmp_path / "cache")
+    book = _execute(nbformat.read(EXAMPLES / "real_recording.ipynb", as_version=4), kernel, EXAMPLES)
     printed = "".join(out.get("text", "") for cell in book.cells if cell.cell_type == "code" for out in cell.outputs)
-    assert "is absent" in printed and "Nothing else will run." in printed
-    assert "bands for" not in printed
+    assert "Expected to download gait2354's subject01_static.trc from https://" in printed
+    assert "run 'probskin fetch-example gait2354 --from DIR'" in printed and "Nothing else will run." in printed
+    assert "bands for" not in printed and not (tmp_path / "cache").exists()
 
 
 def _write_executed(names) -> None:

@@ -1,7 +1,8 @@
 """Real recordings: the OpenSim MOT reader, and the two examples against their references.
 
-The example tests need the shared data folder beside the repository (where the examples look
-for it) and skip without it; the MOT reader tests do not.
+The example tests need the recordings, from the shared data folder or from where ``probskin
+fetch-example NAME`` put them (``tests/_paths.py``), and skip without them; they never download.
+The MOT reader tests need none.
 """
 
 import importlib.util
@@ -12,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from _paths import real_file
+from _paths import real_file, real_path
 
 from probskin.calibration import QuasiStaticWarning
 from probskin.cli import main as cli
@@ -36,10 +37,13 @@ def _example(folder: str):
 
 gait = _example("gait2354")
 walking2 = _example("walking2_c3d")
-needs_gait = pytest.mark.skipif(not (gait.DATA / gait.WALK).is_file(), reason=f"no shared data at {gait.DATA}")
-needs_walking2 = pytest.mark.skipif(
-    not (walking2.DATA / walking2.TRIAL).is_file(), reason=f"no shared data at {walking2.DATA}"
-)
+#: The folders holding the recordings (the shared data's, or the fetch cache's).
+GAIT_DATA = real_path("gait2354_subject01")
+WALKING2_DATA = real_path("opensim_walking2")
+needs_gait = real_file(f"gait2354_subject01/{gait.WALK}")
+needs_walking2 = real_file(f"opensim_walking2/{walking2.TRIAL}")
+#: A proxy that refuses every connection: a download fails at once, online or not.
+NO_NETWORK = "http://127.0.0.1:9"
 
 
 # --- the MOT reader ------------------------------------------------------------------------
@@ -98,9 +102,7 @@ def test_read_mot_missing_file(tmp_path):
 
 @real_file("gait2354_subject01/subject01_walk1_ik.mot")
 def test_read_mot_opensim_ik_reference():
-    from _paths import REAL_DATA
-
-    table = read_mot(REAL_DATA / "gait2354_subject01" / "subject01_walk1_ik.mot")
+    table = read_mot(real_path("gait2354_subject01/subject01_walk1_ik.mot"))
     assert len(table.names) == 23 and table.in_degrees
     assert table.time_s.size == 73 and table.time_s[0] == pytest.approx(0.4) and table.time_s[-1] == pytest.approx(1.6)
     knee = table.columns["knee_angle_r"]
@@ -111,19 +113,23 @@ def test_read_mot_opensim_ik_reference():
 
 
 @needs_gait
-def test_gait2354_model_resolves_and_info_works(capsys):
-    model_file = EXAMPLES / "gait2354" / "model.toml"
+def test_gait2354_model_resolves_and_info_works(tmp_path, capsys):
+    # the command line's way (docs/real-data.md): the recordings fetched beside the model file
+    model_file = tmp_path / "model.toml"
+    model_file.write_bytes((EXAMPLES / "gait2354" / "model.toml").read_bytes())
+    assert cli(["fetch-example", "gait2354", "--from", str(GAIT_DATA), "--to", str(tmp_path)]) == 0
+    capsys.readouterr()
     assert cli(["info", str(model_file), "--json"]) == 0
     info = json.loads(capsys.readouterr().out)
     standing = info["calibrations"]["standing"]
-    assert Path(standing["source"]).resolve() == (gait.DATA / "subject01_static.trc").resolve()
+    assert Path(standing["source"]).resolve() == (tmp_path / "subject01_static.trc").resolve()
     assert standing["frames"] == 300 and standing["residual_mm"] < 2.0
     assert -8.0 < standing["flexion"] < 0.0  # standing slightly hyperextended (anatomical zero)
 
 
 @needs_gait
 def test_gait2354_flexion_agrees_with_opensim_ik():
-    comparison = gait.compare()
+    comparison = gait.compare(GAIT_DATA)
     assert comparison.time_s.size == 73 and np.isfinite(list(comparison.curves.values())).all()
     by = comparison.agreements
     for method in gait.METHODS:
@@ -140,20 +146,43 @@ def test_gait2354_flexion_agrees_with_opensim_ik():
 
 @needs_gait
 def test_gait2354_example_prints_the_numbers_and_writes_the_figure(tmp_path, capsys):
-    assert gait.main(["--out", str(tmp_path)]) == 0
+    assert gait.main(["--data", str(GAIT_DATA), "--out", str(tmp_path)]) == 0
     out = capsys.readouterr().out
     assert "local   standing" in out and "lu      anatomical" in out
     assert (tmp_path / "flexion.png").stat().st_size > 10_000
     assert (tmp_path / "local" / "angles.csv").is_file() and (tmp_path / "lu" / "angles.csv").is_file()
 
 
-def test_examples_exit_2_without_the_shared_data(tmp_path, monkeypatch, capsys):
+def test_examples_exit_2_with_one_sentence_when_the_recordings_can_be_neither_found_nor_fetched(
+        tmp_path, monkeypatch, capsys):
+    # they said "place the shared data beside the repository", which a user cannot do
+    monkeypatch.setenv("PROBSKIN_DATA", str(tmp_path / "cache"))
+    monkeypatch.setenv("https_proxy", NO_NETWORK)
+    monkeypatch.delenv("no_proxy", raising=False)
     for module in (gait, walking2):
-        monkeypatch.setattr(module, "DATA", tmp_path / "absent")
+        monkeypatch.setattr(module, "LOOK_IN", (tmp_path / "absent",))
         assert module.main(["--out", str(tmp_path / "out")]) == 2
         err = capsys.readouterr().err
-        assert err.startswith(f"Expected the shared data folder at {tmp_path / 'absent'}, got no such folder")
-    assert not (tmp_path / "out").exists()
+        assert err.startswith(f"Expected to download {module.EXAMPLE}'s ") and err.count("\n") == 1
+        assert f"check the network connection, or get the files another way and run 'probskin fetch-example " \
+               f"{module.EXAMPLE} --from DIR'" in err
+        # a folder named with --data must hold them
+        assert module.main(["--data", str(tmp_path), "--out", str(tmp_path / "out")]) == 2
+        assert capsys.readouterr().err.startswith(f"Expected {module.EXAMPLE}'s ")
+    assert not (tmp_path / "out").exists() and not (tmp_path / "cache").exists()
+
+
+def test_each_example_folder_has_a_readme_with_the_files_source_licence_citation_and_how_to_get_them():
+    from probskin.io.examples import EXAMPLES
+
+    for module in (gait, walking2):
+        text = (module.HERE / "README.md").read_text(encoding="utf-8")
+        name = module.EXAMPLE
+        assert f"probskin fetch-example {name}" in text and "--from DIR" in text and "--data DIR" in text
+        assert "**Licence:**" in text and "**Cite:**" in text and "Seth A" in text
+        for file in EXAMPLES[name].files:
+            assert f"`{file.name}`" in text and file.sha256 in text and f"{file.size:,}" in text, file.name
+            assert file.url.split("/")[5] in text  # the commit
 
 
 # --- walking2: estimating through the gaps ------------------------------------------------
@@ -162,12 +191,12 @@ def test_examples_exit_2_without_the_shared_data(tmp_path, monkeypatch, capsys):
 @needs_walking2
 def test_walking2_example_runs_through_the_gaps(tmp_path, capsys):
     with pytest.warns(QuasiStaticWarning, match=r"Calibration 'midstance' .* is not quasi-static"):
-        assert walking2.main(["--out", str(tmp_path)]) == 0
+        assert walking2.main(["--data", str(WALKING2_DATA), "--out", str(tmp_path)]) == 0
     out = capsys.readouterr().out
     assert "usable frames (>= 3 markers on thigh and shank): 607 of 1249 (377-983)" in out
     assert (tmp_path / "usable_frames.png").stat().st_size > 10_000
     with pytest.warns(QuasiStaticWarning):
-        report = walking2.analyse()
+        report = walking2.analyse(WALKING2_DATA)
     assert report.n_usable == 607 and report.trial.n_frames == 1249
     for result in report.results.values():
         np.testing.assert_array_equal(result.ok, report.usable)  # every usable frame estimated
@@ -192,17 +221,17 @@ def test_gait2354_flexion_axis_correction_keeps_flexion_and_says_what_it_did():
     from probskin.io.mot import read_mot
     from probskin.kinematics.axis import AxisCorrection, CrossTalk
 
-    model = load_model(EXAMPLES / "gait2354" / "model.toml")
+    model = load_model(EXAMPLES / "gait2354" / "model.toml", data_dir=GAIT_DATA)
     (plain,) = calibrate(model).values()
-    model = replace(model, flexion_axis=FlexionAxisSource("flexion_axis", (gait.DATA / gait.WALK).resolve()))
+    model = replace(model, flexion_axis=FlexionAxisSource("flexion_axis", (GAIT_DATA / gait.WALK).resolve()))
     (standing,) = calibrate(model).values()
     correction = standing.axis_correction
     assert correction is not None and not correction.applied and correction.tilt_deg == 0.0
     assert np.rad2deg(correction.fitted_tilt_rad) == pytest.approx(-1.93, abs=0.01)
     assert not correction.before.follows_flexion and correction.before.correlation == pytest.approx(-0.29, abs=0.01)
     assert correction.before.adduction_sd_deg == pytest.approx(1.19, abs=0.01)
-    trial = read_trial(gait.DATA / gait.WALK, model)
-    mot = read_mot(gait.DATA / gait.REFERENCE)
+    trial = read_trial(GAIT_DATA / gait.WALK, model)
+    mot = read_mot(GAIT_DATA / gait.REFERENCE)
     reference = -mot.columns["knee_angle_r"]
     result = estimate(trial, [standing], method="local")
     assert any(note.startswith("flexion axis kept as calibrated after a check on") for note in result.notes)
@@ -235,8 +264,8 @@ def test_gait2354_functional_axis_lowers_adduction_range_and_keeps_flexion():
     from probskin.io.model import FlexionAxisSource, load_model
     from probskin.io.mot import read_mot
 
-    model = load_model(EXAMPLES / "gait2354" / "model.toml")
-    model = replace(model, flexion_axis=FlexionAxisSource("flexion_axis", (gait.DATA / gait.WALK).resolve(),
+    model = load_model(EXAMPLES / "gait2354" / "model.toml", data_dir=GAIT_DATA)
+    model = replace(model, flexion_axis=FlexionAxisSource("flexion_axis", (GAIT_DATA / gait.WALK).resolve(),
                                                           method="sara"))
     (cal,) = calibrate(model).values()
     correction = cal.axis_correction
@@ -244,8 +273,8 @@ def test_gait2354_functional_axis_lowers_adduction_range_and_keeps_flexion():
     assert np.rad2deg(correction.tilt_rad[1]) == pytest.approx(0.99, abs=0.01)
     assert np.rad2deg(correction.functional_axis.tilts_rad[0]) == pytest.approx(1.75, abs=0.01)
     assert correction.after.adduction_sd_deg < correction.before.adduction_sd_deg
-    trial = read_trial(gait.DATA / gait.WALK, model)
-    mot = read_mot(gait.DATA / gait.REFERENCE)
+    trial = read_trial(GAIT_DATA / gait.WALK, model)
+    mot = read_mot(GAIT_DATA / gait.REFERENCE)
     reference = -mot.columns["knee_angle_r"]
     result = estimate(trial, [cal], method="local")
     assert any(note.startswith("flexion axis corrected on") and "onto the functional axis (SARA" in note

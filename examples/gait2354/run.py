@@ -8,18 +8,25 @@ flexions are compared: probskin's anatomical flexion, whose zero is the landmark
 alignment, and the same relative to the standing static (minus the static's flexion), whose
 zero is the standing posture. See ``docs/real-data.md`` for the numbers and why they differ.
 
-Run from a checkout whose shared data folder sits beside the repository::
+Run from a checkout::
 
-    python examples/gait2354/run.py [--out out/gait2354]
+    python examples/gait2354/run.py [--data DIR] [--out out/gait2354]
+
+The recordings are not in the repository (README.md beside this file gives their source,
+licence and citation). The script takes them from ``--data DIR``, else from beside
+``model.toml``, the project's shared data folder (``$PROBSKIN_SHARED_DATA/real/``, or
+``shared/data/real/`` beside the checkout) or probskin's cache, where it downloads them the
+first time (``probskin fetch-example gait2354`` does the same; each file's SHA-256 is checked).
 
 Prints RMSE, bias and correlation per method and writes ``flexion.png`` and each method's
-``angles.csv`` to the output folder (``out/`` is git-ignored). Exit code 2 when the shared
-data folder is absent.
+``angles.csv`` to the output folder (``out/`` is git-ignored). Exit code 2, with one sentence
+on what to do, when the recordings can be neither found nor downloaded.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -31,12 +38,19 @@ from probskin.curves import agreement
 from probskin.estimation import estimate
 from probskin.inference import SamplerSettings, sample
 from probskin.io.atomic import atomic_path
+from probskin.io.examples import find_example
 from probskin.io.model import load_model
 from probskin.io.mot import read_mot
 
 HERE = Path(__file__).resolve().parent
 REPOSITORY = HERE.parents[1]
-DATA = REPOSITORY.parent / "shared" / "data" / "real" / "gait2354_subject01"
+#: The recordings' name for ``probskin fetch-example``.
+EXAMPLE = "gait2354"
+#: Their folder in the project's shared data, where a checkout has it (as tests/_paths.py).
+SHARED = (Path(os.environ.get("PROBSKIN_SHARED_DATA") or REPOSITORY.parent / "shared" / "data")
+          / "real" / "gait2354_subject01")
+#: Where the recordings are looked for before probskin's cache: beside model.toml, the shared data.
+LOOK_IN = (HERE, SHARED)
 WALK = "subject01_walk1.trc"
 REFERENCE = "subject01_walk1_ik.mot"
 METHODS = ("local", "lu")
@@ -76,12 +90,16 @@ class Comparison:
     band_deg: np.ndarray
 
 
-def compare() -> Comparison:
-    """Calibrate from the standing static, estimate the walk by each method, compare."""
-    model = load_model(HERE / "model.toml")
+def compare(data: Path | None = None) -> Comparison:
+    """Calibrate from the standing static, estimate the walk by each method, compare.
+
+    ``data`` is the folder holding the recordings (default: found or downloaded, as ``main``).
+    """
+    data = find_example(EXAMPLE, LOOK_IN) if data is None else Path(data)
+    model = load_model(HERE / "model.toml", data_dir=data)
     (standing,) = calibrate(model).values()
-    trial = read_trial(DATA / WALK, model)
-    mot = read_mot(DATA / REFERENCE)
+    trial = read_trial(data / WALK, model)
+    mot = read_mot(data / REFERENCE)
     time, reference = mot.time_s, -mot.columns["knee_angle_r"]
     standing_deg = float(np.rad2deg(standing.angles[0]))
     results, curves, agreements = {}, {}, {}
@@ -131,16 +149,15 @@ def plot(path: Path, comparison: Comparison) -> None:
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--data", type=Path, help="folder holding the recordings (default: found or downloaded)")
     parser.add_argument("--out", type=Path, default=REPOSITORY / "out" / "gait2354", help="output folder")
     args = parser.parse_args(argv)
-    if not (DATA / WALK).is_file():
-        print(
-            f"Expected the shared data folder at {DATA}, got no such folder; "
-            "place the shared data beside the repository to run this example.",
-            file=sys.stderr,
-        )
+    try:
+        data = find_example(EXAMPLE, LOOK_IN, folder=args.data)
+    except ValueError as err:
+        print(err, file=sys.stderr)
         return 2
-    comparison = compare()
+    comparison = compare(data)
     args.out.mkdir(parents=True, exist_ok=True)
     for method, result in comparison.results.items():
         result.save(args.out / method)

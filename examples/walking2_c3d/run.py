@@ -8,17 +8,25 @@ frame, reports how many had the three markers each segment needs, compares the e
 with the knee angles of the file's own landmarks where those exist, and draws a visibility
 raster with the angle curves.
 
-Run from a checkout whose shared data folder sits beside the repository::
+Run from a checkout::
 
-    python examples/walking2_c3d/run.py [--out out/walking2_c3d]
+    python examples/walking2_c3d/run.py [--data DIR] [--out out/walking2_c3d]
+
+The recording is not in the repository (README.md beside this file gives its source, licence
+and citation). The script takes it from ``--data DIR``, else from beside ``model.toml``, the
+project's shared data folder (``$PROBSKIN_SHARED_DATA/real/``, or ``shared/data/real/`` beside
+the checkout) or probskin's cache, where it downloads it the first time (``probskin
+fetch-example walking2`` does the same; its SHA-256 is checked).
 
 Writes ``usable_frames.png`` and each method's ``angles.csv`` to the output folder (``out/`` is
-git-ignored). Exit code 2 when the shared data folder is absent.
+git-ignored). Exit code 2, with one sentence on what to do, when the recording can be neither
+found nor downloaded.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -29,6 +37,7 @@ from probskin import conventions as cv
 from probskin.calibration import Calibration, calibrate, read_trial
 from probskin.estimation import estimate
 from probskin.io.atomic import atomic_path
+from probskin.io.examples import find_example
 from probskin.io.markers import MarkerTrial
 from probskin.io.model import KneeModel, load_model
 from probskin.kinematics import knee_angles
@@ -36,7 +45,13 @@ from probskin.kinematics.rigid import MIN_MARKERS
 
 HERE = Path(__file__).resolve().parent
 REPOSITORY = HERE.parents[1]
-DATA = REPOSITORY.parent / "shared" / "data" / "real" / "opensim_walking2"
+#: The recording's name for ``probskin fetch-example``.
+EXAMPLE = "walking2"
+#: Its folder in the project's shared data, where a checkout has it (as tests/_paths.py).
+SHARED = (Path(os.environ.get("PROBSKIN_SHARED_DATA") or REPOSITORY.parent / "shared" / "data")
+          / "real" / "opensim_walking2")
+#: Where the recording is looked for before probskin's cache: beside model.toml, the shared data.
+LOOK_IN = (HERE, SHARED)
 TRIAL = "walking2.c3d"
 METHODS = ("local", "lu")
 
@@ -80,17 +95,20 @@ def landmark_knee_angles(trial: MarkerTrial, model: KneeModel) -> np.ndarray:
     return knee_angles(R_thigh, R_shank, model.side)
 
 
-def analyse() -> GapReport:
+def analyse(data: Path | None = None) -> GapReport:
     """Calibrate from the model's window, find the usable frames, estimate by each method.
+
+    ``data`` is the folder holding the recording (default: found or downloaded, as ``main``).
 
     Warns
     -----
     QuasiStaticWarning
         The calibration window is part of the walk.
     """
-    model = load_model(HERE / "model.toml")
+    data = find_example(EXAMPLE, LOOK_IN) if data is None else Path(data)
+    model = load_model(HERE / "model.toml", data_dir=data)
     (calibration,) = calibrate(model).values()
-    trial = read_trial(DATA / TRIAL, model)
+    trial = read_trial(data / TRIAL, model)
     results = {method: estimate(trial, [calibration], method=method) for method in METHODS}
     usable = np.all(results[METHODS[0]].n_visible >= MIN_MARKERS, axis=1)
     # --- posterior bands: to be added when `probskin sample` lands (issue 8) --------------------
@@ -147,16 +165,15 @@ def plot(path: Path, report: GapReport) -> None:
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--data", type=Path, help="folder holding the recording (default: found or downloaded)")
     parser.add_argument("--out", type=Path, default=REPOSITORY / "out" / "walking2_c3d", help="output folder")
     args = parser.parse_args(argv)
-    if not (DATA / TRIAL).is_file():
-        print(
-            f"Expected the shared data folder at {DATA}, got no such folder; "
-            "place the shared data beside the repository to run this example.",
-            file=sys.stderr,
-        )
+    try:
+        data = find_example(EXAMPLE, LOOK_IN, folder=args.data)
+    except ValueError as err:
+        print(err, file=sys.stderr)
         return 2
-    report = analyse()
+    report = analyse(data)
     trial, cal = report.trial, report.calibration
     args.out.mkdir(parents=True, exist_ok=True)
     for method, result in report.results.items():
