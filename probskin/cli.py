@@ -229,7 +229,6 @@ def _cmd_sample(args) -> int:
         paths = {k: _written(stage, out, v) for k, v in result.save(stage).items()}
         if table is not None:
             table.save(stage / "quantities.csv", result.ci)
-            paths["quantities"] = out / "quantities.csv"
     d = result.diagnostics
     _print_notes([*d.get("notes", []), *event_notes])
     print(
@@ -245,7 +244,7 @@ def _cmd_sample(args) -> int:
     if table is not None:
         complete = int(table.complete().sum())
         print(f"key values of {complete}/{len(cycles)} cycle(s) with draws at every frame (cycles: {method}): "
-              f"wrote {paths['quantities']}")
+              f"wrote {out / 'quantities.csv'}")
     return 0
 
 

@@ -364,7 +364,8 @@ def test_a_slope_no_landmark_offset_explains_leaves_the_weights_nearly_uniform(p
 
 
 def test_sample_with_the_landmark_posterior_moves_the_median_towards_the_truth(palpated_flexion):
-    trial, truth, cals = palpated_flexion["rotation_2s"]
+    # the flexion trial, where the cross-talk shows (the rotation trial leaves the weights uniform)
+    trial, truth, cals = palpated_flexion["flexion_2s"]
     runs = {flag: sample(trial, cals, SamplerSettings(seed=3, discrepancy=DiscrepancyPrior(landmark_posterior=flag)))
             for flag in (False, True)}
     ok = runs[False].frame_ok & runs[True].frame_ok
