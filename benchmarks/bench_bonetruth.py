@@ -64,8 +64,8 @@ from probskin.estimation import estimate
 from probskin.frozen import FrozenDict
 from probskin.inference import SamplerSettings, sample
 from probskin.inference import discrepancy as dsc
-from probskin.io.markers import MarkerTrial
 from probskin.io.sta import STASample, nominal_landmarks, read_sta
+from probskin.io.trial import MarkerTrial
 from probskin.shapes import ShapeModel
 
 DATA = Path(__file__).resolve().parents[2] / "shared" / "data" / "sta_opendata"

@@ -12,8 +12,8 @@ import importlib
 __version__ = "0.1.0"
 
 _EXPORTS = {
-    "MarkerTrial": "probskin.io.markers",
-    "read_markers": "probskin.io.markers",
+    "MarkerTrial": "probskin.io.trial",
+    "read_markers": "probskin.io.read",
     "KneeModel": "probskin.io.model",
     "load_model": "probskin.io.model",
     "fetch_example": "probskin.io.examples",

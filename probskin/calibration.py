@@ -39,8 +39,9 @@ import numpy as np
 
 from probskin import conventions as cv
 from probskin.frozen import FrozenDict
-from probskin.io.markers import MarkerTrial, read_markers
 from probskin.io.model import KneeModel, VirtualPoint
+from probskin.io.read import read_markers
+from probskin.io.trial import MarkerTrial
 from probskin.kinematics import fit_rigid, knee_angles
 from probskin.kinematics.axis import AxisCorrection
 from probskin.kinematics.rigid import MIN_SPREAD_RATIO, spread_ratio
@@ -317,7 +318,7 @@ def read_trial(path: str | os.PathLike, model: KneeModel) -> MarkerTrial:
     Raises
     ------
     ValueError
-        As :func:`probskin.io.markers.read_markers` and :func:`with_virtual_points`.
+        As :func:`probskin.io.read.read_markers` and :func:`with_virtual_points`.
     """
     return with_virtual_points(read_markers(path).with_sentinels_as_gaps(model.cluster_labels), model)
 

@@ -39,8 +39,8 @@ from probskin.calibration import Calibration
 from probskin.estimation import calibration_list
 from probskin.frozen import FrozenDict
 from probskin.inference import SamplerSettings, check_settings, sample
-from probskin.io.markers import MarkerTrial
 from probskin.io.names import check_name
+from probskin.io.trial import MarkerTrial
 from probskin.shapes import check_delta
 
 #: Pareto k̂ above which a leave-one-out estimate is unreliable (Vehtari et al. 2024); ArviZ

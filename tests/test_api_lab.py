@@ -168,7 +168,7 @@ def test_agreement_refuses_curves_of_the_wrong_shape_or_order():
 
 
 def test_a_marker_trial_refuses_a_rate_that_is_no_number_and_times_that_go_back():
-    from probskin.io.markers import MarkerTrial
+    from probskin.io.trial import MarkerTrial
 
     positions = np.zeros((3, 1, 3))
     message = r"^Expected a sampling rate in Hz as a number, got '100'; write e\.g\. 100\.0\.$"

@@ -21,8 +21,8 @@ import numpy as np
 import pytest
 
 from probskin.cli import main
-from probskin.io.markers import MarkerTrial
 from probskin.io.trc import read_trc, write_trc
+from probskin.io.trial import MarkerTrial
 from probskin.simulate import SimOptions, simulate_study
 
 CASES = {}

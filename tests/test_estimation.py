@@ -7,7 +7,7 @@ import pytest
 
 from probskin.calibration import Calibration
 from probskin.estimation import estimate
-from probskin.io.markers import MarkerTrial
+from probskin.io.trial import MarkerTrial
 from probskin.simulate import SimOptions, Subject
 
 CORNERS = ["flexed_internal", "flexed_external", "extended_internal", "extended_external"]

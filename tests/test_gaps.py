@@ -14,7 +14,7 @@ import pytest
 from probskin.calibration import Calibration
 from probskin.estimation import estimate
 from probskin.inference import SamplerSettings, sample
-from probskin.io.markers import MarkerTrial
+from probskin.io.trial import MarkerTrial
 from probskin.kinematics.rigid import MIN_SPREAD_RATIO, spread_ratio
 from probskin.simulate import SimOptions, Subject
 

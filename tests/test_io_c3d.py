@@ -11,7 +11,8 @@ from _paths import real_file, real_path
 
 from probskin.io import c3d as c3d_module
 from probskin.io.c3d import read_c3d
-from probskin.io.markers import MarkerTrial, read_markers
+from probskin.io.read import read_markers
+from probskin.io.trial import MarkerTrial
 
 WALKING = "opensim_walking2/walking2.c3d"
 

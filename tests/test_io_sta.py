@@ -17,8 +17,8 @@ from scipy.spatial.transform import Rotation
 
 from probskin.calibration import Calibration
 from probskin.cli import main as cli
-from probskin.io.markers import MarkerTrial
 from probskin.io.model import load_model
+from probskin.io.trial import MarkerTrial
 from probskin.io.sta import (
     LANDMARK_LABELS,
     nominal_landmarks,

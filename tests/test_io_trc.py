@@ -12,8 +12,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
-from probskin.io.markers import MarkerTrial, read_markers
+from probskin.io.read import read_markers
 from probskin.io.trc import read_trc, write_trc
+from probskin.io.trial import MarkerTrial
 
 GAIT = "gait2354_subject01"
 LABELS = ("RLE", "R.Knee.Med", "LLE", "L.Knee.Med", "Top Head")

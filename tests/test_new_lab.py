@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from probskin.calibration import Calibration, QuasiStaticWarning
-from probskin.io.markers import MarkerTrial
 from probskin.io.model import load_model
+from probskin.io.trial import MarkerTrial
 
 RATE_HZ = 100.0
 WALK_M_S = np.array([1.2, 0.0, 0.0])

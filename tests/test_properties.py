@@ -24,9 +24,10 @@ from test_io_trc import _assert_same, _trials
 
 from probskin.calibration import Calibration
 from probskin.estimation import estimate
-from probskin.io.markers import MarkerTrial, read_markers
 from probskin.io.model import CalibrationSource, KneeModel, load_model, write_model
+from probskin.io.read import read_markers
 from probskin.io.trc import write_trc
+from probskin.io.trial import MarkerTrial
 from probskin.simulate import SimOptions, Subject
 
 POSTURES = ("extended", "flexed")

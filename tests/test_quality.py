@@ -8,7 +8,7 @@ import pytest
 from probskin.calibration import Calibration
 from probskin.estimation import estimate
 from probskin.estimation.quality import MAX_MEDIAN_MISMATCH_MM, MAX_MEDIAN_RMS_MM, CrossTalk
-from probskin.io.markers import MarkerTrial
+from probskin.io.trial import MarkerTrial
 from probskin.simulate import SimOptions, Subject
 
 

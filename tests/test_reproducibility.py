@@ -10,8 +10,8 @@ import pytest
 
 from probskin.cli import main
 from probskin.inference.result import load_posterior
-from probskin.io.markers import MarkerTrial
 from probskin.io.trc import read_trc, write_trc
+from probskin.io.trial import MarkerTrial
 from probskin.provenance import DEPENDENCIES
 from probskin.simulate import SimOptions, simulate_study
 

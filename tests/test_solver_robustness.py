@@ -2,18 +2,22 @@
 disturbs the other frames. Frames whose sampler diagnostics fail get no bands, with a reason.
 """
 
+import importlib
 import json
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-import probskin.estimation as estimation
 from probskin.calibration import Calibration
 from probskin.estimation import estimate, solve
 from probskin.inference import SamplerSettings, SamplingWarning, sample
-from probskin.io.markers import MarkerTrial
+from probskin.io.trial import MarkerTrial
 from probskin.simulate import SimOptions, Subject
+
+#: The module estimate() looks its helpers up in (``probskin.estimation.estimate`` as an
+#: attribute is the function, which shares the module's name).
+estimation = importlib.import_module("probskin.estimation.estimate")
 
 BAD = 7  # the frame that is made to fail
 

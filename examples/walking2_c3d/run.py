@@ -38,8 +38,8 @@ from probskin.calibration import Calibration, calibrate, read_trial
 from probskin.estimation import estimate
 from probskin.io.atomic import atomic_path
 from probskin.io.examples import find_example
-from probskin.io.markers import MarkerTrial
 from probskin.io.model import KneeModel, load_model
+from probskin.io.trial import MarkerTrial
 from probskin.kinematics import knee_angles
 from probskin.kinematics.rigid import MIN_MARKERS
 

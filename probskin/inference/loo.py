@@ -33,7 +33,6 @@ from scipy.special import logsumexp
 
 from probskin.calibration import Calibration
 from probskin.estimation.problem import frame_parameters, set_visibility
-from probskin.inference import chain_options
 from probskin.inference.ensemble import SamplingWarning, sample_frames
 from probskin.inference.pool import ordered_map
 from probskin.inference.posterior import (
@@ -42,6 +41,7 @@ from probskin.inference.posterior import (
     model_constants,
     prepare_model,
 )
+from probskin.inference.settings import chain_options
 from probskin.shapes import ShapeModel
 
 __all__ = ["refit_left_out", "posterior_theta", "posterior_frame_parameters"]

@@ -1,4 +1,4 @@
-"""C3D marker files, read through ezc3d into a :class:`~probskin.io.markers.MarkerTrial`.
+"""C3D marker files, read through ezc3d into a :class:`~probskin.io.trial.MarkerTrial`.
 
 Only the 3D points are read (analogs and force plates are ignored; :func:`read_c3d_events`
 reads the gait events of the EVENT group). Positions are
@@ -30,7 +30,8 @@ import ezc3d
 import numpy as np
 
 from probskin.conventions import UNITS_PER_M, spelled_unit, units_per_metre
-from probskin.io.markers import MarkerTrial, check_rate, check_regular_file
+from probskin.io.files import check_regular_file
+from probskin.io.trial import MarkerTrial, check_rate
 
 #: The unit of a file without POINT:UNITS: millimetres, what Vicon, Qualisys, Motion Analysis
 #: and BTS write.

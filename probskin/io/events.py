@@ -30,7 +30,7 @@ import numpy as np
 
 from probskin.conventions import SIDES
 from probskin.frozen import FrozenDict
-from probskin.io.markers import check_regular_file
+from probskin.io.files import check_regular_file
 
 EVENT_KINDS = ("foot_strike", "foot_off")
 #: How the EVENT:LABELS of lab systems name the two events (lower case, spaces as written).

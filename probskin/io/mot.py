@@ -26,7 +26,7 @@ from typing import Mapping, NamedTuple
 import numpy as np
 
 from probskin.frozen import FrozenDict
-from probskin.io.markers import check_regular_file
+from probskin.io.files import check_regular_file
 
 _END = "endheader"
 

@@ -59,8 +59,9 @@ import numpy as np
 from probskin import conventions as cv
 from probskin.frozen import FrozenDict
 from probskin.io.atomic import write_text
-from probskin.io.markers import MarkerTrial, check_rate, check_regular_file
+from probskin.io.files import check_regular_file
 from probskin.io.model import CalibrationSource, KneeModel
+from probskin.io.trial import MarkerTrial, check_rate
 
 #: The data set's landmark names and probskin's (model-file) names for those it uses.
 LANDMARK_NAMES = FrozenDict({

@@ -21,8 +21,8 @@ import numpy as np
 from scipy.signal import find_peaks
 
 from probskin.io.events import GaitEvents, read_events_csv
-from probskin.io.markers import MarkerTrial
 from probskin.io.model import EventMarkers, KneeModel
+from probskin.io.trial import MarkerTrial
 
 #: Shortest stride (s) between two foot strikes (or two foot offs) of one side.
 MIN_STRIDE_S = 0.5

@@ -37,25 +37,7 @@ _EXPORTS = {
     "write_report": "probskin.report.html",
 }
 
-__all__ = [
-    "describe_comparison",
-    "errors_against_truth",
-    "folder_kind",
-    "load_folder",
-    "method_colour",
-    "normalise_curve",
-    "plot_angles",
-    "plot_band_parts",
-    "plot_compare",
-    "plot_diagnostics",
-    "plot_normalised",
-    "plot_pair",
-    "plot_rank",
-    "plot_residuals",
-    "plot_trace",
-    "worst_frame",
-    "write_report",
-]
+__all__ = sorted(_EXPORTS)
 
 
 def __getattr__(name):

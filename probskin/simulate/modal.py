@@ -45,8 +45,8 @@ from scipy.spatial.transform import Rotation
 
 from probskin import conventions as cv
 from probskin.io.events import GaitEvents
-from probskin.io.markers import MarkerTrial
 from probskin.io.model import CalibrationSource, EventMarkers, KneeModel
+from probskin.io.trial import MarkerTrial
 from probskin.kinematics import knee_angles
 from probskin.simulate.protocol import POSTURES
 

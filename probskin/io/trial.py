@@ -1,13 +1,15 @@
-"""The marker trial: labels, sampling rate and positions in metres, NaN for gaps."""
+"""The marker trial: labels, sampling rate and positions in metres, NaN for gaps.
+
+:class:`MarkerTrial` is the type every marker reader builds (:mod:`.trc`, :mod:`.c3d`); reading
+a file by its extension is :func:`probskin.io.read.read_markers`.
+"""
 
 from __future__ import annotations
 
 import difflib
 import math
 import os
-import stat
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 
@@ -21,44 +23,6 @@ MAX_FRAME_NUMBER = 2**31 - 1
 #: Coordinates beyond this magnitude (m) are not positions (an exporter's sentinel, a corrupt
 #: file) and are read as gaps; squares of anything below it stay far from overflow.
 MAX_COORDINATE_M = 1e6
-
-
-def check_regular_file(path: Path, kind: str, advice: str) -> None:
-    """Refuse a path that is not a regular, readable file, in one sentence naming it.
-
-    Parameters
-    ----------
-    path : Path
-    kind : str
-        What the file should be, with its article, e.g. ``"a TRC file"``.
-    advice : str
-        What to do when the path is a folder (e.g. ``"give the trial's file"``).
-
-    Raises
-    ------
-    ValueError
-        If the path does not exist, is a broken link or a link loop, a folder, or not a
-        regular file (a named pipe, a device or a socket: reading one could block forever).
-    """
-    try:
-        mode = path.stat().st_mode
-    except FileNotFoundError:
-        if path.is_symlink():
-            raise ValueError(
-                f"Expected {kind} at {path}, got a symbolic link to nothing; point the link at the recording."
-            ) from None
-        raise ValueError(f"Expected {kind} at {path}, got no such file; check the path.") from None
-    except OSError as err:  # a link loop, a name too long, a folder without search permission
-        raise ValueError(
-            f"Expected {kind} at {path}, got an error ({err.strerror}); check the path."
-        ) from None
-    if stat.S_ISDIR(mode):
-        raise ValueError(f"Expected {kind} at {path}, got a folder; {advice}.")
-    if not stat.S_ISREG(mode):
-        what = "a named pipe" if stat.S_ISFIFO(mode) else "a device or socket"
-        raise ValueError(
-            f"Expected {kind} at {path}, got {what}, not a regular file; copy the recording to a file first."
-        )
 
 
 def check_rate(rate_hz: float, where: str) -> float:
@@ -310,24 +274,3 @@ class MarkerTrial:
             self.labels, self.rate_hz, self.positions_m[sl], self.time_s[sl], self.frame_numbers[sl],
             f"{self.source}[{first}:{last}]", self.notes,
         )
-
-
-def read_markers(path: str | os.PathLike) -> MarkerTrial:
-    """Read a marker file by its extension: ``.trc`` or ``.c3d``.
-
-    Raises
-    ------
-    ValueError
-        If the file is missing, a folder, not a regular file (a named pipe), or of an unknown
-        type.
-    """
-    path = Path(path)
-    check_regular_file(path, "a marker file", "give the trial's .trc or .c3d file")
-    suffix = path.suffix.lower()
-    if suffix == ".trc":
-        return MarkerTrial.from_trc(path)
-    if suffix == ".c3d":
-        return MarkerTrial.from_c3d(path)
-    raise ValueError(
-        f"Expected a .trc or .c3d marker file, got {path}; export the trial as TRC or C3D."
-    )

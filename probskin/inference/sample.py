@@ -1,0 +1,320 @@
+"""The sampler's orchestration: :func:`sample` and the per-block work it hands to the workers.
+
+How the pieces fit is described in :mod:`probskin.inference`.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import warnings
+from dataclasses import replace
+from typing import Sequence
+
+import numpy as np
+
+from probskin import conventions as cv
+from probskin.calibration import Calibration
+from probskin.estimation.estimate import calibration_list, estimate
+from probskin.estimation.problem import N_POSE, reference_rotations
+from probskin.inference.discrepancy import (
+    DiscrepancyPrior,
+    draw_perturbations,
+    has_landmarks,
+    landmark_posterior,
+    part_sds,
+    perturbed_angles,
+)
+from probskin.inference.ensemble import SamplingWarning, sample_frames
+from probskin.inference.pool import held_interrupt, ordered_map
+from probskin.inference.posterior import (
+    build_posterior,
+    knee_centre_sensitivity,
+    model_constants,
+    noise_sigma,
+    prepare_model,
+)
+from probskin.inference.result import curve_parts, frame_checks, frame_summary
+from probskin.inference.settings import SamplerSettings, chain_options, check_settings
+from probskin.inference.store import (
+    KEEPS,
+    MARKERS_SUFFIX,
+    FileStore,
+    MemoryStore,
+    StoreLayout,
+)
+from probskin.io.trial import MarkerTrial
+from probskin.shapes import ShapeModel
+
+#: Stream of ``numpy.random.SeedSequence([seed, DISCREPANCY_STREAM])`` that draws the shape
+#: discrepancy and landmark error: the same draws for every block, so a draw index carries one
+#: discrepancy function and one set of landmark offsets across the whole trial.
+DISCREPANCY_STREAM = 7919
+#: Stream of the landmark offsets' prior pool and their resampling (:func:`_landmark_offsets`).
+LANDMARK_STREAM = 7927
+
+
+def _sample_block(task):
+    """Sample one block of frames; return what the store keeps and the frames' summaries."""
+    posterior_args, seed, settings, context = task
+    post = build_posterior(**posterior_args)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", SamplingWarning)
+        chains = sample_frames(post.log_prob, post.center, post.chol, seed=seed, **chain_options(settings, post.d))
+    samples = chains.samples
+    keep = context["layout"].keep
+    # the chains carry each kept draw's log density and knee angles, and λ is θ's last part;
+    # only the pointwise log-likelihood needs the density evaluated again
+    derived = {"logp": chains.log_prob, "angles": chains.aux, "lam": samples[..., N_POSE:]}
+    if keep == "full":
+        derived["loglik"] = post.evaluate(samples, outputs=("loglik",))["loglik"]
+    total = derived["angles"]
+    shape = posterior_args["shape"]
+    map_angles = posterior_args["estimate"].angles
+    sensitivity = np.full((post.n_frames, 3, 3), np.nan)
+    if settings.discrepancy is not None:
+        sensitivity = knee_centre_sensitivity(post, shape, settings.tau, settings.nu)
+        w, d, n, _ = total.shape
+        flat = total.reshape(w * d, n, 3)
+        total, draws = _perturbed(settings.discrepancy, shape, context, map_angles, sensitivity, flat, settings.seed)
+        total = total.reshape(w, d, n, 3)
+        parts = part_sds(flat, map_angles, sensitivity, shape, context["calibrations"], draws)
+    else:
+        parts = {"markers": total.reshape(-1, *total.shape[2:]).std(axis=0)}
+    summary = frame_summary(total, context["ci"])
+    ok, failed = frame_checks(chains.rhat, chains.ess_bulk, chains.ess_tail, chains.acceptance, context["frames"])
+    curve_median, curve_sd, largest = curve_parts(total[:, :, ok])
+    summary.update({
+        "ok": ok, "failed": failed, "rhat": chains.rhat, "ess_bulk": chains.ess_bulk, "ess_tail": chains.ess_tail, "tau": chains.tau,
+        "acceptance": chains.acceptance, "n_steps": int(chains.n_steps.max()),
+        "curve_median": _on_frames(curve_median, ok), "curve_sd": _on_frames(curve_sd, ok),
+        "curve_largest": largest, "warnings": [str(w.message) for w in caught],
+        "part_sd": parts,
+    })
+    deg_total, deg_markers = np.rad2deg(total), np.rad2deg(derived["angles"])
+    R_th, R_sh = reference_rotations(post.pf, post.layout)
+    arrays = {("posterior", name): deg_total[..., i] for i, name in enumerate(cv.ANGLE_NAMES)}
+    arrays.update({("posterior", f"{name}{MARKERS_SUFFIX}"): deg_markers[..., i]
+                   for i, name in enumerate(cv.ANGLE_NAMES)})
+    if post.d > N_POSE:
+        arrays[("posterior", "lambda")] = derived["lam"]
+    if keep == "full":
+        arrays.update({("posterior", "thigh_rotation"): samples[..., 0:3],
+                       ("posterior", "thigh_translation"): samples[..., 3:6],
+                       ("posterior", "shank_rotation"): samples[..., 6:9],
+                       ("log_likelihood", "markers"): derived["loglik"]})
+    arrays.update({
+        ("sample_stats", "lp"): derived["logp"],
+        ("observed_data", "markers"): posterior_args["observed"],
+        ("constant_data", "R_map_thigh"): R_th,
+        ("constant_data", "R_map_shank"): R_sh,
+        ("constant_data", "map_angles"): np.rad2deg(map_angles),
+        ("constant_data", "time"): context["time_s"],
+        ("constant_data", "weights"): post.weights,
+        ("constant_data", "knee_centre_sensitivity"): sensitivity,
+    })
+    return arrays, summary
+
+
+def _perturbed(prior: DiscrepancyPrior, shape: ShapeModel, context: dict, map_angles: np.ndarray,
+               sensitivity: np.ndarray, flat: np.ndarray, seed: int):
+    """The marker model's draws ``flat`` (n_draws, n, 3) with what the markers cannot see added.
+
+    The perturbations are zero-mean, but carried through the Grood & Suntay decomposition their
+    effect on an angle drifts at second order (about σ²: a few tenths of a degree for one
+    posture), with a sign that depends on whether the error is written on the bone's side or the
+    cluster's, which nothing in the data can tell. So the effect is centred frame by frame on its
+    median: the band widens without its median drifting. A landmark posterior
+    (``context["landmark_posterior"]``) then moves the median by what the trial told
+    (:meth:`~probskin.inference.discrepancy.LandmarkPosterior.median_shift`: a first-order
+    correction of the cross-talk the trial shows).
+
+    Returns
+    -------
+    total : ndarray, shape (n_draws, n, 3), rad
+    draws : Perturbations
+        The draws applied.
+    """
+    cals = context["calibrations"]
+    posterior = context.get("landmark_posterior")
+    rng = np.random.default_rng(np.random.SeedSequence([seed, DISCREPANCY_STREAM]))
+    draws = draw_perturbations(prior, shape, cals, map_angles, context["angle_rate"], flat.shape[0], rng,
+                               time_s=context["time_s"], landmark_offsets=None if posterior is None else posterior.offsets)
+    effect = perturbed_angles(flat, map_angles, sensitivity, shape, cals, draws) - flat
+    total = flat + effect - np.median(effect, axis=0)
+    if posterior is not None:
+        total = total + posterior.median_shift(np.median(flat, axis=0), map_angles, sensitivity, shape, cals)
+    return total, draws
+
+
+def _landmark_offsets(settings: SamplerSettings, map_result, observed: np.ndarray, shape: ShapeModel, sigma,
+                      calibrations: Sequence[Calibration], n_draws: int, angle_rate: np.ndarray, time_s: np.ndarray):
+    """The landmark offsets' posterior draws given the trial, or None when the prior is used.
+
+    Fitted on up to :data:`~probskin.inference.discrepancy.COUPLING_FRAMES` evenly spaced
+    estimated frames, whose knee-centre sensitivity is found as the sampler finds it.
+    """
+    from probskin.inference.discrepancy import COUPLING_FRAMES
+
+    prior = settings.discrepancy
+    if prior is None or not prior.landmarks or not prior.landmark_posterior or not has_landmarks(calibrations):
+        return None
+    ok = np.flatnonzero(map_result.ok)
+    if ok.size < 3:
+        return None
+    chosen = ok[np.unique(np.linspace(0, ok.size - 1, min(ok.size, COUPLING_FRAMES)).round().astype(int))]
+    mask = np.zeros(map_result.n_frames, bool)
+    mask[chosen] = True
+    subset = map_result.select(mask)
+    post = build_posterior(subset, observed[mask], shape, sigma, settings.tau, settings.likelihood, settings.nu)
+    sensitivity = knee_centre_sensitivity(post, shape, settings.tau, settings.nu)
+    rng = np.random.default_rng(np.random.SeedSequence([settings.seed, LANDMARK_STREAM]))
+    artefact = draw_perturbations(replace(prior, landmarks=False), shape, calibrations, subset.angles,
+                                  angle_rate[mask], n_draws, rng, time_s=time_s[mask])
+    return landmark_posterior(prior, shape, calibrations, subset.angles, sensitivity, n_draws, rng, artefact)
+
+
+def _on_frames(values: np.ndarray, ok: np.ndarray) -> np.ndarray:
+    """Values of the ok frames spread back to all frames of the block (NaN elsewhere)."""
+    out = np.full(ok.shape + values.shape[1:], np.nan)
+    out[ok] = values
+    return out
+
+
+def sample(
+    trial: MarkerTrial,
+    calibrations: Sequence[Calibration],
+    settings: SamplerSettings = SamplerSettings(),
+    ci: float = 0.9,
+    delta: str | None = None,
+    progress: bool = False,
+    store: str | os.PathLike | None = None,
+    keep: str = "full",
+):
+    """Posterior of every frame's knee angles.
+
+    Parameters
+    ----------
+    trial : MarkerTrial
+    calibrations : sequence of Calibration
+        One (rigid shape: a posterior for Lu's model), two (linear) or four (bilinear).
+    settings : SamplerSettings
+    ci : float
+        Credible mass of the reported bands, in (0, 1).
+    delta : str, optional
+        Driving angle of a two-posture model.
+    progress : bool
+        Progress bars for the deterministic fit and over the frames sampled.
+    store : path-like, optional
+        Stream the draws block by block into this ``posterior.nc`` instead of holding them
+        in memory (memory then stays bounded by a block; :mod:`.store`). The file appears
+        only when sampling has finished; an error or an interrupt leaves none.
+    keep : {"full", "compact"}
+        What the draws keep (:mod:`.store`): ``full`` adds the pose parameters and the
+        pointwise log-likelihood that leave-one-out needs.
+
+    Returns
+    -------
+    probskin.inference.result.PosteriorResult
+    """
+    from probskin.inference.result import assemble
+
+    check_settings(settings)
+    if not 0.0 < ci < 1.0:
+        raise ValueError(f"Expected a credible mass --ci strictly between 0 and 1, got {ci}.")
+    calibrations = calibration_list(calibrations)
+    if len(calibrations) not in (1, 2, 4):
+        raise ValueError(
+            f"Expected one, two or four calibrations, got {len(calibrations)}; "
+            "name one posture, two (A,B) or four (A,B,C,D) with --calibrations."
+        )
+    if keep not in KEEPS:
+        raise ValueError(f"Expected the stored posterior to be one of {', '.join(KEEPS)}, got {keep!r}.")
+    method = "lu" if len(calibrations) == 1 else "proposed"
+    map_result = estimate(trial, calibrations, method=method, delta=delta, progress=progress)
+    shape = ShapeModel.from_calibrations(calibrations, delta=delta)
+    sigma = noise_sigma(map_result, calibrations)
+    labels = [*shape.labels["thigh"], *shape.labels["shank"]]
+    observed = trial.with_sentinels_as_gaps(()).select(labels)  # as the fit that seeds it sees them
+    ok_idx = np.flatnonzero(map_result.ok)
+    by_name = {cal.name: cal for cal in calibrations}
+    ordered = [by_name[name] for name in shape.calibration_names]
+    angle_rate = _angle_rate(map_result.angles, trial.time_s)
+    size = settings.frames_per_block
+    blocks = [ok_idx[i : i + size] for i in range(0, ok_idx.size, size)]
+    seeds = np.random.SeedSequence(settings.seed).generate_state(max(len(blocks), 1))
+    model_layout = model_constants(shape, settings.tau, settings.nu)[0]
+    d = model_layout.n_x
+    options = chain_options(settings, d)
+    layout = StoreLayout(
+        n_chain=options["n_walkers"], n_draw=options["draws"], frames=trial.frame_numbers[ok_idx],
+        markers=tuple(labels), lambda_dims=tuple(shape.delta) if d > N_POSE else (), keep=keep,
+        attrs={"probskin_shape": shape.kind, "probskin_calibrations": list(shape.calibration_names),
+               "probskin_units": "angles deg, rotations rad (chart about the MAP), translations m"},
+    )
+    posterior_landmarks = _landmark_offsets(settings, map_result, observed, shape, sigma, ordered,
+                                            options["n_walkers"] * options["draws"], angle_rate,
+                                            trial.time_s) if blocks else None
+    tasks = []
+    for block, seed in zip(blocks, seeds):
+        mask = np.zeros(trial.n_frames, bool)
+        mask[block] = True
+        tasks.append((
+            dict(estimate=map_result.select(mask), observed=observed[mask], shape=shape, sigma=sigma,
+                 tau=settings.tau, likelihood=settings.likelihood, nu=settings.nu),
+            int(seed), settings, dict(calibrations=ordered, angle_rate=angle_rate[mask], ci=ci, layout=layout,
+                                      time_s=trial.time_s[mask], frames=trial.frame_numbers[mask],
+                                      landmark_posterior=posterior_landmarks),
+        ))
+    sink = None
+    if blocks:
+        prepare_model(model_layout, settings.likelihood)  # before the workers fork: they inherit it
+    summaries = []
+    starts = np.cumsum([0] + [len(b) for b in blocks])
+    try:
+        if blocks:
+            sink = FileStore(store, layout, sigma, size) if store is not None else MemoryStore(layout, sigma)
+        # closing: a failed write also stops the workers at once; Ctrl-C is held as a flag
+        # and raised between two blocks (pool.held_interrupt says why)
+        with held_interrupt() as interrupted, contextlib.closing(_run_blocks(tasks, settings.jobs, progress)) as parts:
+            for (arrays, summary), start in zip(parts, starts):
+                sink.write(int(start), arrays)
+                summaries.append(summary)
+                if interrupted():
+                    raise KeyboardInterrupt
+        tree = sink.close() if sink is not None else None
+    except BaseException:
+        if sink is not None:
+            sink.discard()
+        raise
+    for summary in summaries:
+        for message in summary["warnings"]:
+            warnings.warn(message, SamplingWarning, stacklevel=2)
+    return assemble(trial, map_result, settings, ci, sigma, blocks, summaries, tree, ordered,
+                    posterior_file=store if tree is not None else None, landmark_posterior=posterior_landmarks)
+
+
+def _run_blocks(tasks, jobs: int, progress: bool):
+    """Sampled blocks in order, as they finish (worker processes when ``jobs`` > 1)."""
+    bar = _progress(sum(len(t[0]["observed"]) for t in tasks), progress)
+    try:
+        for task, part in zip(tasks, ordered_map(_sample_block, tasks, jobs)):
+            bar.update(len(task[0]["observed"]))
+            yield part
+    finally:
+        bar.close()
+
+
+def _angle_rate(angles: np.ndarray, time_s: np.ndarray) -> np.ndarray:
+    """Time derivative of the knee angles (n, 3) rad -> rad/s; zero where a neighbour is missing."""
+    if angles.shape[0] < 2:
+        return np.zeros_like(angles)
+    with np.errstate(invalid="ignore"):
+        rate = np.gradient(angles, time_s, axis=0)
+    return np.nan_to_num(rate, nan=0.0)
+
+
+def _progress(total: int, enabled: bool):
+    from tqdm import tqdm
+
+    return tqdm(total=total, desc="sampling", unit="frame", disable=not enabled)
