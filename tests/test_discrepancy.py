@@ -383,3 +383,14 @@ def test_sample_with_the_landmark_posterior_moves_the_median_towards_the_truth(p
     assert err[True][1] < 0.85 * err[False][1]  # adduction: part of the cross-talk the offset made is undone
     width = {flag: np.mean((r.upper - r.lower)[ok], axis=0) for flag, r in runs.items()}
     assert width[True][1] < width[False][1]
+
+
+def test_floor_draws_of_the_active_components_are_those_of_all_and_the_rest_zero():
+    from probskin.inference.discrepancy import floor_draws
+
+    t = np.linspace(0.0, 2.0, 37)
+    active = np.array([True, False, False, True, False, True])
+    full = floor_draws(t, 5, 6, 0.3, np.random.default_rng(8))
+    part = floor_draws(t, 5, 6, 0.3, np.random.default_rng(8), active=active)
+    np.testing.assert_array_equal(part[..., active], full[..., active])
+    assert not part[..., ~active].any() and full[..., ~active].std() > 0.5

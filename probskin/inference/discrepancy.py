@@ -150,9 +150,13 @@ COUPLING_RESIDUAL_FACTOR = 2.0
 #: far out leave the weights nearly uniform, and weigh a slope within a few SD as the Gaussian does.
 COUPLING_NU = 4.0
 #: Frames of a trial the landmark offsets' likelihood is evaluated on (evenly spaced).
-COUPLING_FRAMES = 200
+COUPLING_FRAMES = 100
 #: Prior draws of the landmark offsets weighed per posterior draw kept (importance resampling).
 LANDMARK_POOL_FACTOR = 8
+#: Pool draws the posterior's median shift is taken over (:meth:`LandmarkPosterior.median_shift`,
+#: once per block of frames): weighted and unweighted medians of the same draws, so the shift
+#: stays zero for uniform weights at any size; 2,000 keeps its cost below the sampler's.
+MEDIAN_SHIFT_POOL = 2000
 #: Landmark palpation SD per coordinate, mm. Greater trochanter: 15-20 mm intra- and
 #: inter-examiner (Della Croce 1999) -> 10 mm per coordinate (17 mm 3-D); epicondyles: 8 mm
 #: within and 12 mm between raters for a knee landmark -> 6 mm per coordinate (10 mm 3-D);
@@ -344,7 +348,7 @@ class Perturbations:
 
 
 def floor_draws(time_s: np.ndarray, n_draws: int, n_components: int, length_s: float,
-                rng: np.random.Generator) -> np.ndarray:
+                rng: np.random.Generator, active: np.ndarray | None = None) -> np.ndarray:
     """Draws of unit-variance stationary random functions of time, evaluated at ``time_s``.
 
     Each draw and component is a random Fourier feature expansion of a Gaussian process with
@@ -358,7 +362,10 @@ def floor_draws(time_s: np.ndarray, n_draws: int, n_components: int, length_s: f
     n_draws, n_components : int
     length_s : float, s
     rng : numpy Generator
-        Consumed in the same way whatever ``time_s`` is.
+        Consumed in the same way whatever ``time_s`` and ``active`` are.
+    active : ndarray of bool, shape (n_components,), optional
+        The components to evaluate (those with a non-zero SD); the others are zero. The
+        features are drawn for every component, so a draw does not depend on which are active.
 
     Returns
     -------
@@ -368,7 +375,10 @@ def floor_draws(time_s: np.ndarray, n_draws: int, n_components: int, length_s: f
     phase = rng.uniform(0.0, 2.0 * np.pi, (n_draws, n_components, N_FOURIER))
     weight = rng.standard_normal((n_draws, n_components, N_FOURIER)) * np.sqrt(2.0 / N_FOURIER)
     t = np.asarray(time_s, float)
-    return np.einsum("dcm,dcmn->dnc", weight, np.cos(omega[..., None] * t + phase[..., None]))
+    on = np.ones(n_components, bool) if active is None else np.asarray(active, bool)
+    out = np.zeros((n_draws, t.size, n_components))
+    out[..., on] = np.einsum("dcm,dcmn->dnc", weight[:, on], np.cos(omega[:, on, :, None] * t + phase[:, on, :, None]))
+    return out
 
 
 def draw_perturbations(prior: DiscrepancyPrior, shape: ShapeModel, calibrations: Sequence, map_angles: np.ndarray,
@@ -415,9 +425,12 @@ def draw_perturbations(prior: DiscrepancyPrior, shape: ShapeModel, calibrations:
     if prior.shape and prior.has_floor:
         if time_s is None:
             raise ValueError("Expected the frames' times for a discrepancy prior with a floor, got none.")
-        unit = floor_draws(time_s, n_draws, 12, prior.floor_time_s, rng).reshape(n_draws, n, 2, 2, 3)
-        omega = omega + unit[:, :, :, 0] * np.asarray(prior.floor_rotation, float)
-        translation = translation + unit[:, :, :, 1] * np.asarray(prior.floor_translation, float)[:, None]
+        sd = np.stack([np.asarray(prior.floor_rotation, float),
+                       np.repeat(np.asarray(prior.floor_translation, float)[:, None], 3, axis=1)], axis=1)  # (2, 2, 3)
+        unit = floor_draws(time_s, n_draws, 12, prior.floor_time_s, rng, active=sd.ravel() != 0)
+        unit = unit.reshape(n_draws, n, 2, 2, 3)
+        omega = omega + unit[:, :, :, 0] * sd[:, 0]
+        translation = translation + unit[:, :, :, 1] * sd[:, 1]
     landmarks = {}
     if prior.landmarks and has_landmarks(calibrations):
         landmarks = prior_landmark_offsets(prior, calibrations, n_draws, rng)
@@ -476,12 +489,14 @@ class LandmarkPosterior:
         ``angles`` (n, 3): both from the same draws, so the difference holds what the trial
         told and none of the pool's Monte Carlo noise (uniform weights give zero), nor the
         second-order drift both share."""
-        k = len(self.weights)
+        k = min(len(self.weights), MEDIAN_SHIFT_POOL)  # the pool's draws are independent: its first k are a sample
         n = angles.shape[0]
         zero = np.zeros((k, n, 2, 3))
+        pool = FrozenDict({name: v[:k] for name, v in self.pool.items()})
         effect = perturbed_angles(np.broadcast_to(angles, (k, n, 3)), map_angles, sensitivity, shape, calibrations,
-                                  Perturbations(zero, zero, FrozenDict(self.pool))) - angles
-        return weighted_median(effect, self.weights) - np.median(effect, axis=0)
+                                  Perturbations(zero, zero, pool)) - angles
+        weights = self.weights[:k] / self.weights[:k].sum()
+        return weighted_median(effect, weights) - np.median(effect, axis=0)
 
     def to_dict(self) -> dict:
         """JSON-ready summary (without the draws)."""
