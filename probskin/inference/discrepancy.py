@@ -266,9 +266,15 @@ class DiscrepancyPrior:
         }
 
     @property
+    def floor_sd(self) -> np.ndarray:
+        """The floor's SD per segment, kind (rotation rad, translation m) and axis, shape (2, 2, 3)."""
+        return np.stack([np.asarray(self.floor_rotation, float),
+                         np.repeat(np.asarray(self.floor_translation, float)[:, None], 3, axis=1)], axis=1)
+
+    @property
     def has_floor(self) -> bool:
         """Whether any floor SD is above zero."""
-        return bool(np.any(np.asarray(self.floor_rotation) > 0) or np.any(np.asarray(self.floor_translation) > 0))
+        return bool(self.floor_sd.any())
 
 
 def has_landmarks(calibrations: Sequence) -> bool:
@@ -425,8 +431,7 @@ def draw_perturbations(prior: DiscrepancyPrior, shape: ShapeModel, calibrations:
     if prior.shape and prior.has_floor:
         if time_s is None:
             raise ValueError("Expected the frames' times for a discrepancy prior with a floor, got none.")
-        sd = np.stack([np.asarray(prior.floor_rotation, float),
-                       np.repeat(np.asarray(prior.floor_translation, float)[:, None], 3, axis=1)], axis=1)  # (2, 2, 3)
+        sd = prior.floor_sd
         unit = floor_draws(time_s, n_draws, 12, prior.floor_time_s, rng, active=sd.ravel() != 0)
         unit = unit.reshape(n_draws, n, 2, 2, 3)
         omega = omega + unit[:, :, :, 0] * sd[:, 0]
