@@ -7,7 +7,7 @@ per draw, ``quantities.csv`` written), as a fraction; (2) on the modal simulator
 intervals of every key value of every cycle (and of the mean over cycles) against the truth's
 key values (true angles, true events), per quantity and overall; and the ratio of the
 absolute band's width at the peak of flexion to the width of the range-of-motion interval
-(issue 24 asks for at least 2).
+(issue 24 asks for at least 2), and to the width of its within-session interval.
 
 The estimates use the events detected from the simulated heel and toe markers (Zeni et al.
 2008), the truth the simulator's own events, so event errors count against the intervals.
@@ -48,13 +48,14 @@ def gait_subject(k: int, seed: int, cycles: int, side: str = "right"):
     return subject, cals, subject.motion_record("gait", rng)
 
 
-def quantities_of(result, trial, subject, ci: float, folder: Path) -> KeyValues:
-    """What ``probskin sample`` adds: events detected, cycles, key values, quantities.csv."""
+def quantities_of(result, trial, subject, ci: float, folder: Path) -> tuple[KeyValues, KeyValues]:
+    """What ``probskin sample`` adds: events detected, cycles, key values of both bands, quantities.csv."""
     events = detect_events(trial, subject.event_markers, subject.options.side)
     cycles, method, _ = trial_cycles(events, subject.options.side, trial.time_s)
     table = KeyValues.from_posterior(result, cycles, method)
-    table.save(folder / "quantities.csv", ci)
-    return table
+    session = KeyValues.from_posterior(result, cycles, method, band="session")
+    table.save(folder / "quantities.csv", ci, session)
+    return table, session
 
 
 def speed(seed: int) -> None:
@@ -69,7 +70,7 @@ def speed(seed: int) -> None:
         dt_sample = time.perf_counter() - t
     with tempfile.TemporaryDirectory() as tmp:
         t = time.perf_counter()
-        table = quantities_of(result, trial, subject, result.ci, Path(tmp))
+        table, _ = quantities_of(result, trial, subject, result.ci, Path(tmp))
         dt_q = time.perf_counter() - t
     print(f"Speed: sample on a {trial.n_frames}-frame gait trial, two calibrations: {dt_sample:.2f} s; key values "
           f"({len(table.cycles)} cycles, {table.values.shape[0]} draws, events detected, quantities.csv written): "
@@ -84,7 +85,7 @@ def _one(task):
         warnings.simplefilter("ignore")
         result = sample(trial, cals, SamplerSettings(seed=1), ci=ci)
     with tempfile.TemporaryDirectory() as tmp:
-        table = quantities_of(result, trial, subject, ci, Path(tmp))
+        table, session = quantities_of(result, trial, subject, ci, Path(tmp))
     side = subject.options.side
     true_cycles, _, _ = trial_cycles(rec["events"], side, trial.time_s)
     truth = key_values(np.rad2deg(rec["truth"])[None], trial.time_s, true_cycles, "truth")
@@ -96,14 +97,16 @@ def _one(task):
     mean_inside = (truth.values[0, :n].mean(axis=0) >= mean_lo) & (truth.values[0, :n].mean(axis=0) <= mean_hi)
     # the absolute band's width at each cycle's peak flexion (posterior median's largest flexion)
     rom = table.names.index("rom_flexion")
-    ratios = []
+    s_lo, s_hi = np.quantile(session.values[:, :n], [edge, 1 - edge], axis=0)
+    ratios, session_ratios = [], []
     for j, cycle in enumerate(table.cycles[:n]):
         frames = np.flatnonzero((trial.time_s >= cycle.start_s) & (trial.time_s <= cycle.end_s))
         peak = frames[np.nanargmax(result.median[frames, 0])]
         band = np.rad2deg(result.upper[peak, 0] - result.lower[peak, 0])
         ratios.append(band / (hi[j, rom] - lo[j, rom]))
-    return dict(inside=inside, mean_inside=mean_inside, ratios=ratios, cycles=(len(table.cycles), len(truth.cycles)),
-                names=table.names)
+        session_ratios.append(band / (s_hi[j, rom] - s_lo[j, rom]))
+    return dict(inside=inside, mean_inside=mean_inside, ratios=ratios, session_ratios=session_ratios,
+                cycles=(len(table.cycles), len(truth.cycles)), names=table.names)
 
 
 def coverage(n_subjects: int, cycles: int, jobs: int, seed: int, ci: float = 0.9) -> None:
@@ -125,6 +128,9 @@ def coverage(n_subjects: int, cycles: int, jobs: int, seed: int, ci: float = 0.9
     print(f"Absolute band width at the peak of flexion / width of the cycle's range-of-motion interval: median "
           f"{np.median(ratios):.1f}, 10th percentile {np.percentile(ratios, 10):.1f}, smallest {ratios.min():.1f} "
           f"(issue 24 asks for at least 2)", flush=True)
+    session_ratios = np.concatenate([r["session_ratios"] for r in runs])
+    print(f"... / width of its within-session interval (what a comparison of two trials of one session carries): "
+          f"median {np.median(session_ratios):.1f}, smallest {session_ratios.min():.1f}", flush=True)
 
 
 def main():

@@ -117,6 +117,7 @@ def _check_postures(model, names) -> None:
 ESTIMATE_FILES = ("angles.csv", "residuals.csv", "result.json", "angles.mot")
 SAMPLE_FILES = ("angles.csv", "posterior.nc", "diagnostics.json", "quantities.csv")
 COMPARE_FILES = OWN_FILES["compare"]
+CONTRAST_FILES = OWN_FILES["contrast"]
 
 
 def _prepare_out(path: str, files: tuple[str, ...] = (), create: bool = True, folders: tuple[str, ...] = (),
@@ -225,10 +226,13 @@ def _cmd_sample(args) -> int:
         # the draws stream into the staging folder: memory stays bounded by a block of frames
         result = _with_model(sample(trial, cals, settings, ci=args.ci, delta=args.delta, progress=True,
                                     store=stage / "posterior.nc", keep=args.posterior), model)
-        table = KeyValues.from_posterior(result, cycles, method) if result.datatree is not None else None
+        table = session = None
+        if result.datatree is not None:
+            table = KeyValues.from_posterior(result, cycles, method)
+            session = KeyValues.from_posterior(result, cycles, method, band="session")
         paths = {k: _written(stage, out, v) for k, v in result.save(stage).items()}
         if table is not None:
-            table.save(stage / "quantities.csv", result.ci)
+            table.save(stage / "quantities.csv", result.ci, session)
     d = result.diagnostics
     _print_notes([*d.get("notes", []), *event_notes])
     print(
@@ -362,6 +366,63 @@ def _cmd_compare(args) -> int:
     _print_comparison(result)
     print(f"{_wrote([*paths.values(), out / 'compare.png'])}, and each candidate's sample folder: "
           + ", ".join(str(out / name) for name in candidates))
+    return 0
+
+
+# --------------------------------------------------------------------------- contrast
+def _same_statics(provenances, folders) -> None:
+    """Refuse two sample folders whose model file or statics differ (by their SHA-256)."""
+    inputs = [p.get("inputs", {}) for p in provenances]
+    cals = [{k.split(":", 1)[1]: v for k, v in i.items() if k.startswith("calibration:")} for i in inputs]
+    if not cals[0] or not cals[1]:
+        raise ValueError(f"Expected the statics' hashes in the diagnostics.json of both folders, got none in "
+                         f"{folders[0] if not cals[0] else folders[1]}; sample the trial again with this version.")
+    if set(cals[0]) != set(cals[1]):
+        raise ValueError(f"Expected two trials calibrated on the same postures, got {', '.join(cals[0])} in "
+                         f"{folders[0]} and {', '.join(cals[1])} in {folders[1]}; sample both with the same "
+                         "--calibrations.")
+    for name in cals[0]:
+        a, b = cals[0][name], cals[1][name]
+        if a.get("sha256") != b.get("sha256"):
+            raise ValueError(f"Expected two trials calibrated on the same statics, got different recordings of "
+                             f"posture {name!r}: {a.get('path')} in {folders[0]} and {b.get('path')} in {folders[1]} "
+                             "(their contents differ); a contrast needs trials of one session, calibrated alike, "
+                             "or the calibration's shared error would not cancel.")
+    models = [i.get("model", {}).get("sha256") for i in inputs]
+    if models[0] != models[1]:
+        raise ValueError(f"Expected two trials sampled with the same model file, got different ones in {folders[0]} "
+                         f"and {folders[1]}; sample both with one model file.")
+
+
+def _cmd_contrast(args) -> int:
+    from probskin.inference.result import load_posterior
+    from probskin.io.atomic import atomic_folder
+    from probskin.quantities import KeyValues
+    from probskin.quantities.contrast import contrast
+    from probskin.quantities.values import read_cycles
+
+    _check_ci(args.ci)
+    out = _prepare_out(args.out, CONTRAST_FILES, create=False, command="contrast")
+    folders = (args.first, args.second)
+    results = [load_posterior(f) for f in folders]
+    _same_statics([r.provenance for r in results], folders)
+    tables = []
+    for folder, result in zip(folders, results):
+        if result.datatree is None:
+            raise ValueError(f"Expected posterior draws in {folder}, got a folder where no frame was sampled.")
+        where = Path(folder) if Path(folder).is_dir() else Path(folder).parent
+        cycles, events = read_cycles(where / "quantities.csv")
+        tables.append(KeyValues.from_posterior(result, cycles, events, band="session"))
+    found = contrast(*tables, seed=args.seed)
+    with atomic_folder(out) as stage:
+        found.save(stage / "contrast.csv", args.ci)
+    rows = found.summary(args.ci)
+    print(f"{Path(args.second).name} minus {Path(args.first).name}, means over {found.cycles[1]} and "
+          f"{found.cycles[0]} cycle(s), within-session band ({args.ci:.0%} intervals):")
+    for j, name in enumerate(rows["quantity"]):
+        print(f"  {name:<28} {rows['difference'][j]:+7.2f} [{rows['lower'][j]:+7.2f}, {rows['upper'][j]:+7.2f}] "
+              f"{rows['unit'][j]:<8} P(> 0) = {rows['p_positive'][j]:.2f}")
+    print(f"wrote {out / 'contrast.csv'}")
     return 0
 
 
@@ -575,6 +636,8 @@ EXAMPLES = {
                 "--candidate two=internal,external --out out/cmp",
                 f"probskin compare {_S}/model.toml {_S}/combined_6s.trc --candidate two=extended,flexed "
                 f"--candidate four={_FOUR} --no-refit --out out/cmp_four"),
+    "contrast": ("probskin contrast out/bands out/combined --out out/contrast",
+                 "probskin contrast out/bands out/combined --ci 0.8 --seed 1 --out out/contrast80"),
     "report": ("probskin report out/lu out/proposed out/bands --out report.html",
                "probskin report out/cmp --frame 50 --out compare.html"),
     "demo": ("probskin demo",
@@ -586,6 +649,8 @@ EXAMPLES = {
 }
 #: What the examples of each command need first.
 _BEFORE = {"simulate": "", "demo": "", "report": ", after those of estimate, sample and compare",
+           "contrast": f", after sample's first and 'probskin sample {_S}/model.toml {_S}/combined_6s.trc "
+                       "--calibrations extended,flexed --out out/combined'",
            "batch": ", from the repository's root after 'probskin simulate examples/study/subjects --subjects 3 --seed 1'",
            "fetch-example": " (the second downloads 0.7 MB)"}
 
@@ -699,6 +764,14 @@ def _build_parser() -> argparse.ArgumentParser:
                         "(faster; the table then warns about them)")
     q.add_argument("--out", required=True, help="output folder")
     q.set_defaults(run=_cmd_compare)
+
+    q = command("contrast", "differences of the key values of two trials calibrated on the same statics")
+    q.add_argument("first", metavar="A", help="sample folder of the first trial (e.g. before)")
+    q.add_argument("second", metavar="B", help="sample folder of the second trial (e.g. after); differences are B - A")
+    q.add_argument("--ci", type=float, default=0.9, help="credible mass of the intervals, a fraction")
+    q.add_argument("--seed", type=int, default=0, help="random seed pairing the two trials' draws")
+    q.add_argument("--out", required=True, help="output folder")
+    q.set_defaults(run=_cmd_contrast)
 
     q = command("report", "one self-contained HTML report of result folders")
     q.add_argument("folders", nargs="+", metavar="DIR", help="result folders of estimate, sample, compare or batch")

@@ -242,10 +242,16 @@ def test_sample_writes_quantities_from_detected_events(gait_folder, tmp_path, ca
     assert "key values of 2/2 cycle(s)" in text and "Zeni et al. 2008" in text
     with open(out / "quantities.csv", newline="") as fh:
         rows = list(csv.DictReader(fh))
-    assert list(rows[0])[:7] == ["quantity", "cycle", "median", "lower", "upper", "unit", "between_cycle_sd"]
+    assert list(rows[0])[:9] == ["quantity", "cycle", "median", "lower", "upper", "session_lower", "session_upper",
+                                 "unit", "between_cycle_sd"]
     assert {r["cycle"] for r in rows} == {"1", "2", "mean"} and len(rows) == 13 * 3
     swing = [r for r in rows if r["quantity"] == "peak_flexion_swing" and r["cycle"] == "mean"][0]
     assert float(swing["lower"]) <= float(swing["median"]) <= float(swing["upper"]) and float(swing["between_cycle_sd"]) >= 0
+    # the within-session interval leaves out the landmark offset and the discrepancy the statics
+    # pin: far narrower than the absolute one for a value of one posture
+    width = {band: float(swing[f"{pre}upper"]) - float(swing[f"{pre}lower"]) for band, pre in (("abs", ""),
+                                                                                              ("session", "session_"))}
+    assert 0 < width["session"] < 0.5 * width["abs"], width
     # the true events given as a CSV cut the same cycles as the detected ones, within a frame
     events = rec["events"]
     lines = ["side,event,time_s"] + [f"right,{kind},{float(t)!r}" for kind, times in

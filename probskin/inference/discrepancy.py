@@ -346,11 +346,25 @@ class Perturbations:
         Cluster translation relative to the bone (segment frame).
     landmarks : Mapping[str, ndarray of shape (n_draws, 3)], m
         Offset of each landmark in its segment frame; empty: none.
+    floor_omega, floor_translation : ndarray or None, shapes as ``omega`` and ``translation``
+        The floor's share of ``omega`` and ``translation`` (the rigid artefact the knee angles do
+        not predict, a random function of time: the one part trials calibrated on the same
+        statics do not share); None: no floor.
     """
 
     omega: np.ndarray
     translation: np.ndarray
     landmarks: Mapping[str, np.ndarray]
+    floor_omega: np.ndarray | None = None
+    floor_translation: np.ndarray | None = None
+
+    def unshared(self) -> "Perturbations":
+        """What trials calibrated on the same statics do not share: the floor alone (zeros
+        without one); the within-session band's perturbations."""
+        if self.floor_omega is None:
+            zero = np.zeros_like(self.omega)
+            return Perturbations(zero, zero, FrozenDict())
+        return Perturbations(self.floor_omega, self.floor_translation, FrozenDict())
 
 
 def floor_draws(time_s: np.ndarray, n_draws: int, n_components: int, length_s: float,
@@ -428,20 +442,21 @@ def draw_perturbations(prior: DiscrepancyPrior, shape: ShapeModel, calibrations:
         sd_tr = np.sqrt(np.einsum("ki,ni->nk", np.square(prior.translation_rate), dist2))  # (n, 2)
         omega = rng.standard_normal((n_draws, 1, 2, 3)) * sd_rot[None]
         translation = rng.standard_normal((n_draws, 1, 2, 3)) * sd_tr[None, :, :, None]
+    floor = (None, None)
     if prior.shape and prior.has_floor:
         if time_s is None:
             raise ValueError("Expected the frames' times for a discrepancy prior with a floor, got none.")
         sd = prior.floor_sd
         unit = floor_draws(time_s, n_draws, 12, prior.floor_time_s, rng, active=sd.ravel() != 0)
         unit = unit.reshape(n_draws, n, 2, 2, 3)
-        omega = omega + unit[:, :, :, 0] * sd[:, 0]
-        translation = translation + unit[:, :, :, 1] * sd[:, 1]
+        floor = (unit[:, :, :, 0] * sd[:, 0], unit[:, :, :, 1] * sd[:, 1])
+        omega, translation = omega + floor[0], translation + floor[1]
     landmarks = {}
     if prior.landmarks and has_landmarks(calibrations):
         landmarks = prior_landmark_offsets(prior, calibrations, n_draws, rng)
         if landmark_offsets is not None:
             landmarks = {key: np.asarray(landmark_offsets[key], float) for key in landmarks}
-    return Perturbations(omega, translation, FrozenDict(landmarks))
+    return Perturbations(omega, translation, FrozenDict(landmarks), *floor)
 
 
 def prior_landmark_offsets(prior: DiscrepancyPrior, calibrations: Sequence, n_draws: int,

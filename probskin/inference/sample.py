@@ -39,6 +39,7 @@ from probskin.inference.settings import SamplerSettings, chain_options, check_se
 from probskin.inference.store import (
     KEEPS,
     MARKERS_SUFFIX,
+    SESSION_SUFFIX,
     FileStore,
     MemoryStore,
     StoreLayout,
@@ -76,10 +77,12 @@ def _sample_block(task):
         sensitivity = knee_centre_sensitivity(post, shape, settings.tau, settings.nu)
         w, d, n, _ = total.shape
         flat = total.reshape(w * d, n, 3)
-        total, draws = _perturbed(settings.discrepancy, shape, context, map_angles, sensitivity, flat, settings.seed)
-        total = total.reshape(w, d, n, 3)
+        total, session, draws = _perturbed(settings.discrepancy, shape, context, map_angles, sensitivity, flat,
+                                           settings.seed)
+        total, session = total.reshape(w, d, n, 3), session.reshape(w, d, n, 3)
         parts = part_sds(flat, map_angles, sensitivity, shape, context["calibrations"], draws)
     else:
+        session = total
         parts = {"markers": total.reshape(-1, *total.shape[2:]).std(axis=0)}
     summary = frame_summary(total, context["ci"])
     ok, failed = frame_checks(chains.rhat, chains.ess_bulk, chains.ess_tail, chains.acceptance, context["frames"])
@@ -95,6 +98,9 @@ def _sample_block(task):
     R_th, R_sh = reference_rotations(post.pf, post.layout)
     arrays = {("posterior", name): deg_total[..., i] for i, name in enumerate(cv.ANGLE_NAMES)}
     arrays.update({("posterior", f"{name}{MARKERS_SUFFIX}"): deg_markers[..., i]
+                   for i, name in enumerate(cv.ANGLE_NAMES)})
+    deg_session = np.rad2deg(session)
+    arrays.update({("posterior", f"{name}{SESSION_SUFFIX}"): deg_session[..., i]
                    for i, name in enumerate(cv.ANGLE_NAMES)})
     if post.d > N_POSE:
         arrays[("posterior", "lambda")] = derived["lam"]
@@ -132,6 +138,10 @@ def _perturbed(prior: DiscrepancyPrior, shape: ShapeModel, context: dict, map_an
     Returns
     -------
     total : ndarray, shape (n_draws, n, 3), rad
+    session : ndarray, shape (n_draws, n, 3), rad
+        The within-session band's draws: ``flat`` with only what trials calibrated on the same
+        statics do not share (:meth:`~probskin.inference.discrepancy.Perturbations.unshared`),
+        centred alike; ``flat`` itself when the prior has no floor.
     draws : Perturbations
         The draws applied.
     """
@@ -144,7 +154,11 @@ def _perturbed(prior: DiscrepancyPrior, shape: ShapeModel, context: dict, map_an
     total = flat + effect - np.median(effect, axis=0)
     if posterior is not None:
         total = total + posterior.median_shift(np.median(flat, axis=0), map_angles, sensitivity, shape, cals)
-    return total, draws
+    session = flat
+    if draws.floor_omega is not None:
+        effect = perturbed_angles(flat, map_angles, sensitivity, shape, cals, draws.unshared()) - flat
+        session = flat + effect - np.median(effect, axis=0)
+    return total, session, draws
 
 
 def _landmark_offsets(settings: SamplerSettings, map_result, observed: np.ndarray, shape: ShapeModel, sigma,

@@ -31,8 +31,8 @@ import numpy as np
 
 from probskin import conventions as cv
 
-__all__ = ["StoreLayout", "MemoryStore", "FileStore", "KEEPS", "ANGLE_QUANTUM_DEG", "MARKERS_SUFFIX", "encoding",
-           "kind_of", "check_netcdf", "open_datatree"]
+__all__ = ["StoreLayout", "MemoryStore", "FileStore", "KEEPS", "ANGLE_QUANTUM_DEG", "MARKERS_SUFFIX", "SESSION_SUFFIX",
+           "encoding", "kind_of", "check_netcdf", "open_datatree"]
 
 KEEPS = ("compact", "full")
 #: Resolution of the stored angles, deg: far below any band's Monte Carlo error (about 0.01
@@ -43,11 +43,17 @@ _GZIP = dict(compression="gzip", compression_opts=4, shuffle=True)
 #: Suffix of the posterior variables holding the marker model's angles alone (conditional on
 #: the shape model and the landmarks); the plain names carry the full band.
 MARKERS_SUFFIX = "_markers"
+#: Suffix of the posterior variables holding the within-session band's angles: the marker model
+#: with only what trials calibrated on the same statics do not share (the artefact's floor);
+#: equal to the marker model's when the band carries no floor (:mod:`probskin.quantities.trajectory`).
+SESSION_SUFFIX = "_session"
+_ANGLE_SUFFIXES = ("", MARKERS_SUFFIX, SESSION_SUFFIX)
 _SAMPLE_GROUPS = ("posterior", "sample_stats", "log_likelihood")
 
 
-#: The knee angles' posterior variables: the full band and the marker model alone.
-_ANGLE_VARIABLES = frozenset(f"{name}{suffix}" for name in cv.ANGLE_NAMES for suffix in ("", MARKERS_SUFFIX))
+#: The knee angles' posterior variables: the full band, the marker model alone and the
+#: within-session band.
+_ANGLE_VARIABLES = frozenset(f"{name}{suffix}" for name in cv.ANGLE_NAMES for suffix in _ANGLE_SUFFIXES)
 
 
 def kind_of(group: str, name: str) -> str:
@@ -111,7 +117,7 @@ class StoreLayout:
     def variables(self) -> list[_Var]:
         s = ("chain", "draw", "frame")
         out = [_Var("posterior", f"{n}{suffix}", s, "deg")
-               for suffix in ("", MARKERS_SUFFIX) for n in cv.ANGLE_NAMES]
+               for suffix in _ANGLE_SUFFIXES for n in cv.ANGLE_NAMES]
         if self.lambda_dims:
             out.append(_Var("posterior", "lambda", s + ("lambda_dim",)))
         if self.keep == "full":

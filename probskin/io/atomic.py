@@ -223,7 +223,8 @@ def check_writable_folder(path: str | os.PathLike, files: tuple[str, ...] = (), 
 #: Files that only one command's results hold: they say which command a folder's results are of.
 OWN_FILES = {"estimate": ("result.json", "residuals.csv", "angles.mot"),
              "sample": ("posterior.nc", "diagnostics.json", "quantities.csv"),
-             "compare": ("compare.csv", "compare_angles.csv", "compare_pointwise.csv", "compare.json", "compare.png")}
+             "compare": ("compare.csv", "compare_angles.csv", "compare_pointwise.csv", "compare.json", "compare.png"),
+             "contrast": ("contrast.csv",)}
 
 
 def check_not_another_commands(folder: str | os.PathLike, command: str, what: str = "folder") -> None:

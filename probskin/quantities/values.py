@@ -2,10 +2,10 @@
 
 :func:`key_values` is a pure function from per-draw trajectories (n_draws, n_frames, 3) deg and
 the trial's cycles to a :class:`KeyValues` table (n_draws, n_cycles, n_quantities): each draw
-is one whole trajectory (one landmark offset and one discrepancy function shared by its
-frames, :mod:`probskin.inference`), so a range of motion or a peak is computed draw by draw and
-its interval carries the posterior's correlations between frames. Contrasts of trials and
-exports are built on the same table.
+is one whole trajectory (:mod:`.trajectory`: the marker model's part smoothed in time, one
+landmark offset and one discrepancy function shared by its frames), so a range of motion or a
+peak is computed draw by draw and its interval carries the posterior's correlations between
+frames. Contrasts of trials (:mod:`.contrast`) and exports are built on the same table.
 
 Quantities of a gait cycle (angles in deg, timings in % of the cycle; stance is foot strike to
 the same side's foot off, swing the rest):
@@ -47,8 +47,8 @@ GAIT_QUANTITIES = (
     *_ROM, *_EXTREMES,
 )
 TRIAL_QUANTITIES = (*_ROM, ("max_flexion", DEG), ("min_flexion", DEG), *_EXTREMES)
-CSV_COLUMNS = ("quantity", "cycle", "median", "lower", "upper", "unit", "between_cycle_sd", "start_s", "end_s",
-               "events")
+CSV_COLUMNS = ("quantity", "cycle", "median", "lower", "upper", "session_lower", "session_upper", "unit",
+               "between_cycle_sd", "start_s", "end_s", "foot_off_s", "events")
 
 
 @dataclass(frozen=True)
@@ -78,10 +78,13 @@ class KeyValues:
         object.__setattr__(self, "values", arr)
 
     @classmethod
-    def from_posterior(cls, result, cycles, events: str = "") -> "KeyValues":
-        """The key values of a :class:`~probskin.inference.result.PosteriorResult`'s draws
-        (:func:`posterior_draws`) in ``cycles``; see :func:`key_values`."""
-        return key_values(posterior_draws(result), result.time_s, cycles, events)
+    def from_posterior(cls, result, cycles, events: str = "", band: str = "absolute") -> "KeyValues":
+        """The key values of a :class:`~probskin.inference.result.PosteriorResult`'s trajectory
+        draws (:func:`~probskin.quantities.trajectory.posterior_draws`, of ``band``) in
+        ``cycles``; see :func:`key_values`."""
+        from probskin.quantities.trajectory import posterior_draws
+
+        return key_values(posterior_draws(result, band), result.time_s, cycles, events)
 
     def complete(self) -> np.ndarray:
         """Which cycles have every value in every draw, shape (n_cycles,)."""
@@ -94,37 +97,94 @@ class KeyValues:
             return np.full((self.values.shape[0], len(self.names)), np.nan)
         return self.values[:, ok].mean(axis=1)
 
-    def summary(self, ci: float) -> dict[str, np.ndarray]:
+    def quantiles(self, ci: float) -> tuple[np.ndarray, np.ndarray]:
+        """Median and equal-tailed ``ci`` interval over draws: per cycle, shape (3, n_cycles,
+        n_quantities), and of the mean over complete cycles, shape (3, n_quantities)."""
+        edge = (1.0 - ci) / 2.0
+        with np.errstate(invalid="ignore"):
+            q = np.quantile(self.values, [0.5, edge, 1.0 - edge], axis=0)
+            q_mean = np.quantile(self.mean_over_cycles(), [0.5, edge, 1.0 - edge], axis=0)
+        return q, q_mean
+
+    def summary(self, ci: float, session: "KeyValues | None" = None) -> dict[str, np.ndarray]:
         """The ``quantities.csv`` columns: a row per quantity × cycle, then the quantity's ``mean`` row.
 
         ``median``, ``lower``, ``upper``: the posterior median and equal-tailed ``ci`` interval over
-        draws (of the cycle's value, or of the mean over complete cycles); ``between_cycle_sd``
-        (mean rows only): the SD (ddof 1) over complete cycles of each cycle's median, NaN with
-        fewer than two.
+        draws (of the cycle's value, or of the mean over complete cycles); ``session_lower``,
+        ``session_upper``: the same interval of ``session``'s draws (the within-session band of
+        the same trial; NaN without it); ``between_cycle_sd`` (mean rows only): the SD (ddof 1)
+        over complete cycles of each cycle's median, NaN with fewer than two.
         """
-        edge = (1.0 - ci) / 2.0
-        with np.errstate(invalid="ignore"):
-            q = np.quantile(self.values, [0.5, edge, 1.0 - edge], axis=0)  # (3, n_cycles, n_q)
-            q_mean = np.quantile(self.mean_over_cycles(), [0.5, edge, 1.0 - edge], axis=0)  # (3, n_q)
+        q, q_mean = self.quantiles(ci)
+        if session is not None:
+            if session.names != self.names or len(session.cycles) != len(self.cycles):
+                raise ValueError("Expected the within-session key values of the same quantities and cycles, got "
+                                 "another table.")
+            s, s_mean = session.quantiles(ci)
+        else:
+            s, s_mean = np.full_like(q, np.nan), np.full_like(q_mean, np.nan)
         ok = self.complete()
         spread = q[0, ok].std(axis=0, ddof=1) if ok.sum() > 1 else np.full(len(self.names), np.nan)
         rows = {c: [] for c in CSV_COLUMNS}
         for j, (name, unit) in enumerate(zip(self.names, self.units)):
             for k, cycle in enumerate(self.cycles):
-                for col, value in zip(CSV_COLUMNS, (name, cycle.label, *q[:, k, j], unit, np.nan,
-                                                    cycle.start_s, cycle.end_s, self.events)):
+                foot_off = np.nan if cycle.foot_off_s is None else cycle.foot_off_s
+                for col, value in zip(CSV_COLUMNS, (name, cycle.label, *q[:, k, j], *s[1:, k, j], unit, np.nan,
+                                                    cycle.start_s, cycle.end_s, foot_off, self.events)):
                     rows[col].append(value)
             first, last = (self.cycles[0].start_s, self.cycles[-1].end_s) if self.cycles else (np.nan, np.nan)
-            for col, value in zip(CSV_COLUMNS, (name, MEAN, *q_mean[:, j], unit, spread[j], first, last,
-                                                self.events)):
+            for col, value in zip(CSV_COLUMNS, (name, MEAN, *q_mean[:, j], *s_mean[1:, j], unit, spread[j], first,
+                                                last, np.nan, self.events)):
                 rows[col].append(value)
         return {c: np.array(v, dtype=object) for c, v in rows.items()}
 
-    def save(self, path, ci: float) -> None:
+    def save(self, path, ci: float, session: "KeyValues | None" = None) -> None:
         """Write :meth:`summary` as ``quantities.csv``, atomically."""
         from probskin.io.tables import write_csv
 
-        write_csv(path, self.summary(ci))
+        write_csv(path, self.summary(ci, session))
+
+
+def read_cycles(path) -> tuple[tuple[Cycle, ...], str]:
+    """The cycles and the events' source a ``quantities.csv`` was computed on.
+
+    Parameters
+    ----------
+    path : path-like
+        A ``quantities.csv`` written by ``probskin sample``.
+
+    Returns
+    -------
+    cycles : tuple of Cycle
+    events : str
+
+    Raises
+    ------
+    ValueError
+        If the file is missing or lacks the cycles' columns (written before they were kept).
+    """
+    from pathlib import Path
+
+    from probskin.io.tables import read_csv
+
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"Expected the key values of a sample folder at {path}, but there is no such file; "
+                         "sample the trial again with this version.")
+    cols = read_csv(path)
+    needed = ("cycle", "start_s", "end_s", "foot_off_s", "events")
+    missing = [c for c in needed if c not in cols]
+    if missing:
+        raise ValueError(f"Expected the columns {', '.join(needed)} in {path}, got a file without "
+                         f"{', '.join(missing)}; sample the trial again with this version.")
+    cycles = {}
+    for label, start, end, off in zip(cols["cycle"], cols["start_s"], cols["end_s"], cols["foot_off_s"]):
+        if label == MEAN or label in cycles:
+            continue
+        off = float(off) if str(off) not in ("", "nan") else np.nan
+        cycles[label] = Cycle(str(label), float(start), float(end), None if np.isnan(off) else off)
+    events = str(cols["events"][0]) if len(cols["events"]) else ""
+    return tuple(cycles.values()), events
 
 
 def _cycle_values(curves: np.ndarray, cycle: Cycle) -> np.ndarray:
@@ -198,31 +258,4 @@ def key_values(draws_deg: np.ndarray, time_s: np.ndarray, cycles, events: str = 
     return KeyValues(tuple(n for n, _ in names), tuple(u for _, u in names), cycles, values, events)
 
 
-def posterior_draws(result) -> np.ndarray:
-    """A posterior's knee-angle draws as whole trajectories over every frame of the trial.
-
-    Draw ``i`` of every frame is the same index into (chain, draw): the discrepancy and landmark
-    offsets are drawn from one stream for every block of frames (:mod:`probskin.inference`), so
-    it is one trajectory.
-
-    Parameters
-    ----------
-    result : PosteriorResult
-
-    Returns
-    -------
-    ndarray, shape (n_chain · n_draw, n_frames, 3), deg
-        NaN at frames that were not sampled.
-    """
-    post = result.datatree["posterior"]
-    frames = np.asarray(post["frame"].values)
-    index = np.searchsorted(result.frame_numbers, frames)
-    first = post[cv.ANGLE_NAMES[0]]
-    n = first.sizes["chain"] * first.sizes["draw"]
-    out = np.full((n, result.frame_numbers.size, 3), np.nan)
-    for j, name in enumerate(cv.ANGLE_NAMES):
-        out[:, index, j] = post[name].transpose("chain", "draw", "frame").values.reshape(n, -1)
-    return out
-
-
-__all__ = ["GAIT_QUANTITIES", "KeyValues", "MEAN", "TRIAL_QUANTITIES", "key_values", "posterior_draws"]
+__all__ = ["GAIT_QUANTITIES", "KeyValues", "MEAN", "TRIAL_QUANTITIES", "key_values", "read_cycles"]

@@ -1,0 +1,119 @@
+"""Contrasts of two trials calibrated on the same statics: each key value's difference, its
+credible interval, and the posterior probability that it is positive.
+
+Two trials of one session (before and after an intervention, say) calibrated on the same
+statics share what the calibration leaves uncertain: the landmark offset and the shape
+discrepancy, both functions of posture pinned by the same static recordings. Their difference
+carries neither, so a contrast uses the within-session draws of both trials
+(:func:`~probskin.quantities.trajectory.trajectory_draws` with ``band="session"``): the marker
+model smoothed in time and the artefact's floor (a random function of time, not shared). The
+two posteriors are independent given the statics, so the difference's draws pair each draw of
+the first trial with a draw of the second chosen by a seeded random permutation.
+
+What is neglected, and when it matters: a shared offset moves two trials alike only where
+they pass through the same postures; the difference of a key value taken at different postures
+in the two trials (a peak moved by 20° of flexion, say) keeps a part of it, to first order the
+change of the offset's effect between the two postures. docs/quantities.md gives the measured
+size on simulated trials. NumPy only.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from probskin.quantities.values import KeyValues
+
+#: Columns of ``contrast.csv``.
+CSV_COLUMNS = ("quantity", "unit", "a_median", "b_median", "difference", "lower", "upper", "p_positive",
+               "cycles_a", "cycles_b")
+
+
+@dataclass(frozen=True)
+class Contrast:
+    """Each key value's difference between two trials, second minus first.
+
+    Attributes
+    ----------
+    names, units : tuple of str, length n_quantities
+    a, b : ndarray, shape (n_draws, n_quantities), read-only
+        Each trial's draws of the mean over its complete cycles (within-session band).
+    difference : ndarray, shape (n_draws, n_quantities), read-only
+        ``b − a``, paired draw by draw.
+    cycles : tuple of int
+        Complete cycles behind each trial's mean.
+    """
+
+    names: tuple[str, ...]
+    units: tuple[str, ...]
+    a: np.ndarray
+    b: np.ndarray
+    difference: np.ndarray
+    cycles: tuple[int, int]
+
+    def __post_init__(self):
+        for name in ("a", "b", "difference"):
+            arr = np.array(getattr(self, name), float)
+            arr.flags.writeable = False
+            object.__setattr__(self, name, arr)
+
+    def p_positive(self) -> np.ndarray:
+        """Posterior probability that ``b − a`` > 0, per quantity, shape (n_quantities,)."""
+        return np.mean(self.difference > 0, axis=0)
+
+    def summary(self, ci: float) -> dict[str, np.ndarray]:
+        """The ``contrast.csv`` columns: a row per quantity (:data:`CSV_COLUMNS`); ``difference``
+        is the median of ``b − a`` and ``lower``, ``upper`` its equal-tailed ``ci`` interval."""
+        edge = (1.0 - ci) / 2.0
+        q = np.quantile(self.difference, [0.5, edge, 1.0 - edge], axis=0)
+        columns = (self.names, self.units, np.median(self.a, axis=0), np.median(self.b, axis=0), *q,
+                   self.p_positive(), [self.cycles[0]] * len(self.names), [self.cycles[1]] * len(self.names))
+        return {c: np.array(list(v), dtype=object) for c, v in zip(CSV_COLUMNS, columns)}
+
+    def save(self, path, ci: float) -> None:
+        """Write :meth:`summary` as ``contrast.csv``, atomically."""
+        from probskin.io.tables import write_csv
+
+        write_csv(path, self.summary(ci))
+
+
+def contrast(a: KeyValues, b: KeyValues, seed: int = 0) -> Contrast:
+    """The difference ``b − a`` of every key value's mean over cycles, draw by draw.
+
+    Parameters
+    ----------
+    a, b : KeyValues
+        The two trials' key values of the within-session band (``KeyValues.from_posterior(...,
+        band="session")``).
+    seed : int
+        Seeds the random pairing of the two trials' draws.
+
+    Returns
+    -------
+    Contrast
+
+    Raises
+    ------
+    ValueError
+        If the two tables hold different quantities (a gait trial and a seated one), or a
+        trial has no complete cycle.
+    """
+    if a.names != b.names:
+        kinds = ["gait cycles" if "peak_flexion_swing" in t.names else "the whole trial" for t in (a, b)]
+        raise ValueError(f"Expected two trials with the same key values, got {kinds[0]} against {kinds[1]}; "
+                         "contrast gait trials with gait trials and seated trials with seated ones.")
+    for label, table in (("first", a), ("second", b)):
+        if not table.complete().any():
+            raise ValueError(f"Expected the {label} trial to have a cycle with draws at every frame, got none; "
+                             "its key values are undefined (see its quantities.csv).")
+    mean_a, mean_b = a.mean_over_cycles(), b.mean_over_cycles()
+    n = min(mean_a.shape[0], mean_b.shape[0])
+    rng = np.random.default_rng(seed)
+    pick_a = rng.permutation(mean_a.shape[0])[:n]
+    pick_b = rng.permutation(mean_b.shape[0])[:n]
+    da, db = mean_a[pick_a], mean_b[pick_b]
+    return Contrast(a.names, a.units, da, db, db - da, (int(a.complete().sum()), int(b.complete().sum())))
+
+
+__all__ = ["CSV_COLUMNS", "Contrast", "contrast"]
