@@ -30,6 +30,7 @@ import ezc3d
 import numpy as np
 
 from probskin.conventions import UNITS_PER_M, spelled_unit, units_per_metre
+from probskin.io.c3d_check import check_c3d
 from probskin.io.files import check_regular_file
 from probskin.io.trial import MarkerTrial, check_rate
 
@@ -93,8 +94,6 @@ def _clean_labels(path: Path, labels: list[str], notes: list[str]) -> list[str]:
 _BYTE_ORDER = {84: "<", 85: "<", 86: ">"}  # Intel, DEC, MIPS
 _DEC = 85
 _BLOCK = 512
-#: Byte 2 of every C3D file.
-_KEY = 0x50
 #: A header frame number of 65535 means "see POINT:FRAMES" (long files), where no check is made.
 _FRAME_OVERFLOW = 0xFFFF
 
@@ -128,37 +127,6 @@ def _raw_layout(path: Path) -> _Layout | None:
     if data_block < 1:
         return None
     return _Layout(order, processor, n_points, analogs, first, last, (data_block - 1) * _BLOCK, path.stat().st_size)
-
-
-def _check_sections(path: Path) -> None:
-    """Refuse a file that ends before its parameter section or before its data section begins.
-
-    ezc3d does not return on such a file (it was still reading a walking trial cut 700 bytes
-    in after ten minutes), so the header's block pointers are checked before it is called:
-    byte 1 gives the parameter section's first block, byte 3 of that section its number of
-    blocks, and header word 9 the data section's first block.
-    """
-    size = path.stat().st_size
-    with open(path, "rb") as f:
-        head = f.read(_BLOCK)
-        if len(head) < 20 or head[0] < 1 or head[1] != _KEY:
-            return  # not a C3D header: ezc3d says what it is
-        f.seek((head[0] - 1) * _BLOCK)
-        section = f.read(4)
-    if len(section) == 4 and section[3] not in _BYTE_ORDER:
-        return  # no processor type where the parameters should begin: ezc3d says so
-    needs = [((head[0] - 1) * _BLOCK + 4, "its parameter section")]
-    if len(section) == 4:
-        (data_block,) = struct.unpack(_BYTE_ORDER[section[3]] + "H", head[16:18])
-        needs = [((head[0] - 1 + section[2]) * _BLOCK, "its parameter section")]
-        if data_block > 1:
-            needs.append(((data_block - 1) * _BLOCK, "the start of its data section"))
-    for need, what in needs:
-        if size < need:
-            raise ValueError(
-                f"Expected {path} to hold {what} (through byte {need}, as its header says), got a file that "
-                f"ends after {size} bytes; the file is truncated, copy or export it again."
-            )
 
 
 def _announced_frames(layout: _Layout | None, float_data: bool) -> tuple[int, int] | None:
@@ -224,7 +192,7 @@ def _points_at_header_stride(path: Path, layout: _Layout | None, shape: tuple[in
 def _open(path: Path):
     """The file as ezc3d reads it, or a ``ValueError`` for a path that is not a readable C3D file."""
     check_regular_file(path, "a C3D file", "give the trial's file")
-    _check_sections(path)
+    check_c3d(path)  # what the header and parameters declare, before ezc3d allocates it
     try:
         return ezc3d.c3d(str(path))
     except Exception as exc:  # ezc3d raises OSError or RuntimeError for unreadable files

@@ -1,0 +1,164 @@
+"""Crafted bad input files for tests/test_corpus.py, as an adversary would make them.
+
+Run as a script, ``python tests/crafted.py DIR`` writes every crafted file into DIR (made if
+it does not exist) and lists them; the tests import the generators. Each generator takes the
+folder to write into and returns the path it wrote. Files are small (a crafted C3D is one
+valid 18 kB file with a few bytes changed), so the tests stay fast.
+"""
+
+from __future__ import annotations
+
+import struct
+import sys
+from pathlib import Path
+
+import numpy as np
+
+GENERATORS = {}
+
+
+def generator(func):
+    """Register ``func(folder) -> Path`` under its name."""
+    GENERATORS[func.__name__] = func
+    return func
+
+
+# ---- inputs
+def small_c3d(folder: Path, name: str = "small.c3d", labels=None, positions_mm=None, rate_hz: float = 100.0) -> Path:
+    """A valid float C3D written by ezc3d: ``labels`` and ``positions_mm`` (n_frames, n_points, 3),
+    by default ten markers over 100 frames."""
+    import ezc3d
+
+    if labels is None:
+        labels = [f"M{k}" for k in range(10)]
+        positions_mm = np.random.default_rng(0).normal(500.0, 100.0, size=(100, 10, 3))
+    c3d = ezc3d.c3d()
+    c3d["parameters"]["POINT"]["RATE"]["value"] = [float(rate_hz)]
+    c3d["parameters"]["POINT"]["LABELS"]["value"] = tuple(labels)
+    c3d["parameters"]["POINT"]["UNITS"]["value"] = ["mm"]
+    points = np.ones((4, len(labels), len(positions_mm)))
+    points[:3] = np.transpose(positions_mm, (2, 1, 0))
+    c3d["data"]["points"] = points
+    path = Path(folder) / name
+    c3d.write(str(path))
+    return path
+
+
+def _record(data: bytes, group_id: int, name: bytes) -> int:
+    """Byte offset of parameter ``name`` of group ``group_id`` (its name-length byte)."""
+    for length in (len(name), 256 - len(name)):  # a negative length marks a locked parameter
+        at = data.find(bytes([length, group_id]) + name, 512)
+        if at > 0:
+            return at
+    raise LookupError(f"no parameter {name!r} in group {group_id}")
+
+
+def _value_at(data: bytes, group_id: int, name: bytes) -> int:
+    """Offset of the first data byte of a parameter (after type, dimension count and dimensions)."""
+    at = _record(data, group_id, name) + 2 + len(name) + 2
+    return at + 2 + data[at + 1]
+
+
+def _patched(folder: Path, name: str, edit, source=None) -> Path:
+    """Write ``name`` into ``folder``: the small C3D (or ``source``'s bytes) with ``edit(bytearray)`` applied."""
+    folder = Path(folder)
+    data = bytearray((source or small_c3d(folder, "valid.c3d")).read_bytes())
+    edit(data)
+    path = folder / name
+    path.write_bytes(bytes(data))
+    return path
+
+
+def _labels_dims(dims: list[int], count: int | None = None):
+    """An edit giving POINT:LABELS (group 1) the dimension count ``count`` (default len(dims))
+    and the dimensions ``dims``, written over the bytes that follow (one record's bytes changed)."""
+    def edit(data: bytearray) -> None:
+        at = _record(data, 1, b"LABELS") + 2 + 6 + 2 + 1  # the dimension-count byte
+        data[at] = len(dims) if count is None else count
+        data[at + 1: at + 1 + len(dims)] = bytes(dims)
+    return edit
+
+
+@generator
+def c3d_labels_255x255(folder):
+    """POINT:LABELS declares 255 strings of 255 characters, 65 kB in an 18 kB file (ezc3d: a segfault)."""
+    return _patched(folder, "labels_255x255.c3d", _labels_dims([255, 255]))
+
+
+@generator
+def c3d_labels_4_dims(folder):
+    """POINT:LABELS with four dimensions of 255: 4.2 GB declared (ezc3d allocated over 2 GB)."""
+    return _patched(folder, "labels_4_dims.c3d", _labels_dims([255] * 4))
+
+
+@generator
+def c3d_labels_7_dims(folder):
+    """POINT:LABELS with seven dimensions of 255, the most the format allows."""
+    return _patched(folder, "labels_7_dims.c3d", _labels_dims([255] * 7))
+
+
+@generator
+def c3d_labels_127_dims(folder):
+    """POINT:LABELS whose dimension count is 127 (the format allows 7; ezc3d never returned)."""
+    return _patched(folder, "labels_127_dims.c3d", _labels_dims([2, 10], count=127))
+
+
+@generator
+def c3d_first_frame_after_last(folder):
+    """The header's first frame (word 4) is 200 and its last (word 5) 100."""
+    def edit(data):
+        data[6:10] = struct.pack("<2H", 200, 100)
+    return _patched(folder, "first_after_last.c3d", edit)
+
+
+def _rate(value: float):
+    def edit(data):
+        at = _value_at(data, 1, b"RATE")
+        data[at: at + 4] = struct.pack("<f", value)
+    return edit
+
+
+@generator
+def c3d_nan_rate(folder):
+    """POINT:RATE is NaN (ezc3d: "vector::_M_default_append")."""
+    return _patched(folder, "nan_rate.c3d", _rate(float("nan")))
+
+
+@generator
+def c3d_negative_rate(folder):
+    """POINT:RATE is -100 Hz."""
+    return _patched(folder, "negative_rate.c3d", _rate(-100.0))
+
+
+@generator
+def c3d_huge_point_count(folder):
+    """POINT:USED is 32767 in an 18 kB file (each frame would need 524 kB)."""
+    def edit(data):
+        at = _value_at(data, 1, b"USED")
+        data[at: at + 2] = struct.pack("<h", 32767)
+    return _patched(folder, "huge_point_count.c3d", edit)
+
+
+@generator
+def c3d_negative_point_count(folder):
+    """POINT:USED is -1, which ezc3d takes as 2**64 - 1 points."""
+    def edit(data):
+        at = _value_at(data, 1, b"USED")
+        data[at: at + 2] = struct.pack("<h", -1)
+    return _patched(folder, "negative_point_count.c3d", edit)
+
+
+def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    if len(argv) != 1:
+        print("usage: python tests/crafted.py DIR", file=sys.stderr)
+        return 2
+    folder = Path(argv[0])
+    folder.mkdir(parents=True, exist_ok=True)
+    for name, make in GENERATORS.items():
+        print(f"{name}: {make(folder)}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
