@@ -239,8 +239,10 @@ def _required_virtual(model: KneeModel, labels: Iterable[str]) -> set[str]:
     return required & set(model.virtual)
 
 
-def _virtual_positions(point: VirtualPoint, trial: MarkerTrial) -> np.ndarray:
-    inputs = trial.select(point.inputs)
+def _virtual_positions(point: VirtualPoint, trial: MarkerTrial, added: dict | None = None) -> np.ndarray:
+    """A virtual point's positions (n_frames, 3) from the trial's markers and the points ``added`` so far."""
+    added = added or {}
+    inputs = np.stack([added[label] if label in added else trial.marker(label) for label in point.inputs], axis=1)
     if point.kind == "midpoint":
         return midpoint(inputs)
     if point.kind == "marker":
@@ -280,8 +282,10 @@ def with_virtual_points(trial: MarkerTrial, model: KneeModel, required: Iterable
     """
     needed = _required_virtual(model, required)
     where = trial.source or "the trial"
+    has = set(trial.labels)
+    added: dict[str, np.ndarray] = {}  # appended once at the end: linear in the number of points
     for point in model.virtual.values():
-        missing = next((label for label in point.inputs if label not in trial.labels), None)
+        missing = next((label for label in point.inputs if label not in has), None)
         if missing is not None:
             if point.name in needed:
                 close = difflib.get_close_matches(missing, trial.labels, n=3, cutoff=0.5)
@@ -291,16 +295,19 @@ def with_virtual_points(trial: MarkerTrial, model: KneeModel, required: Iterable
                     f"but it has no such label.{hint}"
                 )
             continue
-        positions = _virtual_positions(point, trial)
-        if point.name in trial.labels:
+        positions = _virtual_positions(point, trial, added)
+        if point.name in has:
             if not np.array_equal(trial.marker(point.name), positions, equal_nan=True):
                 raise ValueError(
                     f"Expected virtual point {point.name!r} of {model.path or 'the model'} not to be a marker "
                     f"of {where}, got a marker of that name; rename the virtual point."
                 )
             continue
-        trial = trial.with_markers([point.name], positions[:, None, :])
-    return trial
+        added[point.name] = positions
+        has.add(point.name)
+    if not added:
+        return trial
+    return trial.with_markers(list(added), np.stack(list(added.values()), axis=1))
 
 
 def read_trial(path: str | os.PathLike, model: KneeModel) -> MarkerTrial:
@@ -579,9 +586,10 @@ class Calibration:
                     f"in {where}, got {np.rad2deg(angles[i]):.0f} deg; the lateral and medial labels of the "
                     "epicondyles or of the malleoli are probably swapped in the model file."
                 )
-        cluster = [needed.index(lab) for lab in model.cluster_labels]
+        column = {lab: k for k, lab in enumerate(needed)}  # a dict: linear in the labels, however many
+        cluster = [column[lab] for lab in model.cluster_labels]
         cdev = dev[:, cluster][visible[:, cluster]]
-        noise = {seg: _rigid_noise_mm(positions[:, [needed.index(lab) for lab in labels[seg]]]) for seg in cv.SEGMENTS}
+        noise = {seg: _rigid_noise_mm(positions[:, [column[lab] for lab in labels[seg]]]) for seg in cv.SEGMENTS}
         worst = max(cv.SEGMENTS, key=lambda seg: np.nan_to_num(noise[seg]))
         if noise[worst] > MAX_STATIC_NOISE_MM:
             raise ValueError(

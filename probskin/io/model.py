@@ -55,7 +55,7 @@ from probskin.conventions import (
 )
 from probskin.frozen import FrozenDict
 from probskin.io.atomic import write_text
-from probskin.io.tomlfile import Fields, describe, read_toml
+from probskin.io.tomlfile import Fields, clip, describe, first_repeat, read_toml, shown
 
 #: Keys of the top-level table, in the order they are written; all but ``virtual`` required.
 TOP_LEVEL_KEYS = ("side", "landmarks", "segments", "calibrations", "virtual", "landmark_sd_mm", "flexion_axis",
@@ -263,8 +263,19 @@ class KneeModel:
             hint = f"; did you mean {close[0]!r}?" if close else "."
             raise ValueError(
                 f"Expected a calibration of {self.path or 'the model'} "
-                f"({', '.join(self.calibration_names)}), got {name!r}{hint}"
+                f"({_listed(self.calibration_names)}), got {shown(name)}{hint}"
             ) from None
+
+
+def _listed(items, show=str, most: int = 5) -> str:
+    """Up to ``most`` items joined by commas, then how many more: messages stay one short line."""
+    items = list(items)
+    text = ", ".join(clip(show(item)) for item in items[:most])
+    return text + (f" and {len(items) - most} more" if len(items) > most else "")
+
+
+#: The longest marker label read: C3D labels hold at most 255 characters, real ones under 40.
+MAX_LABEL_CHARS = 255
 
 
 class _Fields(Fields):
@@ -275,6 +286,9 @@ class _Fields(Fields):
             raise self.error(
                 name, "a marker label (a non-empty string)", describe(value), "give the marker's label"
             )
+        if len(value.strip()) > MAX_LABEL_CHARS:
+            raise self.error(name, f"a marker label of at most {MAX_LABEL_CHARS} characters", describe(value),
+                             "give the marker's label as the trial spells it")
         return value.strip()
 
 
@@ -327,15 +341,16 @@ def _parse_segments(fields: _Fields, data: Any) -> dict[str, tuple[str, ...]]:
             raise fields.error(
                 name, f"{MIN_SEGMENT_MARKERS} or more markers", len(labels), "add cluster markers"
             )
-        duplicate = next((label for k, label in enumerate(labels) if label in labels[:k]), None)
+        duplicate = first_repeat(labels)
         if duplicate is not None:
-            raise fields.error(name, "distinct markers", f"{duplicate!r} twice", "list each marker once")
+            raise fields.error(name, "distinct markers", f"{shown(duplicate)} twice", "list each marker once")
         segments[segment] = labels
-    shared = [label for label in segments["thigh"] if label in segments["shank"]]
+    shank = set(segments["shank"])
+    shared = [label for label in segments["thigh"] if label in shank]
     if shared:
         raise ValueError(
             f"Expected segments.thigh and segments.shank in {fields.source} to share no marker, "
-            f"got {', '.join(map(repr, shared))} in both; assign each marker to one segment."
+            f"got {_listed(shared, repr)} in both; assign each marker to one segment."
         )
     return segments
 
@@ -422,9 +437,9 @@ def _parse_label_list(fields: _Fields, value: Any, name: str) -> tuple[str, ...]
     labels = tuple(fields.label(label, name) for label in value)
     if len(labels) < MIN_MIDPOINT_MARKERS:
         raise fields.error(name, f"{MIN_MIDPOINT_MARKERS} or more markers", len(labels), "list the markers to average")
-    duplicate = next((label for k, label in enumerate(labels) if label in labels[:k]), None)
+    duplicate = first_repeat(labels)
     if duplicate is not None:
-        raise fields.error(name, "distinct markers", f"{duplicate!r} twice", "list each marker once")
+        raise fields.error(name, "distinct markers", f"{shown(duplicate)} twice", "list each marker once")
     return labels
 
 
@@ -436,7 +451,7 @@ def _parse_virtual_point(fields: _Fields, key: str, data: Any, default_side: str
     for sub, value in data.items():
         if sub not in every and isinstance(value, dict):
             raise ValueError(
-                f"Expected only known keys in {name} of {fields.source}, got the table {sub!r}; "
+                f"Expected only known keys in {name} of {fields.source}, got the table {shown(sub)}; "
                 f'a virtual point whose name has a dot must be quoted, e.g. [virtual."{key}.{sub}"].'
             )
     fields.keys(data, name, every, ())
@@ -460,9 +475,9 @@ def _parse_virtual_point(fields: _Fields, key: str, data: Any, default_side: str
 def _parse_virtual(fields: _Fields, data: Any, default_side: str) -> dict[str, VirtualPoint]:
     data = fields.table(data, "virtual")
     points = {key: _parse_virtual_point(fields, key, value, default_side) for key, value in data.items()}
-    names = list(points)
+    order = {name: k for k, name in enumerate(points)}
     for k, point in enumerate(points.values()):
-        later = next((label for label in point.inputs if label in names[k:]), None)
+        later = next((label for label in point.inputs if order.get(label, -1) >= k), None)
         if later == point.name:
             raise ValueError(
                 f"Expected the inputs of virtual.{point.name} in {fields.source} to be markers or "
@@ -471,7 +486,7 @@ def _parse_virtual(fields: _Fields, data: Any, default_side: str) -> dict[str, V
         if later is not None:
             raise ValueError(
                 f"Expected the inputs of virtual.{point.name} in {fields.source} to be markers or "
-                f"earlier virtual points, got virtual point {later!r}, defined after it; "
+                f"earlier virtual points, got virtual point {shown(later)}, defined after it; "
                 f"move [virtual.{_toml_key(later)}] above it."
             )
     return points

@@ -48,7 +48,7 @@ from typing import Any, Mapping
 
 from probskin.conventions import ANGLE_NAMES
 from probskin.io.names import is_safe_name
-from probskin.io.tomlfile import Fields, describe, read_toml
+from probskin.io.tomlfile import Fields, describe, first_repeat, read_toml, shown
 
 #: Keys of the top-level table; the first four are required.
 TOP_LEVEL_KEYS = ("subjects", "trials", "methods", "models", "name", "sampler", "estimate", "curves")
@@ -194,7 +194,7 @@ class Study:
             if not found:
                 what = "match at least one model file" if _is_pattern(pattern) else "name an existing model file"
                 raise ValueError(
-                    f"Expected subjects[{k}] ({pattern!r}) in {self.source} to {what} relative to "
+                    f"Expected subjects[{k}] ({shown(pattern)}) in {self.source} to {what} relative to "
                     f"{self.base_dir}, got none; check the path."
                 )
             files.update(dict.fromkeys(found))
@@ -219,7 +219,7 @@ class Study:
             found = _expand(folder, pattern, resolve=False)
             if not found and not _is_pattern(pattern):
                 raise ValueError(
-                    f"Expected trials[{k}] ({pattern!r}) in {self.source} to name a file in {folder}, "
+                    f"Expected trials[{k}] ({shown(pattern)}) in {self.source} to name a file in {folder}, "
                     "got no such file; check the subject's folder or use a glob pattern."
                 )
             matches[pattern] = found
@@ -284,7 +284,7 @@ class _Fields(Fields):
             why = "is reserved" if value in RESERVED_NAMES else "becomes a folder name"
             raise ValueError(
                 f"Expected names in [{table}] of {self.source} made of ASCII letters, digits, '_' and '-', "
-                f"other than {', '.join(map(repr, RESERVED_NAMES))}, got {value!r}, which {why}; rename it."
+                f"other than {', '.join(map(repr, RESERVED_NAMES))}, got {shown(value)}, which {why}; rename it."
             )
         return value
 
@@ -293,9 +293,9 @@ def _parse_methods(fields: _Fields, value: Any) -> tuple[str, ...]:
     methods = fields.strings(value, "methods", f"list some of {', '.join(map(repr, METHODS))}")
     for method in methods:
         fields.choice(method, "every entry of methods", METHODS)
-    duplicate = next((m for k, m in enumerate(methods) if m in methods[:k]), None)
+    duplicate = first_repeat(methods)
     if duplicate is not None:
-        raise fields.error("methods", "distinct methods", f"{duplicate!r} twice", "list each method once")
+        raise fields.error("methods", "distinct methods", f"{shown(duplicate)} twice", "list each method once")
     return methods
 
 
@@ -307,7 +307,7 @@ def _parse_postures(fields: _Fields, value: Any, name: str) -> tuple[str, ...]:
         )
     duplicate = next((p for k, p in enumerate(postures) if p in postures[:k]), None)
     if duplicate is not None:
-        raise fields.error(name, "distinct postures", f"{duplicate!r} twice", "list each posture once")
+        raise fields.error(name, "distinct postures", f"{shown(duplicate)} twice", "list each posture once")
     return postures
 
 
@@ -347,7 +347,7 @@ def _parse_models(fields: _Fields, data: Any, methods: tuple[str, ...]) -> dict[
             need = " or ".join(map(str, counts))
             raise ValueError(
                 f"Expected a model of {need} posture{'s' if counts != (1,) else ''} in [models] of {fields.source} "
-                f"for method {method!r}, got none; add one (e.g. extended = [\"extended\"] for local and lu) "
+                f"for method {shown(method)}, got none; add one (e.g. extended = [\"extended\"] for local and lu) "
                 "or drop the method."
             )
     if "compare" in methods and len(models) < 2:

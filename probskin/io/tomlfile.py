@@ -9,18 +9,93 @@ from __future__ import annotations
 
 import difflib
 import os
+import re
 import tomllib
 from pathlib import Path
 from typing import Any
 
+from probskin.io.files import check_regular_file
+
+
+#: The largest TOML file read, 1 MiB: a model or study file is a few kB.
+MAX_TOML_BYTES = 1 << 20
+#: The deepest nesting read: arrays and inline tables inside each other, and parts of one dotted
+#: key or table header (``a.b.c``). Real files nest 3 deep.
+MAX_TOML_DEPTH = 32
+#: The most characters of a value a message shows.
+MAX_SHOWN = 80
+
+#: What the depth scan looks at: strings and comments (skipped whole), and the characters that
+#: open or close a level or separate the parts of a key.
+_TOKENS = re.compile(
+    r'"""(?:[^\\]|\\.)*?"""|\'\'\'.*?\'\'\'|"(?:[^"\\\n]|\\.)*"|\'[^\'\n]*\'|#[^\n]*|[\[\]{}=,.\n]',
+    re.S,
+)
+
+
+def clip(text: str, limit: int = MAX_SHOWN) -> str:
+    """``text`` cut to ``limit`` characters, the last one "…", with the length it had."""
+    return text if len(text) <= limit else f"{text[: limit - 1]}… ({len(text)} characters)"
+
+
+def shown(value: Any, limit: int = MAX_SHOWN) -> str:
+    """``repr(value)`` for a message, cut to ``limit`` characters (see :func:`clip`)."""
+    return clip(repr(value), limit)
+
+
+def first_repeat(items) -> Any:
+    """The first item seen a second time, or None; linear (a set), for lists of any length."""
+    seen = set()
+    for item in items:
+        if item in seen:
+            return item
+        seen.add(item)
+    return None
+
 
 def describe(value: Any) -> str:
-    """A value and its TOML-level type, for messages: ``'x' (str)``."""
-    return f"{value!r} ({type(value).__name__})"
+    """A value and its TOML-level type, for messages: ``'x' (str)``; long values are cut."""
+    return f"{shown(value)} ({type(value).__name__})"
+
+
+def _depth(text: str) -> tuple[int, int, int, int]:
+    """The deepest bracket nesting and its line, the most parts of one key and its line.
+
+    A pre-scan, linear in the text: strings and comments are skipped, ``[``/``{`` open a level
+    and ``]``/``}`` close one, and dots between two separators count a key's parts. A float's
+    dot counts too, which keeps the count an upper bound.
+    """
+    depth = deepest = dots = parts = 0
+    line = deepest_line = parts_line = 1
+    for match in _TOKENS.finditer(text):
+        token = match.group()
+        if token == "\n":
+            line += 1
+            dots = 0
+        elif token == ".":
+            dots += 1
+            if dots + 1 > parts:
+                parts, parts_line = dots + 1, line
+        elif token in "[{":
+            depth, dots = depth + 1, 0
+            if depth > deepest:
+                deepest, deepest_line = depth, line
+        elif token in "]}":
+            depth, dots = max(depth - 1, 0), 0
+        elif token in "=,":
+            dots = 0
+        else:
+            line += token.count("\n")  # a multi-line string or a comment
+    return deepest, deepest_line, parts, parts_line
 
 
 def read_toml(path: str | os.PathLike, what: str) -> dict:
-    """Parse a TOML file.
+    """Parse a TOML file, within bounds checked before tomllib sees it.
+
+    Every TOML file probskin reads (model and study files) comes through here. The file must
+    be a regular file of at most :data:`MAX_TOML_BYTES`, and nest arrays, inline tables and
+    dotted keys at most :data:`MAX_TOML_DEPTH` deep: a 100 kB file with one 50,000-part dotted
+    key made tomllib take 14.7 GB, and arrays nested 100,000 deep a RecursionError.
 
     Parameters
     ----------
@@ -31,25 +106,42 @@ def read_toml(path: str | os.PathLike, what: str) -> dict:
     Raises
     ------
     ValueError
-        If the path is a folder, missing, unreadable, not UTF-8, or not valid TOML.
+        If the path is a folder, missing, a broken link or a link loop, a device, pipe or
+        socket, unreadable, larger than 1 MB, not UTF-8, nested too deep, or not valid TOML.
     """
     path = Path(path)
-    if path.is_dir():
-        raise ValueError(f"Expected a {what} at {path}, got a folder; give the {what.split()[0]}'s .toml file.")
-    if not path.is_file():
-        raise ValueError(f"Expected a {what} at {path}, got no such file; check the path.")
+    noun = what.split()[0]
+    check_regular_file(path, f"a {what}", f"give the {noun}'s .toml file")
     try:
-        text = path.read_text(encoding="utf-8-sig")  # a byte-order mark (Windows Notepad) is not TOML
+        with open(path, "rb") as f:
+            raw = f.read(MAX_TOML_BYTES + 1)
+        if len(raw) > MAX_TOML_BYTES:
+            raise ValueError(
+                f"Expected a {what} of at most 1 MiB ({MAX_TOML_BYTES} bytes) at {path}, got "
+                f"{path.stat().st_size:.3g} bytes; a {what} is a few kB, so check that this is the right file."
+            )
+        text = raw.decode("utf-8-sig")  # a byte-order mark (Windows Notepad) is not TOML
     except (OSError, UnicodeDecodeError) as exc:
         reason = exc.strerror if isinstance(exc, OSError) else exc
         raise ValueError(
             f"Expected a readable UTF-8 {what} at {path}, got an error ({reason}); "
             "check the file's permissions and save it as UTF-8."
         ) from None
+    deepest, deepest_line, parts, parts_line = _depth(text)
+    if deepest > MAX_TOML_DEPTH or parts > MAX_TOML_DEPTH:
+        got, line = ((f"arrays or tables nested {deepest} deep", deepest_line) if deepest > MAX_TOML_DEPTH
+                     else (f"a key of {parts} dotted parts", parts_line))
+        raise ValueError(
+            f"Expected a {what} nested at most {MAX_TOML_DEPTH} levels deep at {path}, got {got} "
+            f"(from line {line}); a {what} nests 3 levels, so check that this is the right file."
+        )
     try:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ValueError(f"Expected valid TOML in {path}, got a syntax error ({exc}); fix the file.") from None
+    except RecursionError:  # not reached within the depth limit; kept so no traceback can escape
+        raise ValueError(f"Expected a {what} nested at most {MAX_TOML_DEPTH} levels deep at {path}, got one "
+                         "nested deeper; check that this is the right file.") from None
 
 
 class Fields:
@@ -73,7 +165,7 @@ class Fields:
                 close = difflib.get_close_matches(key, allowed, n=1)
                 hint = f"did you mean {close[0]!r}?" if close else f"allowed keys are {', '.join(allowed)}."
                 raise ValueError(
-                    f"Expected only known keys in {table} of {self.source}, got unknown key {key!r}; {hint}"
+                    f"Expected only known keys in {table} of {self.source}, got unknown key {shown(key)}; {hint}"
                 )
         for key in required:
             if key not in data:
