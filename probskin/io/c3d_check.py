@@ -37,6 +37,7 @@ import struct
 from pathlib import Path
 from typing import NamedTuple
 
+from probskin.io.messages import short_number
 from probskin.io.trial import check_rate
 
 _BLOCK = 512
@@ -59,13 +60,6 @@ class _Parameter(NamedTuple):
     type: int  # -1, 1, 2 or 4
     dims: tuple[int, ...]
     data: bytes  # the values' bytes
-
-
-def _short(value) -> str:
-    """A number as a message shows it: 1e+300, not 301 digits."""
-    if isinstance(value, float):
-        return f"{value:.6g}"
-    return str(value) if abs(value) < 10**12 else f"{float(value):.3g}"
 
 
 def _float(raw: bytes, processor: int) -> float:
@@ -165,7 +159,7 @@ class _Checker:
             shape = " × ".join(map(str, dims))
             raise self.refuse(
                 f"the data of {label} to fit in the parameter section ({room} bytes remain)",
-                f"dimensions {shape}, {_short(n_bytes)} bytes",
+                f"dimensions {shape}, {short_number(n_bytes)} bytes",
             )
         return _Parameter(group_id, name, kind, dims, section[cur: cur + n_bytes]), cur + n_bytes
 
@@ -197,7 +191,7 @@ def _first(checker: _Checker, table: dict, processor: int, group: str, name: str
 
 def _count(checker: _Checker, value, group: str, name: str) -> int:
     if not (math.isfinite(value) and value >= 0):
-        raise checker.refuse(f"{group}:{name} to be a count of at least 0", _short(value))
+        raise checker.refuse(f"{group}:{name} to be a count of at least 0", short_number(value))
     return int(value)
 
 
@@ -274,7 +268,7 @@ def check_c3d(path: Path) -> None:
     n_analogs = _count(checker, _first(checker, table, processor, "ANALOG", "USED", 0), "ANALOG", "USED")
     scale = _first(checker, table, processor, "POINT", "SCALE", -1.0)
     if not math.isfinite(scale):
-        raise checker.refuse("POINT:SCALE to be a finite number", _short(scale))
+        raise checker.refuse("POINT:SCALE to be a finite number", short_number(scale))
     rate = _first(checker, table, processor, "POINT", "RATE", 0.0)
     where = f"POINT:RATE of {path}"
     if not math.isfinite(rate) or rate < 0:
@@ -285,7 +279,7 @@ def check_c3d(path: Path) -> None:
         check_rate(rate, where)
     analog_rate = _first(checker, table, processor, "ANALOG", "RATE", 0.0)
     if not (math.isfinite(analog_rate) and analog_rate >= 0):
-        raise checker.refuse("ANALOG:RATE to be a rate of at least 0 Hz", _short(analog_rate))
+        raise checker.refuse("ANALOG:RATE to be a rate of at least 0 Hz", short_number(analog_rate))
     _first(checker, table, processor, "ANALOG", "GEN_SCALE", 1.0)
     per_frame = int(analog_rate / rate) if int(rate) != 0 else 1  # ezc3d's analog samples per point frame
 
@@ -298,10 +292,10 @@ def check_c3d(path: Path) -> None:
         raise checker.refuse(
             f"one frame of {n_points} point(s) (POINT:USED) and {n_analogs} analog channel(s) × {per_frame} "
             f"sample(s) (ANALOG:USED, ANALOG:RATE / POINT:RATE) to fit in the data section ({data_bytes} bytes)",
-            f"a frame of {_short(frame_bytes)} bytes", "the file's parameters are inconsistent, re-export it")
+            f"a frame of {short_number(frame_bytes)} bytes", "the file's parameters are inconsistent, re-export it")
     if reads and frame_bytes == 0 and n_frames > _MAX_EMPTY_FRAMES:
         raise checker.refuse(f"at most {_MAX_EMPTY_FRAMES} frames without points or analog samples",
-                             f"{_short(n_frames)} (POINT:FRAMES)")
+                             f"{short_number(n_frames)} (POINT:FRAMES)")
     if reads and n_analogs and per_frame:
         for name in ("SCALE", "OFFSET"):
             held = _n_values(table, processor, "ANALOG", name)
@@ -319,5 +313,5 @@ def check_c3d(path: Path) -> None:
         ratio = _count(checker, ratio, "ROTATION", "RATIO") if used else 0
         if used * ratio * 17 * 4 > size:
             raise checker.refuse(f"the rotations of one frame ({used} × {ratio}, ROTATION:USED × RATIO) to fit in "
-                                 f"the file ({size} bytes)", f"{_short(used * ratio * 68)} bytes",
+                                 f"the file ({size} bytes)", f"{short_number(used * ratio * 68)} bytes",
                                  "the file's parameters are inconsistent, re-export it")

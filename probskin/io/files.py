@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
+import errno
 import stat
 from pathlib import Path
 
 
-def check_regular_file(path: Path, kind: str, advice: str) -> None:
+def check_regular_file(path: Path, kind: str, advice: str, copy: str = "the recording") -> None:
     """Refuse a path that is not a regular, readable file, in one sentence naming it.
 
     Parameters
@@ -16,6 +17,8 @@ def check_regular_file(path: Path, kind: str, advice: str) -> None:
         What the file should be, with its article, e.g. ``"a TRC file"``.
     advice : str
         What to do when the path is a folder (e.g. ``"give the trial's file"``).
+    copy : str
+        What to copy to a file when the path is a pipe or device (``"the model"``).
 
     Raises
     ------
@@ -32,6 +35,11 @@ def check_regular_file(path: Path, kind: str, advice: str) -> None:
             ) from None
         raise ValueError(f"Expected {kind} at {path}, got no such file; check the path.") from None
     except OSError as err:  # a link loop, a name too long, a folder without search permission
+        if err.errno == errno.ELOOP:
+            raise ValueError(
+                f"Expected {kind} at {path}, got a symbolic link loop ({err.strerror}), which never "
+                "reaches a file; point the link at the file."
+            ) from None
         raise ValueError(
             f"Expected {kind} at {path}, got an error ({err.strerror}); check the path."
         ) from None
@@ -40,5 +48,5 @@ def check_regular_file(path: Path, kind: str, advice: str) -> None:
     if not stat.S_ISREG(mode):
         what = "a named pipe" if stat.S_ISFIFO(mode) else "a device or socket"
         raise ValueError(
-            f"Expected {kind} at {path}, got {what}, not a regular file; copy the recording to a file first."
+            f"Expected {kind} at {path}, got {what}, not a regular file; copy {copy} to a file first."
         )

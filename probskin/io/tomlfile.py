@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from probskin.io.files import check_regular_file
+from probskin.io.messages import clip, shown  # noqa: F401  (re-exported: the TOML readers' messages use them)
 
 
 #: The largest TOML file read, 1 MiB: a model or study file is a few kB.
@@ -22,8 +23,6 @@ MAX_TOML_BYTES = 1 << 20
 #: The deepest nesting read: arrays and inline tables inside each other, and parts of one dotted
 #: key or table header (``a.b.c``). Real files nest 3 deep.
 MAX_TOML_DEPTH = 32
-#: The most characters of a value a message shows.
-MAX_SHOWN = 80
 
 #: What the depth scan looks at: strings and comments (skipped whole), and the characters that
 #: open or close a level or separate the parts of a key.
@@ -31,16 +30,6 @@ _TOKENS = re.compile(
     r'"""(?:[^\\]|\\.)*?"""|\'\'\'.*?\'\'\'|"(?:[^"\\\n]|\\.)*"|\'[^\'\n]*\'|#[^\n]*|[\[\]{}=,.\n]',
     re.S,
 )
-
-
-def clip(text: str, limit: int = MAX_SHOWN) -> str:
-    """``text`` cut to ``limit`` characters, the last one "…", with the length it had."""
-    return text if len(text) <= limit else f"{text[: limit - 1]}… ({len(text)} characters)"
-
-
-def shown(value: Any, limit: int = MAX_SHOWN) -> str:
-    """``repr(value)`` for a message, cut to ``limit`` characters (see :func:`clip`)."""
-    return clip(repr(value), limit)
 
 
 def first_repeat(items) -> Any:
@@ -111,14 +100,14 @@ def read_toml(path: str | os.PathLike, what: str) -> dict:
     """
     path = Path(path)
     noun = what.split()[0]
-    check_regular_file(path, f"a {what}", f"give the {noun}'s .toml file")
+    check_regular_file(path, f"a {what}", f"give the {noun}'s .toml file", copy=f"the {noun}")
     try:
         with open(path, "rb") as f:
             raw = f.read(MAX_TOML_BYTES + 1)
         if len(raw) > MAX_TOML_BYTES:
             raise ValueError(
                 f"Expected a {what} of at most 1 MiB ({MAX_TOML_BYTES} bytes) at {path}, got "
-                f"{path.stat().st_size:.3g} bytes; a {what} is a few kB, so check that this is the right file."
+                f"{path.stat().st_size / (1 << 20):.1f} MiB; a {what} is a few kB, so check that this is the right file."
             )
         text = raw.decode("utf-8-sig")  # a byte-order mark (Windows Notepad) is not TOML
     except (OSError, UnicodeDecodeError) as exc:

@@ -34,6 +34,7 @@ import numpy as np
 from probskin.conventions import spelled_unit, units_per_metre
 from probskin.io.atomic import atomic_path
 from probskin.io.files import check_regular_file
+from probskin.io.messages import short_number, shown
 from probskin.io.trial import MAX_FRAME_NUMBER, MarkerTrial, check_rate
 
 #: Decimals written per unit: a resolution of 1e-12 m, far below any lab's accuracy.
@@ -54,6 +55,14 @@ def _read_lines(path: Path) -> list[str]:
         text = data.decode("utf-8-sig")
     except UnicodeDecodeError:
         text = data.decode("latin-1")
+    nul = text.find("\x00")
+    if nul >= 0:  # no text format holds NUL bytes: a UTF-16 export, or a file overwritten with zeros
+        line = text.count("\n", 0, nul) + 1
+        raise ValueError(
+            f"Expected a text TRC file at {path}, got a file that holds NUL bytes (the first at line {line}); "
+            "the file is binary or damaged (a UTF-16 export, or zeros from an interrupted copy), export it again "
+            "as UTF-8 or ASCII text."
+        )
     lines = text.replace("\r\n", "\n").replace("\r", "\n").split("\n")
     while lines and not lines[-1].strip():
         lines.pop()
@@ -101,7 +110,7 @@ def _rate(path: Path, header: dict[str, str]) -> float:
     value = _to_float(text)
     if value is None or not value > 0:
         raise ValueError(
-            f"Expected DataRate on line 3 of {path} to be a positive number (Hz), got {text!r}; "
+            f"Expected DataRate on line 3 of {path} to be a positive number (Hz), got {shown(text)}; "
             "correct the header."
         )
     return check_rate(value, f"DataRate on line 3 of {path}")
@@ -116,9 +125,9 @@ def _count(path: Path, header: dict[str, str], key: str, minimum: int) -> int | 
     if value is None or not (value >= minimum and value == int(value)):
         raise ValueError(
             f"Expected {key} on line 3 of {path} to be an integer of at least {minimum}, "
-            f"got {text!r}; correct the header."
+            f"got {shown(text)}; correct the header."
         )
-    return int(value)
+    return int(value)  # a count of 1e300 is shown as such (short_number) where messages name it
 
 
 def _labels(path: Path, line: str, announced: int | None) -> list[str]:
@@ -137,7 +146,7 @@ def _labels(path: Path, line: str, announced: int | None) -> list[str]:
     if any(f for k, f in enumerate(rest) if k % 3):
         labels = [f for f in rest if f]
         if announced != len(labels):
-            count = "no NumMarkers" if announced is None else f"NumMarkers {announced}"
+            count = "no NumMarkers" if announced is None else f"NumMarkers {short_number(announced)}"
             raise ValueError(
                 f"Expected marker labels in columns 3, 6, 9, ... of line 4 of {path} (one per X/Y/Z triplet), "
                 f"got labels between them and {count} for {len(labels)} labels; "
@@ -167,7 +176,7 @@ def _to_float(text: str) -> float | None:
 
 def _not_a_number(path: Path, lineno: int, column: int, what: str, text: str, advice: str) -> ValueError:
     return ValueError(
-        f"Expected a number for {what} at line {lineno}, column {column} of {path}, got {text!r}; {advice}."
+        f"Expected a number for {what} at line {lineno}, column {column} of {path}, got {shown(text)}; {advice}."
     )
 
 
@@ -177,12 +186,12 @@ def _parse_row(path: Path, lineno: int, fields: list[str], labels: list[str]):
     if frame is None or not math.isfinite(frame) or frame != int(frame):
         raise ValueError(
             f"Expected an integer frame number at line {lineno}, column 1 of {path}, "
-            f"got {frame_text!r}; renumber the frames."
+            f"got {shown(frame_text)}; renumber the frames."
         )
     if not 0 <= frame <= MAX_FRAME_NUMBER:
         raise ValueError(
             f"Expected a frame number between 0 and {MAX_FRAME_NUMBER} at line {lineno}, column 1 of {path}, "
-            f"got {frame_text!r}; renumber the frames."
+            f"got {shown(frame_text)}; renumber the frames."
         )
     time = _to_float(time_text)
     if time is None or math.isnan(time):
@@ -191,7 +200,7 @@ def _parse_row(path: Path, lineno: int, fields: list[str], labels: list[str]):
     xyz = [_to_float(text) if text else math.nan for text in coords]
     for k, value in enumerate(xyz):
         if value is None:
-            what = f"marker {labels[k // 3]!r} {_AXES[k % 3]}"
+            what = f"marker {shown(labels[k // 3])} {_AXES[k % 3]}"
             advice = "fix it or leave the field empty for a gap"
             raise _not_a_number(path, lineno, 3 + k, what, coords[k], advice)
     return int(frame), time, xyz
@@ -229,8 +238,8 @@ def _check_time(path: Path, times: list[float], time_texts: list[str], frames: n
     if back.size:
         i = int(back[0]) + 1
         raise ValueError(
-            f"Expected increasing times in the Time column of {path}, got {time_texts[i]!r} at line "
-            f"{first_line + i} after {time_texts[i - 1]!r}; correct the Time column."
+            f"Expected increasing times in the Time column of {path}, got {shown(time_texts[i])} at line "
+            f"{first_line + i} after {shown(time_texts[i - 1])}; correct the Time column."
         )
     derived = (frames - frames[0]) / rate + t[0]
     tolerance = 0.5 / rate + 0.5 * 10.0 ** -max(_decimals(text) for text in time_texts)
@@ -239,7 +248,7 @@ def _check_time(path: Path, times: list[float], time_texts: list[str], frames: n
     if off[worst] > tolerance:
         raise ValueError(
             f"Expected the Time column of {path} to advance by 1/DataRate ({1 / rate:.6g} s) per frame, got "
-            f"{time_texts[worst]!r} at line {first_line + worst}, where frame {frames[worst]} at {rate:g} Hz "
+            f"{shown(time_texts[worst])} at line {first_line + worst}, where frame {frames[worst]} at {rate:g} Hz "
             f"gives {derived[worst]:.6g} s; correct DataRate or the Time column."
         )
 
@@ -285,12 +294,12 @@ def read_trc(path: str | os.PathLike) -> MarkerTrial:
             f"Expected marker labels on line 4 of {path}, got none; the file holds only unlabelled markers, "
             "label them in the capture software and export again."
         )
-    notes = [] if spelled is None else [f"{path} gives its Units as {units!r}; read as {spelled}"]
+    notes = [] if spelled is None else [f"{path} gives its Units as {shown(units)}; read as {spelled}"]
     if markers_announced is None:
         notes.append(f"{path} has no NumMarkers on line 3; read the {n_markers} markers labelled on line 4")
     elif markers_announced != n_markers:
         notes.append(
-            f"{path} announces {markers_announced} markers (NumMarkers on line 3) but labels {n_markers} on "
+            f"{path} announces {short_number(markers_announced)} markers (NumMarkers on line 3) but labels {n_markers} on "
             f"line 4; read the {n_markers} labelled markers"
         )
 
@@ -330,12 +339,12 @@ def read_trc(path: str | os.PathLike) -> MarkerTrial:
         notes.append(f"{path} has no NumFrames on line 3; read its {len(rows)} data rows")
     elif len(rows) < n_announced:
         raise ValueError(
-            f"Expected {n_announced} data rows in {path} (NumFrames on line 3), got {len(rows)}; "
+            f"Expected {short_number(n_announced)} data rows in {path} (NumFrames on line 3), got {len(rows)}; "
             "the file looks truncated, re-export it."
         )
     elif len(rows) > n_announced:
         notes.append(
-            f"{path} announces {n_announced} frames (NumFrames on line 3) but holds {len(rows)} complete rows; "
+            f"{path} announces {short_number(n_announced)} frames (NumFrames on line 3) but holds {len(rows)} complete rows; "
             f"read all {len(rows)}"
         )
     if most_unlabelled:
