@@ -306,7 +306,8 @@ def test_broken_link_and_link_loop(tmp_path):
     with pytest.raises(ValueError, match=r"dangling\.trc, got a symbolic link to nothing"):
         read_trc(tmp_path / "dangling.trc")
     (tmp_path / "loop.trc").symlink_to(tmp_path / "loop.trc")
-    with pytest.raises(ValueError, match=r"Expected a TRC file at .*loop\.trc, got an error \(.+\); check the path"):
+    with pytest.raises(ValueError, match=r"Expected a TRC file at .*loop\.trc, got a symbolic link loop \(.+\), which never reaches a "
+                       r"file; point the link at the file"):
         read_trc(tmp_path / "loop.trc")
 
 
