@@ -40,6 +40,7 @@ import numpy as np
 from probskin import conventions as cv
 from probskin.frozen import FrozenDict
 from probskin.io.model import KneeModel, VirtualPoint
+from probskin.io.messages import beyond
 from probskin.io.read import read_markers
 from probskin.io.trial import MarkerTrial
 from probskin.kinematics import fit_rigid, knee_angles
@@ -58,8 +59,15 @@ MAX_PLAUSIBLE_ROTATION = np.deg2rad(90.0)
 #: marker units are probably wrong (metres written as millimetres make a thigh 0.4 mm long).
 THIGH_LENGTH_M = (0.2, 0.7)
 SHANK_LENGTH_M = (0.2, 0.7)
-#: Plausible distance between the femoral epicondyles (m).
-EPICONDYLAR_WIDTH_M = (0.04, 0.15)
+#: Distance between the epicondyle markers (m) that no knee has: outside it the labels name
+#: other markers (two on one side of the knee, or a thigh marker) or the units are wrong, and
+#: calibrating refuses the static. Skin markers sit on soft tissue and a marker base outside
+#: the bone's 60-100 mm, and palpation adds its error: real lab statics measure 104-122 mm
+#: (walking2, gait2354) and 139-145 mm on wide knees.
+EPICONDYLAR_WIDTH_M = (0.02, 0.25)
+#: The usual range of that distance (m), children to wide adult knees; outside it (and inside
+#: the limits above) calibrating warns (:class:`PlausibilityWarning`) and goes on.
+USUAL_EPICONDYLAR_WIDTH_M = (0.06, 0.17)
 #: Above this 95th-percentile cluster-marker speed (mm/s) a posture is not quasi-static. Quiet
 #: standing moves thigh and shank markers by a few mm/s (4 mm/s in the gait2354 standing
 #: static), and marker noise adds an apparent speed of about 7 mm/s at 0.3 mm and 20 mm/s at
@@ -79,6 +87,10 @@ QUASI_STATIC_PERCENTILE = 95.0
 #: Speeds are central differences over this baseline (s), which averages out marker noise
 #: while quiet-standing sway (below 1 Hz) passes.
 SPEED_BASELINE_S = 0.2
+
+
+class PlausibilityWarning(UserWarning):
+    """A calibrated dimension is unusual but possible (a very wide or narrow knee)."""
 
 
 class QuasiStaticWarning(UserWarning):
@@ -346,18 +358,28 @@ def _check_dimensions(lm: Mapping[str, np.ndarray], proximal: str, where: str) -
         length = float(np.linalg.norm(vector))
         if not lo <= length <= hi:
             guess = "metres written as millimetres?" if length < lo else "millimetres written as metres?"
+            shown = beyond(length, lo if length < lo else hi, 3, significant=True)
             raise ValueError(
-                f"Expected a {what} of {lo:g}-{hi:g} m in {where}, got {length:.3g} m; the marker units "
+                f"Expected a {what} of {lo:g}-{hi:g} m in {where}, got {shown} m; the marker units "
                 f"are probably wrong ({guess}), so check the file's units and the model's landmark labels."
             )
     width = float(np.linalg.norm(lm["lateral_epicondyle"] - lm["medial_epicondyle"]))
-    lo, hi = EPICONDYLAR_WIDTH_M
-    if width >= cv.MIN_LANDMARK_DISTANCE_M and not lo <= width <= hi:
+    if width < cv.MIN_LANDMARK_DISTANCE_M:
+        return
+    mm = width * cv.MM_PER_M
+    lo, hi = (limit * cv.MM_PER_M for limit in EPICONDYLAR_WIDTH_M)
+    if not lo <= mm <= hi:
         raise ValueError(
-            f"Expected an epicondylar width of {lo * cv.MM_PER_M:.0f}-{hi * cv.MM_PER_M:.0f} mm in {where}, "
-            f"got {width * cv.MM_PER_M:.0f} mm; check that the model's epicondyle labels name the epicondyle "
-            "markers and that the file's units are right."
+            f"Expected an epicondylar width (between the epicondyle markers) of {lo:.0f}-{hi:.0f} mm in {where}, "
+            f"got {beyond(mm, lo if mm < lo else hi)} mm; check that the model's epicondyle labels name the "
+            "epicondyle markers and that the file's units are right."
         )
+    lo, hi = (limit * cv.MM_PER_M for limit in USUAL_EPICONDYLAR_WIDTH_M)
+    if not lo <= mm <= hi:
+        warnings.warn(PlausibilityWarning(
+            f"The epicondyle markers in {where} lie {beyond(mm, lo if mm < lo else hi)} mm apart, outside the "
+            f"usual {lo:.0f}-{hi:.0f} mm, so check that the model's epicondyle labels name the epicondyle markers."
+        ), stacklevel=3)
 
 
 def _readonly(a: np.ndarray) -> np.ndarray:
@@ -576,14 +598,15 @@ class Calibration:
         if angles[0] < MIN_PLAUSIBLE_FLEXION:
             raise ValueError(
                 f"Expected a knee flexion above {np.rad2deg(MIN_PLAUSIBLE_FLEXION):.0f} deg in {where}, "
-                f"got {np.rad2deg(angles[0]):.0f} deg; the model's side ({model.side}) or the "
-                "lateral/medial landmark labels are probably swapped."
+                f"got {beyond(np.rad2deg(angles[0]), np.rad2deg(MIN_PLAUSIBLE_FLEXION))} deg; the model's side "
+                f"({model.side}) or the lateral/medial landmark labels are probably swapped."
             )
         for i, limit in ((1, MAX_PLAUSIBLE_ADDUCTION), (2, MAX_PLAUSIBLE_ROTATION)):
             if abs(angles[i]) > limit:
+                got = beyond(np.rad2deg(angles[i]), np.copysign(np.rad2deg(limit), angles[i]))
                 raise ValueError(
                     f"Expected a knee {cv.ANGLE_NAMES[i].replace('_', ' ')} within ±{np.rad2deg(limit):.0f} deg "
-                    f"in {where}, got {np.rad2deg(angles[i]):.0f} deg; the lateral and medial labels of the "
+                    f"in {where}, got {got} deg; the lateral and medial labels of the "
                     "epicondyles or of the malleoli are probably swapped in the model file."
                 )
         column = {lab: k for k, lab in enumerate(needed)}  # a dict: linear in the labels, however many
@@ -594,8 +617,8 @@ class Calibration:
         if noise[worst] > MAX_STATIC_NOISE_MM:
             raise ValueError(
                 f"Expected the {worst} cluster in {where} to keep its shape over the frames it averages (scatter "
-                f"about a rigid copy at most {MAX_STATIC_NOISE_MM:.0f} mm), got {noise[worst]:.0f} mm: the segment "
-                "turned, or markers were relabelled, during these frames; choose frames where the subject holds "
+                f"about a rigid copy at most {MAX_STATIC_NOISE_MM:.0f} mm), got "
+                f"{beyond(noise[worst], MAX_STATIC_NOISE_MM)} mm: the segment turned, or markers were relabelled, during these frames; choose frames where the subject holds "
                 "still (frames = [a, b] in the model file) or check the labels."
                 + _still_hint(whole, model, name, trial.n_frames / trial.rate_hz)
             )

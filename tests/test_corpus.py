@@ -1141,3 +1141,277 @@ def test_frames_left_with_collinear_markers_are_not_estimated_and_named(subject,
     assert summary["status_counts"]["collinear_markers"] == 21 and summary["n_frames_estimated"] == 79
     angles = np.genfromtxt(subject / "out" / "angles.csv", delimiter=",", names=True)
     assert np.isnan(angles["internal_rotation"][10:31]).all() and np.isfinite(angles["internal_rotation"][31:]).all()
+
+
+# ---- issue 25: inputs
+import crafted  # noqa: E402  (tests/crafted.py: the crafted files, also a script)
+
+_C3D_CRAFTED = {
+    # generator: words the one sentence must hold
+    "c3d_labels_255x255": ["POINT:LABELS", "dimensions 255 × 255", "65025 bytes", "fit in the parameter section"],
+    "c3d_labels_4_dims": ["POINT:LABELS", "255 × 255 × 255 × 255", "4228250625 bytes"],
+    "c3d_labels_7_dims": ["POINT:LABELS", "7.01e+16 bytes"],
+    "c3d_labels_127_dims": ["at most 7 dimensions for POINT:LABELS", "a dimension count of 127"],
+    "c3d_first_frame_after_last": ["first frame (word 4) to be at most its last frame (word 5)",
+                                   "first frame 200 after last frame 100", "re-export"],
+    "c3d_nan_rate": ["POINT:RATE", "sampling rate between 1 and 100000 Hz", "got nan", "correct the rate"],
+    "c3d_negative_rate": ["POINT:RATE", "got -100.0"],
+    "c3d_huge_point_count": ["32767 point(s) (POINT:USED)", "fit in the data section", "524272 bytes"],
+    "c3d_negative_point_count": ["POINT:USED to be a count of at least 0", "got -1"],
+}
+
+
+def _c3d_case(generator, words):
+    def make(s):
+        path = getattr(crafted, generator)(s)
+        return _estimate(s, path.name), [path.name, *words]
+    make.__name__ = f"inputs_{generator}"
+    return case(make)
+
+
+for _generator, _words in _C3D_CRAFTED.items():
+    _c3d_case(_generator, _words)
+
+
+@case
+def inputs_model_dotted_key_of_50000_parts(s):
+    text = (s / "model.toml").read_text()
+    (s / "model.toml").write_text(text + "a" + ".a" * 49999 + " = 1\n")  # 100 kB
+    line = text.count("\n") + 1
+    return _estimate(s), ["model.toml", "nested at most 32 levels", "a key of 50000 dotted parts", f"line {line})"]
+
+
+@case
+def inputs_model_arrays_nested_100000_deep(s):
+    (s / "model.toml").write_text((s / "model.toml").read_text() + "x = " + "[" * 100_000 + "]" * 100_000 + "\n")
+    return _estimate(s), ["model.toml", "arrays or tables nested 100000 deep", "right file"]
+
+
+@case
+def inputs_model_tables_nested_100000_deep(s):
+    (s / "model.toml").write_text((s / "model.toml").read_text() + "x = " + "{a=" * 100_000 + "1" + "}" * 100_000)
+    return _estimate(s), ["model.toml", "arrays or tables nested 100000 deep"]
+
+
+@case
+def inputs_model_of_10_mb(s):
+    _edit_model(s, 'side = "right"', 'side = "' + "x" * 10_000_000 + '"')
+    return _estimate(s), ["model.toml", "at most 1 MiB", "got 9.5 MiB"]
+
+
+@case
+def inputs_model_long_value_is_cut(s):
+    _edit_model(s, 'side = "right"', 'side = "' + "x" * 500_000 + '"')
+    return _estimate(s), ["model.toml", "Expected side", "'xxxxxxxx", "… (500002 characters) (str)",
+                          "say which leg is modelled"]
+
+
+@case
+def inputs_study_nested_100000_deep(s):
+    return _batch(s, "x = " + "[" * 100_000 + "]" * 100_000 + "\n"), ["study.toml", "a study file nested at most 32"]
+
+
+@case
+def inputs_model_is_a_device(s):
+    return ["info", "/dev/zero"], ["/dev/zero", "a device or socket", "not a regular file", "copy the model"]
+
+
+@case
+def inputs_model_is_a_symlink_loop(s):
+    os.symlink(s / "loop_b.toml", s / "loop_a.toml")
+    os.symlink(s / "loop_a.toml", s / "loop_b.toml")
+    return ["info", str(s / "loop_a.toml")], ["loop_a.toml", "symbolic link loop", "point the link at the file"]
+
+
+@case
+def inputs_trc_with_nul_bytes(s):
+    data = (s / "flexion_2s.trc").read_bytes()
+    (s / "nul.trc").write_bytes(data[:200] + b"\0" * 64 + data[264:])
+    return _estimate(s, "nul.trc"), ["nul.trc", "holds NUL bytes", "the first at line", "export it again"]
+
+
+@case
+def inputs_trc_count_of_1e300(s):
+    name = _edit_lines(s, "flexion_2s.trc", lambda lines: _set_field(lines, 3, 3, "1e300"))
+    return _estimate(s, name), ["Expected 1e+300 data rows", "NumFrames on line 3", "got 100"]
+
+
+@case
+def inputs_trc_count_of_301_digits(s):
+    name = _edit_lines(s, "flexion_2s.trc", lambda lines: _set_field(lines, 3, 3, "1" + "0" * 300))
+    return _estimate(s, name), ["Expected 1e+300 data rows", "NumFrames on line 3"]
+
+
+def _epicondyles_apart(s: Path, mm: float, name="static_extended.trc"):
+    """Move the epicondyle markers of a static along their line, about their midpoint, ``mm`` apart."""
+    def edit(labels, p):
+        le, me = labels.index("RLE"), labels.index("RME")
+        mid, axis = 0.5 * (p[:, le] + p[:, me]), p[:, le] - p[:, me]
+        axis /= np.linalg.norm(axis, axis=1, keepdims=True)
+        p[:, le], p[:, me] = mid + axis * mm / 2e3, mid - axis * mm / 2e3
+    _edit_trial(s, name, edit)
+
+
+@case
+def inputs_epicondyles_260_mm_apart(s):
+    _epicondyles_apart(s, 260.0)
+    return ["info", str(s / "model.toml")], ["static_extended.trc", "epicondylar width", "20-250 mm", "got 260 mm",
+                                             "epicondyle labels"]
+
+
+@case
+def inputs_epicondyles_250_point_2_mm_apart(s):
+    _epicondyles_apart(s, 250.2)  # the number shown never contradicts the limit: not "got 250 mm"
+    return ["info", str(s / "model.toml")], ["20-250 mm", "got 250.2 mm"]
+
+
+@case
+def inputs_model_170000_labels_in_1_mib(s):
+    """A model file just under 1 MiB with 170,000 distinct cluster labels (the most that fit)."""
+    import itertools
+    import string
+
+    letters = string.ascii_lowercase + string.digits
+    labels = ["".join(p) for p in itertools.product(letters, repeat=3)][:170_000]
+    listed = ",".join(f'"{label}"' for label in labels)
+    _edit_model(s, 'thigh = ["RTH1", "RTH2", "RTH3", "RTH4"]', f'thigh = ["RTH1","RTH2","RTH3","RTH4",{listed}]')
+    return ["info", str(s / "model.toml")], ["static_extended.trc", "marker 'aaa'", "no such label"]
+
+
+def test_inputs_c3d_crafted_files_in_a_bounded_process(subject, tmp_path):
+    """Every crafted C3D through the real CLI with 1 GB of address space: exit 2, one sentence, no signal.
+    (ezc3d segfaulted, allocated over 2 GB or never returned on them.)"""
+    import time
+
+    files = [getattr(crafted, name)(subject) for name in _C3D_CRAFTED]
+    script = ("import resource, sys; resource.setrlimit(resource.RLIMIT_AS, (1 << 30, 1 << 30)); "
+              "from probskin.cli import main; from probskin.io.c3d import read_c3d\n"
+              "for path in sys.argv[1:]:\n"
+              "    try: read_c3d(path)\n"
+              "    except ValueError as err: print(str(err))\n"
+              "    else: print('read', path)\n")
+    start = time.perf_counter()
+    proc = subprocess.run([sys.executable, "-c", script, *map(str, files)], capture_output=True, text=True,
+                          timeout=60, env={**os.environ, "PYTHONPATH": str(Path(__file__).parents[1])})
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    lines = proc.stdout.strip().splitlines()
+    assert len(lines) == len(files) and all(line.startswith("Expected") for line in lines), lines
+    assert time.perf_counter() - start < 30
+
+
+def test_inputs_pre_check_passes_real_c3d_files():
+    """The check refuses none of the conformance files nor walking2 (FP1.C3D's parameters run one
+    block past their declared section, as ezc3d reads them)."""
+    from _paths import real_path
+
+    from probskin.io.c3d_check import check_c3d
+
+    files = sorted((Path(__file__).parent / "data" / "conformance" / "c3d").iterdir())
+    walking2 = real_path("opensim_walking2/walking2.c3d")
+    for path in files + ([walking2] if walking2.exists() else []):
+        check_c3d(path)  # raises on a refusal
+
+
+def test_inputs_crafted_script_writes_every_file(tmp_path):
+    proc = subprocess.run([sys.executable, str(Path(__file__).parent / "crafted.py"), str(tmp_path / "out")],
+                          capture_output=True, text=True, timeout=60,
+                          env={**os.environ, "PYTHONPATH": str(Path(__file__).parents[1])})
+    assert proc.returncode == 0, proc.stderr
+    assert len(proc.stdout.splitlines()) == len(crafted.GENERATORS)
+    assert {p.name for p in (tmp_path / "out").iterdir()} >= {"labels_255x255.c3d", "nan_rate.c3d"}
+
+
+def test_inputs_toml_bombs_are_bounded_in_memory_and_time(subject):
+    """The 50,000-part dotted key (14.7 GB in tomllib) and arrays 100,000 deep, in a real process
+    with 1 GB of address space: refused in one sentence, within seconds."""
+    import time
+
+    bombs = {"dotted.toml": "a" + ".a" * 49999 + " = 1\n", "deep.toml": "x = " + "[" * 100_000 + "]" * 100_000}
+    for name, text in bombs.items():
+        (subject / name).write_text(text)
+    script = ("import resource, sys; resource.setrlimit(resource.RLIMIT_AS, (1 << 30, 1 << 30)); "
+              "from probskin.cli import main; sys.exit(main(['info', sys.argv[1]]))")
+    for name in bombs:
+        start = time.perf_counter()
+        proc = subprocess.run([sys.executable, "-c", script, str(subject / name)], capture_output=True, text=True,
+                              timeout=60, env={**os.environ, "PYTHONPATH": str(Path(__file__).parents[1])})
+        assert proc.returncode == 2, proc.stderr[-2000:]
+        _check_message(proc.stderr, [name, "nested at most 32 levels"])
+        assert time.perf_counter() - start < 20
+
+
+def test_inputs_200000_labels_are_checked_in_linear_time(subject):
+    """200,000 labels (duplicates, shared between segments, virtual inputs): the checks take a
+    fraction of a second (the quadratic ones took over 2 minutes)."""
+    import time
+
+    from probskin.io.model import parse_model
+
+    labels = [f"M{k}" for k in range(200_000)]
+    data = {"side": "right", "landmarks": {"lateral_epicondyle": "RLE", "medial_epicondyle": "RME",
+                                           "lateral_malleolus": "RLM", "medial_malleolus": "RMM",
+                                           "greater_trochanter": "RGT"},
+            "segments": {"thigh": labels[:100_000], "shank": labels[100_000:]},
+            "calibrations": {"extended": "static_extended.trc"},
+            "virtual": {f"V{k}": {"marker": "RLE" if k == 0 else f"V{k - 1}"} for k in range(20_000)}}
+    start = time.perf_counter()
+    model = parse_model(data, base_dir=subject, source="model.toml")
+    assert len(model.cluster_labels) == 200_000
+    data["segments"]["shank"] = labels[100_000:] + [labels[99_999]]  # shared, found at the very end
+    with pytest.raises(ValueError, match=r"share no marker, got 'M99999' in both"):
+        parse_model(data, base_dir=subject, source="model.toml")
+    data["segments"]["shank"] = labels[100_000:] + [labels[100_000]]  # a duplicate at the very end
+    with pytest.raises(ValueError, match=r"distinct markers, got 'M100000' twice"):
+        parse_model(data, base_dir=subject, source="model.toml")
+    assert time.perf_counter() - start < 5
+
+
+def test_inputs_20000_virtual_points_are_added_in_linear_time(subject):
+    import time
+
+    from probskin.calibration import with_virtual_points
+    from probskin.io.model import load_model
+
+    path = subject / "model.toml"
+    path.write_text(path.read_text() + "".join(
+        f'\n[virtual.V{k}]\nmarker = "{"RLE" if k == 0 else f"V{k - 1}"}"\n' for k in range(20_000)))
+    model = load_model(path)
+    trial = read_trc(subject / "static_extended.trc")
+    start = time.perf_counter()
+    out = with_virtual_points(trial, model)
+    assert out.n_markers == trial.n_markers + 20_000
+    np.testing.assert_array_equal(out.marker("V19999"), trial.marker("RLE"))
+    assert time.perf_counter() - start < 10
+
+
+def test_inputs_epicondyles_150_mm_apart_are_read(subject, capsys):
+    """150.2 mm (was refused with "40-150 mm … got 150 mm"): real statics measure up to 145 mm."""
+    import warnings
+
+    _epicondyles_apart(subject, 150.2)
+    with warnings.catch_warnings():
+        warnings.simplefilter("default")
+        assert main(["info", str(subject / "model.toml")]) == 0
+    assert capsys.readouterr().err == ""
+
+
+def test_inputs_epicondyles_190_mm_apart_warn_in_one_line(subject, capsys):
+    import warnings
+
+    _epicondyles_apart(subject, 190.0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("default")
+        assert main(["info", str(subject / "model.toml")]) == 0
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1, err
+    assert err.startswith("PlausibilityWarning: The epicondyle markers in calibration 'extended'"), err
+    assert "lie 190 mm apart, outside the usual 60-170 mm" in err
+
+
+_INPUT_CASES = sorted(name for name in CASES if name.startswith("inputs_"))
+
+
+@pytest.mark.parametrize("name", _INPUT_CASES)
+def test_inputs_bad_input_exits_2_with_one_sentence(name, subject, capsys):
+    """The cases above, as the corpus test runs its own (registered after its parametrize ran)."""
+    test_bad_input_exits_2_with_one_sentence(name, subject, capsys)

@@ -18,6 +18,7 @@ from probskin.estimation.problem import Layout, frame_parameters, shape_paramete
 from probskin.estimation.quality import CrossTalk, mismatch_notes, residual_notes
 from probskin.estimation.result import EstimateResult
 from probskin.estimation.solve import COLLINEAR, CONVERGED, TOO_FEW, solve_frames
+from probskin.io.messages import beyond
 from probskin.io.trial import MarkerTrial
 from probskin.kinematics import fit_rigid, knee_angles, transform_points
 from probskin.kinematics.rigid import MIN_MARKERS
@@ -328,7 +329,7 @@ def estimate(
     if estimated.any() and np.median(angles[estimated, 0]) < MIN_PLAUSIBLE_FLEXION:
         raise ValueError(
             f"Expected a median knee flexion above {np.rad2deg(MIN_PLAUSIBLE_FLEXION):.0f} deg in "
-            f"{trial.source or 'the trial'}, got {np.rad2deg(np.median(angles[estimated, 0])):.0f} deg; the model's "
+            f"{trial.source or 'the trial'}, got {beyond(np.rad2deg(np.median(angles[estimated, 0])), np.rad2deg(MIN_PLAUSIBLE_FLEXION))} deg; the model's "
             f"side ({shape.side}) or the lateral/medial landmark labels are probably swapped."
         )
     # a walk spends most of its frames near extension, so with the side swapped its median stays
@@ -337,7 +338,7 @@ def estimate(
         low = np.rad2deg(np.quantile(angles[estimated, 0], HYPEREXTENDED_SHARE))
         raise ValueError(
             f"Expected a knee flexion above {np.rad2deg(MIN_PLAUSIBLE_FLEXION):.0f} deg in most frames of "
-            f"{trial.source or 'the trial'}, got {low:.0f} deg or less in a tenth of them (down to "
+            f"{trial.source or 'the trial'}, got {beyond(low, np.rad2deg(MIN_PLAUSIBLE_FLEXION))} deg or less in a tenth of them (down to "
             f"{np.rad2deg(np.min(angles[estimated, 0])):.0f} deg); the model's side ({shape.side}) or the "
             "lateral/medial landmark labels are probably swapped."
         )

@@ -39,3 +39,16 @@ def short_number(value: float | int) -> str:
     if math.isfinite(value) and value == int(value) and abs(value) < 10**MAX_DIGITS:
         return str(int(value))
     return f"{value:.6g}"
+
+
+def beyond(value: float, limit: float, digits: int = 0, significant: bool = False) -> str:
+    """``value`` with the fewest digits (from ``digits``) that keep it on its side of ``limit``.
+
+    A message "expected at most 150 mm, got 150 mm" contradicts itself; ``beyond(150.2, 150)``
+    is ``"150.2"``. ``significant`` counts significant digits (``.3g``) instead of decimals.
+    """
+    for d in range(digits, digits + 8):
+        text = f"{value:.{d}{'g' if significant else 'f'}}"
+        if float(text) != limit and (float(text) > limit) == (value > limit):
+            return text
+    return repr(float(value))
