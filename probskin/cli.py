@@ -690,7 +690,7 @@ def _build_parser() -> argparse.ArgumentParser:
         q.add_argument("--draws", type=int, default=None,
                        help="draws kept per frame, for the bands and posterior.nc, at least 100 (default: 500)")
         q.add_argument("--posterior", choices=("compact", "full"), default="compact",
-                       help="what posterior.nc keeps: compact (angles, λ, log posterior; about 7 kB per frame) or "
+                       help="what posterior.nc keeps: compact (angles, λ, log posterior; about 9 kB per frame) or "
                             "full (also the poses and the pointwise log-likelihood; about 38 kB per frame)")
         q.add_argument("--jobs", type=int, default=_cores(),
                        help=f"worker processes sampling blocks of 50 frames (default: the available cores, "

@@ -11,10 +11,10 @@ read it without extra packages, and every variable's size is known before sampli
 
 What is stored (``keep``):
 
-- ``"compact"`` (the default of ``probskin sample``): the knee angles, full band and marker
-  model alone, as 16-bit integers of 0.01° (decoded to float by xarray: the CF
+- ``"compact"`` (the default of ``probskin sample``): the knee angles (full band, marker
+  model alone and within-session band), as 16-bit integers of 0.01° (decoded to float by xarray: the CF
   ``scale_factor`` convention), λ and the log posterior as float32, the observed markers
-  and constants. About 11 kB per frame with 500 draws.
+  and constants. About 9 kB per frame with 500 draws (a 300-frame trial: 2.8 MB).
 - ``"full"``: also the pose parameters and the pointwise log-likelihood, float32: what
   exact leave-one-out from a saved file needs (about 45 kB per frame with 12 markers).
 """
