@@ -429,6 +429,8 @@ def _merged_provenance(estimate_provenance, sampling_provenance) -> dict:
     return merged
 
 
+#: Most bytes per row of a saved ``angles.csv`` read back.
+_MAX_ROW_BYTES = 16 << 10
 #: PosteriorResult field -> suffix of its columns in ``angles.csv`` (:meth:`PosteriorResult.columns`).
 _SAVED_BANDS = {"median": "", "lower": "_lower", "upper": "_upper", "hdi_lower": "_hdi_lower",
                 "hdi_upper": "_hdi_upper", "curve_lower": "_curve_lower", "curve_upper": "_curve_upper",
@@ -460,7 +462,9 @@ def load_posterior(path) -> PosteriorResult:
         one) whose files are complete.
     """
     from probskin.inference.store import open_datatree
-    from probskin.io.tables import read_csv, read_json
+    from probskin.inference.validate import Problem, check_diagnostics, check_posterior_file
+    from probskin.io.schema import read_json
+    from probskin.io.tables import read_csv
 
     if not isinstance(path, (str, os.PathLike)):
         raise ValueError(f"Expected the path of a sample folder or of its posterior.nc, got an object of type "
@@ -473,19 +477,47 @@ def load_posterior(path) -> PosteriorResult:
     if missing:
         raise ValueError(f"Expected a folder written by probskin sample at {folder}, got one without "
                          f"{' and '.join(missing)}; give the --out folder of probskin sample.")
-    diagnostics = read_json(folder / "diagnostics.json")
-    cols = read_csv(folder / "angles.csv")
+
+    def refuse(problem: str) -> ValueError:
+        return ValueError(f"Expected a complete sample folder at {folder}, got {problem}; sample the trial again.")
+
+    diagnostics = read_json(folder / "diagnostics.json", f"sample the trial again (in {folder})")
+    if not isinstance(diagnostics, Mapping) or "ci" not in diagnostics:
+        raise refuse("diagnostics.json without ci")
+    try:
+        check_diagnostics(diagnostics)
+    except Problem as err:
+        raise refuse(err.phrase) from None
+    size = (folder / "angles.csv").stat().st_size
+    if size > (int(diagnostics["n_frames"]) + 1) * _MAX_ROW_BYTES:
+        raise refuse(f"angles.csv of {size / 2**20:.3g} MB for {diagnostics['n_frames']} frames")
+    try:
+        cols = read_csv(folder / "angles.csv")
+    except (UnicodeDecodeError, ValueError) as err:
+        raise refuse(f"an angles.csv that is not a CSV table ({type(err).__name__})") from None
     names = ["frame", "time", "status", *(f"{a}{s}" for s in _SAVED_BANDS.values() for a in cv.ANGLE_NAMES)]
     absent = [name for name in names if name not in cols]
-    if not isinstance(diagnostics, Mapping) or "ci" not in diagnostics or absent:
-        problem = f"angles.csv without {', '.join(absent[:3])}" if absent else "diagnostics.json without ci"
-        raise ValueError(f"Expected a complete sample folder at {folder}, got {problem}; sample the trial again.")
+    if absent:
+        raise refuse(f"angles.csv without {', '.join(absent[:3])}")
+    wrong = next((name for name in names if name != "status" and np.asarray(cols[name]).dtype.kind != "f"), None)
+    if wrong is not None:
+        raise refuse(f"angles.csv whose column {wrong} holds text where numbers go")
+    frame = np.asarray(cols["frame"], float)
+    if len(frame) != diagnostics["n_frames"] or not (np.isfinite(frame).all() and (frame == np.round(frame)).all()
+                                                      and (np.abs(frame) < 2**31).all()):
+        raise refuse(f"angles.csv with {len(frame)} rows of frame numbers where diagnostics.json says "
+                     f"{diagnostics['n_frames']} frames")
     diagnostics = dict(diagnostics)
-    provenance = diagnostics.pop("provenance", {})
+    provenance = diagnostics.pop("provenance", None) or {}
     bands = {field: np.deg2rad(np.column_stack([cols[f"{a}{suffix}"] for a in cv.ANGLE_NAMES]))
              for field, suffix in _SAVED_BANDS.items()}
     tree = None
     if netcdf.is_file():
+        per = diagnostics.get("per_frame") or {}
+        try:
+            check_posterior_file(netcdf, diagnostics.get("n_sampled", len(per.get("frame", ()))), per.get("frame"))
+        except Problem as err:
+            raise refuse(err.phrase) from None
         try:
             tree = open_datatree(netcdf)
         except Exception as err:  # noqa: BLE001 - h5py and xarray raise many kinds on a damaged file

@@ -20,7 +20,10 @@ from pathlib import Path
 import numpy as np
 
 from probskin.frozen import FrozenDict
-from probskin.io.tables import read_csv, read_json
+from probskin.inference.validate import MAX_FRAMES, check_diagnostics, check_posterior_file
+from probskin.io.names import MAX_NAME, is_safe_name
+from probskin.io.schema import PROVENANCE, Anything, List, Num, Problem, Str, Table, check_file, read_json
+from probskin.io.tables import read_csv
 
 #: Folder kind -> files that must all be present, most specific kind first.
 FOLDER_KINDS = (
@@ -75,9 +78,81 @@ SAMPLE_ANGLES_COLUMNS = (*ANGLES_COLUMNS, *(f"{a}_{b}" for a in ANGLES_COLUMNS[2
                          "status")
 
 
+#: Largest CSV table read back, and most bytes per row of one whose rows the record counts.
+MAX_CSV_BYTES = 256 << 20
+MAX_ROW_BYTES = 16 << 10
+#: Most candidates of a comparison.
+MAX_CANDIDATES = 100
+
+_COUNT = Num(0, MAX_FRAMES, integer=True)
+_NAMES = List(Str(MAX_NAME), max_len=100)
+_NOTES = List(Str(10_000), max_len=10_000)
+_STATS = Table(values=Num(0, 1e9, null=True), max_keys=100)
+
+#: ``result.json`` of an estimate folder (:meth:`EstimateResult.save`).
+RESULT = Table({
+    "summary": Table({
+        "method": Str(100), "shape": Str(100), "calibrations": List(Str(MAX_NAME), min_len=1, max_len=4),
+        "side": Str(choices=("right", "left")), "n_frames": _COUNT, "n_frames_estimated": _COUNT,
+        "status_counts": Table(values=_COUNT, max_keys=100), "median_rms_mm": _STATS,
+        "delta": List(Str(100), max_len=4), "max_knee_mismatch_mm": Num(0, 1e9, null=True), "notes": _NOTES,
+    }, required=SUMMARY_KEYS),
+    "provenance": PROVENANCE,
+}, required=REQUIRED_KEYS["estimate"][1])
+
+#: A row of ``compare.json``'s table (:meth:`CompareResult.save`).
+COMPARE_ROW = Table({
+    "candidate": Str(MAX_NAME), "elpd": Num(), "se": Num(0), "elpd_diff": Num(), "dse": Num(0), "p_loo": Num(),
+    "warning": Str(10_000), "n_high_khat": Num(0, 2**53, integer=True, null=True),
+    "n_refit": Num(0, 2**53, integer=True, null=True), "dse_blocks": Num(0, null=True), "postures": _NAMES,
+}, required=TABLE_KEYS)
+#: ``compare.json`` of a compare folder.
+COMPARE = Table({
+    "table": List(COMPARE_ROW, min_len=1, max_len=MAX_CANDIDATES), "n_observations": Num(0, 2**53, integer=True),
+    "frames": List(Num(-2**31, 2**31, integer=True), max_len=MAX_FRAMES), "best": Str(MAX_NAME),
+    "provenance": PROVENANCE,
+}, required=REQUIRED_KEYS["compare"][1])
+
+#: ``study.json`` of a batch folder (:func:`probskin.batch.summary.summarise`).
+STUDY = Table({
+    "units": List(Table({"id": Str(4096), "status": Str(50), "error": Str(10_000)}, required=("id",)),
+                  max_len=MAX_FRAMES),
+    "n_units": _COUNT, "n_ok": _COUNT, "n_failed": _COUNT,
+    "name": Str(1000, null=True), "subjects": Table(values=Str(4096)), "methods": _NAMES,
+    "models": Table(values=Anything(), max_keys=1000), "notes": _NOTES,
+    "versions": Table(values=Str(200)), "study": Table({"path": Str(4096, null=True), "sha256": Str(128, null=True)},
+                                                       null=True),
+    "seed": Num(0, 2**64, integer=True, null=True), "sampler": Table(null=True), "ci": Num(0, 1, null=True),
+    "solver": Str(100, null=True),
+}, required=REQUIRED_KEYS["batch"][1])
+
+#: ``truth.json`` of a truth folder (:func:`probskin.report.truth.save_truth`).
+TRUTH = Table({"kind": Str(100), "trial": Str(4096, null=True), "ci": Num(0, 1, exclusive=True, null=True),
+               "provenance": PROVENANCE})
+
+#: CSV columns that must hold numbers (NaN allowed) wherever the report reads them.
+_ANGLE_VALUES = (*ANGLES_COLUMNS[1:], *(c for c in SAMPLE_ANGLES_COLUMNS if c.endswith(("_lower", "_upper", "_map"))))
+RESIDUAL_VALUES = ("time", "thigh_rms_mm", "shank_rms_mm", "knee_mismatch_mm")
+TRUTH_ERROR_COLUMNS = ("method", "n_frames", *(f"{k}_{a}" for k in ("rmse", "coverage", "band_width")
+                                               for a in ANGLES_COLUMNS[2:]))
+CURVES_COLUMNS = ("curve", "trial", "model", "method", "angle", "time", "mean", "sd", "n")
+CURVES_SUBJECTS_COLUMNS = ("curve", "trial", "model", "method", "angle", "subject", "time", "value")
+
+_ADVICE = "report refuses truncated or inconsistent result folders, so write it again"
+
+
 def _refuse(folder, problem: str) -> ValueError:
-    return ValueError(f"Expected a complete, consistent result folder at {folder}, got {problem}; "
-                      "report refuses truncated or inconsistent result folders, so write it again.")
+    return ValueError(f"Expected a complete, consistent result folder at {folder}, got {problem}; {_ADVICE}.")
+
+
+def _record(folder: Path, name: str, spec) -> Mapping:
+    """``folder/name`` read (bounded) and checked against ``spec``, or one sentence naming the field."""
+    record = read_json(folder / name, f"{_ADVICE} (in {folder})")
+    try:
+        check_file(record, spec, name)
+    except Problem as err:
+        raise _refuse(folder, err.phrase) from None
+    return record
 
 
 def _require(folder, name: str, record, keys) -> None:
@@ -88,26 +163,76 @@ def _require(folder, name: str, record, keys) -> None:
         raise _refuse(folder, f"{name} without {', '.join(map(repr, missing))}")
 
 
+def _check_size(folder, name: str, n_rows: int | None) -> None:
+    """A CSV no larger than :data:`MAX_CSV_BYTES`, nor than :data:`MAX_ROW_BYTES` per row it should hold."""
+    size = (Path(folder) / name).stat().st_size
+    cap = MAX_CSV_BYTES if n_rows is None else min(MAX_CSV_BYTES, (n_rows + 1) * MAX_ROW_BYTES)
+    if size > cap:
+        rows = "" if n_rows is None else f" for {n_rows} rows"
+        raise _refuse(folder, f"{name} of {size / 2**20:.3g} MB{rows}, more than the {cap / 2**20:.3g} MB a result "
+                              "table may have")
+
+
 def _check_rows(folder, name: str, n_rows: int | None) -> None:
     """Every row of a CSV has the header's number of fields, the file ends with a line end, and
     (if given) it holds ``n_rows`` rows."""
     import csv
 
+    _check_size(folder, name, n_rows)
     path = Path(folder) / name
-    text = path.read_text(encoding="utf-8")
-    rows = list(csv.reader(text.splitlines()))
+    try:
+        text = path.read_text(encoding="utf-8")
+        rows = list(csv.reader(text.splitlines()))
+    except (UnicodeDecodeError, csv.Error) as err:
+        raise _refuse(folder, f"{name} that is not a CSV table probskin wrote ({type(err).__name__})") from None
+    if not rows:
+        raise _refuse(folder, f"an empty {name}")
     if not text.endswith("\n") or any(len(row) != len(rows[0]) for row in rows[1:]):
         raise _refuse(folder, f"{name} cut short (a row with missing fields or no final line end)")
     if n_rows is not None and len(rows) - 1 != n_rows:
         raise _refuse(folder, f"{name} with {len(rows) - 1} rows where its record says {n_rows} frames")
 
 
-def _check_columns(folder, name: str, table: Mapping, columns) -> Mapping:
-    """``table`` (read from ``name``) has every column in ``columns``, those the report reads."""
+def _table(folder, name: str, n_rows: int | None = None) -> Mapping:
+    """``folder/name`` read as columns, after :func:`_check_rows`."""
+    _check_rows(folder, name, n_rows)
+    return read_csv(Path(folder) / name)
+
+
+def _check_columns(folder, name: str, table: Mapping, columns, numbers=()) -> Mapping:
+    """``table`` (read from ``name``) has every column in ``columns``, those the report reads,
+    and those in ``numbers`` hold numbers (or nothing); a ``frame`` column holds increasing
+    whole numbers and a ``time`` column finite ones."""
+    from probskin.io.schema import short
+
     missing = [c for c in columns if c not in table]
     if missing:
         raise _refuse(folder, f"{name} without the column{'s' if len(missing) > 1 else ''} {', '.join(missing)}")
+    for column in numbers:
+        values = np.asarray(table[column])
+        if values.dtype.kind != "f":
+            text = next((v for v in values if not _is_number(v)), values[0] if values.size else "")
+            raise _refuse(folder, f"{name} with {short(str(text))} in its column {column}, which holds numbers")
+    if "frame" in numbers:
+        frame = np.asarray(table["frame"], float)
+        if not (np.isfinite(frame).all() and (frame == np.round(frame)).all() and (np.abs(frame) < 2**31).all()
+                and (np.diff(frame) > 0).all()):
+            raise _refuse(folder, f"{name} whose frame column is not increasing whole numbers")
+    if "time" in numbers and not np.isfinite(np.asarray(table["time"], float)).all():
+        raise _refuse(folder, f"{name} whose time column holds a value that is not a finite number")
+    for column in numbers:
+        values = np.asarray(table[column], float)
+        if (np.abs(values[np.isfinite(values)]) > 1e12).any():
+            raise _refuse(folder, f"{name} with a value beyond 1e+12 in its column {column}")
     return table
+
+
+def _is_number(text) -> bool:
+    try:
+        float(text)
+    except (TypeError, ValueError):
+        return False
+    return True
 
 
 def _open_posterior(folder: Path):
@@ -187,11 +312,14 @@ class SampleFolder:
 
         if not self.posterior_path.is_file():
             raise ValueError(f"Expected {self.posterior_path}, but there is no such file; no frame was sampled.")
-        tree = open_datatree(self.posterior_path)
-        try:
-            return tree.load()
-        finally:
-            tree.close()
+        try:  # its structure was checked when the folder was loaded (check_posterior_file)
+            tree = open_datatree(self.posterior_path)
+            try:
+                return tree.load()
+            finally:
+                tree.close()
+        except Exception as err:  # noqa: BLE001 - h5py and xarray raise many kinds on a damaged file
+            raise _refuse(self.path, f"a posterior.nc whose data cannot be read ({type(err).__name__})") from None
 
 
 @dataclass(frozen=True)
@@ -263,72 +391,113 @@ def _frozen(mapping) -> Mapping:
 
 
 def _load_estimate(folder: Path) -> EstimateFolder:
-    meta = read_json(folder / "result.json")
-    _require(folder, "result.json", meta, REQUIRED_KEYS["estimate"][1])
-    _require(folder, "result.json's summary", meta["summary"], SUMMARY_KEYS)
-    for name in ("angles.csv", "residuals.csv"):
-        _check_rows(folder, name, int(meta["summary"]["n_frames"]))
-    angles = _check_columns(folder, "angles.csv", read_csv(folder / "angles.csv"), ANGLES_COLUMNS)
-    residuals = _check_columns(folder, "residuals.csv", read_csv(folder / "residuals.csv"), RESIDUALS_COLUMNS)
-    return EstimateFolder(folder, _frozen(meta["summary"]), _frozen(meta.get("provenance", {})),
+    meta = _record(folder, "result.json", RESULT)
+    n = meta["summary"]["n_frames"]
+    angles = _check_columns(folder, "angles.csv", _table(folder, "angles.csv", n), ANGLES_COLUMNS, ANGLES_COLUMNS)
+    residuals = _check_columns(folder, "residuals.csv", _table(folder, "residuals.csv", n), RESIDUALS_COLUMNS,
+                               ("frame", *RESIDUAL_VALUES))
+    return EstimateFolder(folder, _frozen(meta["summary"]), _frozen(meta.get("provenance") or {}),
                           _frozen(angles), _frozen(residuals))
 
 
 def _load_sample(folder: Path) -> SampleFolder:
-    meta = read_json(folder / "diagnostics.json")
-    _require(folder, "diagnostics.json", meta, REQUIRED_KEYS["sample"][1])
-    _check_rows(folder, "angles.csv", int(meta["n_frames"]))
-    provenance = meta.pop("provenance", {})
+    meta = read_json(folder / "diagnostics.json", f"{_ADVICE} (in {folder})")
+    try:
+        check_diagnostics(meta)
+    except Problem as err:
+        raise _refuse(folder, err.phrase) from None
+    meta = dict(meta)
+    angles = _table(folder, "angles.csv", meta["n_frames"])
+    provenance = meta.pop("provenance", None) or {}
     shape, calibrations = "", ()
     if (folder / "posterior.nc").is_file():
+        per = meta.get("per_frame") or {}
+        try:
+            check_posterior_file(folder / "posterior.nc", meta.get("n_sampled", len(per.get("frame", ()))),
+                                 per.get("frame"))
+        except Problem as err:
+            raise _refuse(folder, err.phrase) from None
         dt = _open_posterior(folder)
-        shape = str(dt.attrs.get("probskin_shape", ""))
-        calibrations = tuple(str(c) for c in np.atleast_1d(dt.attrs.get("probskin_calibrations", ())))
-        dt.close()
-    angles = _check_columns(folder, "angles.csv", read_csv(folder / "angles.csv"), SAMPLE_ANGLES_COLUMNS)
+        try:
+            shape = _attribute(dt.attrs.get("probskin_shape", ""))
+            calibrations = tuple(_attribute(c) for c in np.atleast_1d(dt.attrs.get("probskin_calibrations", ()))[:4])
+        finally:
+            dt.close()
+    angles = _check_columns(folder, "angles.csv", angles, SAMPLE_ANGLES_COLUMNS, ("frame", *_ANGLE_VALUES))
     return SampleFolder(folder, _frozen(meta), _frozen(provenance), _frozen(angles), shape, calibrations)
 
 
+def _attribute(value) -> str:
+    """A text attribute of ``posterior.nc`` as a label shows it (cut at :data:`MAX_NAME` characters)."""
+    text = value.decode("utf-8", "replace") if isinstance(value, bytes) else str(value)
+    return text if len(text) <= MAX_NAME else text[:MAX_NAME] + "…"
+
+
+def _candidate_folder(folder: Path, name) -> Path:
+    """The sample folder of candidate ``name``: a plain name, whose folder lies inside ``folder``."""
+    from probskin.io.schema import short
+
+    if not is_safe_name(name):
+        raise _refuse(folder, f"compare.json naming the candidate {short(name)}, which is not a plain folder name "
+                              "inside the compare folder")
+    inside = folder / name
+    try:
+        resolved, root = inside.resolve(strict=True), folder.resolve(strict=True)
+    except (OSError, RuntimeError):
+        raise ValueError(f"Expected the sample folder of candidate {name!r} at {inside}, but there is no such "
+                         "folder.") from None
+    if not resolved.is_relative_to(root) or resolved == root:
+        raise _refuse(folder, f"a candidate folder {inside} that leads outside the compare folder (to {resolved})")
+    return inside
+
+
 def _load_compare(folder: Path) -> CompareFolder:
-    meta = read_json(folder / "compare.json")
-    _require(folder, "compare.json", meta, REQUIRED_KEYS["compare"][1])
-    for row in meta["table"]:
-        _require(folder, "a row of compare.json's table", row, TABLE_KEYS)
+    meta = _record(folder, "compare.json", COMPARE)
+    names = [row["candidate"] for row in meta["table"]]
+    if len(set(names)) != len(names):
+        raise _refuse(folder, "compare.json naming a candidate twice")
     _check_rows(folder, "compare.csv", len(meta["table"]))
-    _check_rows(folder, "compare_angles.csv", None)
     posteriors = {}
-    for row in meta["table"]:
-        name = row["candidate"]
-        if folder_kind(folder / name) != "sample":
-            raise ValueError(f"Expected the sample folder of candidate {name!r} at {folder / name}, got another kind.")
-        posteriors[name] = _load_sample(folder / name)
+    for name in names:
+        path = _candidate_folder(folder, name)
+        if folder_kind(path) != "sample":
+            raise ValueError(f"Expected the sample folder of candidate {name!r} at {path}, got another kind.")
+        posteriors[name] = _load_sample(path)
+    columns = ("frame", "time", *(f"{name}_{a}" for name in names for a in ANGLES_COLUMNS[2:]))
+    compare_angles = _check_columns(folder, "compare_angles.csv", _table(folder, "compare_angles.csv"), columns,
+                                    columns)
     return CompareFolder(folder, list(meta["table"]), int(meta["n_observations"]),
-                         _frozen(meta.get("provenance", {})), _frozen(posteriors),
-                         _frozen(read_csv(folder / "compare_angles.csv")))
+                         _frozen(meta.get("provenance") or {}), _frozen(posteriors), _frozen(compare_angles))
 
 
 def _load_batch(folder: Path) -> BatchFolder:
-    study = read_json(folder / "study.json")
-    _require(folder, "study.json", study, REQUIRED_KEYS["batch"][1])
-    _check_rows(folder, "summary.csv", None)
-    provenance = {"versions": study.get("versions", {}), "inputs": {"study": study.get("study", {})},
-                  "seed": study.get("seed"), "options": {"sampler": study.get("sampler", {}),
+    study = _record(folder, "study.json", STUDY)
+    summary = _check_columns(folder, "summary.csv", _table(folder, "summary.csv"), ())
+    curves = _table(folder, "curves.csv")
+    if len(next(iter(curves.values()), ())):
+        _check_columns(folder, "curves.csv", curves, CURVES_COLUMNS, ("time", "mean", "sd", "n"))
+    subjects = {}
+    if (folder / "curves_subjects.csv").is_file():
+        subjects = _table(folder, "curves_subjects.csv")
+        if len(next(iter(subjects.values()), ())):
+            _check_columns(folder, "curves_subjects.csv", subjects, CURVES_SUBJECTS_COLUMNS, ("time", "value"))
+    provenance = {"versions": study.get("versions") or {}, "inputs": {"study": study.get("study") or {}},
+                  "seed": study.get("seed"), "options": {"sampler": study.get("sampler") or {},
                                                          "ci": study.get("ci"), "solver": study.get("solver")}}
-    subjects = folder / "curves_subjects.csv"
-    return BatchFolder(folder, _frozen(study), _frozen(provenance), _frozen(read_csv(folder / "summary.csv")),
-                       _frozen(read_csv(folder / "curves.csv")),
-                       _frozen(read_csv(subjects) if subjects.is_file() else {}))
+    return BatchFolder(folder, _frozen(study), _frozen(provenance), _frozen(summary), _frozen(curves),
+                       _frozen(subjects))
 
 
 def _load_truth(folder: Path) -> TruthFolder:
-    meta = read_json(folder / "truth.json")
-    provenance = meta.pop("provenance", {})
+    meta = dict(_record(folder, "truth.json", TRUTH))
+    provenance = meta.pop("provenance", None) or {}
     truth = {}
     if (folder / "truth_angles.csv").is_file():
-        _check_rows(folder, "truth_angles.csv", None)
-        truth = _check_columns(folder, "truth_angles.csv", read_csv(folder / "truth_angles.csv"), ANGLES_COLUMNS)
-    return TruthFolder(folder, _frozen(meta), _frozen(provenance), _frozen(read_csv(folder / "truth_errors.csv")),
-                       _frozen(truth))
+        truth = _check_columns(folder, "truth_angles.csv", _table(folder, "truth_angles.csv"), ANGLES_COLUMNS,
+                               ANGLES_COLUMNS)
+    table = _check_columns(folder, "truth_errors.csv", _table(folder, "truth_errors.csv"), TRUTH_ERROR_COLUMNS,
+                           TRUTH_ERROR_COLUMNS[1:])
+    return TruthFolder(folder, _frozen(meta), _frozen(provenance), _frozen(table), _frozen(truth))
 
 
 #: Folder kind -> reader.

@@ -44,10 +44,12 @@ def worst_frame(diagnostics) -> int:
 
 def check_frame(dt, frame: int) -> None:
     """Raise ``ValueError`` unless ``frame`` was sampled in the posterior ``dt``."""
+    from probskin.io.schema import short_number
+
     frames = np.asarray(dt["posterior"]["frame"])
     if int(frame) not in set(frames.tolist()):
         raise ValueError(
-            f"Expected a sampled frame ({frames.min()}..{frames.max()}, gaps excepted), got {frame}."
+            f"Expected a sampled frame ({frames.min()}..{frames.max()}, gaps excepted), got {short_number(frame)}."
         )
 
 
