@@ -29,6 +29,43 @@ class _UsageError(Exception):
     pass
 
 
+def _whole(text: str) -> int:
+    """An option's whole number: ``500``, ``1e7`` and ``500.0`` alike (argparse ``type``)."""
+    from probskin.io.schema import short
+
+    try:
+        return int(text)
+    except ValueError:
+        pass
+    try:
+        value = float(text)
+    except ValueError:
+        value = float("nan")
+    if not (np.isfinite(value) and value == int(value)):
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {short(text)}")
+    return int(value)
+
+
+def _real(text: str) -> float:
+    """An option's number (argparse ``type``), echoed short when it is not one."""
+    from probskin.io.schema import short
+
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {short(text)}") from None
+
+
+#: The most subjects ``simulate`` writes at once (each is about 1.2 MB).
+MAX_SUBJECTS = 10_000
+
+
+def _short(x) -> str:
+    from probskin.io.schema import short_number
+
+    return short_number(x)
+
+
 def _deg(a) -> list[float]:
     return [float(x) for x in np.rad2deg(a)]
 
@@ -203,7 +240,7 @@ def _sampler_settings(args, **extra):
     from probskin.inference import SamplerSettings
 
     if args.jobs < 1:
-        raise ValueError(f"Expected --jobs of at least 1, got {args.jobs}.")
+        raise ValueError(f"Expected --jobs of at least 1, got {_short(args.jobs)}.")
     tau = {} if args.tau is None else {"tau": args.tau}
     draws = {} if args.draws is None else {"draws": args.draws}
     return SamplerSettings(seed=args.seed, jobs=args.jobs, **tau, **draws, **_band_option(args.band), **extra)
@@ -265,10 +302,13 @@ def _cmd_simulate(args) -> int:
     from probskin.simulate import POSTURES, TRIALS, SimOptions, simulate_study
     from probskin.simulate.study import subject_names
 
-    if args.subjects < 1:
-        raise ValueError(f"Expected --subjects of at least 1, got {args.subjects}.")
-    if args.seed < 0:
-        raise ValueError(f"Expected --seed of at least 0, got {args.seed}.")
+    if not 1 <= args.subjects <= MAX_SUBJECTS:
+        raise ValueError(f"Expected --subjects from 1 to {MAX_SUBJECTS}, got {_short(args.subjects)}; simulate "
+                         "fewer subjects at a time.")
+    from probskin.inference.settings import MAX_SEED
+
+    if not 0 <= args.seed <= MAX_SEED:
+        raise ValueError(f"Expected --seed from 0 to {_short(MAX_SEED)}, got {_short(args.seed)}.")
     if not (np.isfinite(args.noise_mm) and args.noise_mm >= 0):
         raise ValueError(f"Expected --noise-mm to be a finite number of at least 0, got {args.noise_mm}.")
     options = SimOptions(side=args.side, landmarks=args.landmarks, sta=args.sta, noise_mm=args.noise_mm,
@@ -408,7 +448,7 @@ def _cmd_demo(args) -> int:
     from probskin.simulate import SimOptions, simulate_study
 
     if args.jobs < 1:
-        raise ValueError(f"Expected --jobs of at least 1, got {args.jobs}.")
+        raise ValueError(f"Expected --jobs of at least 1, got {_short(args.jobs)}.")
     out = _prepare_out(args.out, files=("report.html",), folders=DEMO_FOLDERS)
     claim_files(out, [*(f"{name}/" for name in DEMO_FOLDERS), "report.html"])
     _headless()
@@ -616,18 +656,18 @@ def _build_parser() -> argparse.ArgumentParser:
                        help="angle driving a two-posture shape (default: the one differing most between the two)")
 
     def sampler(q) -> None:
-        q.add_argument("--ci", type=float, default=0.9, help="credible mass of the bands, a fraction")
-        q.add_argument("--tau", type=float, default=None,
+        q.add_argument("--ci", type=_real, default=0.9, help="credible mass of the bands, a fraction")
+        q.add_argument("--tau", type=_real, default=None,
                        help="prior width of the interpolation weights λ about λ(δ); smaller keeps the shape "
                             "closer to the calibrated angle (default: 0.07)")
         _add_band_argument(q)
-        q.add_argument("--seed", type=int, default=0, help="random seed of the sampler (same seed, same draws)")
-        q.add_argument("--draws", type=int, default=None,
+        q.add_argument("--seed", type=_whole, default=0, help="random seed of the sampler (same seed, same draws)")
+        q.add_argument("--draws", type=_whole, default=None,
                        help="draws kept per frame, for the bands and posterior.nc, at least 100 (default: 500)")
         q.add_argument("--posterior", choices=("compact", "full"), default="compact",
                        help="what posterior.nc keeps: compact (angles, λ, log posterior; about 7 kB per frame) or "
                             "full (also the poses and the pointwise log-likelihood; about 38 kB per frame)")
-        q.add_argument("--jobs", type=int, default=_cores(),
+        q.add_argument("--jobs", type=_whole, default=_cores(),
                        help=f"worker processes sampling blocks of 50 frames (default: the available cores, "
                             f"{_cores()} here)")
 
@@ -660,7 +700,7 @@ def _build_parser() -> argparse.ArgumentParser:
     delta(q)
     q.add_argument("--likelihood", choices=("gaussian", "student_t"), default="gaussian",
                    help="distribution of the marker residuals; student_t tolerates outlying markers")
-    q.add_argument("--nu", type=float, default=4.0, help="degrees of freedom of the Student-t likelihood")
+    q.add_argument("--nu", type=_real, default=4.0, help="degrees of freedom of the Student-t likelihood")
     sampler(q)
     q.add_argument("--events", metavar="FILE.csv",
                    help="gait events (columns side,event,time_s) cutting the trial into cycles for quantities.csv "
@@ -671,8 +711,8 @@ def _build_parser() -> argparse.ArgumentParser:
 
     q = command("simulate", "write simulated subjects (model, statics, trials, truth)")
     q.add_argument("out", help="output folder (one subject_NN folder per subject)")
-    q.add_argument("--subjects", type=int, default=1, help="number of subjects")
-    q.add_argument("--seed", type=int, default=0, help="random seed (same seed, same subjects)")
+    q.add_argument("--subjects", type=_whole, default=1, help="number of subjects")
+    q.add_argument("--seed", type=_whole, default=0, help="random seed (same seed, same subjects)")
     q.add_argument("--side", choices=cv.SIDES, default="right", help="leg of every subject")
     q.add_argument("--landmarks", choices=("palpated", "skin"), default="palpated",
                    help="palpated: landmarks digitised in the statics only; skin: landmark markers also tracked")
@@ -682,7 +722,7 @@ def _build_parser() -> argparse.ArgumentParser:
         help="soft-tissue artefact: realistic (literature amplitudes), zero (rigid clusters), or one that a "
              "linear (along flexion or internal rotation) or bilinear shape model reproduces exactly",
     )
-    q.add_argument("--noise-mm", type=float, default=0.3, help="marker noise SD, mm")
+    q.add_argument("--noise-mm", type=_real, default=0.3, help="marker noise SD, mm")
     q.add_argument("--no-screw-home", dest="screw_home", action="store_false",
                    help="no coupled tibial rotation: flexion trials are pure flexion")
     q.add_argument("--palpation", action="store_true",
@@ -702,21 +742,21 @@ def _build_parser() -> argparse.ArgumentParser:
 
     q = command("report", "one self-contained HTML report of result folders")
     q.add_argument("folders", nargs="+", metavar="DIR", help="result folders of estimate, sample, compare or batch")
-    q.add_argument("--frame", type=int, help="frame of the MCMC plots (default: the largest R-hat)")
+    q.add_argument("--frame", type=_whole, help="frame of the MCMC plots (default: the largest R-hat)")
     q.add_argument("--out", required=True, help="the HTML file to write")
     q.set_defaults(run=_cmd_report)
 
     q = command("demo", "simulate, estimate, sample, compare and report one subject")
     q.add_argument("--out", default="probskin-demo", help="output folder")
-    q.add_argument("--seed", type=int, default=0, help="random seed of the simulated subject and the sampler")
-    q.add_argument("--jobs", type=int, default=2, help="worker processes for sampling")
-    q.add_argument("--frames", type=int, help=argparse.SUPPRESS)  # tests: cut every trial to its first N frames
+    q.add_argument("--seed", type=_whole, default=0, help="random seed of the simulated subject and the sampler")
+    q.add_argument("--jobs", type=_whole, default=2, help="worker processes for sampling")
+    q.add_argument("--frames", type=_whole, help=argparse.SUPPRESS)  # tests: cut every trial to its first N frames
     q.set_defaults(run=_cmd_demo)
 
     q = command("batch", "run a study (subjects × trials × models) on local processes or Dask")
     q.add_argument("study", help="study file (TOML)")
     q.add_argument("--out", required=True, help="output folder; an existing one is resumed")
-    q.add_argument("--jobs", type=int, default=None,
+    q.add_argument("--jobs", type=_whole, default=None,
                    help=f"local worker processes; 1 runs in this process (default: the available cores, "
                         f"{_cores()} here)")
     q.add_argument("--scheduler", metavar="ADDRESS",

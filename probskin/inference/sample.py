@@ -35,7 +35,7 @@ from probskin.inference.posterior import (
     prepare_model,
 )
 from probskin.inference.result import curve_parts, frame_checks, frame_summary
-from probskin.inference.settings import SamplerSettings, chain_options, check_settings
+from probskin.inference.settings import SamplerSettings, chain_options, check_memory, check_settings
 from probskin.inference.store import (
     KEEPS,
     MARKERS_SUFFIX,
@@ -230,6 +230,7 @@ def sample(
         )
     if keep not in KEEPS:
         raise ValueError(f"Expected the stored posterior to be one of {', '.join(KEEPS)}, got {keep!r}.")
+    check_memory(settings, len(calibrations), trial.n_frames, held=0 if store is not None else 1)
     method = "lu" if len(calibrations) == 1 else "proposed"
     map_result = estimate(trial, calibrations, method=method, delta=delta, progress=progress)
     shape = ShapeModel.from_calibrations(calibrations, delta=delta)

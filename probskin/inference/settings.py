@@ -76,6 +76,8 @@ class SamplerSettings:
 MIN_WALKERS = 4
 #: Fewest kept draws per frame: R-hat and ESS need at least 4 per split chain.
 MIN_DRAWS = 100
+#: Largest seed (it is written to JSON and read back as a 64-bit integer).
+MAX_SEED = 2**63 - 1
 
 
 def chain_options(settings: SamplerSettings, d: int) -> dict:
@@ -87,14 +89,18 @@ def chain_options(settings: SamplerSettings, d: int) -> dict:
 
 
 def _check_settings(s: SamplerSettings) -> None:
+    from probskin.io.schema import short
+
     def number(name, flag, value, advice):
         if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) \
-                or not np.isfinite(value) or not value > 0:
-            raise ValueError(f"Expected {name} ({flag}) to be a finite number above 0, got {value!r}; {advice}.")
+                or not (isinstance(value, (int, np.integer)) or np.isfinite(value)) or not value > 0:
+            raise ValueError(f"Expected {name} ({flag}) to be a finite number above 0, got {short(value)}; {advice}.")
 
-    def integer(name, flag, value, low):
-        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
-            raise ValueError(f"Expected {name} ({flag}) to be a whole number of at least {low}, got {value!r}.")
+    def integer(name, flag, value, low, high=None):
+        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low \
+                or (high is not None and value > high):
+            within = f"of at least {low}" if high is None else f"from {low} to {short(high)}"
+            raise ValueError(f"Expected {name} ({flag}) to be a whole number {within}, got {short(value)}.")
 
     number("tau", "--tau", s.tau, "give the prior width of λ, e.g. 0.07")
     if s.likelihood not in ("gaussian", "student_t"):
@@ -107,7 +113,7 @@ def _check_settings(s: SamplerSettings) -> None:
     integer("draws", "--draws", s.draws, MIN_DRAWS)
     integer("max_steps", "sampler.max_steps", s.max_steps, 1)
     integer("frames_per_block", "frames_per_block", s.frames_per_block, 1)
-    integer("seed", "--seed", s.seed, 0)
+    integer("seed", "--seed", s.seed, 0, MAX_SEED)
     integer("jobs", "--jobs", s.jobs, 1)
 
 
@@ -116,3 +122,123 @@ def check_settings(settings) -> None:
     if not isinstance(settings, SamplerSettings):
         raise ValueError(f"Expected settings as a SamplerSettings, got a {type(settings).__name__}; pass "
                          "SamplerSettings(...) with the settings as keywords, e.g. SamplerSettings(seed=1).")
+
+
+# --------------------------------------------------------------------------- memory
+#: Bytes the sampler holds per kept draw per frame of a block at its peak (the stored chain,
+#: its kept draws, their diagnostics and the band's perturbations), measured with a
+#: two-posture model (d = 10) on a 50-frame block: 0.31 GB at 500 draws, 1.65 GB at 5,000,
+#: 6.0 GB at 20,000 (about 6 kB per draw and frame); scaled by the dimension for other models.
+BYTES_PER_DRAW_FRAME = 6_000
+#: The same for a posterior held in memory (``compare``: every frame's draws of every
+#: candidate, with the pointwise log-likelihood of each marker, until the comparison ends).
+BYTES_PER_DRAW_FRAME_HELD = 1_000
+#: What a sampling process needs besides the draws (libraries, the trial, the fit).
+BASE_BYTES = 300 << 20
+
+
+def available_memory() -> int:
+    """Bytes this process may still use: the least of the system's available memory
+    (``MemAvailable``), its cgroup's limit and its address-space limit."""
+    import resource
+
+    limits = []
+    try:
+        with open("/proc/meminfo", encoding="ascii") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    limits.append(int(line.split()[1]) * 1024)
+    except (OSError, ValueError, IndexError):
+        pass
+    if not limits:
+        try:
+            import os
+
+            limits.append(os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
+        except (ValueError, OSError, AttributeError):
+            limits.append(8 << 30)
+    try:
+        with open("/sys/fs/cgroup/memory.max", encoding="ascii") as fh:
+            text = fh.read().strip()
+        if text.isdigit():
+            limits.append(int(text))
+    except OSError:
+        pass
+    soft = resource.getrlimit(resource.RLIMIT_AS)[0]
+    if soft not in (resource.RLIM_INFINITY, -1) and soft > 0:
+        limits.append(soft)
+    return min(limits)
+
+
+def sampling_memory(settings: SamplerSettings, n_postures: int, n_frames: int, held: int = 0) -> int:
+    """Bytes sampling a trial needs at its peak, about.
+
+    Parameters
+    ----------
+    settings : SamplerSettings
+    n_postures : int
+        Calibrations of the shape model (1, 2 or 4): its dimension is 9, 10 or 11.
+    n_frames : int
+        Frames of the trial.
+    held : int
+        Posteriors held in memory at once (``compare``: the candidates); 0 when the draws
+        stream to ``posterior.nc``.
+
+    Returns
+    -------
+    int
+        Every worker's block (:data:`BYTES_PER_DRAW_FRAME` per kept draw and frame, for the
+        ``jobs`` blocks sampled at once), the posteriors held, and :data:`BASE_BYTES` per process.
+    """
+    d = 9 + {1: 0, 2: 1}.get(int(n_postures), 2)
+    walkers = walker_count(d, settings.n_walkers)
+    draws = walkers * -(-int(settings.draws) // walkers)
+    block = min(int(settings.frames_per_block), max(int(n_frames), 1))
+    n_blocks = -(-max(int(n_frames), 1) // int(settings.frames_per_block))
+    workers = min(int(settings.jobs), n_blocks)
+    per_block = draws * block * BYTES_PER_DRAW_FRAME * d // 10
+    return (workers * (per_block + BASE_BYTES) + held * draws * max(int(n_frames), 1) * BYTES_PER_DRAW_FRAME_HELD
+            + BASE_BYTES)
+
+
+def _gib(n: float) -> str:
+    from probskin.io.schema import short_number
+
+    gib = n / 2**30
+    return f"{gib:.2g} GiB" if gib < 100 else f"{short_number(float(f'{gib:.2g}'))} GiB"
+
+
+def check_memory(settings: SamplerSettings, n_postures: int, n_frames: int, held: int = 0,
+                 available: int | None = None) -> None:
+    """Refuse, before any work, settings whose draws would not fit in this machine's memory.
+
+    Raises
+    ------
+    ValueError
+        ``Expected --draws that fit in memory, got N, which needs about X GiB where this
+        machine has Y GiB available; lower --draws to at most M (…).``
+    """
+    from probskin.io.schema import short_number
+
+    need = sampling_memory(settings, n_postures, n_frames, held)
+    have = available_memory() if available is None else int(available)
+    if need <= have:
+        return
+    fixed = sampling_memory(SamplerSettings(**{**_fields(settings), "draws": MIN_DRAWS}), n_postures, n_frames, held)
+    per_draw = max((fixed - sampling_memory(SamplerSettings(**{**_fields(settings), "draws": MIN_DRAWS + 1000}),
+                                            n_postures, n_frames, held)) / -1000, 1.0)
+    most = int((have - fixed) / per_draw) + MIN_DRAWS
+    workers = min(int(settings.jobs), -(-max(int(n_frames), 1) // int(settings.frames_per_block)))
+    jobs = f" with {workers} blocks of frames sampled at once (--jobs)" if workers > 1 else ""
+    most = most - most % 100 if most > 1000 else most
+    advice = (f"lower --draws to at most {short_number(most)}{', or --jobs' if workers > 1 else ''}"
+              if most >= MIN_DRAWS else
+              f"this machine cannot sample this trial even at {MIN_DRAWS} draws{jobs}; use one with more memory")
+    raise ValueError(
+        f"Expected --draws that fit in memory, got {short_number(settings.draws)}{jobs}, which needs about "
+        f"{_gib(need)} where this machine has {_gib(have)} available; {advice}."
+    )
+
+
+def _fields(settings: SamplerSettings) -> dict:
+    return {k: getattr(settings, k) for k in settings.__dataclass_fields__}
