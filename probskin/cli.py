@@ -366,6 +366,7 @@ def _print_comparison(result, truth_errors=None) -> None:
 def _cmd_compare(args) -> int:
     from probskin.calibration import calibrate, read_trial
     from probskin.compare import compare, parse_candidate
+    from probskin.inference.settings import check_memory
     from probskin.io.atomic import atomic_folder
     from probskin.io.model import load_model
     from probskin.io.names import check_name
@@ -387,6 +388,7 @@ def _cmd_compare(args) -> int:
     names = list(dict.fromkeys(p for postures in candidates.values() for p in postures))
     _check_postures(model, names)
     trial = read_trial(args.trial, model)
+    check_memory(settings, max(len(p) for p in candidates.values()), trial.n_frames, held=len(candidates))
     cals = calibrate(model, names)
     _headless()
     print(f"sampling {len(candidates)} candidates on {trial.source} ({trial.n_frames} frames)...", flush=True)

@@ -1141,3 +1141,332 @@ def test_frames_left_with_collinear_markers_are_not_estimated_and_named(subject,
     assert summary["status_counts"]["collinear_markers"] == 21 and summary["n_frames_estimated"] == 79
     angles = np.genfromtxt(subject / "out" / "angles.csv", delimiter=",", names=True)
     assert np.isnan(angles["internal_rotation"][10:31]).all() and np.isfinite(angles["internal_rotation"][31:]).all()
+
+
+# ---- issue 25: report and resume
+import resource  # noqa: E402
+
+import crafted  # noqa: E402
+
+_TEMPLATES: dict[str, Path] = {}
+#: The cases registered before this section: the parametrised test above was made from them,
+#: so this section's cases run through it by a test of their own (at the section's end).
+_BEFORE_REPORT_AND_RESUME = frozenset(CASES)
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _template_root(tmp_path_factory):
+    """Where the one tiny sample folder of this module is kept (made on first use)."""
+    _TEMPLATES["root"] = tmp_path_factory.mktemp("issue25-templates")
+    yield
+    _TEMPLATES.clear()
+
+
+def _short_trial(s: Path, n: int = 6) -> str:
+    trial = read_trc(s / "flexion_2s.trc")
+    write_trc(s / "short.trc", MarkerTrial.from_arrays(list(trial.labels), np.array(trial.positions_m)[:n],
+                                                       trial.rate_hz), units="mm")
+    return "short.trc"
+
+
+def _sample_folder(s: Path) -> Path:
+    """A real sample folder (posterior.nc and all) of a 6-frame trial, copied to ``s/samp``:
+    one ``probskin sample`` of 100 draws per module (about 5 s)."""
+    if "sample" not in _TEMPLATES:
+        out = _TEMPLATES["root"] / "sample"
+        import warnings
+
+        from probskin.inference import SamplingWarning
+
+        trial = _short_trial(s)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", SamplingWarning)  # 6 frames, 100 draws: too short to converge
+            assert main(["sample", str(s / "model.toml"), str(s / trial), "--calibrations", "extended,flexed",
+                         "--draws", "100", "--jobs", "1", "--out", str(out)]) == 0
+        _TEMPLATES["sample"] = out
+    shutil.copytree(_TEMPLATES["sample"], s / "samp")
+    return s / "samp"
+
+
+def _finished_batch(s: Path) -> Path:
+    """A finished one-unit batch (lu on a 6-frame trial) in ``s/out``; its unit.json's path."""
+    trial = _short_trial(s)
+    (s / "study.toml").write_text(_STUDY.replace('"flexion_2s.trc"', f'"{trial}"').replace('"lu", "sample"', '"lu"'))
+    assert main(["batch", str(s / "study.toml"), "--out", str(s / "out"), "--jobs", "1"]) == 0
+    (unit,) = (s / "out" / "units").glob("*/*/*/unit.json")
+    return unit
+
+
+def _resume(s: Path):
+    return ["batch", str(s / "study.toml"), "--out", str(s / "out"), "--jobs", "1"]
+
+
+def _compare_like_folder(s: Path, candidate: str) -> Path:
+    """A compare folder whose compare.json names ``candidate`` (other files consistent)."""
+    folder = s / "cmp"
+    folder.mkdir()
+    row = {"candidate": candidate, "elpd": -10.0, "se": 1.0, "elpd_diff": 0.0, "dse": 0.0, "p_loo": 2.0,
+           "warning": ""}
+    (folder / "compare.json").write_text(json.dumps({"table": [row], "n_observations": 60}))
+    (folder / "compare.csv").write_text("candidate,elpd\nx,-10\n")
+    (folder / "compare_angles.csv").write_text("frame,time\n1,0.0\n")
+    return folder
+
+
+@case
+def report_result_json_nested_100000_deep(s):
+    folder = _estimate_folder(s)
+    (folder / "result.json").write_text(crafted.nested_json(100_000))
+    return _report(s, folder), ["result.json", "nested at most 32 levels deep", "got 100000 levels", "write it again"]
+
+
+@case
+def report_diagnostics_json_too_large(s):
+    sample = _sample_like_folder(s)
+    shutil.copyfile(crafted.json_sparse_100_mb(s), sample / "diagnostics.json")
+    return _report(s, sample), ["diagnostics.json", "of at most 64 MB", "got 100 MB"]
+
+
+@case
+def report_n_frames_1e999(s):
+    sample = _sample_like_folder(s)
+    crafted.edit_json(sample / "diagnostics.json", lambda r: r.update(n_frames=1e999))
+    return _report(s, sample), ["samp", "diagnostics.json with n_frames = inf", "a whole number from 0 to 10000000",
+                                _REFUSED]
+
+
+@case
+def report_n_frames_of_5000_digits(s):
+    sample = _sample_like_folder(s)
+    path = sample / "diagnostics.json"
+    path.write_text(path.read_text().replace('"n_frames": 100', '"n_frames": 1' + "0" * 5000))
+    return _report(s, sample), ["diagnostics.json with n_frames = inf", _REFUSED]
+
+
+@case
+def report_ci_abc(s):
+    sample = _sample_like_folder(s)
+    crafted.edit_json(sample / "diagnostics.json", lambda r: r.update(ci="abc"))
+    return _report(s, sample), ["diagnostics.json with ci = 'abc'", "strictly between 0 and 1", _REFUSED]
+
+
+@case
+def report_calibrations_an_int(s):
+    folder = _estimate_folder(s)
+    crafted.edit_json(folder / "result.json", lambda r: r["summary"].update(calibrations=3))
+    return _report(s, folder), ["result.json with summary.calibrations = 3", "a list of at least 1", _REFUSED]
+
+
+@case
+def report_angles_with_text_where_numbers_go(s):
+    folder = _estimate_folder(s)
+    text = (folder / "angles.csv").read_text().splitlines(keepends=True)
+    fields = text[5].split(",")
+    fields[2] = "abc"
+    text[5] = ",".join(fields)
+    (folder / "angles.csv").write_text("".join(text))
+    return _report(s, folder), ["angles.csv with 'abc' in its column flexion", _REFUSED]
+
+
+@case
+def report_study_json_units_a_number(s):
+    folder = s / "study_out"
+    folder.mkdir()
+    (folder / "study.json").write_text(json.dumps({"units": 5, "n_units": 1}))
+    (folder / "summary.csv").write_text("unit,status\n")
+    (folder / "curves.csv").write_text("curve,trial\n")
+    return _report(s, folder), ["study_out", "study.json with units = 5", "a list of at most", _REFUSED]
+
+
+@case
+def report_truth_json_a_list(s):
+    folder = s / "truth"
+    folder.mkdir()
+    (folder / "truth.json").write_text("[1, 2]")
+    (folder / "truth_errors.csv").write_text("method,n_frames\nlu,100\n")
+    return _report(s, folder), ["truth.json holding list instead of a table", _REFUSED]
+
+
+@case
+def report_posterior_renamed_dimension(s):
+    sample = _sample_folder(s)
+    crafted.posterior_renamed_dimension(s, sample / "posterior.nc", name="renamed.nc").replace(
+        sample / "posterior.nc")
+    return _report(s, sample), ["posterior/flexion has the dimensions chain, draw, frames instead of chain, draw, frame",
+                                _REFUSED]
+
+
+@case
+def report_posterior_angles_as_strings(s):
+    sample = _sample_folder(s)
+    crafted.posterior_angles_as_text(s, sample / "posterior.nc", name="strings.nc").replace(sample / "posterior.nc")
+    return _report(s, sample), ["posterior/flexion holds object values, not numbers", _REFUSED]
+
+
+@case
+def report_posterior_declaring_2e9_values(s):
+    sample = _sample_folder(s)
+    crafted.posterior_declaring_2e9_values(s, sample / "posterior.nc", name="big.nc").replace(sample / "posterior.nc")
+    return _report(s, sample), ["posterior.nc that declares 14.9 GiB of data in a file of",
+                                "constant_data/big: 2000000000 values", "more than any compression holds", _REFUSED]
+
+
+@case
+def report_compare_candidate_an_absolute_path(s):
+    sample = _sample_folder(s)
+    folder = _compare_like_folder(s, str(sample))
+    return _report(s, folder), ["cmp", f"naming the candidate '{sample}'", "not a plain folder name inside the compare "
+                                "folder", _REFUSED]
+
+
+@case
+def report_compare_candidate_climbing_out(s):
+    _sample_folder(s)
+    folder = _compare_like_folder(s, "../samp")
+    return _report(s, folder), ["naming the candidate '../samp'", "not a plain folder name", _REFUSED]
+
+
+@case
+def report_compare_candidate_a_link_outside(s):
+    sample = _sample_folder(s)
+    folder = _compare_like_folder(s, "two")
+    (folder / "two").symlink_to(sample)
+    return _report(s, folder), [f"a candidate folder {folder / 'two'} that leads outside the compare folder", _REFUSED]
+
+
+@case
+def resume_unit_json_rows_a_string(s):
+    unit = _finished_batch(s)
+    crafted.edit_json(unit, lambda r: r.update(rows="abc"))
+    return _resume(s), [str(unit), "unit.json with rows = 'abc'", "a list of at most", "delete the unit's folder",
+                        "to run the unit again"]
+
+
+@case
+def resume_unit_json_nested_100000_deep(s):
+    unit = _finished_batch(s)
+    unit.write_text(crafted.nested_json(100_000))
+    return _resume(s), [str(unit), "nested at most 32 levels deep", "got 100000 levels", "delete the unit's folder"]
+
+
+@case
+def resume_unit_json_seed_a_float(s):
+    unit = _finished_batch(s)
+    crafted.edit_json(unit, lambda r: r.update(seed=0.5))
+    return _resume(s), ["unit.json with seed = 0.5", "a whole number"]
+
+
+def _sample_argv(s: Path, *extra):
+    return ["sample", str(s / "model.toml"), str(s / "flexion_2s.trc"), "--calibrations", "extended,flexed", *extra,
+            "--out", str(s / "out")]
+
+
+@case
+def sample_draws_beyond_memory(s):
+    return _sample_argv(s, "--draws", "1e7", "--jobs", "1"), [
+        "Expected --draws that fit in memory, got 10000000, which needs about", "GiB where this machine has",
+        "GiB available", "lower --draws to at most"]
+
+
+@case
+def sample_draws_1e300(s):
+    return _sample_argv(s, "--draws", "1e300"), ["--draws", "got 1e+300", "needs about", "e+29"]
+
+
+@case
+def sample_draws_not_a_number(s):
+    return _sample_argv(s, "--draws", "x" * 500), ["argument --draws: expected a whole number, got 'xxx", "…'"]
+
+
+@case
+def sample_draws_a_fraction(s):
+    return _sample_argv(s, "--draws", "1.5"), ["argument --draws: expected a whole number, got '1.5'"]
+
+
+@case
+def sample_seed_of_301_digits(s):
+    return _sample_argv(s, "--seed", "1" + "0" * 300), ["seed (--seed)", "from 0 to 9.22e+18", "got 1e+300"]
+
+
+@case
+def compare_draws_beyond_memory(s):
+    return ["compare", str(s / "model.toml"), str(s / "flexion_2s.trc"), "--candidate", "one=extended",
+            "--candidate", "two=extended,flexed", "--draws", "3e6", "--jobs", "1", "--out", str(s / "out")], [
+        "Expected --draws that fit in memory, got 3000000", "lower --draws to at most"]
+
+
+@case
+def simulate_subjects_1e300(s):
+    return ["simulate", str(s / "out"), "--subjects", "1e300"], ["--subjects from 1 to 10000", "got 1e+300"]
+
+
+@pytest.mark.parametrize("name", sorted(set(CASES) - _BEFORE_REPORT_AND_RESUME))
+def test_report_and_resume_bad_input_exits_2_with_one_sentence(name, subject, capsys):
+    test_bad_input_exits_2_with_one_sentence(name, subject, capsys)
+
+
+def test_the_memory_estimate_refuses_what_would_not_fit_and_its_advice_fits():
+    """The estimate grows with the draws, the frames of a block and the blocks sampled at once,
+    and the largest --draws the message offers passes the same check."""
+    import re as _re
+
+    from probskin.inference.settings import SamplerSettings, check_memory, sampling_memory
+
+    small, big = SamplerSettings(draws=500), SamplerSettings(draws=50_000)
+    assert sampling_memory(big, 2, 100) > 50 * sampling_memory(small, 2, 100) / 10
+    assert sampling_memory(SamplerSettings(draws=5000, jobs=2), 2, 100) > sampling_memory(SamplerSettings(draws=5000),
+                                                                                        2, 100)
+    # the measurement it is built on: 1.65 GB at 5,000 draws on one 50-frame block
+    assert 1.3e9 < sampling_memory(SamplerSettings(draws=5000), 2, 50) < 2.5e9
+    with pytest.raises(ValueError, match=r"at most (\d+)") as err:
+        check_memory(SamplerSettings(draws=10**7, jobs=2), 2, 100, available=8 << 30)
+    most = int(_re.search(r"at most (\d+)", str(err.value)).group(1))
+    check_memory(SamplerSettings(draws=most, jobs=2), 2, 100, available=8 << 30)  # fits
+
+
+def _peak_of_a_report(folder: Path, out: Path) -> tuple[subprocess.CompletedProcess, int]:
+    code = ("import resource, sys\nfrom probskin.cli import main\nrc = main(sys.argv[1:])\n"
+            "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, flush=True)\nsys.exit(rc)\n")
+    proc = subprocess.run([sys.executable, "-c", code, "report", str(folder), "--out", str(out)], capture_output=True,
+                          text=True, timeout=120)
+    return proc, int(proc.stdout.strip().splitlines()[-1]) * 1024
+
+
+def test_a_posterior_declaring_2e9_values_is_refused_in_a_real_process_within_1_gb(subject):
+    """It allocated 14.9 GiB; now only the file's structure is read, and the peak stays that of
+    the libraries (about 0.2 GB)."""
+    sample = _sample_folder(subject)
+    crafted.posterior_declaring_2e9_values(subject, sample / "posterior.nc", name="big.nc").replace(
+        sample / "posterior.nc")
+    proc, peak = _peak_of_a_report(sample, subject / "out" / "report.html")
+    assert proc.returncode == 2, proc.stderr
+    _check_message(proc.stderr, ["declares 14.9 GiB"])
+    assert peak < 1 << 30, f"peak {peak / 2**30:.2f} GiB"
+    print(f"peak of the refused report: {peak / 2**20:.0f} MiB")
+    assert not (subject / "out").exists()
+
+
+def test_a_json_nested_100000_deep_is_refused_before_parsing_and_fast(subject, capsys):
+    import time
+
+    folder = _estimate_folder(subject)
+    (folder / "result.json").write_text(crafted.nested_json(1_000_000))  # 2 MB
+    start = time.perf_counter()
+    assert main(_report(subject, folder)) == 2
+    assert time.perf_counter() - start < 2.0
+    _check_message(capsys.readouterr().err, ["got 1000000 levels"])
+
+
+def test_load_posterior_refuses_a_crafted_posterior_in_one_sentence(subject):
+    from probskin.inference.result import load_posterior
+
+    sample = _sample_folder(subject)
+    crafted.edit_json(sample / "diagnostics.json", lambda r: r.update(n_frames=1e999))
+    with pytest.raises(ValueError, match=r"^Expected a complete sample folder at .*samp, got diagnostics\.json with "
+                                         r"n_frames = inf \(expected a whole number from 0 to 10000000\); sample the "
+                                         r"trial again\.$"):
+        load_posterior(sample)
+    crafted.edit_json(sample / "diagnostics.json", lambda r: r.update(n_frames=6))
+    crafted.posterior_renamed_dimension(subject, sample / "posterior.nc", name="r.nc").replace(sample / "posterior.nc")
+    with pytest.raises(ValueError, match=r"posterior/flexion has the dimensions chain, draw, frames"):
+        load_posterior(sample)

@@ -13,7 +13,6 @@ internal/external rotation (Fig. 2 and 3).
 
 from __future__ import annotations
 
-import json
 import warnings
 from pathlib import Path
 from typing import Mapping, Sequence
@@ -24,6 +23,7 @@ from probskin import conventions as cv
 from probskin.batch.planning import Plan
 from probskin.batch.units import is_finished, read_record, sentence, warning_lines
 from probskin.curves import mean_sd, normalise_curve
+from probskin.io.schema import read_json
 from probskin.io.tables import read_csv, write_csv, write_json
 from probskin.provenance import file_sha256, versions
 
@@ -88,9 +88,12 @@ def _unit_rows(plan: Plan) -> tuple[list, list, dict]:
                      for r in record["rows"]]
         elif unit.failed_path.is_file():
             try:
-                error = json.loads(unit.failed_path.read_text(encoding="utf-8"))["error"]
-            except (OSError, ValueError, KeyError):
+                error = read_json(unit.failed_path, "run the study again").get("error")
+            except (ValueError, AttributeError):
+                error = None
+            if not isinstance(error, str):
                 error = "The unit failed; its failure record is unreadable."
+            error = error if len(error) <= 1000 else error[:1000] + "…"
             entry.update(status="failed", error=error, failed=f"failed/{unit.id}.json")
             rows.append({**base, "status": "failed", "error": error})
         else:

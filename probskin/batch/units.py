@@ -27,12 +27,26 @@ import numpy as np
 
 from probskin import conventions as cv
 from probskin.io.atomic import check_own_files, replace_folder, write_text
+from probskin.io.schema import Bool, List, Num, OneOf, Problem, Str, Table, check_file, read_json
 from probskin.io.tables import write_json
 from probskin.provenance import file_sha256, versions
 
 UNIT_FILE = "unit.json"
 #: Keys every finished unit's ``unit.json`` holds; a record without one of them is not reused.
 RECORD_KEYS = ("unit", "status", "key", "seed", "inputs", "settings", "seconds", "warnings", "rows", "outputs")
+#: What each field of a ``unit.json`` holds (:func:`probskin.io.schema.check`): a record that
+#: lacks a field is run again, one whose field holds something else is refused.
+_TEXT = Str(10_000)
+UNIT_RECORD = Table({
+    "unit": Str(4096), "subject": Str(4096), "trial": Str(4096), "model": Str(4096), "method": Str(100),
+    "status": Str(100), "key": Str(128), "seed": Num(0, 2**64, integer=True),
+    "inputs": Table(values=Table({"path": Str(4096), "sha256": Str(128, null=True)}), max_keys=1000),
+    "settings": Table(), "seconds": Num(0, null=True), "warnings": List(_TEXT, max_len=100_000),
+    "notes": List(_TEXT, max_len=100_000),
+    "rows": List(Table(values=OneOf((Num(null=True, finite=False), _TEXT, Bool())), max_keys=1000), max_len=10_000),
+    "versions": Table(values=Str(200)), "files": List(Str(4096), max_len=1_000_000),
+    "outputs": Table(values=Str(128), max_keys=1_000_000),
+})
 #: Name of the file whose presence in the output folder tells running units to stop: it holds
 #: the run's id, and a unit of that run neither starts nor publishes its folder once it exists.
 STOP_FILE = ".batch-stop"
@@ -382,14 +396,32 @@ def crash_outcome(unit: Unit, err: BaseException) -> dict:
 
 
 # --------------------------------------------------------------------------- reuse
+def _advice(unit: Unit) -> str:
+    return f"delete the unit's folder {unit.folder} to run the unit again"
+
+
 def read_record(unit: Unit) -> dict | None:
-    """The unit's ``unit.json`` if it holds every key of :data:`RECORD_KEYS`, else None."""
+    """The unit's ``unit.json`` if it holds every key of :data:`RECORD_KEYS`, else None.
+
+    Raises
+    ------
+    ValueError
+        If it is not a JSON object probskin could have written (larger than 64 MB, nested
+        deeper than 32 levels, not JSON), or a field holds what :data:`UNIT_RECORD` does not
+        allow (``rows`` as a string, say): one sentence naming the file and the field. The
+        record lists the files probskin wrote in the folder, so a record that cannot be
+        trusted is not run again over them.
+    """
+    path = unit.folder / UNIT_FILE
+    if not path.is_file():
+        return None
+    record = read_json(path, _advice(unit))
+    if isinstance(record, dict) and any(k not in record for k in RECORD_KEYS):
+        return None
     try:
-        record = json.loads((unit.folder / UNIT_FILE).read_text(encoding="utf-8"))
-    except (OSError, ValueError):
-        return None
-    if not isinstance(record, dict) or any(k not in record for k in RECORD_KEYS):
-        return None
+        check_file(record, UNIT_RECORD, UNIT_FILE)
+    except Problem as err:
+        raise ValueError(f"Expected a batch unit record at {path}, got {err.phrase}; {_advice(unit)}.") from None
     return record
 
 
@@ -427,8 +459,8 @@ def check_own_outputs(unit: Unit) -> None:
         Naming the file (:func:`probskin.io.atomic.check_own_files`).
     """
     try:
-        record = json.loads((unit.folder / UNIT_FILE).read_text(encoding="utf-8"))
-    except (OSError, ValueError):
+        record = read_json(unit.folder / UNIT_FILE, _advice(unit))
+    except ValueError:  # none, or not one probskin wrote: it lists nothing
         record = {}
     files = record.get("files") if isinstance(record, dict) else None
     listed = {UNIT_FILE, *(f for f in files if isinstance(f, str))} if isinstance(files, list) else {UNIT_FILE}
