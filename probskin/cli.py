@@ -302,13 +302,16 @@ def _cmd_simulate(args) -> int:
     from probskin.simulate import POSTURES, TRIALS, SimOptions, simulate_study
     from probskin.simulate.study import subject_names
 
-    if not 1 <= args.subjects <= MAX_SUBJECTS:
-        raise ValueError(f"Expected --subjects from 1 to {MAX_SUBJECTS}, got {_short(args.subjects)}; simulate "
-                         "fewer subjects at a time.")
     from probskin.inference.settings import MAX_SEED
 
+    if args.subjects < 1:
+        raise ValueError(f"Expected --subjects of at least 1, got {args.subjects}.")
+    if args.subjects > MAX_SUBJECTS:
+        raise ValueError(f"Expected --subjects of at most {MAX_SUBJECTS}, got {_short(args.subjects)}; simulate "
+                         "fewer subjects at a time.")
     if not 0 <= args.seed <= MAX_SEED:
-        raise ValueError(f"Expected --seed from 0 to {_short(MAX_SEED)}, got {_short(args.seed)}.")
+        within = "of at least 0" if args.seed < 0 else f"of at most {_short(MAX_SEED)}"
+        raise ValueError(f"Expected --seed {within}, got {_short(args.seed)}.")
     if not (np.isfinite(args.noise_mm) and args.noise_mm >= 0):
         raise ValueError(f"Expected --noise-mm to be a finite number of at least 0, got {args.noise_mm}.")
     options = SimOptions(side=args.side, landmarks=args.landmarks, sta=args.sta, noise_mm=args.noise_mm,

@@ -1385,7 +1385,7 @@ def sample_draws_a_fraction(s):
 
 @case
 def sample_seed_of_301_digits(s):
-    return _sample_argv(s, "--seed", "1" + "0" * 300), ["seed (--seed)", "from 0 to 9.22e+18", "got 1e+300"]
+    return _sample_argv(s, "--seed", "1" + "0" * 300), ["seed (--seed)", "of at most 9.22e+18", "got 1e+300"]
 
 
 @case
@@ -1397,7 +1397,8 @@ def compare_draws_beyond_memory(s):
 
 @case
 def simulate_subjects_1e300(s):
-    return ["simulate", str(s / "out"), "--subjects", "1e300"], ["--subjects from 1 to 10000", "got 1e+300"]
+    return ["simulate", str(s / "out"), "--subjects", "1e300"], ["--subjects of at most 10000", "got 1e+300",
+                                                                                "fewer subjects"]
 
 
 @pytest.mark.parametrize("name", sorted(set(CASES) - _BEFORE_REPORT_AND_RESUME))

@@ -99,7 +99,7 @@ def _check_settings(s: SamplerSettings) -> None:
     def integer(name, flag, value, low, high=None):
         if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low \
                 or (high is not None and value > high):
-            within = f"of at least {low}" if high is None else f"from {low} to {short(high)}"
+            within = f"of at most {short(high)}" if high is not None and value > high else f"of at least {low}"
             raise ValueError(f"Expected {name} ({flag}) to be a whole number {within}, got {short(value)}.")
 
     number("tau", "--tau", s.tau, "give the prior width of λ, e.g. 0.07")

@@ -83,7 +83,8 @@ class SchemaError(ValueError):
 
 # --------------------------------------------------------------------------- echoing values
 def short_number(x) -> str:
-    """A number as a message shows it: integers in full up to 15 digits, else ``1e+300``."""
+    """A number as a message shows it: integers in full up to 15 digits, floats as Python writes
+    them up to 12 characters; else short, ``1e+300``, ``0.333333``."""
     if isinstance(x, (bool, np.bool_)):
         return str(bool(x))
     if isinstance(x, (int, np.integer)):
@@ -96,9 +97,8 @@ def short_number(x) -> str:
     x = float(x)
     if not math.isfinite(x):
         return str(x)
-    if x == int(x) and abs(x) < 1e15:
-        return str(int(x))
-    return f"{x:.6g}"
+    text = repr(x)
+    return text if len(text) <= 12 else f"{x:.6g}"
 
 
 def short(value, limit: int = MAX_ECHO) -> str:
