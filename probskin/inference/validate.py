@@ -203,8 +203,12 @@ def _check_structure(nc, n_sampled: int, frames) -> None:
                           f"{', '.join(map(str, var.dimensions))[:80]} instead of chain, draw, frame")
         if not _numeric(var):
             raise Problem(f"a posterior.nc whose posterior/{name} holds {np.dtype(var.dtype).name} values, not numbers")
-    if "lambda" in post.variables and not _numeric(post.variables["lambda"]):
-        raise Problem("a posterior.nc whose posterior/lambda holds values that are not numbers")
+    if "lambda" in post.variables:
+        var = post.variables["lambda"]
+        if tuple(var.dimensions) != ("chain", "draw", "frame", "lambda_dim") or not _numeric(var):
+            raise Problem(f"a posterior.nc whose posterior/lambda is not numbers with the dimensions chain, draw, "
+                          f"frame, lambda_dim (got {', '.join(map(str, var.dimensions))[:80]}, "
+                          f"{np.dtype(var.dtype).name})")
     for gname, group in nc.groups.items():
         for vname, var in group.variables.items():
             for dim, length in zip(var.dimensions, var.shape):
