@@ -487,8 +487,9 @@ def _poison_sample(folder):
 
     def diagnostics(d):
         d = _poison(d, keep=("ci",))
-        d["failed_frames"] = [*d.get("failed_frames", []), {"frame": HOSTILE[0], "reasons": list(HOSTILE)},
-                              {"frame": HOSTILE[1], "reasons": HOSTILE[2]}]
+        # a frame is a whole number (a folder whose frame is text is refused): the reasons carry the text
+        d["failed_frames"] = [*d.get("failed_frames", []), {"frame": 1, "reasons": list(HOSTILE)},
+                              {"frame": 2, "reasons": [HOSTILE[2]]}]
         d["notes"] = list(HOSTILE)
         return d
 
@@ -560,8 +561,9 @@ def test_hostile_strings_in_every_field_of_every_result_kind_reach_the_report_as
     _poison_csv(estimate_dir / "angles.csv")
     _poison_csv(estimate_dir / "residuals.csv")
     _poison_sample(sample_dir)
-    # a compare candidate renamed to a hostile (but valid) folder name, everywhere it appears
-    name = HOSTILE_NAMES[1]
+    # a compare candidate renamed everywhere it appears (to a plain name: compare writes no other, and
+    # report refuses one that is not, test_corpus.report_compare_candidate_*)
+    name = "two_renamed"
     (compare_dir / "two").rename(compare_dir / name)
     _poison_sample(compare_dir / name)
 
@@ -587,7 +589,7 @@ def test_hostile_strings_in_every_field_of_every_result_kind_reach_the_report_as
     page = out.read_text(encoding="utf-8")
     _check_no_hostile_tag(page)
     assert html._e(HOSTILE[0]) in page and html._e(HOSTILE_NAMES[1]) in page  # shown, as text
-    assert "frame " + html._e(HOSTILE[1]) in page  # a failed-frame entry's frame, escaped
+    assert "frame 1: " + html._e("; ".join(HOSTILE)) in page  # a failed-frame entry's reasons, escaped
     assert "<th>candidate</th>" in page  # the study's units tell compare rows apart
     assert "Truth: " in page and "<th>RMSE flexion (deg)</th>" in page
 

@@ -93,7 +93,7 @@ _STATS = Table(values=Num(0, 1e9, null=True), max_keys=100)
 RESULT = Table({
     "summary": Table({
         "method": Str(100), "shape": Str(100), "calibrations": List(Str(MAX_NAME), min_len=1, max_len=4),
-        "side": Str(choices=("right", "left")), "n_frames": _COUNT, "n_frames_estimated": _COUNT,
+        "side": Str(100), "n_frames": _COUNT, "n_frames_estimated": _COUNT,
         "status_counts": Table(values=_COUNT, max_keys=100), "median_rms_mm": _STATS,
         "delta": List(Str(100), max_len=4), "max_knee_mismatch_mm": Num(0, 1e9, null=True), "notes": _NOTES,
     }, required=SUMMARY_KEYS),
