@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from probskin import conventions as cv
-from probskin.io.schema import PROVENANCE, Anything, List, Num, Problem, Str, Table, check_file, short_number
+from probskin.io.schema import PROVENANCE, List, Num, Problem, Str, Table, check_file, short_number
 
 #: Most frames a saved trial may have (an hour at 2 kHz is 7.2 million).
 MAX_FRAMES = 10_000_000

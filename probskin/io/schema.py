@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -175,7 +174,7 @@ def read_json(path, advice: str, max_bytes: int = MAX_JSON_BYTES, max_depth: int
     from probskin.io.files import check_regular_file
 
     path = Path(path)
-    check_regular_file(path, f"a JSON file written by probskin", "give the result folder, not a folder inside it")
+    check_regular_file(path, "a JSON file written by probskin", "give the result folder, not a folder inside it")
     size = path.stat().st_size
     if size > max_bytes:
         raise ValueError(f"Expected JSON in {path} of at most {max_bytes >> 20} MB, got {size / 2**20:.3g} MB; "
