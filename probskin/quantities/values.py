@@ -198,7 +198,12 @@ def key_values(draws_deg: np.ndarray, time_s: np.ndarray, cycles, events: str = 
     return KeyValues(tuple(n for n, _ in names), tuple(u for _, u in names), cycles, values, events)
 
 
-def posterior_draws(result) -> np.ndarray:
+#: Bands of the draws: ``absolute`` (everything the posterior carries) and, to come,
+#: ``session`` (without the calibration's shared parts).
+BANDS = ("absolute",)
+
+
+def posterior_draws(result, band: str = "absolute") -> np.ndarray:
     """A posterior's knee-angle draws as whole trajectories over every frame of the trial.
 
     Draw ``i`` of every frame is the same index into (chain, draw): the discrepancy and landmark
@@ -208,12 +213,21 @@ def posterior_draws(result) -> np.ndarray:
     Parameters
     ----------
     result : PosteriorResult
+    band : {"absolute"}
+        Which draws: the absolute band's (all the posterior carries).
 
     Returns
     -------
     ndarray, shape (n_chain · n_draw, n_frames, 3), deg
         NaN at frames that were not sampled.
+
+    Raises
+    ------
+    ValueError
+        If ``band`` is not one of :data:`BANDS`.
     """
+    if band not in BANDS:
+        raise ValueError(f"Expected band to be one of {', '.join(map(repr, BANDS))}, got {band!r}.")
     post = result.datatree["posterior"]
     frames = np.asarray(post["frame"].values)
     index = np.searchsorted(result.frame_numbers, frames)
