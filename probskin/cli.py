@@ -115,7 +115,8 @@ def _check_postures(model, names) -> None:
 
 #: What each command writes into its --out folder (checked for folders in the way before any work).
 ESTIMATE_FILES = ("angles.csv", "residuals.csv", "result.json", "angles.mot")
-SAMPLE_FILES = ("angles.csv", "posterior.nc", "diagnostics.json", "quantities.csv")
+SAMPLE_FILES = ("angles.csv", "posterior.nc", "diagnostics.json", "quantities.csv", "angles.mot", "angles_long.csv",
+                "cycles_long.csv")
 COMPARE_FILES = OWN_FILES["compare"]
 
 
@@ -211,7 +212,9 @@ def _sampler_settings(args, **extra):
 
 def _cmd_sample(args) -> int:
     from probskin.inference import sample
-    from probskin.quantities import KeyValues, trial_cycles, trial_events
+    from probskin.quantities import KeyValues, posterior_draws, trial_cycles, trial_events
+    from probskin.quantities.curves import cycle_curves
+    from probskin.quantities.export import write_exports
     from probskin.inference.discrepancy import landmark_sentence, parts_sentence
     from probskin.io.atomic import atomic_folder
 
@@ -221,12 +224,18 @@ def _cmd_sample(args) -> int:
     model, cals, trial = _load_inputs(args)
     events = trial_events(args.trial, trial, model, args.events)
     cycles, method, event_notes = trial_cycles(events, model.side, trial.time_s)
-    with atomic_folder(out) as stage:
+    with atomic_folder(out, stale=SAMPLE_FILES) as stage:
         # the draws stream into the staging folder: memory stays bounded by a block of frames
         result = _with_model(sample(trial, cals, settings, ci=args.ci, delta=args.delta, progress=True,
                                     store=stage / "posterior.nc", keep=args.posterior), model)
         table = KeyValues.from_posterior(result, cycles, method) if result.datatree is not None else None
+        curves = None
+        if table is not None:
+            draws = posterior_draws(result, band="absolute")
+            # the within-session draws are not computed yet: the session band is the absolute one
+            curves = cycle_curves(draws, draws, result.time_s, cycles, result.ci)
         paths = {k: _written(stage, out, v) for k, v in result.save(stage).items()}
+        exports = {k: _written(stage, out, v) for k, v in write_exports(stage, result, curves).items()}
         if table is not None:
             table.save(stage / "quantities.csv", result.ci)
     d = result.diagnostics
@@ -241,10 +250,11 @@ def _cmd_sample(args) -> int:
         print(parts_sentence(d["band_parts_sd_deg"]))
     if "landmark_posterior" in d:
         print(landmark_sentence(d["landmark_posterior"]))
+    print(f"for OpenSim's plotter and pandas: {_wrote([exports['mot'], exports['angles_long']])}")
     if table is not None:
         complete = int(table.complete().sum())
         print(f"key values of {complete}/{len(cycles)} cycle(s) with draws at every frame (cycles: {method}): "
-              f"wrote {out / 'quantities.csv'}")
+              f"{_wrote([out / 'quantities.csv', exports['cycles_long']])}")
     return 0
 
 

@@ -246,6 +246,20 @@ def test_sample_writes_quantities_from_detected_events(gait_folder, tmp_path, ca
     assert {r["cycle"] for r in rows} == {"1", "2", "mean"} and len(rows) == 13 * 3
     swing = [r for r in rows if r["quantity"] == "peak_flexion_swing" and r["cycle"] == "mean"][0]
     assert float(swing["lower"]) <= float(swing["median"]) <= float(swing["upper"]) and float(swing["between_cycle_sd"]) >= 0
+    # the exports beside them: the MOT reads back as angles.csv's medians and band edges, and the
+    # cycle curves at 0 % are the draws' flexion at initial contact, per cycle and averaged
+    from probskin.io.mot import read_mot
+    from probskin.io.tables import read_csv
+    from probskin.quantities.curves import CycleCurves
+
+    angles, mot = read_csv(out / "angles.csv"), read_mot(out / "angles.mot")
+    np.testing.assert_allclose(mot.columns["knee_flexion_upper"], angles["flexion_upper"], atol=1e-6, equal_nan=True)
+    assert mot.in_degrees and len(mot.names) == 9 and len(read_csv(out / "angles_long.csv")["value"]) == 12 * len(
+        angles["frame"])
+    curves = CycleCurves.from_columns(read_csv(out / "cycles_long.csv"))
+    assert curves.labels == ("1", "2", "mean")
+    contact = {r["cycle"]: float(r["median"]) for r in rows if r["quantity"] == "flexion_initial_contact"}
+    np.testing.assert_allclose(curves.band("absolute")[0][:, 0, 0], [contact[c] for c in curves.labels], atol=2e-6)
     # the true events given as a CSV cut the same cycles as the detected ones, within a frame
     events = rec["events"]
     lines = ["side,event,time_s"] + [f"right,{kind},{float(t)!r}" for kind, times in

@@ -220,9 +220,10 @@ def check_writable_folder(path: str | os.PathLike, files: tuple[str, ...] = (), 
     return out
 
 
-#: Files that only one command's results hold: they say which command a folder's results are of.
-OWN_FILES = {"estimate": ("result.json", "residuals.csv", "angles.mot"),
-             "sample": ("posterior.nc", "diagnostics.json", "quantities.csv"),
+#: Files that only one command's results hold: they say which command a folder's results are of
+#: (``angles.csv`` and ``angles.mot`` are written by both estimate and sample, so they are neither's).
+OWN_FILES = {"estimate": ("result.json", "residuals.csv"),
+             "sample": ("posterior.nc", "diagnostics.json", "quantities.csv", "cycles_long.csv", "angles_long.csv"),
              "compare": ("compare.csv", "compare_angles.csv", "compare_pointwise.csv", "compare.json", "compare.png")}
 
 
