@@ -433,6 +433,51 @@ def test_report_reads_a_batch_folder(tmp_path):
     assert page.count("<img") == 1 and "subject_02/flexion_2s/proposed-flexion" in page
 
 
+# --------------------------------------------------------------------------- cycles and key values
+def _gait_tables(folder):
+    """quantities.csv and cycles_long.csv of known gait draws in ``folder``: 3 cycles whose swing
+    peaks are 60, 62, 64 deg, and a per-draw offset of ±2 deg that the session band leaves out."""
+    from probskin.io.events import GaitEvents
+    from probskin.io.tables import write_csv
+    from probskin.quantities import key_values, trial_cycles
+    from probskin.quantities.curves import cycle_curves
+
+    t = np.arange(0, 3 + 1e-9, 0.01)
+    percent = 100 * (t % 1.0)
+    offsets = np.linspace(-2, 2, 41)
+    flexion = 5 + 55 * np.exp(-0.5 * ((percent - 73) / 10) ** 2) + 2 * np.floor(t)
+    base = np.stack([flexion, np.sin(2 * np.pi * percent / 100), 0 * t], axis=-1)
+    draws = base[None] + offsets[:, None, None]
+    cycles, method, _ = trial_cycles(GaitEvents({"right": [0, 1, 2, 3]}, {"right": [0.6, 1.6, 2.6]}, "known events"),
+                                     "right", t)
+    key_values(draws, t, cycles, method).save(folder / "quantities.csv", 0.9)
+    write_csv(folder / "cycles_long.csv", cycle_curves(draws, draws - offsets[:, None, None], t, cycles, 0.9).columns())
+
+
+def test_cycle_figure_and_key_value_table_from_the_folders_files(study, tmp_path):
+    import shutil
+
+    shutil.copytree(study["root"] / "sample", tmp_path / "gait")
+    _gait_tables(tmp_path / "gait")
+    folder = folders.load_folder(tmp_path / "gait")
+    assert folder.has_cycles and folder.cycle_curves.labels == ("1", "2", "3", "mean")
+    fig = fg.plot_cycles(tmp_path / "gait")
+    flexion = fig.axes[0]
+    assert sum(isinstance(c, PolyCollection) for c in flexion.collections) == 2  # absolute and session bands
+    cycles, mean, off = flexion.lines[:3], flexion.lines[3], flexion.lines[4]
+    np.testing.assert_allclose([line.get_ydata()[73] for line in cycles], [60, 62, 64], atol=1e-5)
+    np.testing.assert_allclose(mean.get_ydata()[73], 62.0, atol=1e-5)
+    np.testing.assert_allclose(off.get_xdata(), [60, 60], atol=1e-5)
+    absolute, session = (c.get_paths()[0].vertices[:, 1] for c in flexion.collections[:2])
+    assert np.ptp(absolute) > np.ptp(session)  # the offset's ±1.8 deg widens only the absolute band
+    page = html.render_report([folder, folders.load_folder(study["root"] / "sample")])
+    # the mean cycle's swing peak: 62 deg, ±1.8 (90 % of offsets ±2), cycles 60, 62, 64 (SD 2)
+    assert "<td>peak flexion swing</td><td>mean</td><td>62.0 [60.2, 63.8] deg</td><td>2.0 deg</td>" in page
+    assert "rom adduction" in page and "known events" in page and "Gait cycles" in page
+    assert page.count("No gait cycles or key values: this folder has no quantities.csv") == 1  # the older folder
+    assert plt.get_fignums() == []
+
+
 # --------------------------------------------------------------------------- hostile folders
 #: Strings a crafted result folder may hold; the folder names use the two without a '/'.
 HOSTILE = ("<script>alert(1)</script>", '"><img src=x onerror=alert(1)>', "<svg onload=alert(1)>")

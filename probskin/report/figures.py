@@ -1,5 +1,6 @@
 """Figures of finished results (matplotlib): angles with bands, residuals, diagnostics, the
-comparison of candidates, and the seed paper's normalised view across subjects.
+comparison of candidates, the seed paper's normalised view across subjects, a posterior's
+angles over its normalised gait cycles, and a study's key values as a forest plot.
 
 Every function takes finished results — in memory (``EstimateResult``, ``PosteriorResult``,
 ``CompareResult``) or read back from their folders (:mod:`probskin.report.folders`), which
@@ -562,6 +563,124 @@ def plot_normalised(methods: Mapping[str, Sequence[object]], extremes: Sequence[
     return fig
 
 
+def plot_cycles(curves, title: str | None = None) -> Figure:
+    """The knee angles over a normalised cycle: the mean cycle with both bands, the cycles behind it.
+
+    Parameters
+    ----------
+    curves : CycleCurves, a SampleFolder with ``cycles_long.csv``, or the path of such a folder
+        :func:`probskin.quantities.curves.cycle_curves` of a posterior's draws.
+    title : str, optional
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Per angle a panel over % of the cycle: the mean cycle's posterior median (solid), its
+        absolute band (light) and within-session band (darker), each cycle's median (thin,
+        grey), and the mean foot off (dashed) when the cycles are gait cycles.
+
+    Raises
+    ------
+    ValueError
+        If ``curves`` is none of those, or a folder without ``cycles_long.csv``.
+    """
+    if not hasattr(curves, "quantiles"):
+        folder = _result_with(curves, "cycle_curves", "cycle curves or a sample folder", "plot_cycles")
+        curves = folder.cycle_curves
+        if curves is None:
+            raise ValueError(f"Expected a sample folder with cycles_long.csv for plot_cycles, got {folder.path} "
+                             "without it; sample it again to write the cycle curves.")
+    mean = curves.mean
+    gait = curves.labels[0] != "trial"
+    colour = METHOD_COLOURS["posterior"]
+    med, lo, hi = curves.band("absolute")
+    _, s_lo, s_hi = curves.band("session")
+    x = curves.percent
+    ci = f"{curves.ci:.0%} " if np.isfinite(curves.ci) else ""
+    n_cycles = mean if gait else 0
+    fig = Figure(figsize=(12, 3.9), layout="constrained")
+    axes = fig.subplots(1, 3, sharex=True)
+    for j, (ax, angle) in enumerate(zip(axes, cv.ANGLE_NAMES)):
+        for k in range(mean if gait else 0):
+            ax.plot(x, med[k, :, j], color="tab:gray", lw=0.7, alpha=0.6,
+                    label=f"each cycle's median ({n_cycles})" if k == 0 else None)
+        ax.fill_between(x, lo[mean, :, j], hi[mean, :, j], color=colour, alpha=0.18, lw=0,
+                        label=f"{ci}absolute band")
+        ax.fill_between(x, s_lo[mean, :, j], s_hi[mean, :, j], color=colour, alpha=0.4, lw=0,
+                        label=f"{ci}within-session band")
+        ax.plot(x, med[mean, :, j], color=colour, lw=1.8, label="mean cycle, posterior median" if gait else
+                "posterior median")
+        off = curves.foot_off_percent[mean]
+        if np.isfinite(off):
+            ax.axvline(off, color="black", lw=0.8, ls="--", label=f"foot off ({off:.0f} %)")
+        ax.set_title(ANGLE_LABELS[angle].replace(" (deg)", ""))
+        ax.set_xlabel("% gait cycle" if gait else "% of the trial")
+        ax.set_xlim(0, 100)
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel("angle (deg)")
+    _legend(fig, axes, title, ncols=5)
+    return fig
+
+
+#: Key values drawn by default in the forest plot of a study, in panel order (those present).
+FOREST_QUANTITIES = ("peak_flexion_swing", "peak_flexion_stance", "rom_flexion", "rom_adduction",
+                     "rom_internal_rotation")
+
+
+def plot_key_values_forest(study, quantities: Sequence[str] = FOREST_QUANTITIES) -> Figure:
+    """Key values across a study's subjects: one row per sample unit, its median and interval.
+
+    Parameters
+    ----------
+    study : BatchFolder, or the path of a folder written by ``batch``
+        Its ``key_values`` (``key_values.csv`` columns: unit, subject, trial, model, quantity,
+        median, lower, upper, quantity_unit, …), the ``mean`` row of each unit's ``quantities.csv``.
+    quantities : sequence of str
+        The panels, those of them the table has (default :data:`FOREST_QUANTITIES`).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Small multiples, one per key value: a dot at each unit's posterior median and a line
+        over its credible interval, the units in the table's order from the top.
+
+    Raises
+    ------
+    ValueError
+        If ``study`` is neither a batch folder nor its path, or no unit has one of ``quantities``.
+    """
+    study = _result_with(study, "key_values", "a batch folder", "plot_key_values_forest")
+    table = study.key_values
+    names = np.asarray(table.get("quantity", ()), dtype=str)
+    panels = [q for q in quantities if q in set(names)]
+    if not panels:
+        raise ValueError(f"Expected key values {', '.join(quantities)} in the key_values.csv of {study.path}, got "
+                         "none; the study has no sample units with quantities.csv.")
+    units = list(dict.fromkeys(np.asarray(table["unit"], dtype=str)[np.isin(names, panels)]))
+    ci = study.study.get("ci")
+    fig = Figure(figsize=(2.9 * len(panels) + 2.6, 1.0 + 0.32 * len(units)), layout="constrained")
+    axes = np.atleast_1d(fig.subplots(1, len(panels), sharey=True, squeeze=False)[0])
+    y = np.arange(len(units))[::-1]
+    for ax, quantity in zip(axes, panels):
+        for i, unit in enumerate(units):
+            row = np.flatnonzero((names == quantity) & (np.asarray(table["unit"], dtype=str) == unit))
+            if not row.size:
+                continue
+            m, lo, hi = (float(np.asarray(table[k], float)[row[0]]) for k in ("median", "lower", "upper"))
+            ax.plot([lo, hi], [y[i], y[i]], color="tab:blue", lw=1.6)
+            ax.plot(m, y[i], "o", color="tab:blue", ms=4.5)
+        unit_of = np.asarray(table["quantity_unit"], dtype=str)[names == quantity][0]
+        ax.set_title(_text(quantity.replace("_", " ")), fontsize=10)
+        ax.set_xlabel(_text(unit_of))
+        ax.grid(alpha=0.3, axis="x")
+    axes[0].set_yticks(y, [_text(u) for u in units], fontsize=8)
+    axes[0].set_ylim(-0.7, len(units) - 0.3)
+    mass = f"{float(ci):.0%} " if isinstance(ci, (int, float)) else ""
+    fig.suptitle(_text(f"key values per unit: posterior median and {mass}credible interval of the mean cycle"),
+                 fontsize=11)
+    return fig
+
+
 def plot_study_curves(study, curve: str, trial: str) -> Figure:
     """A study's normalised curves of one trial (the seed's Fig. 2/3 view from ``batch``).
 
@@ -620,5 +739,5 @@ def plot_study_curves(study, curve: str, trial: str) -> Figure:
 
 
 __all__ = ["ANGLE_LABELS", "METHOD_COLOURS", "PART_COLOURS", "TRUTH_STYLE", "Figure", "band_parts", "candidate_colours",
-           "method_colour", "plot_angles", "plot_band_parts", "plot_compare", "plot_diagnostics", "plot_normalised",
-           "plot_residuals", "plot_study_curves"]
+           "method_colour", "plot_angles", "plot_band_parts", "plot_compare", "plot_cycles", "plot_diagnostics",
+           "plot_key_values_forest", "plot_normalised", "plot_residuals", "plot_study_curves"]

@@ -1,7 +1,8 @@
 """Finished result folders read back for reports: what kind each is, and its tables.
 
 A folder written by ``estimate`` (``angles.csv``, ``residuals.csv``, ``result.json``),
-``sample`` (``angles.csv``, ``posterior.nc``, ``diagnostics.json``) or ``compare``
+``sample`` (``angles.csv``, ``posterior.nc``, ``diagnostics.json``, and since issue 24
+``quantities.csv`` and ``cycles_long.csv``) or ``compare``
 (``compare.csv``, ``compare_angles.csv``, ``compare.json`` and one sample folder per
 candidate) is recognised by :func:`folder_kind` and read by :func:`load_folder` into a frozen
 record whose methods mirror the in-memory result it was saved from (``columns()``,
@@ -71,6 +72,9 @@ TABLE_KEYS = ("candidate", "elpd", "se", "elpd_diff", "dse", "p_loo", "warning")
 #: Columns of the tables the report reads: an estimate's angles and residuals, a posterior's angles.
 ANGLES_COLUMNS = ("frame", "time", "flexion", "adduction", "internal_rotation")
 RESIDUALS_COLUMNS = ("frame", "time", "thigh_rms_mm", "shank_rms_mm", "knee_mismatch_mm", "status")
+#: Columns of a posterior's key values and cycle curves that the report reads.
+QUANTITIES_COLUMNS = ("quantity", "cycle", "median", "lower", "upper", "unit", "between_cycle_sd")
+CYCLES_COLUMNS = ("cycle", "percent", "angle", "band", "statistic", "value", "foot_off_percent")
 SAMPLE_ANGLES_COLUMNS = (*ANGLES_COLUMNS, *(f"{a}_{b}" for a in ANGLES_COLUMNS[2:] for b in ("lower", "upper", "map")),
                          "status")
 
@@ -153,6 +157,8 @@ class SampleFolder:
     angles: Mapping = field(repr=False)
     shape: str = ""
     calibrations: tuple = ()
+    quantities: Mapping = field(default_factory=FrozenDict, repr=False)
+    cycles: Mapping = field(default_factory=FrozenDict, repr=False)
     kind: str = "sample"
 
     @property
@@ -166,6 +172,24 @@ class SampleFolder:
     def columns(self) -> Mapping:
         """``angles.csv``: medians, ``_lower/_upper``, ``_hdi_lower/_hdi_upper``, ``_map`` (deg), status."""
         return self.angles
+
+    @property
+    def has_cycles(self) -> bool:
+        """Whether the folder has its key values (``quantities.csv``) and cycle curves
+        (``cycles_long.csv``); folders written before them have neither."""
+        return bool(self.quantities) and bool(self.cycles)
+
+    @cached_property
+    def cycle_curves(self):
+        """``cycles_long.csv`` as a :class:`~probskin.quantities.curves.CycleCurves` (None without it)."""
+        from probskin.quantities.curves import CycleCurves
+
+        if not self.cycles:
+            return None
+        try:
+            return CycleCurves.from_columns(self.cycles, self.ci)
+        except ValueError as err:
+            raise _refuse(self.path, f"a cycles_long.csv that is not probskin's ({err})") from None
 
     @property
     def posterior_path(self) -> Path:
@@ -286,7 +310,13 @@ def _load_sample(folder: Path) -> SampleFolder:
         calibrations = tuple(str(c) for c in np.atleast_1d(dt.attrs.get("probskin_calibrations", ())))
         dt.close()
     angles = _check_columns(folder, "angles.csv", read_csv(folder / "angles.csv"), SAMPLE_ANGLES_COLUMNS)
-    return SampleFolder(folder, _frozen(meta), _frozen(provenance), _frozen(angles), shape, calibrations)
+    tables = {}
+    for name, columns in (("quantities.csv", QUANTITIES_COLUMNS), ("cycles_long.csv", CYCLES_COLUMNS)):
+        if (folder / name).is_file():  # older folders have neither
+            _check_rows(folder, name, None)
+            tables[name] = _frozen(_check_columns(folder, name, read_csv(folder / name), columns))
+    return SampleFolder(folder, _frozen(meta), _frozen(provenance), _frozen(angles), shape, calibrations,
+                        tables.get("quantities.csv", FrozenDict()), tables.get("cycles_long.csv", FrozenDict()))
 
 
 def _load_compare(folder: Path) -> CompareFolder:
