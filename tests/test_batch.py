@@ -21,6 +21,7 @@ import pytest
 
 from probskin.batch import (
     CURVE_COLUMNS,
+    KEY_VALUE_COLUMNS,
     SUMMARY_COLUMNS,
     plan_study,
     run_study,
@@ -288,9 +289,26 @@ def test_local_pool_and_dask_cluster_give_identical_results(subjects, tmp_path):
     per_subject = _rows(out / "curves_subjects.csv")
     assert {r["subject"] for r in per_subject} == {"subject_01", "subject_02"}
 
+    # key values across subjects: the mean rows of each sample unit's quantities.csv; the
+    # interval of a seated trial's flexion range (draw by draw) holds the range of its medians
+    key_values = _rows(out / "key_values.csv")
+    assert list(key_values[0]) == list(KEY_VALUE_COLUMNS)
+    sample_units = sorted({r["unit"] for r in rows if "/sample-" in r["unit"]})
+    assert sorted({r["unit"] for r in key_values}) == sample_units and len(sample_units) == 4
+    for unit in sample_units:
+        own = [r for r in _rows(out / "units" / unit / "quantities.csv") if r["cycle"] == "mean"]
+        mine = [r for r in key_values if r["unit"] == unit]
+        assert [(r["quantity"], r["median"], r["upper"]) for r in own] == [(r["quantity"], r["median"], r["upper"])
+                                                                            for r in mine]
+        rom = next(r for r in mine if r["quantity"] == "rom_flexion")
+        summary = by_unit[(unit, unit.rpartition("-")[2])]
+        assert float(rom["lower"]) < float(summary["flexion_max"]) - float(summary["flexion_min"]) < float(rom["upper"])
+        assert {"angles.mot", "angles_long.csv", "cycles_long.csv"} <= {p.name for p in (out / "units" / unit).iterdir()}
+
     info = json.loads((out / "study.json").read_text())
     assert info["kind"] == "probskin-batch" and info["n_units"] == 10 and info["n_failed"] == 0
-    assert info["files"] == {"summary": "summary.csv", "curves": "curves.csv", "curves_subjects": "curves_subjects.csv"}
+    assert info["files"] == {"summary": "summary.csv", "curves": "curves.csv", "curves_subjects": "curves_subjects.csv",
+                             "key_values": "key_values.csv"}
     unit = json.loads((out / "units/subject_01/flexion_2s/sample-flexion/unit.json").read_text())
     assert set(unit["inputs"]) == {"model", "calibration:extended", "calibration:flexed", "trial"}
     assert all(len(v["sha256"]) == 64 for v in unit["inputs"].values())

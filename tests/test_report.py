@@ -478,6 +478,37 @@ def test_cycle_figure_and_key_value_table_from_the_folders_files(study, tmp_path
     assert plt.get_fignums() == []
 
 
+def test_forest_plot_of_key_values_across_subjects(tmp_path):
+    from probskin.batch import KEY_VALUE_COLUMNS, SUMMARY_COLUMNS
+    from probskin.io.tables import write_csv, write_json
+
+    write_json(tmp_path / "study.json", {"kind": "probskin-batch", "name": "gait", "units": [], "n_units": 2,
+                                         "ci": 0.8})
+    write_csv(tmp_path / "summary.csv", {c: np.array([], dtype=object) for c in SUMMARY_COLUMNS})
+    write_csv(tmp_path / "curves.csv", {"curve": np.array([], dtype=object)})
+    units = ["s1/walk/sample-two", "s2/walk/sample-two"]
+    rows = [(u, q, m, m - 2, m + 3 + i) for i, u in enumerate(units)
+            for q, m in (("peak_flexion_swing", 60.0 + i), ("rom_flexion", 55.0 - i), ("max_adduction", 4.0))]
+    table = {c: np.array([""] * len(rows), dtype=object) for c in KEY_VALUE_COLUMNS}
+    for k, column in enumerate(("unit", "quantity", "median", "lower", "upper")):
+        table[column] = np.array([r[k] for r in rows], dtype=object)
+    table["quantity_unit"] = np.array(["deg"] * len(rows), dtype=object)
+    write_csv(tmp_path / "key_values.csv", table)
+    study = folders.load_folder(tmp_path)
+    fig = fg.plot_key_values_forest(tmp_path)
+    assert [ax.get_title() for ax in fig.axes] == ["peak flexion swing", "rom flexion"]  # only those it has
+    swing = fig.axes[0].lines  # per unit from the top: its interval, then its median
+    assert swing[0].get_xdata().tolist() == [58.0, 63.0] and swing[1].get_xdata().tolist() == [60.0]
+    assert swing[2].get_xdata().tolist() == [59.0, 65.0] and swing[0].get_ydata()[0] > swing[2].get_ydata()[0]
+    assert [t.get_text() for t in fig.axes[0].get_yticklabels()] == units  # at y 1 and 0: s1 on top
+    assert "80% credible interval" in fig.get_suptitle()  # the study's ci
+    page = html.render_report([study])
+    assert "Key values across subjects" in page and "Per sample unit (2)" in page
+    with pytest.raises(ValueError, match="Expected key values peak_flexion_stance in the key_values.csv of"):
+        fg.plot_key_values_forest(study, ["peak_flexion_stance"])
+    assert plt.get_fignums() == []
+
+
 # --------------------------------------------------------------------------- hostile folders
 #: Strings a crafted result folder may hold; the folder names use the two without a '/'.
 HOSTILE = ("<script>alert(1)</script>", '"><img src=x onerror=alert(1)>', "<svg onload=alert(1)>")

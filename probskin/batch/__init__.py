@@ -33,8 +33,9 @@ Output folder::
     DIR/summary.csv                one row per unit (per candidate for compare): residuals, ranges, bands
     DIR/curves.csv                 normalised curves across subjects: mean ± SD per model and method
     DIR/curves_subjects.csv        the same curves per subject
+    DIR/key_values.csv             each sample unit's key values (mean over its cycles) with their intervals
     DIR/batch.log                  one line per run: finished or interrupted; units run, reused, failed, not finished; time
-    DIR/units/<subject>/<trial>/<method>-<model>/   angles.csv, ... and unit.json
+    DIR/units/<subject>/<trial>/<method>-<model>/   angles.csv, ... (quantities.csv for sample) and unit.json
     DIR/units/<subject>/<trial>/compare/            compare.csv, ... and unit.json
     DIR/logs/<unit>.log            each unit's inputs, warnings, timing and any traceback
     DIR/failed/<unit>.json         each failed unit's error
@@ -42,10 +43,11 @@ Output folder::
 
 from probskin.batch.planning import Plan, plan_study, subject_ids
 from probskin.batch.runner import BatchInterrupted, BatchResult, run_study
-from probskin.batch.summary import CURVE_COLUMNS, SUBJECT_CURVE_COLUMNS, SUMMARY_COLUMNS, summarise
+from probskin.batch.summary import CURVE_COLUMNS, KEY_VALUE_COLUMNS, SUBJECT_CURVE_COLUMNS, SUMMARY_COLUMNS, summarise
 from probskin.batch.units import Unit, is_finished, run_unit, unit_seed
 
 __all__ = [
     "Unit", "Plan", "BatchResult", "BatchInterrupted", "plan_study", "run_study", "run_unit", "unit_seed",
     "is_finished", "summarise", "subject_ids", "SUMMARY_COLUMNS", "CURVE_COLUMNS", "SUBJECT_CURVE_COLUMNS",
+    "KEY_VALUE_COLUMNS",
 ]

@@ -31,7 +31,7 @@ COST = {"compare": 3, "sample": 2, "proposed": 1, "lu": 1, "local": 0}
 LOCK_FILE = ".batch.lock"
 #: What a batch writes into its output folder: files, and folders of its own (the units' are
 #: checked against each unit's ``unit.json`` too, :func:`~probskin.batch.units.check_own_outputs`).
-BATCH_FILES = ("study.json", "summary.csv", "curves.csv", "curves_subjects.csv", "batch.log")
+BATCH_FILES = ("study.json", "summary.csv", "curves.csv", "curves_subjects.csv", "key_values.csv", "batch.log")
 BATCH_FOLDERS = ("units", "logs", "failed")
 
 
@@ -47,7 +47,7 @@ class BatchResult:
         Units run now, finished before with the same inputs and settings, and failed.
     failed : tuple of (unit id, error)
     paths : Mapping[str, str]
-        ``study``, ``summary``, ``curves``, ``curves_subjects``.
+        ``study``, ``summary``, ``curves``, ``curves_subjects``, ``key_values``.
     seconds : float
     notes : tuple of str
         E.g. finished units run again because their outputs changed.

@@ -1,5 +1,9 @@
-"""The study summary: ``summary.csv``, the normalised curves and ``study.json``, from the unit
-folders alone (:func:`summarise`).
+"""The study summary: ``summary.csv``, the normalised curves, the key values across subjects
+(``key_values.csv``) and ``study.json``, from the unit folders alone (:func:`summarise`).
+
+``key_values.csv`` holds, for each sample unit with a ``quantities.csv``, its ``mean`` rows:
+each key value's posterior median and credible interval of the mean over the unit's cycles
+(:mod:`probskin.quantities`), which the report draws as a forest plot.
 
 The normalised curves follow the seed paper's Fig. 2 and 3: time runs 0 at the first frame,
 0.5 at the turn (the first target posture) and 1 at the last frame; the angle is 0 at one
@@ -41,6 +45,8 @@ SUMMARY_COLUMNS = (
 )
 CURVE_COLUMNS = ("curve", "trial", "model", "method", "angle", "time", "mean", "sd", "n")
 SUBJECT_CURVE_COLUMNS = ("curve", "trial", "model", "method", "angle", "subject", "time", "value")
+KEY_VALUE_COLUMNS = ("unit", "subject", "trial", "model", "quantity", "median", "lower", "upper", "quantity_unit",
+                     "between_cycle_sd", "n_cycles", "events")
 
 
 def _write_rows(path: Path, columns: Sequence[str], rows: Sequence[Mapping]) -> None:
@@ -141,8 +147,29 @@ def _curve_rows(plan: Plan, records: dict, calibrated: dict, notes: list) -> tup
     return curve_rows, subject_rows
 
 
+def _key_value_rows(plan: Plan, records: dict, notes: list) -> list[dict]:
+    """``key_values.csv`` rows: the ``mean`` rows of each finished sample unit's ``quantities.csv``."""
+    rows = []
+    for unit in plan.units:
+        path = unit.folder / "quantities.csv"
+        if unit.method != "sample" or unit.id not in records or not path.is_file():
+            continue
+        try:
+            q = read_csv(path)
+            cycle = np.asarray(q["cycle"], dtype=str)
+            n_cycles = len({c for c in cycle if c != "mean"})
+            head = {"unit": unit.id, "subject": unit.subject, "trial": unit.trial, "model": unit.model}
+            rows += [{**head, "quantity": str(q["quantity"][i]), "median": q["median"][i], "lower": q["lower"][i],
+                      "upper": q["upper"][i], "quantity_unit": str(q["unit"][i]),
+                      "between_cycle_sd": q["between_cycle_sd"][i], "n_cycles": n_cycles,
+                      "events": str(q["events"][i])} for i in np.flatnonzero(cycle == "mean")]
+        except (OSError, ValueError, KeyError) as err:
+            notes.append(f"no key values of unit {unit.id}: its quantities.csv is unreadable ({sentence(err)})")
+    return rows
+
+
 def summarise(plan: Plan, last_run: Mapping | None = None) -> dict[str, str]:
-    """Write ``summary.csv``, ``curves.csv``, ``curves_subjects.csv`` and ``study.json``.
+    """Write ``summary.csv``, ``curves.csv``, ``curves_subjects.csv``, ``key_values.csv`` and ``study.json``.
 
     Reads only the unit folders and failure records (and calibrates the curves' postures).
     A planned unit is ``ok`` (finished), ``failed`` (a failure record) or ``not run``.
@@ -157,11 +184,11 @@ def summarise(plan: Plan, last_run: Mapping | None = None) -> dict[str, str]:
     Returns
     -------
     dict
-        ``{"study", "summary", "curves", "curves_subjects"}`` -> written path.
+        ``{"study", "summary", "curves", "curves_subjects", "key_values"}`` -> written path.
     """
     study, out = plan.study, plan.out
     paths = {"study": out / "study.json", "summary": out / "summary.csv", "curves": out / "curves.csv",
-             "curves_subjects": out / "curves_subjects.csv"}
+             "curves_subjects": out / "curves_subjects.csv", "key_values": out / "key_values.csv"}
     rows, entries, records = _unit_rows(plan)
     _write_rows(paths["summary"], SUMMARY_COLUMNS, rows)
     notes: list[str] = []
@@ -169,6 +196,7 @@ def summarise(plan: Plan, last_run: Mapping | None = None) -> dict[str, str]:
     curve_rows, subject_rows = _curve_rows(plan, records, calibrated, notes)
     _write_rows(paths["curves"], CURVE_COLUMNS, curve_rows)
     _write_rows(paths["curves_subjects"], SUBJECT_CURVE_COLUMNS, subject_rows)
+    _write_rows(paths["key_values"], KEY_VALUE_COLUMNS, _key_value_rows(plan, records, notes))
 
     n_ok = sum(e["status"] == "ok" for e in entries)
     study_file = str(study.path) if study.path else None
@@ -190,7 +218,7 @@ def summarise(plan: Plan, last_run: Mapping | None = None) -> dict[str, str]:
         "n_units": len(entries), "n_ok": n_ok, "n_failed": sum(e["status"] == "failed" for e in entries),
         "files": {k: v.name for k, v in paths.items() if k != "study"},
         "columns": {"summary": list(SUMMARY_COLUMNS), "curves": list(CURVE_COLUMNS),
-                    "curves_subjects": list(SUBJECT_CURVE_COLUMNS)},
+                    "curves_subjects": list(SUBJECT_CURVE_COLUMNS), "key_values": list(KEY_VALUE_COLUMNS)},
         "notes": notes,
         "last_run": dict(last_run or {}),
         "units": entries,

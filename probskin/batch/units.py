@@ -187,6 +187,23 @@ def _posterior_row(post) -> dict:
     }
 
 
+def _save_quantities(unit: Unit, model, trial, post, tmp: Path) -> None:
+    """What ``probskin sample`` writes beside a posterior: ``quantities.csv`` (key values per
+    cycle and their mean), ``cycles_long.csv``, ``angles.mot`` and ``angles_long.csv``."""
+    from probskin.quantities import KeyValues, posterior_draws, trial_cycles, trial_events
+    from probskin.quantities.curves import cycle_curves
+    from probskin.quantities.export import write_exports
+
+    curves = None
+    if post.datatree is not None:
+        cycles, method, _ = trial_cycles(trial_events(unit.trial_file, trial, model), model.side, trial.time_s)
+        KeyValues.from_posterior(post, cycles, method).save(tmp / "quantities.csv", post.ci)
+        draws = posterior_draws(post, band="absolute")
+        # the within-session draws are not computed yet: the session band is the absolute one
+        curves = cycle_curves(draws, draws, post.time_s, cycles, post.ci)
+    write_exports(tmp, post, curves)
+
+
 def _compute(unit: Unit, model, tmp: Path) -> list[dict]:
     """Run the unit's method on ``model`` and save its result into ``tmp``; return its summary rows."""
     from probskin.calibration import calibrate, read_trial
@@ -211,6 +228,7 @@ def _compute(unit: Unit, model, tmp: Path) -> list[dict]:
         (name, _, delta), = unit.candidates
         post = sample(trial, cals[name], settings, ci=s["ci"], delta=delta)
         post.save(tmp)
+        _save_quantities(unit, model, trial, post, tmp)
         return [_posterior_row(post)]
     from probskin.compare import compare
 

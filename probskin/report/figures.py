@@ -661,14 +661,17 @@ def plot_key_values_forest(study, quantities: Sequence[str] = FOREST_QUANTITIES)
     fig = Figure(figsize=(2.9 * len(panels) + 2.6, 1.0 + 0.32 * len(units)), layout="constrained")
     axes = np.atleast_1d(fig.subplots(1, len(panels), sharey=True, squeeze=False)[0])
     y = np.arange(len(units))[::-1]
+    trials = np.asarray(table.get("trial", [""] * len(names)), dtype=str)
+    colours = dict(zip(dict.fromkeys(trials), _COLOURS * len(trials)))  # one colour per trial
     for ax, quantity in zip(axes, panels):
         for i, unit in enumerate(units):
             row = np.flatnonzero((names == quantity) & (np.asarray(table["unit"], dtype=str) == unit))
             if not row.size:
                 continue
             m, lo, hi = (float(np.asarray(table[k], float)[row[0]]) for k in ("median", "lower", "upper"))
-            ax.plot([lo, hi], [y[i], y[i]], color="tab:blue", lw=1.6)
-            ax.plot(m, y[i], "o", color="tab:blue", ms=4.5)
+            colour = colours[trials[row[0]]]
+            ax.plot([lo, hi], [y[i], y[i]], color=colour, lw=1.6, label=_text(trials[row[0]]) or None)
+            ax.plot(m, y[i], "o", color=colour, ms=4.5)
         unit_of = np.asarray(table["quantity_unit"], dtype=str)[names == quantity][0]
         ax.set_title(_text(quantity.replace("_", " ")), fontsize=10)
         ax.set_xlabel(_text(unit_of))
@@ -676,8 +679,11 @@ def plot_key_values_forest(study, quantities: Sequence[str] = FOREST_QUANTITIES)
     axes[0].set_yticks(y, [_text(u) for u in units], fontsize=8)
     axes[0].set_ylim(-0.7, len(units) - 0.3)
     mass = f"{float(ci):.0%} " if isinstance(ci, (int, float)) else ""
-    fig.suptitle(_text(f"key values per unit: posterior median and {mass}credible interval of the mean cycle"),
-                 fontsize=11)
+    title = f"key values per unit: posterior median and {mass}credible interval of the mean cycle"
+    if len(colours) > 1:
+        _legend(fig, axes, title, ncols=6)
+    else:
+        fig.suptitle(_text(title), fontsize=11)
     return fig
 
 

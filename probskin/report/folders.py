@@ -75,6 +75,7 @@ RESIDUALS_COLUMNS = ("frame", "time", "thigh_rms_mm", "shank_rms_mm", "knee_mism
 #: Columns of a posterior's key values and cycle curves that the report reads.
 QUANTITIES_COLUMNS = ("quantity", "cycle", "median", "lower", "upper", "unit", "between_cycle_sd")
 CYCLES_COLUMNS = ("cycle", "percent", "angle", "band", "statistic", "value", "foot_off_percent")
+KEY_VALUES_COLUMNS = ("unit", "quantity", "median", "lower", "upper", "quantity_unit")
 SAMPLE_ANGLES_COLUMNS = (*ANGLES_COLUMNS, *(f"{a}_{b}" for a in ANGLES_COLUMNS[2:] for b in ("lower", "upper", "map")),
                          "status")
 
@@ -253,6 +254,7 @@ class BatchFolder:
     summary: Mapping = field(repr=False)
     curves: Mapping = field(repr=False)
     curves_subjects: Mapping = field(repr=False)
+    key_values: Mapping = field(default_factory=FrozenDict, repr=False)
     kind: str = "batch"
 
     @property
@@ -344,10 +346,14 @@ def _load_batch(folder: Path) -> BatchFolder:
     provenance = {"versions": study.get("versions", {}), "inputs": {"study": study.get("study", {})},
                   "seed": study.get("seed"), "options": {"sampler": study.get("sampler", {}),
                                                          "ci": study.get("ci"), "solver": study.get("solver")}}
-    subjects = folder / "curves_subjects.csv"
+    subjects, key_values = folder / "curves_subjects.csv", folder / "key_values.csv"
+    if key_values.is_file():  # studies summarised before issue 24 have none
+        _check_rows(folder, "key_values.csv", None)
     return BatchFolder(folder, _frozen(study), _frozen(provenance), _frozen(read_csv(folder / "summary.csv")),
                        _frozen(read_csv(folder / "curves.csv")),
-                       _frozen(read_csv(subjects) if subjects.is_file() else {}))
+                       _frozen(read_csv(subjects) if subjects.is_file() else {}),
+                       _frozen(_check_columns(folder, "key_values.csv", read_csv(key_values), KEY_VALUES_COLUMNS)
+                               if key_values.is_file() else {}))
 
 
 def _load_truth(folder: Path) -> TruthFolder:

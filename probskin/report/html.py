@@ -444,6 +444,16 @@ def _batch_section(result, context) -> str:
     for note in s.get("notes", ())[:20]:
         parts.append(f'<p class="path">note: {_e(note)}</p>')
     parts.append(_provenance(result.provenance))
+    kv = result.key_values
+    panels = [q for q in figures.FOREST_QUANTITIES if q in set(np.asarray(kv.get("quantity", ()), dtype=str))]
+    if panels:
+        units = len(set(np.asarray(kv["unit"], dtype=str)))
+        parts += ["<h3>Key values across subjects</h3>",
+                  _figure(figures.plot_key_values_forest(result, panels),
+                          f"Per sample unit ({units}), the posterior median (dot) and credible interval (line) of "
+                          f"each key value's mean over the unit's cycles ({', '.join(p.replace('_', ' ') for p in panels)}"
+                          "): the spread between rows is the subjects', a line's length probskin's uncertainty. Every "
+                          "key value of every unit is in key_values.csv.")]
     curves = result.curves
     if curves.get("curve") is not None and len(curves["curve"]):
         parts.append("<h3>Normalised curves across subjects</h3>")
