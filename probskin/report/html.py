@@ -285,7 +285,8 @@ def _cycles_part(result, ci: float) -> list[str]:
     ``cycles_long.csv``, or one line saying the folder has none."""
     if not getattr(result, "has_cycles", False):
         return ['<p class="note">No gait cycles or key values: this folder has no quantities.csv and '
-                "cycles_long.csv (written by sample since probskin's issue 24); sample the trial again for them.</p>"]
+                "cycles_long.csv (probskin sample writes them; PosteriorResult.save and folders written before them "
+                "do not).</p>"]
     curves = result.cycle_curves
     q = result.quantities
     events = str(np.asarray(q.get("events", [""]), dtype=str)[0]) if len(q.get("events", ())) else ""
