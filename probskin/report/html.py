@@ -25,7 +25,7 @@ import numpy as np
 from probskin import conventions as cv
 from probskin.report import figures, mcmc
 from probskin.report.folders import load_folder, trial_key
-from probskin.report.text import describe_comparison, pareto_warnings
+from probskin.report.text import cycles_caption, describe_comparison, key_value_rows, pareto_warnings
 
 #: Estimation methods overlaid as baselines on a posterior of the same trial.
 BASELINE_METHODS = ("local", "lu")
@@ -259,27 +259,6 @@ def _baselines(result, estimates) -> tuple[dict, str]:
     return chosen, note
 
 
-#: Key values of the report's table, in its order (those in quantities.csv); the rest are in the file.
-KEY_VALUE_ORDER = ("flexion_initial_contact", "peak_flexion_stance", "peak_flexion_stance_timing", "min_flexion_stance",
-                   "peak_flexion_swing", "peak_flexion_swing_timing", "rom_flexion", "rom_adduction",
-                   "rom_internal_rotation", "max_flexion", "min_flexion", "max_adduction", "min_adduction",
-                   "max_internal_rotation", "min_internal_rotation")
-
-
-def _key_value_rows(q: Mapping) -> list:
-    """The ``mean`` rows of ``quantities.csv``: quantity, cycle, median [lower, upper] unit, between-cycle SD."""
-    names, cycle = np.asarray(q["quantity"], dtype=str), np.asarray(q["cycle"], dtype=str)
-    order = {n: i for i, n in enumerate(KEY_VALUE_ORDER)}
-    rows = []
-    for i in sorted(np.flatnonzero(cycle == "mean"), key=lambda i: (order.get(names[i], len(order)), names[i])):
-        m, lo, hi, sd = (float(np.asarray(q[k], float)[i]) for k in ("median", "lower", "upper", "between_cycle_sd"))
-        unit = str(q["unit"][i]).replace("% cycle", "%")
-        interval = f"{_num(m, '.1f')} [{_num(lo, '.1f')}, {_num(hi, '.1f')}] {unit}"
-        rows.append((names[i].replace("_", " "), "mean", interval, _num(sd, ".1f") + (f" {unit}" if np.isfinite(sd)
-                                                                                       else "")))
-    return rows
-
-
 def _cycles_part(result, ci: float) -> list[str]:
     """The cycle figure and the key-value table of a sample folder with ``quantities.csv`` and
     ``cycles_long.csv``, or one line saying the folder has none."""
@@ -288,27 +267,11 @@ def _cycles_part(result, ci: float) -> list[str]:
                 "cycles_long.csv (probskin sample writes them; PosteriorResult.save and folders written before them "
                 "do not).</p>"]
     curves = result.cycle_curves
-    q = result.quantities
-    events = str(np.asarray(q.get("events", [""]), dtype=str)[0]) if len(q.get("events", ())) else ""
-    gait = curves.labels[0] != "trial"
-    n = curves.mean
-    median, lower, upper = curves.band("absolute")
-    same = bool(np.allclose(curves.band("session")[1], lower, equal_nan=True)
-                and np.allclose(curves.band("session")[2], upper, equal_nan=True))
-    session = ("The within-session band is not computed yet in this result: it is drawn as the absolute band. "
-               if same else "")
-    what = (f"Each of the {n} gait cycles normalised to 0–100 % (foot strike to foot strike; cycles: {events}): "
-            "thin grey, each cycle's posterior median; solid, the mean cycle's median (per draw the mean over the "
-            f"complete cycles); light, its {ci:.0%} absolute band; darker, its within-session band, which leaves out "
-            "the calibration's shared parts and is the one to compare trials of one session by. Dashed: the mean "
-            "foot off. " if gait else
-            f"The whole trial as one cycle ({events}): its posterior median with the {ci:.0%} absolute band "
-            "(light) and within-session band (darker). ")
-    rows = _key_value_rows(q)
-    return ["<h4>Gait cycles</h4>" if gait else "<h4>The trial normalised</h4>",
-            _figure(figures.plot_cycles(curves), (what + session).strip()),
+    return ["<h4>Gait cycles</h4>" if curves.labels[0] != "trial" else "<h4>The trial normalised</h4>",
+            _figure(figures.plot_cycles(curves), cycles_caption(curves, result.quantities, ci)),
             "<h4>Key values</h4>",
-            _table(rows, ("quantity", "cycle", f"median [{ci:.0%} interval]", "between-cycle SD")),
+            _table(key_value_rows(result.quantities), ("quantity", "cycle", f"median [{ci:.0%} interval]",
+                                                       "between-cycle SD")),
             (f"<p>The interval is the estimation uncertainty (probskin's), over draws of the mean over cycles; the "
              "between-cycle SD is the subject's stride-to-stride variability, the SD of the cycles' medians. Every "
              "cycle's row is in quantities.csv, the curves in cycles_long.csv.</p>")]

@@ -1,9 +1,12 @@
-"""Results in words: the comparison table as a sentence, its Pareto-k warnings as lines."""
+"""Results in words: the comparison table as a sentence, its Pareto-k warnings as lines, and a
+posterior's key values and cycle curves as table rows and a caption."""
 
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
+
+import numpy as np
 
 #: A difference smaller than this many standard errors is not called a difference.
 CLEAR_DIFFERENCE_SE = 2.0
@@ -69,4 +72,54 @@ def pareto_warnings(table: Sequence[dict]) -> list[str]:
     return [f"{row['candidate']}: {row['warning']}" for row in table if row.get("warning")]
 
 
-__all__ = ["CLEAR_DIFFERENCE_SE", "WEAK_DIFFERENCE_SE", "describe_comparison", "pareto_warnings"]
+#: Key values of the report's table, in its order (those in quantities.csv); the rest are in the file.
+KEY_VALUE_ORDER = ("flexion_initial_contact", "peak_flexion_stance", "peak_flexion_stance_timing", "min_flexion_stance",
+                   "peak_flexion_swing", "peak_flexion_swing_timing", "rom_flexion", "rom_adduction",
+                   "rom_internal_rotation", "max_flexion", "min_flexion", "max_adduction", "min_adduction",
+                   "max_internal_rotation", "min_internal_rotation")
+
+
+def _one(x: float) -> str:
+    return f"{x:.1f}" if math.isfinite(x) else "–"
+
+
+def key_value_rows(quantities: Mapping) -> list[tuple[str, str, str, str]]:
+    """The ``mean`` rows of a ``quantities.csv`` (its columns) as text: quantity, ``"mean"``,
+    ``"median [lower, upper] unit"`` and the between-cycle SD, to one decimal, in
+    :data:`KEY_VALUE_ORDER`."""
+    q = quantities
+    names, cycle = np.asarray(q["quantity"], dtype=str), np.asarray(q["cycle"], dtype=str)
+    order = {n: i for i, n in enumerate(KEY_VALUE_ORDER)}
+    rows = []
+    for i in sorted(np.flatnonzero(cycle == "mean"), key=lambda i: (order.get(names[i], len(order)), names[i])):
+        m, lo, hi, sd = (float(np.asarray(q[k], float)[i]) for k in ("median", "lower", "upper", "between_cycle_sd"))
+        unit = str(q["unit"][i]).replace("% cycle", "%")
+        rows.append((names[i].replace("_", " "), "mean", f"{_one(m)} [{_one(lo)}, {_one(hi)}] {unit}",
+                     f"{_one(sd)} {unit}" if math.isfinite(sd) else "–"))
+    return rows
+
+
+def cycles_caption(curves, quantities: Mapping, ci: float) -> str:
+    """The caption of a posterior's cycle figure (:func:`probskin.report.figures.plot_cycles`):
+    what is drawn, how the cycles were found, and whether the within-session band is only the
+    absolute one (the draws without the calibration's shared parts not yet computed)."""
+    events = np.asarray(quantities.get("events", ()), dtype=str)
+    found = str(events[0]) if events.size else "not recorded"
+    _, lower, upper = curves.band("absolute")
+    _, s_lower, s_upper = curves.band("session")
+    same = np.allclose(s_lower, lower, equal_nan=True) and np.allclose(s_upper, upper, equal_nan=True)
+    if curves.labels[0] != "trial":
+        what = (f"Each of the {curves.mean} gait cycles normalised to 0–100 % (foot strike to foot strike; cycles: "
+                f"{found}): thin grey, each cycle's posterior median; solid, the mean cycle's median (per draw the "
+                f"mean over the complete cycles); light, its {ci:.0%} absolute band; darker, its within-session band, "
+                "which leaves out the calibration's shared parts and is the one to compare trials of one session by. "
+                "Dashed: the mean foot off.")
+    else:
+        what = (f"The whole trial as one cycle ({found}): its posterior median with the {ci:.0%} absolute band "
+                "(light) and within-session band (darker).")
+    return what + (" The within-session band is not computed yet in this result: it is drawn as the absolute band."
+                   if same else "")
+
+
+__all__ = ["CLEAR_DIFFERENCE_SE", "KEY_VALUE_ORDER", "WEAK_DIFFERENCE_SE", "cycles_caption", "describe_comparison",
+           "key_value_rows", "pareto_warnings"]
