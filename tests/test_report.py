@@ -433,6 +433,82 @@ def test_report_reads_a_batch_folder(tmp_path):
     assert page.count("<img") == 1 and "subject_02/flexion_2s/proposed-flexion" in page
 
 
+# --------------------------------------------------------------------------- cycles and key values
+def _gait_tables(folder):
+    """quantities.csv and cycles_long.csv of known gait draws in ``folder``: 3 cycles whose swing
+    peaks are 60, 62, 64 deg, and a per-draw offset of ±2 deg that the session band leaves out."""
+    from probskin.io.events import GaitEvents
+    from probskin.io.tables import write_csv
+    from probskin.quantities import key_values, trial_cycles
+    from probskin.quantities.curves import cycle_curves
+
+    t = np.arange(0, 3 + 1e-9, 0.01)
+    percent = 100 * (t % 1.0)
+    offsets = np.linspace(-2, 2, 41)
+    flexion = 5 + 55 * np.exp(-0.5 * ((percent - 73) / 10) ** 2) + 2 * np.floor(t)
+    base = np.stack([flexion, np.sin(2 * np.pi * percent / 100), 0 * t], axis=-1)
+    draws = base[None] + offsets[:, None, None]
+    cycles, method, _ = trial_cycles(GaitEvents({"right": [0, 1, 2, 3]}, {"right": [0.6, 1.6, 2.6]}, "known events"),
+                                     "right", t)
+    key_values(draws, t, cycles, method).save(folder / "quantities.csv", 0.9)
+    write_csv(folder / "cycles_long.csv", cycle_curves(draws, draws - offsets[:, None, None], t, cycles, 0.9).columns())
+
+
+def test_cycle_figure_and_key_value_table_from_the_folders_files(study, tmp_path):
+    import shutil
+
+    shutil.copytree(study["root"] / "sample", tmp_path / "gait")
+    _gait_tables(tmp_path / "gait")
+    folder = folders.load_folder(tmp_path / "gait")
+    assert folder.has_cycles and folder.cycle_curves.labels == ("1", "2", "3", "mean")
+    fig = fg.plot_cycles(tmp_path / "gait")
+    flexion = fig.axes[0]
+    assert sum(isinstance(c, PolyCollection) for c in flexion.collections) == 2  # absolute and session bands
+    cycles, mean, off = flexion.lines[:3], flexion.lines[3], flexion.lines[4]
+    np.testing.assert_allclose([line.get_ydata()[73] for line in cycles], [60, 62, 64], atol=1e-5)
+    np.testing.assert_allclose(mean.get_ydata()[73], 62.0, atol=1e-5)
+    np.testing.assert_allclose(off.get_xdata(), [60, 60], atol=1e-5)
+    absolute, session = (c.get_paths()[0].vertices[:, 1] for c in flexion.collections[:2])
+    assert np.ptp(absolute) > np.ptp(session)  # the offset's ±1.8 deg widens only the absolute band
+    page = html.render_report([folder, folders.load_folder(study["root"] / "sample")])
+    # the mean cycle's swing peak: 62 deg, ±1.8 (90 % of offsets ±2), cycles 60, 62, 64 (SD 2)
+    assert "<td>peak flexion swing</td><td>mean</td><td>62.0 [60.2, 63.8] deg</td><td>2.0 deg</td>" in page
+    assert "rom adduction" in page and "known events" in page and "Gait cycles" in page
+    assert page.count("No gait cycles or key values: this folder has no quantities.csv") == 1  # the older folder
+    assert plt.get_fignums() == []
+
+
+def test_forest_plot_of_key_values_across_subjects(tmp_path):
+    from probskin.batch import KEY_VALUE_COLUMNS, SUMMARY_COLUMNS
+    from probskin.io.tables import write_csv, write_json
+
+    write_json(tmp_path / "study.json", {"kind": "probskin-batch", "name": "gait", "units": [], "n_units": 2,
+                                         "ci": 0.8})
+    write_csv(tmp_path / "summary.csv", {c: np.array([], dtype=object) for c in SUMMARY_COLUMNS})
+    write_csv(tmp_path / "curves.csv", {"curve": np.array([], dtype=object)})
+    units = ["s1/walk/sample-two", "s2/walk/sample-two"]
+    rows = [(u, q, m, m - 2, m + 3 + i) for i, u in enumerate(units)
+            for q, m in (("peak_flexion_swing", 60.0 + i), ("rom_flexion", 55.0 - i), ("max_adduction", 4.0))]
+    table = {c: np.array([""] * len(rows), dtype=object) for c in KEY_VALUE_COLUMNS}
+    for k, column in enumerate(("unit", "quantity", "median", "lower", "upper")):
+        table[column] = np.array([r[k] for r in rows], dtype=object)
+    table["quantity_unit"] = np.array(["deg"] * len(rows), dtype=object)
+    write_csv(tmp_path / "key_values.csv", table)
+    study = folders.load_folder(tmp_path)
+    fig = fg.plot_key_values_forest(tmp_path)
+    assert [ax.get_title() for ax in fig.axes] == ["peak flexion swing", "rom flexion"]  # only those it has
+    swing = fig.axes[0].lines  # per unit from the top: its interval, then its median
+    assert swing[0].get_xdata().tolist() == [58.0, 63.0] and swing[1].get_xdata().tolist() == [60.0]
+    assert swing[2].get_xdata().tolist() == [59.0, 65.0] and swing[0].get_ydata()[0] > swing[2].get_ydata()[0]
+    assert [t.get_text() for t in fig.axes[0].get_yticklabels()] == units  # at y 1 and 0: s1 on top
+    assert "80% credible interval" in fig.get_suptitle()  # the study's ci
+    page = html.render_report([study])
+    assert "Key values across subjects" in page and "Per sample unit (2)" in page
+    with pytest.raises(ValueError, match="Expected key values peak_flexion_stance in the key_values.csv of"):
+        fg.plot_key_values_forest(study, ["peak_flexion_stance"])
+    assert plt.get_fignums() == []
+
+
 # --------------------------------------------------------------------------- hostile folders
 #: Strings a crafted result folder may hold; the folder names use the two without a '/'.
 HOSTILE = ("<script>alert(1)</script>", '"><img src=x onerror=alert(1)>', "<svg onload=alert(1)>")

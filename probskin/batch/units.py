@@ -201,6 +201,15 @@ def _posterior_row(post) -> dict:
     }
 
 
+def _save_quantities(unit: Unit, model, trial, post, tmp: Path) -> None:
+    """What ``probskin sample`` writes beside a posterior (:func:`probskin.quantities.export.write_exports`)."""
+    from probskin.quantities import trial_cycles, trial_events
+    from probskin.quantities.export import write_exports
+
+    cycles, method, _ = trial_cycles(trial_events(unit.trial_file, trial, model), model.side, trial.time_s)
+    write_exports(tmp, post, cycles, method)
+
+
 def _compute(unit: Unit, model, tmp: Path) -> list[dict]:
     """Run the unit's method on ``model`` and save its result into ``tmp``; return its summary rows."""
     from probskin.calibration import calibrate, read_trial
@@ -225,6 +234,7 @@ def _compute(unit: Unit, model, tmp: Path) -> list[dict]:
         (name, _, delta), = unit.candidates
         post = sample(trial, cals[name], settings, ci=s["ci"], delta=delta)
         post.save(tmp)
+        _save_quantities(unit, model, trial, post, tmp)
         return [_posterior_row(post)]
     from probskin.compare import compare
 

@@ -25,7 +25,7 @@ import numpy as np
 from probskin import conventions as cv
 from probskin.report import figures, mcmc
 from probskin.report.folders import load_folder, trial_key
-from probskin.report.text import describe_comparison, pareto_warnings
+from probskin.report.text import cycles_caption, describe_comparison, key_value_rows, pareto_warnings
 
 #: Estimation methods overlaid as baselines on a posterior of the same trial.
 BASELINE_METHODS = ("local", "lu")
@@ -259,6 +259,24 @@ def _baselines(result, estimates) -> tuple[dict, str]:
     return chosen, note
 
 
+def _cycles_part(result, ci: float) -> list[str]:
+    """The cycle figure and the key-value table of a sample folder with ``quantities.csv`` and
+    ``cycles_long.csv``, or one line saying the folder has none."""
+    if not getattr(result, "has_cycles", False):
+        return ['<p class="note">No gait cycles or key values: this folder has no quantities.csv and '
+                "cycles_long.csv (probskin sample writes them; PosteriorResult.save and folders written before them "
+                "do not).</p>"]
+    curves = result.cycle_curves
+    return ["<h4>Gait cycles</h4>" if curves.labels[0] != "trial" else "<h4>The trial normalised</h4>",
+            _figure(figures.plot_cycles(curves), cycles_caption(curves, result.quantities, ci)),
+            "<h4>Key values</h4>",
+            _table(key_value_rows(result.quantities), ("quantity", "cycle", f"median [{ci:.0%} interval]",
+                                                       "between-cycle SD")),
+            (f"<p>The interval is the estimation uncertainty (probskin's), over draws of the mean over cycles; the "
+             "between-cycle SD is the subject's stride-to-stride variability, the SD of the cycles' medians. Every "
+             "cycle's row is in quantities.csv, the curves in cycles_long.csv.</p>")]
+
+
 def _sample_body(result, context, frame: int | None, arviz: bool) -> str:
     d = result.diagnostics
     ci = d.get("ci", 0.9)
@@ -269,6 +287,8 @@ def _sample_body(result, context, frame: int | None, arviz: bool) -> str:
                      f"Posterior median (solid) and {ci:.0%} equal-tailed credible band (shaded) of each knee angle; "
                      f"dashed: the MAP, the deterministic estimate that seeds the sampler. {note} "
                      f"Frames that failed a convergence check have no band. {truth_note}".strip())]
+    if arviz or getattr(result, "has_cycles", False):  # compare's candidates have none: no line for each
+        parts += _cycles_part(result, ci)
     if not d.get("per_frame"):
         parts.append('<p class="note">No frame was sampled: there are no diagnostics or MCMC plots.</p>')
         return "\n".join(parts)
@@ -388,6 +408,16 @@ def _batch_section(result, context) -> str:
     for note in s.get("notes", ())[:20]:
         parts.append(f'<p class="path">note: {_e(note)}</p>')
     parts.append(_provenance(result.provenance))
+    kv = result.key_values
+    panels = [q for q in figures.FOREST_QUANTITIES if q in set(np.asarray(kv.get("quantity", ()), dtype=str))]
+    if panels:
+        units = len(set(np.asarray(kv["unit"], dtype=str)))
+        parts += ["<h3>Key values across subjects</h3>",
+                  _figure(figures.plot_key_values_forest(result, panels),
+                          f"Per sample unit ({units}), the posterior median (dot) and credible interval (line) of "
+                          f"each key value's mean over the unit's cycles ({', '.join(p.replace('_', ' ') for p in panels)}"
+                          "): the spread between rows is the subjects', a line's length probskin's uncertainty. Every "
+                          "key value of every unit is in key_values.csv.")]
     curves = result.curves
     if curves.get("curve") is not None and len(curves["curve"]):
         parts.append("<h3>Normalised curves across subjects</h3>")
