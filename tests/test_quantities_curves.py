@@ -88,6 +88,7 @@ class _Result:
             mid = rng.normal(size=n) * 10
             self._cols |= {angle: mid, f"{angle}_lower": mid - 2, f"{angle}_upper": mid + 3, f"{angle}_map": mid + 0.5}
         self._cols["flexion_lower"][2] = np.nan  # a frame without a band
+        self.datatree = None  # no draws: no key values or cycle curves
 
     def columns(self):
         return self._cols
@@ -96,7 +97,8 @@ class _Result:
 def test_mot_with_median_and_band_edges_is_read_back_and_the_long_angles_pivot_to_angles_csv(tmp_path):
     result = _Result()
     cols = result.columns()
-    paths = write_exports(tmp_path, result)
+    paths, table = write_exports(tmp_path, result)
+    assert table is None
     assert sorted(p.name for p in tmp_path.iterdir()) == ["angles.mot", "angles_long.csv"]
     names, time_s, mot, in_degrees = read_mot(paths["mot"])
     assert in_degrees and names == tuple(f"knee_{a}_{s}" for a in cv.ANGLE_NAMES for s in ("median", "lower", "upper"))

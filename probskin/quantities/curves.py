@@ -22,6 +22,7 @@ import numpy as np
 
 from probskin import conventions as cv
 from probskin.quantities.cycles import CYCLE_POINTS, normalise
+from probskin.quantities.trajectory import BANDS
 from probskin.quantities.values import MEAN
 
 #: The two bands: absolute (all the posterior carries) and within-session (without the
