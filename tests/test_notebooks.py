@@ -28,7 +28,7 @@ nbclient = pytest.importorskip("nbclient")
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 NOTEBOOKS = sorted(p.stem for p in EXAMPLES.glob("*.ipynb"))
 #: The notebooks the documentation promises.
-REQUIRED = ("quickstart", "two_vs_four", "diagnostics", "real_recording")
+REQUIRED = ("quickstart", "two_vs_four", "diagnostics", "real_recording", "gait_report")
 #: Seconds a notebook may take (each runs in well under this on two cores).
 TIMEOUT_S = 120
 #: Largest committed notebook, bytes: outputs are kept small (PNGs at a low resolution).
@@ -38,7 +38,7 @@ HAVE_GAIT2354 = real_path("gait2354_subject01/subject01_walk1.trc").is_file()
 #: A proxy that refuses every connection: a download fails at once, online or not.
 NO_NETWORK = "http://127.0.0.1:9"
 #: A cell that calls one of probskin's figure functions.
-PLOT_CALL = re.compile(r"\bplot_(angles|compare|diagnostics|residuals|normalised|trace|rank|pair)\(")
+PLOT_CALL = re.compile(r"\bplot_(angles|compare|diagnostics|residuals|normalised|trace|rank|pair|cycles|key_values_forest)\(")
 
 
 @contextmanager
