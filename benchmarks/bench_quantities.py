@@ -29,7 +29,9 @@ import numpy as np
 
 from probskin.calibration import Calibration
 from probskin.inference import SamplerSettings, sample
-from probskin.quantities import KeyValues, detect_events, key_values, trial_cycles
+from probskin.quantities import KeyValues, detect_events, key_values, trial_cycles, whole_trial
+from probskin.quantities.export import write_exports
+from probskin.quantities.trajectory import smooth_marker_part
 from probskin.simulate.modal import ModalOptions, ModalSubject
 
 POSTURES = ("extended", "flexed")
@@ -68,13 +70,30 @@ def speed(seed: int) -> None:
         t = time.perf_counter()
         result = sample(trial, cals, settings)
         dt_sample = time.perf_counter() - t
+    events = detect_events(trial, subject.event_markers, subject.options.side)
+    cycles, method, _ = trial_cycles(events, subject.options.side, trial.time_s)
     with tempfile.TemporaryDirectory() as tmp:
         t = time.perf_counter()
-        table, _ = quantities_of(result, trial, subject, result.ci, Path(tmp))
+        _, table = write_exports(tmp, result, cycles, method)
         dt_q = time.perf_counter() - t
-    print(f"Speed: sample on a {trial.n_frames}-frame gait trial, two calibrations: {dt_sample:.2f} s; key values "
-          f"({len(table.cycles)} cycles, {table.values.shape[0]} draws, events detected, quantities.csv written): "
+    print(f"Speed: sample on a {trial.n_frames}-frame gait trial, two calibrations: {dt_sample:.2f} s; what sample "
+          f"adds after it (trajectories of both bands, key values of {len(table.cycles)} cycles, cycle curves, "
+          f"{table.values.shape[0]} draws, quantities.csv, cycles_long.csv, angles.mot, angles_long.csv): "
           f"{dt_q * 1000:.0f} ms, {dt_q / dt_sample:.1%} of sample's time", flush=True)
+    # linear in frames: the smoother and the key values on synthetic draws of growing trials
+    rng = np.random.default_rng(0)
+    times = []
+    for n in (300, 1000, 3000, 10000):
+        time_s = np.arange(n) / 100.0
+        truth = np.stack([30 + 25 * np.sin(2 * np.pi * time_s), 3 * np.sin(2 * np.pi * time_s),
+                          5 * np.cos(2 * np.pi * time_s)], axis=-1)
+        draws = truth[None] + rng.standard_normal((500, n, 3))
+        t = time.perf_counter()
+        smooth, _ = smooth_marker_part(draws, rng)
+        key_values(smooth, time_s, [whole_trial(time_s)])
+        times.append((n, time.perf_counter() - t))
+    print("Linear in frames: smoothing and key values of 500 draws: " + ", ".join(
+        f"{n} frames {dt * 1000:.0f} ms ({dt / n * 1e6:.0f} µs/frame)" for n, dt in times), flush=True)
 
 
 def _one(task):

@@ -271,10 +271,12 @@ def _cycles_part(result, ci: float) -> list[str]:
             _figure(figures.plot_cycles(curves), cycles_caption(curves, result.quantities, ci)),
             "<h4>Key values</h4>",
             _table(key_value_rows(result.quantities), ("quantity", "cycle", f"median [{ci:.0%} interval]",
-                                                       "between-cycle SD")),
+                                                       "within-session interval", "between-cycle SD")),
             (f"<p>The interval is the estimation uncertainty (probskin's), over draws of the mean over cycles; the "
-             "between-cycle SD is the subject's stride-to-stride variability, the SD of the cycles' medians. Every "
-             "cycle's row is in quantities.csv, the curves in cycles_long.csv.</p>")]
+             "within-session interval leaves out what trials calibrated on the same statics share (compare two "
+             "such trials with probskin contrast); the between-cycle SD is the subject's stride-to-stride "
+             "variability, the SD of the cycles' medians. Every cycle's row is in quantities.csv, the curves in "
+             "cycles_long.csv.</p>")]
 
 
 def _sample_body(result, context, frame: int | None, arviz: bool) -> str:

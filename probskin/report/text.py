@@ -83,10 +83,10 @@ def _one(x: float) -> str:
     return f"{x:.1f}" if math.isfinite(x) else "–"
 
 
-def key_value_rows(quantities: Mapping) -> list[tuple[str, str, str, str]]:
+def key_value_rows(quantities: Mapping) -> list[tuple[str, str, str, str, str]]:
     """The ``mean`` rows of a ``quantities.csv`` (its columns) as text: quantity, ``"mean"``,
-    ``"median [lower, upper] unit"`` and the between-cycle SD, to one decimal, in
-    :data:`KEY_VALUE_ORDER`."""
+    ``"median [lower, upper] unit"``, the within-session ``"[lower, upper]"`` (``–`` in files
+    written before it was kept) and the between-cycle SD, to one decimal, in :data:`KEY_VALUE_ORDER`."""
     q = quantities
     names, cycle = np.asarray(q["quantity"], dtype=str), np.asarray(q["cycle"], dtype=str)
     order = {n: i for i, n in enumerate(KEY_VALUE_ORDER)}
@@ -94,7 +94,10 @@ def key_value_rows(quantities: Mapping) -> list[tuple[str, str, str, str]]:
     for i in sorted(np.flatnonzero(cycle == "mean"), key=lambda i: (order.get(names[i], len(order)), names[i])):
         m, lo, hi, sd = (float(np.asarray(q[k], float)[i]) for k in ("median", "lower", "upper", "between_cycle_sd"))
         unit = str(q["unit"][i]).replace("% cycle", "%")
+        s_lo, s_hi = (float(np.asarray(q[k], float)[i]) if k in q else math.nan
+                      for k in ("session_lower", "session_upper"))
         rows.append((names[i].replace("_", " "), "mean", f"{_one(m)} [{_one(lo)}, {_one(hi)}] {unit}",
+                     f"[{_one(s_lo)}, {_one(s_hi)}] {unit}" if math.isfinite(s_lo) else "–",
                      f"{_one(sd)} {unit}" if math.isfinite(sd) else "–"))
     return rows
 
