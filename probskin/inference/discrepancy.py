@@ -677,10 +677,19 @@ def _rotations(rotvec: np.ndarray) -> np.ndarray:
     safe = np.where(small, 1.0, theta)
     a = np.where(small, 1.0 - theta2 / 6.0, np.sin(safe) / safe)  # sin θ / θ
     b = np.where(small, 0.5 - theta2 / 24.0, (1.0 - np.cos(safe)) / safe**2)  # (1 - cos θ) / θ²
-    K = np.zeros(v.shape[:-1] + (3, 3))
-    K[..., 0, 1], K[..., 0, 2], K[..., 1, 2] = -v[..., 2], v[..., 1], -v[..., 0]
-    K[..., 1, 0], K[..., 2, 0], K[..., 2, 1] = v[..., 2], -v[..., 1], v[..., 0]
-    return np.eye(3) + a * K + b * (K @ K)
+    # I + a K + b K², with K² = v vᵀ − θ² I written out (a batched 3 × 3 matmul is the slow part)
+    R = b * (v[..., :, None] * v[..., None, :])
+    diagonal = 1.0 - b[..., 0, 0] * theta2[..., 0, 0]
+    for i in range(3):
+        R[..., i, i] += diagonal
+    av = a[..., 0] * v
+    R[..., 0, 1] -= av[..., 2]
+    R[..., 0, 2] += av[..., 1]
+    R[..., 1, 2] -= av[..., 0]
+    R[..., 1, 0] += av[..., 2]
+    R[..., 2, 0] -= av[..., 1]
+    R[..., 2, 1] += av[..., 0]
+    return R
 
 
 def perturbed_angles(angles: np.ndarray, map_angles: np.ndarray, sensitivity: np.ndarray, shape: ShapeModel,
