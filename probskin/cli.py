@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from probskin import conventions as cv
+from probskin.interrupts import EXIT_INTERRUPTED, EXIT_TERMINATED, Terminated, terminate_as_interrupt
 from probskin.io.atomic import OWN_FILES
 
 
@@ -490,9 +491,11 @@ def _cmd_batch(args) -> int:
     try:
         result = run_study(args.study, args.out, jobs=jobs, scheduler=args.scheduler, progress=True)
     except KeyboardInterrupt as err:  # BatchInterrupted says what was kept; a bare one came before any unit
-        text = str(err) or f"Interrupted: finished units stay in {args.out}; run the same command again to resume."
+        terminated = isinstance(err, Terminated) or getattr(err, "terminated", False)
+        text = str(err) or (f"{'Terminated' if terminated else 'Interrupted'}: finished units stay in {args.out}; "
+                            "run the same command again to resume.")
         print(text, file=sys.stderr)
-        return 130
+        return EXIT_TERMINATED if terminated else EXIT_INTERRUPTED
     print(f"{result.n_units} units: {result.n_ran} run, {result.n_reused} reused from an earlier run, "
           f"{result.n_failed} failed; {_wrote(result.paths.values())}, with each unit's folder in "
           f"{Path(result.out) / 'units'} and its log in {Path(result.out) / 'logs'}")
@@ -788,18 +791,21 @@ def main(argv=None) -> int:
         return 2
     args = None
     try:
-        args = parser.parse_args(argv)
-        with warnings.catch_warnings():
-            warnings.showwarning = _show_warning
-            return args.run(args)
-    except KeyboardInterrupt:
+        # SIGTERM (kill, a job scheduler's limit) as Ctrl-C: the same cleanups, exit code 143
+        with terminate_as_interrupt():
+            args = parser.parse_args(argv)
+            with warnings.catch_warnings():
+                warnings.showwarning = _show_warning
+                return args.run(args)
+    except KeyboardInterrupt as err:
         command = getattr(args, "command", None)
+        how = "terminated (SIGTERM)" if isinstance(err, Terminated) else "interrupted"
         if command in ALL_OR_NOTHING:
-            print(f"probskin {command}: interrupted; results are written only when complete, so nothing was "
+            print(f"probskin {command}: {how}; results are written only when complete, so nothing was "
                   f"written to {args.out}.", file=sys.stderr)
         else:
-            print("probskin: interrupted.", file=sys.stderr)
-        return 130
+            print(f"probskin: {how}.", file=sys.stderr)
+        return EXIT_TERMINATED if isinstance(err, Terminated) else EXIT_INTERRUPTED
     except (_UsageError, ValueError) as err:
         print(str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__, file=sys.stderr)
         return 2

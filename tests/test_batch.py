@@ -417,7 +417,7 @@ def _wait_for_units(proc, out: Path, at_least: int) -> None:
     assert proc.poll() is None, "the study finished before it could be interrupted; give it more units"
 
 
-_INTERRUPTED = re.compile(r"Interrupted: the (\d+) units finished in this run are kept in (.*) \(with (\d+) from "
+_INTERRUPTED = re.compile(r"(?:Interrupted|Terminated): the (\d+) units finished in this run are kept in (.*) \(with (\d+) from "
                           r"earlier runs\), the units running were stopped and discarded and no other unit was "
                           r"started \((\d+) not run\), so run the same command again to resume\.")
 
@@ -437,7 +437,9 @@ def test_ctrl_c_stops_a_pool_within_seconds_and_says_exactly_what_it_kept(subjec
         proc.send_signal(signal.SIGTERM)  # as kill or a job scheduler's time limit: the main process only
     _, stderr = proc.communicate(timeout=60)
     seconds = time.monotonic() - start
-    assert proc.returncode == 130, stderr[-2000:]
+    # SIGTERM is handled as Ctrl-C, and said apart from it: exit 143 (128 + SIGTERM), "Terminated"
+    assert proc.returncode == (130 if stop == "ctrl-c" else 143), stderr[-2000:]
+    assert ("Terminated: " in stderr) == (stop == "sigterm"), stderr[-2000:]
     assert seconds < 10, f"Ctrl-C took {seconds:.1f} s"
     assert "Traceback" not in stderr
     m = _INTERRUPTED.search(stderr)

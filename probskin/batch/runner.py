@@ -24,6 +24,7 @@ from probskin.batch.planning import plan_study
 from probskin.batch.summary import summarise
 from probskin.batch.units import STOP_FILE, Unit, check_finished, check_own_outputs, is_finished
 from probskin.io.atomic import check_own_files, check_writable_folder, claim_files, write_error, write_text
+from probskin.interrupts import Terminated, terminate_as_interrupt
 from probskin.io.study import Study, load_study
 
 #: Rough relative cost of a unit: the longest are started first, which shortens the run.
@@ -78,15 +79,19 @@ class BatchInterrupted(KeyboardInterrupt):
         Units that were running (stopped, their partial output removed) or not yet started.
     n_reused : int
         Units kept from earlier runs.
+    terminated : bool
+        Whether SIGTERM stopped it rather than Ctrl-C.
     """
 
-    def __init__(self, out: Path, n_finished: int, n_failed: int, n_unfinished: int, n_reused: int):
+    def __init__(self, out: Path, n_finished: int, n_failed: int, n_unfinished: int, n_reused: int,
+                 terminated: bool = False):
         super().__init__()
         self.out, self.n_finished, self.n_failed = out, n_finished, n_failed
         self.n_unfinished, self.n_reused = n_unfinished, n_reused
+        self.terminated = terminated
 
     def __str__(self) -> str:
-        return (f"Interrupted: the {self.n_finished} units finished in this run are kept in {self.out} (with "
+        return (f"{'Terminated' if self.terminated else 'Interrupted'}: the {self.n_finished} units finished in this run are kept in {self.out} (with "
                 f"{self.n_reused} from earlier runs), the units running were stopped and discarded and no other unit "
                 f"was started ({self.n_unfinished} not run), so run the same command again to resume.")
 
@@ -183,26 +188,6 @@ def _tick(bar, outcome) -> None:
     if outcome["status"] == "failed":
         bar.failed = getattr(bar, "failed", 0) + 1
         bar.set_postfix_str(f"{bar.failed} failed")
-
-
-@contextmanager
-def _terminate_as_interrupt():
-    """SIGTERM (``kill``, a job scheduler's time limit) stops the run as Ctrl-C does, when in the main thread."""
-    import signal
-    import threading
-
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-
-    def interrupt(signum, frame):
-        raise KeyboardInterrupt
-
-    previous = signal.signal(signal.SIGTERM, interrupt)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, previous)
 
 
 def _log_run(out: Path, run: Mapping, seconds: float, where: str) -> None:
@@ -306,7 +291,7 @@ def run_study(
 
             state = "stopped by an error"
             try:
-                with _terminate_as_interrupt():
+                with terminate_as_interrupt(force=True):
                     if todo and client is not None:
                         run_dask(todo, client, done, on_stop)
                     elif todo:
@@ -314,8 +299,9 @@ def run_study(
 
                         run_local(todo, jobs, done, on_stop)
                 state = "finished"
-            except KeyboardInterrupt:
+            except KeyboardInterrupt as err:
                 state = "interrupted"
+                terminated = isinstance(err, Terminated)
                 raise
             finally:
                 if bar is not None:
@@ -331,7 +317,8 @@ def run_study(
                 # an interrupted run leaves its stop file: a unit still running on a Dask worker
                 # then discards its result however late it ends (the next run has another id)
                 if state == "interrupted":
-                    raise BatchInterrupted(out, n_ran, n_failed, run["n_unfinished"], n_reused) from None
+                    raise BatchInterrupted(out, n_ran, n_failed, run["n_unfinished"], n_reused,
+                                           terminated=terminated) from None
     finally:
         if owned:
             client.close()

@@ -24,6 +24,8 @@ from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures import TimeoutError as FutureTimeout
 from typing import Callable, Iterable, Iterator, Sequence
 
+from probskin.interrupts import Terminated, raise_terminated
+
 __all__ = ["ordered_map", "die_with_parent", "held_interrupt"]
 
 #: Seconds between two looks at the interrupt flag while waiting for a block.
@@ -46,17 +48,28 @@ def die_with_parent() -> None:
 
 def _init_worker() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    # a forked worker inherits the main process's handlers: SIGTERM, which ends it (_stop),
+    # must end it, not raise Terminated in the middle of a block
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
     die_with_parent()
 
 
 class _Flag:
-    """A SIGINT handler that only records that the signal came."""
+    """A SIGINT (and SIGTERM) handler that only records that the signal came."""
 
     def __init__(self):
         self.hit = False
+        self.terminated = False
 
-    def __call__(self, *_):
+    def __call__(self, signum, frame=None):
         self.hit = True
+        self.terminated = self.terminated or signum == signal.SIGTERM
+
+    def check(self) -> bool:
+        """Whether SIGINT came; raises :class:`Terminated` if SIGTERM did."""
+        if self.terminated:
+            raise Terminated
+        return self.hit
 
 
 @contextlib.contextmanager
@@ -69,25 +82,35 @@ def held_interrupt() -> Iterator[Callable[[], bool]]:
     outermost one's flag. It does nothing outside the main thread or where SIGINT is not
     Python's default handler (pool workers ignore it).
 
+    SIGTERM is held alike where :func:`~probskin.interrupts.terminate_as_interrupt` handles it: the check then
+    raises :class:`Terminated` itself, and so does leaving the context.
+
     Yields
     ------
     callable
-        ``() -> bool``: whether SIGINT arrived.
+        ``() -> bool``: whether SIGINT arrived (it raises :class:`Terminated` if SIGTERM did).
     """
     current = signal.getsignal(signal.SIGINT)
     if isinstance(current, _Flag):  # an outer context holds it, and raises on leaving
-        yield lambda: current.hit
+        yield current.check
         return
     if threading.current_thread() is not threading.main_thread() or current is not signal.default_int_handler:
         yield lambda: False
         return
     flag = _Flag()
+    term = signal.getsignal(signal.SIGTERM)
     signal.signal(signal.SIGINT, flag)
+    if term is raise_terminated:
+        signal.signal(signal.SIGTERM, flag)
     try:
-        yield lambda: flag.hit
+        yield flag.check
     finally:
         signal.signal(signal.SIGINT, current)
-    if flag.hit:  # arrived after the last check
+        if term is raise_terminated:
+            signal.signal(signal.SIGTERM, term)
+    if flag.terminated:  # arrived after the last check
+        raise Terminated
+    if flag.hit:
         raise KeyboardInterrupt
 
 
@@ -97,7 +120,7 @@ def _result(future, interrupted: Callable[[], bool]):
         try:
             return future.result(timeout=POLL_S)
         except FutureTimeout:
-            if interrupted():
+            if interrupted():  # (raises Terminated itself on SIGTERM)
                 raise KeyboardInterrupt from None
 
 
@@ -143,10 +166,23 @@ def ordered_map(fn: Callable, tasks: Sequence, jobs: int) -> Iterator:
         pool.shutdown(wait=True)
 
 
+#: Seconds the workers get to end after SIGTERM before they are killed (SIGKILL).
+STOP_GRACE_S = 2.0
+
+
 def _stop(pool: ProcessPoolExecutor, futures: Iterable) -> None:
+    """Cancel the queued blocks and end the running ones at once, with bounded waits.
+
+    Every wait has a limit, and the workers are killed (by their PIDs, through their
+    ``Process`` objects) if they outlive :data:`STOP_GRACE_S` after SIGTERM: nothing here, or
+    at the interpreter's exit, may wait for a worker or the pool's manager thread for ever.
+    """
+    from multiprocessing.connection import wait
+
     for future in futures:
         future.cancel()
     manager = getattr(pool, "_executor_manager_thread", None)
+    results = getattr(pool, "_result_queue", None)
     # the queue's feeder thread may be writing a block's task into the workers' pipe, which no
     # one reads once they are ended; the interpreter's exit would wait for it for ever (a
     # Ctrl-C test hung there with the process's last thread in a pipe write)
@@ -154,11 +190,40 @@ def _stop(pool: ProcessPoolExecutor, futures: Iterable) -> None:
     if calls is not None:
         calls.cancel_join_thread()
     # the running blocks would finish first otherwise; their results are not wanted
-    for process in list(getattr(pool, "_processes", {}).values()):
+    processes = list((getattr(pool, "_processes", None) or {}).values())
+    for process in processes:
         process.terminate()
     pool.shutdown(wait=False, cancel_futures=True)
+    alive = _outliving(processes, STOP_GRACE_S, wait)
+    for process in alive:  # SIGTERM was not enough (a worker stopped, or stuck in a system call)
+        process.kill()
+    _outliving(alive, 1.0, wait)
+    # a worker ended while it was sending a block's result (larger than the pipe's buffer)
+    # leaves the manager thread reading the rest of that message for ever, and the
+    # interpreter's exit joins that thread: it hung so, after "interrupted", on a loaded
+    # machine. With the workers gone this process holds the pipe's last write end; closing it
+    # ends that read (end of file), and the manager thread sees a broken pool and returns.
+    writer = getattr(results, "_writer", None)
+    if writer is not None:
+        with contextlib.suppress(OSError):
+            writer.close()
     # let the pool's manager thread see its workers gone and close its pipes now: left
     # running, it races the interpreter's exit, which writes to a pipe it is closing
     # ("OSError: Bad file descriptor" printed at exit)
     if manager is not None:
         manager.join(timeout=5.0)
+
+
+def _outliving(processes: list, timeout_s: float, wait) -> list:
+    """The processes of ``processes`` still running after up to ``timeout_s`` seconds.
+
+    A process's sentinel becomes readable when it ends, whoever reaps it (the pool's manager
+    thread may), so this never mistakes a reaped worker for a live one."""
+    import time
+
+    deadline = time.monotonic() + timeout_s
+    pending = {process.sentinel: process for process in processes}
+    while pending and (left := deadline - time.monotonic()) > 0:
+        for sentinel in wait(list(pending), timeout=left):
+            pending.pop(sentinel)
+    return list(pending.values())
