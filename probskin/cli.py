@@ -812,7 +812,9 @@ def main(argv=None) -> int:
     except OSError as err:
         if isinstance(err, BrokenPipeError) and _stdout_closed():
             return EXIT_PIPE_CLOSED  # the reader stopped early (| head): nothing to say, and no one to say it to
-        print(f"Expected a readable and writable path, got {err.filename or ''}: {err.strerror}.", file=sys.stderr)
+        where = f"{err.filename}: " if err.filename else "an error: "  # never "got : ..."
+        print(f"Expected a readable and writable path, got {where}{err.strerror or type(err).__name__}.",
+              file=sys.stderr)
         return 2
 
 

@@ -194,8 +194,11 @@ def _log_run(out: Path, run: Mapping, seconds: float, where: str) -> None:
     line = (f"{time.strftime('%Y-%m-%d %H:%M:%S %z')} {run['state']} ({where}): {run['n_units']} units, "
             f"{run['n_ran']} run, {run['n_reused']} reused, {run['n_failed']} failed, "
             f"{run['n_unfinished']} not finished, {seconds:.1f} s\n")
-    with open(out / "batch.log", "a", encoding="utf-8") as fh:
-        fh.write(line)
+    try:
+        with open(out / "batch.log", "a", encoding="utf-8") as fh:
+            fh.write(line)
+    except OSError as err:
+        raise write_error(out / "batch.log", err) from None
 
 
 def run_study(
@@ -312,8 +315,8 @@ def run_study(
                 run = {"state": state, "n_units": len(plan.units), "n_ran": n_ran, "n_reused": n_reused,
                        "n_failed": n_failed, "n_unfinished": len(todo) - n_ran - n_failed, "notes": notes}
                 where = f"dask {getattr(client.scheduler, 'address', '')}" if client is not None else f"jobs {jobs}"
+                paths = summarise(plan, run)  # first: on a full disk the summary matters more than the log line
                 _log_run(out, run, time.perf_counter() - started, where)
-                paths = summarise(plan, run)
                 # an interrupted run leaves its stop file: a unit still running on a Dask worker
                 # then discards its result however late it ends (the next run has another id)
                 if state == "interrupted":

@@ -329,10 +329,13 @@ def run_unit(unit: Unit) -> dict:
                     log.append(f"stopped: the run was interrupted ({sentence(err)}); the result was discarded")
                 else:
                     messages = warning_lines(caught)
-                    outcome.update(seconds=round(seconds, 3), error=sentence(err), n_warnings=len(messages))
+                    # the unit's folder, not its temporary one, in the message (a write that failed)
+                    error = sentence(err).replace(str(tmp), str(final))
+                    outcome.update(seconds=round(seconds, 3), error=error, n_warnings=len(messages))
                     log += [f"warnings ({len(messages)}):", *(f"  {m}" for m in messages),
                             f"failed after {seconds:.2f} s: {outcome['error']}", "",
                             "".join(traceback.format_exception(err)).rstrip()]
+                    shutil.rmtree(tmp, ignore_errors=True)  # first: on a full disk, its space is the record's
                     write_failure(unit, outcome, type(err).__name__)
     finally:
         if tmp.exists():

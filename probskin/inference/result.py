@@ -141,7 +141,7 @@ class PosteriorResult:
             If ``keep`` is unknown, or ``folder`` holds another command's results.
         """
         from probskin.inference.store import check_netcdf
-        from probskin.io.atomic import atomic_path, check_not_another_commands
+        from probskin.io.atomic import check_not_another_commands, write_bytes
         from probskin.io.tables import write_csv, write_json
 
         if keep not in KEEPS:
@@ -151,19 +151,27 @@ class PosteriorResult:
         folder.mkdir(parents=True, exist_ok=True)
         paths = {k: folder / v for k, v in
                  (("angles", "angles.csv"), ("posterior", "posterior.nc"), ("diagnostics", "diagnostics.json"))}
-        write_csv(paths["angles"], self.columns())
         # posterior.nc carries the same provenance record as diagnostics.json (set at saving, so
         # it is the record this result holds now)
         record = json.dumps(dict(self.provenance), default=str)
+        data = None
+        if self.datatree is not None and self.posterior_file is None:
+            tree = _kept(self.datatree, keep)
+            tree.attrs["probskin_provenance"] = record
+            # made in memory, then written by Python: HDF5 never meets a full disk (on which it
+            # may crash the process rather than raise), and the space is checked before any file
+            view = tree.to_netcdf(engine="h5netcdf", encoding=_encoding(tree))
+            data = bytes(view)  # a copy: the view's buffer belongs to a BytesIO that goes
+            view.release()
+            del view
+            _check_space(folder, paths["posterior"], len(data))
+        write_csv(paths["angles"], self.columns())
         if self.datatree is None:
             paths.pop("posterior")
         elif self.posterior_file is not None:
             _save_streamed(self.datatree, Path(self.posterior_file), paths["posterior"], record)
         else:
-            tree = _kept(self.datatree, keep)
-            tree.attrs["probskin_provenance"] = record
-            with atomic_path(paths["posterior"], errors=(RuntimeError, ValueError), check=check_netcdf) as tmp:
-                tree.to_netcdf(tmp, engine="h5netcdf", encoding=_encoding(tree))
+            write_bytes(paths["posterior"], data, check=check_netcdf)
         write_json(paths["diagnostics"], {**self.diagnostics, "provenance": dict(self.provenance)})
         return {k: str(v) for k, v in paths.items()}
 
@@ -191,23 +199,42 @@ def _encoding(tree) -> dict:
             for group, node in tree.children.items()}
 
 
+#: Bytes beside a file that the files written with it (angles.csv, diagnostics.json) and
+#: HDF5's own growth when an attribute is added need, at most, for a posterior's save.
+SAVE_MARGIN_BYTES = 256_000
+
+
+def _check_space(folder: Path, posterior: Path, nbytes: int) -> None:
+    """Refuse a save whose posterior.nc (``nbytes``) and its companions do not fit in ``folder``'s disk."""
+    from probskin.io.atomic import check_free_space
+
+    check_free_space(posterior, nbytes + SAVE_MARGIN_BYTES)
+
+
 def _save_streamed(tree, source: Path, target: Path, record: str) -> None:
     """Put a streamed ``posterior.nc`` at ``target`` (moved if it is in the same folder, else
-    copied) with the provenance ``record``."""
+    copied) with the provenance ``record``.
+
+    HDF5 adds the record only once the space it needs (and the copy's) is checked: on a full
+    disk it may crash the process rather than raise.
+    """
     import shutil
 
     import h5netcdf
 
     from probskin.inference.store import check_netcdf
-    from probskin.io.atomic import atomic_path, write_error
+    from probskin.io.atomic import atomic_path, check_free_space, write_error
 
     tree.close()  # xarray reopens the file on demand
+    margin = 2 * len(record.encode()) + SAVE_MARGIN_BYTES
     if source.resolve() != target.resolve():
+        check_free_space(target, source.stat().st_size + margin)
         with atomic_path(target, errors=(RuntimeError,), check=check_netcdf) as tmp:
             shutil.copyfile(source, tmp)
             with h5netcdf.File(tmp, "a") as f:
                 f.attrs["probskin_provenance"] = record
         return
+    check_free_space(target, margin)
     try:
         with h5netcdf.File(target, "a") as f:
             f.attrs["probskin_provenance"] = record

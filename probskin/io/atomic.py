@@ -73,6 +73,43 @@ def write_error(path: str | os.PathLike, err: BaseException) -> WriteError:
     return WriteError(f"Expected to write {path}, got an error: {reason}; {advice}.")
 
 
+def _megabytes(n: float) -> str:
+    return f"{n / 1e6:.1f} MB" if n < 1e7 else f"{n / 1e6:.0f} MB"
+
+
+def check_free_space(path: str | os.PathLike, needed: int) -> None:
+    """Refuse, before the first byte, to write ``needed`` bytes at ``path`` on a disk without them.
+
+    For the writers that cannot fail cleanly once the disk is full: HDF5 (h5py, h5netcdf) may
+    crash the process on a full disk instead of raising. Python's own writes need no check
+    (they raise ``OSError``, which :func:`write_error` turns into a sentence).
+
+    Raises
+    ------
+    WriteError
+        Naming ``path``, the space needed and the space free.
+    """
+    path = Path(path)
+    try:
+        free = shutil.disk_usage(nearest_existing(path.parent)).free
+    except OSError:
+        return  # no answer (an odd file system): the write itself will say
+    if free < needed:
+        raise write_error(path, OSError(errno.ENOSPC, f"No space left on device ({_megabytes(needed)} needed, "
+                                                      f"{_megabytes(free)} free)"))
+
+
+def write_bytes(path: str | os.PathLike, data: bytes | memoryview, *,
+                check: Callable[[Path], None] | None = None) -> None:
+    """Write ``data`` to ``path`` atomically, after :func:`check_free_space`; :class:`WriteError`
+    if it cannot (``check`` as in :func:`atomic_path`, its ``RuntimeError`` and ``ValueError``
+    counting as a failed write)."""
+    check_free_space(path, len(data))
+    with atomic_path(path, check=check, errors=(RuntimeError, ValueError)) as tmp:
+        with open(tmp, "wb") as fh:
+            fh.write(data)
+
+
 def _fsync(path: Path) -> None:
     """Flush a written file to disk, so that a full disk fails here rather than after the rename."""
     fd = os.open(path, os.O_RDONLY)
