@@ -131,12 +131,9 @@ def _prepare_out(path: str, files: tuple[str, ...] = (), create: bool = True, fo
     another command (:func:`probskin.io.atomic.check_not_another_commands`) is refused: the two
     would be mixed, and read back as neither.
     """
-    from probskin.io.atomic import check_not_another_commands, check_own_files, check_writable_folder, write_error
+    from probskin.io.atomic import prepare_out, write_error
 
-    out = check_writable_folder(path, files, folders=folders)
-    if command is not None:
-        check_not_another_commands(out, command, "--out folder")
-    check_own_files(out, (*files, *folders))
+    out = prepare_out(path, files, folders, command=command)
     if create:
         try:
             out.mkdir(parents=True, exist_ok=True)
@@ -368,7 +365,7 @@ def _cmd_compare(args) -> int:
 
 # --------------------------------------------------------------------------- report
 def _cmd_report(args) -> int:
-    from probskin.io.atomic import check_writable_folder
+    from probskin.io.atomic import REPORT_SIGNATURE, check_own_file, check_writable_folder
     from probskin.report.html import write_report
 
     out = Path(args.out)
@@ -377,6 +374,7 @@ def _cmd_report(args) -> int:
     if out.is_dir():
         raise ValueError(f"Expected --out to name an .html file, got a folder {out}; add a file name.")
     check_writable_folder(out.parent)
+    check_own_file(out, REPORT_SIGNATURE)  # an earlier report is replaced, a page of the user's is not
     _headless()
     print(f"wrote {write_report(args.folders, out, frame=args.frame, progress=True)}")
     return 0
@@ -400,7 +398,7 @@ def _cmd_demo(args) -> int:
     from probskin.compare import compare
     from probskin.estimation import estimate
     from probskin.inference import SamplerSettings, sample
-    from probskin.io.atomic import claim_files
+    from probskin.io.atomic import claim_files, seal_files
     from probskin.io.model import load_model
     from probskin.io.tables import read_csv
     from probskin.report.figures import plot_compare
@@ -476,6 +474,7 @@ def _cmd_demo(args) -> int:
          f"truth: {out / 'compare'}, {out / 'truth_compare'}")
     _print_comparison(result, compare_errors)
     report = write_report(folders, out / "report.html", progress=True)
+    seal_files(out, [*DEMO_FOLDERS, "report.html"])  # each file's hash: one added or edited later is refused by the next demo
     step("wrote the report")
     print(report.resolve())
     return 0

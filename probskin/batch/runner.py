@@ -23,7 +23,7 @@ from typing import Mapping
 from probskin.batch.planning import plan_study
 from probskin.batch.summary import summarise
 from probskin.batch.units import STOP_FILE, Unit, check_finished, check_own_outputs, is_finished
-from probskin.io.atomic import check_own_files, check_writable_folder, claim_files, write_error, write_text
+from probskin.io.atomic import check_links, check_writable_folder, claim_files, prepare_out, write_error, write_text
 from probskin.interrupts import Terminated, terminate_as_interrupt
 from probskin.io.study import Study, load_study
 
@@ -251,10 +251,11 @@ def run_study(
         study = load_study(study)
     if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
         raise ValueError(f"Expected --jobs of at least 1, got {jobs!r}.")
+    check_links(out)  # before resolving: a dangling link would resolve to its target, and be created
     out = Path(out).resolve()
     check_writable_folder(out)
     plan = plan_study(study, out)  # every check of the study and its inputs, before --out exists
-    check_own_files(out, BATCH_FILES + BATCH_FOLDERS)  # a user's own summary.csv is not replaced
+    prepare_out(out, BATCH_FILES, BATCH_FOLDERS)  # a user's own summary.csv is not replaced
     from probskin.batch.dask_cluster import connect, run_dask
 
     client, owned = connect(scheduler, tls) if scheduler is not None else (None, False)

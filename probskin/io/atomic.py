@@ -206,6 +206,52 @@ def nearest_existing(path: Path) -> Path:
     return path
 
 
+def check_links(path: str | os.PathLike, what: str = "--out", kind: str = "folder") -> None:
+    """Refuse a path that is, or passes through, a symbolic link leading nowhere.
+
+    A dangling link (its target does not exist) or a looping one (it leads back to itself)
+    cannot be made a folder: ``mkdir`` would fail with "File exists", and following a
+    dangling link would create its target somewhere the user did not name.
+
+    Parameters
+    ----------
+    path : path-like
+    what : str
+        The option that named it, for the message.
+    kind : {"folder", "file"}
+        What ``path`` is to be.
+
+    Raises
+    ------
+    WriteError
+        Naming the link, and its target (dangling) or that it loops.
+    """
+    given = Path(path)
+    path = Path(os.path.abspath(path))
+    for link in (path, *path.parents):
+        if link.exists():  # a working link exists; so does everything above it
+            return
+        if not link.is_symlink():
+            continue
+        try:
+            os.stat(link)
+            loops = False
+        except OSError as err:
+            loops = err.errno == errno.ELOOP
+        try:
+            target = os.readlink(link)
+        except OSError:
+            target = "?"
+        shown = target if len(target) <= 80 else target[:79] + "…"
+        what_it_is = ("a symbolic link that loops (it leads back to itself)" if loops
+                      else f"a symbolic link to {shown}, which does not exist")
+        fix = "remove or fix the link" if loops else f"create {shown}, remove the link"
+        named = link if given.is_absolute() else os.path.relpath(link)  # as the user wrote it
+        kind = kind if link == path else "folder"
+        raise WriteError(f"Expected {what} to be a {kind} or the name of a new one, got {named}, {what_it_is}; "
+                         f"{fix}, or choose another {what} {kind}.")
+
+
 def check_writable_folder(path: str | os.PathLike, files: tuple[str, ...] = (), what: str = "--out",
                           folders: tuple[str, ...] = ()) -> Path:
     """Check, without creating it, that a result folder can be made and written.
@@ -231,8 +277,10 @@ def check_writable_folder(path: str | os.PathLike, files: tuple[str, ...] = (), 
     Raises
     ------
     WriteError
+        Also for a dangling or looping symbolic link on the way (:func:`check_links`).
     """
     out = Path(path)
+    check_links(out, what)
     base = nearest_existing(out)
     advice = f"choose another {what} folder or fix its permissions"
     if not base.is_dir():
@@ -363,6 +411,73 @@ def check_own_files(out: str | os.PathLike, names: Iterable[str], what: str = "-
         )
 
 
+def prepare_out(path: str | os.PathLike, files: tuple[str, ...] = (), folders: tuple[str, ...] = (),
+                what: str = "--out", command: str | None = None) -> Path:
+    """Every check of an output folder, before any work: the one gate of every command's ``--out``.
+
+    The folder (or its nearest existing parent) must be writable, with no dangling or looping
+    link on the way (:func:`check_writable_folder`); with ``command``, it may not hold another
+    command's results (:func:`check_not_another_commands`); and every file in the way of
+    ``files`` and below ``folders`` must be one probskin wrote there (:func:`check_own_files`).
+    Nothing is created.
+
+    Parameters
+    ----------
+    path : path-like
+    files, folders : tuple of str
+        What the command writes into the folder: files, and folders it replaces whole.
+    what : str
+        The option that named the folder (``--out``, ``--to``), for the messages.
+    command : str, optional
+
+    Returns
+    -------
+    Path
+
+    Raises
+    ------
+    ValueError
+        :class:`WriteError` for an unwritable folder; a plain one naming a file in the way.
+    """
+    out = check_writable_folder(path, files, what=what, folders=folders)
+    if command is not None:
+        check_not_another_commands(out, command, f"{what} folder")
+    check_own_files(out, (*files, *folders), f"{what} folder")
+    return out
+
+
+#: The first bytes of every report probskin writes (``report --out FILE.html`` replaces only those).
+REPORT_SIGNATURE = b"<title>probskin report"
+
+
+def check_own_file(path: str | os.PathLike, signature: bytes, what: str = "--out") -> None:
+    """Refuse to replace a file that probskin did not write: one whose first 4 kB lack ``signature``.
+
+    For a file named on its own (``report --out FILE.html``), whose folder is the user's and
+    carries no manifest. A missing file passes; so does a link to one of probskin's files (the
+    link is replaced, never its target); a dangling or looping link does not.
+
+    Raises
+    ------
+    ValueError
+        Naming the file.
+    """
+    path = Path(path)
+    check_links(path, what, "file")
+    if not path.exists():
+        return
+    if path.is_dir():
+        raise WriteError(f"Expected {what} to name a file, got a folder {path}; add a file name.")
+    try:
+        with open(path, "rb") as fh:
+            head = fh.read(4096)
+    except OSError as err:
+        raise write_error(path, err) from None
+    if signature not in head:
+        raise ValueError(f"Expected {what} to name a new file or one probskin wrote, got {path}, which probskin did "
+                         f"not write; move or rename it, or choose another {what} file.")
+
+
 def _write_manifest(out: Path, entries: dict[str, set[str] | None]) -> None:
     files = {name: None if hashes is None else (next(iter(hashes)) if len(hashes) == 1 else sorted(hashes))
              for name, hashes in sorted(entries.items())}
@@ -384,6 +499,27 @@ def claim_files(out: str | os.PathLike, names: Iterable[str]) -> None:
     out = Path(out)
     kept = {name: hashes for name, hashes in _listed(out).items() if (out / name).exists()}
     _write_manifest(out, {**kept, **dict.fromkeys(names)})
+
+
+def seal_files(out: str | os.PathLike, folders: Iterable[str]) -> None:
+    """Replace the claims of whole folders (:func:`claim_files`) by each file's SHA-256, once a
+    command has written them: a file added to those folders, or edited, after this run is then
+    refused by the next one (:func:`check_own_files`), as in a folder :func:`atomic_folder` wrote.
+
+    Raises
+    ------
+    WriteError
+        If the manifest cannot be written.
+    """
+    out = Path(out)
+    folders = [name.rstrip("/") for name in folders]
+    listed = {name: hashes for name, hashes in _listed(out).items()
+              if name.rstrip("/") not in folders and (out / name).exists()}
+    for name in folders:
+        for p in _files_at(out / name):
+            if p.is_file() and not p.is_symlink():
+                listed[p.relative_to(out).as_posix()] = {file_sha256(p)}
+    _write_manifest(out, listed)
 
 
 @contextmanager
@@ -410,6 +546,7 @@ def atomic_folder(out: str | os.PathLike, stale: tuple[str, ...] = ()):
         before anything moves.
     """
     out = Path(out)
+    check_links(out, "output")
     created = nearest_existing(out)
     try:
         out.mkdir(parents=True, exist_ok=True)

@@ -25,7 +25,7 @@ from pathlib import Path
 from types import MappingProxyType
 from typing import Iterator, Mapping
 
-from probskin.io.atomic import atomic_folder, check_own_files
+from probskin.io.atomic import atomic_folder, check_links, prepare_out
 from probskin.provenance import file_sha256
 
 #: Environment variable naming the folder that fetched examples go into (one subfolder each).
@@ -351,6 +351,7 @@ def fetch_example(name: str, dest: str | os.PathLike | None = None, source: str 
     """
     example = get_example(name)
     folder = Path(dest) if dest is not None else cache_folder() / example.name
+    check_links(folder, "--to")  # a dangling or looping link, named before anything is read or fetched
     source = None if source is None else Path(source)
     if source is not None and not source.is_dir():
         raise ValueError(f"Expected a folder holding {example.name}'s files to copy, got {source}, which is not "
@@ -369,7 +370,7 @@ def fetch_example(name: str, dest: str | os.PathLike | None = None, source: str 
                                  f"there (from {file.url}), or fetch without --from.")
     if not missing:
         return FetchResult(example, folder, (), tuple(present))
-    check_own_files(folder, [f.name for f in missing], "--to folder")
+    prepare_out(folder, tuple(f.name for f in missing), what="--to")
     with atomic_folder(folder) as stage:
         for file in missing:
             if source is None:
