@@ -488,7 +488,8 @@ def _cmd_batch(args) -> int:
         raise ValueError("Expected either --jobs (local processes) or --scheduler (a Dask cluster), got both.")
     jobs = _cores() if args.jobs is None else args.jobs
     try:
-        result = run_study(args.study, args.out, jobs=jobs, scheduler=args.scheduler, progress=True)
+        result = run_study(args.study, args.out, jobs=jobs, scheduler=args.scheduler, progress=True,
+                           connect_timeout_s=args.connect_timeout, allow_outside=args.allow_outside)
     except KeyboardInterrupt as err:  # BatchInterrupted says what was kept; a bare one came before any unit
         terminated = isinstance(err, Terminated) or getattr(err, "terminated", False)
         text = str(err) or (f"{'Terminated' if terminated else 'Interrupted'}: finished units stay in {args.out}; "
@@ -724,6 +725,11 @@ def _build_parser() -> argparse.ArgumentParser:
     q.add_argument("--scheduler", metavar="ADDRESS",
                    help="a Dask scheduler instead of --jobs: tls://HOST:PORT with certificates from the Dask "
                         "config (docs/batch.md), or tcp://HOST:PORT, which is unauthenticated: trusted networks only")
+    q.add_argument("--connect-timeout", type=float, default=30.0, metavar="SECONDS",
+                   help="seconds the --scheduler has to accept the connection and answer Dask's handshake")
+    q.add_argument("--allow-outside", action="store_true",
+                   help="let the study file's glob patterns climb above their folders (absolute, ~ or ..): "
+                        "subjects above the study file's folder, trials above each subject's folder")
     q.set_defaults(run=_cmd_batch)
 
     q = command("fetch-example", "download a public recording the examples use, checked against its pinned SHA-256")

@@ -8,6 +8,7 @@ certificates (:func:`security`), which both encrypts and authenticates every end
 
 from __future__ import annotations
 
+import re
 import uuid
 from typing import Callable, Mapping, Sequence
 
@@ -72,29 +73,78 @@ def security(tls: Mapping | None = None):
     return sec
 
 
-def connect(scheduler, tls: Mapping | None = None):
+#: Seconds a scheduler has to accept the connection and answer Dask's handshake (``--connect-timeout``).
+CONNECT_TIMEOUT_S = 30.0
+
+
+def _handshake(distributed, address: str, timeout_s: float, connection_args: Mapping) -> None:
+    """Connect to ``address`` and exchange Dask's handshake, all within ``timeout_s``, then hang up.
+
+    ``distributed.Client``'s own ``timeout`` bounds the TCP connection but not the handshake
+    that follows: a server that accepts and never answers holds it for ever. This one call is
+    bounded as a whole.
+
+    Raises
+    ------
+    TimeoutError
+        No answer in time.
+    Exception
+        Whatever the connection or the reply raised (an ``OSError``, or a protocol error such
+        as ``struct.error`` or ``ValueError`` for bytes that are not Dask's).
+    """
+    import asyncio
+
+    async def probe():
+        comm = await asyncio.wait_for(distributed.comm.connect(address, timeout=timeout_s, **connection_args),
+                                      timeout_s)
+        await comm.close()
+
+    asyncio.run(probe())
+
+
+def connect(scheduler, tls: Mapping | None = None, timeout_s: float = CONNECT_TIMEOUT_S):
     """A client of ``scheduler`` (an address or a connected client) and whether this call made it.
 
-    ``tls://`` addresses use :func:`security`; ``tcp://`` ones connect in the clear.
+    ``tls://`` addresses use :func:`security`; ``tcp://`` ones connect in the clear. The
+    connection and Dask's handshake are bounded by ``timeout_s`` (:func:`_handshake`) before
+    the client is made, whose own steps are bounded alike.
 
     Raises
     ------
     ValueError
         On a missing dask, an address that is not ``tcp://`` or ``tls://``, missing
-        certificates, or no answer from the scheduler.
+        certificates, a ``timeout_s`` that is not a positive number, no answer from the
+        scheduler within ``timeout_s`` (naming the address), or a reply that is not Dask's
+        protocol (one sentence).
     """
+    import math
+
     distributed = _distributed()
     if isinstance(scheduler, distributed.Client):
         return scheduler, False
     if not isinstance(scheduler, str) or scheduler.split("://", 1)[0] not in ("tcp", "tls") or "://" not in scheduler:
         raise ValueError(f"Expected a scheduler address such as tls://HOST:8786 or tcp://HOST:8786, got {scheduler!r}.")
+    if isinstance(timeout_s, bool) or not isinstance(timeout_s, (int, float)) or not (
+            math.isfinite(timeout_s) and timeout_s > 0):
+        raise ValueError(f"Expected --connect-timeout to be a positive number of seconds, got {timeout_s!r:.20}.")
     options = {"security": security(tls)} if scheduler.startswith("tls://") else {}
+    connection_args = options["security"].get_connection_args("client") if options else {}
+    advice = "start one with dask scheduler, or check the address and certificates"
     try:
-        return distributed.Client(scheduler, timeout="10s", **options), True
-    except (OSError, TimeoutError, TypeError, ValueError) as err:
+        _handshake(distributed, scheduler, timeout_s, connection_args)
+        return distributed.Client(scheduler, timeout=f"{timeout_s}s", **options), True
+    except (TimeoutError, OSError) as err:  # (asyncio's TimeoutError is the built-in one)
+        text = re.sub(r"^in <[^>]*>: ", "", sentence(err)).rstrip(".") if str(err).strip() else type(err).__name__
+        if isinstance(err, TimeoutError) or "timed out" in text.lower():
+            why = f"no answer within {timeout_s:g} s"
+        else:  # refused, reset or closed: the address answered, but not as a scheduler does
+            why = f"no connection ({text:.120})"
+        raise ValueError(f"Expected a Dask scheduler at {scheduler}, got {why}; {advice}.") from None
+    except Exception as err:  # noqa: BLE001 - bytes that are not Dask's protocol: struct.error, ValueError, ...
+        reason = f"{type(err).__name__}: {sentence(err).rstrip('.')}" if str(err).strip() else type(err).__name__
         raise ValueError(
-            f"Expected a Dask scheduler at {scheduler}, got no answer ({sentence(err).rstrip('.')}); "
-            "start one with dask scheduler, or check the address and certificates."
+            f"Expected a Dask scheduler at {scheduler}, got a reply that is not Dask's protocol ({reason:.120}); "
+            "check that the address is a Dask scheduler's, and that tls:// or tcp:// matches it."
         ) from None
 
 

@@ -20,6 +20,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Mapping
 
+from probskin.batch.dask_cluster import CONNECT_TIMEOUT_S
 from probskin.batch.planning import plan_study
 from probskin.batch.summary import summarise
 from probskin.batch.units import STOP_FILE, Unit, check_finished, check_own_outputs, is_finished
@@ -209,6 +210,8 @@ def run_study(
     scheduler=None,
     tls: Mapping | None = None,
     progress: bool = False,
+    connect_timeout_s: float = CONNECT_TIMEOUT_S,
+    allow_outside: bool = False,
 ) -> BatchResult:
     """Run every unfinished unit of a study and write the study summary.
 
@@ -229,6 +232,12 @@ def run_study(
         default from the Dask config.
     progress : bool
         A progress bar over units (done / total, ETA) on stderr.
+    connect_timeout_s : float
+        Seconds a ``scheduler`` address has to accept the connection and answer Dask's
+        handshake (:func:`probskin.batch.dask_cluster.connect`).
+    allow_outside : bool
+        Let the study file's glob patterns climb above their folders
+        (:func:`probskin.io.study.parse_study`); ignored for a ``Study``.
 
     Returns
     -------
@@ -248,7 +257,7 @@ def run_study(
     """
     started = time.perf_counter()
     if not isinstance(study, Study):
-        study = load_study(study)
+        study = load_study(study, allow_outside=allow_outside)
     if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
         raise ValueError(f"Expected --jobs of at least 1, got {jobs!r}.")
     check_links(out)  # before resolving: a dangling link would resolve to its target, and be created
@@ -258,7 +267,7 @@ def run_study(
     prepare_out(out, BATCH_FILES, BATCH_FOLDERS)  # a user's own summary.csv is not replaced
     from probskin.batch.dask_cluster import connect, run_dask
 
-    client, owned = connect(scheduler, tls) if scheduler is not None else (None, False)
+    client, owned = connect(scheduler, tls, connect_timeout_s) if scheduler is not None else (None, False)
     try:
         try:
             out.mkdir(parents=True, exist_ok=True)

@@ -243,6 +243,33 @@ def _is_pattern(text: str) -> bool:
     return any(c in text for c in "*?[")
 
 
+def _outside(pattern: str) -> str:
+    """Why a glob pattern would scan folders above the one it is relative to ("" if it does not)."""
+    if not _is_pattern(pattern):
+        return ""  # a plain path opens one file: it scans nothing
+    if pattern.startswith("~"):
+        return "starts with ~"
+    if Path(pattern).is_absolute():
+        return "is absolute"
+    if ".." in Path(pattern).parts:
+        return "climbs with .."
+    return ""
+
+
+def _check_inside(patterns: tuple[str, ...], field: str, folder: str, source: str) -> None:
+    """Refuse a glob of ``patterns`` that would scan above ``folder`` (a study glob such as
+    ``/**/model.toml`` would scan the whole file system, in silence)."""
+    for k, pattern in enumerate(patterns, start=1):
+        why = _outside(pattern)
+        if why:
+            shown = pattern if len(pattern) <= 80 else pattern[:79] + "…"
+            raise ValueError(
+                f"Expected {field}[{k}] in {source} to be a glob pattern inside {folder}, got {shown!r}, which "
+                f"{why} and would scan the folders above it; give a pattern relative to {folder}, or pass "
+                "--allow-outside (allow_outside=True) to let it look there."
+            )
+
+
 def _expand(folder: Path, pattern: str, resolve: bool = True) -> list[Path]:
     """The files ``pattern`` names in ``folder``, absolute; symbolic links followed to their
     targets if ``resolve``, else kept (with ``..`` and ``.`` removed)."""
@@ -415,7 +442,7 @@ def _parse_curve(fields: _Fields, key: str, data: Any) -> CurveSpec:
     return CurveSpec(key, trials, angle, zero, one, turn)
 
 
-def parse_study(data: dict, *, base_dir: Path, source: str) -> Study:
+def parse_study(data: dict, *, base_dir: Path, source: str, allow_outside: bool = False) -> Study:
     """Validate a parsed study table and build the study.
 
     Parameters
@@ -426,6 +453,11 @@ def parse_study(data: dict, *, base_dir: Path, source: str) -> Study:
         Folder that the subject patterns are relative to.
     source : str
         What to call the study in messages, usually its path.
+    allow_outside : bool
+        Let glob patterns climb above the folder they are relative to (absolute, ``~`` or
+        ``..``): subjects above the study file's folder, trials above a subject's folder. By
+        default such a pattern is refused, as it would scan those folders (``/**/model.toml``
+        scans the whole file system). Plain paths are never refused: they open one file.
 
     Returns
     -------
@@ -438,7 +470,8 @@ def parse_study(data: dict, *, base_dir: Path, source: str) -> Study:
         Naming the study file and the field: unknown or missing keys (with a did-you-mean),
         wrong types, an unknown method, a model of other than 1, 2 or 4 postures, a ``delta``
         on a model of other than two postures, a method no model suits, ``compare`` with
-        fewer than two models, bad sampler values, or a bad ``[curves]`` table.
+        fewer than two models, bad sampler values, a bad ``[curves]`` table, or (without
+        ``allow_outside``) a glob pattern that climbs above its folder.
     """
     fields = _Fields(source)
     if not isinstance(data, dict):
@@ -456,9 +489,14 @@ def parse_study(data: dict, *, base_dir: Path, source: str) -> Study:
     if "curves" in data:
         table = fields.table(data["curves"], "curves")
         curves = {key: _parse_curve(fields, key, value) for key, value in table.items()}
+    subjects = fields.strings(data["subjects"], "subjects", 'list model files, e.g. ["subjects/*/model.toml"]')
+    trials = fields.strings(data["trials"], "trials", 'list trial files, e.g. ["flexion_*.trc"]')
+    if not allow_outside:
+        _check_inside(subjects, "subjects", "the study file's folder", source)
+        _check_inside(trials, "trials", "each subject's folder", source)
     return Study(
-        subjects=fields.strings(data["subjects"], "subjects", 'list model files, e.g. ["subjects/*/model.toml"]'),
-        trials=fields.strings(data["trials"], "trials", 'list trial files, e.g. ["flexion_*.trc"]'),
+        subjects=subjects,
+        trials=trials,
         methods=methods,
         models=_parse_models(fields, data["models"], methods),
         sampler=sampler,
@@ -470,13 +508,15 @@ def parse_study(data: dict, *, base_dir: Path, source: str) -> Study:
     )
 
 
-def load_study(path: str | os.PathLike) -> Study:
+def load_study(path: str | os.PathLike, *, allow_outside: bool = False) -> Study:
     """Read and validate a study file.
 
     Parameters
     ----------
     path : str or path-like
         A TOML study file; subject patterns in it are relative to its folder.
+    allow_outside : bool
+        Let glob patterns climb above their folders (:func:`parse_study`).
 
     Returns
     -------
@@ -490,7 +530,7 @@ def load_study(path: str | os.PathLike) -> Study:
     """
     path = Path(path)
     data = read_toml(path, "study file")
-    study = parse_study(data, base_dir=path.resolve().parent, source=str(path))
+    study = parse_study(data, base_dir=path.resolve().parent, source=str(path), allow_outside=allow_outside)
     return replace(study, path=path.resolve())
 
 
