@@ -160,10 +160,7 @@ class PosteriorResult:
             tree.attrs["probskin_provenance"] = record
             # made in memory, then written by Python: HDF5 never meets a full disk (on which it
             # may crash the process rather than raise), and the space is checked before any file
-            view = tree.to_netcdf(engine="h5netcdf", encoding=_encoding(tree))
-            data = bytes(view)  # a copy: the view's buffer belongs to a BytesIO that goes
-            view.release()
-            del view
+            data = _netcdf_bytes(tree)
             _check_space(folder, paths["posterior"], len(data))
         write_csv(paths["angles"], self.columns())
         if self.datatree is None:
@@ -197,6 +194,24 @@ def _encoding(tree) -> dict:
     return {f"/{group}": {name: encoding(kind_of(group, name)) for name, var in node.data_vars.items()
                           if var.dtype.kind == "f"}
             for group, node in tree.children.items()}
+
+
+def _netcdf_bytes(tree) -> bytes:
+    """The netCDF-4 file of ``tree`` (with the store's encodings), made in memory."""
+    import contextlib
+
+    try:  # on a Dask worker xarray would take a distributed lock named after the in-memory
+        import dask  # file, which the scheduler cannot name ("Semaphore or Lock ... not known")
+
+        scheduler = dask.config.set(scheduler="synchronous")
+    except ImportError:
+        scheduler = contextlib.nullcontext()
+    with scheduler:
+        view = tree.to_netcdf(engine="h5netcdf", encoding=_encoding(tree))
+    try:
+        return bytes(view)  # a copy: the view's buffer belongs to a BytesIO that goes with it
+    finally:
+        view.release()
 
 
 #: Bytes beside a file that the files written with it (angles.csv, diagnostics.json) and
