@@ -131,7 +131,8 @@ def _prepare_out(path: str, files: tuple[str, ...] = (), create: bool = True, fo
     another command (:func:`probskin.io.atomic.check_not_another_commands`) is refused: the two
     would be mixed, and read back as neither.
     """
-    from probskin.io.atomic import prepare_out, write_error
+    from probskin.io.atomic import write_error
+    from probskin.io.outputs import prepare_out
 
     out = prepare_out(path, files, folders, command=command)
     if create:
@@ -365,7 +366,8 @@ def _cmd_compare(args) -> int:
 
 # --------------------------------------------------------------------------- report
 def _cmd_report(args) -> int:
-    from probskin.io.atomic import REPORT_SIGNATURE, check_own_file, check_writable_folder
+    from probskin.io.atomic import check_writable_folder
+    from probskin.io.outputs import REPORT_SIGNATURE, check_own_file
     from probskin.report.html import write_report
 
     out = Path(args.out)

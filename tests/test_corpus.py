@@ -1141,3 +1141,401 @@ def test_frames_left_with_collinear_markers_are_not_estimated_and_named(subject,
     assert summary["status_counts"]["collinear_markers"] == 21 and summary["n_frames_estimated"] == 79
     angles = np.genfromtxt(subject / "out" / "angles.csv", delimiter=",", names=True)
     assert np.isnan(angles["internal_rotation"][10:31]).all() and np.isfinite(angles["internal_rotation"][31:]).all()
+
+
+# ---- issue 25: writes, signals and network
+# Nothing a user owns is deleted or overwritten, every --out passes one gate
+# (probskin.io.atomic.prepare_out), a full disk is one sentence with nothing left, SIGTERM is
+# Ctrl-C with exit 143, a scheduler that never answers (or answers garbage) is one sentence in
+# bounded time, and study globs stay inside their folders. Crafted files: tests/crafted.py.
+import socket  # noqa: E402
+import time  # noqa: E402
+
+import crafted  # noqa: E402
+
+WRITES_CASES = {}
+
+
+def writes_case(func):
+    """A case of this section, also counted in :data:`CASES`."""
+    WRITES_CASES[func.__name__] = CASES[func.__name__] = func
+    return func
+
+
+def _state(path: Path):
+    """What is at ``path``, a symbolic link (dangling or looping) included: as :func:`_listing`."""
+    if path.is_symlink() and not path.exists():
+        return ("link", os.readlink(path))
+    return _listing(path)
+
+
+def _out_link(s: Path, kind: str, name: str) -> Path:
+    return crafted.dangling_link(s, name) if kind == "dangling" else crafted.looping_link(s, name)
+
+
+def _link_words(link: Path, kind: str, option: str = "--out", what: str = "folder") -> list[str]:
+    it = "a symbolic link to no-such-folder/out, which does not exist" if kind == "dangling" else \
+        "a symbolic link that loops"
+    return [f"Expected {option} to be a {what} or the name of a new one", f"got {link}, {it}", "remove",
+            f"choose another {option} {what}"]
+
+
+def _with_out(argv: list[str], out: Path, option: str = "--out") -> list[str]:
+    argv = list(argv)
+    if option in argv:
+        argv[argv.index(option) + 1] = str(out)
+    else:
+        argv += [option, str(out)]
+    return argv
+
+
+#: Every command that writes, as argv builders whose output goes to ``out``.
+_WRITERS = {
+    "estimate": lambda s, out: _with_out(_estimate(s), out),
+    "sample": lambda s, out: _with_out(_sample(s), out),
+    "compare": lambda s, out: _with_out(_compare(s), out),
+    "simulate": lambda s, out: ["simulate", str(out)],
+    "demo": lambda s, out: ["demo", "--out", str(out)],
+    "batch": lambda s, out: _with_out(_batch(s), out),
+    "fetch-example": lambda s, out: ["fetch-example", "gait2354", "--to", str(out)],
+    "report": lambda s, out: ["report", str(s), "--out", str(out)],
+}
+
+for _command in _WRITERS:
+    for _kind in ("dangling", "looping"):
+        def _link_case(s, command=_command, kind=_kind):
+            out = _out_link(s, kind, f"{kind}_out" + (".html" if command == "report" else ""))  # report: a file
+            option = "--to" if command == "fetch-example" else "--out"
+            return _WRITERS[command](s, out), _link_words(out, kind, option, "file" if command == "report" else "folder")
+        _link_case.__name__ = f"out_{_kind}_link_{_command.replace('-', '_')}"
+        writes_case(_link_case)
+
+
+@writes_case
+def out_below_a_dangling_link(s):
+    out = crafted.dangling_link(s) / "results"
+    return _with_out(_estimate(s), out), _link_words(s / "dangling_out", "dangling")
+
+
+@writes_case
+def report_over_a_users_page(s):
+    (s / "notes.html").write_text("<html><body>my notes</body></html>\n")
+    return ["report", str(s), "--out", str(s / "notes.html")], [
+        "Expected --out to name a new file or one probskin wrote", f"got {s / 'notes.html'}",
+        "which probskin did not write", "move or rename it"]
+
+
+@writes_case
+def fetch_example_over_a_users_file(s):
+    to = s / "data"
+    to.mkdir()
+    (to / "subject01_static.trc").write_text("my own recording\n")
+    return ["fetch-example", "gait2354", "--to", str(to)], [
+        "--to folder in which probskin replaces only files it wrote", str(to / "subject01_static.trc")]
+
+
+@writes_case
+def demo_over_a_file_added_after_it_ran(s):
+    """A demo folder whose files were sealed when it finished (as ``demo`` does), then a file added."""
+    from probskin.cli import DEMO_FOLDERS
+    from probskin.io.atomic import claim_files, seal_files
+
+    out = s / "demo"
+    (out / "subject" / "subject_01").mkdir(parents=True)
+    claim_files(out, [*(f"{name}/" for name in DEMO_FOLDERS), "report.html"])
+    (out / "subject" / "subject_01" / "model.toml").write_text("# probskin's\n")
+    seal_files(out, [*DEMO_FOLDERS, "report.html"])
+    (out / "subject" / "subject_01" / "mine.txt").write_text("mine\n")
+    return ["demo", "--out", str(out)], ["replaces only files it wrote", str(out / "subject/subject_01/mine.txt")]
+
+
+@writes_case
+def study_glob_absolute(s):
+    return ["batch", str(crafted.study_glob_absolute(s)), "--out", str(s / "out")], [
+        "subjects[1]", "study_glob_absolute.toml", "'/**/model.toml'", "is absolute", "--allow-outside"]
+
+
+@writes_case
+def study_glob_parent(s):
+    return ["batch", str(crafted.study_glob_parent(s)), "--out", str(s / "out")], [
+        "subjects[1]", "'../*/model.toml'", "climbs with ..", "inside the study file's folder", "--allow-outside"]
+
+
+@writes_case
+def study_glob_home(s):
+    return ["batch", str(crafted.study_glob_home(s)), "--out", str(s / "out")], [
+        "subjects[1]", "'~/**/model.toml'", "starts with ~", "--allow-outside"]
+
+
+@writes_case
+def study_trial_glob_parent(s):
+    return ["batch", str(crafted.study_trial_glob_parent(s)), "--out", str(s / "out")], [
+        "trials[1]", "'../**/*.trc'", "inside each subject's folder", "--allow-outside"]
+
+
+@writes_case
+def batch_connect_timeout_zero(s):
+    return _batch(s)[:-2] + ["--scheduler", "tcp://127.0.0.1:1", "--connect-timeout", "0"], [
+        "--connect-timeout", "positive number of seconds", "got 0.0"]
+
+
+@pytest.mark.parametrize("name", sorted(WRITES_CASES))
+def test_issue25_writes_bad_input_exits_2_with_one_sentence(name, subject, capsys):
+    """As test_bad_input_exits_2_with_one_sentence, for this section's cases: refused before any
+    work, and whatever was at --out (or --to) is as it was, a user's file included."""
+    argv, expected = WRITES_CASES[name](subject)
+    option = "--to" if "--to" in argv else "--out"
+    out = Path(argv[argv.index(option) + 1]) if option in argv else None
+    before = _state(out) if out is not None else None
+    capsys.readouterr()
+    assert main(argv) == 2
+    captured = capsys.readouterr()
+    _check_message(captured.err, expected)
+    assert captured.out == ""  # nothing ran
+    if out is not None:
+        assert _state(out) == before
+    assert not (subject / "no-such-folder").exists()  # a dangling link's target is never created
+
+
+def test_simulate_keeps_a_users_file_in_a_subject_folder(tmp_path, capsys):
+    """The issue's case: simulate DIR, a file of the user's in DIR/subject_01, simulate DIR again."""
+    out = tmp_path / "sim"
+    assert main(["simulate", str(out)]) == 0
+    (out / "subject_01" / "mydata.txt").write_text("mine\n")
+    listing = _listing(out)
+    capsys.readouterr()
+    assert main(["simulate", str(out)]) == 2
+    _check_message(capsys.readouterr().err, [str(out / "subject_01" / "mydata.txt"), "which probskin did not write"])
+    assert (out / "subject_01" / "mydata.txt").read_text() == "mine\n"
+    assert _listing(out) == listing  # nothing else moved either
+
+
+def test_report_replaces_its_own_report_only(subject, capsys):
+    folder = _estimate_folder(subject)
+    page = subject / "report.html"
+    assert main(["report", str(folder), "--out", str(page)]) == 0
+    first = page.read_bytes()
+    page.write_bytes(first.replace(b"</body>", b"<!-- probskin's, edited --></body>"))
+    assert main(["report", str(folder), "--out", str(page)]) == 0  # still probskin's report: replaced
+    assert b"edited" not in page.read_bytes() and page.read_bytes().startswith(b"<!DOCTYPE html>")
+
+
+def test_a_study_glob_outside_runs_with_allow_outside(subject, capsys):
+    """The same glob that is refused without the flag plans and runs with it."""
+    studies = subject / "studies"
+    studies.mkdir()
+    study = studies / "study.toml"
+    study.write_text(f'subjects = ["../model*.toml"]\n{crafted.STUDY_BODY}')
+    argv = ["batch", str(study), "--out", str(subject / "out"), "--jobs", "1"]
+    assert main(argv) == 2
+    assert "--allow-outside" in capsys.readouterr().err
+    assert main([*argv, "--allow-outside"]) == 0
+    assert json.loads((subject / "out" / "study.json").read_text())["n_units"] == 1
+
+
+# ---- full disk
+def test_a_full_disk_during_compare_is_one_sentence_and_leaves_nothing(subject, small_disk):
+    """posterior.nc of a candidate does not fit (HDF5 segfaulted there, exit 139): exit 2, one
+    sentence naming it, no staging folder; a real process, so that a crash would show."""
+    crafted.short_trial(subject)  # 10 frames: each candidate's posterior.nc is about 140 kB
+    mount = small_disk("size=100k")
+    argv = _with_out(_compare(subject, "one=extended", "other=flexed", extra=("--jobs", "1", "--no-refit")),
+                     mount / "out")
+    proc = subprocess.run([sys.executable, "-m", "probskin.cli", *argv], capture_output=True, text=True, timeout=120,
+                          env={**os.environ, "PYTHONWARNINGS": "ignore"})
+    assert proc.returncode == 2, proc.stderr[-3000:]
+    last = proc.stderr.strip().splitlines()[-1].split("\r")[-1]
+    _check_message(last, ["Expected to write", str(mount / "out"), "posterior.nc", "No space left on device",
+                          "MB needed", "free some space"])
+    assert "Traceback" not in proc.stderr and "h5py" not in proc.stderr
+    assert list(mount.iterdir()) == []
+
+
+def test_no_space_for_a_batch_units_posterior_fails_the_unit_and_the_summary_is_written(subject, capsys,
+                                                                                         monkeypatch):
+    """ENOSPC simulated (a disk reported nearly full), where no tmpfs can be mounted too: the
+    sample unit fails with a sentence naming its own folder's posterior.nc, and the summary
+    and the failure record are still written."""
+    import shutil as _shutil
+    from collections import namedtuple
+
+    real = _shutil.disk_usage
+    usage = namedtuple("usage", "total used free")
+    monkeypatch.setattr(_shutil, "disk_usage",
+                        lambda path: usage(10**9, 10**9 - 300_000, 300_000) if "units" in str(path) else real(path))
+    crafted.short_trial(subject)
+    study = _STUDY.replace('methods = ["lu", "sample"]', 'methods = ["sample"]')
+    out = subject / "out"
+    argv = _batch(subject, "", study)
+    assert main(argv) == 1  # a failed unit: the study went on, as for any failure
+    err = capsys.readouterr().err
+    line = [x for x in err.splitlines() if "failed" in x][-1].split("\r")[-1]
+    assert "No space left on device" in line and "MB needed" in line
+    assert re.search(r"out/units/subject/flexion_2s/sample-extended/posterior\.nc", line), line
+    assert ".tmp-" not in line  # the unit's folder, not its temporary one
+    summary = json.loads((out / "study.json").read_text())
+    assert summary["n_failed"] == 1 and (out / "summary.csv").is_file()
+    assert [p.name for p in (out / "failed").rglob("*.json")] == ["sample-extended.json"]
+    assert not [p for p in (out / "units").rglob(".*") if p.is_dir()]  # no temporary unit folder
+
+
+def test_free_space_is_checked_before_hdf5_writes_a_byte(tmp_path, monkeypatch):
+    """check_free_space and write_bytes, simulated: nothing is created."""
+    import shutil as _shutil
+    from collections import namedtuple
+
+    from probskin.io.atomic import WriteError, write_bytes
+
+    usage = namedtuple("usage", "total used free")
+    monkeypatch.setattr(_shutil, "disk_usage", lambda path: usage(10**9, 10**9 - 1000, 1000))
+    with pytest.raises(WriteError, match=r"Expected to write .*p\.nc, got an error: No space left on device "
+                                         r"\(0\.0 MB needed, 0\.0 MB free\)|needed"):
+        write_bytes(tmp_path / "p.nc", b"x" * 5000)
+    assert list(tmp_path.iterdir()) == []
+
+
+# ---- SIGTERM
+def test_sigterm_during_sample_exits_143_and_removes_the_staging_folder(subject):
+    """A real process: SIGTERM once posterior.nc.partial is in the staging folder: exit 143,
+    one sentence, no traceback, and no --out (no staging folder, no partial file)."""
+    out = subject / "out"
+    argv = _sample(subject, "--jobs", "2", "--draws", "100")
+    proc = subprocess.Popen([sys.executable, "-m", "probskin.cli", *argv], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE, text=True, env={**os.environ, "PYTHONWARNINGS": "ignore"})
+    try:
+        deadline = time.monotonic() + 90
+        while not list(out.glob(".probskin-stage-*/posterior.nc.partial")):
+            assert proc.poll() is None, proc.stderr.read()[-2000:]
+            assert time.monotonic() < deadline, "sample never created its partial posterior"
+            time.sleep(0.02)
+        proc.send_signal(signal.SIGTERM)
+        start = time.monotonic()
+        _, stderr = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    assert proc.returncode == 143, stderr[-2000:]
+    assert time.monotonic() - start < 10
+    assert "Traceback" not in stderr and "KeyboardInterrupt" not in stderr
+    last = stderr.strip().splitlines()[-1].split("\r")[-1]
+    assert re.fullmatch(r"probskin sample: terminated \(SIGTERM\); results are written only when complete, so nothing "
+                        r"was written to .*/out\.", last), last
+    assert not out.exists()
+
+
+_HALF_SENT = """\
+import struct, sys, time
+from concurrent.futures import ProcessPoolExecutor
+from probskin.inference import pool
+
+WRITER = None
+
+def half_send(_):
+    # as a worker ended while sending a large result: the header and a few bytes, then nothing
+    WRITER.send_bytes(b"")  # (keeps the pipe's framing valid up to here)
+    WRITER._send(struct.pack("!i", 10_000_000) + b"x" * 10)
+    time.sleep(60)
+
+if __name__ == "__main__":
+    executor = ProcessPoolExecutor(2, initializer=pool._init_worker)
+    WRITER = executor._result_queue._writer  # inherited by the forked workers
+    futures = [executor.submit(half_send, i) for i in range(2)]
+    time.sleep(1.0)  # the manager thread is now reading the half-sent message
+    start = time.monotonic()
+    pool._stop(executor, futures)
+    print(f"stopped {time.monotonic() - start:.2f}", flush=True)
+"""
+
+
+def test_stopping_a_pool_whose_worker_died_mid_result_does_not_hang_the_exit(tmp_path):
+    """The cause of the intermittent Ctrl-C hang: a worker ended while sending a block's result
+    left the pool's manager thread reading it for ever, and the interpreter's exit joined that
+    thread. _stop must return, and the process exit, within seconds."""
+    script = tmp_path / "half_sent.py"
+    script.write_text(_HALF_SENT)
+    start = time.monotonic()
+    try:
+        proc = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=30,
+                              env={**os.environ, "PYTHONWARNINGS": "ignore"})
+    except subprocess.TimeoutExpired:
+        pytest.fail("the process did not exit: the pool's manager thread still waits for the half-sent result")
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert float(proc.stdout.split()[-1]) < 5.0
+    assert time.monotonic() - start < 20
+    assert "Traceback" not in proc.stderr
+
+
+# ---- network
+class _FakeScheduler:
+    """A local TCP server that accepts every connection and sends ``reply`` (None: nothing, ever)."""
+
+    def __init__(self, reply: bytes | None):
+        self.reply, self.connections = reply, []
+        self.server = socket.create_server(("127.0.0.1", 0))
+        self.address = f"tcp://127.0.0.1:{self.server.getsockname()[1]}"
+        self.thread = threading.Thread(target=self._serve, daemon=True)
+        self.thread.start()
+
+    def _serve(self):
+        while True:
+            try:
+                conn, _ = self.server.accept()
+            except OSError:
+                return
+            self.connections.append(conn)
+            if self.reply:
+                try:
+                    conn.sendall(self.reply)
+                except OSError:
+                    pass
+
+    def close(self):
+        self.server.close()
+        for conn in self.connections:
+            conn.close()
+
+
+@pytest.fixture
+def fake_scheduler():
+    servers = []
+
+    def make(name):
+        servers.append(_FakeScheduler(crafted.SCHEDULER_REPLIES[name]))
+        return servers[-1]
+
+    yield make
+    for server in servers:
+        server.close()
+
+
+def test_a_scheduler_that_never_answers_is_named_within_the_timeout(subject, fake_scheduler):
+    """A real process against a server that accepts and says nothing (batch hung > 6 min)."""
+    server = fake_scheduler("silent")
+    argv = _batch(subject)[:-2] + ["--scheduler", server.address, "--connect-timeout", "1.5"]
+    start = time.monotonic()
+    proc = subprocess.run([sys.executable, "-m", "probskin.cli", *argv], capture_output=True, text=True, timeout=60,
+                          env={**os.environ, "PYTHONWARNINGS": "ignore"})
+    seconds = time.monotonic() - start
+    assert proc.returncode == 2, proc.stderr[-2000:]
+    _check_message(proc.stderr, [f"Expected a Dask scheduler at {server.address}", "got no answer within 1.5 s",
+                                 "check the address"])
+    assert server.connections, "batch never connected"
+    assert seconds < 30, f"{seconds:.1f} s"
+    assert not (subject / "out").exists()
+
+
+@pytest.mark.parametrize("name", ["short_frames", "huge_frames", "http"])
+def test_a_scheduler_that_answers_garbage_is_one_sentence(subject, fake_scheduler, capsys, name):
+    """A bogus frame header (struct.error), an absurd frame size, a web server's reply."""
+    server = fake_scheduler(name)
+    argv = _batch(subject)[:-2] + ["--scheduler", server.address, "--connect-timeout", "5"]
+    result = []
+    run = threading.Thread(target=lambda: result.append(main(argv)), daemon=True)  # a hang fails, not blocks
+    run.start()
+    run.join(timeout=30)
+    assert result == [2], "batch hung on the scheduler's reply" if not result else result
+    _check_message(capsys.readouterr().err, [f"Expected a Dask scheduler at {server.address}",
+                                             "got a reply that is not Dask's protocol", "Dask scheduler's",
+                                             *(["(struct.error: "] if name == "short_frames" else [])])
+    assert not (subject / "out").exists()

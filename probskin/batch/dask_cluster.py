@@ -141,9 +141,12 @@ def connect(scheduler, tls: Mapping | None = None, timeout_s: float = CONNECT_TI
             why = f"no connection ({text:.120})"
         raise ValueError(f"Expected a Dask scheduler at {scheduler}, got {why}; {advice}.") from None
     except Exception as err:  # noqa: BLE001 - bytes that are not Dask's protocol: struct.error, ValueError, ...
-        reason = f"{type(err).__name__}: {sentence(err).rstrip('.')}" if str(err).strip() else type(err).__name__
+        kind = type(err).__name__ if type(err).__module__ == "builtins" else \
+            f"{type(err).__module__.split('.')[0]}.{type(err).__name__}"  # struct.error, not "error"
+        reason = f"{kind}: {sentence(err).rstrip('.')}" if str(err).strip() else kind
+        reason = reason if len(reason) <= 120 else reason[:119] + "…"
         raise ValueError(
-            f"Expected a Dask scheduler at {scheduler}, got a reply that is not Dask's protocol ({reason:.120}); "
+            f"Expected a Dask scheduler at {scheduler}, got a reply that is not Dask's protocol ({reason}); "
             "check that the address is a Dask scheduler's, and that tls:// or tcp:// matches it."
         ) from None
 

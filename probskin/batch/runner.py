@@ -24,7 +24,8 @@ from probskin.batch.dask_cluster import CONNECT_TIMEOUT_S
 from probskin.batch.planning import plan_study
 from probskin.batch.summary import summarise
 from probskin.batch.units import STOP_FILE, Unit, check_finished, check_own_outputs, is_finished
-from probskin.io.atomic import check_links, check_writable_folder, claim_files, prepare_out, write_error, write_text
+from probskin.io.atomic import check_links, check_writable_folder, claim_files, write_error, write_text
+from probskin.io.outputs import prepare_out
 from probskin.interrupts import Terminated, terminate_as_interrupt
 from probskin.io.study import Study, load_study
 

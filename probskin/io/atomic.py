@@ -14,7 +14,9 @@ Only files probskin wrote are replaced: an output folder carries a manifest
 refuses, in one sentence naming it, a file in the way that the manifest does not name (a
 user's own ``angles.csv`` in ``--out``, a note in a simulated subject's folder).
 :func:`atomic_folder` checks before it moves anything and records what it wrote;
-:func:`claim_files` records what a command will write by other means (``demo``, ``batch``).
+:func:`claim_files` records what a command will write by other means (``demo``, ``batch``),
+and :func:`seal_files` the hashes of what it wrote, once it has. Every command's ``--out``
+passes all these checks at once, before any work, in :func:`probskin.io.outputs.prepare_out`.
 
 A failed write (no space, a read-only file system, no permission, a folder where a file
 should go) raises :class:`WriteError`, a ``ValueError`` whose one sentence names the
@@ -409,73 +411,6 @@ def check_own_files(out: str | os.PathLike, names: Iterable[str], what: str = "-
             f"got {foreign[0]}{more}, which probskin did not write (or which was changed since); move or rename it, "
             f"or choose another {what}."
         )
-
-
-def prepare_out(path: str | os.PathLike, files: tuple[str, ...] = (), folders: tuple[str, ...] = (),
-                what: str = "--out", command: str | None = None) -> Path:
-    """Every check of an output folder, before any work: the one gate of every command's ``--out``.
-
-    The folder (or its nearest existing parent) must be writable, with no dangling or looping
-    link on the way (:func:`check_writable_folder`); with ``command``, it may not hold another
-    command's results (:func:`check_not_another_commands`); and every file in the way of
-    ``files`` and below ``folders`` must be one probskin wrote there (:func:`check_own_files`).
-    Nothing is created.
-
-    Parameters
-    ----------
-    path : path-like
-    files, folders : tuple of str
-        What the command writes into the folder: files, and folders it replaces whole.
-    what : str
-        The option that named the folder (``--out``, ``--to``), for the messages.
-    command : str, optional
-
-    Returns
-    -------
-    Path
-
-    Raises
-    ------
-    ValueError
-        :class:`WriteError` for an unwritable folder; a plain one naming a file in the way.
-    """
-    out = check_writable_folder(path, files, what=what, folders=folders)
-    if command is not None:
-        check_not_another_commands(out, command, f"{what} folder")
-    check_own_files(out, (*files, *folders), f"{what} folder")
-    return out
-
-
-#: The first bytes of every report probskin writes (``report --out FILE.html`` replaces only those).
-REPORT_SIGNATURE = b"<title>probskin report"
-
-
-def check_own_file(path: str | os.PathLike, signature: bytes, what: str = "--out") -> None:
-    """Refuse to replace a file that probskin did not write: one whose first 4 kB lack ``signature``.
-
-    For a file named on its own (``report --out FILE.html``), whose folder is the user's and
-    carries no manifest. A missing file passes; so does a link to one of probskin's files (the
-    link is replaced, never its target); a dangling or looping link does not.
-
-    Raises
-    ------
-    ValueError
-        Naming the file.
-    """
-    path = Path(path)
-    check_links(path, what, "file")
-    if not path.exists():
-        return
-    if path.is_dir():
-        raise WriteError(f"Expected {what} to name a file, got a folder {path}; add a file name.")
-    try:
-        with open(path, "rb") as fh:
-            head = fh.read(4096)
-    except OSError as err:
-        raise write_error(path, err) from None
-    if signature not in head:
-        raise ValueError(f"Expected {what} to name a new file or one probskin wrote, got {path}, which probskin did "
-                         f"not write; move or rename it, or choose another {what} file.")
 
 
 def _write_manifest(out: Path, entries: dict[str, set[str] | None]) -> None:

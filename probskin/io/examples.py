@@ -25,7 +25,8 @@ from pathlib import Path
 from types import MappingProxyType
 from typing import Iterator, Mapping
 
-from probskin.io.atomic import atomic_folder, check_links, prepare_out
+from probskin.io.atomic import atomic_folder, check_links
+from probskin.io.outputs import prepare_out
 from probskin.provenance import file_sha256
 
 #: Environment variable naming the folder that fetched examples go into (one subfolder each).
