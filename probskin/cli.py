@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from probskin import conventions as cv
+from probskin.interrupts import EXIT_INTERRUPTED, EXIT_TERMINATED, Terminated, terminate_as_interrupt
 from probskin.io.atomic import OWN_FILES
 
 
@@ -169,12 +170,10 @@ def _prepare_out(path: str, files: tuple[str, ...] = (), create: bool = True, fo
     another command (:func:`probskin.io.atomic.check_not_another_commands`) is refused: the two
     would be mixed, and read back as neither.
     """
-    from probskin.io.atomic import check_not_another_commands, check_own_files, check_writable_folder, write_error
+    from probskin.io.atomic import write_error
+    from probskin.io.outputs import prepare_out
 
-    out = check_writable_folder(path, files, folders=folders)
-    if command is not None:
-        check_not_another_commands(out, command, "--out folder")
-    check_own_files(out, (*files, *folders))
+    out = prepare_out(path, files, folders, command=command)
     if create:
         try:
             out.mkdir(parents=True, exist_ok=True)
@@ -473,6 +472,7 @@ def _cmd_contrast(args) -> int:
 # --------------------------------------------------------------------------- report
 def _cmd_report(args) -> int:
     from probskin.io.atomic import check_writable_folder
+    from probskin.io.outputs import REPORT_SIGNATURE, check_own_file
     from probskin.report.html import write_report
 
     out = Path(args.out)
@@ -481,6 +481,7 @@ def _cmd_report(args) -> int:
     if out.is_dir():
         raise ValueError(f"Expected --out to name an .html file, got a folder {out}; add a file name.")
     check_writable_folder(out.parent)
+    check_own_file(out, REPORT_SIGNATURE)  # an earlier report is replaced, a page of the user's is not
     _headless()
     print(f"wrote {write_report(args.folders, out, frame=args.frame, progress=True)}")
     return 0
@@ -504,7 +505,7 @@ def _cmd_demo(args) -> int:
     from probskin.compare import compare
     from probskin.estimation import estimate
     from probskin.inference import SamplerSettings, sample
-    from probskin.io.atomic import claim_files
+    from probskin.io.atomic import claim_files, seal_files
     from probskin.io.model import load_model
     from probskin.io.tables import read_csv
     from probskin.report.figures import plot_compare
@@ -580,6 +581,7 @@ def _cmd_demo(args) -> int:
          f"truth: {out / 'compare'}, {out / 'truth_compare'}")
     _print_comparison(result, compare_errors)
     report = write_report(folders, out / "report.html", progress=True)
+    seal_files(out, [*DEMO_FOLDERS, "report.html"])  # each file's hash: one added or edited later is refused by the next demo
     step("wrote the report")
     print(report.resolve())
     return 0
@@ -593,11 +595,14 @@ def _cmd_batch(args) -> int:
         raise ValueError("Expected either --jobs (local processes) or --scheduler (a Dask cluster), got both.")
     jobs = _cores() if args.jobs is None else args.jobs
     try:
-        result = run_study(args.study, args.out, jobs=jobs, scheduler=args.scheduler, progress=True)
+        result = run_study(args.study, args.out, jobs=jobs, scheduler=args.scheduler, progress=True,
+                           connect_timeout_s=args.connect_timeout, allow_outside=args.allow_outside)
     except KeyboardInterrupt as err:  # BatchInterrupted says what was kept; a bare one came before any unit
-        text = str(err) or f"Interrupted: finished units stay in {args.out}; run the same command again to resume."
+        terminated = isinstance(err, Terminated) or getattr(err, "terminated", False)
+        text = str(err) or (f"{'Terminated' if terminated else 'Interrupted'}: finished units stay in {args.out}; "
+                            "run the same command again to resume.")
         print(text, file=sys.stderr)
-        return 130
+        return EXIT_TERMINATED if terminated else EXIT_INTERRUPTED
     print(f"{result.n_units} units: {result.n_ran} run, {result.n_reused} reused from an earlier run, "
           f"{result.n_failed} failed; {_wrote(result.paths.values())}, with each unit's folder in "
           f"{Path(result.out) / 'units'} and its log in {Path(result.out) / 'logs'}")
@@ -839,6 +844,11 @@ def _build_parser() -> argparse.ArgumentParser:
     q.add_argument("--scheduler", metavar="ADDRESS",
                    help="a Dask scheduler instead of --jobs: tls://HOST:PORT with certificates from the Dask "
                         "config (docs/batch.md), or tcp://HOST:PORT, which is unauthenticated: trusted networks only")
+    q.add_argument("--connect-timeout", type=float, default=30.0, metavar="SECONDS",
+                   help="seconds the --scheduler has to accept the connection and answer Dask's handshake")
+    q.add_argument("--allow-outside", action="store_true",
+                   help="let the study file's glob patterns climb above their folders (absolute, ~ or ..): "
+                        "subjects above the study file's folder, trials above each subject's folder")
     q.set_defaults(run=_cmd_batch)
 
     q = command("fetch-example", "download a public recording the examples use, checked against its pinned SHA-256")
@@ -905,25 +915,30 @@ def main(argv=None) -> int:
         return 2
     args = None
     try:
-        args = parser.parse_args(argv)
-        with warnings.catch_warnings():
-            warnings.showwarning = _show_warning
-            return args.run(args)
-    except KeyboardInterrupt:
+        # SIGTERM (kill, a job scheduler's limit) as Ctrl-C: the same cleanups, exit code 143
+        with terminate_as_interrupt():
+            args = parser.parse_args(argv)
+            with warnings.catch_warnings():
+                warnings.showwarning = _show_warning
+                return args.run(args)
+    except KeyboardInterrupt as err:
         command = getattr(args, "command", None)
+        how = "terminated (SIGTERM)" if isinstance(err, Terminated) else "interrupted"
         if command in ALL_OR_NOTHING:
-            print(f"probskin {command}: interrupted; results are written only when complete, so nothing was "
+            print(f"probskin {command}: {how}; results are written only when complete, so nothing was "
                   f"written to {args.out}.", file=sys.stderr)
         else:
-            print("probskin: interrupted.", file=sys.stderr)
-        return 130
+            print(f"probskin: {how}.", file=sys.stderr)
+        return EXIT_TERMINATED if isinstance(err, Terminated) else EXIT_INTERRUPTED
     except (_UsageError, ValueError) as err:
         print(str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__, file=sys.stderr)
         return 2
     except OSError as err:
         if isinstance(err, BrokenPipeError) and _stdout_closed():
             return EXIT_PIPE_CLOSED  # the reader stopped early (| head): nothing to say, and no one to say it to
-        print(f"Expected a readable and writable path, got {err.filename or ''}: {err.strerror}.", file=sys.stderr)
+        where = f"{err.filename}: " if err.filename else "an error: "  # never "got : ..."
+        print(f"Expected a readable and writable path, got {where}{err.strerror or type(err).__name__}.",
+              file=sys.stderr)
         return 2
 
 

@@ -20,10 +20,13 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Mapping
 
+from probskin.batch.dask_cluster import CONNECT_TIMEOUT_S
 from probskin.batch.planning import plan_study
 from probskin.batch.summary import summarise
 from probskin.batch.units import STOP_FILE, Unit, check_finished, check_own_outputs, is_finished
-from probskin.io.atomic import check_own_files, check_writable_folder, claim_files, write_error, write_text
+from probskin.io.atomic import check_links, check_writable_folder, claim_files, write_error, write_text
+from probskin.io.outputs import prepare_out
+from probskin.interrupts import Terminated, terminate_as_interrupt
 from probskin.io.study import Study, load_study
 
 #: Rough relative cost of a unit: the longest are started first, which shortens the run.
@@ -78,15 +81,19 @@ class BatchInterrupted(KeyboardInterrupt):
         Units that were running (stopped, their partial output removed) or not yet started.
     n_reused : int
         Units kept from earlier runs.
+    terminated : bool
+        Whether SIGTERM stopped it rather than Ctrl-C.
     """
 
-    def __init__(self, out: Path, n_finished: int, n_failed: int, n_unfinished: int, n_reused: int):
+    def __init__(self, out: Path, n_finished: int, n_failed: int, n_unfinished: int, n_reused: int,
+                 terminated: bool = False):
         super().__init__()
         self.out, self.n_finished, self.n_failed = out, n_finished, n_failed
         self.n_unfinished, self.n_reused = n_unfinished, n_reused
+        self.terminated = terminated
 
     def __str__(self) -> str:
-        return (f"Interrupted: the {self.n_finished} units finished in this run are kept in {self.out} (with "
+        return (f"{'Terminated' if self.terminated else 'Interrupted'}: the {self.n_finished} units finished in this run are kept in {self.out} (with "
                 f"{self.n_reused} from earlier runs), the units running were stopped and discarded and no other unit "
                 f"was started ({self.n_unfinished} not run), so run the same command again to resume.")
 
@@ -185,32 +192,15 @@ def _tick(bar, outcome) -> None:
         bar.set_postfix_str(f"{bar.failed} failed")
 
 
-@contextmanager
-def _terminate_as_interrupt():
-    """SIGTERM (``kill``, a job scheduler's time limit) stops the run as Ctrl-C does, when in the main thread."""
-    import signal
-    import threading
-
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-
-    def interrupt(signum, frame):
-        raise KeyboardInterrupt
-
-    previous = signal.signal(signal.SIGTERM, interrupt)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, previous)
-
-
 def _log_run(out: Path, run: Mapping, seconds: float, where: str) -> None:
     line = (f"{time.strftime('%Y-%m-%d %H:%M:%S %z')} {run['state']} ({where}): {run['n_units']} units, "
             f"{run['n_ran']} run, {run['n_reused']} reused, {run['n_failed']} failed, "
             f"{run['n_unfinished']} not finished, {seconds:.1f} s\n")
-    with open(out / "batch.log", "a", encoding="utf-8") as fh:
-        fh.write(line)
+    try:
+        with open(out / "batch.log", "a", encoding="utf-8") as fh:
+            fh.write(line)
+    except OSError as err:
+        raise write_error(out / "batch.log", err) from None
 
 
 def run_study(
@@ -221,6 +211,8 @@ def run_study(
     scheduler=None,
     tls: Mapping | None = None,
     progress: bool = False,
+    connect_timeout_s: float = CONNECT_TIMEOUT_S,
+    allow_outside: bool = False,
 ) -> BatchResult:
     """Run every unfinished unit of a study and write the study summary.
 
@@ -241,6 +233,12 @@ def run_study(
         default from the Dask config.
     progress : bool
         A progress bar over units (done / total, ETA) on stderr.
+    connect_timeout_s : float
+        Seconds a ``scheduler`` address has to accept the connection and answer Dask's
+        handshake (:func:`probskin.batch.dask_cluster.connect`).
+    allow_outside : bool
+        Let the study file's glob patterns climb above their folders
+        (:func:`probskin.io.study.parse_study`); ignored for a ``Study``.
 
     Returns
     -------
@@ -260,16 +258,17 @@ def run_study(
     """
     started = time.perf_counter()
     if not isinstance(study, Study):
-        study = load_study(study)
+        study = load_study(study, allow_outside=allow_outside)
     if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
         raise ValueError(f"Expected --jobs of at least 1, got {jobs!r}.")
+    check_links(out)  # before resolving: a dangling link would resolve to its target, and be created
     out = Path(out).resolve()
     check_writable_folder(out)
     plan = plan_study(study, out)  # every check of the study and its inputs, before --out exists
-    check_own_files(out, BATCH_FILES + BATCH_FOLDERS)  # a user's own summary.csv is not replaced
+    prepare_out(out, BATCH_FILES, BATCH_FOLDERS)  # a user's own summary.csv is not replaced
     from probskin.batch.dask_cluster import connect, run_dask
 
-    client, owned = connect(scheduler, tls) if scheduler is not None else (None, False)
+    client, owned = connect(scheduler, tls, connect_timeout_s) if scheduler is not None else (None, False)
     try:
         try:
             out.mkdir(parents=True, exist_ok=True)
@@ -306,7 +305,7 @@ def run_study(
 
             state = "stopped by an error"
             try:
-                with _terminate_as_interrupt():
+                with terminate_as_interrupt(force=True):
                     if todo and client is not None:
                         run_dask(todo, client, done, on_stop)
                     elif todo:
@@ -314,8 +313,9 @@ def run_study(
 
                         run_local(todo, jobs, done, on_stop)
                 state = "finished"
-            except KeyboardInterrupt:
+            except KeyboardInterrupt as err:
                 state = "interrupted"
+                terminated = isinstance(err, Terminated)
                 raise
             finally:
                 if bar is not None:
@@ -326,12 +326,13 @@ def run_study(
                 run = {"state": state, "n_units": len(plan.units), "n_ran": n_ran, "n_reused": n_reused,
                        "n_failed": n_failed, "n_unfinished": len(todo) - n_ran - n_failed, "notes": notes}
                 where = f"dask {getattr(client.scheduler, 'address', '')}" if client is not None else f"jobs {jobs}"
+                paths = summarise(plan, run)  # first: on a full disk the summary matters more than the log line
                 _log_run(out, run, time.perf_counter() - started, where)
-                paths = summarise(plan, run)
                 # an interrupted run leaves its stop file: a unit still running on a Dask worker
                 # then discards its result however late it ends (the next run has another id)
                 if state == "interrupted":
-                    raise BatchInterrupted(out, n_ran, n_failed, run["n_unfinished"], n_reused) from None
+                    raise BatchInterrupted(out, n_ran, n_failed, run["n_unfinished"], n_reused,
+                                           terminated=terminated) from None
     finally:
         if owned:
             client.close()

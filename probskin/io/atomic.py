@@ -14,7 +14,9 @@ Only files probskin wrote are replaced: an output folder carries a manifest
 refuses, in one sentence naming it, a file in the way that the manifest does not name (a
 user's own ``angles.csv`` in ``--out``, a note in a simulated subject's folder).
 :func:`atomic_folder` checks before it moves anything and records what it wrote;
-:func:`claim_files` records what a command will write by other means (``demo``, ``batch``).
+:func:`claim_files` records what a command will write by other means (``demo``, ``batch``),
+and :func:`seal_files` the hashes of what it wrote, once it has. Every command's ``--out``
+passes all these checks at once, before any work, in :func:`probskin.io.outputs.prepare_out`.
 
 A failed write (no space, a read-only file system, no permission, a folder where a file
 should go) raises :class:`WriteError`, a ``ValueError`` whose one sentence names the
@@ -71,6 +73,43 @@ def write_error(path: str | os.PathLike, err: BaseException) -> WriteError:
     reason = (getattr(err, "strerror", None) or (text[0] if text else "") or type(err).__name__).rstrip(".")
     advice = _ADVICE.get(code, "check the disk and the folder's permissions")
     return WriteError(f"Expected to write {path}, got an error: {reason}; {advice}.")
+
+
+def _megabytes(n: float) -> str:
+    return f"{n / 1e6:.1f} MB" if n < 1e7 else f"{n / 1e6:.0f} MB"
+
+
+def check_free_space(path: str | os.PathLike, needed: int) -> None:
+    """Refuse, before the first byte, to write ``needed`` bytes at ``path`` on a disk without them.
+
+    For the writers that cannot fail cleanly once the disk is full: HDF5 (h5py, h5netcdf) may
+    crash the process on a full disk instead of raising. Python's own writes need no check
+    (they raise ``OSError``, which :func:`write_error` turns into a sentence).
+
+    Raises
+    ------
+    WriteError
+        Naming ``path``, the space needed and the space free.
+    """
+    path = Path(path)
+    try:
+        free = shutil.disk_usage(nearest_existing(path.parent)).free
+    except OSError:
+        return  # no answer (an odd file system): the write itself will say
+    if free < needed:
+        raise write_error(path, OSError(errno.ENOSPC, f"No space left on device ({_megabytes(needed)} needed, "
+                                                      f"{_megabytes(free)} free)"))
+
+
+def write_bytes(path: str | os.PathLike, data: bytes | memoryview, *,
+                check: Callable[[Path], None] | None = None) -> None:
+    """Write ``data`` to ``path`` atomically, after :func:`check_free_space`; :class:`WriteError`
+    if it cannot (``check`` as in :func:`atomic_path`, its ``RuntimeError`` and ``ValueError``
+    counting as a failed write)."""
+    check_free_space(path, len(data))
+    with atomic_path(path, check=check, errors=(RuntimeError, ValueError)) as tmp:
+        with open(tmp, "wb") as fh:
+            fh.write(data)
 
 
 def _fsync(path: Path) -> None:
@@ -169,6 +208,52 @@ def nearest_existing(path: Path) -> Path:
     return path
 
 
+def check_links(path: str | os.PathLike, what: str = "--out", kind: str = "folder") -> None:
+    """Refuse a path that is, or passes through, a symbolic link leading nowhere.
+
+    A dangling link (its target does not exist) or a looping one (it leads back to itself)
+    cannot be made a folder: ``mkdir`` would fail with "File exists", and following a
+    dangling link would create its target somewhere the user did not name.
+
+    Parameters
+    ----------
+    path : path-like
+    what : str
+        The option that named it, for the message.
+    kind : {"folder", "file"}
+        What ``path`` is to be.
+
+    Raises
+    ------
+    WriteError
+        Naming the link, and its target (dangling) or that it loops.
+    """
+    given = Path(path)
+    path = Path(os.path.abspath(path))
+    for link in (path, *path.parents):
+        if link.exists():  # a working link exists; so does everything above it
+            return
+        if not link.is_symlink():
+            continue
+        try:
+            os.stat(link)
+            loops = False
+        except OSError as err:
+            loops = err.errno == errno.ELOOP
+        try:
+            target = os.readlink(link)
+        except OSError:
+            target = "?"
+        shown = target if len(target) <= 80 else target[:79] + "…"
+        what_it_is = ("a symbolic link that loops (it leads back to itself)" if loops
+                      else f"a symbolic link to {shown}, which does not exist")
+        fix = "remove or fix the link" if loops else f"create {shown}, remove the link"
+        named = link if given.is_absolute() else os.path.relpath(link)  # as the user wrote it
+        kind = kind if link == path else "folder"
+        raise WriteError(f"Expected {what} to be a {kind} or the name of a new one, got {named}, {what_it_is}; "
+                         f"{fix}, or choose another {what} {kind}.")
+
+
 def check_writable_folder(path: str | os.PathLike, files: tuple[str, ...] = (), what: str = "--out",
                           folders: tuple[str, ...] = ()) -> Path:
     """Check, without creating it, that a result folder can be made and written.
@@ -194,8 +279,10 @@ def check_writable_folder(path: str | os.PathLike, files: tuple[str, ...] = (), 
     Raises
     ------
     WriteError
+        Also for a dangling or looping symbolic link on the way (:func:`check_links`).
     """
     out = Path(path)
+    check_links(out, what)
     base = nearest_existing(out)
     advice = f"choose another {what} folder or fix its permissions"
     if not base.is_dir():
@@ -351,6 +438,27 @@ def claim_files(out: str | os.PathLike, names: Iterable[str]) -> None:
     _write_manifest(out, {**kept, **dict.fromkeys(names)})
 
 
+def seal_files(out: str | os.PathLike, folders: Iterable[str]) -> None:
+    """Replace the claims of whole folders (:func:`claim_files`) by each file's SHA-256, once a
+    command has written them: a file added to those folders, or edited, after this run is then
+    refused by the next one (:func:`check_own_files`), as in a folder :func:`atomic_folder` wrote.
+
+    Raises
+    ------
+    WriteError
+        If the manifest cannot be written.
+    """
+    out = Path(out)
+    folders = [name.rstrip("/") for name in folders]
+    listed = {name: hashes for name, hashes in _listed(out).items()
+              if name.rstrip("/") not in folders and (out / name).exists()}
+    for name in folders:
+        for p in _files_at(out / name):
+            if p.is_file() and not p.is_symlink():
+                listed[p.relative_to(out).as_posix()] = {file_sha256(p)}
+    _write_manifest(out, listed)
+
+
 @contextmanager
 def atomic_folder(out: str | os.PathLike, stale: tuple[str, ...] = ()):
     """Write a command's results into ``out`` all at once, or not at all.
@@ -375,6 +483,7 @@ def atomic_folder(out: str | os.PathLike, stale: tuple[str, ...] = ()):
         before anything moves.
     """
     out = Path(out)
+    check_links(out, "output")
     created = nearest_existing(out)
     try:
         out.mkdir(parents=True, exist_ok=True)
