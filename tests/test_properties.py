@@ -17,7 +17,7 @@ from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 from test_io_trc import _assert_same, _trials
@@ -32,7 +32,10 @@ from probskin.simulate import SimOptions, Subject
 
 POSTURES = ("extended", "flexed")
 SAMPLES = settings(max_examples=25, deadline=None)
-ANGLE_ATOL = 1e-7  # rad; the solvers stop at 1e-9 steps
+#: rad. The solvers stop at 1e-9 steps, which is not 1e-9 from the optimum where the problem is
+#: ill-conditioned: hypothesis found a rigid motion that moves a proposed angle by 1.2e-7 rad
+#: (7e-6 deg; the @example below), on the code of 2026-12-22 and before it alike.
+ANGLE_ATOL = 1e-6
 
 
 # --------------------------------------------------------------------------- files
@@ -130,6 +133,7 @@ _seeds = st.sampled_from([1, 2, 3])
     rotvec=st.tuples(*[st.floats(-np.pi, np.pi)] * 3),
     translation=st.tuples(*[st.floats(-20.0, 20.0)] * 3),
 )
+@example(seed=1, rotvec=(0.0, 2.772943129393182, -2.0), translation=(1.0, 2.0, 19.255522114050684))
 def test_a_rigid_motion_of_the_lab_leaves_knee_angles_unchanged(seed, rotvec, translation):
     model, statics, motion = _lab(seed)
     R = Rotation.from_rotvec(rotvec).as_matrix()
