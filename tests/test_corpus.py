@@ -2141,3 +2141,16 @@ def test_a_scheduler_that_answers_garbage_is_one_sentence(subject, fake_schedule
                                              "got a reply that is not Dask's protocol", "Dask scheduler's",
                                              *(["(struct.error: "] if name == "short_frames" else [])])
     assert not (subject / "out").exists()
+
+
+def test_a_crafted_manifest_in_out_is_ignored_so_nothing_is_replaced(subject, capsys):
+    # a manifest nested 100,000 deep (Python's json recurses once per level) is unreadable: the
+    # files beside it are then not probskin's, and a run that would replace one is refused
+    out = subject / "out"
+    out.mkdir()
+    (out / ".probskin-manifest.json").write_text('{"files": ' + "[" * 100_000 + "]" * 100_000 + "}")
+    (out / "angles.csv").write_text("mine\n")
+    assert main(_estimate(subject)) == 2
+    err = capsys.readouterr().err
+    assert "angles.csv" in err and "did not write" in err and err.count("\n") == 1
+    assert (out / "angles.csv").read_text() == "mine\n"

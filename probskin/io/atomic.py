@@ -348,8 +348,12 @@ MANIFEST = ".probskin-manifest.json"
 def _listed(out: Path) -> dict[str, set[str] | None]:
     """``out``'s manifest: path -> the SHA-256s its file may have (None: any); empty if it has
     none, or one probskin cannot read."""
-    try:
-        record = json.loads((out / MANIFEST).read_text(encoding="utf-8"))
+    from probskin.io.schema import read_json
+
+    if not (out / MANIFEST).exists():
+        return {}
+    try:  # bounded in size and nesting: a crafted manifest is unreadable, not a crash
+        record = read_json(out / MANIFEST, "it is ignored")
     except (OSError, ValueError):
         return {}
     files = record.get("files") if isinstance(record, dict) else None
