@@ -1433,7 +1433,6 @@ WRITER = None
 
 def half_send(_):
     # as a worker ended while sending a large result: the header and a few bytes, then nothing
-    WRITER.send_bytes(b"")  # (keeps the pipe's framing valid up to here)
     WRITER._send(struct.pack("!i", 10_000_000) + b"x" * 10)
     time.sleep(60)
 
