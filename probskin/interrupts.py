@@ -17,7 +17,8 @@ import signal
 import threading
 from typing import Iterator
 
-__all__ = ["EXIT_INTERRUPTED", "EXIT_TERMINATED", "Terminated", "raise_terminated", "terminate_as_interrupt"]
+__all__ = ["EXIT_INTERRUPTED", "EXIT_TERMINATED", "Terminated", "check_terminated", "raise_terminated",
+           "terminate_as_interrupt"]
 
 #: Exit codes of a command stopped by Ctrl-C (128 + SIGINT) and by SIGTERM (128 + SIGTERM).
 EXIT_INTERRUPTED, EXIT_TERMINATED = 128 + signal.SIGINT, 128 + signal.SIGTERM
@@ -27,9 +28,28 @@ class Terminated(KeyboardInterrupt):
     """SIGTERM came: raised as Ctrl-C's ``KeyboardInterrupt`` is, so the same cleanups run."""
 
 
+#: Whether SIGTERM came while :func:`terminate_as_interrupt` was active. Python ignores an
+#: exception raised where it cannot propagate (a weakref callback, ``__del__``); a signal
+#: handler's exception raised there is printed and lost, so :func:`check_terminated` raises it
+#: again where results are about to be committed.
+_PENDING = {"terminated": False}
+
+
 def raise_terminated(signum, frame) -> None:
-    """The SIGTERM handler of :func:`terminate_as_interrupt`: raise :class:`Terminated`."""
+    """The SIGTERM handler of :func:`terminate_as_interrupt`: raise :class:`Terminated` (and
+    remember it, for :func:`check_terminated`)."""
+    _PENDING["terminated"] = True
     raise Terminated
+
+
+def check_terminated() -> None:
+    """Raise :class:`Terminated` if SIGTERM came and its exception was lost (see ``_PENDING``).
+
+    :func:`probskin.io.atomic.atomic_folder` calls it before it moves results into place, so a
+    terminated command never completes as if nothing had happened.
+    """
+    if _PENDING["terminated"]:
+        raise Terminated
 
 
 @contextlib.contextmanager
@@ -48,7 +68,9 @@ def terminate_as_interrupt(force: bool = False) -> Iterator[None]:
         yield
         return
     previous = signal.signal(signal.SIGTERM, raise_terminated)
+    _PENDING["terminated"] = False
     try:
         yield
     finally:
         signal.signal(signal.SIGTERM, previous)
+        _PENDING["terminated"] = False

@@ -2153,3 +2153,26 @@ def test_a_crafted_manifest_in_out_is_ignored_so_nothing_is_replaced(subject, ca
     err = capsys.readouterr().err
     assert "angles.csv" in err and "did not write" in err and err.count("\n") == 1
     assert (out / "angles.csv").read_text() == "mine\n"
+
+
+def test_a_sigterm_whose_exception_python_lost_still_stops_the_commit(tmp_path):
+    # a signal handler's exception raised inside a weakref callback or __del__ is printed and
+    # lost (seen once in test_sigterm_during_sample_...: the sample then ran to the end, exit 0);
+    # the results are then not moved into place, and Terminated is raised again
+    from probskin.interrupts import Terminated, raise_terminated, terminate_as_interrupt
+    from probskin.io.atomic import atomic_folder
+
+    out = tmp_path / "out"
+    with terminate_as_interrupt(force=True):
+        with pytest.raises(Terminated):
+            with atomic_folder(out) as stage:
+                (stage / "angles.csv").write_text("x\n")
+                try:
+                    raise_terminated(signal.SIGTERM, None)  # as the handler would, then lost
+                except Terminated:
+                    pass
+        assert not (out / "angles.csv").exists() and not any(tmp_path.rglob(".probskin-stage-*"))
+    # and a new context starts clean
+    with terminate_as_interrupt(force=True), atomic_folder(out) as stage:
+        (stage / "angles.csv").write_text("y\n")
+    assert (out / "angles.csv").read_text() == "y\n"

@@ -231,12 +231,12 @@ def gait_folder(tmp_path_factory):
     return folder, subject, rec
 
 
-@pytest.mark.filterwarnings("ignore::probskin.inference.ensemble.SamplingWarning")  # few draws: short chains
+@pytest.mark.filterwarnings("ignore::probskin.inference.ensemble.SamplingWarning")  # a frame of a short trial may stop at its step cap
 def test_sample_writes_quantities_from_detected_events(gait_folder, tmp_path, capsys):
     folder, _, rec = gait_folder
     out = tmp_path / "post"
     code = main(["sample", str(folder / "model.toml"), str(folder / "gait.trc"), "--calibrations", "extended,flexed",
-                 "--draws", "120", "--jobs", "1", "--out", str(out)])
+                 "--jobs", "2", "--out", str(out)])
     assert code == 0
     text = capsys.readouterr().out
     assert "key values of 2/2 cycle(s)" in text and "Zeni et al. 2008" in text
@@ -291,7 +291,7 @@ def test_key_value_intervals_cover_the_truth_on_out_of_sample_gait():
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             cals = [Calibration.from_static(subject.static(p, rng), model, p) for p in ("extended", "flexed")]
-            result = sample(rec["trial"], cals, SamplerSettings(seed=1, draws=200))
+            result = sample(rec["trial"], cals, SamplerSettings(seed=1, jobs=2))
         trial = rec["trial"]
         cycles, method, _ = trial_cycles(detect_events(trial, subject.event_markers, "right"), "right", trial.time_s)
         table = KeyValues.from_posterior(result, cycles, method)

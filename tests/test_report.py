@@ -450,7 +450,8 @@ def _gait_tables(folder):
     draws = base[None] + offsets[:, None, None]
     cycles, method, _ = trial_cycles(GaitEvents({"right": [0, 1, 2, 3]}, {"right": [0.6, 1.6, 2.6]}, "known events"),
                                      "right", t)
-    key_values(draws, t, cycles, method).save(folder / "quantities.csv", 0.9)
+    session = key_values(draws - offsets[:, None, None], t, cycles, method)
+    key_values(draws, t, cycles, method).save(folder / "quantities.csv", 0.9, session)
     write_csv(folder / "cycles_long.csv", cycle_curves(draws, draws - offsets[:, None, None], t, cycles, 0.9).columns())
 
 
@@ -471,8 +472,10 @@ def test_cycle_figure_and_key_value_table_from_the_folders_files(study, tmp_path
     absolute, session = (c.get_paths()[0].vertices[:, 1] for c in flexion.collections[:2])
     assert np.ptp(absolute) > np.ptp(session)  # the offset's ±1.8 deg widens only the absolute band
     page = html.render_report([folder, folders.load_folder(study["root"] / "sample")])
-    # the mean cycle's swing peak: 62 deg, ±1.8 (90 % of offsets ±2), cycles 60, 62, 64 (SD 2)
-    assert "<td>peak flexion swing</td><td>mean</td><td>62.0 [60.2, 63.8] deg</td><td>2.0 deg</td>" in page
+    # the mean cycle's swing peak: 62 deg, ±1.8 (90 % of offsets ±2), cycles 60, 62, 64 (SD 2); the
+    # within-session draws have no offset: an interval of one value
+    assert ("<td>peak flexion swing</td><td>mean</td><td>62.0 [60.2, 63.8] deg</td><td>[62.0, 62.0] deg</td>"
+            "<td>2.0 deg</td>") in page
     assert "rom adduction" in page and "known events" in page and "Gait cycles" in page
     assert page.count("No gait cycles or key values: this folder has no quantities.csv") == 1  # the older folder
     assert plt.get_fignums() == []

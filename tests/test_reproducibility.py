@@ -181,15 +181,17 @@ def test_a_posterior_whose_netcdf_fails_leaves_no_posterior_file(subject, tmp_pa
         def copy(self):
             return self
 
-        def to_netcdf(self, path, **kwargs):
-            with open(path, "wb") as fh:
-                fh.write(b"\x89HDF\r\n\x1a\n partial")
+        def to_netcdf(self, path=None, **kwargs):
+            if path is not None:
+                with open(path, "wb") as fh:
+                    fh.write(b"\x89HDF\r\n\x1a\n partial")
             raise OSError(5, "Input/output error")
 
     with pytest.raises(ValueError, match=f"Expected to write {tmp_path / 'posterior.nc'}, got an error: Input/output"):
         replace(result, datatree=HalfWritten()).save(tmp_path)
-    assert (tmp_path / "angles.csv").is_file()  # each file is atomic, written in turn
-    assert not (tmp_path / "posterior.nc").exists() and _leftovers(tmp_path) == []
+    # the netCDF file is made in memory before any file is written: nothing is left at all
+    assert not (tmp_path / "posterior.nc").exists() and not (tmp_path / "angles.csv").exists()
+    assert _leftovers(tmp_path) == []
 
 
 def test_csv_text_with_commas_and_quotes_reads_back(tmp_path):

@@ -152,7 +152,7 @@ def seated_samples(tmp_path_factory):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             assert main(["sample", str(s / "model.toml"), str(short), "--calibrations", "extended,flexed",
-                         "--draws", "100", "--jobs", "1", "--out", str(out)]) == 0
+                         "--jobs", "2", "--out", str(out)]) == 0
         outs.append(out)
     return root, outs
 

@@ -141,7 +141,7 @@ class PosteriorResult:
             If ``keep`` is unknown, or ``folder`` holds another command's results.
         """
         from probskin.inference.store import check_netcdf
-        from probskin.io.atomic import check_not_another_commands, write_bytes
+        from probskin.io.atomic import check_not_another_commands, write_bytes, write_error
         from probskin.io.tables import write_csv, write_json
 
         if keep not in KEEPS:
@@ -160,7 +160,10 @@ class PosteriorResult:
             tree.attrs["probskin_provenance"] = record
             # made in memory, then written by Python: HDF5 never meets a full disk (on which it
             # may crash the process rather than raise), and the space is checked before any file
-            data = _netcdf_bytes(tree)
+            try:
+                data = _netcdf_bytes(tree)
+            except OSError as err:
+                raise write_error(paths["posterior"], err) from None
             _check_space(folder, paths["posterior"], len(data))
         write_csv(paths["angles"], self.columns())
         if self.datatree is None:

@@ -35,6 +35,7 @@ from contextlib import contextmanager
 from pathlib import Path, PurePosixPath
 from typing import Callable, Iterable
 
+from probskin.interrupts import check_terminated
 from probskin.provenance import file_sha256
 
 #: Prefix of the staging folder of :func:`atomic_folder` (and of what it leaves to clean).
@@ -517,6 +518,7 @@ def atomic_folder(out: str | os.PathLike, stale: tuple[str, ...] = ()):
     try:
         try:
             yield stage
+            check_terminated()  # a SIGTERM whose exception Python lost (probskin.interrupts)
             entries = sorted(stage.iterdir())
             for entry in entries:
                 dest = out / entry.name
