@@ -2001,7 +2001,7 @@ def test_sigterm_during_sample_exits_143_and_removes_the_staging_folder(subject)
     """A real process: SIGTERM once posterior.nc.partial is in the staging folder: exit 143,
     one sentence, no traceback, and no --out (no staging folder, no partial file)."""
     out = subject / "out"
-    argv = _sample(subject, "--jobs", "2", "--draws", "100")
+    argv = _sample(subject, "--jobs", "2")  # default draws: a block ends in about a second
     proc = subprocess.Popen([sys.executable, "-m", "probskin.cli", *argv], stdout=subprocess.DEVNULL,
                             stderr=subprocess.PIPE, text=True, env={**os.environ, "PYTHONWARNINGS": "ignore"})
     try:
