@@ -2176,3 +2176,19 @@ def test_a_sigterm_whose_exception_python_lost_still_stops_the_commit(tmp_path):
     with terminate_as_interrupt(force=True), atomic_folder(out) as stage:
         (stage / "angles.csv").write_text("y\n")
     assert (out / "angles.csv").read_text() == "y\n"
+
+
+def test_a_lost_sigterm_is_seen_by_the_sampler_at_its_next_check():
+    # held_interrupt's check (between sampler steps, between waits for a worker) also raises a
+    # SIGTERM whose exception was lost before the flag held it, so sampling stops there
+    from probskin.inference.pool import held_interrupt
+    from probskin.interrupts import Terminated, raise_terminated, terminate_as_interrupt
+
+    with terminate_as_interrupt(force=True):
+        try:
+            raise_terminated(signal.SIGTERM, None)  # as the handler would, then lost
+        except Terminated:
+            pass
+        with pytest.raises(Terminated):
+            with held_interrupt() as interrupted:
+                interrupted()

@@ -24,7 +24,7 @@ from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures import TimeoutError as FutureTimeout
 from typing import Callable, Iterable, Iterator, Sequence
 
-from probskin.interrupts import Terminated, raise_terminated
+from probskin.interrupts import Terminated, check_terminated, raise_terminated
 
 __all__ = ["ordered_map", "die_with_parent", "held_interrupt"]
 
@@ -66,9 +66,11 @@ class _Flag:
         self.terminated = self.terminated or signum == signal.SIGTERM
 
     def check(self) -> bool:
-        """Whether SIGINT came; raises :class:`Terminated` if SIGTERM did."""
+        """Whether SIGINT came; raises :class:`Terminated` if SIGTERM did (here, or before this
+        flag held it, with its exception lost: :func:`probskin.interrupts.check_terminated`)."""
         if self.terminated:
             raise Terminated
+        check_terminated()
         return self.hit
 
 
