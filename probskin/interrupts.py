@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import contextlib
 import signal
+import sys
 import threading
 from typing import Iterator
 
@@ -68,9 +69,19 @@ def terminate_as_interrupt(force: bool = False) -> Iterator[None]:
         yield
         return
     previous = signal.signal(signal.SIGTERM, raise_terminated)
+    hook = sys.unraisablehook
     _PENDING["terminated"] = False
+
+    def quiet(unraisable) -> None:
+        # Terminated raised where Python cannot propagate it is remembered (_PENDING): it needs
+        # no "Exception ignored … Traceback" printed to the user
+        if not isinstance(unraisable.exc_value, Terminated):
+            hook(unraisable)
+
+    sys.unraisablehook = quiet
     try:
         yield
     finally:
         signal.signal(signal.SIGTERM, previous)
+        sys.unraisablehook = hook
         _PENDING["terminated"] = False

@@ -2192,3 +2192,25 @@ def test_a_lost_sigterm_is_seen_by_the_sampler_at_its_next_check():
         with pytest.raises(Terminated):
             with held_interrupt() as interrupted:
                 interrupted()
+
+
+def test_a_lost_sigterm_prints_no_traceback(capfd):
+    # Python prints "Exception ignored in … Traceback" for an exception raised where it cannot
+    # propagate; a lost Terminated is remembered instead, so nothing is printed
+    import gc
+
+    from probskin.interrupts import Terminated, raise_terminated, terminate_as_interrupt
+
+    class Dies:
+        def __del__(self):
+            raise_terminated(signal.SIGTERM, None)
+
+    with terminate_as_interrupt(force=True):
+        Dies()
+        gc.collect()
+        with pytest.raises(Terminated):
+            from probskin.interrupts import check_terminated
+
+            check_terminated()
+    err = capfd.readouterr().err
+    assert "Traceback" not in err and "Exception ignored" not in err, err
