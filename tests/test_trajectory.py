@@ -184,3 +184,15 @@ def test_contrast_command_refuses_folders_whose_statics_differ(seated_samples, c
     # and a real pair of trials of one session is contrasted
     assert main(["contrast", str(flexion), str(combined), "--out", str(root / "pair")]) == 0
     assert "P(> 0)" in capsys.readouterr().out
+
+
+def test_both_bands_at_once_are_the_bands_one_at_a_time(seated_samples):
+    from probskin.inference.result import load_posterior
+    from probskin.quantities.trajectory import band_draws, posterior_draws
+
+    _, (flexion, _) = seated_samples
+    result = load_posterior(flexion)
+    both, _ = band_draws(result, ("absolute", "session"))
+    for band in ("absolute", "session"):
+        np.testing.assert_array_equal(both[band], posterior_draws(result, band))
+    assert not np.allclose(both["absolute"], both["session"], equal_nan=True)

@@ -92,7 +92,7 @@ def write_exports(folder: str | os.PathLike, result, cycles=(), events: str = ""
     """
     from probskin.io.tables import write_csv, write_mot
     from probskin.quantities.curves import cycle_curves
-    from probskin.quantities.trajectory import posterior_draws
+    from probskin.quantities.trajectory import band_draws
     from probskin.quantities.values import key_values
 
     folder = Path(folder)
@@ -102,7 +102,7 @@ def write_exports(folder: str | os.PathLike, result, cycles=(), events: str = ""
     write_csv(paths["angles_long"], angles_long(cols))
     table = None
     if result.datatree is not None and len(cycles):
-        draws = {band: posterior_draws(result, band) for band in ("absolute", "session")}
+        draws, _ = band_draws(result, ("absolute", "session"))
         table, session = (key_values(draws[band], result.time_s, cycles, events) for band in ("absolute", "session"))
         paths["quantities"] = folder / "quantities.csv"
         table.save(paths["quantities"], result.ci, session)

@@ -183,39 +183,55 @@ def trajectory_draws(result, band: str = "absolute", seed: int | None = None) ->
     ValueError
         For an unknown band, or a posterior without the marker model's angles.
     """
+    draws, smoothing = band_draws(result, (band,), seed)
+    return draws[band], smoothing
+
+
+def band_draws(result, bands=BANDS, seed: int | None = None) -> tuple[dict[str, np.ndarray], Smoothing]:
+    """:func:`trajectory_draws` of several bands at once: the posterior's angles are read and the
+    marker part smoothed once for all of them (the same smoothed draws, as with one band at a time).
+
+    Returns
+    -------
+    draws : dict of str to ndarray, shape (n_chain · n_draw, n_frames, 3), deg
+        By band, in the order of ``bands``.
+    smoothing : Smoothing
+    """
     from probskin.inference.store import MARKERS_SUFFIX, SESSION_SUFFIX
 
-    if band not in BANDS:
-        raise ValueError(f"Expected a band of {' or '.join(BANDS)}, got {band!r}.")
+    for band in bands:
+        if band not in BANDS:
+            raise ValueError(f"Expected a band of {' or '.join(BANDS)}, got {band!r}.")
     post = result.datatree["posterior"]
-    names = [f"{cv.ANGLE_NAMES[0]}{MARKERS_SUFFIX}"]
-    if any(name not in post for name in names):
+    if f"{cv.ANGLE_NAMES[0]}{MARKERS_SUFFIX}" not in post:
         raise ValueError("Expected the marker model's angles (flexion_markers, …) in the posterior, got a posterior "
                          "without them; sample the trial again with this version.")
     frames = np.asarray(post["frame"].values)
     index = np.searchsorted(result.frame_numbers, frames)
+    first = post[cv.ANGLE_NAMES[0]]
+    n = first.sizes["chain"] * first.sizes["draw"]
 
     def read(suffix: str) -> np.ndarray:
-        first = post[cv.ANGLE_NAMES[0]]
-        n = first.sizes["chain"] * first.sizes["draw"]
         out = np.full((n, result.frame_numbers.size, 3), np.nan)
         for j, name in enumerate(cv.ANGLE_NAMES):
             out[:, index, j] = post[f"{name}{suffix}"].transpose("chain", "draw", "frame").values.reshape(n, -1)
         return out
 
     markers = read(MARKERS_SUFFIX)
-    if band == "absolute":
-        full = read("")
-    elif f"{cv.ANGLE_NAMES[0]}{SESSION_SUFFIX}" in post:
-        full = read(SESSION_SUFFIX)
-    else:  # a posterior without a floor, or sampled without a discrepancy: nothing unshared to add
-        full = markers
     if seed is None:
         seed = int(result.provenance.get("seed", 0) or 0)
     rng = np.random.default_rng(np.random.SeedSequence([seed, TRAJECTORY_STREAM]))
     smooth, smoothing = smooth_marker_part(markers, rng)
-    draws = smooth + (full - markers)  # NaN where the frame was not sampled
-    return draws, smoothing
+    out = {}
+    for band in bands:
+        if band == "absolute":
+            full = read("")
+        elif f"{cv.ANGLE_NAMES[0]}{SESSION_SUFFIX}" in post:
+            full = read(SESSION_SUFFIX)
+        else:  # a posterior without a floor, or sampled without a discrepancy: nothing unshared to add
+            full = markers
+        out[band] = smooth + (full - markers)  # NaN where the frame was not sampled
+    return out, smoothing
 
 
 def posterior_draws(result, band: str = "absolute", seed: int | None = None) -> np.ndarray:
@@ -224,4 +240,5 @@ def posterior_draws(result, band: str = "absolute", seed: int | None = None) -> 
     return trajectory_draws(result, band, seed)[0]
 
 
-__all__ = ["BANDS", "Smoothing", "TRAJECTORY_STREAM", "posterior_draws", "smooth_marker_part", "trajectory_draws"]
+__all__ = ["BANDS", "Smoothing", "TRAJECTORY_STREAM", "band_draws", "posterior_draws", "smooth_marker_part",
+           "trajectory_draws"]
