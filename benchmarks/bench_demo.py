@@ -6,7 +6,7 @@ SimOptions(palpation=True))``), its extended and flexed calibrations, ``lu`` (ex
 ``SamplerSettings(seed=S, jobs=2)``. Printed: the coverage of the 90 % bands against the bones, their
 median width, and the RMSE of lu, proposed and the posterior median against the bones and against the
 truth as the palpated landmarks define it; then the means over the seeds, which the demo's closing note
-quotes (``DEMO_COVERAGE_SEEDS_0_9``, ``DEMO_RMSE_SEEDS_0_9`` in ``probskin/cli.py``): re-run it when the
+quotes (``DEMO_COVERAGE_SEEDS_0_9``, ``DEMO_RMSE_SEEDS_0_9`` in ``probskin/cli/demo.py``): re-run it when the
 simulator or the prior changes.
 
     python benchmarks/bench_demo.py [--seeds 10] [--jobs 2]

@@ -3,6 +3,7 @@
 import csv
 import json
 import re
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -233,7 +234,7 @@ def test_every_command_help_ends_with_two_runnable_examples(tmp_path, monkeypatc
     import argparse
     import shlex
 
-    from probskin.cli import EXAMPLES, _build_parser
+    from probskin.cli.parser import EXAMPLES, build_parser as _build_parser
 
     parser = _build_parser()
     (commands,) = [a for a in parser._actions if isinstance(a, argparse._SubParsersAction)]
@@ -255,3 +256,45 @@ def test_every_command_help_ends_with_two_runnable_examples(tmp_path, monkeypatc
     for name in ("angles.csv", "residuals.csv", "result.json", "angles.mot"):
         assert f"out/proposed/{name}" in printed, name
     assert "wrote subjects/subject_01: model.toml, subject.json" in printed
+
+
+def test_an_internal_error_exits_1_says_it_is_a_bug_and_keeps_the_traceback(monkeypatch, tmp_path, capsys):
+    """A bug (any exception that is not an InputError) is not blamed on the input: exit 1, one line, and
+    the traceback in a file that line names."""
+    import probskin.cli.modelfile as modelfile
+
+    def broken(*args, **kwargs):
+        raise ZeroDivisionError("the sentinel of this test")
+
+    monkeypatch.setattr(modelfile, "load_model", broken, raising=False)
+    monkeypatch.setattr("probskin.io.model.load_model", broken)
+    code = main(["info", str(tmp_path / "model.toml")])
+    err = capsys.readouterr().err.strip()
+    assert code == 1
+    assert len(err.splitlines()) == 1
+    assert "internal error (a bug in probskin, not in your input): ZeroDivisionError: the sentinel of this test" in err
+    path = Path(err.split("its traceback is in ")[1].split(". Please report")[0])
+    try:
+        text = path.read_text(encoding="utf-8")
+        assert "Traceback (most recent call last)" in text and "the sentinel of this test" in text
+        assert "def broken" not in err  # the traceback is in the file, not on the terminal
+    finally:
+        path.unlink()
+
+
+def test_an_input_error_names_the_command_line_flag_of_the_library_parameter(capsys):
+    """The library names its parameters; the command line puts its flags in their place."""
+    from probskin.cli.main import _first_line
+    from probskin.cli.parser import build_parser, flag_names
+    from probskin.errors import InputError
+
+    names = flag_names(build_parser())
+    assert names["ci"] == "--ci" and names["calibrations"] == "--calibrations" and names["session"] == "--with"
+    assert names["connect_timeout"] == "--connect-timeout" and names["noise_mm"] == "--noise-mm"
+    err = InputError("Expected ci strictly between 0 and 1, got 1.5; give the credible mass, e.g. 0.9.", parameter="ci")
+    assert _first_line(err, names) == "Expected --ci strictly between 0 and 1, got 1.5; give the credible mass, e.g. 0.9."
+    assert _first_line(InputError("Expected calibrations of the model, got 'x'.", parameter="calibrations"),
+                       names) == "Expected --calibrations of the model, got 'x'."
+    # a parameter the command line has no flag for stays as the library names it
+    assert _first_line(InputError("Expected rate of at least 1, got 0.", parameter="rate"), names) == \
+        "Expected rate of at least 1, got 0."

@@ -1840,7 +1840,7 @@ def fetch_example_over_a_users_file(s):
 @writes_case
 def demo_over_a_file_added_after_it_ran(s):
     """A demo folder whose files were sealed when it finished (as ``demo`` does), then a file added."""
-    from probskin.cli import DEMO_FOLDERS
+    from probskin.cli.demo import DEMO_FOLDERS
     from probskin.io.manifest import seal_files
 
     out = s / "demo"

@@ -105,7 +105,7 @@ def test_demo_prints_and_reports_each_methods_error_against_the_truth(demo):
                            "part assumes, and its artefact was drawn at the size the bands' artefact part was fitted "
                            "to on real bone motion.")
     assert "docs/validation.md" in note
-    from probskin.cli import DEMO_RMSE_SEEDS_0_9  # the several subjects' figures (benchmarks/bench_demo.py)
+    from probskin.cli.demo import DEMO_RMSE_SEEDS_0_9  # the several subjects' figures (benchmarks/bench_demo.py)
 
     lu, proposed = (" / ".join(f"{v:.2f}" for v in DEMO_RMSE_SEEDS_0_9[m]["palpated landmarks"])
                     for m in ("lu", "proposed"))

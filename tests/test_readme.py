@@ -112,7 +112,7 @@ def test_help_explains_every_option_with_its_default(capsys):
     import argparse
     import os
 
-    from probskin.cli import _build_parser
+    from probskin.cli.parser import build_parser as _build_parser
 
     parser = _build_parser()
     top = parser.format_help()

@@ -7,7 +7,8 @@ import pytest
 from _paths import STATICS
 
 from probskin.calibration import calibrate
-from probskin.cli import STATIC_FIGURE_SIGNATURE, main
+from probskin.cli import main
+from probskin.cli.modelfile import STATIC_FIGURE_SIGNATURE
 from probskin.init_model import propose_model
 from probskin.init_text import write_proposal
 from probskin.io.model import load_model
