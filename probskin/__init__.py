@@ -31,6 +31,11 @@ _EXPORTS = {
 __all__ = sorted(_EXPORTS) + ["__version__"]
 
 
+def __dir__():
+    """The lazy names too, so that tab completion in a notebook shows them."""
+    return sorted(set(globals()) | set(_EXPORTS))
+
+
 def __getattr__(name):
     if name in _EXPORTS:
         return getattr(importlib.import_module(_EXPORTS[name]), name)

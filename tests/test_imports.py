@@ -161,3 +161,10 @@ def test_no_new_module_over_600_lines():
     long = {name for name, path in _modules().items()
             if len(path.read_text(encoding="utf-8").splitlines()) > MAX_MODULE_LINES}
     assert long <= LONG_MODULES, f"Expected no new module over {MAX_MODULE_LINES} lines, got {sorted(long - LONG_MODULES)}"
+
+
+def test_the_lazy_namespace_lists_its_names_for_tab_completion():
+    names = dir(probskin)
+    assert set(probskin.__all__) <= set(names)
+    assert "estimate" in names and "load_posterior" in names and "__version__" in names
+    assert names == sorted(names)
