@@ -32,7 +32,7 @@ def worst_frame(diagnostics) -> int:
     ValueError
         If no frame was sampled.
     """
-    from probskin.report.figures import _diagnostics
+    from probskin.report.figures.style import _diagnostics
 
     per_frame = _diagnostics(diagnostics, "worst_frame").get("per_frame")
     if not per_frame or not per_frame.get("frame"):
@@ -56,7 +56,7 @@ def check_frame(dt, frame: int) -> None:
 def _tree(posterior, figure: str):
     """The DataTree of a posterior: ``posterior`` itself, or the ``datatree`` of a
     ``PosteriorResult``, a ``SampleFolder`` or the sample folder a path names."""
-    from probskin.report.figures import _result_with
+    from probskin.report.figures.style import _result_with
 
     if hasattr(posterior, "children"):  # an xarray DataTree
         return posterior
@@ -70,7 +70,7 @@ def _tree(posterior, figure: str):
 def _figure(plot, dt, frame: int, kind: str, var_names):
     import matplotlib.pyplot as plt
 
-    from probskin.report.figures import Figure
+    from probskin.report.figures.style import Figure
 
     dt = _tree(dt, f"plot_{kind}")
     check_frame(dt, frame)

@@ -20,7 +20,7 @@ from matplotlib.ticker import MaxNLocator
 
 from probskin import conventions as cv
 from probskin.io.markersets import role_of
-from probskin.report.figures import Figure, _text
+from probskin.report.figures.style import Figure, _text
 
 #: Length of the drawn axes, m.
 AXIS_M = 0.08
