@@ -92,9 +92,10 @@ def _progress_bar(enabled: bool) -> Iterator[None]:
             _FIGURE_DRAWN.reset(token)
 
 
-def _figure(fig, caption: str) -> str:
+def _figure(axes, caption: str) -> str:
+    """A figure function's drawing (its returned Axes) as an embedded PNG with its caption."""
     buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=DPI)
+    axes.figure.savefig(buf, format="png", dpi=DPI)
     _FIGURE_DRAWN.get()()
     data = base64.b64encode(buf.getvalue()).decode("ascii")
     alt = re.split(r"(?<=[.!?])\s+", caption.strip(), maxsplit=1)[0]  # the first sentence, decimals kept

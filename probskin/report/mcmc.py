@@ -3,8 +3,10 @@
 Each frame of a trial is its own posterior (``frame`` is a dimension of every variable), so
 the plots select one frame with ``coords={"frame": f}``. The chains are emcee walkers, which
 are not independent: their rank plots look worse than a well-mixed run is (see
-docs/report.md). Every function returns a new :class:`probskin.report.figures.Figure`, already
-released from pyplot, which Jupyter shows inline whatever the backend.
+docs/report.md). Every function draws a new :class:`probskin.report.figures.Figure`, already
+released from pyplot, and returns its Axes (:class:`~probskin.report.figures.style.Panels`),
+which Jupyter shows as the figure whatever the backend. They take no ``axes=``: arviz-plots
+makes the figure of its own grid.
 """
 
 from __future__ import annotations
@@ -70,7 +72,7 @@ def _tree(posterior, figure: str):
 def _figure(plot, dt, frame: int, kind: str, var_names):
     import matplotlib.pyplot as plt
 
-    from probskin.report.figures.style import Figure
+    from probskin.report.figures.style import Figure, Panels
 
     dt = _tree(dt, f"plot_{kind}")
     check_frame(dt, frame)
@@ -82,7 +84,7 @@ def _figure(plot, dt, frame: int, kind: str, var_names):
     fig = pc.get_viz("figure")
     plt.close(fig)
     fig.suptitle(f"{kind} plot, frame {int(frame)}")
-    return fig
+    return np.array(fig.axes, dtype=object).view(Panels)
 
 
 def plot_trace(dt, frame: int):
@@ -98,7 +100,8 @@ def plot_trace(dt, frame: int):
 
     Returns
     -------
-    probskin.report.figures.Figure
+    Panels
+        The Axes of the new figure (``.figure``).
     """
     import arviz as az
 
@@ -118,7 +121,8 @@ def plot_rank(dt, frame: int):
 
     Returns
     -------
-    probskin.report.figures.Figure
+    Panels
+        The Axes of the new figure (``.figure``).
     """
     import arviz as az
 
@@ -135,7 +139,8 @@ def plot_pair(dt, frame: int):
 
     Returns
     -------
-    probskin.report.figures.Figure
+    Panels
+        The Axes of the new figure (``.figure``).
     """
     import arviz as az
 

@@ -20,7 +20,8 @@ from matplotlib.ticker import MaxNLocator
 
 from probskin import conventions as cv
 from probskin.io.markersets import role_of
-from probskin.report.figures.style import Figure, _text
+from probskin.errors import InputError
+from probskin.report.figures.style import Figure, Panels, _panels, _text
 
 #: Length of the drawn axes, m.
 AXIS_M = 0.08
@@ -37,7 +38,7 @@ def _views(side: str) -> Mapping[str, tuple[float, float]]:
     return {"front": (10.0, 90.0), f"lateral side ({side} leg)": (10.0, 0.0 if side == "right" else 180.0)}
 
 
-def plot_static(picture, title: str | None = None) -> Figure:
+def plot_static(picture, title: str | None = None, axes=None) -> Panels:
     """Draw a static's markers, landmarks and frames from the front and the lateral side.
 
     Parameters
@@ -45,12 +46,28 @@ def plot_static(picture, title: str | None = None) -> Figure:
     picture : StaticPicture
         From :func:`probskin.static_picture.static_picture` or a result folder's ``static.json``.
     title : str, optional
+    axes : sequence of 2 matplotlib 3D Axes, optional
+        Where to draw the front and the lateral view (Axes made with ``projection="3d"``); the
+        legend and title go on the figure that holds them. Default: a new
+        :class:`~probskin.report.figures.Figure`, the views side by side.
 
     Returns
     -------
-    Figure
+    Panels
+        The two Axes drawn on; ``.figure`` is the figure that holds them.
+
+    Raises
+    ------
+    ValueError
+        If ``axes`` are not two 3D Axes.
     """
-    fig = Figure(figsize=(9, 7.5), layout="constrained")
+    if axes is None:
+        fig = Figure(figsize=(9, 7.5), layout="constrained")
+        axes = [fig.add_subplot(1, 2, i + 1, projection="3d") for i in range(2)]
+    axes = _panels(axes, 2, "plot_static", "the front and the lateral view")
+    if any(ax.name != "3d" for ax in axes):
+        raise InputError(f"Expected axes to be two 3D Axes for plot_static (projection='3d'), got "
+                         f"{', '.join(ax.name for ax in axes)} Axes.", parameter="axes")
     R, origin = picture.frames["thigh"][:, :3], picture.frames["thigh"][:, 3]
 
     def local(p):  # thigh-frame coordinates, drawn as (z, x, y): right, anterior, up
@@ -65,8 +82,7 @@ def plot_static(picture, title: str | None = None) -> Figure:
     key_points = np.array([local(picture.markers[x]) for x in (*cluster, *named) if x in picture.markers])
     low, high = key_points.min(axis=0) - 60.0, key_points.max(axis=0) + 60.0
     centre, half = (low + high) / 2, (high - low) / 2
-    for i, (view, (elev, azim)) in enumerate(_views(picture.side).items()):
-        ax = fig.add_subplot(1, 2, i + 1, projection="3d")
+    for i, (ax, (view, (elev, azim))) in enumerate(zip(axes, _views(picture.side).items())):
         other = [x for x in labels if x not in cluster and x not in named]
         in_view = lambda p: np.all(np.abs(p - centre[:, None]) <= half[:, None], axis=0)  # noqa: E731
         if other:
@@ -101,13 +117,13 @@ def plot_static(picture, title: str | None = None) -> Figure:
             ax.plot(*np.stack([local(origin), local(picture.markers[proximal])], axis=1), color="0.3", lw=0.8,
                     ls=":")
         for seg, at in (("thigh", origin), ("shank", picture.ankle_centre)):
-            axes = picture.frames[seg][:, :3]
+            seg_axes = picture.frames[seg][:, :3]
             start = local(at)
             for k, colour in enumerate(_AXIS_COLOURS):
-                end = local(at + AXIS_M * axes[:, k])
+                end = local(at + AXIS_M * seg_axes[:, k])
                 ax.plot(*np.stack([start, end], axis=1), color=colour, lw=2.2,
                         label=f"{'xyz'[k]} axis ({('anterior', 'proximal', 'right')[k]})")
-            ax.text(*local(at + 1.1 * AXIS_M * axes[:, 1]), f"{seg} frame", fontsize=7)
+            ax.text(*local(at + 1.1 * AXIS_M * seg_axes[:, 1]), f"{seg} frame", fontsize=7)
         ax.view_init(elev=elev, azim=azim)
         depth = ax.yaxis if i == 0 else ax.xaxis  # the axis the view looks along: no ticks
         ax.set_xlabel("" if i else "to the subject's right (mm)", fontsize=7)
@@ -123,12 +139,13 @@ def plot_static(picture, title: str | None = None) -> Figure:
         ax.set_box_aspect(tuple(half / half.max()), zoom=1.15)  # one scale on every axis: the anatomy undistorted
         ax.set_title(view, fontsize=9)
     handles = {}
-    for ax in fig.axes:
+    for ax in axes:
         for handle, label in zip(*ax.get_legend_handles_labels()):
             handles.setdefault(label, handle)
-    fig.legend(list(handles.values()), list(handles), loc="outside lower center", ncols=4, fontsize=7, frameon=False)
-    fig.suptitle(_text(title or f"{picture.side} leg, posture {picture.posture!r}: {picture.source}"), fontsize=10)
-    return fig
+    axes.figure.legend(list(handles.values()), list(handles), loc="outside lower center", ncols=4, fontsize=7, frameon=False)
+    axes.figure.suptitle(_text(title or f"{picture.side} leg, posture {picture.posture!r}: {picture.source}"),
+                         fontsize=10)
+    return axes
 
 
 __all__ = ["plot_static"]

@@ -10,12 +10,12 @@ import numpy as np
 
 from probskin import conventions as cv
 from probskin.report.figures.style import (
-    _BASELINE_STYLES, _COLOURS, ANGLE_LABELS, METHOD_COLOURS, TRUTH_STYLE, Figure, _colours, _legend, _result_with,
-    _text, _truth)
+    _BASELINE_STYLES, _COLOURS, ANGLE_LABELS, METHOD_COLOURS, TRUTH_STYLE, Panels, _colours, _legend, _panels,
+    _result_with, _text, _truth)
 
 
 def plot_angles(result, baselines: Mapping[str, object] | None = None, label: str | None = None,
-                title: str | None = None, truth=None) -> Figure:
+                title: str | None = None, truth=None, axes=None) -> Panels:
     """The three knee angles over time; with the posterior median, band and MAP for a posterior.
 
     Parameters
@@ -37,18 +37,23 @@ def plot_angles(result, baselines: Mapping[str, object] | None = None, label: st
         or its columns, read with :func:`probskin.io.tables.read_csv`), or a mapping of each
         angle name to its values in degrees, with a ``frame`` column or one value per frame of
         ``result`` (:func:`probskin.report.truth.truth_at`).
+    axes : sequence of 3 matplotlib Axes, optional
+        Where to draw flexion, adduction and internal rotation; the legend and title go on the
+        figure that holds them (``axes[0].figure``). Default: a new :class:`~probskin.report.figures.Figure`, the
+        panels sharing their time axis.
 
     Returns
     -------
-    matplotlib.figure.Figure
+    Panels
+        The three Axes drawn on; ``.figure`` is the figure that holds them.
 
     Raises
     ------
     ValueError
         If ``result`` or a baseline is neither such a result nor such a folder (a comparison,
-        say), or ``truth`` lacks an angle or a frame of ``result``. Every ``plot_*`` function
-        refuses likewise what it cannot draw (a posterior's residuals), and reads a folder's
-        path with :func:`probskin.report.folders.load_folder`.
+        say), ``truth`` lacks an angle or a frame of ``result``, or ``axes`` are not three Axes.
+        Every ``plot_*`` function refuses likewise what it cannot draw (a posterior's
+        residuals), and reads a folder's path with :func:`probskin.report.folders.load_folder`.
     """
     kinds = "a result or result folder (estimate or sample)"
     result = _result_with(result, "columns", kinds, "plot_angles")
@@ -61,8 +66,7 @@ def plot_angles(result, baselines: Mapping[str, object] | None = None, label: st
     ci = getattr(result, "ci", None)
     label = label or ("posterior median" if banded else "estimate")
     colour, *others = _colours([label, *baselines])
-    fig = Figure(figsize=(10, 7.5), layout="constrained")
-    axes = fig.subplots(3, 1, sharex=True)
+    axes = _panels(axes, 3, "plot_angles", "flexion, adduction, internal rotation", figsize=(10, 7.5), sharex=True)
     for ax, angle in zip(axes, cv.ANGLE_NAMES):
         if banded:
             band = f"{ci:.0%} credible band" if ci is not None else "credible band"
@@ -79,9 +83,9 @@ def plot_angles(result, baselines: Mapping[str, object] | None = None, label: st
             ax.plot(t, true[angle], **TRUTH_STYLE)
         ax.set_ylabel(ANGLE_LABELS[angle])
         ax.grid(alpha=0.3)
-    _legend(fig, axes, title)
+    _legend(axes.figure, axes, title)
     axes[-1].set_xlabel("time (s)")
-    return fig
+    return axes
 
 
 def _failed_frames(status) -> np.ndarray:
@@ -89,7 +93,7 @@ def _failed_frames(status) -> np.ndarray:
     return np.array([not (s.startswith("converged") or s == "ok") for s in status], bool)
 
 
-def plot_residuals(result, title: str | None = None) -> Figure:
+def plot_residuals(result, title: str | None = None, axes=None) -> Panels:
     """Per-segment marker residuals, the knee-centre mismatch and λ of an estimate, per frame.
 
     Parameters
@@ -97,19 +101,29 @@ def plot_residuals(result, title: str | None = None) -> Figure:
     result : EstimateResult, or the path of an estimate folder
         Anything whose ``residual_columns()`` are a ``residuals.csv`` (also an ``EstimateFolder``).
     title : str, optional
+    axes : sequence of matplotlib Axes, optional
+        Where to draw: two (residuals, knee mismatch), or three with λ when ``result``'s shape
+        interpolates (it has ``lambda_*`` columns). Default: a new :class:`~probskin.report.figures.Figure`, the panels
+        sharing their time axis.
 
     Returns
     -------
-    matplotlib.figure.Figure
-        Rows: thigh and shank RMS residual (mm); knee mismatch (mm); λ when the shape
-        interpolates. Frames whose status is not converged are ticked in red.
+    Panels
+        The Axes drawn on: thigh and shank RMS residual (mm); knee mismatch (mm); λ when the
+        shape interpolates. Frames whose status is not converged are ticked in red.
+
+    Raises
+    ------
+    ValueError
+        If ``result`` is not an estimate (nor its folder), or ``axes`` are not as many Axes as
+        the panels.
     """
     cols = _result_with(result, "residual_columns", "an EstimateResult or estimate folder",
                         "plot_residuals").residual_columns()
     t = np.asarray(cols["time"], float)
     lam = [k for k in cols if k.startswith("lambda_")]
-    fig = Figure(figsize=(10, 2.4 * (2 + bool(lam)) + 0.6), layout="constrained")
-    axes = fig.subplots(2 + bool(lam), 1, sharex=True)
+    axes = _panels(axes, 2 + bool(lam), "plot_residuals", "marker residuals, knee mismatch" + (", λ" if lam else ""),
+                   figsize=(10, 2.4 * (2 + bool(lam)) + 0.6), sharex=True)
     for seg, colour in zip(cv.SEGMENTS, _COLOURS):
         axes[0].plot(t, cols[f"{seg}_rms_mm"], color=colour, lw=1.2, label=seg)
     axes[0].set_ylabel("marker RMS residual (mm)")
@@ -127,12 +141,12 @@ def plot_residuals(result, title: str | None = None) -> Figure:
         if failed.any():
             ax.plot(t[failed], np.zeros(failed.sum()), "|", color="tab:red", ms=10, transform=ax.get_xaxis_transform(),
                     label="not converged")
-    _legend(fig, axes, title)
+    _legend(axes.figure, axes, title)
     axes[-1].set_xlabel("time (s)")
-    return fig
+    return axes
 
 
-def plot_cycles(curves, title: str | None = None) -> Figure:
+def plot_cycles(curves, title: str | None = None, axes=None) -> Panels:
     """The knee angles over a normalised cycle: the mean cycle with both bands, the cycles behind it.
 
     Parameters
@@ -140,18 +154,22 @@ def plot_cycles(curves, title: str | None = None) -> Figure:
     curves : CycleCurves, a SampleFolder with ``cycles_long.csv``, or the path of such a folder
         :func:`probskin.quantities.curves.cycle_curves` of a posterior's draws.
     title : str, optional
+    axes : sequence of 3 matplotlib Axes, optional
+        Where to draw flexion, adduction and internal rotation. Default: a new :class:`~probskin.report.figures.Figure`,
+        the panels side by side sharing their % axis.
 
     Returns
     -------
-    matplotlib.figure.Figure
-        Per angle a panel over % of the cycle: the mean cycle's posterior median (solid), its
+    Panels
+        The three Axes drawn on: per angle a panel over % of the cycle: the mean cycle's posterior median (solid), its
         absolute band (light) and within-session band (darker), each cycle's median (thin,
         grey), and the mean foot off (dashed) when the cycles are gait cycles.
 
     Raises
     ------
     ValueError
-        If ``curves`` is none of those, or a folder without ``cycles_long.csv``.
+        If ``curves`` is none of those, a folder without ``cycles_long.csv``, or ``axes`` are
+        not three Axes.
     """
     if not hasattr(curves, "quantiles"):
         folder = _result_with(curves, "cycle_curves", "cycle curves or a sample folder", "plot_cycles")
@@ -167,8 +185,8 @@ def plot_cycles(curves, title: str | None = None) -> Figure:
     x = curves.percent
     ci = f"{curves.ci:.0%} " if np.isfinite(curves.ci) else ""
     n_cycles = mean if gait else 0
-    fig = Figure(figsize=(12, 3.9), layout="constrained")
-    axes = fig.subplots(1, 3, sharex=True)
+    axes = _panels(axes, 3, "plot_cycles", "flexion, adduction, internal rotation", figsize=(12, 3.9), nrows=1,
+                   ncols=3, sharex=True)
     if not np.isfinite(med[mean]).any():  # no cycle with draws at every frame: say so, not empty axes
         for ax, angle in zip(axes, cv.ANGLE_NAMES):
             ax.text(0.5, 0.5, "no cycle has bands\nat every frame\n(quantities.csv says why)", ha="center",
@@ -178,8 +196,8 @@ def plot_cycles(curves, title: str | None = None) -> Figure:
             ax.set_xlim(0, 100)
             ax.set_yticks([])
         if title:
-            fig.suptitle(_text(title))
-        return fig
+            axes.figure.suptitle(_text(title))
+        return axes
     for j, (ax, angle) in enumerate(zip(axes, cv.ANGLE_NAMES)):
         for k in range(mean if gait else 0):
             ax.plot(x, med[k, :, j], color="tab:gray", lw=0.7, alpha=0.6,
@@ -198,8 +216,8 @@ def plot_cycles(curves, title: str | None = None) -> Figure:
         ax.set_xlim(0, 100)
         ax.grid(alpha=0.3)
     axes[0].set_ylabel("angle (deg)")
-    _legend(fig, axes, title, ncols=5)
-    return fig
+    _legend(axes.figure, axes, title, ncols=5)
+    return axes
 
 
 __all__ = ["plot_angles", "plot_cycles", "plot_residuals"]

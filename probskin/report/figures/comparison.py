@@ -15,7 +15,7 @@ import numpy as np
 
 from probskin import conventions as cv
 from probskin.report.figures.style import (
-    ANGLE_LABELS, SHAPE_METHODS, TRUTH_STYLE, Figure, _colours, _result_with, _text, _truth)
+    ANGLE_LABELS, SHAPE_METHODS, TRUTH_STYLE, Figure, Panels, _colours, _panels, _result_with, _text, _truth)
 from probskin.report.text import compare_band_note
 
 
@@ -41,7 +41,7 @@ def candidate_colours(table: Sequence[Mapping]) -> dict[str, str]:
     return dict(zip((row["candidate"] for row in table), _colours(labels)))
 
 
-def plot_compare(result, title: str | None = None, truth=None) -> Figure:
+def plot_compare(result, title: str | None = None, truth=None, axes=None) -> Panels:
     """ELPD ± SE per candidate, and the candidates' posterior median angles over time.
 
     Parameters
@@ -52,11 +52,15 @@ def plot_compare(result, title: str | None = None, truth=None) -> Figure:
     title : str, optional
     truth : path or Mapping[str, array_like], optional
         The trial's true angles, drawn in the right panels as in :func:`plot_angles`.
+    axes : sequence of 4 matplotlib Axes, optional
+        Where to draw the ELPD, then flexion, adduction and internal rotation; the title and
+        the note on the bands go on the figure that holds them. Default: a new
+        :class:`~probskin.report.figures.Figure`, the ELPD left of the three angles.
 
     Returns
     -------
-    matplotlib.figure.Figure
-        Left: each candidate's ELPD with its standard error (black) and, for the others, the
+    Panels
+        The four Axes drawn on. Left: each candidate's ELPD with its standard error (black) and, for the others, the
         difference to the best with its standard error ``dse`` (grey, drawn from the best's
         ELPD), both in the legend; numbers are written beside the points because on a trial's
         scale the bars are often narrower than the markers. Right: the three angles, each
@@ -68,16 +72,21 @@ def plot_compare(result, title: str | None = None, truth=None) -> Figure:
     Raises
     ------
     ValueError
-        If ``result`` is not a comparison, or ``truth`` lacks an angle or a frame of it.
+        If ``result`` is not a comparison, ``truth`` lacks an angle or a frame of it, or
+        ``axes`` are not four Axes.
     """
     result = _result_with(result, "angle_columns", "a CompareResult or compare folder", "plot_compare")
     cols = result.angle_columns()
     true = _truth(truth, cols["frame"])
     table = list(result.table)
     names = [row["candidate"] for row in table]
-    fig = Figure(figsize=(12, 6.5), layout="constrained")
-    grid = fig.add_gridspec(3, 2, width_ratios=(1, 1.6))
-    ax = fig.add_subplot(grid[:, 0])
+    new = axes is None
+    if new:
+        fig = Figure(figsize=(12, 6.5), layout="constrained")
+        grid = fig.add_gridspec(3, 2, width_ratios=(1, 1.6))
+        axes = [fig.add_subplot(grid[:, 0]), *(fig.add_subplot(grid[i, 1]) for i in range(3))]
+    axes = _panels(axes, 4, "plot_compare", "ELPD, flexion, adduction, internal rotation")
+    ax = axes[0]
     best = table[0]["elpd"]
     y = -np.arange(len(table), dtype=float)
     for k, (yi, row) in enumerate(zip(y, table)):
@@ -105,8 +114,7 @@ def plot_compare(result, title: str | None = None, truth=None) -> Figure:
     t = np.asarray(cols["time"], float)
     colours = candidate_colours(table)
     posteriors = getattr(result, "posteriors", {})
-    axes = [fig.add_subplot(grid[i, 1]) for i in range(3)]
-    for i, (a, angle) in enumerate(zip(axes, cv.ANGLE_NAMES)):
+    for i, (a, angle) in enumerate(zip(axes[1:], cv.ANGLE_NAMES)):
         for name in names:
             if name in posteriors:
                 band = posteriors[name].columns()
@@ -117,17 +125,17 @@ def plot_compare(result, title: str | None = None, truth=None) -> Figure:
             a.plot(t, true[angle], **TRUTH_STYLE)
         a.set_ylabel(ANGLE_LABELS[angle], fontsize=8)
         a.grid(alpha=0.3)
-        if i < 2:
+        if new and i < 2:  # the three share the time of the lowest
             a.tick_params(labelbottom=False)
     ci = next((p.ci for p in posteriors.values()), None)
-    axes[0].legend(fontsize=8, title_fontsize=8, title="posterior median" + (f", {ci:.0%} band" if ci else ""))
+    axes[1].legend(fontsize=8, title_fontsize=8, title="posterior median" + (f", {ci:.0%} band" if ci else ""))
     axes[-1].set_xlabel("time (s)")
     note = compare_band_note({name: posteriors[name].diagnostics for name in names if name in posteriors})
     if note:  # why the best-scoring candidate need not have the narrowest band
-        fig.supxlabel(textwrap.fill(_text(note), 170), fontsize=8, color="0.3")
+        axes.figure.supxlabel(textwrap.fill(_text(note), 170), fontsize=8, color="0.3")
     if title:
-        fig.suptitle(_text(title))
-    return fig
+        axes.figure.suptitle(_text(title))
+    return axes
 
 
 __all__ = ["candidate_colours", "plot_compare"]

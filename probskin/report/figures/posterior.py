@@ -9,10 +9,10 @@ from collections.abc import Mapping
 import numpy as np
 
 from probskin import conventions as cv
-from probskin.report.figures.style import _COLOURS, Figure, _diagnostics, _legend
+from probskin.report.figures.style import _COLOURS, Panels, _diagnostics, _legend, _panels
 
 
-def plot_diagnostics(diagnostics, title: str | None = None) -> Figure:
+def plot_diagnostics(diagnostics, title: str | None = None, axes=None) -> Panels:
     """Per-frame convergence of a posterior: R-hat, bulk and tail ESS, τ and acceptance.
 
     Parameters
@@ -21,18 +21,21 @@ def plot_diagnostics(diagnostics, title: str | None = None) -> Figure:
         A posterior (also a ``SampleFolder``), or its ``diagnostics``: a ``diagnostics.json``
         read (``per_frame``, ``thresholds``, ``failed_frames``).
     title : str, optional
+    axes : sequence of 4 matplotlib Axes, optional
+        Where to draw R-hat, ESS, τ and acceptance. Default: a new :class:`~probskin.report.figures.Figure`, the
+        panels sharing their frame axis.
 
     Returns
     -------
-    matplotlib.figure.Figure
-        Dashed lines are the thresholds a frame must pass for its band to be reported; red
+    Panels
+        The four Axes drawn on. Dashed lines are the thresholds a frame must pass for its band to be reported; red
         ticks mark the frames that failed.
 
     Raises
     ------
     ValueError
-        If no frame was sampled (no ``per_frame`` diagnostics), or ``diagnostics`` is none of
-        the above.
+        If no frame was sampled (no ``per_frame`` diagnostics), ``diagnostics`` is none of the
+        above, or ``axes`` are not four Axes.
     """
     diagnostics = _diagnostics(diagnostics, "plot_diagnostics")
     per_frame = diagnostics.get("per_frame")
@@ -41,8 +44,7 @@ def plot_diagnostics(diagnostics, title: str | None = None) -> Figure:
     frames = np.asarray(per_frame["frame"], float)
     thr = diagnostics.get("thresholds", {})
     failed = np.isin(frames, [f["frame"] for f in diagnostics.get("failed_frames", [])])
-    fig = Figure(figsize=(10, 9), layout="constrained")
-    axes = fig.subplots(4, 1, sharex=True)
+    axes = _panels(axes, 4, "plot_diagnostics", "R-hat, ESS, τ, acceptance", figsize=(10, 9), sharex=True)
     for angle, colour in zip(cv.ANGLE_NAMES, _COLOURS):
         axes[0].plot(frames, per_frame[f"rhat_{angle}"], color=colour, lw=1.0, label=angle)
         axes[1].plot(frames, per_frame[f"ess_bulk_{angle}"], color=colour, lw=1.0)
@@ -64,9 +66,9 @@ def plot_diagnostics(diagnostics, title: str | None = None) -> Figure:
         if failed.any():
             ax.plot(frames[failed], np.zeros(failed.sum()), "|", color="tab:red", ms=10,
                     transform=ax.get_xaxis_transform(), label="failed frame")
-    _legend(fig, axes, title, ncols=6)
+    _legend(axes.figure, axes, title, ncols=6)
     axes[-1].set_xlabel("frame")
-    return fig
+    return axes
 
 
 #: Colours of the band's parts (``diagnostics.json`` ``per_frame`` ``band_sd_<part>_<angle>``).
@@ -80,7 +82,7 @@ def band_parts(diagnostics: Mapping) -> list[str]:
     return [p for p in PART_COLOURS if f"band_sd_{p}_{cv.ANGLE_NAMES[0]}" in per_frame]
 
 
-def plot_band_parts(diagnostics, title: str | None = None) -> Figure:
+def plot_band_parts(diagnostics, title: str | None = None, axes=None) -> Panels:
     """What each frame's band is made of: the SD of each of its parts, per knee angle.
 
     Parameters
@@ -89,11 +91,14 @@ def plot_band_parts(diagnostics, title: str | None = None) -> Figure:
         A posterior (also a ``SampleFolder``), or its ``diagnostics``: a ``diagnostics.json``
         read (``per_frame`` with ``band_sd_<part>_<angle>``, deg).
     title : str, optional
+    axes : sequence of 3 matplotlib Axes, optional
+        Where to draw flexion, adduction and internal rotation. Default: a new :class:`~probskin.report.figures.Figure`,
+        the panels sharing their frame axis.
 
     Returns
     -------
-    matplotlib.figure.Figure
-        One panel per angle: each part's SD (markers, landmark error, shape discrepancy) and the
+    Panels
+        The three Axes drawn on, one per angle: each part's SD (markers, landmark error, shape discrepancy) and the
         root sum of their squares, deg, against the frame. The shape part grows away from the
         calibrated postures; the landmark part is a trial's shared offset.
 
@@ -101,7 +106,7 @@ def plot_band_parts(diagnostics, title: str | None = None) -> Figure:
     ------
     ValueError
         If the diagnostics hold no per-frame band parts (no frame sampled, or an older result),
-        or ``diagnostics`` is none of the above.
+        ``diagnostics`` is none of the above, or ``axes`` are not three Axes.
     """
     diagnostics = _diagnostics(diagnostics, "plot_band_parts")
     parts = band_parts(diagnostics)
@@ -110,8 +115,7 @@ def plot_band_parts(diagnostics, title: str | None = None) -> Figure:
                          "result predates them: sample the trial again.")
     per_frame = diagnostics["per_frame"]
     frames = np.asarray(per_frame["frame"], float)
-    fig = Figure(figsize=(10, 7), layout="constrained")
-    axes = fig.subplots(3, 1, sharex=True)
+    axes = _panels(axes, 3, "plot_band_parts", "flexion, adduction, internal rotation", figsize=(10, 7), sharex=True)
     for ax, angle in zip(axes, cv.ANGLE_NAMES):
         sds = {p: np.asarray(per_frame[f"band_sd_{p}_{angle}"], float) for p in parts}
         ax.plot(frames, np.sqrt(sum(v**2 for v in sds.values())), color="black", lw=1.2, label="all parts")
@@ -120,9 +124,9 @@ def plot_band_parts(diagnostics, title: str | None = None) -> Figure:
         ax.set_ylabel(f"{angle.replace('_', ' ')}\nSD (deg)")
         ax.set_ylim(bottom=0)
         ax.grid(alpha=0.3)
-    _legend(fig, axes, title, ncols=4)
+    _legend(axes.figure, axes, title, ncols=4)
     axes[-1].set_xlabel("frame")
-    return fig
+    return axes
 
 
 __all__ = ["PART_COLOURS", "band_parts", "plot_band_parts", "plot_diagnostics"]

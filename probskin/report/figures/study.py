@@ -16,11 +16,11 @@ import numpy as np
 from probskin import conventions as cv
 from probskin.curves import mean_sd, normalise_curve
 from probskin.report.figures.style import (
-    _COLOURS, EXTREME_NAMES, Figure, _legend, _result_with, _text, method_colour)
+    _COLOURS, EXTREME_NAMES, Figure, Panels, _legend, _panels, _result_with, _text, method_colour)
 
 
 def plot_normalised(methods: Mapping[str, Sequence[object]], extremes: Sequence[tuple[float, float]],
-                    angle: str = "flexion", n_points: int = 101, title: str | None = None) -> Figure:
+                    angle: str = "flexion", n_points: int = 101, title: str | None = None, axes=None) -> Panels:
     """The seed's Fig. 2/3 view across subjects: one panel per method.
 
     Parameters
@@ -36,11 +36,14 @@ def plot_normalised(methods: Mapping[str, Sequence[object]], extremes: Sequence[
     n_points : int
         Points of the normalised time grid.
     title : str, optional
+    axes : sequence of matplotlib Axes, optional
+        Where to draw, one per method in the order of ``methods``. Default: a new
+        :class:`~probskin.report.figures.Figure`, the panels side by side sharing their angle axis.
 
     Returns
     -------
-    matplotlib.figure.Figure
-        Dotted lines: each subject; solid line with circles: the mean; thin solid lines:
+    Panels
+        The Axes drawn on, one per method. Dotted lines: each subject; solid line with circles: the mean; thin solid lines:
         mean ± SD (with two or more subjects). Horizontal lines at 0 and 1 are the calibrated
         extremes; an estimator free of the artefact's offset reaches them at the ends and the
         turning point.
@@ -49,13 +52,14 @@ def plot_normalised(methods: Mapping[str, Sequence[object]], extremes: Sequence[
     ------
     ValueError
         If a method has not one result per subject, a result is neither an estimate nor a
-        posterior (nor their folder), or see :func:`probskin.curves.normalise_curve`.
+        posterior (nor their folder), ``axes`` are not one Axes per method, or see
+        :func:`probskin.curves.normalise_curve`.
     """
     if angle not in cv.ANGLE_NAMES:
         raise ValueError(f"Expected angle to be one of {', '.join(cv.ANGLE_NAMES)}, got {angle!r}.")
     extremes = list(extremes)
-    fig = Figure(figsize=(5.2 * len(methods), 4.6), layout="constrained")
-    axes = np.atleast_1d(fig.subplots(1, len(methods), sharey=True, squeeze=False)[0])
+    axes = _panels(axes, len(methods), "plot_normalised", "one per method", figsize=(5.2 * len(methods), 4.6), nrows=1,
+                   ncols=len(methods), sharey=True)
     low, high = EXTREME_NAMES.get(angle, ("extreme 0", "extreme 1"))
     for ax, (name, results) in zip(axes, methods.items()):
         results = list(results)
@@ -84,8 +88,8 @@ def plot_normalised(methods: Mapping[str, Sequence[object]], extremes: Sequence[
         ax.legend(fontsize=8, loc="best")
     axes[0].set_ylabel(f"normalised {angle.replace('_', ' ')} (0 = {low}, 1 = {high})")
     if title:
-        fig.suptitle(_text(title))
-    return fig
+        axes.figure.suptitle(_text(title))
+    return axes
 
 
 #: Key values drawn by default in the forest plot of a study, in panel order (those present).
@@ -93,7 +97,7 @@ FOREST_QUANTITIES = ("peak_flexion_swing", "peak_flexion_stance", "rom_flexion",
                      "rom_internal_rotation")
 
 
-def plot_key_values_forest(study, quantities: Sequence[str] = FOREST_QUANTITIES) -> Figure:
+def plot_key_values_forest(study, quantities: Sequence[str] = FOREST_QUANTITIES, axes=None) -> Panels:
     """Key values across a study's subjects: one row per sample unit, its median and interval.
 
     Parameters
@@ -103,17 +107,21 @@ def plot_key_values_forest(study, quantities: Sequence[str] = FOREST_QUANTITIES)
         median, lower, upper, quantity_unit, …), the ``mean`` row of each unit's ``quantities.csv``.
     quantities : sequence of str
         The panels, those of them the table has (default :data:`FOREST_QUANTITIES`).
+    axes : sequence of matplotlib Axes, optional
+        Where to draw, one per panel (each of ``quantities`` the table has, in that order).
+        Default: a new :class:`~probskin.report.figures.Figure`, the panels side by side sharing the units' rows.
 
     Returns
     -------
-    matplotlib.figure.Figure
-        Small multiples, one per key value: a dot at each unit's posterior median and a line
+    Panels
+        The Axes drawn on: small multiples, one per key value, a dot at each unit's posterior median and a line
         over its credible interval, the units in the table's order from the top.
 
     Raises
     ------
     ValueError
-        If ``study`` is neither a batch folder nor its path, or no unit has one of ``quantities``.
+        If ``study`` is neither a batch folder nor its path, no unit has one of ``quantities``,
+        or ``axes`` are not one Axes per panel.
     """
     study = _result_with(study, "key_values", "a batch folder", "plot_key_values_forest")
     table = study.key_values
@@ -124,8 +132,9 @@ def plot_key_values_forest(study, quantities: Sequence[str] = FOREST_QUANTITIES)
                          "none; the study has no sample units with quantities.csv.")
     units = list(dict.fromkeys(np.asarray(table["unit"], dtype=str)[np.isin(names, panels)]))
     ci = study.study.get("ci")
-    fig = Figure(figsize=(2.9 * len(panels) + 2.6, 1.0 + 0.32 * len(units)), layout="constrained")
-    axes = np.atleast_1d(fig.subplots(1, len(panels), sharey=True, squeeze=False)[0])
+    shared = axes is None
+    axes = _panels(axes, len(panels), "plot_key_values_forest", ", ".join(panels),
+                   figsize=(2.9 * len(panels) + 2.6, 1.0 + 0.32 * len(units)), nrows=1, ncols=len(panels), sharey=True)
     y = np.arange(len(units))[::-1]
     trials = np.asarray(table.get("trial", [""] * len(names)), dtype=str)
     colours = dict(zip(dict.fromkeys(trials), _COLOURS * len(trials)))  # one colour per trial
@@ -142,22 +151,23 @@ def plot_key_values_forest(study, quantities: Sequence[str] = FOREST_QUANTITIES)
         ax.set_title(_text(quantity.replace("_", " ")), fontsize=10)
         ax.set_xlabel(_text(unit_of))
         ax.grid(alpha=0.3, axis="x")
-    axes[0].set_yticks(y, [_text(u) for u in units], fontsize=8)
-    axes[0].set_ylim(-0.7, len(units) - 0.3)
+    for k, ax in enumerate(axes if not shared else axes[:1]):  # shared rows take their ticks from the first
+        ax.set_yticks(y, [_text(u) for u in units] if k == 0 else [""] * len(y), fontsize=8)
+        ax.set_ylim(-0.7, len(units) - 0.3)
     mass = f"{float(ci):.0%} " if isinstance(ci, (int, float)) else ""
     title = f"key values per unit: posterior median and {mass}credible interval of the mean cycle"
     if len(colours) > 1:
-        _legend(fig, axes, title, ncols=6)
+        _legend(axes.figure, axes, title, ncols=6)
     else:
-        fig.suptitle(_text(title), fontsize=11)
-    return fig
+        axes.figure.suptitle(_text(title), fontsize=11)
+    return axes
 
 
 #: Panels per row of :func:`plot_study_curves` (more wrap to the next row).
 STUDY_COLUMNS = 3
 
 
-def plot_study_curves(study, curve: str, trial: str) -> Figure:
+def plot_study_curves(study, curve: str, trial: str, axes=None) -> Panels:
     """A study's normalised curves of one trial (the seed's Fig. 2/3 view from ``batch``).
 
     Parameters
@@ -168,18 +178,23 @@ def plot_study_curves(study, curve: str, trial: str) -> Figure:
         model, method, angle, subject, time, value; may be empty).
     curve, trial : str
         Which curve and trial to draw: one panel per (method, model).
+    axes : sequence of matplotlib Axes, optional
+        Where to draw, one per (method, model) of the curve and trial, in the order of
+        ``curves.csv`` (one if it has none). Default: a new :class:`~probskin.report.figures.Figure`, a grid of at
+        most :data:`STUDY_COLUMNS` panels a row sharing their axes.
 
     Returns
     -------
-    matplotlib.figure.Figure
-        A grid of at most :data:`STUDY_COLUMNS` panels a row, sharing their axes. Dotted: each
+    Panels
+        The Axes drawn on, one per (method, model). Dotted: each
         subject; solid with circles: the mean; thin: mean ± SD; dashed: the calibrated
         extremes 0 and 1.
 
     Raises
     ------
     ValueError
-        If ``study`` is neither a batch folder nor its path.
+        If ``study`` is neither a batch folder nor its path, or ``axes`` are not one Axes per
+        (method, model).
     """
     study = _result_with(study, "curves_subjects", "a batch folder", "plot_study_curves")
     curves, subjects = study.curves, study.curves_subjects
@@ -187,11 +202,14 @@ def plot_study_curves(study, curve: str, trial: str) -> Figure:
     combos = list(dict.fromkeys(zip(np.asarray(curves["method"])[pick], np.asarray(curves["model"])[pick])))
     n_cols = min(max(len(combos), 1), STUDY_COLUMNS)  # a grid, not a strip too wide to read
     n_rows = -(-max(len(combos), 1) // n_cols)
-    fig = Figure(figsize=(4.6 * n_cols, 3.7 * n_rows + 0.4), layout="constrained")
-    grid = fig.subplots(n_rows, n_cols, sharex=True, sharey=True, squeeze=False)
-    for extra in grid.ravel()[max(len(combos), 1):]:  # the last row's empty places
-        extra.set_visible(False)
-    axes = grid.ravel()
+    grid = None
+    if axes is None:
+        fig = Figure(figsize=(4.6 * n_cols, 3.7 * n_rows + 0.4), layout="constrained")
+        grid = fig.subplots(n_rows, n_cols, sharex=True, sharey=True, squeeze=False)
+        for extra in grid.ravel()[max(len(combos), 1):]:  # the last row's empty places
+            extra.set_visible(False)
+        axes = grid.ravel()[:max(len(combos), 1)]
+    axes = _panels(axes, max(len(combos), 1), "plot_study_curves", "one per method and model")
     angle = str(np.asarray(curves["angle"])[pick][0]) if pick.any() else ""
     for ax, (method, model) in zip(axes, combos):
         sel = pick & (np.asarray(curves["method"]) == method) & (np.asarray(curves["model"]) == model)
@@ -214,14 +232,18 @@ def plot_study_curves(study, curve: str, trial: str) -> Figure:
         ax.set_title(_text(f"{method} ({model})"))
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8, loc="best")
-    for j in range(n_cols):  # the lowest panel of each column shows its time axis
-        lowest = grid[max(i for i in range(n_rows) if grid[i, j].get_visible()), j]
-        lowest.tick_params(labelbottom=True)
-        lowest.set_xlabel("normalised time")
-    for ax in grid[:, 0]:
+    if grid is None:  # the caller's own axes: each labelled
+        lowest, left = axes, axes
+    else:  # the lowest panel of each column shows its time axis, the first of each row its angle
+        lowest = [grid[max(i for i in range(n_rows) if grid[i, j].get_visible()), j] for j in range(n_cols)]
+        left = grid[:, 0]
+    for ax in lowest:
+        ax.tick_params(labelbottom=True)
+        ax.set_xlabel("normalised time")
+    for ax in left:
         ax.set_ylabel(f"normalised {angle.replace('_', ' ')}")
-    fig.suptitle(_text(f"{curve}: {trial}"))
-    return fig
+    axes.figure.suptitle(_text(f"{curve}: {trial}"))
+    return axes
 
 
 __all__ = ["FOREST_QUANTITIES", "STUDY_COLUMNS", "plot_key_values_forest", "plot_normalised", "plot_study_curves"]

@@ -9,8 +9,11 @@ import io
 import os
 from collections.abc import Mapping, Sequence
 
+import matplotlib.axes
 import matplotlib.figure
 import numpy as np
+
+from probskin.errors import InputError
 
 
 #: Axis labels of the knee angles (degrees; flexion, adduction and internal rotation positive).
@@ -67,6 +70,8 @@ def _colours(labels: Sequence[str]) -> list[str]:
         used.add(colour)
         out.append(colour)
     return out
+
+
 _BASELINE_STYLES = ("-.", ":", (0, (5, 2)), (0, (1, 1, 3, 1)))
 #: Resolution of a figure shown in Jupyter, dots per inch (small enough to keep notebooks light).
 NOTEBOOK_DPI = 60
@@ -84,6 +89,46 @@ class Figure(matplotlib.figure.Figure):
         buf = io.BytesIO()
         self.savefig(buf, format="png", dpi=NOTEBOOK_DPI)
         return buf.getvalue()
+
+
+class Panels(np.ndarray):
+    """The Axes a figure function drew on: a 1-D numpy array of matplotlib Axes in panel order
+    (as ``Figure.subplots`` returns them), with the figure that holds them.
+
+    Jupyter shows it as that figure's PNG when the figure is a :class:`Figure` (one a figure
+    function made); a figure of the caller's own shows as the caller's backend shows it.
+    """
+
+    @property
+    def figure(self):
+        """The figure (or subfigure) that holds the Axes: where the legend and title are."""
+        return self.flat[0].figure
+
+    def _repr_png_(self) -> bytes | None:
+        show = getattr(self.flat[0].get_figure(root=True), "_repr_png_", None)
+        return show() if show else None
+
+
+def _panels(axes, n: int, figure: str, what: str, figsize=None, nrows: int | None = None, ncols: int = 1,
+            **subplots) -> Panels:
+    """The ``n`` Axes ``figure`` draws on (``what`` they show, for the message): ``axes`` as given,
+    or, if None, the subplots of a new :class:`Figure` of ``figsize`` inches (``nrows`` × ``ncols``,
+    a column of ``n`` by default; ``subplots`` go to ``Figure.subplots``).
+
+    Raises
+    ------
+    InputError
+        If ``axes`` are not ``n`` matplotlib Axes.
+    """
+    if axes is None:
+        fig = Figure(figsize=figsize, layout="constrained")
+        return fig.subplots(nrows or n, ncols, squeeze=False, **subplots).ravel().view(Panels)
+    given = np.ravel(np.asarray(axes, dtype=object))
+    if given.size != n or not all(isinstance(ax, matplotlib.axes.Axes) for ax in given):
+        kinds = ", ".join(sorted({type(ax).__name__ for ax in given})) or "none"
+        raise InputError(f"Expected axes to be {n} matplotlib Axes for {figure} ({what}), got {given.size} "
+                         f"({kinds}).", parameter="axes")
+    return given.view(Panels)
 
 
 def _text(value) -> str:
@@ -144,4 +189,4 @@ def _truth(truth, frames) -> dict[str, np.ndarray] | None:
 
 
 __all__ = ["ANGLE_LABELS", "EXTREME_NAMES", "METHOD_COLOURS", "NOTEBOOK_DPI", "SHAPE_METHODS", "TRUTH_STYLE", "Figure",
-           "method_colour"]
+           "Panels", "method_colour"]
