@@ -86,13 +86,17 @@ def test_estimates_of_one_trial_share_a_trial_key(study):
 # --------------------------------------------------------------------------- figures
 def test_angle_figure_draws_band_median_map_and_baselines(study):
     for result in (study["posterior"], folders.load_folder(study["root"] / "sample")):
-        fig = fg.plot_angles(result, {"local": study["local"], "lu": study["lu"]}, title="flexion_2s")
-        axes = fig.axes
-        assert len(axes) == 3
-        assert all(sum(isinstance(c, PolyCollection) for c in ax.collections) == 1 for ax in axes)  # one band
-        assert [len(ax.lines) for ax in axes] == [4, 4, 4]  # median, MAP, two baselines
-        median = axes[0].lines[0].get_ydata()
-        np.testing.assert_allclose(median, np.rad2deg(study["posterior"].median[:, 0]), atol=1e-5)
+        axes = fg.plot_angles(result, {"local": study["local"], "lu": study["lu"]}, title="flexion_2s")
+        post = study["posterior"]
+        for j, ax in enumerate(axes):
+            median, mapped, local, lu = ax.lines
+            np.testing.assert_allclose(median.get_ydata(), np.rad2deg(post.median[:, j]), atol=1e-5)
+            np.testing.assert_allclose(mapped.get_ydata(), np.rad2deg(post.map_angles[:, j]), atol=1e-5)
+            np.testing.assert_allclose(lu.get_ydata(), np.rad2deg(study["lu"].angles[:, j]), atol=1e-5)
+            (band,) = [c for c in ax.collections if isinstance(c, PolyCollection)]
+            edge = np.concatenate([path.vertices[:, 1] for path in band.get_paths()])  # NaN frames split it
+            np.testing.assert_allclose([np.nanmin(edge), np.nanmax(edge)], np.rad2deg(
+                [np.nanmin(post.lower[:, j]), np.nanmax(post.upper[:, j])]), atol=1e-5)
     assert plt.get_fignums() == []  # nothing left in pyplot's state
 
 
@@ -110,19 +114,18 @@ def test_angle_figure_draws_the_truth_at_the_results_frames(study):
     for result, rows in ((study["posterior"], slice(None)), (window, slice(4, 30))):
         cols = result.columns()
         for given in (path, str(path), truth, {a: truth[a][rows] for a in cv.ANGLE_NAMES}):  # the last: no frames
-            fig = fg.plot_angles(result, truth=given)
-            for ax, angle in zip(fig.axes, cv.ANGLE_NAMES):
+            for ax, angle in zip(fg.plot_angles(result, truth=given), cv.ANGLE_NAMES):
                 line = _truth_line(ax)
                 np.testing.assert_allclose(line.get_xdata(), cols["time"])
                 np.testing.assert_allclose(line.get_ydata(), truth[angle][rows])
                 assert line.get_color() == "black" and line.get_linestyle() == "-"
     # the posterior's MAP is dashed black: the truth is told apart from it by its solid line
-    lines = fg.plot_angles(study["posterior"], truth=path).axes[0].lines
+    lines = fg.plot_angles(study["posterior"], truth=path)[0].lines
     styles = {ln.get_label(): ln.get_linestyle() for ln in lines}
     assert styles["MAP (deterministic fit)"] == "--" and styles["truth"] == "-"
-    assert "truth" not in [ln.get_label() for ln in fg.plot_angles(study["posterior"]).axes[0].lines]
-    fig = fg.plot_compare(study["compare"], truth=path)  # the comparison's 20 frames, in its right panels
-    for ax, angle in zip(fig.axes[1:], cv.ANGLE_NAMES):
+    assert "truth" not in [ln.get_label() for ln in fg.plot_angles(study["posterior"])[0].lines]
+    axes = fg.plot_compare(study["compare"], truth=path)  # the comparison's 20 frames, in its right panels
+    for ax, angle in zip(axes[1:], cv.ANGLE_NAMES):
         np.testing.assert_allclose(_truth_line(ax).get_ydata(), truth[angle][:20])
 
 
@@ -146,12 +149,19 @@ def test_angle_figure_refuses_a_truth_that_is_not_the_results(study):
         fg.plot_angles(study["lu"], truth=study["subject"] / "missing.csv")
 
 
-def test_residual_and_diagnostics_figures(study):
-    fig = fg.plot_residuals(folders.load_folder(study["root"] / "proposed"))
-    assert len(fig.axes) == 3  # RMS, knee mismatch, λ
-    assert len(fg.plot_residuals(study["local"]).axes) == 2
-    fig = fg.plot_diagnostics(study["posterior"].diagnostics)
-    assert len(fig.axes) == 4
+def test_residual_and_diagnostics_figures_of_real_results(study):
+    proposed = study["proposed"].residual_columns()
+    axes = fg.plot_residuals(folders.load_folder(study["root"] / "proposed"))
+    lam = [k for k in proposed if k.startswith("lambda_")]
+    assert axes[2].get_ylabel() == "interpolation weight λ" and lam  # the shape interpolates: its λ drawn
+    np.testing.assert_allclose(axes[2].lines[0].get_ydata(), proposed[lam[0]], atol=1e-6)
+    np.testing.assert_allclose(axes[1].lines[0].get_ydata(), proposed["knee_mismatch_mm"], atol=1e-6)
+    assert [ax.get_ylabel() for ax in fg.plot_residuals(study["local"])] == [  # rigid: no λ
+        "marker RMS residual (mm)", "knee-centre mismatch (mm)"]
+    per_frame = study["posterior"].diagnostics["per_frame"]
+    axes = fg.plot_diagnostics(study["posterior"].diagnostics)
+    np.testing.assert_allclose(axes[0].lines[0].get_ydata(), np.asarray(per_frame["rhat_flexion"], float))
+    np.testing.assert_allclose(axes[3].lines[0].get_ydata(), np.asarray(per_frame["acceptance"], float))
     with pytest.raises(ValueError, match="Expected per-frame diagnostics"):
         fg.plot_diagnostics({"per_frame": {}})
 
@@ -160,10 +170,8 @@ def test_band_parts_figure_draws_each_part_and_their_sum_as_saved(study):
     import json
 
     saved = json.loads((study["root"] / "sample" / "diagnostics.json").read_text(encoding="utf-8"))
-    fig = fg.plot_band_parts(saved)
-    assert len(fig.axes) == 3
     per_frame = saved["per_frame"]
-    for ax, angle in zip(fig.axes, ("flexion", "adduction", "internal_rotation")):
+    for ax, angle in zip(fg.plot_band_parts(saved), ("flexion", "adduction", "internal_rotation")):
         total, markers, landmarks, shape = (line.get_ydata() for line in ax.lines)
         np.testing.assert_allclose(landmarks, np.asarray(per_frame[f"band_sd_landmarks_{angle}"], float))
         np.testing.assert_allclose(total, np.sqrt(markers**2 + landmarks**2 + shape**2))
@@ -179,17 +187,20 @@ def test_every_figure_takes_a_result_or_the_path_of_its_folder(study):
     # ('PosteriorResult' object has no attribute 'get'): they took only posterior.diagnostics
     root, posterior = study["root"], study["posterior"]
     frame = mcmc.worst_frame(posterior.diagnostics)
-    expected = fg.plot_band_parts(posterior.diagnostics).axes[0].lines[0].get_ydata()
+    expected = fg.plot_band_parts(posterior.diagnostics)[0].lines[0].get_ydata()
+    rhat = np.asarray(posterior.diagnostics["per_frame"]["rhat_flexion"], float)
     for given in (posterior, root / "sample", str(root / "sample"), folders.load_folder(root / "sample")):
-        np.testing.assert_allclose(fg.plot_band_parts(given).axes[0].lines[0].get_ydata(), expected)
-        assert len(fg.plot_diagnostics(given).axes) == 4
+        np.testing.assert_allclose(fg.plot_band_parts(given)[0].lines[0].get_ydata(), expected)
+        np.testing.assert_allclose(fg.plot_diagnostics(given)[0].lines[0].get_ydata(), rhat)
         assert mcmc.worst_frame(given) == frame
-    assert len(fg.plot_angles(root / "sample", {"lu": root / "lu"}).axes[0].lines) == 3  # median, MAP, lu
-    assert len(fg.plot_residuals(root / "proposed").axes) == 3
-    assert [t.get_text() for t in fg.plot_compare(root / "compare").axes[0].get_yticklabels()] == [
+    lines = fg.plot_angles(root / "sample", {"lu": root / "lu"})[0].lines
+    assert [ln.get_label() for ln in lines] == ["posterior median", "MAP (deterministic fit)", "lu"]
+    assert fg.plot_residuals(root / "proposed")[2].get_ylabel() == "interpolation weight λ"
+    assert [t.get_text() for t in fg.plot_compare(root / "compare")[0].get_yticklabels()] == [
         r["candidate"] for r in study["compare"].table]
     for plot in (mcmc.plot_trace, mcmc.plot_pair):
-        assert plot(posterior, frame).axes and plot(root / "sample", frame).axes
+        assert f"frame {frame}" in plot(posterior, frame).figure.get_suptitle()
+        assert f"frame {frame}" in plot(root / "sample", frame).figure.get_suptitle()
     assert plt.get_fignums() == []
 
 
@@ -212,14 +223,21 @@ def test_figures_refuse_a_result_of_another_kind_in_one_sentence(study):
 
 def test_compare_figure_from_memory_and_folder(study):
     for result in (study["compare"], folders.load_folder(study["root"] / "compare")):
-        fig = fg.plot_compare(result)
-        elpd_ax = fig.axes[0]
-        assert [t.get_text() for t in elpd_ax.get_yticklabels()] == [r["candidate"] for r in result.table]
-        assert len(fig.axes[1].lines) == 2  # one median curve per candidate
-        assert all(sum(isinstance(c, PolyCollection) for c in ax.collections) == 2 for ax in fig.axes[1:])  # bands
+        axes = fg.plot_compare(result)
+        names = [r["candidate"] for r in result.table]
+        assert [t.get_text() for t in axes[0].get_yticklabels()] == names
+        cols = result.angle_columns()
+        for ax, angle in zip(axes[1:], cv.ANGLE_NAMES):  # each candidate's median and band
+            assert [ln.get_label() for ln in ax.lines] == names
+            for line, band, name in zip(ax.lines, ax.collections, names):
+                np.testing.assert_allclose(line.get_ydata(), cols[f"{name}_{angle}"], atol=1e-9)
+                bounds = result.posteriors[name].columns()
+                edge = np.concatenate([path.vertices[:, 1] for path in band.get_paths()])
+                np.testing.assert_allclose([np.nanmin(edge), np.nanmax(edge)], [
+                    np.nanmin(bounds[f"{angle}_lower"]), np.nanmax(bounds[f"{angle}_upper"])], atol=1e-5)
         colours = fg.candidate_colours(result.table)
         assert colours == {"two": fg.method_colour("proposed (linear)"), "rigid": fg.method_colour("lu")}
-        assert [ln.get_color() for ln in fig.axes[1].lines] == [colours[r["candidate"]] for r in result.table]
+        assert [ln.get_color() for ln in axes[1].lines] == [colours[n] for n in names]
 
 
 def test_a_method_has_one_colour_in_every_figure(study):
@@ -227,11 +245,11 @@ def test_a_method_has_one_colour_in_every_figure(study):
     posterior = fg.plot_angles(study["posterior"], {"local (rigid)": local, "lu (rigid)": study["lu"]})
     overview = fg.plot_angles(study["proposed"], {"lu (rigid)": study["lu"], "local (rigid)": local},
                               label="proposed (linear)")
-    for fig in (posterior, overview):
-        by_label = {ln.get_label(): ln.get_color() for ln in fig.axes[0].lines}
+    for axes in (posterior, overview):
+        by_label = {ln.get_label(): ln.get_color() for ln in axes[0].lines}
         assert by_label["local (rigid)"] == fg.method_colour("local") == "tab:orange"
         assert by_label["lu (rigid)"] == fg.method_colour("lu") == "tab:green"
-    assert {ln.get_label(): ln.get_color() for ln in overview.axes[0].lines}["proposed (linear)"] == "tab:blue"
+    assert {ln.get_label(): ln.get_color() for ln in overview[0].lines}["proposed (linear)"] == "tab:blue"
     assert fg.method_colour("proposed (bilinear: a, b, c, d)") == "tab:purple" and fg.method_colour("x") is None
     assert fg.plot_angles(study["lu"])._repr_png_()[:4] == b"\x89PNG"
 
@@ -257,14 +275,13 @@ def test_normalised_curve_recovers_the_turning_point_and_extremes():
 def test_normalised_view_across_subjects(study):
     cals = study["cals"]
     extremes = [(float(np.rad2deg(cals["extended"].angles[0])), float(np.rad2deg(cals["flexed"].angles[0])))] * 2
-    fig = fg.plot_normalised({"proposed": [study["proposed"], study["posterior"]], "lu": [study["lu"]] * 2},
-                             extremes, angle="flexion")
-    assert len(fig.axes) == 2
-    proposed = fig.axes[0]
+    axes = fg.plot_normalised({"proposed": [study["proposed"], study["posterior"]], "lu": [study["lu"]] * 2},
+                              extremes, angle="flexion")
+    proposed = axes[0]
     # two dotted subjects, the mean, mean ± SD and the two calibrated extremes
     assert [ln.get_linestyle() for ln in proposed.lines[:2]] == [":", ":"] and len(proposed.lines) == 7
     mean = proposed.lines[2].get_ydata()
-    assert proposed.lines[2].get_color() == fg.method_colour("proposed") and fig.axes[1].lines[2].get_color() == (
+    assert proposed.lines[2].get_color() == fg.method_colour("proposed") and axes[1].lines[2].get_color() == (
         fg.method_colour("lu"))  # each method in its colour
     assert abs(mean[0] - 1) < 0.1 and abs(mean[50]) < 0.1  # the proposed method reaches the calibrated extremes
     with pytest.raises(ValueError, match="Expected one result per subject"):
@@ -284,9 +301,11 @@ def test_mcmc_plots_of_one_frame(study):
     sizes = study["posterior"].datatree["posterior"]["flexion"].sizes
     assert loaded.datatree is dt and dt["posterior"]["flexion"].sizes == sizes
     for plot in (mcmc.plot_trace, mcmc.plot_rank, mcmc.plot_pair):
-        fig = plot(dt, frame)
-        assert f"frame {frame}" in fig.get_suptitle() and len(fig.axes) >= 3
-        assert isinstance(fig, fg.Figure) and fig._repr_png_()[:4] == b"\x89PNG"  # shown inline in Jupyter
+        axes = plot(dt, frame)
+        assert f"frame {frame}" in axes.figure.get_suptitle() and list(axes) == axes.figure.axes
+        named = " ".join(t.get_text() for ax in axes for t in (ax.title, ax.xaxis.label, ax.yaxis.label, *ax.texts))
+        assert all(angle in named for angle in cv.ANGLE_NAMES)  # every angle drawn, and named
+        assert isinstance(axes.figure, fg.Figure) and axes._repr_png_()[:4] == b"\x89PNG"  # shown inline in Jupyter
     with pytest.raises(ValueError, match="Expected a sampled frame"):
         mcmc.plot_trace(dt, 10_000)
     assert plt.get_fignums() == []
@@ -465,8 +484,7 @@ def test_cycle_figure_and_key_value_table_from_the_folders_files(study, tmp_path
     _gait_tables(tmp_path / "gait")
     folder = folders.load_folder(tmp_path / "gait")
     assert folder.has_cycles and folder.cycle_curves.labels == ("1", "2", "3", "mean")
-    fig = fg.plot_cycles(tmp_path / "gait")
-    flexion = fig.axes[0]
+    flexion = fg.plot_cycles(tmp_path / "gait")[0]
     assert sum(isinstance(c, PolyCollection) for c in flexion.collections) == 2  # absolute and session bands
     cycles, mean, off = flexion.lines[:3], flexion.lines[3], flexion.lines[4]
     np.testing.assert_allclose([line.get_ydata()[73] for line in cycles], [60, 62, 64], atol=1e-5)
@@ -501,13 +519,13 @@ def test_forest_plot_of_key_values_across_subjects(tmp_path):
     table["quantity_unit"] = np.array(["deg"] * len(rows), dtype=object)
     write_csv(tmp_path / "key_values.csv", table)
     study = folders.load_folder(tmp_path)
-    fig = fg.plot_key_values_forest(tmp_path)
-    assert [ax.get_title() for ax in fig.axes] == ["peak flexion swing", "rom flexion"]  # only those it has
-    swing = fig.axes[0].lines  # per unit from the top: its interval, then its median
+    axes = fg.plot_key_values_forest(tmp_path)
+    assert [ax.get_title() for ax in axes] == ["peak flexion swing", "rom flexion"]  # only those it has
+    swing = axes[0].lines  # per unit from the top: its interval, then its median
     assert swing[0].get_xdata().tolist() == [58.0, 63.0] and swing[1].get_xdata().tolist() == [60.0]
     assert swing[2].get_xdata().tolist() == [59.0, 65.0] and swing[0].get_ydata()[0] > swing[2].get_ydata()[0]
-    assert [t.get_text() for t in fig.axes[0].get_yticklabels()] == units  # at y 1 and 0: s1 on top
-    assert "80% credible interval" in fig.get_suptitle()  # the study's ci
+    assert [t.get_text() for t in axes[0].get_yticklabels()] == units  # at y 1 and 0: s1 on top
+    assert "80% credible interval" in axes.figure.get_suptitle()  # the study's ci
     page = html.render_report([study])
     assert "Key values across subjects" in page and "Per sample unit (2)" in page
     with pytest.raises(ValueError, match="Expected key values peak_flexion_stance in the key_values.csv of"):
@@ -787,9 +805,8 @@ def test_a_cycle_figure_with_nothing_to_draw_says_so_instead_of_empty_axes():
 
     empty = CycleCurves(("trial", "mean"), np.linspace(0, 100, 101), np.full((2, 3, 2, 101, 3), np.nan),
                         np.full(2, np.nan), 0.9)
-    fig = fg.plot_cycles(empty, title="walking2")
-    axes = fig.axes
-    assert len(axes) == 3 and fig.legends == [] and all(a.get_legend() is None for a in axes)
+    axes = fg.plot_cycles(empty, title="walking2")
+    assert axes.figure.legends == [] and all(a.get_legend() is None for a in axes)
     assert all("no cycle has bands\nat every frame" in t.get_text() for a in axes for t in a.texts)
     assert [a.get_title() for a in axes] == ["flexion", "adduction", "internal rotation"]
 
@@ -805,9 +822,10 @@ def test_a_studys_normalised_curves_wrap_to_three_panels_a_row():
                     curves[key].append(value)
         curves_subjects = {}
 
-    fig = fg.plot_study_curves(Study(), "flexion", "flexion_2s")
-    shown = [a for a in fig.axes if a.get_visible()]
-    assert len(fig.axes) == 6 and len(shown) == 5 and fig.get_size_inches()[0] == pytest.approx(4.6 * 3)
+    shown = fg.plot_study_curves(Study(), "flexion", "flexion_2s")
+    fig = shown.figure
+    assert len(fig.axes) == 6 and all(a.get_visible() for a in shown) and not fig.axes[5].get_visible()
+    assert list(shown) == fig.axes[:5] and fig.get_size_inches()[0] == pytest.approx(4.6 * 3)
     assert [a.get_title() for a in shown][:3] == ["local (flexion)", "lu (flexion)", "sample (flexion)"]
     # every column's lowest panel shows the time axis, the third column's in the first row
     assert shown[2].get_xlabel() == "normalised time" and shown[0].get_xlabel() == ""

@@ -1,4 +1,5 @@
-"""The picture of a static: its data round trip, the figure, info --figure and the report's section."""
+"""The picture of a static: its data round trip, info --figure and the report's section (what the figure
+draws: test_figures.py)."""
 
 import json
 
@@ -11,7 +12,6 @@ from probskin.cli import STATIC_FIGURE_SIGNATURE, main
 from probskin.init_model import propose_model
 from probskin.init_text import write_proposal
 from probskin.io.model import load_model
-from probskin.report.static import plot_static
 from probskin.static_picture import STATIC_FILE, StaticPicture, static_picture
 
 
@@ -39,18 +39,6 @@ def test_the_picture_holds_the_markers_landmarks_and_frames_of_the_calibration(p
     np.testing.assert_allclose(again.frames["shank"], picture.frames["shank"], atol=1e-6)
     with pytest.raises(ValueError, match=r"Expected a static picture record \(posture, markers, landmarks, frames …\)"):
         StaticPicture.from_dict({"posture": "x"})
-
-
-def test_the_figure_has_two_3d_views_with_the_landmarks_named(pig):
-    fig = plot_static(static_picture(pig, calibrate(pig)["standing"]))
-    assert [ax.name for ax in fig.axes] == ["3d", "3d"]
-    assert [ax.get_title() for ax in fig.axes] == ["front", "lateral side (right leg)"]
-    texts = [t.get_text() for t in fig.axes[0].texts]
-    assert any("R_medial_epicondyle" in t and "(virtual)" in t for t in texts)
-    assert any(t.startswith(" RKNE") and "(virtual)" not in t for t in texts)
-    legend = [t.get_text() for t in fig.legends[0].get_texts()]
-    assert "virtual landmark (computed)" in legend and "landmark (marker)" in legend
-    assert not any("Angles" in t for t in texts)  # the lab's computed points are left out
 
 
 def test_info_draws_the_figure_and_replaces_only_its_own(pig, tmp_path, capsys):
