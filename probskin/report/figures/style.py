@@ -1,6 +1,7 @@
 """What every figure shares: the angles' labels, one colour per method, the :class:`Figure` that
-Jupyter shows inline, the legend above the panels, and how a figure takes its input (a result
-in memory or the path of its folder, the truth of a simulated trial).
+Jupyter shows inline, the :class:`Panels` every figure function returns, the Axes it draws on
+(``axes=`` or a new figure's), the legend above the panels, and how a figure takes its input (a
+result in memory or the path of its folder, the truth of a simulated trial).
 """
 
 from __future__ import annotations
