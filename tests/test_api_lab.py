@@ -136,9 +136,9 @@ def test_figures_refuse_what_they_cannot_draw_in_one_sentence(subject, tmp_path)
     _, cals, trial = subject
     lu = estimate(trial, [cals["extended"]], method="lu")
     lu.save(tmp_path / "lu")
-    drawn = plot_angles(str(tmp_path / "lu")).axes[0].lines[0].get_ydata()
+    drawn = plot_angles(str(tmp_path / "lu"))[0].lines[0].get_ydata()
     np.testing.assert_allclose(drawn, lu.angles_deg[:, 0], atol=1e-6)
-    assert len(plot_angles(lu, {"lu folder": tmp_path / "lu"}).axes[0].lines) == 2  # the estimate, the baseline
+    assert len(plot_angles(lu, {"lu folder": tmp_path / "lu"})[0].lines) == 2  # the estimate, the baseline
     with pytest.raises(ValueError, match=r"^Expected a CompareResult or compare folder for plot_compare, got the "
                                          r"estimate folder .*lu; pass one of those\.$"):
         plot_compare(tmp_path / "lu")

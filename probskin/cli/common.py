@@ -264,7 +264,7 @@ def save_png(fig, path: Path) -> None:
     from probskin.io.atomic import atomic_path
 
     with atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png", dpi=100)
+        fig.figure.savefig(tmp, format="png", dpi=100)
 
 
 

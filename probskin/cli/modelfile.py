@@ -30,7 +30,7 @@ def cmd_info(args) -> int:
         headless()
         figure = Path(args.figure)
         check_own_file(figure, STATIC_FIGURE_SIGNATURE, what="--figure")
-        fig = plot_static(static_picture(model, next(iter(cals.values()))))
+        fig = plot_static(static_picture(model, next(iter(cals.values())))).figure
         with atomic_path(figure) as tmp:  # the signature in its first bytes: replaced only if probskin drew it
             fig.savefig(tmp, format="png", dpi=110, metadata={"Software": STATIC_FIGURE_SIGNATURE.decode()})
     if args.json:

@@ -3,8 +3,10 @@
 Each frame of a trial is its own posterior (``frame`` is a dimension of every variable), so
 the plots select one frame with ``coords={"frame": f}``. The chains are emcee walkers, which
 are not independent: their rank plots look worse than a well-mixed run is (see
-docs/report.md). Every function returns a new :class:`probskin.report.figures.Figure`, already
-released from pyplot, which Jupyter shows inline whatever the backend.
+docs/report.md). Every function draws a new :class:`probskin.report.figures.Figure`, already
+released from pyplot, and returns its Axes (:class:`~probskin.report.figures.style.Panels`),
+which Jupyter shows as the figure whatever the backend. They take no ``axes=``: arviz-plots
+makes the figure of its own grid.
 """
 
 from __future__ import annotations
@@ -32,7 +34,7 @@ def worst_frame(diagnostics) -> int:
     ValueError
         If no frame was sampled.
     """
-    from probskin.report.figures import _diagnostics
+    from probskin.report.figures.style import _diagnostics
 
     per_frame = _diagnostics(diagnostics, "worst_frame").get("per_frame")
     if not per_frame or not per_frame.get("frame"):
@@ -56,7 +58,7 @@ def check_frame(dt, frame: int) -> None:
 def _tree(posterior, figure: str):
     """The DataTree of a posterior: ``posterior`` itself, or the ``datatree`` of a
     ``PosteriorResult``, a ``SampleFolder`` or the sample folder a path names."""
-    from probskin.report.figures import _result_with
+    from probskin.report.figures.style import _result_with
 
     if hasattr(posterior, "children"):  # an xarray DataTree
         return posterior
@@ -70,7 +72,7 @@ def _tree(posterior, figure: str):
 def _figure(plot, dt, frame: int, kind: str, var_names):
     import matplotlib.pyplot as plt
 
-    from probskin.report.figures import Figure
+    from probskin.report.figures.style import Figure, Panels
 
     dt = _tree(dt, f"plot_{kind}")
     check_frame(dt, frame)
@@ -82,7 +84,7 @@ def _figure(plot, dt, frame: int, kind: str, var_names):
     fig = pc.get_viz("figure")
     plt.close(fig)
     fig.suptitle(f"{kind} plot, frame {int(frame)}")
-    return fig
+    return np.array(fig.axes, dtype=object).view(Panels)
 
 
 def plot_trace(dt, frame: int):
@@ -98,7 +100,8 @@ def plot_trace(dt, frame: int):
 
     Returns
     -------
-    probskin.report.figures.Figure
+    Panels
+        The Axes of the new figure (``.figure``).
     """
     import arviz as az
 
@@ -118,7 +121,8 @@ def plot_rank(dt, frame: int):
 
     Returns
     -------
-    probskin.report.figures.Figure
+    Panels
+        The Axes of the new figure (``.figure``).
     """
     import arviz as az
 
@@ -135,7 +139,8 @@ def plot_pair(dt, frame: int):
 
     Returns
     -------
-    probskin.report.figures.Figure
+    Panels
+        The Axes of the new figure (``.figure``).
     """
     import arviz as az
 
