@@ -183,7 +183,7 @@ def test_posture_noise_is_the_measurement_noise_whatever_the_sway(noise_mm):
 
 
 def test_a_rigidly_moving_noise_free_cluster_has_no_noise():
-    from probskin.calibration import _rigid_noise_mm
+    from probskin.calibration.static import _rigid_noise_mm
     from scipy.spatial.transform import Rotation
 
     rng = np.random.default_rng(0)
