@@ -253,7 +253,7 @@ def test_simultaneous_band_is_pointwise_for_one_shared_error_and_wider_for_indep
 def test_rodrigues_rotations_match_scipy_including_tiny_angles():
     from scipy.spatial.transform import Rotation
 
-    from probskin.inference.discrepancy import _rotations
+    from probskin.inference.discrepancy.propagation import _rotations
 
     rng = np.random.default_rng(9)
     v = rng.normal(size=(200, 3)) * np.repeat([1.0, 1e-3, 1e-9, 0.0], 50)[:, None]

@@ -13,7 +13,7 @@ Vehtari A, Gelman A, Simpson D, Carpenter B, Bürkner PC (2021). Rank-normalizat
 folding, and localization: an improved R-hat. Bayesian Analysis 16:667-718.
 """
 
-from probskin.inference.discrepancy import DiscrepancyPrior
+from probskin.inference.discrepancy.prior import DiscrepancyPrior
 from probskin.inference.ensemble import SamplingWarning
 from probskin.inference.sample import DISCREPANCY_STREAM, LANDMARK_STREAM, sample
 from probskin.inference.settings import (

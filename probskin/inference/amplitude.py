@@ -46,7 +46,7 @@ from scipy.spatial.transform import Rotation
 from scipy.stats import t as student_t
 
 from probskin import conventions as cv
-from probskin.inference.discrepancy import INPUT_INDEX, DiscrepancyPrior
+from probskin.inference.discrepancy.prior import INPUT_INDEX, DiscrepancyPrior
 
 #: The grid each segment's posterior of ``log a`` is evaluated on: amplitudes 1/20 to 20.
 LOG_GRID = np.linspace(-3.0, 3.0, 401)

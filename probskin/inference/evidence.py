@@ -19,7 +19,7 @@ import numpy as np
 
 from probskin.estimation import EstimateResult
 from probskin.estimation.estimate import estimate
-from probskin.inference.discrepancy import draw_perturbations
+from probskin.inference.discrepancy.draws import draw_perturbations
 from probskin.inference.landmarks import (
     AXIS_MAX_HINGE_RATIO,
     AXIS_MIN_FLEXION_RANGE_DEG,

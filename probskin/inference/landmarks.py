@@ -271,7 +271,7 @@ def axis_log_weights(prior: DiscrepancyPrior, calibrations: Sequence, side: str,
         The axis's angles in the estimated frames (``observed_deg``) and their prior (``prior_deg``,
         mean and SD), by :data:`AXIS_KEYS`, and the hinge ratio.
     """
-    from probskin.inference.discrepancy import _landmark_frame_errors, _rotations
+    from probskin.inference.discrepancy.propagation import _landmark_frame_errors, _rotations
 
     rv_th, _, rv_sh, _ = _landmark_frame_errors(calibrations, side, pool)
     w = np.asarray(posture_weights, float)

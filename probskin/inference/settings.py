@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from probskin.inference.discrepancy import DiscrepancyPrior
+from probskin.inference.discrepancy.prior import DiscrepancyPrior
 from probskin.inference.ensemble import walker_count
 
 #: Draws kept per frame (over all walkers): a 90 % band's edge from 200 independent draws (the

@@ -64,7 +64,7 @@ class RigidAmplitude:
         scale : Mapping[str, float]
             The family's ``m_k``.
         """
-        from probskin.inference.discrepancy import DiscrepancyPrior  # the fitted prior, as it is now
+        from probskin.inference.discrepancy.prior import DiscrepancyPrior  # the fitted prior, as it is now
 
         (child,) = rng.spawn(1)
         z = child.standard_normal(len(SEGMENTS))
