@@ -18,7 +18,7 @@ amplitude 1, as the simulators were before amplitudes; then with no spread, ``sq
 ``r_k`` with the constants in the code, and the ``m_k`` that would make ``r_k`` 1 on the same
 subjects (found by fixed-point iteration, since the deformation and noise share of the mismatch
 does not scale). Re-run it when the prior changes and copy the last column into
-``probskin/simulate/parameters.py`` (``RIGID_AMPLITUDE_SCALE``) and ``probskin/simulate/modal.py``
+``probskin/simulate/parameters.py`` (``RIGID_AMPLITUDE_SCALE``) and ``probskin/simulate/modal/sources.py``
 (``RIGID_AMPLITUDE_SCALE``).
 
     python benchmarks/bench_sim_artefact.py [--subjects 60] [--seed 31] [--families project,modal]
@@ -179,7 +179,7 @@ def main():
                   f"{drawn[1][j]:.3f} {code[seg]:>14.3f} {fitted[seg]:>12.3f} {logs[:, j].std(ddof=1):>12.3f}",
                   flush=True)
     print("Set RIGID_AMPLITUDE_SCALE to the 'm for r = 1' column: the project family's in "
-          "probskin/simulate/parameters.py, the modal family's in probskin/simulate/modal.py.")
+          "probskin/simulate/parameters.py, the modal family's in probskin/simulate/modal/sources.py.")
 
 
 if __name__ == "__main__":

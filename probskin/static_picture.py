@@ -134,7 +134,7 @@ def static_picture(model, calibration) -> StaticPicture:
     -------
     StaticPicture
     """
-    from probskin.calibration import read_trial
+    from probskin.calibration.trials import read_trial
 
     source = model.calibration(calibration.name)
     trial = read_trial(source.file, model)

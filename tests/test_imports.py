@@ -152,8 +152,7 @@ def test_package_init_files_are_thin():
 MAX_MODULE_LINES = 600
 #: Modules already over it when the rule came in; they are to be split, and none may join them.
 LONG_MODULES = {
-    "probskin.calibration", "probskin.cli", "probskin.inference.discrepancy",
-    "probskin.io.sta", "probskin.report.figures", "probskin.simulate.modal",
+    "probskin.cli", "probskin.io.sta", "probskin.report.figures",
 }
 
 

@@ -31,7 +31,7 @@ from typing import Sequence
 import numpy as np
 from scipy.special import logsumexp
 
-from probskin.calibration import Calibration
+from probskin.calibration.static import Calibration
 from probskin.estimation.problem import frame_parameters, set_visibility
 from probskin.inference.ensemble import SamplingWarning, sample_frames
 from probskin.inference.pool import ordered_map

@@ -27,7 +27,7 @@ from typing import Sequence
 
 import numpy as np
 
-from probskin.calibration import Calibration
+from probskin.calibration.static import Calibration
 from probskin.estimation import EstimateResult
 from probskin.estimation.compiled import compiled
 from probskin.estimation.problem import (

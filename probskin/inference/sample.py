@@ -14,7 +14,7 @@ from typing import Sequence
 import numpy as np
 
 from probskin import conventions as cv
-from probskin.calibration import Calibration
+from probskin.calibration.static import Calibration
 from probskin.estimation.estimate import calibration_list, estimate
 from probskin.estimation.problem import N_POSE, reference_rotations
 from probskin.inference.discrepancy import (

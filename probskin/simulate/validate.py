@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from probskin.calibration import Calibration
+from probskin.calibration.static import Calibration
 from probskin.conventions import ANGLE_NAMES, MM_PER_M, SEGMENTS
 from probskin.kinematics import fit_rigid, knee_angles
 from probskin.shapes import ShapeModel
