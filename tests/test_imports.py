@@ -150,16 +150,10 @@ def test_package_init_files_are_thin():
 
 #: Lines a module should stay within (the issue's "about 600").
 MAX_MODULE_LINES = 600
-#: Modules already over it when the rule came in; they are to be split, and none may join them.
-LONG_MODULES = {
-    "probskin.io.sta",
-}
-
-
-def test_no_new_module_over_600_lines():
+def test_no_module_over_600_lines():
     long = {name for name, path in _modules().items()
             if len(path.read_text(encoding="utf-8").splitlines()) > MAX_MODULE_LINES}
-    assert long <= LONG_MODULES, f"Expected no new module over {MAX_MODULE_LINES} lines, got {sorted(long - LONG_MODULES)}"
+    assert not long, f"Expected no module over {MAX_MODULE_LINES} lines, got {sorted(long)}"
 
 
 def test_the_lazy_namespace_lists_its_names_for_tab_completion():
