@@ -15,6 +15,8 @@ Conventions
 - Thigh: origin KJC = (LE + ME)/2; y = unit(P - KJC); x = unit(s y x (LE - ME)); z = x x y.
 - Shank: AJC = (LM + MM)/2; origin KJC; y = unit(KJC - AJC); x = unit(s y x (LM - MM));
   z = x x y.
+- Credible levels (``ci``) are fractions of the posterior mass, strictly between 0 and 1
+  (0.9, not 90): :func:`check_level`.
 - Knee angles (Grood & Suntay 1983): R = R_thigh^T R_shank = Rz(a) Rx(b) Ry(c), intrinsic
   Z-X-Y. flexion = -a, adduction (varus) = s b, internal rotation = s c.
 
@@ -31,6 +33,8 @@ from __future__ import annotations
 from types import SimpleNamespace
 
 import numpy as np
+
+from probskin.errors import InputError
 
 SIDES = ("right", "left")
 SIDE_SIGN = {"right": 1.0, "left": -1.0}
@@ -97,6 +101,44 @@ def units_per_metre(unit: str, where: str) -> float:
             f"Expected length units {', '.join(UNITS_PER_M)} in {where}, got {unit!r}; "
             "convert the file to one of these units."
         ) from None
+
+
+def check_level(ci: float, name: str = "ci", source: str | None = None) -> float:
+    """Check that a credible level is a fraction strictly between 0 and 1 (nan is refused).
+
+    Parameters
+    ----------
+    ci : float
+        The credible mass, e.g. 0.9.
+    name : str
+        The parameter or field the message names (``"ci"``, ``"sampler.ci"``).
+    source : str, optional
+        The file the value was read from; the message then names it as a file's field.
+
+    Returns
+    -------
+    float
+        ``ci``.
+
+    Raises
+    ------
+    probskin.errors.InputError
+        If ``ci`` is not in (0, 1); its ``parameter`` is ``name``.
+
+    Examples
+    --------
+    >>> check_level(0.9)
+    0.9
+    >>> check_level(1.5)
+    Traceback (most recent call last):
+    ...
+    probskin.errors.InputError: Expected ci strictly between 0 and 1, got 1.5; give the credible mass as a fraction, e.g. 0.9.
+    """
+    if not 0.0 < ci < 1.0:
+        what = name if source is None else f"{name} in {source} to be"
+        raise InputError(f"Expected {what} strictly between 0 and 1, got {ci}; give the credible mass as a "
+                         "fraction, e.g. 0.9.", parameter=name)
+    return ci
 
 
 def side_sign(side: str) -> float:

@@ -1,9 +1,48 @@
-"""A read-only mapping that pickles (``types.MappingProxyType`` does not), so frozen results
-can travel to worker processes and Dask workers."""
+"""Read-only containers of frozen results: :class:`FrozenDict`, a read-only mapping that
+pickles (``types.MappingProxyType`` does not), so frozen results can travel to worker processes
+and Dask workers, and :func:`readonly`, the read-only arrays they hold."""
 
 from __future__ import annotations
 
 from collections.abc import Mapping
+
+import numpy as np
+
+__all__ = ["FrozenDict", "readonly"]
+
+
+def readonly(a) -> np.ndarray:
+    """``a`` as a read-only float array: ``a`` itself when it is one already, else a read-only copy.
+
+    ``a`` itself is returned (no copy, as of a large sample a reader froze) only when it is a
+    float64 array that is not writeable and neither is any array it views: nothing can then
+    change it. Anything else (a list, another dtype, a writeable array or a read-only view of
+    one) is copied, so a caller that keeps and later changes its own array changes nothing here.
+
+    Parameters
+    ----------
+    a : array_like
+
+    Returns
+    -------
+    ndarray of float64
+        With ``flags.writeable`` False; the shape of ``a``.
+
+    Examples
+    --------
+    >>> x = np.arange(3.0)
+    >>> y = readonly(x)
+    >>> y.flags.writeable, y is x, readonly(y) is y
+    (False, False, True)
+    """
+    root = a
+    while isinstance(root, np.ndarray) and isinstance(root.base, np.ndarray):
+        root = root.base
+    if isinstance(a, np.ndarray) and a.dtype == np.float64 and not a.flags.writeable and not root.flags.writeable:
+        return a
+    a = np.array(a, dtype=float)
+    a.flags.writeable = False
+    return a
 
 
 class FrozenDict(Mapping):

@@ -29,7 +29,7 @@ import numpy as np
 
 from probskin import conventions as cv
 from probskin.calibration import Calibration
-from probskin.frozen import FrozenDict
+from probskin.frozen import FrozenDict, readonly
 
 #: Two postures closer than this along δ cannot define a linear shape model (rad).
 MIN_DELTA_SPAN = np.deg2rad(5.0)
@@ -48,12 +48,6 @@ def check_delta(delta: str | None, what: str = "delta", n_postures: int | None =
             f"Expected no {what} for four postures, whose bilinear shape is interpolated over flexion × internal "
             f"rotation, got {delta!r}; leave it out, or name two postures for a shape along {delta}."
         )
-
-
-def _readonly(a) -> np.ndarray:
-    a = np.array(a, dtype=float)
-    a.flags.writeable = False
-    return a
 
 
 def _basis_numeric(kind: str, lam: np.ndarray) -> np.ndarray:
@@ -127,24 +121,24 @@ class ShapeModel:
                 )
         Vinv = np.linalg.inv(V)
         coef = {
-            seg: _readonly(np.einsum("bp,pmi->bmi", Vinv, np.stack([c.local[seg] for c in calibrations])))
+            seg: readonly(np.einsum("bp,pmi->bmi", Vinv, np.stack([c.local[seg] for c in calibrations])))
             for seg in cv.SEGMENTS
         }
         jcoef = {
-            seg: _readonly(Vinv @ np.stack([c.knee_centre[seg] for c in calibrations])) for seg in cv.SEGMENTS
+            seg: readonly(Vinv @ np.stack([c.knee_centre[seg] for c in calibrations])) for seg in cv.SEGMENTS
         }
         return cls(
             kind=kind,
             side=first.side,
             calibration_names=tuple(c.name for c in calibrations),
             delta=tuple(delta),
-            delta_offset=_readonly(offset),
-            delta_scale=_readonly(scale),
+            delta_offset=readonly(offset),
+            delta_scale=readonly(scale),
             labels=first.labels,
             coefficients=FrozenDict(coef),
             knee_centre_coefficients=FrozenDict(jcoef),
-            posture_lambda=_readonly(lam),
-            posture_angles=_readonly(angles),
+            posture_lambda=readonly(lam),
+            posture_angles=readonly(angles),
         )
 
     @classmethod

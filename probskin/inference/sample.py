@@ -242,8 +242,7 @@ def sample(
     from probskin.inference.result import assemble
 
     check_settings(settings)
-    if not 0.0 < ci < 1.0:
-        raise ValueError(f"Expected a credible mass --ci strictly between 0 and 1, got {ci}.")
+    cv.check_level(ci)
     calibrations = calibration_list(calibrations)
     if len(calibrations) not in (1, 2, 4):
         raise ValueError(

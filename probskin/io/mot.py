@@ -25,7 +25,7 @@ from typing import Mapping, NamedTuple
 
 import numpy as np
 
-from probskin.frozen import FrozenDict
+from probskin.frozen import FrozenDict, readonly
 from probskin.io.files import check_regular_file
 
 _END = "endheader"
@@ -49,12 +49,6 @@ class MotTable(NamedTuple):
     time_s: np.ndarray
     columns: Mapping[str, np.ndarray]
     in_degrees: bool
-
-
-def _readonly(a: np.ndarray) -> np.ndarray:
-    a = np.array(a, dtype=float)
-    a.flags.writeable = False
-    return a
 
 
 def read_mot(path: str | os.PathLike) -> MotTable:
@@ -124,6 +118,6 @@ def read_mot(path: str | os.PathLike) -> MotTable:
         )
     if np.any(np.diff(data[:, 0]) <= 0):
         raise ValueError(f"Expected increasing time stamps in {path}, got a time that does not increase.")
-    columns = {name: _readonly(data[:, k]) for k, name in enumerate(names[1:], start=1)}
+    columns = {name: readonly(data[:, k]) for k, name in enumerate(names[1:], start=1)}
     in_degrees = header.get("inDegrees", "yes").lower() != "no"
-    return MotTable(tuple(names[1:]), _readonly(data[:, 0]), FrozenDict(columns), in_degrees)
+    return MotTable(tuple(names[1:]), readonly(data[:, 0]), FrozenDict(columns), in_degrees)

@@ -56,7 +56,7 @@ from typing import Mapping, Sequence
 import numpy as np
 
 from probskin import conventions as cv
-from probskin.frozen import FrozenDict
+from probskin.frozen import FrozenDict, readonly
 from probskin.io.files import check_regular_file
 from probskin.io.messages import clip
 from probskin.io.model import CalibrationSource, KneeModel
@@ -114,9 +114,9 @@ class BoneSegment:
 
     def __post_init__(self):
         for key in ("R_lab_bone", "origin_lab_m"):
-            object.__setattr__(self, key, _readonly(getattr(self, key)))
+            object.__setattr__(self, key, readonly(getattr(self, key)))
         for key in ("markers_bone_m", "landmarks_bone_m"):
-            object.__setattr__(self, key, FrozenDict({k: _readonly(v) for k, v in getattr(self, key).items()}))
+            object.__setattr__(self, key, FrozenDict({k: readonly(v) for k, v in getattr(self, key).items()}))
 
     @property
     def n_frames(self) -> int:
@@ -347,19 +347,6 @@ class STASample:
             side=self.side, landmarks={k: LANDMARK_LABELS[k] for k in names},
             segments={s: self.cluster_labels(s) for s in cv.SEGMENTS}, calibrations=calibrations or {},
         )
-
-
-def _readonly(a) -> np.ndarray:
-    """``a`` as a read-only float array: itself if it and the array it views are read-only (as
-    the reader makes them: no copy of a large sample), else a copy."""
-    root = a
-    while isinstance(root, np.ndarray) and isinstance(root.base, np.ndarray):
-        root = root.base
-    if isinstance(a, np.ndarray) and a.dtype == float and not a.flags.writeable and not root.flags.writeable:
-        return a
-    a = np.array(a, dtype=float)
-    a.flags.writeable = False
-    return a
 
 
 def _landmarks_complete(lm: Mapping[str, np.ndarray]) -> bool:

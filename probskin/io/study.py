@@ -47,7 +47,7 @@ from pathlib import Path
 from types import MappingProxyType
 from typing import Any, Mapping
 
-from probskin.conventions import ANGLE_NAMES
+from probskin.conventions import ANGLE_NAMES, check_level
 from probskin.io.names import is_safe_name
 from probskin.io.tomlfile import Fields, describe, first_repeat, read_toml, shown
 
@@ -413,10 +413,9 @@ def _parse_sampler(fields: _Fields, data: Any) -> tuple[dict, float]:
         elif key == "seed":
             out[key] = _number(fields, value, name, True, 0, False, "give a non-negative whole number")
         elif key == "ci":
-            ci = _number(fields, value, name, False, 0, True, "give the credible mass, e.g. 0.9")
-            if ci >= 1:
-                raise fields.error(name, "strictly between 0 and 1", describe(value), "give the credible mass, e.g. 0.9")
-            out[key] = ci
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise fields.error(name, "a number", describe(value), "give the credible mass as a fraction, e.g. 0.9")
+            out[key] = float(check_level(value, name, fields.source))
         elif key == "session":
             if not isinstance(value, bool):
                 raise fields.error(name, "true or false", describe(value),

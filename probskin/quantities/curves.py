@@ -21,6 +21,7 @@ from typing import Mapping
 import numpy as np
 
 from probskin import conventions as cv
+from probskin.frozen import readonly
 from probskin.quantities.cycles import CYCLE_POINTS, normalise
 from probskin.quantities.trajectory import BANDS
 from probskin.quantities.values import MEAN
@@ -33,12 +34,6 @@ CURVE_STATISTICS = ("median", "lower", "upper")
 #: Columns of ``cycles_long.csv``; ``foot_off_percent`` repeats each cycle's foot off (% cycle,
 #: the mean over complete cycles on the ``mean`` rows; empty for the whole trial).
 CURVE_COLUMNS = ("cycle", "percent", "angle", "band", "statistic", "value", "foot_off_percent")
-
-
-def _readonly(a) -> np.ndarray:
-    a = np.array(a, float)
-    a.flags.writeable = False
-    return a
 
 
 @dataclass(frozen=True)
@@ -68,7 +63,7 @@ class CycleCurves:
 
     def __post_init__(self):
         for name in ("percent", "quantiles", "foot_off_percent"):
-            object.__setattr__(self, name, _readonly(getattr(self, name)))
+            object.__setattr__(self, name, readonly(getattr(self, name)))
         n = len(self.labels)
         if self.quantiles.shape != (len(CURVE_BANDS), len(CURVE_STATISTICS), n, self.percent.size, 3):
             raise ValueError(f"Expected quantiles of shape (2, 3, {n}, {self.percent.size}, 3), got "
@@ -176,8 +171,7 @@ def cycle_curves(draws_abs_deg: np.ndarray, draws_session_deg: np.ndarray, time_
     """
     t = np.asarray(time_s, float)
     cycles = tuple(cycles)
-    if not 0.0 < ci < 1.0:
-        raise ValueError(f"Expected a credible mass strictly between 0 and 1, got {ci}.")
+    cv.check_level(ci)
     if not cycles:
         raise ValueError("Expected at least one cycle, got none; pass the whole trial as one (whole_trial).")
     edge = (1.0 - ci) / 2.0
