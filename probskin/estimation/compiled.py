@@ -27,22 +27,17 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-__all__ = ["compiled", "cache_folder", "CACHE_ENV", "DISABLE_ENV"]
+from probskin import cache
 
-#: Folder of the compiled libraries (default ``$XDG_CACHE_HOME/probskin`` or ``~/.cache/probskin``).
+__all__ = ["compiled", "CACHE_ENV", "DISABLE_ENV"]
+
+#: Folder of the compiled libraries (default ``probskin/compiled`` in the platform's cache folder,
+#: ``~/.cache/probskin/compiled`` on Linux).
 CACHE_ENV = "PROBSKIN_CACHE"
 #: Set to 1 to evaluate every function in CasADi's virtual machine.
 DISABLE_ENV = "PROBSKIN_NO_COMPILE"
 COMPILE_FLAGS = ("-O2", "-fPIC", "-shared")
 COMPILE_TIMEOUT_S = 120
-
-
-def cache_folder() -> Path:
-    """Where compiled functions are kept."""
-    if os.environ.get(CACHE_ENV):
-        return Path(os.environ[CACHE_ENV])
-    base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
-    return Path(base) / "probskin"
 
 
 def _compiler() -> str | None:
@@ -98,7 +93,7 @@ def compiled(F: ca.Function) -> ca.Function:
     if os.environ.get(DISABLE_ENV, "") not in ("", "0"):
         return F
     try:
-        G = ca.external(F.name(), str(_build(F, cache_folder())))
+        G = ca.external(F.name(), str(_build(F, cache.folder("compiled", CACHE_ENV))))
     except (OSError, RuntimeError, subprocess.SubprocessError):
         return F
     return G if _agrees(F, G) else F

@@ -17,7 +17,6 @@ import difflib
 import hashlib
 import http.client
 import os
-import sys
 import urllib.error
 import urllib.request
 from dataclasses import dataclass
@@ -25,6 +24,7 @@ from pathlib import Path
 from types import MappingProxyType
 from typing import Iterator, Mapping
 
+from probskin import cache
 from probskin.io.atomic import atomic_folder, check_links
 from probskin.io.outputs import prepare_out
 from probskin.provenance import file_sha256
@@ -310,20 +310,11 @@ def get_example(name: str) -> Example:
 def cache_folder() -> Path:
     """The folder fetched examples go into, one subfolder per example.
 
-    ``$PROBSKIN_DATA`` if it is set, else ``probskin/examples`` in the platform's cache folder:
-    ``$XDG_CACHE_HOME`` or ``~/.cache`` on Linux, ``~/Library/Caches`` on macOS,
-    ``%LOCALAPPDATA%`` on Windows.
+    ``$PROBSKIN_DATA`` if it is set, else ``probskin/examples`` in the platform's cache folder
+    (:func:`probskin.cache.folder`): ``$XDG_CACHE_HOME`` or ``~/.cache`` on Linux,
+    ``~/Library/Caches`` on macOS, ``%LOCALAPPDATA%`` on Windows.
     """
-    if os.environ.get(DATA_ENV):
-        return Path(os.environ[DATA_ENV]).expanduser()
-    if sys.platform == "win32":
-        base = Path(os.environ.get("LOCALAPPDATA") or Path.home() / "AppData" / "Local")
-    elif sys.platform == "darwin":
-        base = Path.home() / "Library" / "Caches"
-    else:
-        xdg = os.environ.get("XDG_CACHE_HOME")
-        base = Path(xdg) if xdg and Path(xdg).is_absolute() else Path.home() / ".cache"
-    return base / "probskin" / "examples"
+    return cache.folder("examples", DATA_ENV)
 
 
 def check_example(name: str, folder: str | os.PathLike) -> Path:
