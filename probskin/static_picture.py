@@ -35,9 +35,11 @@ class StaticPicture:
     Attributes
     ----------
     posture : str
+        The posture's name in the model file.
     source : str
         The static's file (and window).
     side : {"right", "left"}
+        The leg the static shows.
     markers : Mapping[str, ndarray of shape (3,)]
         Every marker seen in the static, virtual points included: mean position, m.
     landmarks : Mapping[str, str]

@@ -54,7 +54,9 @@ class Plan:
     Attributes
     ----------
     study : Study
+        The study file, parsed.
     out : Path
+        The study's output folder.
     units : tuple of Unit
         In study order: subject, trial, model, method.
     subjects : Mapping[str, str]

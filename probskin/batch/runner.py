@@ -47,13 +47,16 @@ class BatchResult:
     Attributes
     ----------
     out : Path
+        The study's output folder.
     n_units : int
+        Units in the study's plan, whether they ran or not.
     n_ran, n_reused, n_failed : int
         Units run now, finished before with the same inputs and settings, and failed.
     failed : tuple of (unit id, error)
     paths : Mapping[str, str]
         ``study``, ``summary``, ``curves``, ``curves_subjects``, ``key_values``.
     seconds : float
+        Wall-clock time of the run, s.
     notes : tuple of str
         E.g. finished units run again because their outputs changed.
     """

@@ -209,6 +209,7 @@ def read_c3d(path: str | os.PathLike) -> MarkerTrial:
     Parameters
     ----------
     path : str or path-like
+        A C3D file (ezc3d reads it).
 
     Returns
     -------

@@ -277,6 +277,7 @@ class FetchResult:
     Attributes
     ----------
     example : Example
+        The example fetched, with its pinned files and its source.
     folder : Path
         The folder holding every file of the example, each checked.
     written : tuple of Path

@@ -57,6 +57,7 @@ def read_mot(path: str | os.PathLike) -> MotTable:
     Parameters
     ----------
     path : str or path-like
+        A ``.mot`` or ``.sto`` file.
 
     Returns
     -------

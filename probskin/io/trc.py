@@ -259,6 +259,7 @@ def read_trc(path: str | os.PathLike) -> MarkerTrial:
     Parameters
     ----------
     path : str or path-like
+        A TRC file, as OpenSim writes it.
 
     Returns
     -------

@@ -21,7 +21,7 @@ from typing import Mapping
 import numpy as np
 
 from probskin import conventions as cv
-from probskin.frozen import FrozenDict
+from probskin.frozen import FrozenDict, readonly
 from probskin.simulate.parameters import RANGES
 
 THIGH_LANDMARKS = ("GT", "LE", "ME")
@@ -44,13 +44,7 @@ def _cylinder(radius: float, height: float, angle: float) -> np.ndarray:
 
 
 def _to_anatomical(points: dict[str, np.ndarray], R: np.ndarray, origin: np.ndarray):
-    return FrozenDict({name: _frozen((p - origin) @ R) for name, p in points.items()})
-
-
-def _frozen(a: np.ndarray) -> np.ndarray:
-    a = np.array(a, float)
-    a.flags.writeable = False
-    return a
+    return FrozenDict({name: readonly((p - origin) @ R) for name, p in points.items()})
 
 
 @dataclass(frozen=True, eq=False)

@@ -33,13 +33,9 @@ Modes:
 
 References
 ----------
-Akbarshahi M et al. (2010). J Biomech 43:1292.
-Andersen MS et al. (2012). Gait Posture 35:606.
-Barré A et al. (2017). J Biomech 62:21.
-Benoit DL et al. (2006). Gait Posture 24:152.
-Bonci T et al. (2014). J Biomech 47:2354.
-Fiorentino NM et al. (2017).
-Leardini A et al. (2005). Gait Posture 21:212.
+The studies each amplitude is taken from are cited once, beside its range, in
+:mod:`probskin.simulate.parameters` (:data:`~probskin.simulate.parameters.REFERENCES` gives them
+in full).
 """
 
 from __future__ import annotations
@@ -52,7 +48,7 @@ from scipy.signal import lfilter
 from scipy.spatial.transform import Rotation
 
 from probskin.conventions import SEGMENTS
-from probskin.frozen import FrozenDict
+from probskin.frozen import FrozenDict, readonly
 from probskin.simulate.amplitude import RigidAmplitude
 from probskin.simulate.knee import RIGHT_ANGLE, KneeCoupling, RangeOfMotion, saturating
 from probskin.simulate.parameters import RANGES, RIGID_AMPLITUDE_SCALE
@@ -88,12 +84,6 @@ def _direction(rng: np.random.Generator, weights=1.0) -> np.ndarray:
     return _unit(rng.normal(size=3) * weights)
 
 
-def _frozen(a) -> np.ndarray:
-    a = np.array(a, float)
-    a.flags.writeable = False
-    return a
-
-
 @dataclass(frozen=True, eq=False)
 class SegmentArtefact:
     """The STA of one segment's skin markers.
@@ -122,7 +112,7 @@ class SegmentArtefact:
 
     def __post_init__(self):
         for name in ("pivot", "rotation", "translation", "deformation"):
-            object.__setattr__(self, name, _frozen(getattr(self, name)))
+            object.__setattr__(self, name, readonly(getattr(self, name)))
         object.__setattr__(self, "markers", tuple(self.markers))
 
     def displacement(self, local: np.ndarray, x: np.ndarray, amplitude: float = 1.0) -> np.ndarray:
