@@ -25,8 +25,10 @@ class SamplerSettings:
     tau : float
         Prior standard deviation of λ about λ(δ(R)); τ → 0 is the seed's deterministic model.
     likelihood : {"gaussian", "student_t"}
+        The markers' noise model: Gaussian, or Student's t, whose heavier tails weigh a
+        marker far off its fit less.
     nu : float
-        Student-t degrees of freedom.
+        Student-t degrees of freedom (used with ``likelihood="student_t"``).
     n_walkers : int or None
         Walkers per frame (default from the dimension).
     draws : int
