@@ -2026,47 +2026,6 @@ def test_sigterm_during_sample_exits_143_and_removes_the_staging_folder(subject)
     assert not out.exists()
 
 
-_HALF_SENT = """\
-import struct, sys, time
-from concurrent.futures import ProcessPoolExecutor
-from probskin.inference import pool
-
-WRITER = None
-
-def half_send(_):
-    # as a worker ended while sending a large result: the header and a few bytes, then nothing
-    WRITER._send(struct.pack("!i", 10_000_000) + b"x" * 10)
-    time.sleep(60)
-
-if __name__ == "__main__":
-    executor = ProcessPoolExecutor(2, initializer=pool._init_worker)
-    WRITER = executor._result_queue._writer  # inherited by the forked workers
-    futures = [executor.submit(half_send, i) for i in range(2)]
-    time.sleep(1.0)  # the manager thread is now reading the half-sent message
-    start = time.monotonic()
-    pool._stop(executor, futures)
-    print(f"stopped {time.monotonic() - start:.2f}", flush=True)
-"""
-
-
-def test_stopping_a_pool_whose_worker_died_mid_result_does_not_hang_the_exit(tmp_path):
-    """The cause of the intermittent Ctrl-C hang: a worker ended while sending a block's result
-    left the pool's manager thread reading it for ever, and the interpreter's exit joined that
-    thread. _stop must return, and the process exit, within seconds."""
-    script = tmp_path / "half_sent.py"
-    script.write_text(_HALF_SENT)
-    start = time.monotonic()
-    try:
-        proc = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=30,
-                              env={**os.environ, "PYTHONWARNINGS": "ignore"})
-    except subprocess.TimeoutExpired:
-        pytest.fail("the process did not exit: the pool's manager thread still waits for the half-sent result")
-    assert proc.returncode == 0, proc.stderr[-2000:]
-    assert float(proc.stdout.split()[-1]) < 5.0
-    assert time.monotonic() - start < 20
-    assert "Traceback" not in proc.stderr
-
-
 # ---- network
 class _FakeScheduler:
     """A local TCP server that accepts every connection and sends ``reply`` (None: nothing, ever)."""

@@ -5,6 +5,7 @@ folder (or the fetch cache; skipped without either), and downloads are ``file://
 a toy example, or a proxy that refuses every connection.
 """
 
+import sys
 import hashlib
 import json
 import re
@@ -107,7 +108,7 @@ def test_the_cache_folder_is_probskin_data_else_the_platform_cache(monkeypatch, 
     monkeypatch.setenv("PROBSKIN_DATA", str(tmp_path / "mine"))
     assert cache_folder() == tmp_path / "mine"
     monkeypatch.delenv("PROBSKIN_DATA")
-    monkeypatch.setattr(ex.sys, "platform", "linux")
+    monkeypatch.setattr(sys, "platform", "linux")
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
     assert cache_folder() == tmp_path / "xdg" / "probskin" / "examples"
     monkeypatch.delenv("XDG_CACHE_HOME")

@@ -15,15 +15,29 @@ each segment's cluster markers and the knee joint centre in that segment's frame
 """
 
 from probskin.calibration.checks import (
-    EPICONDYLAR_WIDTH_M, MAX_PLAUSIBLE_ADDUCTION, MAX_PLAUSIBLE_ROTATION, MIN_PLAUSIBLE_FLEXION, SHANK_LENGTH_M,
-    SIDE_PREFIXES, THIGH_LENGTH_M, USUAL_EPICONDYLAR_WIDTH_M, PlausibilityWarning, check_label_sides,
+    EPICONDYLAR_WIDTH_M,
+    MAX_PLAUSIBLE_ADDUCTION,
+    MAX_PLAUSIBLE_ROTATION,
+    MIN_PLAUSIBLE_FLEXION,
+    SHANK_LENGTH_M,
+    SIDE_PREFIXES,
+    THIGH_LENGTH_M,
+    USUAL_EPICONDYLAR_WIDTH_M,
+    PlausibilityWarning,
+    check_label_sides,
     other_side_label,
 )
 from probskin.calibration.postures import calibrate, flexion_axis_correction
 from probskin.calibration.static import MAX_STATIC_NOISE_MM, Calibration
 from probskin.calibration.stillness import (
-    QUASI_STATIC_PERCENTILE, QUASI_STATIC_SPEED_MM_S, SPEED_BASELINE_S, STILL_WINDOW_S, QuasiStaticWarning,
-    marker_speed, quasi_static_speed_mm_s, stillest_window,
+    QUASI_STATIC_PERCENTILE,
+    QUASI_STATIC_SPEED_MM_S,
+    SPEED_BASELINE_S,
+    STILL_WINDOW_S,
+    QuasiStaticWarning,
+    marker_speed,
+    quasi_static_speed_mm_s,
+    stillest_window,
 )
 from probskin.calibration.trials import read_session, read_trial, with_virtual_points
 from probskin.sides import SideWarning

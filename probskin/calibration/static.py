@@ -33,11 +33,16 @@ import numpy as np
 
 from probskin import conventions as cv
 from probskin.calibration.checks import check_angles, check_dimensions, check_label_sides
-from probskin.calibration.stillness import (QUASI_STATIC_PERCENTILE, QUASI_STATIC_SPEED_MM_S, QuasiStaticWarning,
-                                            quasi_static_speed_mm_s, still_hint)
+from probskin.calibration.stillness import (
+    QUASI_STATIC_PERCENTILE,
+    QUASI_STATIC_SPEED_MM_S,
+    QuasiStaticWarning,
+    quasi_static_speed_mm_s,
+    still_hint,
+)
 from probskin.calibration.trials import needed_labels, with_virtual_points
 from probskin.errors import InputError
-from probskin.frozen import FrozenDict
+from probskin.frozen import FrozenDict, readonly
 from probskin.io.messages import beyond
 from probskin.io.model import KneeModel
 from probskin.io.read import read_markers
@@ -65,12 +70,6 @@ def _mean_positions(trial: MarkerTrial, frames: np.ndarray) -> dict[str, np.ndar
         warnings.simplefilter("ignore", RuntimeWarning)
         mean = np.nanmean(positions, axis=0)
     return {label: mean[k] for k, label in enumerate(trial.labels) if np.all(np.isfinite(mean[k]))}
-
-
-def _readonly(a: np.ndarray) -> np.ndarray:
-    a = np.array(a, dtype=float)
-    a.flags.writeable = False
-    return a
 
 
 def _rigid_noise_mm(cluster: np.ndarray) -> float:
@@ -175,11 +174,11 @@ class Calibration:
         frames and the posture's angles recomputed; the lab geometry is unchanged.
         """
         R = correction.matrix
-        turned = lambda points: FrozenDict({k: _readonly(np.asarray(v) @ R) for k, v in points.items()})  # noqa: E731
+        turned = lambda points: FrozenDict({k: readonly(np.asarray(v) @ R) for k, v in points.items()})  # noqa: E731
         R_thigh, R_shank = self.R_lab_thigh @ R, self.R_lab_shank @ R
         return replace(
-            self, angles=_readonly(knee_angles(R_thigh, R_shank, self.side)), R_lab_thigh=_readonly(R_thigh),
-            R_lab_shank=_readonly(R_shank), local=turned(self.local), knee_centre=turned(self.knee_centre),
+            self, angles=readonly(knee_angles(R_thigh, R_shank, self.side)), R_lab_thigh=readonly(R_thigh),
+            R_lab_shank=readonly(R_shank), local=turned(self.local), knee_centre=turned(self.knee_centre),
             landmarks_local=turned(self.landmarks_local), axis_correction=correction,
             landmark_sources=None if self.landmark_sources is None else self.landmark_sources.turned(R),
         )
@@ -276,7 +275,7 @@ class Calibration:
         origins = {"thigh": kjc, "shank": origin_sh}
         frames = {"thigh": R_th, "shank": R_sh}
         local = {
-            seg: _readonly((np.stack([at[lab] for lab in labels[seg]]) - origins[seg]) @ frames[seg])
+            seg: readonly((np.stack([at[lab] for lab in labels[seg]]) - origins[seg]) @ frames[seg])
             for seg in cv.SEGMENTS
         }
         for seg in cv.SEGMENTS:
@@ -287,9 +286,9 @@ class Calibration:
                     f"them nearly on one line (spread ratio s2/s1 {ratio:.3f}, below {MIN_SPREAD_RATIO}), which "
                     "leaves the rotation about that line undetermined; move or add a marker off the line."
                 )
-        centre = {seg: _readonly(frames[seg].T @ (kjc - origins[seg])) for seg in cv.SEGMENTS}
+        centre = {seg: readonly(frames[seg].T @ (kjc - origins[seg])) for seg in cv.SEGMENTS}
         landmark_segment = {key: "shank" if key in cv.SHANK_LANDMARKS else "thigh" for key in lm}
-        landmarks_local = {key: _readonly(frames[seg].T @ (lm[key] - origins[seg]))
+        landmarks_local = {key: readonly(frames[seg].T @ (lm[key] - origins[seg]))
                            for key, seg in landmark_segment.items()}
         sources = landmark_sources(model, means, {key: frames[seg] for key, seg in landmark_segment.items()})
         angles = knee_angles(R_th, R_sh, model.side)
@@ -322,10 +321,10 @@ class Calibration:
         return cls(
             name=name,
             side=model.side,
-            angles=_readonly(angles),
-            R_lab_thigh=_readonly(R_th),
-            R_lab_shank=_readonly(R_sh),
-            kjc_lab=_readonly(kjc),
+            angles=readonly(angles),
+            R_lab_thigh=readonly(R_th),
+            R_lab_shank=readonly(R_sh),
+            kjc_lab=readonly(kjc),
             labels=FrozenDict(labels),
             local=FrozenDict(local),
             knee_centre=FrozenDict(centre),

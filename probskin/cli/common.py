@@ -222,13 +222,6 @@ def print_notes(notes) -> None:
 
 
 
-def check_ci(ci: float) -> None:
-    if not 0.0 < ci < 1.0:  # also refuses nan
-        raise InputError(
-            f"Expected --ci strictly between 0 and 1, got {ci}; give the credible mass as a fraction, e.g. 0.9."
-        )
-
-
 def sampler_settings(args, **extra):
     """The sampler settings of ``args``, validated (``SamplerSettings`` refuses what it cannot use)."""
     from probskin.inference import SamplerSettings

@@ -6,8 +6,9 @@ from __future__ import annotations
 from pathlib import Path
 
 from probskin import conventions as cv
-from probskin.cli.common import (COMPARE_FILES, CONTRAST_FILES, check_ci, check_postures, headless, landed, prepare_out,
+from probskin.cli.common import (COMPARE_FILES, CONTRAST_FILES, check_postures, headless, landed, prepare_out,
                                  sampler_settings, save_png, wrote)
+from probskin.conventions import check_level
 from probskin.errors import InputError
 
 
@@ -55,7 +56,7 @@ def cmd_compare(args) -> int:
         candidates[name] = postures
     if len(candidates) < 2:
         raise InputError(f"Expected at least two --candidate options to compare, got {len(candidates)}.")
-    check_ci(args.ci)
+    check_level(args.ci)
     settings = sampler_settings(args)
     out = prepare_out(args.out, COMPARE_FILES, create=False, folders=tuple(candidates), command="compare")
     model = load_model(args.model)
@@ -109,7 +110,7 @@ def cmd_contrast(args) -> int:
     from probskin.quantities.contrast import contrast
     from probskin.quantities.values import read_cycles
 
-    check_ci(args.ci)
+    check_level(args.ci)
     out = prepare_out(args.out, CONTRAST_FILES, create=False, command="contrast")
     folders = (args.first, args.second)
     results = [load_posterior(f) for f in folders]

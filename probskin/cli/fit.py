@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
-from probskin.cli.common import (ESTIMATE_FILES, SAMPLE_FILES, check_ci, landed, load_inputs, prepare_out, preprocessed,
+from probskin.cli.common import (ESTIMATE_FILES, SAMPLE_FILES, landed, load_inputs, prepare_out, preprocessed,
                                  print_notes, sampler_settings, save_static, wrote)
+from probskin.conventions import check_level
 
 
 def cmd_estimate(args) -> int:
@@ -46,7 +47,7 @@ def cmd_sample(args) -> int:
     from probskin.quantities.export import write_exports
     from probskin.report.text import monte_carlo_sentence
 
-    check_ci(args.ci)
+    check_level(args.ci)
     settings = sampler_settings(args, likelihood=args.likelihood, nu=args.nu)
     out = prepare_out(args.out, SAMPLE_FILES, create=False, command="sample")
     model, cals, trial, zero = load_inputs(args)
