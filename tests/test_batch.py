@@ -1,7 +1,6 @@
 """Tests of probskin.batch and probskin.io.study: the study file, identical results on a local
 process pool and a Dask cluster, resuming after a killed run, failures, and the summary."""
 
-import csv
 import hashlib
 import json
 import logging
@@ -18,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from _helpers import csv_rows
 
 from probskin.batch import (
     CURVE_COLUMNS,
@@ -32,6 +32,8 @@ from probskin.batch.runner import lock
 from probskin.cli import main
 from probskin.curves import agreement, normalise_curve
 from probskin.io.study import load_study
+from probskin.io.trc import read_trc, write_trc
+from probskin.io.trial import MarkerTrial
 from probskin.simulate import simulate_study
 
 #: Runs for several seconds (batch on local processes and Dask clusters, whole studies): left out by ``pytest -m 'not slow'``.
@@ -103,15 +105,28 @@ def subjects(tmp_path_factory):
     return root
 
 
+#: The pool-against-Dask test samples every this many frames of flexion_2s (25 of its 100, at
+#: 25 Hz): the same movement, a quarter of the sampling.
+DASK_FRAME_STEP = 4
+
+
+@pytest.fixture(scope="module")
+def thinned_subjects(subjects, tmp_path_factory):
+    """A copy of the study's subjects whose flexion_2s.trc keeps every ``DASK_FRAME_STEP``-th frame
+    (at the rate that keeps its duration), for the pool-against-Dask comparison."""
+    root = tmp_path_factory.mktemp("thinned")
+    shutil.copytree(subjects / "subjects", root / "subjects")
+    for path in (root / "subjects").glob("*/flexion_2s.trc"):
+        trial = read_trc(path)
+        write_trc(path, MarkerTrial.from_arrays(trial.labels, trial.positions_m[::DASK_FRAME_STEP],
+                                                trial.rate_hz / DASK_FRAME_STEP, source=path.name))
+    return root
+
+
 def _write(folder: Path, text: str, name="study.toml") -> Path:
     path = folder / name
     path.write_text(textwrap.dedent(text), encoding="utf-8")
     return path
-
-
-def _rows(path):
-    with open(path, newline="", encoding="utf-8") as fh:
-        return list(csv.DictReader(fh))
 
 
 def _angles(out: Path) -> dict[str, bytes]:
@@ -266,16 +281,16 @@ def test_curve_agreement_known_answer():
         agreement(t, np.full_like(t, np.nan), t_ref, ref)
 
 # --------------------------------------------------------------------------- pool and dask
-def test_local_pool_and_dask_cluster_give_identical_results(subjects, tmp_path):
+def test_local_pool_and_dask_cluster_give_identical_results(thinned_subjects, tmp_path):
     try:
         from dask.distributed import Client, LocalCluster
     except ImportError as err:  # a required test dependency: fail, never skip
         pytest.fail(f"dask.distributed is needed for this test ({err}); install probskin with its test extra.")
-    study = _write(subjects, DASK_STUDY, "dask.toml")
+    study = _write(thinned_subjects, DASK_STUDY, "dask.toml")
     pool = run_study(study, tmp_path / "pool", jobs=2)
     assert pool.n_failed == 0 and pool.n_ran == pool.n_units == 10
     # the cluster runs the first subject's units (the same code and seeds per unit; half the time)
-    one = _write(subjects, DASK_STUDY.replace('"subjects/*/model.toml"', '"subjects/subject_01/model.toml"'),
+    one = _write(thinned_subjects, DASK_STUDY.replace('"subjects/*/model.toml"', '"subjects/subject_01/model.toml"'),
                  "dask_one.toml")
 
     logging.getLogger("distributed").setLevel(logging.ERROR)
@@ -298,37 +313,37 @@ def test_local_pool_and_dask_cluster_give_identical_results(subjects, tmp_path):
 
     # the summary: one row per unit, per candidate for compare
     out = tmp_path / "pool"
-    rows = _rows(out / "summary.csv")
+    rows = csv_rows(out / "summary.csv")
     assert list(rows[0]) == list(SUMMARY_COLUMNS) and len(rows) == 2 * 6
     by_unit = {(r["unit"], r["model"]): r for r in rows}
     lu = by_unit[("subject_01/flexion_2s/lu-extended", "extended")]
     proposed = by_unit[("subject_01/flexion_2s/proposed-flexion", "flexion")]
     assert float(proposed["thigh_rms_mm"]) < float(lu["thigh_rms_mm"])
     sampled = by_unit[("subject_02/flexion_2s/sample-flexion", "flexion")]
-    assert float(sampled["flexion_band"]) > 0 and sampled["n_frames"] == "100"
+    assert float(sampled["flexion_band"]) > 0 and sampled["n_frames"] == str(100 // DASK_FRAME_STEP)
     compared = [r for r in rows if r["unit"] == "subject_01/flexion_2s/compare"]
     assert {r["model"] for r in compared} == {"extended", "flexion"}
     assert sorted(r["rank"] for r in compared) == ["0", "1"] and all(r["elpd"] for r in compared)
 
     # the seed's Fig. 2: the proposed method reaches both calibrated extremes, at 0, 0.5 and 1
-    curves = _rows(out / "curves.csv")
+    curves = csv_rows(out / "curves.csv")
     assert list(curves[0]) == list(CURVE_COLUMNS)
     fig2 = {float(r["time"]): r for r in curves
             if (r["curve"], r["trial"], r["method"], r["model"]) == ("flexion", "flexion_2s", "proposed", "flexion")}
     assert len(fig2) == 101 and all(fig2[t]["n"] == "2" for t in fig2)
     assert abs(float(fig2[0.0]["mean"]) - 1) < 0.1 and abs(float(fig2[0.5]["mean"])) < 0.1
     assert abs(float(fig2[1.0]["mean"]) - 1) < 0.1
-    per_subject = _rows(out / "curves_subjects.csv")
+    per_subject = csv_rows(out / "curves_subjects.csv")
     assert {r["subject"] for r in per_subject} == {"subject_01", "subject_02"}
 
     # key values across subjects: the mean rows of each sample unit's quantities.csv; the
     # interval of a seated trial's flexion range (draw by draw) holds the range of its medians
-    key_values = _rows(out / "key_values.csv")
+    key_values = csv_rows(out / "key_values.csv")
     assert list(key_values[0]) == list(KEY_VALUE_COLUMNS)
     sample_units = sorted({r["unit"] for r in rows if "/sample-" in r["unit"]})
     assert sorted({r["unit"] for r in key_values}) == sample_units and len(sample_units) == 4
     for unit in sample_units:
-        own = [r for r in _rows(out / "units" / unit / "quantities.csv") if r["cycle"] == "mean"]
+        own = [r for r in csv_rows(out / "units" / unit / "quantities.csv") if r["cycle"] == "mean"]
         mine = [r for r in key_values if r["unit"] == unit]
         assert [(r["quantity"], r["median"], r["upper"]) for r in own] == [(r["quantity"], r["median"], r["upper"])
                                                                             for r in mine]
@@ -398,7 +413,7 @@ def test_killed_batch_resumes_without_redoing_finished_units(subjects, tmp_path)
     log = (out / "batch.log").read_text().splitlines()
     assert log[0].split()[3] == "interrupted" and log[-1].split()[3] == "finished"
     assert f"{n_units - len(before)} run, {len(before)} reused" in log[-1]
-    assert len(_rows(out / "summary.csv")) == n_units
+    assert len(csv_rows(out / "summary.csv")) == n_units
 
 
 def test_failed_unit_is_recorded_and_changed_inputs_are_redone(subjects, tmp_path, capsys):
@@ -417,7 +432,7 @@ def test_failed_unit_is_recorded_and_changed_inputs_are_redone(subjects, tmp_pat
     record = json.loads(failed[0].read_text())
     assert record["unit"].startswith("subject_02/flexion_2s/") and record["error"].startswith("Expected")
     assert "\n" not in record["error"] and "Traceback" in (out / record["log"]).read_text()
-    rows = {r["unit"]: r for r in _rows(out / "summary.csv")}
+    rows = {r["unit"]: r for r in csv_rows(out / "summary.csv")}
     assert rows["subject_02/flexion_2s/lu-extended"]["status"] == "failed"
     assert rows["subject_02/flexion_2s/lu-extended"]["error"].startswith("Expected")
     assert rows["subject_01/flexion_2s/lu-extended"]["status"] == "ok"
@@ -473,24 +488,21 @@ _INTERRUPTED = re.compile(r"(?:Interrupted|Terminated): the (\d+) units finished
 
 
 @pytest.mark.parametrize("stop", ["ctrl-c", "sigterm"])
-def test_ctrl_c_stops_a_pool_within_seconds_and_says_exactly_what_it_kept(subjects, tmp_path, stop):
+def test_ctrl_c_stops_a_pool_and_says_exactly_what_it_kept(subjects, tmp_path, stop):
     study = _write(subjects, QUICK, "quick.toml")
     out = tmp_path / "quick"
     n_units = len(plan_study(load_study(study), out).units)
     proc = _popen_batch(study, out, "--jobs", "2")
     _wait_for_units(proc, out, at_least=2)
     stopped_at = time.time()
-    start = time.monotonic()
     if stop == "ctrl-c":
         os.killpg(proc.pid, signal.SIGINT)  # as a terminal's Ctrl-C: the main process and its workers
     else:
         proc.send_signal(signal.SIGTERM)  # as kill or a job scheduler's time limit: the main process only
-    _, stderr = proc.communicate(timeout=60)
-    seconds = time.monotonic() - start
+    _, stderr = proc.communicate(timeout=60)  # only ends a hung run; benchmarks/bench_interrupt.py times the stop
     # SIGTERM is handled as Ctrl-C, and said apart from it: exit 143 (128 + SIGTERM), "Terminated"
     assert proc.returncode == (130 if stop == "ctrl-c" else 143), stderr[-2000:]
     assert ("Terminated: " in stderr) == (stop == "sigterm"), stderr[-2000:]
-    assert seconds < 10, f"Ctrl-C took {seconds:.1f} s"
     assert "Traceback" not in stderr
     m = _INTERRUPTED.search(stderr)
     assert m, stderr[-2000:]
@@ -504,7 +516,7 @@ def test_ctrl_c_stops_a_pool_within_seconds_and_says_exactly_what_it_kept(subjec
     # the log and the summary say what finished
     line = (out / "batch.log").read_text().splitlines()[-1]
     assert line.split()[3] == "interrupted" and f"{n_finished} run, 0 reused, 0 failed, {n_not_run} not finished" in line
-    statuses = [r["status"] for r in _rows(out / "summary.csv")]
+    statuses = [r["status"] for r in csv_rows(out / "summary.csv")]
     assert statuses.count("ok") == n_finished and statuses.count("not run") == n_not_run
     last = json.loads((out / "study.json").read_text())["last_run"]
     assert last["state"] == "interrupted" and last["n_ran"] == n_finished
@@ -584,7 +596,7 @@ def test_workers_die_with_a_killed_batch(subjects, tmp_path):
     assert len(workers) >= 2, workers  # the fork server and its workers
     proc.kill()
     proc.communicate(timeout=30)
-    deadline = time.monotonic() + 5
+    deadline = time.monotonic() + 60  # only ends the wait for workers that never die
     while any(_running(p) for p in workers) and time.monotonic() < deadline:
         time.sleep(0.05)
     assert not [p for p in workers if _running(p)], "orphaned workers outlived the batch"

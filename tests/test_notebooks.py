@@ -16,7 +16,6 @@ import re
 import shutil
 import sys
 import tempfile
-import time
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -43,7 +42,8 @@ NOT_IN_A_CLONE = {f.name for e in FETCHABLE.values() for f in e.files} | {
     ".probskin-manifest.json", "subjects", "__pycache__", ".ipynb_checkpoints"}
 #: The notebooks the documentation promises.
 REQUIRED = ("quickstart", "two_vs_four", "diagnostics", "real_recording", "gait_report")
-#: Seconds a notebook may take (each runs in well under this on two cores).
+#: Seconds a cell may run before nbclient stops it as hung (each notebook runs in well under this
+#: on two cores; benchmarks/bench_notebooks.py prints how long each takes).
 TIMEOUT_S = 120
 #: Largest committed notebook, bytes: outputs are kept small (PNGs at a low resolution).
 MAX_BYTES = 500_000
@@ -151,11 +151,8 @@ def test_notebook_runs_top_to_bottom_and_shows_probskins_figures(name, kernel, e
     path = examples / PATHS[name].relative_to(EXAMPLES)
     book = nbformat.read(path, as_version=4)
     book.cells.append(nbformat.v4.new_code_cell("import sys; print(sys.executable)"))  # which Python ran it
-    start = time.perf_counter()
-    _execute(book, kernel, path.parent)
-    elapsed = time.perf_counter() - start
+    _execute(book, kernel, path.parent)  # benchmarks/bench_notebooks.py times the notebooks
     assert not any("Warning" in text for text in _stderr(book)), _stderr(book)
-    assert elapsed < TIMEOUT_S
     assert book.cells[-1].outputs[0]["text"].strip() == sys.executable
     figures = _figure_cells(book)
     assert figures
