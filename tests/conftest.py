@@ -53,3 +53,18 @@ def no_probskin_temporaries_left(tmp_path_factory):
         tempfile.tempdir = saved[1]
         shutil.rmtree(private, ignore_errors=True)
     assert not left, f"the test run left probskin's temporary folders in the system temp folder: {', '.join(left)}"
+
+
+@pytest.fixture(scope="session")
+def simulated_subject(tmp_path_factory):
+    """A factory: ``simulated_subject(seed, options=SimOptions())`` writes one simulated subject
+    (what ``probskin simulate OUT --subjects 1 --seed SEED`` writes, with the command line's
+    defaults for the default options) into a fresh temporary folder and returns its
+    ``subject_01`` folder: model.toml, the statics, the trials and their truth. Each call gets
+    its own folder, so a module may add files to it."""
+    from probskin.simulate import SimOptions, simulate_study
+
+    def make(seed: int, options: SimOptions = SimOptions()) -> Path:
+        return simulate_study(tmp_path_factory.mktemp(f"subject-seed{seed}"), 1, seed, options)[0]
+
+    return make

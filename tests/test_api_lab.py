@@ -14,7 +14,6 @@ from probskin.compare import compare
 from probskin.estimation import estimate
 from probskin.inference import SamplerSettings, sample
 from probskin.io.study import load_study
-from probskin.simulate import simulate_study
 
 MODEL = """\
 side = "right"
@@ -67,9 +66,9 @@ def test_a_linked_trial_is_named_and_matched_by_its_link(tmp_path):
 
 
 @pytest.fixture(scope="module")
-def subject(tmp_path_factory):
+def subject(simulated_subject):
     """A simulated subject: its model, two calibrations and a 10-frame flexion trial."""
-    folder = simulate_study(tmp_path_factory.mktemp("sim"), 1, 5)[0]
+    folder = simulated_subject(5)
     model = probskin.load_model(folder / "model.toml")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")

@@ -1,14 +1,13 @@
 """Leave-one-out model comparison: exact refits against brute-force importance sampling and PSIS."""
 
 import warnings
-from pathlib import Path
 
 import numpy as np
 import pytest
+from _helpers import simulated_case
 from scipy.special import logsumexp
 from scipy.stats import multivariate_t
 
-from probskin.calibration import Calibration
 from probskin.compare import KHAT_THRESHOLD, compare
 from probskin.estimation.problem import set_visibility
 from probskin.inference import SamplerSettings, sample
@@ -22,11 +21,7 @@ SETTINGS = SamplerSettings(seed=3)
 
 @pytest.fixture(scope="module")
 def case():
-    rng = np.random.default_rng(11)
-    subject = Subject.random(rng)
-    model = subject.model(Path("memory"))
-    cals = [Calibration.from_static(subject.static(p, rng), model, p) for p in ("extended", "flexed")]
-    motion, _ = subject.motion("flexion_2s", rng)
+    subject, cals, motion, _, _ = simulated_case(11, model_folder="memory")
     trial = motion.window(30, 35)
     return {"subject": subject, "cals": cals, "trial": trial, "posterior": sample(trial, cals, SETTINGS)}
 

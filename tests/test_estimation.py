@@ -1,24 +1,19 @@
 """Estimators recover known truths on the simulator's exact modes, handle gaps, agree across solvers."""
 
-from pathlib import Path
 
 import numpy as np
 import pytest
+from _helpers import simulated_case
 
-from probskin.calibration import Calibration
 from probskin.estimation import estimate
 from probskin.io.trial import MarkerTrial
-from probskin.simulate import SimOptions, Subject
+from probskin.simulate import SimOptions
 
 CORNERS = ["flexed_internal", "flexed_external", "extended_internal", "extended_external"]
 
 
 def _setup(sta, trial, postures, side="right", seed=5, noise_mm=0.0):
-    rng = np.random.default_rng(seed)
-    subject = Subject.random(rng, SimOptions(sta=sta, noise_mm=noise_mm, side=side))
-    model = subject.model(Path("unused"))
-    cals = [Calibration.from_static(subject.static(p, rng), model, p) for p in postures]
-    motion, truth = subject.motion(trial, rng)
+    _, cals, motion, truth, _ = simulated_case(seed, postures, trial, SimOptions(sta=sta, noise_mm=noise_mm, side=side))
     return cals, motion, truth
 
 

@@ -6,17 +6,16 @@ knee angles exactly; a gap may only take frames away, never change the others.
 """
 
 from dataclasses import replace
-from pathlib import Path
 
 import numpy as np
 import pytest
+from _helpers import simulated_case
 
-from probskin.calibration import Calibration
 from probskin.estimation import estimate
 from probskin.inference import SamplerSettings, sample
 from probskin.io.trial import MarkerTrial
 from probskin.kinematics.rigid import MIN_SPREAD_RATIO, spread_ratio
-from probskin.simulate import SimOptions, Subject
+from probskin.simulate import SimOptions
 
 METHODS = {"local": ["extended"], "lu": ["extended"], "proposed": ["extended", "flexed"]}
 EXACT_DEG = 0.01
@@ -24,11 +23,8 @@ EXACT_DEG = 0.01
 
 @pytest.fixture(scope="module")
 def case():
-    rng = np.random.default_rng(21)
-    subject = Subject.random(rng, SimOptions(sta="zero", noise_mm=0.0))
-    model = subject.model(Path("unused"))
-    cals = {p: Calibration.from_static(subject.static(p, rng), model, p) for p in ("extended", "flexed")}
-    motion, truth = subject.motion("flexion_4s", rng)
+    _, calibrations, motion, truth, _ = simulated_case(21, trial="flexion_4s", options=SimOptions(sta="zero", noise_mm=0.0))
+    cals = {cal.name: cal for cal in calibrations}
     complete = {m: estimate(motion, [cals[p] for p in ps], method=m) for m, ps in METHODS.items()}
     return cals, motion, truth, complete
 

@@ -5,6 +5,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from _helpers import simulated_case
 
 from probskin.calibration import Calibration
 from probskin.estimation import estimate
@@ -121,11 +122,7 @@ def test_ctrl_c_inside_the_density_stops_between_steps_without_emcee_printing(ca
 
 @pytest.fixture(scope="module")
 def rotation_case():
-    rng = np.random.default_rng(11)
-    subject = Subject.random(rng, SimOptions())
-    model = subject.model(Path("unused"))
-    cals = [Calibration.from_static(subject.static(p, rng), model, p) for p in ("internal", "external")]
-    motion, truth = subject.motion("rotation_2s", rng)
+    _, cals, motion, truth, _ = simulated_case(11, ("internal", "external"), "rotation_2s")
     short = MarkerTrial.from_arrays(motion.labels, motion.positions_m[:40], motion.rate_hz, source="short.trc")
     return cals, short, truth[:40]
 

@@ -7,10 +7,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from _helpers import assert_same_trial, marker_trials
 from _paths import real_file, real_path
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from hypothesis.extra import numpy as hnp
 
 from probskin.io.read import read_markers
 from probskin.io.trc import read_trc, write_trc
@@ -26,15 +26,6 @@ def _trial(n_frames=20, labels=LABELS, first_frame=1, seed=0):
     positions = rng.uniform(-2.0, 2.0, (n_frames, len(labels), 3))
     positions[rng.random((n_frames, len(labels))) < 0.2] = np.nan
     return MarkerTrial.from_arrays(labels, positions, 100.0, first_frame=first_frame, source="test")
-
-
-def _assert_same(read: MarkerTrial, trial: MarkerTrial, atol=1e-9):
-    assert read.labels == trial.labels
-    assert read.rate_hz == trial.rate_hz
-    np.testing.assert_array_equal(read.frame_numbers, trial.frame_numbers)
-    np.testing.assert_allclose(read.time_s, trial.time_s, rtol=0, atol=1e-9)
-    np.testing.assert_array_equal(np.isnan(read.positions_m), np.isnan(trial.positions_m))
-    np.testing.assert_allclose(read.positions_m, trial.positions_m, rtol=0, atol=atol, equal_nan=True)
 
 
 def _written(tmp_path, **kwargs) -> Path:
@@ -71,7 +62,7 @@ def test_round_trip_keeps_labels_rate_frames_time_positions_and_gaps(tmp_path, u
     write_trc(path, trial, units=units)
     assert path.read_text().split("\n")[2].split("\t")[4] == units
     read = read_trc(path)
-    _assert_same(read, trial)
+    assert_same_trial(read, trial)
     assert read.source == str(path)
     assert not read.positions_m.flags.writeable
 
@@ -80,8 +71,8 @@ def test_method_and_read_markers_dispatch(tmp_path):
     trial = _trial()
     path = tmp_path / "trial.trc"
     trial.to_trc(path, units="m")
-    _assert_same(MarkerTrial.from_trc(path), trial)
-    _assert_same(read_markers(path), trial)
+    assert_same_trial(MarkerTrial.from_trc(path), trial)
+    assert_same_trial(read_markers(path), trial)
 
 
 def test_written_file_looks_like_opensim(tmp_path):
@@ -101,37 +92,13 @@ def test_no_temporary_file_is_left(tmp_path):
     assert [p.name for p in tmp_path.iterdir()] == ["trial.trc"]
 
 
-_labels = st.lists(
-    st.text(st.characters(exclude_categories=("C", "Zl", "Zp")), min_size=1, max_size=10)
-    .map(str.strip)
-    .filter(lambda s: s and s.isprintable()),
-    min_size=1,
-    max_size=5,
-    unique=True,
-)
-
-
-@st.composite
-def _trials(draw):
-    labels = draw(_labels)
-    n_frames = draw(st.integers(1, 6))
-    values = draw(
-        hnp.arrays(float, (n_frames, len(labels), 3), elements=st.floats(-100.0, 100.0, width=64))
-    )
-    gaps = draw(hnp.arrays(bool, (n_frames, len(labels))))
-    values[gaps] = np.nan
-    rate = draw(st.sampled_from([1.0, 50.0, 59.94, 60.0, 100.0, 120.0, 250.0, 1000.0]))
-    first = draw(st.integers(0, 10_000))
-    return MarkerTrial.from_arrays(labels, values, rate, first_frame=first)
-
-
 @settings(max_examples=60, deadline=None)
-@given(trial=_trials(), units=st.sampled_from(["mm", "m"]))
+@given(trial=marker_trials(), units=st.sampled_from(["mm", "m"]))
 def test_round_trip_property(trial, units):
     with tempfile.TemporaryDirectory() as folder:
         path = Path(folder) / "t.trc"
         write_trc(path, trial, units=units)
-        _assert_same(read_trc(path), trial)
+        assert_same_trial(read_trc(path), trial)
 
 
 # --- reading quirks that are allowed ----------------------------------------------------
@@ -142,7 +109,7 @@ def test_crlf_line_endings_and_trailing_blank_rows(tmp_path):
     path = tmp_path / "trial.trc"
     write_trc(path, trial)
     path.write_bytes(path.read_bytes().replace(b"\n", b"\r\n") + b"\r\n\t\t\r\n\r\n")
-    _assert_same(read_trc(path), trial)
+    assert_same_trial(read_trc(path), trial)
 
 
 def test_partial_coordinates_and_nan_are_gaps(tmp_path):
@@ -192,7 +159,7 @@ def test_header_with_runs_of_tabs_spaces_and_float_counts(tmp_path):
         lines[2] = "  100.0\t\t  100.0\t\t    20.0\t\t     5\t\t mm\t  100.0\t      1\t    20\t\t"
 
     read = read_trc(_edit(path, edit))
-    _assert_same(read, trial)
+    assert_same_trial(read, trial)
     assert read.notes == ()
 
 
@@ -207,7 +174,7 @@ def test_padded_fields_and_rows_without_trailing_tab(tmp_path):
                 lines[k] = "\t".join(f"  {f}" if f else f for f in lines[k].rstrip("\t").split("\t"))
                 lines[k] += "\t" * (2 + 3 * 2 - len(lines[k].split("\t")))  # the tabs of a trailing gap stay
 
-    _assert_same(read_trc(_edit(path, edit)), trial)
+    assert_same_trial(read_trc(_edit(path, edit)), trial)
 
 
 @pytest.mark.parametrize("key", ["NumFrames", "NumMarkers"])
@@ -222,7 +189,7 @@ def test_missing_count_is_taken_from_the_data_with_a_note(tmp_path, key):
         lines[1], lines[2] = "\t".join(keys[:k] + keys[k + 1:]), "\t".join(values[:k] + values[k + 1:])
 
     read = read_trc(_edit(path, edit))
-    _assert_same(read, trial)
+    assert_same_trial(read, trial)
     (note,) = read.notes
     assert f"has no {key} on line 3" in note and ("20 data rows" in note or "5 markers labelled" in note)
 
@@ -441,7 +408,7 @@ def test_nummarkers_disagreeing_with_the_labels_reads_the_labelled_markers(tmp_p
     path = tmp_path / "trial.trc"
     write_trc(path, trial)
     read = read_trc(_edit(path, lambda lines: _set_header(lines, "NumMarkers", "4")))
-    _assert_same(read, trial)
+    assert_same_trial(read, trial)
     (note,) = read.notes
     assert "announces 4 markers (NumMarkers on line 3) but labels 5 on line 4; read the 5 labelled" in note
 
@@ -491,7 +458,7 @@ def test_extra_unlabelled_columns_are_ignored_with_a_note(tmp_path):
         lines[FIRST_DATA_LINE + 6] += "7\t8\t9\t"
 
     read = read_trc(_edit(path, edit))
-    _assert_same(read, trial)
+    assert_same_trial(read, trial)
     (note,) = read.notes
     assert "ignored up to 3 unlabelled marker(s) per row in 3 of 20 rows (coordinate columns from 18 on" in note
 

@@ -59,10 +59,8 @@ FOUR = "flexed_internal,flexed_external,extended_internal,extended_external"
 
 
 @pytest.fixture(scope="module")
-def subject(tmp_path_factory):
-    out = tmp_path_factory.mktemp("sim")
-    assert main(["simulate", str(out), "--subjects", "1", "--seed", "3"]) == 0
-    return out / "subject_01"
+def subject(simulated_subject):
+    return simulated_subject(3)
 
 
 @pytest.mark.parametrize("command", ["estimate", "sample"])

@@ -17,10 +17,10 @@ from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
+from _helpers import assert_same_trial, marker_trials
 from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
-from test_io_trc import _assert_same, _trials
 
 from probskin.calibration import Calibration
 from probskin.estimation import estimate
@@ -40,13 +40,13 @@ ANGLE_ATOL = 1e-6
 
 # --------------------------------------------------------------------------- files
 @SAMPLES
-@given(trial=_trials(), units=st.sampled_from(["mm", "cm", "m"]))
+@given(trial=marker_trials(), units=st.sampled_from(["mm", "cm", "m"]))
 def test_trc_read_then_written_again_is_the_same_file(trial, units):
     with tempfile.TemporaryDirectory() as folder:
         first, second = Path(folder) / "a.trc", Path(folder) / "b.trc"
         write_trc(first, trial, units=units)
         read = read_markers(first)
-        _assert_same(read, trial)
+        assert_same_trial(read, trial)
         write_trc(second, read, units=units)
         # the reader derives time from the frame numbers, the rate and the first row's (rounded)
         # Time, so the Time column may move by 1e-9 s; everything else is written again exactly

@@ -1,24 +1,19 @@
 """Tests of probskin.estimation.quality: the residual, mismatch and cross-talk notes of estimate."""
 
-from pathlib import Path
 
 import numpy as np
 import pytest
+from _helpers import simulated_case
 
-from probskin.calibration import Calibration
 from probskin.estimation import estimate
 from probskin.estimation.quality import MAX_MEDIAN_MISMATCH_MM, MAX_MEDIAN_RMS_MM, CrossTalk
 from probskin.io.trial import MarkerTrial
-from probskin.simulate import SimOptions, Subject
+from probskin.simulate import SimOptions
 
 
 @pytest.fixture(scope="module")
 def case():
-    rng = np.random.default_rng(3)
-    subject = Subject.random(rng, SimOptions(sta="zero", noise_mm=0.0))
-    model = subject.model(Path("unused"))
-    cal = Calibration.from_static(subject.static("extended", rng), model, "extended")
-    motion, truth = subject.motion("flexion_2s", rng)
+    _, (cal,), motion, truth, _ = simulated_case(3, ("extended",), options=SimOptions(sta="zero", noise_mm=0.0))
     return cal, motion, truth
 
 

@@ -13,14 +13,13 @@ from probskin.inference.result import load_posterior
 from probskin.io.trc import read_trc, write_trc
 from probskin.io.trial import MarkerTrial
 from probskin.provenance import DEPENDENCIES
-from probskin.simulate import SimOptions, simulate_study
 
 CALIBRATIONS = "extended,flexed"
 
 
 @pytest.fixture(scope="module")
-def subject(tmp_path_factory):
-    folder = simulate_study(tmp_path_factory.mktemp("repro"), 1, 9, SimOptions())[0]
+def subject(simulated_subject):
+    folder = simulated_subject(9)
     trial = read_trc(folder / "flexion_2s.trc")
     write_trc(folder / "short.trc", MarkerTrial.from_arrays(trial.labels, trial.positions_m[::8], trial.rate_hz))
     return folder

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from _helpers import simulated_case
 
 from probskin.calibration import Calibration
 from probskin.estimation import estimate, solve
@@ -24,11 +25,7 @@ BAD = 7  # the frame that is made to fail
 
 @pytest.fixture(scope="module")
 def case():
-    rng = np.random.default_rng(5)
-    subject = Subject.random(rng, SimOptions(sta="zero", noise_mm=0.0))
-    model = subject.model(Path("unused"))
-    cals = [Calibration.from_static(subject.static(p, rng), model, p) for p in ("extended", "flexed")]
-    motion, truth = subject.motion("flexion_2s", rng)
+    _, cals, motion, truth, _ = simulated_case(5, options=SimOptions(sta="zero", noise_mm=0.0))
     trial = MarkerTrial.from_arrays(motion.labels, motion.positions_m[:16], motion.rate_hz, source="short.trc")
     clean = {m: estimate(trial, cals, method=m) for m in ("lu", "proposed")}
     return cals, trial, truth[:16], clean

@@ -5,24 +5,19 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from _helpers import simulated_case
 
-from probskin.calibration import Calibration
 from probskin.inference import SamplerSettings, sample
 from probskin.inference import store as store_module
 from probskin.inference.result import load_posterior
 from probskin.io.trial import MarkerTrial
-from probskin.simulate import SimOptions, Subject
 
 BANDS = ("median", "lower", "upper", "hdi_lower", "hdi_upper", "curve_lower", "curve_upper")
 
 
 @pytest.fixture(scope="module")
 def case():
-    rng = np.random.default_rng(21)
-    subject = Subject.random(rng, SimOptions())
-    model = subject.model(Path("unused"))
-    cals = [Calibration.from_static(subject.static(p, rng), model, p) for p in ("extended", "flexed")]
-    motion, _ = subject.motion("flexion_2s", rng)
+    _, cals, motion, _, _ = simulated_case(21)
     trial = MarkerTrial.from_arrays(motion.labels, motion.positions_m[:50], motion.rate_hz, source="f.trc")
     # blocks of 20 frames: three blocks, the last one short
     settings = SamplerSettings(seed=5, frames_per_block=20)

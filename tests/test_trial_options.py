@@ -3,16 +3,15 @@
 quantities.csv and the report give for empty key values (probskin.quantities.cycles.cycle_gap).
 """
 
-import csv
 import json
 from dataclasses import replace
-from pathlib import Path
 
 import numpy as np
 import pytest
+from _helpers import csv_rows
 from scipy import signal
 
-from probskin.calibration import Calibration, calibrate, read_trial
+from probskin.calibration import calibrate, read_trial
 from probskin.cli import main
 from probskin.estimation import estimate
 from probskin.inference import SamplerSettings, sample
@@ -22,19 +21,11 @@ from probskin.io.model import load_model, write_model
 from probskin.io.trial import MarkerTrial
 from probskin.quantities import key_values
 from probskin.quantities.cycles import Cycle, cycle_gap, frame_runs, runs_text, whole_trial
-from probskin.simulate import SimOptions, Subject
-
-
-def _rows(path):
-    with open(path, newline="") as fh:
-        return list(csv.DictReader(fh))
 
 
 @pytest.fixture(scope="module")
-def subject(tmp_path_factory):
-    out = tmp_path_factory.mktemp("sim")
-    assert main(["simulate", str(out), "--subjects", "1", "--seed", "7"]) == 0
-    return out / "subject_01"
+def subject(simulated_subject):
+    return simulated_subject(7)
 
 
 # --------------------------------------------------------------------------- the filter
@@ -144,7 +135,7 @@ def test_zero_frames_and_lowpass_on_the_command_line(subject, tmp_path, capsys):
     out = capsys.readouterr().out
     assert "Angles are relative to posture 'extended': its flexion / adduction / internal rotation" in out
     static = calibrate(load_model(model), ["extended"])["extended"]
-    anat, zero = _rows(tmp_path / "anat" / "angles.csv"), _rows(tmp_path / "zero" / "angles.csv")
+    anat, zero = csv_rows(tmp_path / "anat" / "angles.csv"), csv_rows(tmp_path / "zero" / "angles.csv")
     assert [int(r["frame"]) for r in zero] == list(range(11, 61))
     record = json.loads((tmp_path / "zero" / "result.json").read_text())["provenance"]
     assert record["options"]["frames"] == [11, 60] and record["options"]["lowpass_hz"] == 8.0
@@ -152,7 +143,7 @@ def test_zero_frames_and_lowpass_on_the_command_line(subject, tmp_path, capsys):
     # without the filter the window's angles are the whole trial's, minus the static's
     assert main(["estimate", model, trial, "--method", "lu", "--zero", "extended", "--frames", "11:60",
                  "--out", str(tmp_path / "zero_raw")]) == 0
-    raw = _rows(tmp_path / "zero_raw" / "angles.csv")
+    raw = csv_rows(tmp_path / "zero_raw" / "angles.csv")
     for j, angle in enumerate(("flexion", "adduction", "internal_rotation")):
         expected = np.array([float(r[angle]) for r in anat[10:60]]) - np.rad2deg(static.angles[j])
         np.testing.assert_allclose([float(r[angle]) for r in raw], expected, atol=2e-6)
@@ -221,7 +212,7 @@ def test_sample_of_a_trial_with_gaps_says_why_its_key_values_are_empty_and_frame
               f"bands at every frame of a cycle; sample the frames 16-{n - 10} alone (--frames 16:{n - 10}), the "
               "longest run with bands.")
     assert advice in out
-    rows = _rows(tmp_path / "all" / "quantities.csv")
+    rows = csv_rows(tmp_path / "all" / "quantities.csv")
     assert all(r["median"] == "" for r in rows) and rows[0]["reason"] == advice.removeprefix("note: ")
     assert main(["report", str(tmp_path / "all"), "--out", str(tmp_path / "all.html")]) == 0
     page = (tmp_path / "all.html").read_text()
@@ -229,7 +220,7 @@ def test_sample_of_a_trial_with_gaps_says_why_its_key_values_are_empty_and_frame
     assert f"Frames 1-15 and {n - 9}-{n} of the trial have no bands" in page
     assert main(["sample", model, trial, "--calibrations", "extended,flexed", "--jobs", "1", "--frames",
                  f"16:{n - 10}", "--out", str(tmp_path / "window")]) == 0
-    rows = _rows(tmp_path / "window" / "quantities.csv")
+    rows = csv_rows(tmp_path / "window" / "quantities.csv")
     assert all(r["median"] != "" and r["reason"] == "" for r in rows)
     assert "key values of 1/1 cycle(s) with draws at every frame" in capsys.readouterr().out
 
