@@ -169,7 +169,34 @@ def test_compare_refits_every_high_k_observation(case):
         e_plain = next(r["elpd"] for r in plain.table if r["candidate"] == name)
         e_exact = next(r["elpd"] for r in exact.table if r["candidate"] == name)
         assert e_exact < e_plain + 1.0
-    assert KHAT_THRESHOLD == 0.7
+
+
+def test_a_pareto_k_just_above_the_threshold_warns_and_just_below_does_not(case, monkeypatch):
+    # ArviZ's sample-size limit (good_k) lifted above KHAT_THRESHOLD, so KHAT_THRESHOLD is the
+    # limit in force; every observation's k set to 0 but the first, which sits 0.01 above the
+    # threshold for one candidate and 0.01 below it for the other
+    import probskin.compare as compare_module
+
+    real = compare_module.psis_loo
+    first_k = {"two": KHAT_THRESHOLD + 0.01, "rigid": KHAT_THRESHOLD - 0.01}
+
+    def with_set_k(trees):
+        loos = real(trees)
+        for name, loo in loos.items():
+            k = np.zeros(loo.pareto_k.size)
+            k[0] = first_k[name]
+            loo.pareto_k = loo.pareto_k.copy(data=k)
+            loo.good_k = 0.9
+        return loos
+
+    monkeypatch.setattr(compare_module, "psis_loo", with_set_k)
+    cands = {"two": case["cals"], "rigid": case["cals"][:1]}
+    rows = {r["candidate"]: r for r in compare(case["trial"], cands, SETTINGS, refit=False).table}
+    n_obs = int(np.isfinite(np.asarray(case["posterior"].datatree["observed_data"]["markers"])).all(-1).sum())
+    assert rows["two"]["n_high_khat"] == 1
+    assert rows["two"]["warning"] == (f"1 of {n_obs} observations have Pareto k > {KHAT_THRESHOLD}: their leave-one-out "
+                                      "estimates are unreliable, so treat small ELPD differences with caution")
+    assert rows["rigid"]["n_high_khat"] == 0 and rows["rigid"]["warning"] == ""
 
 
 def test_refit_skips_observations_that_would_leave_a_segment_underdetermined(case):

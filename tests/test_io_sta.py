@@ -30,6 +30,22 @@ from probskin.io.sta import (
 from probskin.io.tables import read_csv
 
 STA = SHARED_DATA / "sta_opendata"
+#: Regression values (recorded at 8350cbb by ``pytest tests/test_io_sta.py``, from
+#: dataSample_FOROIT_hipKneeFlex.xml): the bone truth's knee flexion, deg, at its least and most
+#: flexed frames, and the largest flexion gap between the tibia-fixed and the femoral truth. The
+#: truth itself is checked against an independent Grood & Suntay in the same tests; these say what
+#: the sample holds, so a change means the reader or the landmarks' use changed what it reads.
+FOROIT_FLEXION_RANGE_DEG = (-3.49, 93.63)
+FOROIT_TIBIA_FIXED_GAP_DEG = 4.51
+
+
+def _xml_numbers(path, *tags) -> np.ndarray:
+    """The ``[a b c;d e f;…]`` matrix of element ``tags`` (a path below subj01/trial01) of an ISB
+    STA XML file, parsed with ElementTree: one row per ``;``, independently of probskin's reader."""
+    import xml.etree.ElementTree as ET
+
+    text = ET.parse(path).getroot().find("/".join(("subj01", "trial01", *tags))).text
+    return np.array([[float(v) for v in row.split()] for row in text.strip().strip("[]").split(";")])
 #: The nominal segment dimensions (m) used for samples without landmarks: OTTAWA's subject
 #: notes give these (knee to trochanter 38.2 cm, malleolus to plateau 41 cm, femur width
 #: 9.4 cm, malleoli 7 cm); the LMAM subject gets round values.
@@ -118,6 +134,12 @@ def _foroit_landmarks(sample):
 
 def test_ottawa_walking_first_thigh_pose_is_read_row_major_in_metres(ottawa):
     thigh = ottawa.segments["thigh"]
+    # every frame, against the file parsed here: gRa's nine values row-major, gta in mm
+    path = STA / "dataSample_OTTAWA_walking.xml"
+    np.testing.assert_array_equal(thigh.R_lab_bone, _xml_numbers(path, "R_thigh", "gRa").reshape(-1, 3, 3))
+    np.testing.assert_allclose(thigh.origin_lab_m, _xml_numbers(path, "R_thigh", "gta") / 1000.0, rtol=1e-15, atol=0)
+    np.testing.assert_allclose(thigh.markers_bone_m["M01"], _xml_numbers(path, "R_thigh", "mrk", "M01") / 1000.0,
+                               rtol=1e-15, atol=0)
     # <R_thigh><gRa> row 1 and <gta> row 1 of dataSample_OTTAWA_walking.xml
     gRa = [0.997888891689692, -0.0566481197890374, 0.0317608306989124,
            0.0312715373455575, -0.00950327438137477, -0.999465746650718,
@@ -191,7 +213,14 @@ def test_events_are_kept_as_the_file_gives_them(ottawa, lmam):
 
 def test_lmam_matlab_export(lmam):
     thigh = lmam.segments["thigh"]
-    # scipy.io.loadmat(..., simplify_cells=True): L_thigh.gRa[0], L_thigh.gta[0], L_thigh.mrk.M01[0]
+    # every frame, against the file read here with scipy.io.loadmat: gRa's nine values row-major, gta in mm
+    import scipy.io
+
+    mat = scipy.io.loadmat(STA / "dataSample_LMAM_treadmillWalking.mat", simplify_cells=True)
+    own = mat["dataSample_LMAM_treadmillWalking"]["subj01"]["trial01"]["L_thigh"]
+    np.testing.assert_array_equal(thigh.R_lab_bone, np.reshape(own["gRa"], (-1, 3, 3)))
+    np.testing.assert_allclose(thigh.origin_lab_m, own["gta"] / 1000.0, rtol=1e-15, atol=0)
+    # and the first frame as the file prints it: L_thigh.gRa[0], L_thigh.gta[0], L_thigh.mrk.M01[0]
     np.testing.assert_allclose(thigh.R_lab_bone[0][0], [-0.96875346858995681, 0.23830687346869761, 0.068749917472672728])
     np.testing.assert_allclose(thigh.R_lab_bone[0][:, 2], [0.068749917472672728, 0.99763385704763541, 0.00036894411017131333])
     np.testing.assert_allclose(thigh.origin_lab_m[0], [-0.0778904776779994, 0.10139574051163669, 0.4521781365360306],
@@ -273,7 +302,7 @@ def test_truth_angles_match_an_independent_grood_suntay_on_foroit(foroit):
     np.testing.assert_allclose(truth, _own_angles(foroit, _foroit_landmarks(foroit), "hip_centre"), rtol=0, atol=1e-9)
     # passive flexion from about full extension to past 90 degrees (frame 688 the most flexed)
     flexion = np.rad2deg(truth[:, 0])
-    assert flexion.min() == pytest.approx(-3.49, abs=0.01) and flexion.max() == pytest.approx(93.63, abs=0.01)
+    assert (flexion.min(), flexion.max()) == pytest.approx(FOROIT_FLEXION_RANGE_DEG, abs=0.01)
     assert int(np.argmax(flexion)) == 687
 
 
@@ -306,7 +335,7 @@ def test_tibia_fixed_truth_carries_the_reference_knee_centre_with_the_tibia(foro
         np.testing.assert_allclose(tibia, _own_angles(foroit, bone, "hip_centre", knee_in_tibia_at=k), rtol=0, atol=1e-9)
     # the femoral knee centre moves on the tibia as the knee flexes: the two truths part by degrees
     gap = np.rad2deg(np.abs(foroit.truth_angles(tibia_fixed=True) - default).max(axis=0))
-    assert gap[0] == pytest.approx(4.51, abs=0.01)
+    assert gap[0] == pytest.approx(FOROIT_TIBIA_FIXED_GAP_DEG, abs=0.01)
     with pytest.raises(ValueError, match=r"Expected a reference frame in 0-1327, got 1328\."):
         foroit.truth_angles(tibia_fixed=True, reference_frame=1328)
 
