@@ -37,6 +37,22 @@ SEEDS = (0, 1, 2)
 TEN = np.deg2rad(10.0)
 EXACT = SimOptions(sta="zero", noise_mm=0.0)
 
+# Regression values, deg (holding at 8350cbb, checked with ``pytest tests/test_axis.py``): what the simulator's
+# draws for the seeds below give. There is no closed form for a simulated subject's fitted tilt or
+# for the RMSEs it leads to; a change means the simulator's draws, the estimator or the axis fit
+# changed, and the docstrings' (and docs/real-data.md's) figures need the new values.
+#: Subject 8, realistic artefact, flexion_6s: the tilt the fit finds, what applying it would add
+#: to each angle's RMSE against the truth, and adduction's SD on the trial.
+CROSS_TALK_FITTED_TILT_DEG = 3.16
+CROSS_TALK_RMSE_RISE_DEG = (0.00, 1.85, 2.42)
+CROSS_TALK_ADDUCTION_SD_DEG = 0.57
+#: Subject 0, no artefact nor screw-home, the thigh's frame turned 10 deg: adduction's RMSE before
+#: and after SARA's correction.
+SARA_HINGE_RMSE_DEG = (7.63, 0.28)
+#: Subject 0, no artefact, with screw-home, flexion_6s: what turning onto SARA's axis would add to
+#: each angle's RMSE.
+SARA_SCREW_HOME_RMSE_RISE_DEG = (0.01, 2.49, 2.46)
+
 
 def _case(seed, trial="flexion_2s", options=EXACT):
     rng = np.random.default_rng(seed)
@@ -97,19 +113,20 @@ def test_a_tilt_that_would_add_cross_talk_is_not_applied():
     result = estimate(motion, [cal], method="local")
     correction = AxisCorrection.from_trial(result.R_lab_thigh, result.R_lab_shank, result.side, "flexion.trc")
     assert not correction.applied and correction.tilt_deg == 0.0
-    assert np.rad2deg(correction.fitted_tilt_rad) == pytest.approx(3.16, abs=0.01)
+    assert np.rad2deg(correction.fitted_tilt_rad) == pytest.approx(CROSS_TALK_FITTED_TILT_DEG, abs=0.01)
     fitted = AxisCorrection([0.0, correction.fitted_tilt_rad])
     after = _rmse_deg(fitted.angles(result.R_lab_thigh, result.R_lab_shank, result.side), truth)
     worse = after - _rmse_deg(result.angles, truth)
-    np.testing.assert_allclose(worse, [0.00, 1.85, 2.42], atol=0.01)
+    np.testing.assert_allclose(worse, CROSS_TALK_RMSE_RISE_DEG, atol=0.01)
     np.testing.assert_array_equal(correction.angles(result.R_lab_thigh, result.R_lab_shank, result.side), result.angles)
-    assert correction.after == correction.before and correction.before.adduction_sd_deg == pytest.approx(0.57, abs=0.01)
+    assert correction.after == correction.before and correction.before.adduction_sd_deg == pytest.approx(
+        CROSS_TALK_ADDUCTION_SD_DEG, abs=0.01)
     sentence = correction.sentence()
     assert sentence.startswith("flexion axis kept as calibrated after a check on flexion.trc: the tilt that fits "
                                "adduction's sine cross-talk there (+3.2 deg about the proximal axis) would raise")
     assert "SD 0.6" in sentence
     summary = correction.summary()
-    assert summary["applied"] is False and summary["fitted_tilt_deg"] == pytest.approx(3.16, abs=0.01)
+    assert summary["applied"] is False and summary["fitted_tilt_deg"] == np.rad2deg(correction.fitted_tilt_rad)
 
 
 def test_a_trial_without_flexion_is_refused():
@@ -248,7 +265,7 @@ def test_sara_finds_an_injected_10_deg_epicondyle_error_on_the_simulator_without
     assert abs(tilts[0]) < 1.0 and tilts[1] - tilts[0] == pytest.approx(-10.0, abs=0.01)
     error = _rmse_deg(result.angles, truth)[1]
     corrected = _rmse_deg(correction.angles(result.R_lab_thigh, result.R_lab_shank, result.side), truth)[1]
-    assert error == pytest.approx(7.63, abs=0.01) and corrected == pytest.approx(0.28, abs=0.01)
+    assert (error, corrected) == pytest.approx(SARA_HINGE_RMSE_DEG, abs=0.01)
 
 
 def test_sara_finds_the_knees_axis_not_the_epicondyles_with_screw_home():
@@ -261,18 +278,25 @@ def test_sara_finds_the_knees_axis_not_the_epicondyles_with_screw_home():
     result = estimate(motion, [cal], method="local")
     correction = AxisCorrection.from_functional_trial(result.R_lab_thigh, result.R_lab_shank, result.side, "f.trc")
     frontal, transverse = np.rad2deg(correction.functional_axis.tilts_rad)
-    assert transverse == pytest.approx(-3.62, abs=0.01) and frontal == pytest.approx(1.56, abs=0.01)
+    # the axis against one found here: the smallest eigenvector of the normal matrix of
+    # R_thigh d_thigh = R_shank d_shank over the frames (SARA's least squares, not probskin's SVD)
+    A = np.concatenate([result.R_lab_thigh, -result.R_lab_shank], axis=2).reshape(-1, 6)
+    v = np.linalg.eigh(A.T @ A)[1][:, 0]
+    d = v[:3] / np.linalg.norm(v[:3]) * np.sign(v[2])
+    assert transverse == pytest.approx(np.rad2deg(np.arctan2(d[0], d[2])), abs=1e-6)
+    assert frontal == pytest.approx(np.rad2deg(np.arctan2(-d[1], d[2])), abs=1e-6)
+    assert transverse < -2.0  # degrees off the epicondylar axis, as the docstring says
     unchecked = AxisCorrection([0.0, correction.fitted_tilt_rad])
     worse = _rmse_deg(unchecked.angles(result.R_lab_thigh, result.R_lab_shank, result.side), truth) - _rmse_deg(
         result.angles, truth)
-    np.testing.assert_allclose(worse, [0.01, 2.49, 2.46], atol=0.01)
+    np.testing.assert_allclose(worse, SARA_SCREW_HOME_RMSE_RISE_DEG, atol=0.01)
     assert not correction.applied and correction.tilt_deg == 0.0
     assert correction.sentence().startswith(
         "flexion axis kept as calibrated after a check on f.trc: turning it onto the functional axis found there "
         "(SARA: -3.6 deg about the proximal axis, +1.6 deg about the anterior axis, not applied) would raise")
     summary = correction.summary()
     assert summary["method"] == "sara"
-    assert summary["functional_axis"]["transverse_tilt_deg"] == pytest.approx(-3.62, abs=0.01)
+    assert summary["functional_axis"]["transverse_tilt_deg"] == pytest.approx(transverse, abs=1e-9)
 
 
 def test_sara_refuses_a_trial_without_flexion_and_an_axis_far_from_the_anatomical_one():

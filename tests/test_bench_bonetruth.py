@@ -22,6 +22,14 @@ STA = SHARED_DATA / "sta_opendata"
 needs_data = pytest.mark.skipif(not (STA / "dataSample_OTTAWA_cutting.xml").is_file(),
                                 reason=f"the ISB STA development samples are not in {STA}")
 
+#: Regression value, deg (holding at 8350cbb, checked with ``pytest tests/test_bench_bonetruth.py`` on the ISB
+#: STA open data's dataSample_OTTAWA_cutting.xml): the RMSE of the two-posture MAP's flexion,
+#: adduction and internal rotation against the bone truth, the errors the discrepancy prior's
+#: defaults were fitted to. A bone-pin recording has no closed form for it; a change beyond 0.05
+#: deg means the estimate or the linearisation changed, and the defaults would need refitting
+#: (benchmarks/bonetruth_fit.py).
+OTTAWA_CUTTING_MAP_RMSE_DEG = (1.52, 2.25, 1.02)
+
 
 def test_the_benchmark_refuses_a_folder_that_holds_an_ntu_sample(tmp_path):
     (tmp_path / "dataSample_NTU_walking.xml").write_text("<data/>")
@@ -61,4 +69,4 @@ def test_the_linearised_band_is_the_sampled_band():
     one = replace(prior, amplitude_sd=0.0)
     np.testing.assert_allclose(bt.band_width(d, one), 2 * bt.Z * np.sqrt(bt.band_variance(d, one)), rtol=1e-6)
     # the errors it was fitted to are the MAP's against the bone truth
-    assert np.rad2deg(np.sqrt(np.mean(d.err**2, axis=0))) == pytest.approx([1.52, 2.25, 1.02], abs=0.05)
+    assert np.rad2deg(np.sqrt(np.mean(d.err**2, axis=0))) == pytest.approx(OTTAWA_CUTTING_MAP_RMSE_DEG, abs=0.05)

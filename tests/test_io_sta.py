@@ -30,7 +30,7 @@ from probskin.io.sta import (
 from probskin.io.tables import read_csv
 
 STA = SHARED_DATA / "sta_opendata"
-#: Regression values (recorded at 8350cbb by ``pytest tests/test_io_sta.py``, from
+#: Regression values (holding at 8350cbb, checked with ``pytest tests/test_io_sta.py``, from
 #: dataSample_FOROIT_hipKneeFlex.xml): the bone truth's knee flexion, deg, at its least and most
 #: flexed frames, and the largest flexion gap between the tibia-fixed and the femoral truth. The
 #: truth itself is checked against an independent Grood & Suntay in the same tests; these say what

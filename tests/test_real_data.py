@@ -25,6 +25,18 @@ from probskin.io.tables import write_mot
 pytestmark = pytest.mark.slow
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+#: Regression values (holding at 8350cbb, checked with ``pytest tests/test_real_data.py`` on the Gait2354
+#: walk, examples/gait2354/model.toml): the flexion-axis check of the epicondylar axis, deg. No
+#: oracle exists for a real recording; these are what docs/real-data.md ("Correcting the flexion
+#: axis") reports, so a change means the estimate, the axis fit or the variance check changed,
+#: and the document needs the new figures.
+GAIT_AXIS_CHECK = {"fitted_tilt_deg": -1.93, "correlation": -0.29, "adduction_sd_deg": 1.19,
+                   "adduction_range_deg": 5.39, "tilted_adduction_range_deg": 6.40, "tilted_adduction_sd_deg": 1.46}
+#: Regression values, checked as :data:`GAIT_AXIS_CHECK`, of the functional axis (SARA) on the same
+#: walk: its tilts (deg), adduction's range once applied (deg), and flexion's agreement with
+#: OpenSim's IK (r, RMSE after the mean offset and the offset, deg).
+GAIT_SARA = {"proximal_tilt_deg": 0.99, "anterior_tilt_deg": 1.75, "adduction_range_deg": 5.21,
+             "r": 0.9954, "centred_rmse_deg": 2.48, "offset_deg": -5.82}
 
 
 def _example(folder: str):
@@ -106,9 +118,15 @@ def test_read_mot_missing_file(tmp_path):
 
 @real_file("gait2354_subject01/subject01_walk1_ik.mot")
 def test_read_mot_opensim_ik_reference():
-    table = read_mot(real_path("gait2354_subject01/subject01_walk1_ik.mot"))
-    assert len(table.names) == 23 and table.in_degrees
-    assert table.time_s.size == 73 and table.time_s[0] == pytest.approx(0.4) and table.time_s[-1] == pytest.approx(1.6)
+    path = real_path("gait2354_subject01/subject01_walk1_ik.mot")
+    table = read_mot(path)
+    # against the file's own header (nRows, nColumns counting time, inDegrees) and its first and last rows
+    lines = path.read_text().splitlines()
+    header = dict(line.split("=", 1) for line in lines[: lines.index("endheader")] if "=" in line)
+    rows = [line.split() for line in lines[lines.index("endheader") + 2:] if line.strip()]
+    assert len(table.names) == int(header["nColumns"]) - 1 and table.in_degrees == (header["inDegrees"] == "yes")
+    assert table.time_s.size == int(header["nRows"]) == len(rows)
+    assert (table.time_s[0], table.time_s[-1]) == pytest.approx((float(rows[0][0]), float(rows[-1][0])), abs=1e-9)
     knee = table.columns["knee_angle_r"]
     assert knee.min() < -65 and knee.max() < 5  # negative in flexion
 
@@ -266,9 +284,11 @@ def test_gait2354_flexion_axis_correction_keeps_flexion_and_says_what_it_did():
     (standing,) = calibrate(model).values()
     correction = standing.axis_correction
     assert correction is not None and not correction.applied and correction.tilt_deg == 0.0
-    assert np.rad2deg(correction.fitted_tilt_rad) == pytest.approx(-1.93, abs=0.01)
-    assert not correction.before.follows_flexion and correction.before.correlation == pytest.approx(-0.29, abs=0.01)
-    assert correction.before.adduction_sd_deg == pytest.approx(1.19, abs=0.01)
+    expected = GAIT_AXIS_CHECK
+    assert np.rad2deg(correction.fitted_tilt_rad) == pytest.approx(expected["fitted_tilt_deg"], abs=0.01)
+    assert not correction.before.follows_flexion
+    assert correction.before.correlation == pytest.approx(expected["correlation"], abs=0.01)
+    assert correction.before.adduction_sd_deg == pytest.approx(expected["adduction_sd_deg"], abs=0.01)
     trial = read_trial(GAIT_DATA / gait.WALK, model)
     mot = read_mot(GAIT_DATA / gait.REFERENCE)
     reference = -mot.columns["knee_angle_r"]
@@ -279,13 +299,16 @@ def test_gait2354_flexion_axis_correction_keeps_flexion_and_says_what_it_did():
     assert fit.n == mot.time_s.size and fit.r >= 0.98 and fit.centred_rmse_deg <= 3.0
     assert -7.0 < fit.offset_deg < -4.5  # the Harrington hip centre's offset (docs/real-data.md), not the correction's
     np.testing.assert_array_equal(result.angles, estimate(trial, [plain], method="local").angles)
-    assert np.ptp(result.angles_deg[ok, 1]) == pytest.approx(5.39, abs=0.01)
+    assert np.ptp(result.angles_deg[ok, 1]) == pytest.approx(expected["adduction_range_deg"], abs=0.01)
     # the fitted tilt, had it been applied (the method before the check)
     tilted = plain.with_axis_correction(AxisCorrection([0.0, correction.fitted_tilt_rad]))
     fitted = estimate(trial, [tilted], method="local")
     crosstalk = CrossTalk.from_angles(fitted.angles[fitted.ok])
-    assert crosstalk.adduction_range_deg == pytest.approx(6.40, abs=0.01)
-    assert crosstalk.adduction_sd_deg == pytest.approx(1.46, abs=0.01)
+    assert crosstalk.adduction_range_deg == pytest.approx(expected["tilted_adduction_range_deg"], abs=0.01)
+    assert crosstalk.adduction_sd_deg == pytest.approx(expected["tilted_adduction_sd_deg"], abs=0.01)
+    # the check's reason: the tilt would raise adduction's range and SD
+    assert crosstalk.adduction_range_deg > np.ptp(result.angles_deg[ok, 1])
+    assert crosstalk.adduction_sd_deg > correction.before.adduction_sd_deg
 
 
 @needs_gait
@@ -309,8 +332,9 @@ def test_gait2354_functional_axis_lowers_adduction_range_and_keeps_flexion():
     (cal,) = calibrate(model).values()
     correction = cal.axis_correction
     assert correction.method == "sara" and correction.applied
-    assert np.rad2deg(correction.tilt_rad[1]) == pytest.approx(0.99, abs=0.01)
-    assert np.rad2deg(correction.functional_axis.tilts_rad[0]) == pytest.approx(1.75, abs=0.01)
+    expected = GAIT_SARA
+    assert np.rad2deg(correction.tilt_rad[1]) == pytest.approx(expected["proximal_tilt_deg"], abs=0.01)
+    assert np.rad2deg(correction.functional_axis.tilts_rad[0]) == pytest.approx(expected["anterior_tilt_deg"], abs=0.01)
     assert correction.after.adduction_sd_deg < correction.before.adduction_sd_deg
     trial = read_trial(GAIT_DATA / gait.WALK, model)
     mot = read_mot(GAIT_DATA / gait.REFERENCE)
@@ -319,7 +343,10 @@ def test_gait2354_functional_axis_lowers_adduction_range_and_keeps_flexion():
     assert any(note.startswith("flexion axis corrected on") and "onto the functional axis (SARA" in note
                for note in result.notes)
     ok = result.ok
-    assert np.ptp(result.angles_deg[ok, 1]) == pytest.approx(5.21, abs=0.01)  # 5.39 without the correction
+    range_deg = np.ptp(result.angles_deg[ok, 1])
+    assert range_deg == pytest.approx(expected["adduction_range_deg"], abs=0.01)
+    assert range_deg < GAIT_AXIS_CHECK["adduction_range_deg"]  # the range without the correction
     fit = agreement(result.time_s, result.angles_deg[:, 0], mot.time_s, reference)
-    assert fit.n == mot.time_s.size and fit.r == pytest.approx(0.9954, abs=1e-4)
-    assert fit.centred_rmse_deg == pytest.approx(2.48, abs=0.01) and fit.offset_deg == pytest.approx(-5.82, abs=0.01)
+    assert fit.n == mot.time_s.size and fit.r == pytest.approx(expected["r"], abs=1e-4)
+    assert fit.centred_rmse_deg == pytest.approx(expected["centred_rmse_deg"], abs=0.01)
+    assert fit.offset_deg == pytest.approx(expected["offset_deg"], abs=0.01)
