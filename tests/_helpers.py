@@ -98,3 +98,18 @@ def simulated_case(seed: int, postures=("extended", "flexed"), trial: str = "fle
     cals = calibrate_postures(subject, rng, postures, model_folder)
     motion, truth = subject.motion(trial, rng)
     return SimulatedCase(subject, cals, motion, truth, rng)
+
+
+# --------------------------------------------------------------------------- model files
+def model_from_text(folder: Path, text: str, trials: dict[str, MarkerTrial] | None = None):
+    """Write ``text`` (dedented) as ``folder/model.toml`` and each of ``trials`` as the TRC file it is
+    keyed by in ``folder``, then load the model (so the trials the model names are there)."""
+    import textwrap
+
+    from probskin.io.model import load_model
+
+    folder = Path(folder)
+    (folder / "model.toml").write_text(textwrap.dedent(text), encoding="utf-8")
+    for name, trial in (trials or {}).items():
+        trial.to_trc(folder / name)
+    return load_model(folder / "model.toml")

@@ -22,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from _helpers import simulated_case
 from scipy.spatial.transform import Rotation
 
 from probskin.calibration import Calibration, calibrate
@@ -55,11 +56,7 @@ SARA_SCREW_HOME_RMSE_RISE_DEG = (0.01, 2.49, 2.46)
 
 
 def _case(seed, trial="flexion_2s", options=EXACT):
-    rng = np.random.default_rng(seed)
-    subject = Subject.random(rng, options)
-    model = subject.model(Path("unused"))
-    cal = Calibration.from_static(subject.static("extended", rng), model, "extended")
-    motion, truth = subject.motion(trial, rng)
+    _, (cal,), motion, truth, _ = simulated_case(seed, ("extended",), trial, options)
     return cal, motion, truth
 
 

@@ -4,6 +4,7 @@ import textwrap
 
 import numpy as np
 import pytest
+from _helpers import calibrate_postures, model_from_text
 
 from probskin.calibration import (
     QUASI_STATIC_SPEED_MM_S,
@@ -58,9 +59,7 @@ def _trial(noise_mm=0.0, seed=0) -> MarkerTrial:
 
 
 def _model(tmp_path, **trial_options):
-    (tmp_path / "model.toml").write_text(textwrap.dedent(MODEL), encoding="utf-8")
-    _trial(**trial_options).to_trc(tmp_path / "trial.trc")
-    return load_model(tmp_path / "model.toml")
+    return model_from_text(tmp_path, MODEL, {"trial.trc": _trial(**trial_options)})
 
 
 def test_marker_speed_of_a_uniform_motion_is_exact():
@@ -160,15 +159,13 @@ def test_a_window_outside_the_trial_is_refused(tmp_path):
 # --------------------------------------------------------------------------- marker noise of a posture
 @pytest.mark.parametrize("noise_mm", [0.3, 1.0])
 def test_posture_noise_is_the_measurement_noise_whatever_the_sway(noise_mm):
-    from pathlib import Path
 
     from probskin.inference.posterior import noise_sigma
     from probskin.simulate import SimOptions, Subject
 
     rng = np.random.default_rng(3)
     subject = Subject.random(rng, SimOptions(sta="zero", noise_mm=noise_mm))
-    model = subject.model(Path("memory"))
-    cals = [Calibration.from_static(subject.static(p, rng), model, p) for p in ("extended", "flexed", "internal")]
+    cals = calibrate_postures(subject, rng, ("extended", "flexed", "internal"))
     for cal in cals:
         for seg in ("thigh", "shank"):
             assert cal.noise_mm[seg] == pytest.approx(noise_mm, rel=0.15)

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from _helpers import model_from_text
 from scipy.spatial.transform import Rotation
 
 from probskin.calibration import Calibration, PlausibilityWarning
@@ -111,9 +112,7 @@ def _leg(R=np.eye(3)):
 
 
 def _pig(tmp_path, trial=None, text=PIG):
-    (tmp_path / "model.toml").write_text(textwrap.dedent(text), encoding="utf-8")
-    (trial or _leg()).to_trc(tmp_path / "static.trc")
-    return load_model(tmp_path / "model.toml")
+    return model_from_text(tmp_path, text, {"static.trc": trial or _leg()})
 
 
 def test_chord_landmarks_give_the_frames_the_medial_markers_give(tmp_path):

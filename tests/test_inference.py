@@ -1,13 +1,11 @@
 """Posterior sampling: exact on known posteriors, consistent with the CasADi model, reproducible."""
 
 import warnings
-from pathlib import Path
 
 import numpy as np
 import pytest
-from _helpers import simulated_case
+from _helpers import calibrate_postures, simulated_case
 
-from probskin.calibration import Calibration
 from probskin.estimation import estimate
 from probskin.estimation.problem import cayley_numpy, reference_rotations
 from probskin.inference import SamplerSettings, sample
@@ -268,10 +266,9 @@ def test_noise_sigma_recovers_the_marker_noise_of_an_artefact_free_trial(method,
     found = []
     for _ in range(3):
         subject = Subject.random(rng, SimOptions(sta="zero", noise_mm=2.0))
-        model = subject.model(Path("memory"))
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            cals = [Calibration.from_static(subject.static(p, rng), model, p) for p in postures]
+            cals = calibrate_postures(subject, rng, postures)
             trial, _ = subject.motion("flexion_4s", rng)
             est = estimate(trial, cals, method=method)
         found.append(noise_sigma(est, cals) * 1000)

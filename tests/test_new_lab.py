@@ -4,6 +4,7 @@ import textwrap
 
 import numpy as np
 import pytest
+from _helpers import model_from_text
 
 from probskin.calibration import Calibration, QuasiStaticWarning
 from probskin.io.model import load_model
@@ -53,8 +54,7 @@ def _with_gaps(trial: MarkerTrial, labels, frames: slice) -> MarkerTrial:
 
 @pytest.fixture
 def model(tmp_path):
-    (tmp_path / "model.toml").write_text(textwrap.dedent(MODEL), encoding="utf-8")
-    return load_model(tmp_path / "model.toml")
+    return model_from_text(tmp_path, MODEL)
 
 
 # --------------------------------------------------------------------------- calibration windows

@@ -8,8 +8,8 @@ from pathlib import Path
 import ezc3d
 import numpy as np
 import pytest
+from _helpers import calibrate_postures
 
-from probskin.calibration import Calibration
 from probskin.cli import main
 from probskin.io.c3d import read_c3d_events
 from probskin.io.events import GaitEvents, event_frame, read_events_csv
@@ -332,10 +332,9 @@ def test_key_value_intervals_cover_the_truth_on_out_of_sample_gait():
     inside, ratios = [], []
     for seed in (21, 22, 23):
         subject, rec, rng = _gait(seed, cycles=3)
-        model = subject.model(Path("memory"))
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            cals = [Calibration.from_static(subject.static(p, rng), model, p) for p in ("extended", "flexed")]
+            cals = calibrate_postures(subject, rng)
             result = sample(rec["trial"], cals, SamplerSettings(seed=1, jobs=2))
         trial = rec["trial"]
         cycles, method, _ = trial_cycles(detect_events(trial, subject.event_markers, "right"), "right", trial.time_s)

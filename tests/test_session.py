@@ -8,12 +8,11 @@ a rotation trial at 90° of flexion shows neither and changes nothing.
 import json
 import warnings
 from dataclasses import replace
-from pathlib import Path
 
 import numpy as np
 import pytest
+from _helpers import calibrate_postures
 
-from probskin.calibration import Calibration
 from probskin.cli import main
 from probskin.inference import SamplerSettings, sample
 from probskin.io.model import CalibrationSource, load_model, write_model
@@ -25,10 +24,9 @@ from probskin.simulate import SimOptions, Subject
 def session():
     rng = np.random.default_rng(5)
     subject = Subject.random(rng, SimOptions(palpation=True))
-    model = subject.model(Path("memory"))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        cals = [Calibration.from_static(subject.static(p, rng), model, p) for p in ("extended", "flexed")]
+        cals = calibrate_postures(subject, rng)
         swing, truth = subject.motion("swing_4s", rng)
         flexion, _ = subject.motion("flexion_4s", rng)
         rotation, _ = subject.motion("rotation_2s", rng)

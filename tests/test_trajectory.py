@@ -6,6 +6,7 @@ import warnings
 
 import numpy as np
 import pytest
+from _helpers import calibrate_postures
 
 from probskin.cli import main
 from probskin.io.trc import read_trc
@@ -209,10 +210,7 @@ def test_a_contrast_of_two_sessions_holds_a_known_difference_a_within_session_co
     trials leaves the re-palpation's offsets out and misses the spurious difference they make."""
     import dataclasses
 
-    from pathlib import Path
-
     from probskin import conventions as cv
-    from probskin.calibration import Calibration
     from probskin.inference import SamplerSettings, sample
     from probskin.simulate import SimOptions, Subject
     from probskin.simulate.subject import PALPATION_SD_MM
@@ -223,10 +221,9 @@ def test_a_contrast_of_two_sessions_holds_a_known_difference_a_within_session_co
                                                       for k, sd in PALPATION_SD_MM.items()})
     tables, truths = {}, []
     for k, subject in enumerate((first, second)):
-        model = subject.model(Path("memory"))
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            cals = [Calibration.from_static(subject.static(p, rng), model, p) for p in ("extended", "flexed")]
+            cals = calibrate_postures(subject, rng)
             motion, truth = subject.motion("flexion_2s", rng)
             result = sample(motion, cals, SamplerSettings(seed=k + 1, jobs=2))
         cycle = [whole_trial(motion.time_s)]

@@ -1,14 +1,14 @@
 """Virtual points: the regressions' known answers, gaps, and their use by calibration and the CLI."""
 
-import textwrap
 
 import numpy as np
 import pytest
+from _helpers import model_from_text
 from scipy.spatial.transform import Rotation
 
 from probskin.calibration import Calibration, read_trial, with_virtual_points
 from probskin.cli import main
-from probskin.io.model import VIRTUAL_METHODS, load_model
+from probskin.io.model import VIRTUAL_METHODS
 from probskin.io.trial import MarkerTrial
 from probskin.kinematics.virtual import (
     HIP_REGRESSIONS,
@@ -152,9 +152,7 @@ def _standing_subject():
 
 
 def _model(tmp_path, text=MODEL, trial=None):
-    (tmp_path / "model.toml").write_text(textwrap.dedent(text), encoding="utf-8")
-    (trial or _standing_subject()[0]).to_trc(tmp_path / "static.trc")
-    return load_model(tmp_path / "model.toml")
+    return model_from_text(tmp_path, text, {"static.trc": trial or _standing_subject()[0]})
 
 
 def test_calibration_uses_the_regressed_hip_centre(tmp_path):
