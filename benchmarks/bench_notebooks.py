@@ -49,6 +49,8 @@ def main(argv=None):
         os.environ["JUPYTER_PATH"] = str(root / "jupyter")
         os.environ["JUPYTER_PLATFORM_DIRS"] = "1"
         os.environ.pop("MPLBACKEND", None)
+        # the real recordings where the tests look for them (the copy has no checkout beside it)
+        os.environ.setdefault("PROBSKIN_SHARED_DATA", str(ROOT.parent / "shared" / "data"))
         (root / "clone" / "probskin").mkdir(parents=True)  # what the notebooks' repository_root looks for
         shutil.copy2(ROOT / "pyproject.toml", root / "clone" / "pyproject.toml")
         copy = Path(shutil.copytree(EXAMPLES, root / "clone" / "examples"))
