@@ -1,12 +1,11 @@
 """Posterior sampling: exact on known posteriors, consistent with the CasADi model, reproducible."""
 
 import warnings
-from pathlib import Path
 
 import numpy as np
 import pytest
+from _helpers import calibrate_postures, simulated_case
 
-from probskin.calibration import Calibration
 from probskin.estimation import estimate
 from probskin.estimation.problem import cayley_numpy, reference_rotations
 from probskin.inference import SamplerSettings, sample
@@ -121,11 +120,7 @@ def test_ctrl_c_inside_the_density_stops_between_steps_without_emcee_printing(ca
 
 @pytest.fixture(scope="module")
 def rotation_case():
-    rng = np.random.default_rng(11)
-    subject = Subject.random(rng, SimOptions())
-    model = subject.model(Path("unused"))
-    cals = [Calibration.from_static(subject.static(p, rng), model, p) for p in ("internal", "external")]
-    motion, truth = subject.motion("rotation_2s", rng)
+    _, cals, motion, truth, _ = simulated_case(11, ("internal", "external"), "rotation_2s")
     short = MarkerTrial.from_arrays(motion.labels, motion.positions_m[:40], motion.rate_hz, source="short.trc")
     return cals, short, truth[:40]
 
@@ -271,10 +266,9 @@ def test_noise_sigma_recovers_the_marker_noise_of_an_artefact_free_trial(method,
     found = []
     for _ in range(3):
         subject = Subject.random(rng, SimOptions(sta="zero", noise_mm=2.0))
-        model = subject.model(Path("memory"))
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            cals = [Calibration.from_static(subject.static(p, rng), model, p) for p in postures]
+            cals = calibrate_postures(subject, rng, postures)
             trial, _ = subject.motion("flexion_4s", rng)
             est = estimate(trial, cals, method=method)
         found.append(noise_sigma(est, cals) * 1000)

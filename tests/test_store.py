@@ -5,24 +5,19 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from _helpers import simulated_case
 
-from probskin.calibration import Calibration
 from probskin.inference import SamplerSettings, sample
 from probskin.inference import store as store_module
 from probskin.inference.result import load_posterior
 from probskin.io.trial import MarkerTrial
-from probskin.simulate import SimOptions, Subject
 
 BANDS = ("median", "lower", "upper", "hdi_lower", "hdi_upper", "curve_lower", "curve_upper")
 
 
 @pytest.fixture(scope="module")
 def case():
-    rng = np.random.default_rng(21)
-    subject = Subject.random(rng, SimOptions())
-    model = subject.model(Path("unused"))
-    cals = [Calibration.from_static(subject.static(p, rng), model, p) for p in ("extended", "flexed")]
-    motion, _ = subject.motion("flexion_2s", rng)
+    _, cals, motion, _, _ = simulated_case(21)
     trial = MarkerTrial.from_arrays(motion.labels, motion.positions_m[:50], motion.rate_hz, source="f.trc")
     # blocks of 20 frames: three blocks, the last one short
     settings = SamplerSettings(seed=5, frames_per_block=20)
@@ -210,15 +205,13 @@ def test_ctrl_c_during_a_parallel_sample_stops_the_workers_at_once(tmp_path):
         time.sleep(0.05)  # the store is created just before the blocks go to the workers
     time.sleep(1.5)  # the workers are sampling
     proc.send_signal(signal.SIGINT)
-    start = time.monotonic()
     try:
-        out, err = proc.communicate(timeout=60)
+        out, err = proc.communicate(timeout=60)  # only ends a hung run; benchmarks/bench_interrupt.py times the stop
     finally:
         if proc.poll() is None:  # hung: end it rather than leave it behind the test run
             proc.kill()
             proc.communicate()
     assert proc.returncode == 130 and "interrupted" in out
-    assert time.monotonic() - start < 10
     assert "Traceback" not in err, err
     assert not list(tmp_path.glob("p.nc*"))
 
