@@ -4,7 +4,7 @@
 
 The development samples of the ISB soft-tissue-artefact open data (Cereatti et al. 2017;
 ``../shared/data/sta_opendata``) give skin markers with the bone's true pose. Each usable
-sample becomes a lab's trial (:mod:`probskin.io.sta`): the statics are frames of the trial (the
+sample becomes a lab's trial (:mod:`probskin.readers.sta_data`): the statics are frames of the trial (the
 skin markers plus landmark markers at the true landmarks), at the frame of least flexion and
 the frame nearest min(90°, the largest flexion); the treadmill walk is calibrated on its
 first cycle and scored on the next two. The data set's NTU samples are a blind test: this
@@ -64,8 +64,8 @@ from probskin.inference import SamplerSettings, sample
 from probskin.inference import discrepancy as dsc
 from probskin.inference.evidence import functional_axis
 from probskin.inference.landmarks import axis_angles
-from probskin.io.sta import STASample, nominal_landmarks, read_sta
-from probskin.io.trial import MarkerTrial
+from probskin.readers.sta_data import STASample, nominal_landmarks, read_sta
+from probskin.readers.trial import MarkerTrial
 
 DATA = Path(__file__).resolve().parents[2] / "shared" / "data" / "sta_opendata"
 #: Samples probskin cannot use, and why.

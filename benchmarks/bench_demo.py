@@ -25,8 +25,8 @@ from probskin import conventions as cv
 from probskin.calibration import calibrate, read_trial
 from probskin.estimation import estimate
 from probskin.inference import SamplerSettings, sample
-from probskin.io.model import load_model
-from probskin.io.tables import read_csv
+from probskin.config.model import load_model
+from probskin.storage.tables import read_csv
 from probskin.report.truth import errors_against_truth
 from probskin.simulate import SimOptions, simulate_study
 

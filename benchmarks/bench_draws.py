@@ -24,7 +24,7 @@ import numpy as np
 
 from probskin.calibration import Calibration
 from probskin.inference import SamplerSettings, sample
-from probskin.io.trial import MarkerTrial
+from probskin.readers.trial import MarkerTrial
 from probskin.simulate import POSTURES, SimOptions, Subject
 
 CORNERS = ("flexed_internal", "flexed_external", "extended_internal", "extended_external")

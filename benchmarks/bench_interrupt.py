@@ -32,7 +32,7 @@ import numpy as np
 from pathlib import Path
 from probskin.calibration import Calibration
 from probskin.inference import SamplerSettings, sample
-from probskin.io.trial import MarkerTrial
+from probskin.readers.trial import MarkerTrial
 from probskin.simulate import SimOptions, Subject
 rng = np.random.default_rng(3)
 s = Subject.random(rng, SimOptions())

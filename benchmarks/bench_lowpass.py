@@ -40,9 +40,9 @@ from probskin.calibration import calibrate, read_trial  # noqa: E402
 from probskin.conventions import ANGLE_NAMES  # noqa: E402
 from probskin.estimation import estimate  # noqa: E402
 from probskin.inference import SamplerSettings, sample  # noqa: E402
-from probskin.io.examples import find_example  # noqa: E402
-from probskin.io.lowpass import butterworth, filter_runs, lowpass  # noqa: E402
-from probskin.io.model import load_model  # noqa: E402
+from probskin.datasets.examples import find_example  # noqa: E402
+from probskin.readers.lowpass import butterworth, filter_runs, lowpass  # noqa: E402
+from probskin.config.model import load_model  # noqa: E402
 from probskin.quantities import KeyValues, whole_trial  # noqa: E402
 
 REPOSITORY = Path(__file__).resolve().parents[1]

@@ -27,9 +27,9 @@ import numpy as np
 
 from probskin.calibration import calibrate
 from probskin.cli import main
-from probskin.io.examples import cache_folder
-from probskin.io.model import parse_model
-from probskin.io.read import read_markers
+from probskin.datasets.examples import cache_folder
+from probskin.config.model import parse_model
+from probskin.readers.markers import read_markers
 
 SESSIONS = {
     "pig": ("Static_trial.c3d", "Movement_trial.c3d", True),

@@ -45,7 +45,7 @@ from probskin.calibration import Calibration
 from probskin.conventions import ANGLE_NAMES
 from probskin.inference import SamplerSettings, sample
 from probskin.inference.discrepancy import LAG_S, LANDMARK_SD_MM, LENGTH_SCALE, DiscrepancyPrior
-from probskin.io.trial import MarkerTrial
+from probskin.readers.trial import MarkerTrial
 from probskin.simulate import POSTURES, SimOptions, Subject
 from probskin.simulate.modal import ModalOptions, ModalSubject
 
@@ -109,7 +109,7 @@ def speed(jobs: int = 1):
 def _one_length(n_frames: int, jobs: int) -> dict:
     """Sample an ``n_frames`` trial (the 6-s rotation trial repeated) as ``probskin sample``
     does, streaming into a compact posterior.nc; measured in this (fresh) process."""
-    from probskin.io.trial import MarkerTrial
+    from probskin.readers.trial import MarkerTrial
 
     motion, two = _rotation_trial()
     reps = -(-n_frames // motion.n_frames)

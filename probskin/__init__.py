@@ -12,11 +12,11 @@ import importlib
 __version__ = "0.1.0"
 
 _EXPORTS = {
-    "MarkerTrial": "probskin.io.trial",
-    "read_markers": "probskin.io.read",
-    "KneeModel": "probskin.io.model",
-    "load_model": "probskin.io.model",
-    "fetch_example": "probskin.io.examples",
+    "MarkerTrial": "probskin.readers.trial",
+    "read_markers": "probskin.readers.markers",
+    "KneeModel": "probskin.config.model",
+    "load_model": "probskin.config.model",
+    "fetch_example": "probskin.datasets.examples",
     "Calibration": "probskin.calibration",
     "calibrate": "probskin.calibration",
     "read_trial": "probskin.calibration",

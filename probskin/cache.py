@@ -2,7 +2,7 @@
 
 ``<platform cache>/probskin/<use>``: ``compiled`` for the compiled CasADi functions
 (:mod:`probskin.estimation.compiled`, ``$PROBSKIN_CACHE`` replaces it) and ``examples`` for the
-fetched example data (:mod:`probskin.io.examples`, ``$PROBSKIN_DATA`` replaces it). The platform
+fetched example data (:mod:`probskin.datasets.examples`, ``$PROBSKIN_DATA`` replaces it). The platform
 cache is ``$XDG_CACHE_HOME`` (when it is an absolute path) or ``~/.cache`` on Linux,
 ``~/Library/Caches`` on macOS and ``%LOCALAPPDATA%`` on Windows.
 

@@ -39,8 +39,8 @@ from probskin.calibration import Calibration
 from probskin.estimation import calibration_list
 from probskin.frozen import FrozenDict
 from probskin.inference import SamplerSettings, check_settings, sample
-from probskin.io.names import check_name
-from probskin.io.trial import MarkerTrial
+from probskin.storage.names import check_name
+from probskin.readers.trial import MarkerTrial
 from probskin.shapes import check_delta
 
 #: Pareto k̂ above which a leave-one-out estimate is unreliable (Vehtari et al. 2024); ArviZ
@@ -157,8 +157,8 @@ class CompareResult:
         """Write ``compare.csv``, ``compare_angles.csv``, ``compare.json`` and each candidate's
         posterior in ``folder/<candidate>/``; a folder holding another command's results is
         refused (ValueError)."""
-        from probskin.io.atomic import check_not_another_commands
-        from probskin.io.tables import write_csv, write_json
+        from probskin.storage.atomic import check_not_another_commands
+        from probskin.storage.tables import write_csv, write_json
 
         folder = Path(folder)
         check_not_another_commands(folder, "compare")
@@ -396,7 +396,7 @@ def compare(
     trial : MarkerTrial
     candidates : Mapping[str, sequence of Calibration]
         Name -> postures (1, 2 or 4). At least two candidates. Names are ASCII letters,
-        digits, ``_`` and ``-`` (:func:`probskin.io.names.check_name`): each becomes a folder of
+        digits, ``_`` and ``-`` (:func:`probskin.storage.names.check_name`): each becomes a folder of
         :meth:`CompareResult.save`.
     settings : SamplerSettings
     ci : float

@@ -1,7 +1,7 @@
 """A model file from a static: recognise the marker set, map landmarks and clusters, say why.
 
 :func:`propose_model` reads a static (C3D or TRC), reads each label's side and role
-(:mod:`probskin.io.markersets`) and builds a :class:`~probskin.io.model.KneeModel`:
+(:mod:`probskin.readers.markersets`) and builds a :class:`~probskin.config.model.KneeModel`:
 
 - the proximal landmark: a hip centre regressed from the pelvis (Harrington et al. 2007)
   where both ASIS and both PSIS (or the sacrum) are seen, else a hip centre marker the lab
@@ -44,9 +44,9 @@ from pathlib import Path
 import numpy as np
 
 from probskin import conventions as cv
-from probskin.io.markersets import ROLE, recognise, split_side
-from probskin.io.model import CalibrationSource, EventMarkers, KneeModel, VirtualPoint
-from probskin.io.read import read_markers
+from probskin.readers.markersets import ROLE, recognise, split_side
+from probskin.config.model import CalibrationSource, EventMarkers, KneeModel, VirtualPoint
+from probskin.readers.markers import read_markers
 from probskin.kinematics.virtual import MARKER_DIAMETER_MM
 
 #: Keywords of the name-based guess for labels no role matches, by role (lower case).
@@ -427,7 +427,7 @@ def propose_model(static, side: str | None = None, *, knee_width_mm: float | Non
                              "--side if it is the left.")
     measurements = None
     if static.suffix.lower() == ".c3d":
-        from probskin.io.c3d import read_c3d_measurements
+        from probskin.readers.c3d import read_c3d_measurements
 
         measurements = read_c3d_measurements(static, side)
     b = _Builder(trial, side, knee_width_mm, ankle_width_mm, measurements)

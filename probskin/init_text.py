@@ -15,8 +15,8 @@ import textwrap
 from pathlib import Path
 
 from probskin.init_model import ModelProposal, relative_to
-from probskin.io.model_virtual import virtual_lines
-from probskin.io.tomlfile import toml_key, toml_string
+from probskin.config.model_virtual import virtual_lines
+from probskin.config.tomlfile import toml_key, toml_string
 
 #: The start of the first line of every model file ``probskin init`` writes.
 INIT_SIGNATURE = "# probskin init:"
@@ -125,9 +125,9 @@ def write_proposal(proposal: ModelProposal, out) -> Path:
     """
     import tomllib
 
-    from probskin.io.atomic import write_text
-    from probskin.io.model import parse_model
-    from probskin.io.outputs import check_own_file
+    from probskin.storage.atomic import write_text
+    from probskin.config.model import parse_model
+    from probskin.storage.outputs import check_own_file
 
     out = Path(out)
     check_own_file(out, INIT_SIGNATURE.encode(), what="--out")

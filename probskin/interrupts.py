@@ -12,7 +12,7 @@ raised there would be lost, the command running to the end as if nothing had hap
 while the context is active both signals are handled by this module: the handler remembers
 the signal before it raises, ``sys.unraisablehook`` passes over the lost exception without a
 word, and :func:`check_interrupted` raises it again where results are about to be committed
-(:func:`probskin.io.atomic.atomic_folder`) and where the sampler checks for Ctrl-C.
+(:func:`probskin.storage.atomic.atomic_folder`) and where the sampler checks for Ctrl-C.
 
 A light module (the standard library only): the command line installs the handlers before it
 knows which command runs.

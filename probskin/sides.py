@@ -29,7 +29,7 @@ from typing import Mapping
 import numpy as np
 
 from probskin import conventions as cv
-from probskin.io.markersets import recognise, split_side
+from probskin.readers.markersets import recognise, split_side
 
 #: A posture with less flexion than this (deg) is a standing one for :func:`check_standing`.
 STANDING_FLEXION_DEG = 30.0

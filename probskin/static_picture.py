@@ -99,7 +99,7 @@ class StaticPicture:
 
     def save(self, folder: str | os.PathLike) -> Path:
         """Write ``folder/static.json`` atomically; returns its path."""
-        from probskin.io.atomic import write_text
+        from probskin.storage.atomic import write_text
 
         path = Path(folder) / STATIC_FILE
         write_text(path, json.dumps(self.to_dict(), indent=1) + "\n")
@@ -114,7 +114,7 @@ class StaticPicture:
         ValueError
             If the file is there but is no picture.
         """
-        from probskin.io.schema import read_json
+        from probskin.storage.schema import read_json
 
         path = Path(folder) / STATIC_FILE
         if not path.is_file():

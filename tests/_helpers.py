@@ -21,7 +21,7 @@ from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
 from probskin.calibration import Calibration
-from probskin.io.trial import MarkerTrial
+from probskin.readers.trial import MarkerTrial
 from probskin.simulate import SimOptions, Subject
 
 
@@ -106,7 +106,7 @@ def model_from_text(folder: Path, text: str, trials: dict[str, MarkerTrial] | No
     keyed by in ``folder``, then load the model (so the trials the model names are there)."""
     import textwrap
 
-    from probskin.io.model import load_model
+    from probskin.config.model import load_model
 
     folder = Path(folder)
     (folder / "model.toml").write_text(textwrap.dedent(text), encoding="utf-8")

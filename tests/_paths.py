@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from probskin.io.examples import cache_folder
+from probskin.datasets.examples import cache_folder
 
 SHARED_DATA = Path(
     os.environ.get("PROBSKIN_SHARED_DATA") or Path(__file__).resolve().parents[2] / "shared" / "data"
@@ -42,7 +42,7 @@ def real_path(relative: str) -> Path:
 def _complete(name: str, folder: Path) -> bool:
     """Whether ``folder`` holds every file of the example with its pinned hash: a cache a user
     half-fetched, or edited, counts as absent (the notebooks and examples would try to fetch)."""
-    from probskin.io.examples import check_example
+    from probskin.datasets.examples import check_example
 
     try:
         check_example(name, folder)

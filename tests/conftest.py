@@ -12,7 +12,7 @@ folder of its own (``TMPDIR`` and :data:`tempfile.tempdir`, so the processes the
 notebook kernels, the command line in a subprocess — use it too), and fails at its end if it
 holds anything named :data:`PROBSKIN_TEMP_PREFIXES`: the notebooks' work folders
 (``probskin-quickstart-…``), a staging folder (``.probskin-stage-…``) or a probe
-(``.probskin-probe-…``) of :mod:`probskin.io.atomic`. pytest's own ``tmp_path`` folders stay
+(``.probskin-probe-…``) of :mod:`probskin.storage.atomic`. pytest's own ``tmp_path`` folders stay
 where pytest puts them, and those of passing tests are removed at the end
 (``tmp_path_retention_policy`` in pyproject.toml).
 """

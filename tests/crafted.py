@@ -320,7 +320,7 @@ def looping_link(folder: Path, name: str = "looping_out") -> Path:
 def short_trial(folder: Path, source: Path | None = None, frames: int = 10) -> Path:
     """``flexion_2s.trc`` of a simulated subject cut to its first ``frames`` frames, in place
     (``source``: the subject's folder; default ``folder``): a sampling test in seconds."""
-    from probskin.io.trc import read_trc, write_trc
+    from probskin.readers.trc import read_trc, write_trc
     from probskin.simulate import SimOptions, simulate_study
 
     if source is None and not (Path(folder) / "flexion_2s.trc").exists():
@@ -614,7 +614,7 @@ def c3d_trial_with_events(folder: Path, trc: Path, times, labels=None, contexts=
     of the right side), ``used`` (default: the number of labels)."""
     import ezc3d
 
-    from probskin.io.trc import read_trc
+    from probskin.readers.trc import read_trc
 
     trial = read_trc(trc)
     labels = ["Foot Strike", "Foot Off", "Foot Strike"] if labels is None else labels

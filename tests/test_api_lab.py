@@ -13,7 +13,7 @@ from probskin.batch import plan_study
 from probskin.compare import compare
 from probskin.estimation import estimate
 from probskin.inference import SamplerSettings, sample
-from probskin.io.study import load_study
+from probskin.config.study import load_study
 
 MODEL = """\
 side = "right"
@@ -153,7 +153,7 @@ def test_figures_refuse_what_they_cannot_draw_in_one_sentence(subject, tmp_path)
 def test_agreement_refuses_curves_of_the_wrong_shape_or_order():
     # all three angles of a result against one reference angle gave numpy's 'operands could not
     # be broadcast together'; times out of order gave a silently wrong interpolation
-    from probskin.curves import agreement
+    from probskin.normalised import agreement
 
     t = np.arange(20) / 10.0
     curve = np.sin(t)
@@ -167,7 +167,7 @@ def test_agreement_refuses_curves_of_the_wrong_shape_or_order():
 
 
 def test_a_marker_trial_refuses_a_rate_that_is_no_number_and_times_that_go_back():
-    from probskin.io.trial import MarkerTrial
+    from probskin.readers.trial import MarkerTrial
 
     positions = np.zeros((3, 1, 3))
     message = r"^Expected a sampling rate in Hz as a number, got '100'; write e\.g\. 100\.0\.$"

@@ -26,10 +26,10 @@ from _helpers import simulated_case
 from scipy.spatial.transform import Rotation
 
 from probskin.calibration import Calibration, calibrate
-from probskin.curves import agreement
+from probskin.normalised import agreement
 from probskin.estimation import estimate
 from probskin.frozen import FrozenDict
-from probskin.io.model import load_model, write_model
+from probskin.config.model import load_model, write_model
 from probskin.kinematics import knee_angles
 from probskin.kinematics.axis import AxisCorrection, FunctionalAxis
 from probskin.simulate import SimOptions, Subject
@@ -421,8 +421,8 @@ def _walk_survey():
     import run as gait
 
     from probskin.calibration import read_trial
-    from probskin.io.model import FlexionAxisSource
-    from probskin.io.mot import read_mot
+    from probskin.config.model import FlexionAxisSource
+    from probskin.readers.mot import read_mot
     from probskin.kinematics.axis import CrossTalk
 
     from _paths import real_path

@@ -6,7 +6,7 @@ from dataclasses import replace
 import numpy as np
 
 from probskin.cli import main
-from probskin.io.model import write_model
+from probskin.config.model import write_model
 from probskin.simulate import SimOptions, Subject
 
 

@@ -1,4 +1,4 @@
-"""Tests of probskin.batch and probskin.io.study: the study file, identical results on a local
+"""Tests of probskin.batch and probskin.config.study: the study file, identical results on a local
 process pool and a Dask cluster, resuming after a killed run, failures, and the summary."""
 
 import hashlib
@@ -30,10 +30,10 @@ from probskin.batch import (
 )
 from probskin.batch.runner import lock
 from probskin.cli import main
-from probskin.curves import agreement, normalise_curve
-from probskin.io.study import load_study
-from probskin.io.trc import read_trc, write_trc
-from probskin.io.trial import MarkerTrial
+from probskin.normalised import agreement, normalise_curve
+from probskin.config.study import load_study
+from probskin.readers.trc import read_trc, write_trc
+from probskin.readers.trial import MarkerTrial
 from probskin.simulate import simulate_study
 
 #: Runs for several seconds (batch on local processes and Dask clusters, whole studies): left out by ``pytest -m 'not slow'``.
@@ -225,7 +225,7 @@ def test_a_session_study_gives_each_sample_unit_the_subjects_other_trials(subjec
     with pytest.raises(ValueError, match="sampler.session.*true or false"):
         load_study(_write(subjects, STUDY.replace("seed = 11\n", "seed = 11\nsession = 1\n"), "bad.toml"))
     # the unit runs with the other trial as evidence: its landmark posterior names both trials
-    from probskin.io.model import load_model
+    from probskin.config.model import load_model
 
     out = tmp_path / "unit"
     out.mkdir()

@@ -15,8 +15,8 @@ from probskin.calibration import (
     quasi_static_speed_mm_s,
     stillest_window,
 )
-from probskin.io.model import load_model
-from probskin.io.trial import MarkerTrial
+from probskin.config.model import load_model
+from probskin.readers.trial import MarkerTrial
 
 RATE_HZ = 100.0
 STILL, MOVING = (1, 60), (61, 120)  # frame windows of the trial below

@@ -11,8 +11,8 @@ from _helpers import model_from_text
 from scipy.spatial.transform import Rotation
 
 from probskin.calibration import Calibration, PlausibilityWarning
-from probskin.io.model import load_model, write_model
-from probskin.io.trial import MarkerTrial
+from probskin.config.model import load_model, write_model
+from probskin.readers.trial import MarkerTrial
 from probskin.kinematics.virtual import chord_centre, chord_offset_m, kad_apex, mirror
 from probskin.landmark_sources import STEP_M, WAND_SD_MM, WIDTH_SD_MM
 
@@ -225,7 +225,7 @@ def simulated_pig():
 
 
 def _pig_model(medial, statics, wand_sd_mm):
-    from probskin.io.model import VirtualPoint
+    from probskin.config.model import VirtualPoint
 
     L, ext = medial.landmarks, statics["extended"]
     width = lambda a, b: 1000 * float(np.linalg.norm(np.mean(ext.marker(L[a]) - ext.marker(L[b]), axis=0)))  # noqa: E731
@@ -244,7 +244,7 @@ def _pig_model(medial, statics, wand_sd_mm):
 
 def _knee_centre_output(medial):
     """The workaround the chord replaces: the medial landmarks mapped on the lab's joint centres."""
-    from probskin.io.model import VirtualPoint
+    from probskin.config.model import VirtualPoint
 
     L = medial.landmarks
     virtual = {"KJC": VirtualPoint("KJC", "midpoint", (L["lateral_epicondyle"], L["medial_epicondyle"])),

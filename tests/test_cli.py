@@ -194,7 +194,7 @@ def test_probskin_alone_lists_the_commands(capsys):
 def test_fetch_example_lists_fetches_names_each_file_and_refuses_an_unknown_name(tmp_path, monkeypatch, capsys):
     import hashlib
 
-    from probskin.io import examples
+    from probskin.datasets import examples
 
     remote = tmp_path / "remote"
     remote.mkdir()
@@ -267,7 +267,7 @@ def test_an_internal_error_exits_1_says_it_is_a_bug_and_keeps_the_traceback(monk
         raise ZeroDivisionError("the sentinel of this test")
 
     monkeypatch.setattr(modelfile, "load_model", broken, raising=False)
-    monkeypatch.setattr("probskin.io.model.load_model", broken)
+    monkeypatch.setattr("probskin.config.model.load_model", broken)
     code = main(["info", str(tmp_path / "model.toml")])
     err = capsys.readouterr().err.strip()
     assert code == 1

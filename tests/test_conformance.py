@@ -23,8 +23,8 @@ import pytest
 from _paths import real_path
 
 from probskin.conventions import UNITS_PER_M
-from probskin.io.c3d import read_c3d
-from probskin.io.trc import read_trc
+from probskin.readers.c3d import read_c3d
+from probskin.readers.trc import read_trc
 
 CORPUS = Path(__file__).resolve().parent / "data" / "conformance"
 

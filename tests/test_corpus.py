@@ -21,8 +21,8 @@ import numpy as np
 import pytest
 
 from probskin.cli import main
-from probskin.io.trc import read_trc, write_trc
-from probskin.io.trial import MarkerTrial
+from probskin.readers.trc import read_trc, write_trc
+from probskin.readers.trial import MarkerTrial
 from probskin.simulate import SimOptions, simulate_study
 
 CASES = {}
@@ -1024,7 +1024,7 @@ def _nothing_left(out: Path) -> None:
 def test_a_failed_write_names_the_file_and_leaves_nothing(subject, capsys, monkeypatch, code, words):
     """The second file of the result fails to reach the disk (angles.csv is already written):
     exit 2, one sentence naming that file (not a temporary one), and no result folder."""
-    from probskin.io import writes
+    from probskin.storage import writes
 
     real = writes._fsync
 
@@ -1286,7 +1286,7 @@ def test_inputs_c3d_crafted_files_in_a_bounded_process(subject, tmp_path):
 
     files = [getattr(crafted, name)(subject) for name in _C3D_CRAFTED]
     script = ("import resource, sys; resource.setrlimit(resource.RLIMIT_AS, (1 << 30, 1 << 30)); "
-              "from probskin.cli import main; from probskin.io.c3d import read_c3d\n"
+              "from probskin.cli import main; from probskin.readers.c3d import read_c3d\n"
               "for path in sys.argv[1:]:\n"
               "    try: read_c3d(path)\n"
               "    except ValueError as err: print(str(err))\n"
@@ -1305,7 +1305,7 @@ def test_inputs_pre_check_passes_real_c3d_files():
     block past their declared section, as ezc3d reads them)."""
     from _paths import real_path
 
-    from probskin.io.c3d_check import check_c3d
+    from probskin.readers.c3d_check import check_c3d
 
     files = sorted((Path(__file__).parent / "data" / "conformance" / "c3d").iterdir())
     walking2 = real_path("opensim_walking2/walking2.c3d")
@@ -1346,7 +1346,7 @@ def test_inputs_200000_labels_are_checked_in_linear_time(subject):
     fraction of a second (the quadratic ones took over 2 minutes)."""
     import time
 
-    from probskin.io.model import parse_model
+    from probskin.config.model import parse_model
 
     labels = [f"M{k}" for k in range(200_000)]
     data = {"side": "right", "landmarks": {"lateral_epicondyle": "RLE", "medial_epicondyle": "RME",
@@ -1371,7 +1371,7 @@ def test_inputs_20000_virtual_points_are_added_in_linear_time(subject):
     import time
 
     from probskin.calibration import with_virtual_points
-    from probskin.io.model import load_model
+    from probskin.config.model import load_model
 
     path = subject / "model.toml"
     path.write_text(path.read_text() + "".join(
@@ -1748,7 +1748,7 @@ def test_load_posterior_refuses_a_crafted_posterior_in_one_sentence(subject):
 
 # ---- issue 25: writes, signals and network
 # Nothing a user owns is deleted or overwritten, every --out passes one gate
-# (probskin.io.atomic.prepare_out), a full disk is one sentence with nothing left, SIGTERM is
+# (probskin.storage.atomic.prepare_out), a full disk is one sentence with nothing left, SIGTERM is
 # Ctrl-C with exit 143, a scheduler that never answers (or answers garbage) is one sentence in
 # bounded time, and study globs stay inside their folders. Crafted files: tests/crafted.py.
 import socket  # noqa: E402
@@ -1841,7 +1841,7 @@ def fetch_example_over_a_users_file(s):
 def demo_over_a_file_added_after_it_ran(s):
     """A demo folder whose files were sealed when it finished (as ``demo`` does), then a file added."""
     from probskin.cli.demo import DEMO_FOLDERS
-    from probskin.io.manifest import seal_files
+    from probskin.storage.manifest import seal_files
 
     out = s / "demo"
     (out / "subject" / "subject_01").mkdir(parents=True)
@@ -1986,7 +1986,7 @@ def test_free_space_is_checked_before_hdf5_writes_a_byte(tmp_path, monkeypatch):
     import shutil as _shutil
     from collections import namedtuple
 
-    from probskin.io.atomic import WriteError, write_bytes
+    from probskin.storage.atomic import WriteError, write_bytes
 
     usage = namedtuple("usage", "total used free")
     monkeypatch.setattr(_shutil, "disk_usage", lambda path: usage(10**9, 10**9 - 1000, 1000))
@@ -2119,7 +2119,7 @@ def test_a_sigterm_whose_exception_python_lost_still_stops_the_commit(tmp_path):
     # lost (seen once in test_sigterm_during_sample_...: the sample then ran to the end, exit 0);
     # the results are then not moved into place, and Terminated is raised again
     from probskin.interrupts import Terminated, raise_terminated, terminate_as_interrupt
-    from probskin.io.atomic import atomic_folder
+    from probskin.storage.atomic import atomic_folder
 
     out = tmp_path / "out"
     with terminate_as_interrupt(force=True):
@@ -2214,7 +2214,7 @@ def test_a_finaliser_that_fails_after_an_interrupt_prints_no_traceback(capfd):
 # ---- issue 32: readers bounded before they allocate, one sentence for any malformed table,
 # nothing of the user's removed. The held-out corpus stays held out: these are cases of our own
 # for each of its classes. Crafted files: tests/crafted.py (section "issue 32").
-from probskin.io.csvfile import MAX_FIELD_CHARS, MAX_LINE_CHARS  # noqa: E402
+from probskin.readers.csvfile import MAX_FIELD_CHARS, MAX_LINE_CHARS  # noqa: E402
 
 ISSUE32_CASES = {}
 
@@ -2425,7 +2425,7 @@ def test_events_far_outside_the_trial_are_dropped_with_a_note_and_no_warning(sub
 
 
 def test_c3d_event_times_that_are_nan_infinite_or_huge_are_dropped_without_a_warning(subject):
-    from probskin.io.c3d import read_c3d_events
+    from probskin.readers.c3d import read_c3d_events
 
     times = np.array([[0.0, np.nan, 1e308, 0.0, -np.inf], [0.05, 0.1, 0.2, 0.4, 0.3]])
     labels = ["Foot Strike", "Foot Off", "Foot Strike", "Foot Strike", "Foot Off"]
@@ -2454,7 +2454,7 @@ def test_sta_crafted_samples_are_one_sentence_in_a_bounded_process(tmp_path, gen
     array is ambiguous', a MemoryError or a crash before)."""
     path = getattr(crafted, generator)(tmp_path)
     script = ("import resource, sys; resource.setrlimit(resource.RLIMIT_AS, (1 << 30, 1 << 30)); "
-              "from probskin.io.sta import read_sta\n"
+              "from probskin.readers.sta_data import read_sta\n"
               "try: read_sta(sys.argv[1])\n"
               "except ValueError as err: print(str(err))\n"
               "else: print('read')\n")
@@ -2466,7 +2466,7 @@ def test_sta_crafted_samples_are_one_sentence_in_a_bounded_process(tmp_path, gen
 
 def _peak_of_read_sta(path: Path) -> tuple[str, int, int]:
     """read_sta(path) in a real process: what it printed, its peak and its peak before reading (bytes)."""
-    script = ("import resource, sys\nfrom probskin.io.sta import read_sta\n"
+    script = ("import resource, sys\nfrom probskin.readers.sta_data import read_sta\n"
               "before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss\n"
               "try: print(read_sta(sys.argv[1]).n_frames)\n"
               "except ValueError as err: print(str(err))\n"
@@ -2499,7 +2499,7 @@ def test_a_144_mb_sample_is_read_within_three_times_its_size(tmp_path):
 def test_a_users_folder_named_like_a_staging_folder_is_kept(subject, capsys):
     """The clean-up removes only the staging folders probskin recorded making (a record inside,
     whose process is gone), never a folder that merely shares the prefix."""
-    from probskin.io.manifest import make_temporary
+    from probskin.storage.manifest import make_temporary
 
     out = subject / "out"
     (out / ".probskin-stage-notes").mkdir(parents=True)
@@ -2521,7 +2521,7 @@ def test_a_users_folder_named_like_a_staging_folder_is_kept(subject, capsys):
 def test_write_lab_keeps_the_promise(tmp_path):
     """write_lab replaced a model.toml and a trial.trc it did not write: now refused before
     anything is written, while its own files are replaced."""
-    from probskin.io.sta import read_sta, write_lab
+    from probskin.readers.sta_data import read_sta, write_lab
 
     sample = read_sta(crafted.sta_xml(tmp_path, n=5))
     placed = {"lateral_epicondyle": np.array([0, 0, 0.05]), "medial_epicondyle": np.array([0, 0, -0.05]),
@@ -2567,7 +2567,7 @@ def test_a_ctrl_c_whose_exception_python_lost_still_stops_the_commit(tmp_path, c
     import gc
 
     from probskin.interrupts import raise_interrupted, terminate_as_interrupt
-    from probskin.io.atomic import atomic_folder
+    from probskin.storage.atomic import atomic_folder
 
     out = tmp_path / "out"
     with terminate_as_interrupt(force=True):
@@ -2632,8 +2632,8 @@ def test_a_result_saved_through_atomic_folder_keeps_the_promise(subject):
     do); written through atomic_folder it replaces only what probskin wrote, as the command does."""
     from probskin.calibration import calibrate, read_trial
     from probskin.estimation import estimate
-    from probskin.io.atomic import atomic_folder
-    from probskin.io.model import load_model
+    from probskin.storage.atomic import atomic_folder
+    from probskin.config.model import load_model
 
     model = load_model(subject / "model.toml")
     result = estimate(read_trial(subject / "flexion_2s.trc", model), [calibrate(model, ["extended"])["extended"]],

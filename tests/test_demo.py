@@ -10,7 +10,7 @@ import pytest
 from probskin import conventions as cv
 from probskin.cli import main
 from probskin.inference.ensemble import SamplingWarning
-from probskin.io.tables import read_csv
+from probskin.storage.tables import read_csv
 from probskin.report.folders import folder_kind
 
 #: Runs for several seconds (the whole demo): left out by ``pytest -m 'not slow'``.
@@ -63,7 +63,7 @@ def test_demo_writes_every_stage_and_the_report_in_the_current_folder(demo):
 
 
 def test_demo_subject_is_palpated_with_the_literatures_errors(demo):
-    from probskin.io.tables import read_json
+    from probskin.storage.tables import read_json
     from probskin.simulate.subject import PALPATION_SD_MM
 
     out, _, _ = demo

@@ -20,7 +20,7 @@ from probskin.inference.discrepancy import (
     perturbed_angles,
 )
 from probskin.inference.posterior import build_posterior, knee_centre_sensitivity, noise_sigma
-from probskin.io.trial import MarkerTrial
+from probskin.readers.trial import MarkerTrial
 from probskin.shapes import ShapeModel
 from probskin.simulate import SimOptions, Subject
 

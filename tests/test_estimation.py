@@ -6,7 +6,7 @@ import pytest
 from _helpers import simulated_case
 
 from probskin.estimation import estimate
-from probskin.io.trial import MarkerTrial
+from probskin.readers.trial import MarkerTrial
 from probskin.simulate import SimOptions
 
 CORNERS = ["flexed_internal", "flexed_external", "extended_internal", "extended_external"]

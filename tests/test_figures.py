@@ -16,7 +16,7 @@ from _paths import STATICS
 from matplotlib.collections import PolyCollection
 
 from probskin import conventions as cv
-from probskin.curves import mean_sd, normalise_curve
+from probskin.normalised import mean_sd, normalise_curve
 from probskin.quantities.curves import CycleCurves
 from probskin.report import figures as fg
 from probskin.report.static import plot_static
@@ -380,7 +380,7 @@ def picture(tmp_path_factory):
     from probskin.calibration import calibrate
     from probskin.init_model import propose_model
     from probskin.init_text import write_proposal
-    from probskin.io.model import load_model
+    from probskin.config.model import load_model
     from probskin.static_picture import static_picture
 
     out = tmp_path_factory.mktemp("static") / "model.toml"

@@ -13,7 +13,7 @@ from _helpers import simulated_case
 
 from probskin.estimation import estimate
 from probskin.inference import SamplerSettings, sample
-from probskin.io.trial import MarkerTrial
+from probskin.readers.trial import MarkerTrial
 from probskin.kinematics.rigid import MIN_SPREAD_RATIO, spread_ratio
 from probskin.simulate import SimOptions
 

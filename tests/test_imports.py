@@ -1,7 +1,7 @@
 """The shape of probskin's import graph: one-way layers, thin package ``__init__`` files.
 
 The graph is built statically (:mod:`ast`, nothing is imported) from every module of the
-package. A node is a module (``probskin.io.trc``) or a package (``probskin.io``, its
+package. A node is a module (``probskin.readers.trc``) or a package (``probskin.readers``, its
 ``__init__.py``); an edge is an import statement naming another probskin module:
 ``import probskin.x``, ``from probskin.x import y`` (to ``probskin.x.y`` when that is a
 module, else to ``probskin.x``) and relative imports. Importing ``probskin.a.b`` also runs
@@ -13,7 +13,7 @@ under ``if`` or ``try`` at module level): they fix the order in which modules lo
 circle among them is what breaks an import. Imports inside functions are deliberate lazy loads
 (casadi, emcee, ezc3d, the CLI's subcommands) and two of them point back up a layer by design:
 the named constructors ``MarkerTrial.from_trc`` / ``from_c3d`` (and ``to_trc``) load
-:mod:`probskin.io.trc` and :mod:`probskin.io.c3d`, which build a MarkerTrial. A second check
+:mod:`probskin.readers.trc` and :mod:`probskin.readers.c3d`, which build a MarkerTrial. A second check
 counts the lazy imports too and allows those two back edges only
 (:func:`test_lazy_imports_circle_only_through_the_named_constructors`).
 
@@ -45,7 +45,7 @@ def _modules() -> dict[str, Path]:
 
 #: Lazy imports that point back up a layer by design: a type's named constructors and
 #: conversions that load the format modules built on the type.
-NAMED_CONSTRUCTORS = {("probskin.io.trial", "probskin.io.trc"), ("probskin.io.trial", "probskin.io.c3d")}
+NAMED_CONSTRUCTORS = {("probskin.readers.trial", "probskin.readers.trc"), ("probskin.readers.trial", "probskin.readers.c3d")}
 
 
 def _all_imports(tree: ast.Module):
@@ -114,7 +114,7 @@ def find_cycle(graph: dict[str, set[str]]) -> list[str] | None:
 
 def test_the_graph_sees_the_imports_it_should():
     graph = import_graph()
-    assert "probskin.io.trial" in graph["probskin.io.trc"]
+    assert "probskin.readers.trial" in graph["probskin.readers.trc"]
     assert "probskin.estimation.estimate" in graph["probskin.estimation"]
     assert "probskin.conventions" in graph["probskin.estimation.estimate"]  # from probskin import conventions
     assert find_cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == ["a", "b", "c", "a"]
@@ -137,9 +137,9 @@ def test_lazy_imports_circle_only_through_the_named_constructors():
 
 def test_trc_and_c3d_import_the_trial_type_not_the_dispatch():
     graph = import_graph()
-    for reader in ("probskin.io.trc", "probskin.io.c3d"):
-        assert "probskin.io.read" not in graph[reader]
-        assert "probskin.io.trial" in graph[reader]
+    for reader in ("probskin.readers.trc", "probskin.readers.c3d"):
+        assert "probskin.readers.markers" not in graph[reader]
+        assert "probskin.readers.trial" in graph[reader]
 
 
 def test_package_init_files_are_thin():

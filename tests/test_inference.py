@@ -12,7 +12,7 @@ from probskin.inference import SamplerSettings, sample
 from probskin.inference.ensemble import sample_frames
 from probskin.inference.posterior import build_posterior, noise_sigma
 from probskin.inference.result import load_posterior
-from probskin.io.trial import MarkerTrial
+from probskin.readers.trial import MarkerTrial
 from probskin.shapes import ShapeModel
 from probskin.simulate import SimOptions, Subject
 

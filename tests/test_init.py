@@ -12,10 +12,10 @@ from probskin.calibration import calibrate
 from probskin.cli import main
 from probskin.init_model import propose_model
 from probskin.init_text import INIT_SIGNATURE
-from probskin.io.markersets import recognise, split_side
-from probskin.io.model import load_model
-from probskin.io.read import read_markers
-from probskin.io.trial import MarkerTrial
+from probskin.readers.markersets import recognise, split_side
+from probskin.config.model import load_model
+from probskin.readers.markers import read_markers
+from probskin.readers.trial import MarkerTrial
 
 
 @pytest.mark.parametrize("label, side, stem", [

@@ -1,4 +1,4 @@
-"""Tests of probskin.io.c3d: the real walking C3D, files written by ezc3d, and refused files."""
+"""Tests of probskin.readers.c3d: the real walking C3D, files written by ezc3d, and refused files."""
 
 import os
 import re
@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 from _paths import real_file, real_path
 
-from probskin.io import c3d as c3d_module
-from probskin.io.c3d import read_c3d
-from probskin.io.read import read_markers
-from probskin.io.trial import MarkerTrial
+from probskin.readers import c3d as c3d_module
+from probskin.readers.c3d import read_c3d
+from probskin.readers.markers import read_markers
+from probskin.readers.trial import MarkerTrial
 
 WALKING = "opensim_walking2/walking2.c3d"
 
@@ -285,7 +285,7 @@ def test_a_file_cut_in_its_parameter_section_is_refused_at_once(tmp_path):
     c3d["data"]["points"] = np.ones((4, 3, 20))
     c3d.write(str(tmp_path / "whole.c3d"))
     (tmp_path / "cut.c3d").write_bytes((tmp_path / "whole.c3d").read_bytes()[:700])
-    code = f"from probskin.io.c3d import read_c3d\nread_c3d({str(tmp_path / 'cut.c3d')!r})"
+    code = f"from probskin.readers.c3d import read_c3d\nread_c3d({str(tmp_path / 'cut.c3d')!r})"
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert re.search(r"ValueError: Expected .*cut\.c3d to hold its parameter section \(through byte 1536, as its "
                      r"header says\), got a file that ends after 700 bytes; the file is truncated", proc.stderr)

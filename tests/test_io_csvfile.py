@@ -1,11 +1,11 @@
-"""probskin.io.csvfile: the one bounded reader of every CSV table probskin reads."""
+"""probskin.readers.csvfile: the one bounded reader of every CSV table probskin reads."""
 
 import numpy as np
 import pytest
 
-from probskin.io import csvfile
-from probskin.io.csvfile import MAX_FIELD_CHARS, MAX_LINE_CHARS, TableError, read_table
-from probskin.io.tables import read_csv, write_csv
+from probskin.readers import csvfile
+from probskin.readers.csvfile import MAX_FIELD_CHARS, MAX_LINE_CHARS, TableError, read_table
+from probskin.storage.tables import read_csv, write_csv
 
 
 def _write(tmp_path, text: str, name: str = "t.csv", encoding: str = "utf-8"):

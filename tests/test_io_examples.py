@@ -1,4 +1,4 @@
-"""probskin.io.examples: the registry of public recordings, and fetching them checked.
+"""probskin.datasets.examples: the registry of public recordings, and fetching them checked.
 
 No test downloads from the internet: the real recordings are copied from the shared data
 folder (or the fetch cache; skipped without either), and downloads are ``file://`` URLs of
@@ -14,8 +14,8 @@ from pathlib import Path
 import pytest
 from _paths import EXAMPLE_OF, real_path
 
-from probskin.io import examples as ex
-from probskin.io.examples import (EXAMPLES, Example, ExampleFile, cache_folder, check_example, fetch_example,
+from probskin.datasets import examples as ex
+from probskin.datasets.examples import (EXAMPLES, Example, ExampleFile, cache_folder, check_example, fetch_example,
                                   find_example, get_example)
 
 #: The shared data's folder of each example.

@@ -1,4 +1,4 @@
-"""Tests of probskin.io.sta on the ISB soft-tissue-artefact open data (Cereatti et al. 2017).
+"""Tests of probskin.readers.sta_data on the ISB soft-tissue-artefact open data (Cereatti et al. 2017).
 
 Numbers written as literals were read by hand from the XML files (and from the MATLAB export
 with ``scipy.io.loadmat``). Frames, Euler angles and lab positions are recomputed here
@@ -17,9 +17,9 @@ from scipy.spatial.transform import Rotation
 
 from probskin.calibration import Calibration
 from probskin.cli import main as cli
-from probskin.io.model import load_model
-from probskin.io.trial import MarkerTrial
-from probskin.io.sta import (
+from probskin.config.model import load_model
+from probskin.readers.trial import MarkerTrial
+from probskin.readers.sta_data import (
     LANDMARK_LABELS,
     nominal_landmarks,
     parse_rate,
@@ -27,7 +27,7 @@ from probskin.io.sta import (
     shank_origin_at_ankle,
     write_lab,
 )
-from probskin.io.tables import read_csv
+from probskin.storage.tables import read_csv
 
 STA = SHARED_DATA / "sta_opendata"
 #: Regression values (holding at 8350cbb, checked with ``pytest tests/test_io_sta.py``, from

@@ -1,4 +1,4 @@
-"""Tests of probskin.io.trc: round trips, the real OpenSim files, and every refused file."""
+"""Tests of probskin.readers.trc: round trips, the real OpenSim files, and every refused file."""
 
 import os
 import re
@@ -12,9 +12,9 @@ from _paths import real_file, real_path
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from probskin.io.read import read_markers
-from probskin.io.trc import read_trc, write_trc
-from probskin.io.trial import MarkerTrial
+from probskin.readers.markers import read_markers
+from probskin.readers.trc import read_trc, write_trc
+from probskin.readers.trial import MarkerTrial
 
 GAIT = "gait2354_subject01"
 LABELS = ("RLE", "R.Knee.Med", "LLE", "L.Knee.Med", "Top Head")
@@ -507,7 +507,7 @@ def test_reader_notes_reach_estimate_through_the_command_line(tmp_path, capsys):
     from dataclasses import replace
 
     from probskin.cli import main
-    from probskin.io.model import write_model
+    from probskin.config.model import write_model
     from probskin.simulate import SimOptions, Subject
 
     rng = np.random.default_rng(4)

@@ -1,4 +1,4 @@
-"""Tests of probskin.io.model: reading, writing back, and every refused model file."""
+"""Tests of probskin.config.model: reading, writing back, and every refused model file."""
 
 import re
 import textwrap
@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from probskin.io.model import (
+from probskin.config.model import (
     CalibrationSource,
     KneeModel,
     VirtualPoint,

@@ -7,8 +7,8 @@ import pytest
 from _helpers import model_from_text
 
 from probskin.calibration import Calibration, QuasiStaticWarning
-from probskin.io.model import load_model
-from probskin.io.trial import MarkerTrial
+from probskin.config.model import load_model
+from probskin.readers.trial import MarkerTrial
 
 RATE_HZ = 100.0
 WALK_M_S = np.array([1.2, 0.0, 0.0])
@@ -184,7 +184,7 @@ def test_a_walk_with_the_side_swapped_is_refused_though_its_median_flexion_looks
     flexion = np.r_[np.full(30, 5.0), np.linspace(5, 65, 10), np.linspace(65, 5, 10)]
     _walk(flexion).to_trc(lab / "walk.trc")
     assert _estimate(lab, lab / "right") == 0
-    from probskin.io.tables import read_csv
+    from probskin.storage.tables import read_csv
 
     np.testing.assert_allclose(read_csv(lab / "right" / "angles.csv")["flexion"], flexion, atol=0.1)
     (lab / "model.toml").write_text(textwrap.dedent(MODEL).replace('"right"', '"left"'), encoding="utf-8")

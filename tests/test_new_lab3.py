@@ -3,7 +3,7 @@
 import pytest
 
 from probskin.cli import main
-from probskin.io.model import load_model
+from probskin.config.model import load_model
 
 LEFT_MODEL = """\
 side = "left"
@@ -111,7 +111,7 @@ def test_output_read_by_a_pipe_that_closes_early_ends_quietly(subject):
 def test_a_trc_whose_units_are_spelled_out_is_read_with_a_note(subject, tmp_path, written, per_m):
     # OpenSim reads Units "millimeters" or "meters" in a TRC (and probskin's C3D reader did too), but
     # read_trc refused them: "Expected length units mm, cm, m in the Units field ..., got 'millimeters'"
-    from probskin.io.read import read_markers
+    from probskin.readers.markers import read_markers
 
     original = read_markers(subject / "flexion_2s.trc")
     short = {1000.0: "mm", 100.0: "cm", 1.0: "m"}[per_m]
@@ -126,7 +126,7 @@ def test_a_trc_whose_units_are_spelled_out_is_read_with_a_note(subject, tmp_path
 
 
 def test_a_trc_in_inches_is_still_refused(subject, tmp_path):
-    from probskin.io.read import read_markers
+    from probskin.readers.markers import read_markers
 
     path = tmp_path / "inches.trc"
     lines = (subject / "flexion_2s.trc").read_text().split("\n")

@@ -22,7 +22,7 @@ from pathlib import Path
 import pytest
 from _paths import SHARED_DATA, real_path
 
-from probskin.io.examples import EXAMPLES as FETCHABLE
+from probskin.datasets.examples import EXAMPLES as FETCHABLE
 
 #: Runs for several seconds (every notebook in a real Jupyter kernel): left out by ``pytest -m 'not slow'``.
 pytestmark = pytest.mark.slow

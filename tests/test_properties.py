@@ -24,10 +24,10 @@ from scipy.spatial.transform import Rotation
 
 from probskin.calibration import Calibration
 from probskin.estimation import estimate
-from probskin.io.model import CalibrationSource, KneeModel, load_model, write_model
-from probskin.io.read import read_markers
-from probskin.io.trc import write_trc
-from probskin.io.trial import MarkerTrial
+from probskin.config.model import CalibrationSource, KneeModel, load_model, write_model
+from probskin.readers.markers import read_markers
+from probskin.readers.trc import write_trc
+from probskin.readers.trial import MarkerTrial
 from probskin.simulate import SimOptions, Subject
 
 POSTURES = ("extended", "flexed")

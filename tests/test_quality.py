@@ -7,7 +7,7 @@ from _helpers import simulated_case
 
 from probskin.estimation import estimate
 from probskin.estimation.quality import MAX_MEDIAN_MISMATCH_MM, MAX_MEDIAN_RMS_MM, CrossTalk
-from probskin.io.trial import MarkerTrial
+from probskin.readers.trial import MarkerTrial
 from probskin.simulate import SimOptions
 
 

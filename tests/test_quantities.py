@@ -1,4 +1,4 @@
-"""Gait events, cycles and key values (probskin.io.events, probskin.quantities)."""
+"""Gait events, cycles and key values (probskin.readers.event_files, probskin.quantities)."""
 
 import csv
 import warnings
@@ -11,9 +11,9 @@ import pytest
 from _helpers import calibrate_postures
 
 from probskin.cli import main
-from probskin.io.c3d import read_c3d_events
-from probskin.io.events import GaitEvents, event_frame, read_events_csv
-from probskin.io.model import EventMarkers, load_model, write_model
+from probskin.readers.c3d import read_c3d_events
+from probskin.readers.event_files import GaitEvents, event_frame, read_events_csv
+from probskin.config.model import EventMarkers, load_model, write_model
 from probskin.quantities import (
     KeyValues,
     detect_events,
@@ -298,8 +298,8 @@ def test_sample_writes_quantities_from_detected_events(gait_folder, tmp_path, ca
     assert 0 < width["session"] < 0.5 * width["abs"], width
     # the exports beside them: the MOT reads back as angles.csv's medians and band edges, and the
     # cycle curves at 0 % are the draws' flexion at initial contact, per cycle and averaged
-    from probskin.io.mot import read_mot
-    from probskin.io.tables import read_csv
+    from probskin.readers.mot import read_mot
+    from probskin.storage.tables import read_csv
     from probskin.quantities.curves import CycleCurves
 
     angles, mot = read_csv(out / "angles.csv"), read_mot(out / "angles.mot")

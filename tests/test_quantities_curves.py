@@ -5,9 +5,9 @@ import numpy as np
 import pytest
 
 from probskin import conventions as cv
-from probskin.io.events import GaitEvents
-from probskin.io.mot import read_mot
-from probskin.io.tables import read_csv, write_csv
+from probskin.readers.event_files import GaitEvents
+from probskin.readers.mot import read_mot
+from probskin.storage.tables import read_csv, write_csv
 from probskin.quantities import trial_cycles, whole_trial
 from probskin.quantities.curves import CURVE_COLUMNS, CycleCurves, cycle_curves
 from probskin.quantities.export import angles_long, mot_columns, write_exports

@@ -17,7 +17,7 @@ from pathlib import Path
 import pytest
 
 from probskin.cli import main
-from probskin.io.trc import read_trc, write_trc
+from probskin.readers.trc import read_trc, write_trc
 
 #: Runs for several seconds (the README's commands, top to bottom): left out by ``pytest -m 'not slow'``.
 pytestmark = pytest.mark.slow

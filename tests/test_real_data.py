@@ -17,9 +17,9 @@ from _paths import real_file, real_path
 
 from probskin.calibration import QuasiStaticWarning
 from probskin.cli import main as cli
-from probskin.curves import agreement
-from probskin.io.mot import read_mot
-from probskin.io.tables import write_mot
+from probskin.normalised import agreement
+from probskin.readers.mot import read_mot
+from probskin.storage.tables import write_mot
 
 #: Runs for several seconds (the examples on the real recordings): left out by ``pytest -m 'not slow'``.
 pytestmark = pytest.mark.slow
@@ -195,7 +195,7 @@ def test_examples_exit_2_with_one_sentence_when_the_recordings_can_be_neither_fo
 
 
 def test_each_example_folder_has_a_readme_with_the_files_source_licence_citation_and_how_to_get_them():
-    from probskin.io.examples import EXAMPLES
+    from probskin.datasets.examples import EXAMPLES
 
     for module in (gait, walking2, bone_truth):
         text = (module.HERE / "README.md").read_text(encoding="utf-8")
@@ -274,8 +274,8 @@ def test_gait2354_flexion_axis_correction_keeps_flexion_and_says_what_it_did():
 
     from probskin.calibration import calibrate, read_trial
     from probskin.estimation import estimate
-    from probskin.io.model import FlexionAxisSource, load_model
-    from probskin.io.mot import read_mot
+    from probskin.config.model import FlexionAxisSource, load_model
+    from probskin.readers.mot import read_mot
     from probskin.kinematics.axis import AxisCorrection, CrossTalk
 
     model = load_model(EXAMPLES / "gait2354" / "model.toml", data_dir=GAIT_DATA)
@@ -323,8 +323,8 @@ def test_gait2354_functional_axis_lowers_adduction_range_and_keeps_flexion():
 
     from probskin.calibration import calibrate, read_trial
     from probskin.estimation import estimate
-    from probskin.io.model import FlexionAxisSource, load_model
-    from probskin.io.mot import read_mot
+    from probskin.config.model import FlexionAxisSource, load_model
+    from probskin.readers.mot import read_mot
 
     model = load_model(EXAMPLES / "gait2354" / "model.toml", data_dir=GAIT_DATA)
     model = replace(model, flexion_axis=FlexionAxisSource("flexion_axis", (GAIT_DATA / gait.WALK).resolve(),

@@ -8,13 +8,13 @@ import pytest
 from matplotlib.collections import PolyCollection
 
 from probskin import conventions as cv
-from probskin import curves
+from probskin import normalised as curves
 from probskin.calibration import calibrate, read_trial
 from probskin.cli import main
 from probskin.compare import compare
 from probskin.estimation import estimate
 from probskin.inference import SamplerSettings, sample
-from probskin.io.model import load_model
+from probskin.config.model import load_model
 from probskin.report import figures as fg
 from probskin.report import folders, html, mcmc, text
 from probskin.report import truth as truth_module
@@ -106,7 +106,7 @@ def _truth_line(ax):
 
 
 def test_angle_figure_draws_the_truth_at_the_results_frames(study):
-    from probskin.io.tables import read_csv
+    from probskin.storage.tables import read_csv
 
     path = study["subject"] / "truth_flexion_2s.csv"
     truth = read_csv(path)
@@ -130,7 +130,7 @@ def test_angle_figure_draws_the_truth_at_the_results_frames(study):
 
 
 def test_angle_figure_refuses_a_truth_that_is_not_the_results(study):
-    from probskin.io.tables import read_csv
+    from probskin.storage.tables import read_csv
 
     truth = read_csv(study["subject"] / "truth_flexion_2s.csv")
     n = study["trial"].n_frames
@@ -436,7 +436,7 @@ def test_compare_command_errors(study, tmp_path, capsys, candidates, message):
 
 def test_report_reads_a_batch_folder(tmp_path):
     from probskin.batch import run_study
-    from probskin.io.study import load_study
+    from probskin.config.study import load_study
     from probskin.simulate import SimOptions, simulate_study
 
     simulate_study(tmp_path / "subjects", 2, 3, SimOptions())
@@ -459,8 +459,8 @@ def test_report_reads_a_batch_folder(tmp_path):
 def _gait_tables(folder):
     """quantities.csv and cycles_long.csv of known gait draws in ``folder``: 3 cycles whose swing
     peaks are 60, 62, 64 deg, and a per-draw offset of ±2 deg that the session band leaves out."""
-    from probskin.io.events import GaitEvents
-    from probskin.io.tables import write_csv
+    from probskin.readers.event_files import GaitEvents
+    from probskin.storage.tables import write_csv
     from probskin.quantities import key_values, trial_cycles
     from probskin.quantities.curves import cycle_curves
 
@@ -504,7 +504,7 @@ def test_cycle_figure_and_key_value_table_from_the_folders_files(study, tmp_path
 
 def test_forest_plot_of_key_values_across_subjects(tmp_path):
     from probskin.batch import KEY_VALUE_COLUMNS, SUMMARY_COLUMNS
-    from probskin.io.tables import write_csv, write_json
+    from probskin.storage.tables import write_csv, write_json
 
     write_json(tmp_path / "study.json", {"kind": "probskin-batch", "name": "gait", "units": [], "n_units": 2,
                                          "ci": 0.8})
@@ -573,7 +573,7 @@ def _rewrite_json(path, change):
 
 
 def _poison_csv(path, rename=lambda name: name):
-    from probskin.io.tables import read_csv, write_csv
+    from probskin.storage.tables import read_csv, write_csv
 
     columns = read_csv(path)
     poisoned = lambda n: np.array([POISON[i % len(POISON)] for i in range(n)])  # noqa: E731
@@ -606,7 +606,7 @@ def _poison_sample(folder):
 
 
 def _hostile_batch(folder):
-    from probskin.io.tables import write_csv, write_json
+    from probskin.storage.tables import write_csv, write_json
 
     folder.mkdir()
     n = 3
@@ -648,7 +648,7 @@ def _check_no_hostile_tag(page):
 def test_hostile_strings_in_every_field_of_every_result_kind_reach_the_report_as_text(study, tmp_path):
     import shutil
 
-    from probskin.io.tables import read_csv, write_csv
+    from probskin.storage.tables import read_csv, write_csv
     from probskin.report.truth import errors_against_truth, save_truth
 
     root = study["root"]
@@ -697,7 +697,7 @@ def test_hostile_strings_in_every_field_of_every_result_kind_reach_the_report_as
 def test_report_draws_the_truth_in_the_figures_of_its_trial_and_scores_the_candidates(study, tmp_path):
     import json
 
-    from probskin.io.tables import read_csv, write_csv
+    from probskin.storage.tables import read_csv, write_csv
 
     root, subject = study["root"], study["subject"]
     path = subject / "truth_flexion_2s.csv"

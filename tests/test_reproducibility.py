@@ -10,8 +10,8 @@ import pytest
 
 from probskin.cli import main
 from probskin.inference.result import load_posterior
-from probskin.io.trc import read_trc, write_trc
-from probskin.io.trial import MarkerTrial
+from probskin.readers.trc import read_trc, write_trc
+from probskin.readers.trial import MarkerTrial
 from probskin.provenance import DEPENDENCIES
 
 CALIBRATIONS = "extended,flexed"
@@ -124,7 +124,7 @@ def _leftovers(folder):
 
 
 def test_a_failing_writer_leaves_no_file_and_keeps_the_old_one(tmp_path):
-    from probskin.io.atomic import atomic_path, write_text
+    from probskin.storage.atomic import atomic_path, write_text
 
     with pytest.raises(RuntimeError, match="disk full"):
         with atomic_path(tmp_path / "new.txt") as tmp:
@@ -165,7 +165,7 @@ def test_a_posterior_whose_netcdf_fails_leaves_no_posterior_file(subject, tmp_pa
 
     from probskin.calibration import calibrate, read_trial
     from probskin.inference import SamplerSettings, sample
-    from probskin.io.model import load_model
+    from probskin.config.model import load_model
 
     model = load_model(subject / "model.toml")
     trial = read_trial(subject / "short.trc", model)
@@ -199,7 +199,7 @@ def test_csv_text_with_commas_and_quotes_reads_back(tmp_path):
 
     import numpy as np
 
-    from probskin.io.tables import write_csv
+    from probskin.storage.tables import write_csv
 
     path = tmp_path / "t.csv"
     write_csv(path, {"name": np.array(["a, b", 'say "hi"', "plain"]), "value": np.array([1.5, np.nan, 2.0])})

@@ -15,8 +15,8 @@ from _helpers import calibrate_postures
 
 from probskin.cli import main
 from probskin.inference import SamplerSettings, sample
-from probskin.io.model import CalibrationSource, load_model, write_model
-from probskin.io.trc import read_trc
+from probskin.config.model import CalibrationSource, load_model, write_model
+from probskin.readers.trc import read_trc
 from probskin.simulate import SimOptions, Subject
 
 

@@ -12,8 +12,8 @@ from _paths import STATICS, real_file, real_path
 from probskin.calibration import Calibration, calibrate
 from probskin.init_model import propose_model
 from probskin.init_text import model_text
-from probskin.io.model import CalibrationSource, KneeModel, parse_model
-from probskin.io.trial import MarkerTrial
+from probskin.config.model import CalibrationSource, KneeModel, parse_model
+from probskin.readers.trial import MarkerTrial
 from probskin.sides import STANDING_ADDUCTION_DEG, SideWarning
 
 

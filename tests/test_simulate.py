@@ -8,8 +8,8 @@ import pytest
 
 from probskin import conventions as cv
 from probskin.calibration import Calibration
-from probskin.io.model import load_model
-from probskin.io.trc import read_trc
+from probskin.config.model import load_model
+from probskin.readers.trc import read_trc
 from probskin.kinematics import knee_angles
 from probskin.shapes import ShapeModel
 from probskin.simulate import (

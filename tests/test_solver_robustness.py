@@ -13,7 +13,7 @@ from _helpers import simulated_case
 from probskin.calibration import Calibration
 from probskin.estimation import estimate, solve
 from probskin.inference import SamplerSettings, SamplingWarning, sample
-from probskin.io.trial import MarkerTrial
+from probskin.readers.trial import MarkerTrial
 from probskin.simulate import SimOptions, Subject
 
 #: The module estimate() looks its helpers up in (``probskin.estimation.estimate`` as an

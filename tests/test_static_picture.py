@@ -12,7 +12,7 @@ from probskin.cli import main
 from probskin.cli.modelfile import STATIC_FIGURE_SIGNATURE
 from probskin.init_model import propose_model
 from probskin.init_text import write_proposal
-from probskin.io.model import load_model
+from probskin.config.model import load_model
 from probskin.static_picture import STATIC_FILE, StaticPicture, static_picture
 
 

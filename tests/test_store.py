@@ -10,7 +10,7 @@ from _helpers import simulated_case
 from probskin.inference import SamplerSettings, sample
 from probskin.inference import store as store_module
 from probskin.inference.result import load_posterior
-from probskin.io.trial import MarkerTrial
+from probskin.readers.trial import MarkerTrial
 
 BANDS = ("median", "lower", "upper", "hdi_lower", "hdi_upper", "curve_lower", "curve_upper")
 
@@ -185,7 +185,7 @@ def test_ctrl_c_during_a_parallel_sample_stops_the_workers_at_once(tmp_path):
         "s = Subject.random(rng, SimOptions())\n"
         "m = s.model(Path('x'))\n"
         "cals = [Calibration.from_static(s.static(p, rng), m, p) for p in ('extended', 'flexed')]\n"
-        "from probskin.io.trial import MarkerTrial\n"
+        "from probskin.readers.trial import MarkerTrial\n"
         "motion, _ = s.motion('flexion_6s', rng)\n"
         "# long enough that the workers are still sampling when the signal comes, however fast\n"
         "motion = MarkerTrial.from_arrays(motion.labels, np.concatenate([motion.positions_m] * 10), motion.rate_hz,\n"

@@ -9,7 +9,7 @@ import pytest
 from _helpers import calibrate_postures
 
 from probskin.cli import main
-from probskin.io.trc import read_trc
+from probskin.readers.trc import read_trc
 from probskin.quantities import KeyValues, key_values, whole_trial
 from probskin.quantities.contrast import contrast
 from probskin.quantities.cycles import Cycle
@@ -161,7 +161,7 @@ def seated_samples(tmp_path_factory):
 def test_contrast_command_of_a_trial_with_itself_finds_no_difference(seated_samples, capsys):
     root, (flexion, _) = seated_samples
     assert main(["contrast", str(flexion), str(flexion), "--out", str(root / "self")]) == 0
-    from probskin.io.tables import read_csv
+    from probskin.storage.tables import read_csv
 
     rows = read_csv(root / "self" / "contrast.csv")
     assert np.all(rows["lower"] <= 0) and np.all(rows["upper"] >= 0)
@@ -171,7 +171,7 @@ def test_contrast_command_of_a_trial_with_itself_finds_no_difference(seated_samp
 
 
 def test_contrast_command_of_two_sessions_uses_the_absolute_bands_and_refuses_two_model_files(seated_samples, capsys):
-    from probskin.io.tables import read_csv
+    from probskin.storage.tables import read_csv
 
     root, (flexion, combined) = seated_samples
     other = root / "other"

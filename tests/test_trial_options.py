@@ -1,5 +1,5 @@
 """What estimate and sample do to a trial before and after the estimators: ``--frames`` (a window),
-``--lowpass`` (probskin.io.lowpass), ``--zero`` (probskin.inference.zero), and the reasons that
+``--lowpass`` (probskin.readers.lowpass), ``--zero`` (probskin.inference.zero), and the reasons that
 quantities.csv and the report give for empty key values (probskin.quantities.cycles.cycle_gap).
 """
 
@@ -16,9 +16,9 @@ from probskin.cli import main
 from probskin.estimation import estimate
 from probskin.inference import SamplerSettings, sample
 from probskin.inference.zero import relative_to, zero_deg
-from probskin.io.lowpass import MIN_RUN_FRAMES, TWO_PASS_CORRECTION, butterworth, filter_runs, lowpass
-from probskin.io.model import load_model, write_model
-from probskin.io.trial import MarkerTrial
+from probskin.readers.lowpass import MIN_RUN_FRAMES, TWO_PASS_CORRECTION, butterworth, filter_runs, lowpass
+from probskin.config.model import load_model, write_model
+from probskin.readers.trial import MarkerTrial
 from probskin.quantities import key_values
 from probskin.quantities.cycles import Cycle, cycle_gap, frame_runs, runs_text, whole_trial
 
@@ -226,7 +226,7 @@ def test_sample_of_a_trial_with_gaps_says_why_its_key_values_are_empty_and_frame
 
 
 def test_a_window_selects_by_frame_number_when_the_frames_skip():
-    from probskin.io.trial import MarkerTrial
+    from probskin.readers.trial import MarkerTrial
 
     every_fourth = np.arange(1, 30, 4)  # 1, 5, ..., 29: a trial kept at every 4th frame
     positions = np.arange(every_fourth.size * 3 * 3, dtype=float).reshape(-1, 3, 3)

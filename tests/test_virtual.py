@@ -8,8 +8,8 @@ from scipy.spatial.transform import Rotation
 
 from probskin.calibration import Calibration, read_trial, with_virtual_points
 from probskin.cli import main
-from probskin.io.model import VIRTUAL_METHODS
-from probskin.io.trial import MarkerTrial
+from probskin.config.model import VIRTUAL_METHODS
+from probskin.readers.trial import MarkerTrial
 from probskin.kinematics.virtual import (
     HIP_REGRESSIONS,
     hip_joint_centre,

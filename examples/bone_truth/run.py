@@ -2,7 +2,7 @@
 
 Eight knee trials of four labs give skin markers together with the bone's true pose (bone pins,
 pins ex vivo, fluoroscopy of a knee replacement). Each trial becomes a lab's recording through
-:mod:`probskin.io.sta`: its two postures are frames of the trial itself, the frame of least
+:mod:`probskin.readers.sta_data`: its two postures are frames of the trial itself, the frame of least
 flexion (``extended``) and the frame nearest min(90°, its largest flexion) (``flexed``), each a
 static made of the skin markers plus landmark markers at the bone's landmarks in that frame.
 Then, for every trial:
@@ -15,7 +15,7 @@ Then, for every trial:
    Printed: how often the bands hold the truth, their mean width and the posterior median's
    RMSE.
 
-The truth is that of :meth:`probskin.io.sta.STASample.truth_angles`: probskin's frames built on
+The truth is that of :meth:`probskin.readers.sta_data.STASample.truth_angles`: probskin's frames built on
 the bone's landmarks, the shank's through the femoral knee centre of each frame.
 OTTAWA and CSUOHIO give no landmarks: they are placed on the bone frames from the subject's
 dimensions (:data:`DIMENSIONS`). Trials are scored every k-th frame, about 50 Hz.
@@ -50,9 +50,9 @@ import numpy as np
 from probskin.calibration import Calibration
 from probskin.estimation import estimate
 from probskin.inference import SamplerSettings, sample
-from probskin.io.examples import find_example, get_example
-from probskin.io.sta import STASample, nominal_landmarks, read_sta
-from probskin.io.trial import MarkerTrial
+from probskin.datasets.examples import find_example, get_example
+from probskin.readers.sta_data import STASample, nominal_landmarks, read_sta
+from probskin.readers.trial import MarkerTrial
 
 HERE = Path(__file__).resolve().parent
 REPOSITORY = HERE.parents[1]

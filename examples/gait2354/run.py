@@ -34,13 +34,13 @@ from pathlib import Path
 import numpy as np
 
 from probskin.calibration import calibrate, read_trial
-from probskin.curves import agreement
+from probskin.normalised import agreement
 from probskin.estimation import estimate
 from probskin.inference import SamplerSettings, sample
-from probskin.io.atomic import atomic_path
-from probskin.io.examples import find_example
-from probskin.io.model import load_model
-from probskin.io.mot import read_mot
+from probskin.storage.atomic import atomic_path
+from probskin.datasets.examples import find_example
+from probskin.config.model import load_model
+from probskin.readers.mot import read_mot
 
 HERE = Path(__file__).resolve().parent
 REPOSITORY = HERE.parents[1]
@@ -70,7 +70,7 @@ class Comparison:
         probskin's flexion at the reference's times, degrees; zero ``"anatomical"`` or
         ``"standing"``.
     results : dict of method to EstimateResult
-    agreements : dict of (method, zero) to probskin.curves.Agreement
+    agreements : dict of (method, zero) to probskin.normalised.Agreement
         Each curve against OpenSim's (offset: probskin − OpenSim).
     standing_flexion_deg : float
         The standing static's anatomical flexion.

@@ -36,10 +36,10 @@ import numpy as np
 from probskin import conventions as cv
 from probskin.calibration import Calibration, calibrate, read_trial
 from probskin.estimation import estimate
-from probskin.io.atomic import atomic_path
-from probskin.io.examples import find_example
-from probskin.io.model import KneeModel, load_model
-from probskin.io.trial import MarkerTrial
+from probskin.storage.atomic import atomic_path
+from probskin.datasets.examples import find_example
+from probskin.config.model import KneeModel, load_model
+from probskin.readers.trial import MarkerTrial
 from probskin.kinematics import knee_angles
 from probskin.kinematics.rigid import MIN_MARKERS
 

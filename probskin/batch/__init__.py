@@ -1,6 +1,6 @@
 """Studies at scale: many subjects × trials × candidate models, on local processes or Dask.
 
-A study file (:mod:`probskin.io.study`) becomes a plan of *units*, one per (subject, trial,
+A study file (:mod:`probskin.config.study`) becomes a plan of *units*, one per (subject, trial,
 model, method) and one per (subject, trial) for ``compare``. The package follows the parts:
 
 - :mod:`.planning`: :func:`plan_study`, the units with their seeds and input keys;

@@ -12,8 +12,8 @@ from pathlib import Path
 from typing import Mapping, Sequence
 
 from probskin.batch.units import Unit, hash_file, input_files, unit_key, unit_seed
-from probskin.io.names import check_name
-from probskin.io.study import METHOD_POSTURES, Study
+from probskin.storage.names import check_name
+from probskin.config.study import METHOD_POSTURES, Study
 
 _UNSAFE = re.compile(r"[^A-Za-z0-9_.-]+")
 
@@ -145,7 +145,7 @@ def plan_study(study: Study, out: str | os.PathLike) -> Plan:
         trials of a subject get the same name, or no unit results.
     """
     from probskin.inference import SamplerSettings
-    from probskin.io.model import load_model
+    from probskin.config.model import load_model
 
     out = Path(out).resolve()
     source = study.source

@@ -24,12 +24,12 @@ from probskin.batch.dask_cluster import CONNECT_TIMEOUT_S
 from probskin.batch.planning import plan_study
 from probskin.batch.summary import summarise
 from probskin.batch.units import STOP_FILE, Unit, check_finished, check_own_outputs, is_finished
-from probskin.io.atomic import check_links, check_writable_folder, write_error, write_text
-from probskin.io.manifest import check_own_files, is_temporary, seal_files
-from probskin.io.manifest import owned as probskins
-from probskin.io.outputs import prepare_out
+from probskin.storage.atomic import check_links, check_writable_folder, write_error, write_text
+from probskin.storage.manifest import check_own_files, is_temporary, seal_files
+from probskin.storage.manifest import owned as probskins
+from probskin.storage.outputs import prepare_out
 from probskin.interrupts import Terminated, terminate_as_interrupt
-from probskin.io.study import Study, load_study
+from probskin.config.study import Study, load_study
 
 #: Rough relative cost of a unit: the longest are started first, which shortens the run.
 COST = {"compare": 3, "sample": 2, "proposed": 1, "lu": 1, "local": 0}
@@ -114,7 +114,7 @@ def _cost(unit: Unit) -> tuple:
 
 def _clean_temporaries(out: Path) -> None:
     """Remove the temporary and replaced unit folders that killed runs left (the lock is held,
-    so no live run has any): only those carrying probskin's record (:mod:`probskin.io.manifest`),
+    so no live run has any): only those carrying probskin's record (:mod:`probskin.storage.manifest`),
     never a folder that merely looks like one."""
     units = out / "units"
     if not units.is_dir():
@@ -246,7 +246,7 @@ def run_study(
         handshake (:func:`probskin.batch.dask_cluster.connect`).
     allow_outside : bool
         Let the study file's glob patterns climb above their folders
-        (:func:`probskin.io.study.parse_study`); ignored for a ``Study``.
+        (:func:`probskin.config.study.parse_study`); ignored for a ``Study``.
 
     Returns
     -------
@@ -255,9 +255,9 @@ def run_study(
     Raises
     ------
     ValueError
-        On an invalid study (see :func:`probskin.io.study.parse_study`, :func:`plan_study`),
+        On an invalid study (see :func:`probskin.config.study.parse_study`, :func:`plan_study`),
         ``jobs < 1``, an unwritable or locked output folder, a file in the way that probskin
-        did not write (:func:`probskin.io.atomic.check_own_files`), a missing dask, missing
+        did not write (:func:`probskin.storage.atomic.check_own_files`), a missing dask, missing
         certificates or an unreachable scheduler.
     BatchInterrupted
         On Ctrl-C or SIGTERM, within seconds: the running units are stopped and discarded, no other

@@ -7,7 +7,7 @@ each key value's posterior median and credible interval of the mean over the uni
 
 The normalised curves follow the seed paper's Fig. 2 and 3: time runs 0 at the first frame,
 0.5 at the turn (the first target posture) and 1 at the last frame; the angle is 0 at one
-calibrated posture's value and 1 at the other's (:func:`probskin.curves.normalise_curve`).
+calibrated posture's value and 1 at the other's (:func:`probskin.normalised.normalise_curve`).
 
 References
 ----------
@@ -26,9 +26,9 @@ import numpy as np
 from probskin import conventions as cv
 from probskin.batch.planning import Plan
 from probskin.batch.units import is_finished, read_record, sentence, warning_lines
-from probskin.curves import mean_sd, normalise_curve
-from probskin.io.schema import read_json
-from probskin.io.tables import read_csv, write_csv, write_json
+from probskin.normalised import mean_sd, normalise_curve
+from probskin.storage.schema import read_json
+from probskin.storage.tables import read_csv, write_csv, write_json
 from probskin.provenance import file_sha256, versions
 
 #: Points of the normalised time axis 0, 0.01, ..., 1 on which curves are averaged.
@@ -59,7 +59,7 @@ def _calibrated(plan: Plan, notes: list[str]) -> dict[str, dict[str, np.ndarray]
     if not plan.study.curves:
         return {}
     from probskin.calibration import calibrate
-    from probskin.io.model import load_model
+    from probskin.config.model import load_model
 
     postures = tuple(dict.fromkeys(p for c in plan.study.curves.values() for p in (c.zero, c.one)))
     out = {}

@@ -26,16 +26,16 @@ from typing import Mapping, Sequence
 import numpy as np
 
 from probskin import conventions as cv
-from probskin.io.atomic import replace_folder, write_text
-from probskin.io.manifest import MANIFEST, TEMPORARY_RECORD, check_own_files, journal, mark_temporary, write_manifest
-from probskin.io.schema import Bool, List, Num, OneOf, Problem, Str, Table, check_file, read_json
-from probskin.io.tables import json_text, write_json
+from probskin.storage.atomic import replace_folder, write_text
+from probskin.storage.manifest import MANIFEST, TEMPORARY_RECORD, check_own_files, journal, mark_temporary, write_manifest
+from probskin.storage.schema import Bool, List, Num, OneOf, Problem, Str, Table, check_file, read_json
+from probskin.storage.tables import json_text, write_json
 from probskin.provenance import file_sha256, versions
 
 UNIT_FILE = "unit.json"
 #: Keys every finished unit's ``unit.json`` holds; a record without one of them is not reused.
 RECORD_KEYS = ("unit", "status", "key", "seed", "inputs", "settings", "seconds", "warnings", "rows", "outputs")
-#: What each field of a ``unit.json`` holds (:func:`probskin.io.schema.check`): a record that
+#: What each field of a ``unit.json`` holds (:func:`probskin.storage.schema.check`): a record that
 #: lacks a field is run again, one whose field holds something else is refused.
 _TEXT = Str(10_000)
 UNIT_RECORD = Table({
@@ -274,7 +274,7 @@ def stop_requested(unit: Unit) -> bool:
 
 def output_hashes(folder: Path) -> dict[str, str]:
     """Relative path -> SHA-256 of every file below ``folder`` except ``unit.json`` and the
-    folder's manifest (:data:`probskin.io.manifest.MANIFEST`)."""
+    folder's manifest (:data:`probskin.storage.manifest.MANIFEST`)."""
     return {p.relative_to(folder).as_posix(): file_sha256(p) for p in sorted(folder.rglob("*"))
             if p.is_file() and p.relative_to(folder).as_posix() not in (UNIT_FILE, MANIFEST, TEMPORARY_RECORD)}
 
@@ -302,7 +302,7 @@ def run_unit(unit: Unit) -> dict:
     dict
         ``{"unit", "status" ("ok", "failed" or "stopped"), "seconds", "error", "n_warnings"}``.
     """
-    from probskin.io.model import load_model
+    from probskin.config.model import load_model
 
     outcome = {"unit": unit.id, "status": "failed", "seconds": None, "error": "", "n_warnings": 0}
     if stop_requested(unit):
@@ -488,7 +488,7 @@ def check_own_outputs(unit: Unit) -> None:
     Raises
     ------
     ValueError
-        Naming the file (:func:`probskin.io.atomic.check_own_files`).
+        Naming the file (:func:`probskin.storage.atomic.check_own_files`).
     """
     # the folder's manifest lists its files by hash; a folder written before units had one is
     # read by its unit.json, whose outputs are hashes too (the record itself is probskin's)

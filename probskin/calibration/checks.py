@@ -14,8 +14,8 @@ import numpy as np
 
 from probskin import conventions as cv
 from probskin.errors import InputError
-from probskin.io.messages import beyond
-from probskin.io.model import KneeModel
+from probskin.messages import beyond
+from probskin.config.model import KneeModel
 
 #: A calibrated flexion below this (rad) means the side or the lateral/medial labels are swapped.
 MIN_PLAUSIBLE_FLEXION = np.deg2rad(-20.0)

@@ -8,7 +8,7 @@ from probskin import conventions as cv
 from probskin.calibration.static import Calibration
 from probskin.calibration.trials import read_trial
 from probskin.errors import InputError
-from probskin.io.model import KneeModel
+from probskin.config.model import KneeModel
 from probskin.kinematics import fit_rigid
 from probskin.kinematics.axis import AxisCorrection
 

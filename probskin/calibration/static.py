@@ -43,10 +43,10 @@ from probskin.calibration.stillness import (
 from probskin.calibration.trials import needed_labels, with_virtual_points
 from probskin.errors import InputError
 from probskin.frozen import FrozenDict, readonly
-from probskin.io.messages import beyond
-from probskin.io.model import KneeModel
-from probskin.io.read import read_markers
-from probskin.io.trial import MarkerTrial
+from probskin.messages import beyond
+from probskin.config.model import KneeModel
+from probskin.readers.markers import read_markers
+from probskin.readers.trial import MarkerTrial
 from probskin.kinematics import fit_rigid, knee_angles
 from probskin.kinematics.axis import AxisCorrection
 from probskin.kinematics.rigid import MIN_SPREAD_RATIO, spread_ratio

@@ -15,8 +15,8 @@ import numpy as np
 
 from probskin import conventions as cv
 from probskin.calibration.trials import needed_labels, with_virtual_points
-from probskin.io.model import KneeModel
-from probskin.io.trial import MarkerTrial
+from probskin.config.model import KneeModel
+from probskin.readers.trial import MarkerTrial
 
 #: Above this 95th-percentile cluster-marker speed (mm/s) a posture is not quasi-static. Quiet
 #: standing moves thigh and shank markers by a few mm/s (4 mm/s in the gait2354 standing

@@ -14,9 +14,9 @@ from typing import Iterable, Sequence
 import numpy as np
 
 from probskin.errors import InputError
-from probskin.io.model import KneeModel, VirtualPoint
-from probskin.io.read import read_markers
-from probskin.io.trial import MarkerTrial
+from probskin.config.model import KneeModel, VirtualPoint
+from probskin.readers.markers import read_markers
+from probskin.readers.trial import MarkerTrial
 from probskin.kinematics.virtual import evaluate
 
 
@@ -108,7 +108,7 @@ def read_trial(path: str | os.PathLike, model: KneeModel) -> MarkerTrial:
     ----------
     path : str or path-like
     model : KneeModel
-        Its ``lowpass_hz``, if set, filters every marker (:func:`probskin.io.lowpass.lowpass`)
+        Its ``lowpass_hz``, if set, filters every marker (:func:`probskin.readers.lowpass.lowpass`)
         before the virtual points are computed from them; statics are never filtered (a
         calibration averages its frames).
 
@@ -119,12 +119,12 @@ def read_trial(path: str | os.PathLike, model: KneeModel) -> MarkerTrial:
     Raises
     ------
     ValueError
-        As :func:`probskin.io.read.read_markers`, :func:`probskin.io.lowpass.lowpass` and
+        As :func:`probskin.readers.markers.read_markers`, :func:`probskin.readers.lowpass.lowpass` and
         :func:`with_virtual_points`.
     """
     trial = read_markers(path).with_sentinels_as_gaps(model.cluster_labels)
     if model.lowpass_hz is not None:
-        from probskin.io.lowpass import lowpass
+        from probskin.readers.lowpass import lowpass
 
         trial = lowpass(trial, model.lowpass_hz, where=f"lowpass_hz in {model.path or 'the model'}")
     return with_virtual_points(trial, model)

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from probskin.errors import InputError
-from probskin.io.atomic import OWN_FILES
+from probskin.storage.atomic import OWN_FILES
 
 
 class Parser(argparse.ArgumentParser):
@@ -27,7 +27,7 @@ class UsageError(Exception):
 
 def whole(text: str) -> int:
     """An option's whole number: ``500``, ``1e7`` and ``500.0`` alike (argparse ``type``)."""
-    from probskin.io.schema import short
+    from probskin.storage.schema import short
 
     try:
         return int(text)
@@ -44,7 +44,7 @@ def whole(text: str) -> int:
 
 def real(text: str) -> float:
     """An option's number (argparse ``type``), echoed short when it is not one."""
-    from probskin.io.schema import short
+    from probskin.storage.schema import short
 
     try:
         return float(text)
@@ -57,7 +57,7 @@ MAX_SUBJECTS = 10_000
 
 
 def short(x) -> str:
-    from probskin.io.schema import short_number
+    from probskin.storage.schema import short_number
 
     return short_number(x)
 
@@ -78,7 +78,7 @@ def _split_names(text: str | None) -> list[str] | None:
 
 def _frame_window(text: str) -> tuple[int, int]:
     """``--frames A:B``: 1-based frame numbers as in the file, inclusive (argparse ``type``)."""
-    from probskin.io.schema import short
+    from probskin.storage.schema import short
 
     first, colon, last = str(text).partition(":")
     try:
@@ -96,8 +96,8 @@ def load_inputs(args):
     first for rigid methods), trial with virtual points (low-pass filtered and cut to ``--frames``
     if asked), and the ``--zero`` posture's calibration."""
     from probskin.calibration import calibrate, read_trial
-    from probskin.io.lowpass import lowpass
-    from probskin.io.model import load_model
+    from probskin.readers.lowpass import lowpass
+    from probskin.config.model import load_model
 
     model = load_model(args.model)
     names = _split_names(args.calibrations)
@@ -150,7 +150,7 @@ def preprocessed(result, model, trial, zero, args):
 
 def check_postures(model, names) -> None:
     """Unknown postures (did-you-mean) and unsafe posture names, before any work."""
-    from probskin.io.names import check_name
+    from probskin.storage.names import check_name
 
     for name in names:
         model.calibration(name)
@@ -169,15 +169,15 @@ def prepare_out(path: str, files: tuple[str, ...] = (), create: bool = True, fol
                  command: str | None = None) -> Path:
     """Check that the --out folder can be written, with no folder where one of ``files`` goes,
     and that every file in the way of ``files`` and ``folders`` is one probskin wrote
-    (:func:`probskin.io.atomic.check_own_files`): a user's own ``angles.csv`` is not replaced.
+    (:func:`probskin.storage.atomic.check_own_files`): a user's own ``angles.csv`` is not replaced.
 
     With ``create=False`` nothing is created: the results go in later, all at once, through
-    :func:`probskin.io.atomic.atomic_folder`. With ``command``, a folder holding the results of
-    another command (:func:`probskin.io.atomic.check_not_another_commands`) is refused: the two
+    :func:`probskin.storage.atomic.atomic_folder`. With ``command``, a folder holding the results of
+    another command (:func:`probskin.storage.atomic.check_not_another_commands`) is refused: the two
     would be mixed, and read back as neither.
     """
-    from probskin.io.atomic import write_error
-    from probskin.io.outputs import prepare_out
+    from probskin.storage.atomic import write_error
+    from probskin.storage.outputs import prepare_out
 
     out = prepare_out(path, files, folders, command=command)
     if create:
@@ -254,7 +254,7 @@ def headless() -> None:
 
 
 def save_png(fig, path: Path) -> None:
-    from probskin.io.atomic import atomic_path
+    from probskin.storage.atomic import atomic_path
 
     with atomic_path(path) as tmp:
         fig.figure.savefig(tmp, format="png", dpi=100)

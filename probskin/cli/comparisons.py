@@ -42,9 +42,9 @@ def cmd_compare(args) -> int:
     from probskin.calibration import calibrate, read_trial
     from probskin.compare import compare, parse_candidate
     from probskin.inference.settings import check_memory
-    from probskin.io.atomic import atomic_folder
-    from probskin.io.model import load_model
-    from probskin.io.names import check_name
+    from probskin.storage.atomic import atomic_folder
+    from probskin.config.model import load_model
+    from probskin.storage.names import check_name
     from probskin.report.figures import plot_compare
 
     candidates = {}
@@ -105,7 +105,7 @@ def _contrast_band(provenances, folders) -> str:
 
 def cmd_contrast(args) -> int:
     from probskin.inference.result import load_posterior
-    from probskin.io.atomic import atomic_folder
+    from probskin.storage.atomic import atomic_folder
     from probskin.quantities import KeyValues
     from probskin.quantities.contrast import contrast
     from probskin.quantities.values import read_cycles

@@ -34,9 +34,9 @@ def cmd_demo(args) -> int:
     from probskin.compare import compare
     from probskin.estimation import estimate
     from probskin.inference import SamplerSettings, sample
-    from probskin.io.manifest import seal_files
-    from probskin.io.model import load_model
-    from probskin.io.tables import read_csv
+    from probskin.storage.manifest import seal_files
+    from probskin.config.model import load_model
+    from probskin.storage.tables import read_csv
     from probskin.report.figures import plot_compare
     from probskin.report.html import write_report
     from probskin.report.truth import errors_against_truth, format_truth_table, save_truth

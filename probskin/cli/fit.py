@@ -9,7 +9,7 @@ from probskin.conventions import check_level
 
 def cmd_estimate(args) -> int:
     from probskin.estimation import estimate
-    from probskin.io.atomic import atomic_folder
+    from probskin.storage.atomic import atomic_folder
 
     files = ESTIMATE_FILES if args.format == "mot" else tuple(f for f in ESTIMATE_FILES if f != "angles.mot")
     out = prepare_out(args.out, files, create=False, command="estimate")
@@ -42,7 +42,7 @@ def cmd_sample(args) -> int:
     from probskin.inference.discrepancy import parts_sentence
     from probskin.inference.landmarks import landmark_sentence
     from probskin.inference.zero import zero_sentence
-    from probskin.io.atomic import atomic_folder
+    from probskin.storage.atomic import atomic_folder
     from probskin.quantities import trial_cycles, trial_events
     from probskin.quantities.export import write_exports
     from probskin.report.text import monte_carlo_sentence

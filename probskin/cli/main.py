@@ -20,7 +20,7 @@ from probskin.cli.parser import build_parser, flag_names
 from probskin.errors import InputError
 from probskin.interrupts import EXIT_INTERRUPTED, EXIT_TERMINATED, Terminated, terminate_as_interrupt
 
-#: Commands whose --out gets everything at once or nothing (:func:`probskin.io.atomic.atomic_folder`).
+#: Commands whose --out gets everything at once or nothing (:func:`probskin.storage.atomic.atomic_folder`).
 ALL_OR_NOTHING = ("estimate", "sample", "compare", "simulate", "report")
 
 

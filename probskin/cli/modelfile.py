@@ -15,15 +15,15 @@ STATIC_FIGURE_SIGNATURE = b"probskin static picture"
 
 def cmd_info(args) -> int:
     from probskin.calibration import calibrate
-    from probskin.io.model import load_model
-    from probskin.io.tables import json_text
+    from probskin.config.model import load_model
+    from probskin.storage.tables import json_text
 
     model = load_model(args.model)
     cals = calibrate(model)
     figure = None
     if args.figure:
-        from probskin.io.atomic import atomic_path
-        from probskin.io.outputs import check_own_file
+        from probskin.storage.atomic import atomic_path
+        from probskin.storage.outputs import check_own_file
         from probskin.report.static import plot_static
         from probskin.static_picture import static_picture
 

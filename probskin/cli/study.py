@@ -16,7 +16,7 @@ from probskin.interrupts import EXIT_INTERRUPTED, EXIT_TERMINATED, Terminated
 # --------------------------------------------------------------------------- simulate
 def cmd_simulate(args) -> int:
     from probskin.inference.settings import MAX_SEED
-    from probskin.io.atomic import atomic_folder
+    from probskin.storage.atomic import atomic_folder
     from probskin.simulate import POSTURES, TRIALS, SimOptions, simulate_study
     from probskin.simulate.study import subject_names
 
@@ -48,8 +48,8 @@ def cmd_simulate(args) -> int:
 
 # --------------------------------------------------------------------------- report
 def cmd_report(args) -> int:
-    from probskin.io.atomic import check_writable_folder
-    from probskin.io.outputs import REPORT_SIGNATURE, check_own_file
+    from probskin.storage.atomic import check_writable_folder
+    from probskin.storage.outputs import REPORT_SIGNATURE, check_own_file
     from probskin.report.html import write_report
 
     out = Path(args.out)
@@ -95,7 +95,7 @@ def cmd_batch(args) -> int:
 
 # --------------------------------------------------------------------------- fetch-example
 def cmd_fetch_example(args) -> int:
-    from probskin.io.examples import EXAMPLES, cache_folder, fetch_example
+    from probskin.datasets.examples import EXAMPLES, cache_folder, fetch_example
 
     if args.list or args.name is None:
         print(f"examples ('probskin fetch-example NAME' puts one in {cache_folder()}/NAME, or in --to):")

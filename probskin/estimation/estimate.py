@@ -18,8 +18,8 @@ from probskin.estimation.problem import Layout, frame_parameters, shape_paramete
 from probskin.estimation.quality import CrossTalk, mismatch_notes, residual_notes
 from probskin.estimation.result import EstimateResult
 from probskin.estimation.solve import COLLINEAR, CONVERGED, TOO_FEW, solve_frames
-from probskin.io.messages import beyond
-from probskin.io.trial import MarkerTrial
+from probskin.messages import beyond
+from probskin.readers.trial import MarkerTrial
 from probskin.kinematics import fit_rigid, knee_angles, transform_points
 from probskin.kinematics.rigid import MIN_MARKERS
 from probskin.provenance import provenance

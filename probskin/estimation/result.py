@@ -175,8 +175,8 @@ class EstimateResult:
         """
         from pathlib import Path
 
-        from probskin.io.atomic import check_not_another_commands
-        from probskin.io.tables import write_csv, write_json, write_mot
+        from probskin.storage.atomic import check_not_another_commands
+        from probskin.storage.tables import write_csv, write_json, write_mot
 
         folder = Path(folder)
         check_not_another_commands(folder, "estimate")

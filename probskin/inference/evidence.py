@@ -27,7 +27,7 @@ from probskin.inference.landmarks import (
     TrialEvidence,
 )
 from probskin.inference.posterior import build_posterior, knee_centre_sensitivity, noise_sigma
-from probskin.io.trial import MarkerTrial
+from probskin.readers.trial import MarkerTrial
 from probskin.kinematics.axis import FunctionalAxis
 from probskin.shapes import ShapeModel
 

@@ -136,8 +136,8 @@ class PosteriorResult:
             If ``keep`` is unknown, or ``folder`` holds another command's results.
         """
         from probskin.inference.store import check_netcdf
-        from probskin.io.atomic import check_not_another_commands, write_bytes, write_error
-        from probskin.io.tables import write_csv, write_json
+        from probskin.storage.atomic import check_not_another_commands, write_bytes, write_error
+        from probskin.storage.tables import write_csv, write_json
 
         if keep not in KEEPS:
             raise ValueError(f"Expected the stored posterior to be one of {', '.join(KEEPS)}, got {keep!r}.")
@@ -219,7 +219,7 @@ SAVE_MARGIN_BYTES = 256_000
 
 def _check_space(folder: Path, posterior: Path, nbytes: int) -> None:
     """Refuse a save whose posterior.nc (``nbytes``) and its companions do not fit in ``folder``'s disk."""
-    from probskin.io.atomic import check_free_space
+    from probskin.storage.atomic import check_free_space
 
     check_free_space(posterior, nbytes + SAVE_MARGIN_BYTES)
 
@@ -236,7 +236,7 @@ def _save_streamed(tree, source: Path, target: Path, record: str) -> None:
     import h5netcdf
 
     from probskin.inference.store import check_netcdf
-    from probskin.io.atomic import atomic_path, check_free_space, write_error
+    from probskin.storage.atomic import atomic_path, check_free_space, write_error
 
     tree.close()  # xarray reopens the file on demand
     margin = 2 * len(record.encode()) + SAVE_MARGIN_BYTES
@@ -474,8 +474,8 @@ def load_posterior(path) -> PosteriorResult:
     """
     from probskin.inference.store import open_datatree
     from probskin.inference.validate import Problem, check_diagnostics, check_posterior_file
-    from probskin.io.schema import read_json
-    from probskin.io.tables import read_csv
+    from probskin.storage.schema import read_json
+    from probskin.storage.tables import read_csv
 
     if not isinstance(path, (str, os.PathLike)):
         raise ValueError(f"Expected the path of a sample folder or of its posterior.nc, got an object of type "

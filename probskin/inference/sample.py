@@ -47,7 +47,7 @@ from probskin.inference.store import (
     MemoryStore,
     StoreLayout,
 )
-from probskin.io.trial import MarkerTrial
+from probskin.readers.trial import MarkerTrial
 from probskin.shapes import ShapeModel
 
 #: Stream of ``numpy.random.SeedSequence([seed, DISCREPANCY_STREAM])`` that draws the shape

@@ -162,7 +162,7 @@ def chain_options(settings: SamplerSettings, d: int) -> dict:
 
 
 def _check_settings(s: SamplerSettings) -> None:
-    from probskin.io.schema import short
+    from probskin.storage.schema import short
 
     def number(name, flag, value, advice):
         if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) \
@@ -274,7 +274,7 @@ def sampling_memory(settings: SamplerSettings, n_postures: int, n_frames: int, h
 
 
 def _gib(n: float) -> str:
-    from probskin.io.schema import short_number
+    from probskin.storage.schema import short_number
 
     gib = n / 2**30
     return f"{gib:.2g} GiB" if gib < 100 else f"{short_number(float(f'{gib:.2g}'))} GiB"
@@ -290,7 +290,7 @@ def check_memory(settings: SamplerSettings, n_postures: int, n_frames: int, held
         ``Expected --draws that fit in memory, got N, which needs about X GiB where this
         machine has Y GiB available; lower --draws to at most M (…).``
     """
-    from probskin.io.schema import short_number
+    from probskin.storage.schema import short_number
 
     need = sampling_memory(settings, n_postures, n_frames, held)
     have = available_memory() if available is None else int(available)

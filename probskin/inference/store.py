@@ -316,7 +316,7 @@ class FileStore:
 
         Raises
         ------
-        probskin.io.atomic.WriteError
+        probskin.storage.atomic.WriteError
             If the disk refuses the block (the message names ``path``).
         """
         try:
@@ -328,7 +328,7 @@ class FileStore:
             raise self._error(err) from None
 
     def _error(self, err):
-        from probskin.io.atomic import write_error
+        from probskin.storage.atomic import write_error
 
         return write_error(self.path, err)
 

@@ -2,7 +2,7 @@
 
 ``report`` and :func:`probskin.inference.load_posterior` read folders that may have been
 edited, damaged or crafted. :data:`DIAGNOSTICS` is the schema of ``diagnostics.json``
-(:mod:`probskin.io.schema`), and :func:`check_diagnostics` adds what a schema cannot say (the
+(:mod:`probskin.storage.schema`), and :func:`check_diagnostics` adds what a schema cannot say (the
 per-frame lists are as long as the frames sampled). :func:`check_posterior_file` reads only
 the *structure* of ``posterior.nc`` (each variable's shape, type and dimensions, each
 attribute's size: HDF5 metadata, no data) and refuses, before xarray allocates anything, a
@@ -10,7 +10,7 @@ file that declares more data than its size can hold compressed (:data:`MAX_COMPR
 than this machine's memory holds, whose frame dimension differs from the frames sampled, or
 whose knee angles are not numbers with the dimensions ``chain, draw, frame``.
 
-Every problem is a :class:`probskin.io.schema.Problem` whose phrase names the file and the
+Every problem is a :class:`probskin.storage.schema.Problem` whose phrase names the file and the
 field or variable; the callers put it in their own sentence.
 """
 
@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from probskin import conventions as cv
-from probskin.io.schema import PROVENANCE, List, Num, Problem, Str, Table, check_file, short_number
+from probskin.storage.schema import PROVENANCE, List, Num, Problem, Str, Table, check_file, short_number
 
 #: Most frames a saved trial may have (an hour at 2 kHz is 7.2 million).
 MAX_FRAMES = 10_000_000

@@ -310,7 +310,7 @@ def evaluate(point, inputs: np.ndarray, width_change_m: float = 0.0) -> np.ndarr
 
     Parameters
     ----------
-    point : probskin.io.model.VirtualPoint
+    point : probskin.config.model.VirtualPoint
     inputs : ndarray, shape (..., k, 3), m
         The positions of ``point.inputs``, in that order.
     width_change_m : float

@@ -86,7 +86,7 @@ class Contrast:
 
     def save(self, path, ci: float) -> None:
         """Write :meth:`summary` as ``contrast.csv``, atomically."""
-        from probskin.io.tables import write_csv
+        from probskin.storage.tables import write_csv
 
         write_csv(path, self.summary(ci))
 

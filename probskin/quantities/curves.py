@@ -101,7 +101,7 @@ class CycleCurves:
     @classmethod
     def from_columns(cls, columns: Mapping[str, np.ndarray], ci: float = float("nan")) -> "CycleCurves":
         """The curves of a ``cycles_long.csv`` (:meth:`columns`, read by
-        :func:`probskin.io.tables.read_csv`); ``ci`` is not in the file (``diagnostics.json`` has it).
+        :func:`probskin.storage.tables.read_csv`); ``ci`` is not in the file (``diagnostics.json`` has it).
 
         Raises
         ------

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from probskin.io.events import GaitEvents
+from probskin.readers.event_files import GaitEvents
 
 #: Points of a normalised cycle: 0, 1, …, 100 %.
 CYCLE_POINTS = 101

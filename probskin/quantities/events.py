@@ -20,9 +20,9 @@ from pathlib import Path
 import numpy as np
 from scipy.signal import find_peaks
 
-from probskin.io.events import GaitEvents, read_events_csv
-from probskin.io.model import EventMarkers, KneeModel
-from probskin.io.trial import MarkerTrial
+from probskin.readers.event_files import GaitEvents, read_events_csv
+from probskin.config.model import EventMarkers, KneeModel
+from probskin.readers.trial import MarkerTrial
 
 #: Shortest stride (s) between two foot strikes (or two foot offs) of one side.
 MIN_STRIDE_S = 0.5
@@ -93,12 +93,12 @@ def trial_events(trial_path: str | os.PathLike, trial: MarkerTrial, model: KneeM
                  events_file: str | os.PathLike | None = None) -> GaitEvents | None:
     """The gait events of a trial, from the first source that has them for the model's side.
 
-    In order: ``events_file`` (an events CSV, :func:`probskin.io.events.read_events_csv`, no
+    In order: ``events_file`` (an events CSV, :func:`probskin.readers.event_files.read_events_csv`, no
     more events than the trial's frames, those outside them dropped), the trial's own C3D EVENT
     group, detection from the model's ``[events]`` markers (:func:`detect_events`). None when
     none applies: a seated trial.
     """
-    from probskin.io.c3d import read_c3d_events
+    from probskin.readers.c3d import read_c3d_events
 
     if events_file is not None:
         return read_events_csv(events_file, trial)

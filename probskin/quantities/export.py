@@ -93,7 +93,7 @@ def write_exports(folder: str | os.PathLike, result, cycles=(), events: str = ""
         The absolute band's key values; None without cycles.
     """
     from probskin.inference.zero import zero_deg
-    from probskin.io.tables import write_csv, write_mot
+    from probskin.storage.tables import write_csv, write_mot
     from probskin.quantities.curves import cycle_curves
     from probskin.quantities.trajectory import band_draws
     from probskin.quantities.values import KeyValues

@@ -207,7 +207,7 @@ class KeyValues:
 
     def save(self, path, ci: float, session: "KeyValues | None" = None) -> None:
         """Write :meth:`summary` as ``quantities.csv``, atomically."""
-        from probskin.io.tables import write_csv
+        from probskin.storage.tables import write_csv
 
         write_csv(path, self.summary(ci, session))
 
@@ -224,7 +224,7 @@ def read_quantities(path, n_frames: int, advice: str = "sample the trial again")
     """A ``quantities.csv`` read back, bounded by its trial, with the cycles it was computed on.
 
     ``report`` and ``contrast`` both read the file here, so a file one refuses the other refuses
-    too. The table is read by :func:`probskin.io.csvfile.read_table` with at most a row per
+    too. The table is read by :func:`probskin.readers.csvfile.read_table` with at most a row per
     quantity for each cycle the trial can have (:func:`~probskin.quantities.cycles.max_cycles`)
     and its ``mean`` row; every cycle must be a span of finite times with its foot off inside
     it, or the whole trial without one.
@@ -240,18 +240,18 @@ def read_quantities(path, n_frames: int, advice: str = "sample the trial again")
 
     Returns
     -------
-    table : probskin.io.csvfile.Table
+    table : probskin.readers.csvfile.Table
     cycles : tuple of Cycle
     events : str
 
     Raises
     ------
-    probskin.io.csvfile.TableError
+    probskin.readers.csvfile.TableError
         A ``ValueError`` naming the file, the line and the column, whose ``problem`` is the
         same as a phrase.
     """
-    from probskin.io.csvfile import TableError, read_table
-    from probskin.io.messages import short_number
+    from probskin.readers.csvfile import TableError, read_table
+    from probskin.messages import short_number
     from probskin.quantities.cycles import max_cycles
 
     most = max_cycles(n_frames)

@@ -27,7 +27,7 @@ _EXPORTS = {
     "plot_band_parts": "probskin.report.figures",
     "plot_compare": "probskin.report.figures",
     "plot_normalised": "probskin.report.figures",
-    "normalise_curve": "probskin.curves",
+    "normalise_curve": "probskin.normalised",
     "plot_trace": "probskin.report.mcmc",
     "plot_rank": "probskin.report.mcmc",
     "plot_pair": "probskin.report.mcmc",

@@ -22,9 +22,9 @@ import numpy as np
 
 from probskin.frozen import FrozenDict
 from probskin.inference.validate import MAX_FRAMES, check_diagnostics, check_posterior_file
-from probskin.io.csvfile import MAX_TABLE_BYTES
-from probskin.io.names import MAX_NAME, is_safe_name
-from probskin.io.schema import PROVENANCE, Anything, List, Num, Problem, Str, Table, check_file, read_json
+from probskin.readers.csvfile import MAX_TABLE_BYTES
+from probskin.storage.names import MAX_NAME, is_safe_name
+from probskin.storage.schema import PROVENANCE, Anything, List, Num, Problem, Str, Table, check_file, read_json
 from probskin.static_picture import StaticPicture
 
 #: Folder kind -> files that must all be present, most specific kind first.
@@ -173,10 +173,10 @@ def _require(folder, name: str, record, keys) -> None:
 
 
 def _table(folder, name: str, n_rows: int | None = None, numbers=()) -> Mapping:
-    """``folder/name`` read as columns by the bounded reader (:func:`probskin.io.csvfile.read_table`):
+    """``folder/name`` read as columns by the bounded reader (:func:`probskin.readers.csvfile.read_table`):
     no larger than :data:`MAX_CSV_BYTES` (nor than :data:`MAX_ROW_BYTES` per row it should hold),
     every row complete, ``numbers`` holding finite numbers or nothing, and (if given) ``n_rows`` rows."""
-    from probskin.io.csvfile import TableError, read_table
+    from probskin.readers.csvfile import TableError, read_table
 
     cap = MAX_CSV_BYTES if n_rows is None else min(MAX_CSV_BYTES, (n_rows + 1) * MAX_ROW_BYTES)
     rows = {} if n_rows is None else {"max_rows": n_rows, "rows_why": f" (its record says {n_rows} frames)"}
@@ -438,7 +438,7 @@ def _load_sample(folder: Path) -> SampleFolder:
 
 def _quantities(folder: Path, n_frames: int) -> Mapping:
     """``quantities.csv`` read as ``contrast`` reads it (:func:`probskin.quantities.values.read_quantities`)."""
-    from probskin.io.csvfile import TableError
+    from probskin.readers.csvfile import TableError
     from probskin.quantities.values import QUANTITIES_NUMBERS, read_quantities
 
     try:
@@ -457,7 +457,7 @@ def _attribute(value) -> str:
 
 def _candidate_folder(folder: Path, name) -> Path:
     """The sample folder of candidate ``name``: a plain name, whose folder lies inside ``folder``."""
-    from probskin.io.schema import short
+    from probskin.storage.schema import short
 
     if not is_safe_name(name):
         raise _refuse(folder, f"compare.json naming the candidate {short(name)}, which is not a plain folder name "

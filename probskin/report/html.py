@@ -563,7 +563,7 @@ def write_report(folders: Sequence, out, frame: int | None = None, progress: boo
     ValueError
         If there are no folders, one is not a result folder, or ``frame`` was not sampled.
     """
-    from probskin.io.atomic import write_text
+    from probskin.storage.atomic import write_text
 
     if not folders:
         raise ValueError("Expected at least one result folder to report on, got none.")

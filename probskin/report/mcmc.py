@@ -46,7 +46,7 @@ def worst_frame(diagnostics) -> int:
 
 def check_frame(dt, frame: int) -> None:
     """Raise ``ValueError`` unless ``frame`` was sampled in the posterior ``dt``."""
-    from probskin.io.schema import short_number
+    from probskin.storage.schema import short_number
 
     frames = np.asarray(dt["posterior"]["frame"])
     if int(frame) not in set(frames.tolist()):

@@ -19,7 +19,7 @@ import numpy as np
 from matplotlib.ticker import MaxNLocator
 
 from probskin import conventions as cv
-from probskin.io.markersets import role_of
+from probskin.readers.markersets import role_of
 from probskin.errors import InputError
 from probskin.report.figures.style import Figure, Panels, _panels, _text
 

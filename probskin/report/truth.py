@@ -43,7 +43,7 @@ def _truth_table(truth) -> Mapping:
     """``truth`` itself if it is a mapping, else the ``truth_<trial>.csv`` it names, read."""
     if isinstance(truth, Mapping):
         return truth
-    from probskin.io.tables import read_csv
+    from probskin.storage.tables import read_csv
 
     path = Path(truth)
     if not path.is_file():
@@ -259,8 +259,8 @@ def save_truth(folder, table: Mapping[str, np.ndarray], truth_path, ci: float | 
     dict of str to pathlib.Path
         ``"table"``, ``"angles"`` and ``"meta"``.
     """
-    from probskin.io.atomic import atomic_path
-    from probskin.io.tables import write_csv, write_json
+    from probskin.storage.atomic import atomic_path
+    from probskin.storage.tables import write_csv, write_json
     from probskin.provenance import provenance
 
     folder = Path(folder)

@@ -18,9 +18,9 @@ from pathlib import Path
 import numpy as np
 
 from probskin.conventions import ANGLE_NAMES
-from probskin.io.atomic import write_text
-from probskin.io.model import write_model
-from probskin.io.trc import write_trc
+from probskin.storage.atomic import write_text
+from probskin.config.model import write_model
+from probskin.readers.trc import write_trc
 from probskin.simulate.protocol import POSTURES, TRIALS
 from probskin.simulate.subject import Recording, SimOptions, Subject
 

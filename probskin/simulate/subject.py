@@ -31,8 +31,8 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from probskin import conventions as cv
-from probskin.io.model import CalibrationSource, KneeModel
-from probskin.io.trial import MarkerTrial
+from probskin.config.model import CalibrationSource, KneeModel
+from probskin.readers.trial import MarkerTrial
 from probskin.kinematics import knee_angles, knee_rotation, transform_points
 from probskin.simulate import protocol
 from probskin.simulate.geometry import (

@@ -34,7 +34,7 @@ def plot_angles(result, baselines: Mapping[str, object] | None = None, label: st
     truth : path or Mapping[str, array_like], optional
         The true angles of the trial, drawn at ``result``'s time as a thin solid black line
         labelled "truth" (:data:`TRUTH_STYLE`): a simulator's ``truth_<trial>.csv`` (its path
-        or its columns, read with :func:`probskin.io.tables.read_csv`), or a mapping of each
+        or its columns, read with :func:`probskin.storage.tables.read_csv`), or a mapping of each
         angle name to its values in degrees, with a ``frame`` column or one value per frame of
         ``result`` (:func:`probskin.report.truth.truth_at`).
     axes : sequence of 3 matplotlib Axes, optional

@@ -14,7 +14,7 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 
 from probskin import conventions as cv
-from probskin.curves import mean_sd, normalise_curve
+from probskin.normalised import mean_sd, normalise_curve
 from probskin.report.figures.style import (
     _COLOURS, EXTREME_NAMES, Figure, Panels, _legend, _panels, _result_with, _text, method_colour)
 
@@ -53,7 +53,7 @@ def plot_normalised(methods: Mapping[str, Sequence[object]], extremes: Sequence[
     ValueError
         If a method has not one result per subject, a result is neither an estimate nor a
         posterior (nor their folder), ``axes`` are not one Axes per method, or see
-        :func:`probskin.curves.normalise_curve`.
+        :func:`probskin.normalised.normalise_curve`.
     """
     if angle not in cv.ANGLE_NAMES:
         raise ValueError(f"Expected angle to be one of {', '.join(cv.ANGLE_NAMES)}, got {angle!r}.")

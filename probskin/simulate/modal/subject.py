@@ -47,9 +47,9 @@ from scipy.interpolate import CubicSpline
 
 from probskin import conventions as cv
 from probskin.errors import InputError
-from probskin.io.events import GaitEvents
-from probskin.io.model import CalibrationSource, EventMarkers, KneeModel
-from probskin.io.trial import MarkerTrial
+from probskin.readers.event_files import GaitEvents
+from probskin.config.model import CalibrationSource, EventMarkers, KneeModel
+from probskin.readers.trial import MarkerTrial
 from probskin.kinematics import knee_angles
 from probskin.simulate.amplitude import RigidAmplitude
 from probskin.simulate.modal import anatomy

@@ -29,7 +29,7 @@ import uuid
 from pathlib import Path, PurePosixPath
 from typing import Iterable, Mapping
 
-from probskin.io.writes import write_text
+from probskin.storage.writes import write_text
 from probskin.provenance import file_sha256
 
 __all__ = ["JOURNAL", "MANIFEST", "TEMPORARY_RECORD", "check_own_files", "clean_temporaries", "files_at", "is_temporary",
@@ -49,9 +49,9 @@ def _digest(files: Mapping) -> str:
 def read_manifest(folder: str | os.PathLike) -> dict[str, set[str]]:
     """``folder``'s manifest and journal (:func:`journal`): path -> the SHA-256s its file may
     have; empty if it has none, one probskin cannot read (read bounded:
-    :func:`probskin.io.schema.read_json`), or one whose digest says it was edited. Entries
+    :func:`probskin.storage.schema.read_json`), or one whose digest says it was edited. Entries
     without a valid hash are left out, and so are journal lines whose digest does not match."""
-    from probskin.io.schema import read_json
+    from probskin.storage.schema import read_json
 
     out = _journal_entries(Path(folder))
     path = Path(folder) / MANIFEST

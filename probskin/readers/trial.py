@@ -1,7 +1,7 @@
 """The marker trial: labels, sampling rate and positions in metres, NaN for gaps.
 
 :class:`MarkerTrial` is the type every marker reader builds (:mod:`.trc`, :mod:`.c3d`); reading
-a file by its extension is :func:`probskin.io.read.read_markers`.
+a file by its extension is :func:`probskin.readers.markers.read_markers`.
 """
 
 from __future__ import annotations
@@ -133,21 +133,21 @@ class MarkerTrial:
 
     @classmethod
     def from_trc(cls, path: str | os.PathLike) -> "MarkerTrial":
-        """Read an OpenSim TRC file (see :mod:`probskin.io.trc`)."""
-        from probskin.io.trc import read_trc
+        """Read an OpenSim TRC file (see :mod:`probskin.readers.trc`)."""
+        from probskin.readers.trc import read_trc
 
         return read_trc(path)
 
     @classmethod
     def from_c3d(cls, path: str | os.PathLike) -> "MarkerTrial":
-        """Read a C3D file through ezc3d (see :mod:`probskin.io.c3d`)."""
-        from probskin.io.c3d import read_c3d
+        """Read a C3D file through ezc3d (see :mod:`probskin.readers.c3d`)."""
+        from probskin.readers.c3d import read_c3d
 
         return read_c3d(path)
 
     def to_trc(self, path: str | os.PathLike, units: str = "mm") -> None:
         """Write the trial as an OpenSim TRC file, atomically."""
-        from probskin.io.trc import write_trc
+        from probskin.readers.trc import write_trc
 
         write_trc(path, self, units=units)
 

@@ -171,7 +171,7 @@ def read_json(path, advice: str, max_bytes: int = MAX_JSON_BYTES, max_depth: int
         ``Expected JSON in PATH …, got …; <advice>.``: not a regular file, larger than
         ``max_bytes``, nested deeper than ``max_depth``, not UTF-8, or not JSON (with the line).
     """
-    from probskin.io.files import check_regular_file
+    from probskin.readers.files import check_regular_file
 
     path = Path(path)
     check_regular_file(path, "a JSON file written by probskin", "give the result folder, not a folder inside it")

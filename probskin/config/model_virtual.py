@@ -26,7 +26,7 @@ cluster marker, the input of a later point). Its kind is the one key it has of
     toward = ["RHJC", "RANK"]            # points inside the limb (their mean)
 
 :mod:`probskin.kinematics.virtual` computes them; :func:`parse_virtual` validates the table
-and :func:`virtual_lines` writes one back. This module is :mod:`probskin.io.model`'s
+and :func:`virtual_lines` writes one back. This module is :mod:`probskin.config.model`'s
 ``[virtual]`` part, apart so that each stays readable.
 """
 
@@ -38,7 +38,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from probskin.conventions import SIDES
-from probskin.io.tomlfile import describe, first_repeat, shown, toml_key, toml_string
+from probskin.config.tomlfile import describe, first_repeat, shown, toml_key, toml_string
 
 #: Hip joint centre regressions a ``[virtual.NAME]`` table may name in ``method``
 #: (computed by :mod:`probskin.kinematics.virtual`).
@@ -231,7 +231,7 @@ def parse_virtual(fields, data: Any, default_side: str) -> dict[str, VirtualPoin
 
     Parameters
     ----------
-    fields : probskin.io.tomlfile.Fields
+    fields : probskin.config.tomlfile.Fields
         With a ``label(value, name)`` method (the model file's), for messages naming the file.
     data : Any
         The parsed ``virtual`` table.

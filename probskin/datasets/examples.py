@@ -25,8 +25,8 @@ from types import MappingProxyType
 from typing import Iterator, Mapping
 
 from probskin import cache
-from probskin.io.atomic import atomic_folder, check_links
-from probskin.io.outputs import prepare_out
+from probskin.storage.atomic import atomic_folder, check_links
+from probskin.storage.outputs import prepare_out
 from probskin.provenance import file_sha256
 
 #: Environment variable naming the folder that fetched examples go into (one subfolder each).
@@ -469,7 +469,7 @@ def fetch_example(name: str, dest: str | os.PathLike | None = None, source: str 
         An unknown name (with a did-you-mean); a file missing from ``source``; a file of the
         wrong size or SHA-256 (naming it and both hashes); a download that fails (one sentence
         naming the URL and what to do); a file in ``dest`` that differs and that probskin did
-        not write. :class:`probskin.io.atomic.WriteError` (a ``ValueError``) if ``dest``
+        not write. :class:`probskin.storage.atomic.WriteError` (a ``ValueError``) if ``dest``
         cannot be written.
 
     Examples

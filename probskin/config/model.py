@@ -30,7 +30,7 @@ A model file is TOML (see ``DESIGN.md``, section "Model file")::
     pelvis = "SACR"                      # or ["RPSI", "LPSI"] (their mean)
 
 :func:`parse_model` validates the parsed table and is where every rule lives (the ``[virtual]``
-tables' in :mod:`probskin.io.model_virtual`);
+tables' in :mod:`probskin.config.model_virtual`);
 :func:`load_model` reads a file and :func:`write_model` writes one back. Calibration files
 are resolved relative to the model file's folder but not opened here: calibrating checks
 that they exist, where the message can name the file.
@@ -54,12 +54,12 @@ from probskin.conventions import (
     SIDES,
 )
 from probskin.frozen import FrozenDict
-from probskin.io.atomic import write_text
-from probskin.io.model_virtual import (REGRESSION_KEYS, VIRTUAL_KEYS, VIRTUAL_KIND_KEYS,  # noqa: F401 (re-exported)
+from probskin.storage.atomic import write_text
+from probskin.config.model_virtual import (REGRESSION_KEYS, VIRTUAL_KEYS, VIRTUAL_KIND_KEYS,  # noqa: F401 (re-exported)
                                       VIRTUAL_METHODS, VirtualPoint, parse_virtual, virtual_lines)
-from probskin.io.tomlfile import Fields, clip, describe, first_repeat, read_toml, shown
-from probskin.io.tomlfile import toml_key as _toml_key
-from probskin.io.tomlfile import toml_string as _toml_string
+from probskin.config.tomlfile import Fields, clip, describe, first_repeat, read_toml, shown
+from probskin.config.tomlfile import toml_key as _toml_key
+from probskin.config.tomlfile import toml_string as _toml_string
 
 #: Keys of the top-level table, in the order they are written; all but ``virtual`` required.
 TOP_LEVEL_KEYS = ("side", "landmarks", "segments", "calibrations", "virtual", "landmark_sd_mm", "flexion_axis",
@@ -172,7 +172,7 @@ class KneeModel:
         file has none.
     lowpass_hz : float or None
         The cut-off (Hz) at which :func:`probskin.calibration.read_trial` low-pass filters the
-        motion trials' markers (``lowpass_hz``; :mod:`probskin.io.lowpass`); None (the default)
+        motion trials' markers (``lowpass_hz``; :mod:`probskin.readers.lowpass`); None (the default)
         for no filter.
     path : Path or None
         The model file, if read from one; not part of equality.

@@ -9,8 +9,8 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from probskin.io.files import check_regular_file
-from probskin.io.trial import MarkerTrial
+from probskin.readers.files import check_regular_file
+from probskin.readers.trial import MarkerTrial
 
 
 def read_markers(path: str | os.PathLike) -> MarkerTrial:
@@ -26,11 +26,11 @@ def read_markers(path: str | os.PathLike) -> MarkerTrial:
     check_regular_file(path, "a marker file", "give the trial's .trc or .c3d file")
     suffix = path.suffix.lower()
     if suffix == ".trc":
-        from probskin.io.trc import read_trc
+        from probskin.readers.trc import read_trc
 
         return read_trc(path)
     if suffix == ".c3d":
-        from probskin.io.c3d import read_c3d  # ezc3d loads only for a C3D file
+        from probskin.readers.c3d import read_c3d  # ezc3d loads only for a C3D file
 
         return read_c3d(path)
     raise ValueError(

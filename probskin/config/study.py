@@ -48,8 +48,8 @@ from types import MappingProxyType
 from typing import Any, Mapping
 
 from probskin.conventions import ANGLE_NAMES, check_level
-from probskin.io.names import is_safe_name
-from probskin.io.tomlfile import Fields, describe, first_repeat, read_toml, shown
+from probskin.storage.names import is_safe_name
+from probskin.config.tomlfile import Fields, describe, first_repeat, read_toml, shown
 
 #: Keys of the top-level table; the first four are required.
 TOP_LEVEL_KEYS = ("subjects", "trials", "methods", "models", "name", "sampler", "estimate", "curves")

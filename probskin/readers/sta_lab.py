@@ -1,7 +1,7 @@
 """A sample of the ISB STA open data written as a lab's files, for the command line (:func:`write_lab`).
 
 The trial, one static per posture, a model file, the truth and the citation, written all at
-once into a folder (:func:`probskin.io.atomic.atomic_folder`), so that nothing of the user's
+once into a folder (:func:`probskin.storage.atomic.atomic_folder`), so that nothing of the user's
 is replaced: the promise of ``docs/errors.md`` (*Write protection*) holds for it as for every
 command.
 """
@@ -15,9 +15,9 @@ from typing import Mapping, Sequence
 import numpy as np
 
 from probskin import conventions as cv
-from probskin.io.atomic import write_text
-from probskin.io.model import CalibrationSource
-from probskin.io.trial import MarkerTrial
+from probskin.storage.atomic import write_text
+from probskin.config.model import CalibrationSource
+from probskin.readers.trial import MarkerTrial
 
 __all__ = ["write_lab"]
 
@@ -43,7 +43,7 @@ def write_lab(sample, folder: str | os.PathLike, postures: Mapping[str, Sequence
     ----------
     sample : STASample
     folder : path-like
-        Created if needed. The files are written all at once (:func:`probskin.io.atomic.atomic_folder`):
+        Created if needed. The files are written all at once (:func:`probskin.storage.atomic.atomic_folder`):
         those of an earlier ``write_lab`` there are replaced, and a file of the same name that
         probskin did not write (a user's ``model.toml``) is refused before anything is written.
     postures : mapping of posture name to 0-based frames
@@ -65,11 +65,11 @@ def write_lab(sample, folder: str | os.PathLike, postures: Mapping[str, Sequence
         If no posture is given, a posture's or the trial's frames are outside the sample or not
         consecutive, or a file in the way is not one probskin wrote there (nothing is written).
     """
-    from probskin.io.atomic import atomic_folder
-    from probskin.io.model import write_model
-    from probskin.io.outputs import prepare_out
-    from probskin.io.tables import write_csv
-    from probskin.io.trc import write_trc
+    from probskin.storage.atomic import atomic_folder
+    from probskin.config.model import write_model
+    from probskin.storage.outputs import prepare_out
+    from probskin.storage.tables import write_csv
+    from probskin.readers.trc import write_trc
 
     if not postures:
         raise ValueError(f"Expected one or more postures (name -> frames) for the statics of {sample.name}, got none.")
@@ -102,7 +102,7 @@ def write_lab(sample, folder: str | os.PathLike, postures: Mapping[str, Sequence
         sources = {name: CalibrationSource(name, (stage / f"static_{name}.trc").resolve()) for name in statics}
         write_model(stage / "model.toml", sample.knee_model(placed, sources))
         write_csv(stage / "truth.csv", columns)
-        write_text(stage / "SOURCE.txt", f"Made by probskin.io.sta.write_lab from {sample.source} "
+        write_text(stage / "SOURCE.txt", f"Made by probskin.readers.sta_data.write_lab from {sample.source} "
                    f"({sample.subject}/{sample.trial}); cite Cereatti et al. 2017, doi:10.1016/j.jbiomech.2017.02.004.\n")
     return {**{f"static_{name}": str(folder / f"static_{name}.trc") for name in statics},
             "trial": str(folder / "trial.trc"), "model": str(folder / "model.toml"), "truth": str(folder / "truth.csv")}

@@ -57,12 +57,12 @@ import numpy as np
 
 from probskin import conventions as cv
 from probskin.frozen import FrozenDict, readonly
-from probskin.io.files import check_regular_file
-from probskin.io.messages import clip
-from probskin.io.model import CalibrationSource, KneeModel
-from probskin.io.sta_files import MAX_FILE_BYTES, load_tree, matrix, parse_rate, sample_events, text_fields  # noqa: F401
-from probskin.io.sta_lab import write_lab
-from probskin.io.trial import MarkerTrial, check_rate
+from probskin.readers.files import check_regular_file
+from probskin.messages import clip
+from probskin.config.model import CalibrationSource, KneeModel
+from probskin.readers.sta_files import MAX_FILE_BYTES, load_tree, matrix, parse_rate, sample_events, text_fields  # noqa: F401
+from probskin.readers.sta_lab import write_lab
+from probskin.readers.trial import MarkerTrial, check_rate
 
 #: The data set's landmark names and probskin's (model-file) names for those it uses.
 LANDMARK_NAMES = FrozenDict({
@@ -246,7 +246,7 @@ class STASample:
                 missing.append("hip_centre or greater_trochanter")
             raise ValueError(
                 f"Expected the landmarks probskin's frames need in {self.source}, got none for {', '.join(missing)}; "
-                "place them in the bone frame with probskin.io.sta.nominal_landmarks and pass them as landmarks=."
+                "place them in the bone frame with probskin.readers.sta_data.nominal_landmarks and pass them as landmarks=."
             )
         proximal = "hip_centre" if "hip_centre" in lm else "greater_trochanter"
         return {k: lm[k] for k in (*cv.DISTAL_THIGH_LANDMARKS, *cv.SHANK_LANDMARKS, proximal)}
@@ -355,7 +355,7 @@ def _landmarks_complete(lm: Mapping[str, np.ndarray]) -> bool:
 
 
 # ----------------------------------------------------------------------------------------------
-# reading (the files themselves: probskin.io.sta_files)
+# reading (the files themselves: probskin.readers.sta_files)
 
 
 #: Largest coordinate of a position in a sample (mm): beyond it, a value is not a position, and
@@ -377,7 +377,7 @@ def _struct(tree: dict, key: str, where: str, what: str) -> dict:
 
 
 def _positions_m(value, where: str, columns: int) -> np.ndarray:
-    """A field of positions in mm (:func:`~probskin.io.sta_files.matrix`), in m, read-only."""
+    """A field of positions in mm (:func:`~probskin.readers.sta_files.matrix`), in m, read-only."""
     arr = matrix(value, where, columns)
     big = np.abs(arr) > MAX_POSITION_MM
     if big.any():

@@ -1,9 +1,9 @@
 """Reading a CSV table, bounded before anything of its size exists: the one reader of every table.
 
 Every CSV table probskin reads comes through :func:`read_table`: an events CSV a user gives
-(:func:`probskin.io.events.read_events_csv`), and the tables of a result folder read back by
+(:func:`probskin.readers.event_files.read_events_csv`), and the tables of a result folder read back by
 ``report``, ``contrast`` and a batch's summary (``angles.csv``, ``quantities.csv``,
-``cycles_long.csv``, …, through :func:`probskin.io.tables.read_csv`). Each may be damaged,
+``cycles_long.csv``, …, through :func:`probskin.storage.tables.read_csv`). Each may be damaged,
 edited by hand or crafted, so the reader
 
 - checks the file's size against ``max_bytes`` before it reads a byte (and reads no more);
@@ -35,8 +35,8 @@ from typing import Mapping
 import numpy as np
 
 from probskin.frozen import FrozenDict
-from probskin.io.files import check_regular_file
-from probskin.io.messages import beyond, clip, shown
+from probskin.readers.files import check_regular_file
+from probskin.messages import beyond, clip, shown
 
 __all__ = ["MAX_COLUMNS", "MAX_FIELD_CHARS", "MAX_LINE_CHARS", "MAX_ROWS", "MAX_TABLE_BYTES", "Table", "TableError",
            "read_table"]

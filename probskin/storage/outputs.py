@@ -1,6 +1,6 @@
 """The one gate of every command's output, before any work: nothing a user owns is replaced.
 
-:func:`prepare_out` runs every check of :mod:`probskin.io.atomic` on an output folder (it can
+:func:`prepare_out` runs every check of :mod:`probskin.storage.atomic` on an output folder (it can
 be written, no dangling or looping link leads to it, it holds no other command's results, and
 every file in the way is one probskin wrote there); :func:`check_own_file` does the same for
 a file named on its own (``report --out FILE.html``), whose folder carries no manifest. The
@@ -12,7 +12,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from probskin.io.atomic import (WriteError, check_links, check_not_another_commands, check_own_files,
+from probskin.storage.atomic import (WriteError, check_links, check_not_another_commands, check_own_files,
                                 check_writable_folder, write_error)
 
 __all__ = ["REPORT_SIGNATURE", "check_own_file", "prepare_out"]
@@ -23,9 +23,9 @@ def prepare_out(path: str | os.PathLike, files: tuple[str, ...] = (), folders: t
     """Every check of an output folder, before any work: the one gate of every command's ``--out``.
 
     The folder (or its nearest existing parent) must be writable, with no dangling or looping
-    link on the way (:func:`~probskin.io.atomic.check_writable_folder`); with ``command``, it may not hold another
-    command's results (:func:`~probskin.io.atomic.check_not_another_commands`); and every file in the way of
-    ``files`` and below ``folders`` must be one probskin wrote there (:func:`~probskin.io.atomic.check_own_files`).
+    link on the way (:func:`~probskin.storage.atomic.check_writable_folder`); with ``command``, it may not hold another
+    command's results (:func:`~probskin.storage.atomic.check_not_another_commands`); and every file in the way of
+    ``files`` and below ``folders`` must be one probskin wrote there (:func:`~probskin.storage.atomic.check_own_files`).
     Nothing is created.
 
     Parameters
@@ -44,7 +44,7 @@ def prepare_out(path: str | os.PathLike, files: tuple[str, ...] = (), folders: t
     Raises
     ------
     ValueError
-        :class:`~probskin.io.atomic.WriteError` for an unwritable folder; a plain one naming a file in the way.
+        :class:`~probskin.storage.atomic.WriteError` for an unwritable folder; a plain one naming a file in the way.
     """
     out = check_writable_folder(path, files, what=what, folders=folders)
     if command is not None:

@@ -1,4 +1,4 @@
-"""OpenSim TRC marker files: read into a :class:`~probskin.io.trial.MarkerTrial`, and write.
+"""OpenSim TRC marker files: read into a :class:`~probskin.readers.trial.MarkerTrial`, and write.
 
 A TRC file is tab-separated text::
 
@@ -32,10 +32,10 @@ from pathlib import Path
 import numpy as np
 
 from probskin.conventions import spelled_unit, units_per_metre
-from probskin.io.atomic import atomic_path
-from probskin.io.files import check_regular_file
-from probskin.io.messages import short_number, shown
-from probskin.io.trial import MAX_FRAME_NUMBER, MarkerTrial, check_rate
+from probskin.storage.atomic import atomic_path
+from probskin.readers.files import check_regular_file
+from probskin.messages import short_number, shown
+from probskin.readers.trial import MAX_FRAME_NUMBER, MarkerTrial, check_rate
 
 #: Decimals written per unit: a resolution of 1e-12 m, far below any lab's accuracy.
 _DECIMALS = {"mm": 9, "cm": 10, "m": 12}

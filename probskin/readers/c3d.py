@@ -1,4 +1,4 @@
-"""C3D marker files, read through ezc3d into a :class:`~probskin.io.trial.MarkerTrial`.
+"""C3D marker files, read through ezc3d into a :class:`~probskin.readers.trial.MarkerTrial`.
 
 Only the 3D points are read (analogs and force plates are ignored; :func:`read_c3d_events`
 reads the gait events of the EVENT group, :func:`read_c3d_measurements` the subject's knee and
@@ -31,9 +31,9 @@ import ezc3d
 import numpy as np
 
 from probskin.conventions import UNITS_PER_M, spelled_unit, units_per_metre
-from probskin.io.c3d_check import check_c3d
-from probskin.io.files import check_regular_file
-from probskin.io.trial import MarkerTrial, check_rate
+from probskin.readers.c3d_check import check_c3d
+from probskin.readers.files import check_regular_file
+from probskin.readers.trial import MarkerTrial, check_rate
 
 #: The unit of a file without POINT:UNITS: millimetres, what Vicon, Qualisys, Motion Analysis
 #: and BTS write.
@@ -280,7 +280,7 @@ def read_c3d_events(path: str | os.PathLike):
     Vicon writes ``EVENT:CONTEXTS`` (``"Right"``, ``"Left"``) and ``EVENT:LABELS``
     (``"Foot Strike"``, ``"Foot Off"``); Qualisys writes labels alone (``"RHS"``, ``"LTO"``).
     ``EVENT:TIMES`` holds minutes and seconds (2 × n) from frame 1 at ``POINT:RATE``; events
-    outside the file's frames are dropped with a note (:func:`probskin.io.events.events_from_c3d_group`).
+    outside the file's frames are dropped with a note (:func:`probskin.readers.event_files.events_from_c3d_group`).
 
     Parameters
     ----------
@@ -296,7 +296,7 @@ def read_c3d_events(path: str | os.PathLike):
     ValueError
         As :func:`read_c3d` for a file that is missing or not a C3D file.
     """
-    from probskin.io.events import events_from_c3d_group
+    from probskin.readers.event_files import events_from_c3d_group
 
     path = Path(path)
     c3d = _open(path)

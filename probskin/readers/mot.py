@@ -14,7 +14,7 @@ whose first is ``time``, then one whitespace-separated row of numbers per time s
     0.40000000	4.84455933	...	-54.91982332	...
 
 Values are returned as written: angles in degrees when ``inDegrees=yes``, translations in
-metres. :func:`probskin.io.tables.write_mot` writes this format.
+metres. :func:`probskin.storage.tables.write_mot` writes this format.
 """
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ from typing import Mapping, NamedTuple
 import numpy as np
 
 from probskin.frozen import FrozenDict, readonly
-from probskin.io.files import check_regular_file
+from probskin.readers.files import check_regular_file
 
 _END = "endheader"
 

@@ -19,7 +19,7 @@ epicondyle, the thigh wand, a thigh cluster marker, …). The patterns hold the 
 - OpenSim's example subjects: Gait2354 and Hamner (``Knee.Lat``, ``Knee.Med``,
   ``Ankle.Lat``, ``Ankle.Med``, ``V.Sacral``) and Rajagopal (``Knee``, ``MKnee``,
   ``Ankle``, ``MAnkle``, ``S2``);
-- the ISB soft-tissue-artefact data as :mod:`probskin.io.sta` writes it (``thigh_M01``,
+- the ISB soft-tissue-artefact data as :mod:`probskin.readers.sta_data` writes it (``thigh_M01``,
   ``shank_M01``, ``LE``, ``ME``, ``LM``, ``MM``, ``HJC``, ``GT``).
 
 Joint centres that a lab's software computed (``RKJC``, ``RightHipCenter``) are recognised
@@ -115,7 +115,7 @@ ROLES: tuple[Role, ...] = (
     Role("heel", "foot", True, (r"HEE", r"HEEL", r"CAL", r"FCC")),
     Role("toe", "foot", True, (r"TOE", r"Toe\.?Tip", r"FM[125]", r"MT[125]", r"MET", r"MT\d+")),
 )
-#: The ISB STA data's unsided landmark labels (:data:`probskin.io.sta.LANDMARK_LABELS`) and their roles.
+#: The ISB STA data's unsided landmark labels (:data:`probskin.readers.sta_data.LANDMARK_LABELS`) and their roles.
 UNSIDED_LANDMARKS = {"LE": "lateral_epicondyle", "ME": "medial_epicondyle", "LM": "lateral_malleolus",
                      "MM": "medial_malleolus", "HJC": "hip_centre", "GT": "greater_trochanter"}
 

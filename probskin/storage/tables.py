@@ -1,7 +1,7 @@
 """Result tables: CSV with fixed leading columns, OpenSim MOT, and JSON, all written atomically.
 
 Tables are read back by :func:`read_csv`, through the one bounded reader of every CSV table
-(:mod:`probskin.io.csvfile`).
+(:mod:`probskin.readers.csvfile`).
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ from typing import Mapping
 
 import numpy as np
 
-from probskin.io.atomic import write_text
+from probskin.storage.atomic import write_text
 
 
 def _cell(v) -> str:
@@ -50,17 +50,17 @@ def write_csv(path: str | os.PathLike, columns: Mapping[str, np.ndarray]) -> Non
 
 def read_csv(path, **bounds) -> dict[str, np.ndarray]:
     """A CSV written by :func:`write_csv`, column by column, read within the bounds of
-    :func:`probskin.io.csvfile.read_table` (``bounds`` are its keywords).
+    :func:`probskin.readers.csvfile.read_table` (``bounds`` are its keywords).
 
     Columns whose every field is a number (or empty, read as NaN) become float arrays; the
     others stay strings.
 
     Raises
     ------
-    probskin.io.csvfile.TableError
+    probskin.readers.csvfile.TableError
         A ``ValueError`` naming the file, and the line and column at fault.
     """
-    from probskin.io.csvfile import read_table
+    from probskin.readers.csvfile import read_table
 
     return dict(read_table(path, **bounds).columns)
 

@@ -14,8 +14,8 @@ import tomllib
 from pathlib import Path
 from typing import Any
 
-from probskin.io.files import check_regular_file
-from probskin.io.messages import clip, shown  # noqa: F401  (re-exported: the TOML readers' messages use them)
+from probskin.readers.files import check_regular_file
+from probskin.messages import clip, shown  # noqa: F401  (re-exported: the TOML readers' messages use them)
 
 
 #: The largest TOML file read, 1 MiB: a model or study file is a few kB.

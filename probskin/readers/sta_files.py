@@ -1,7 +1,7 @@
 """Reading the files of the ISB STA open data (XML, or its MATLAB export), bounded before they allocate.
 
 :func:`load_tree` turns a sample file into nested dicts whose leaves are text or float arrays,
-for :func:`probskin.io.sta.read_sta` to build the sample from; :func:`matrix` checks one field
+for :func:`probskin.readers.sta_data.read_sta` to build the sample from; :func:`matrix` checks one field
 of it. A sample may be crafted or damaged, so
 
 - the file's size is checked first (:data:`MAX_FILE_BYTES`);
@@ -29,8 +29,8 @@ from xml.parsers import expat
 
 import numpy as np
 
-from probskin.io.messages import clip
-from probskin.io.trial import check_rate
+from probskin.messages import clip
+from probskin.readers.trial import check_rate
 
 __all__ = ["MAX_DEPTH", "MAX_FILE_BYTES", "load_tree", "matrix", "parse_rate", "sample_events", "text_fields"]
 

@@ -24,7 +24,7 @@ import math
 import numpy as np
 from scipy import signal
 
-from probskin.io.trial import MarkerTrial
+from probskin.readers.trial import MarkerTrial
 
 #: Order of each pass (run twice: zero lag, fourth order in effect).
 ORDER = 2

@@ -37,8 +37,8 @@ import struct
 from pathlib import Path
 from typing import NamedTuple
 
-from probskin.io.messages import short_number
-from probskin.io.trial import check_rate
+from probskin.messages import short_number
+from probskin.readers.trial import check_rate
 
 _BLOCK = 512
 #: Byte 2 of every C3D file.

@@ -2,7 +2,7 @@
 
 Three helpers, one mechanism (write beside the destination, check, then rename):
 
-- :func:`atomic_path` for one file (:mod:`probskin.io.writes`, re-exported here): a temporary
+- :func:`atomic_path` for one file (:mod:`probskin.storage.writes`, re-exported here): a temporary
   file in the destination folder, flushed to disk, optionally checked, then renamed onto the
   destination.
 - :func:`atomic_folder` for a command's result folder: everything is written into a hidden
@@ -10,14 +10,14 @@ Three helpers, one mechanism (write beside the destination, check, then rename):
   staging folder (and the result folder, if this call created it).
 - :func:`replace_folder` renames a finished folder onto another, replacing an older one.
 
-Only files probskin wrote are replaced (:mod:`probskin.io.manifest`): an output folder carries
+Only files probskin wrote are replaced (:mod:`probskin.storage.manifest`): an output folder carries
 a manifest (:data:`MANIFEST`) naming every file a command wrote there with its SHA-256, and
 :func:`check_own_files` refuses, in one sentence naming it, a file in the way that no manifest
 names with the hash it has (a user's own ``angles.csv`` in ``--out``, a note in a simulated
 subject's folder). :func:`atomic_folder` checks before it moves anything and records what it
 wrote; :func:`seal_files` records what a command wrote by other means (``demo``, ``batch``).
 Every command's ``--out`` passes all these checks at once, before any work, in
-:func:`probskin.io.outputs.prepare_out`. The staging folders (and older results renamed
+:func:`probskin.storage.outputs.prepare_out`. The staging folders (and older results renamed
 aside) carry a record of the process that made them, and only those are cleaned up.
 
 A failed write (no space, a read-only file system, no permission, a folder where a file
@@ -36,10 +36,10 @@ from contextlib import contextmanager
 from pathlib import Path, PurePosixPath
 
 from probskin.interrupts import check_interrupted
-from probskin.io.manifest import (MANIFEST, TEMPORARY_RECORD, check_own_files, clean_temporaries,  # noqa: F401
+from probskin.storage.manifest import (MANIFEST, TEMPORARY_RECORD, check_own_files, clean_temporaries,  # noqa: F401
                                   files_at, make_temporary, mark_temporary, owned, read_manifest, seal_files,
                                   write_manifest)  # (MANIFEST, check_own_files, seal_files: re-exported)
-from probskin.io.writes import (WriteError, atomic_path, check_free_space, nearest_existing,  # noqa: F401
+from probskin.storage.writes import (WriteError, atomic_path, check_free_space, nearest_existing,  # noqa: F401
                                 write_bytes, write_error, write_text)  # (re-exported: the writers' one home is io.writes)
 from probskin.provenance import file_sha256
 
@@ -297,6 +297,6 @@ def atomic_folder(out: str | os.PathLike, stale: tuple[str, ...] = ()):
 def clean_stages(out: str | os.PathLike) -> None:
     """Remove the staging folders (and older results renamed aside) that killed runs left in
     ``out``: only those whose record names a process that is gone
-    (:func:`probskin.io.manifest.clean_temporaries`); a folder of the user's that merely shares
+    (:func:`probskin.storage.manifest.clean_temporaries`); a folder of the user's that merely shares
     the prefix stays. Only meaningful on one machine: a temporary of another host is kept."""
     clean_temporaries(out)

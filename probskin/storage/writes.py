@@ -5,7 +5,7 @@ optionally checks it, then renames it onto the destination; :func:`write_text` a
 :func:`write_bytes` write through it. A failed write (no space, a read-only file system, no
 permission, a folder where a file should go) raises :class:`WriteError`, a ``ValueError`` whose
 one sentence names the destination, never the temporary file. The lowest layer of probskin's
-writing: :mod:`probskin.io.manifest` and :mod:`probskin.io.atomic` are built on it.
+writing: :mod:`probskin.storage.manifest` and :mod:`probskin.storage.atomic` are built on it.
 """
 
 from __future__ import annotations

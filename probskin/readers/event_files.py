@@ -29,8 +29,8 @@ import numpy as np
 
 from probskin.conventions import SIDES
 from probskin.frozen import FrozenDict
-from probskin.io.messages import clip, shown
-from probskin.io.trial import MarkerTrial
+from probskin.messages import clip, shown
+from probskin.readers.trial import MarkerTrial
 
 EVENT_KINDS = ("foot_strike", "foot_off")
 #: How the EVENT:LABELS of lab systems name the two events (lower case, spaces as written).
@@ -228,11 +228,11 @@ def read_events_csv(path: str | os.PathLike, trial: MarkerTrial | None = None) -
     ------
     ValueError
         If the file is missing, larger than :data:`MAX_EVENTS_BYTES`, not UTF-8, has a line or
-        field beyond the bounds of :func:`probskin.io.csvfile.read_table`, more events than the
+        field beyond the bounds of :func:`probskin.readers.csvfile.read_table`, more events than the
         trial has frames, lacks a column, or a row has an unknown side or event or a time that
         is not a finite number; the message names the file and the line.
     """
-    from probskin.io.csvfile import read_table
+    from probskin.readers.csvfile import read_table
 
     path = Path(path)
     bound = {} if trial is None else {
