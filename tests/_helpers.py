@@ -20,6 +20,7 @@ import numpy as np
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
+from probskin.readers.trc import write_trc
 from probskin.calibration import Calibration
 from probskin.readers.trial import MarkerTrial
 from probskin.simulate import SimOptions, Subject
@@ -111,5 +112,5 @@ def model_from_text(folder: Path, text: str, trials: dict[str, MarkerTrial] | No
     folder = Path(folder)
     (folder / "model.toml").write_text(textwrap.dedent(text), encoding="utf-8")
     for name, trial in (trials or {}).items():
-        trial.to_trc(folder / name)
+        write_trc(folder / name, trial)
     return load_model(folder / "model.toml")

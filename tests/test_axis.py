@@ -25,6 +25,7 @@ import pytest
 from _helpers import simulated_case
 from scipy.spatial.transform import Rotation
 
+from probskin.readers.trc import write_trc
 from probskin.calibration import Calibration, calibrate
 from probskin.normalised import agreement
 from probskin.estimation import estimate
@@ -166,9 +167,9 @@ def _model_with_axis(tmp_path, options):
     rng = np.random.default_rng(1)
     subject = Subject.random(rng, options)
     model = subject.model(tmp_path / "model.toml")
-    subject.static("extended", rng).to_trc(tmp_path / "static_extended.trc")
+    write_trc(tmp_path / "static_extended.trc", subject.static("extended", rng))
     motion, _ = subject.motion("flexion_2s", rng)
-    motion.to_trc(tmp_path / "flexion.trc")
+    write_trc(tmp_path / "flexion.trc", motion)
     model = replace(model, calibrations={"extended": replace(model.calibrations["extended"],
                                                              file=tmp_path / "static_extended.trc")})
     write_model(tmp_path / "model.toml", model)

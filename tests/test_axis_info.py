@@ -5,6 +5,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from probskin.readers.trc import write_trc
 from probskin.cli import main
 from probskin.config.model import write_model
 from probskin.simulate import SimOptions, Subject
@@ -13,8 +14,8 @@ from probskin.simulate import SimOptions, Subject
 def test_info_shows_the_correction_and_its_cross_talk(tmp_path, capsys):
     rng = np.random.default_rng(2)
     subject = Subject.random(rng, SimOptions(sta="zero", noise_mm=0.0))
-    subject.static("extended", rng).to_trc(tmp_path / "static.trc")
-    subject.motion("flexion_2s", rng)[0].to_trc(tmp_path / "flexion.trc")
+    write_trc(tmp_path / "static.trc", subject.static("extended", rng))
+    write_trc(tmp_path / "flexion.trc", subject.motion("flexion_2s", rng)[0])
     model = subject.model(tmp_path / "model.toml")
     model = replace(model, calibrations={"extended": replace(model.calibrations["extended"], file=tmp_path / "static.trc")},
                     flexion_axis=replace(model.calibrations["extended"], name="flexion_axis", file=tmp_path / "flexion.trc"))

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from _helpers import calibrate_postures, model_from_text
 
+from probskin.readers.trc import write_trc
 from probskin.calibration import (
     QUASI_STATIC_SPEED_MM_S,
     SPEED_BASELINE_S,
@@ -117,7 +118,7 @@ def test_a_window_across_the_start_of_motion_warns(tmp_path):
     (tmp_path / "model.toml").write_text(
         textwrap.dedent(MODEL).replace("frames = [61, 120]", "frames = [31, 90]"), encoding="utf-8"
     )
-    _trial().to_trc(tmp_path / "trial.trc")
+    write_trc(tmp_path / "trial.trc", _trial())
     with pytest.warns(QuasiStaticWarning, match=r"Calibration 'moving' .* is not quasi-static"):
         Calibration.from_model(load_model(tmp_path / "model.toml"), "moving")
 
@@ -151,7 +152,7 @@ def test_a_window_outside_the_trial_is_refused(tmp_path):
     (tmp_path / "model.toml").write_text(
         textwrap.dedent(MODEL).replace("frames = [61, 120]", "frames = [61, 121]"), encoding="utf-8"
     )
-    _trial().to_trc(tmp_path / "trial.trc")
+    write_trc(tmp_path / "trial.trc", _trial())
     with pytest.raises(ValueError, match=r"In calibrations\.moving\.frames of the model file: Expected a frame window within 1\.\.120 .*got \[61, 121\]"):
         Calibration.from_model(load_model(tmp_path / "model.toml"), "moving")
 

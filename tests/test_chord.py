@@ -10,6 +10,7 @@ import pytest
 from _helpers import model_from_text
 from scipy.spatial.transform import Rotation
 
+from probskin.readers.trc import write_trc
 from probskin.calibration import Calibration, PlausibilityWarning
 from probskin.config.model import load_model, write_model
 from probskin.readers.trial import MarkerTrial
@@ -306,9 +307,9 @@ def test_init_reads_a_kad_static_whose_apex_stands_in_for_the_knee_marker(tmp_pa
     kad = np.stack([apex + arm * z, apex + arm * (x + y) / np.sqrt(2), apex + arm * (x - y) / np.sqrt(2)], axis=1)
     keep = [label for label in leg.labels if label not in ("RKNE", "RME", "RMM", "RTC1", "RTC2", "RTC3")]
     static = MarkerTrial.from_arrays(keep, leg.select(keep), 100.0).with_markers(["RKAX", "RKD1", "RKD2"], kad)
-    static.to_trc(tmp_path / "static.trc")
+    write_trc(tmp_path / "static.trc", static)
     walk = [label for label in leg.labels if label not in ("RME", "RMM")]
-    MarkerTrial.from_arrays(walk, leg.select(walk), 100.0).to_trc(tmp_path / "walk.trc")
+    write_trc(tmp_path / "walk.trc", MarkerTrial.from_arrays(walk, leg.select(walk), 100.0))
     proposal = propose_model(tmp_path / "static.trc", knee_width_mm=86.0, ankle_width_mm=56.0)
     model = proposal.model
     assert model.landmarks["lateral_epicondyle"] == "RKNE" and model.virtual["RKNE"].kind == "kad"

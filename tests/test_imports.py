@@ -11,11 +11,9 @@ otherwise form a circle with the modules it re-exports.
 The main check counts module-level imports (those outside any function or method, including
 under ``if`` or ``try`` at module level): they fix the order in which modules load, and a
 circle among them is what breaks an import. Imports inside functions are deliberate lazy loads
-(casadi, emcee, ezc3d, the CLI's subcommands) and two of them point back up a layer by design:
-the named constructors ``MarkerTrial.from_trc`` / ``from_c3d`` (and ``to_trc``) load
-:mod:`probskin.readers.trc` and :mod:`probskin.readers.c3d`, which build a MarkerTrial. A second check
-counts the lazy imports too and allows those two back edges only
-(:func:`test_lazy_imports_circle_only_through_the_named_constructors`).
+(casadi, emcee, ezc3d, the CLI's subcommands); a second check counts them too, and finds no
+circle either (:func:`test_no_circle_counting_the_imports_inside_functions`): a lazy import
+that points back up a layer is a circle all the same, only one that breaks later.
 
 ``probskin.estimation.estimate`` and ``probskin.inference.sample`` are modules whose main
 function shares their name; the package attribute is the function, so tests that patch a
@@ -41,11 +39,6 @@ def _module_name(path: Path) -> str:
 
 def _modules() -> dict[str, Path]:
     return {_module_name(path): path for path in sorted(ROOT.rglob("*.py"))}
-
-
-#: Lazy imports that point back up a layer by design: a type's named constructors and
-#: conversions that load the format modules built on the type.
-NAMED_CONSTRUCTORS = {("probskin.readers.trial", "probskin.readers.trc"), ("probskin.readers.trial", "probskin.readers.c3d")}
 
 
 def _all_imports(tree: ast.Module):
@@ -126,12 +119,8 @@ def test_no_circle_among_module_level_imports():
     assert cycle is None, f"Expected no circle in probskin's module-level imports, got {' -> '.join(cycle)}"
 
 
-def test_lazy_imports_circle_only_through_the_named_constructors():
-    graph = import_graph(lazy=True)
-    for source, target in NAMED_CONSTRUCTORS:
-        assert target in graph[source]  # else the exception is stale: drop it
-        graph[source].discard(target)
-    cycle = find_cycle(graph)
+def test_no_circle_counting_the_imports_inside_functions():
+    cycle = find_cycle(import_graph(lazy=True))
     assert cycle is None, f"Expected no circle in probskin's imports, lazy ones included, got {' -> '.join(cycle)}"
 
 

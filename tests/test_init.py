@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from _paths import STATICS, real_file, real_path
 
+from probskin.readers.trc import write_trc
 from probskin.calibration import calibrate
 from probskin.cli import main
 from probskin.init_model import propose_model
@@ -100,7 +101,7 @@ def test_plug_in_gait_widths_come_from_the_processing_group_or_the_command_line(
     assert model.virtual["R_knee_centre"].width_mm == 120.0 and model.virtual["R_ankle_centre"].width_mm == 89.0
     assert "# given (120 mm)" in out.read_text(encoding="utf-8")
     # a TRC export of the same static has no PROCESSING group: the widths must be given
-    read_markers(STATICS / "pycgm_pig_static.c3d").to_trc(tmp_path / "static.trc")
+    write_trc(tmp_path / "static.trc", read_markers(STATICS / "pycgm_pig_static.c3d"))
     capsys.readouterr()
     assert main(["init", str(tmp_path / "static.trc"), "--out", str(tmp_path / "trc.toml")]) == 2
     assert capsys.readouterr().err.strip() == (
@@ -151,7 +152,7 @@ def _unknown_lab(swap=False):
 
 @pytest.mark.parametrize("swap", [False, True])
 def test_an_unknown_set_is_guessed_from_names_and_geometry_and_flagged(tmp_path, swap):
-    _unknown_lab(swap).to_trc(tmp_path / "static.trc")
+    write_trc(tmp_path / "static.trc", _unknown_lab(swap))
     out = tmp_path / "model.toml"
     assert main(["init", str(tmp_path / "static.trc"), "--out", str(out)]) == 0
     model = load_model(out)
@@ -169,7 +170,7 @@ def test_an_unknown_set_is_guessed_from_names_and_geometry_and_flagged(tmp_path,
 
 def test_a_static_without_landmarks_is_refused_in_one_sentence(tmp_path, capsys):
     trial = MarkerTrial.from_arrays(["A", "B", "C"], np.random.default_rng(0).normal(size=(5, 3, 3)), 100.0)
-    trial.to_trc(tmp_path / "s.trc")
+    write_trc(tmp_path / "s.trc", trial)
     assert main(["init", str(tmp_path / "s.trc"), "--out", str(tmp_path / "m.toml")]) == 2
     err = capsys.readouterr().err
     assert err.startswith("Expected a hip centre in ") and err.count("\n") == 1 and not (tmp_path / "m.toml").exists()

@@ -12,7 +12,6 @@ from _paths import real_file, real_path
 from probskin.readers import c3d as c3d_module
 from probskin.readers.c3d import read_c3d
 from probskin.readers.markers import read_markers
-from probskin.readers.trial import MarkerTrial
 
 WALKING = "opensim_walking2/walking2.c3d"
 
@@ -51,7 +50,7 @@ def test_real_walking_c3d():
 
 @pytest.mark.parametrize("units, per_m", [("mm", 1000.0), ("cm", 100.0), ("m", 1.0)])
 def test_units_frames_and_gaps(tmp_path, units, per_m):
-    trial = MarkerTrial.from_c3d(_write_c3d(tmp_path / "t.c3d", units=units, first_frame=9))
+    trial = read_c3d(_write_c3d(tmp_path / "t.c3d", units=units, first_frame=9))
     assert trial.labels == ("A", "B")
     np.testing.assert_array_equal(trial.frame_numbers, np.arange(10, 15))
     np.testing.assert_allclose(trial.time_s, np.arange(9, 14) / 100.0)

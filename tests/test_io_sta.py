@@ -15,6 +15,7 @@ import pytest
 from _paths import SHARED_DATA
 from scipy.spatial.transform import Rotation
 
+from probskin.readers.trc import read_trc
 from probskin.calibration import Calibration
 from probskin.cli import main as cli
 from probskin.config.model import load_model
@@ -344,7 +345,7 @@ def test_truth_of_a_sample_without_landmarks_needs_placed_ones(ottawa):
     assert not ottawa.has_landmarks
     message = (r"Expected the landmarks probskin's frames need in .*dataSample_OTTAWA_walking\.xml, got none for "
                r"lateral_epicondyle, medial_epicondyle, lateral_malleolus, medial_malleolus, hip_centre or "
-               r"greater_trochanter; place them in the bone frame with probskin\.io\.sta\.nominal_landmarks")
+               r"greater_trochanter; place them in the bone frame with probskin\.readers\.sta_data\.nominal_landmarks")
     for call in (ottawa.truth_angles, lambda: ottawa.static([0]), ottawa.knee_model, ottawa.landmarks_lab):
         with pytest.raises(ValueError, match=message):
             call()
@@ -433,10 +434,10 @@ def test_write_lab_writes_files_the_command_line_calibrates(ottawa, tmp_path, ca
                      ".probskin-manifest.json"}  # what probskin wrote there: written again, only those are replaced
     assert set(out) == {"trial", "static_stance", "static_swing", "model", "truth"}
 
-    trial = MarkerTrial.from_trc(out["trial"])
+    trial = read_trc(out["trial"])
     np.testing.assert_array_equal(trial.frame_numbers, np.array(keep) + 1)
     np.testing.assert_allclose(trial.positions_m, ottawa.markers().positions_m[keep], rtol=0, atol=1e-9)
-    static = MarkerTrial.from_trc(out["static_stance"])
+    static = read_trc(out["static_stance"])
     np.testing.assert_array_equal(static.frame_numbers, [31])
     np.testing.assert_allclose(static.marker("LE"), ottawa.landmarks_lab(placed)["lateral_epicondyle"][[30]], atol=1e-9)
 

@@ -70,8 +70,8 @@ def test_round_trip_keeps_labels_rate_frames_time_positions_and_gaps(tmp_path, u
 def test_method_and_read_markers_dispatch(tmp_path):
     trial = _trial()
     path = tmp_path / "trial.trc"
-    trial.to_trc(path, units="m")
-    assert_same_trial(MarkerTrial.from_trc(path), trial)
+    write_trc(path, trial, units="m")
+    assert_same_trial(read_trc(path), trial)
     assert_same_trial(read_markers(path), trial)
 
 
@@ -512,8 +512,8 @@ def test_reader_notes_reach_estimate_through_the_command_line(tmp_path, capsys):
 
     rng = np.random.default_rng(4)
     subject = Subject.random(rng, SimOptions(sta="zero", noise_mm=0.0))
-    subject.static("extended", rng).to_trc(tmp_path / "static.trc")
-    subject.motion("flexion_2s", rng)[0].to_trc(tmp_path / "motion.trc")
+    write_trc(tmp_path / "static.trc", subject.static("extended", rng))
+    write_trc(tmp_path / "motion.trc", subject.motion("flexion_2s", rng)[0])
     model = subject.model(tmp_path / "model.toml")
     write_model(tmp_path / "model.toml", replace(model, calibrations={
         "extended": replace(model.calibrations["extended"], file=tmp_path / "static.trc")}))

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from _helpers import model_from_text
 
+from probskin.readers.trc import write_trc
 from probskin.calibration import Calibration, QuasiStaticWarning
 from probskin.config.model import load_model
 from probskin.readers.trial import MarkerTrial
@@ -88,8 +89,8 @@ def test_a_window_where_the_markers_are_never_seen_together_is_refused_in_one_se
 @pytest.fixture
 def lab(tmp_path, model):
     """The model above with a still static, and a 5-frame walk of the same leg."""
-    _leg(20, speed=[0, 0, 0]).to_trc(tmp_path / "static.trc")
-    _leg(5, speed=[0.01, 0, 0]).to_trc(tmp_path / "walk.trc")
+    write_trc(tmp_path / "static.trc", _leg(20, speed=[0, 0, 0]))
+    write_trc(tmp_path / "walk.trc", _leg(5, speed=[0.01, 0, 0]))
     return tmp_path
 
 
@@ -151,7 +152,7 @@ def test_a_warning_is_printed_as_one_line_without_the_library_source(lab, capsys
 
     from probskin.cli import main
 
-    _leg(20).to_trc(lab / "static.trc")
+    write_trc(lab / "static.trc", _leg(20))
     capsys.readouterr()
     with warnings.catch_warnings():
         warnings.simplefilter("default")
@@ -182,7 +183,7 @@ def test_a_walk_with_the_side_swapped_is_refused_though_its_median_flexion_looks
     # walking2's left leg had median flexions of -19 deg (the check's limit is -20) and swung
     # to -61 and -70 deg of "hyperextension" with no word
     flexion = np.r_[np.full(30, 5.0), np.linspace(5, 65, 10), np.linspace(65, 5, 10)]
-    _walk(flexion).to_trc(lab / "walk.trc")
+    write_trc(lab / "walk.trc", _walk(flexion))
     assert _estimate(lab, lab / "right") == 0
     from probskin.storage.tables import read_csv
 

@@ -2,6 +2,7 @@
 
 import pytest
 
+from probskin.readers.trc import write_trc
 from probskin.cli import main
 from probskin.config.model import load_model
 
@@ -116,7 +117,7 @@ def test_a_trc_whose_units_are_spelled_out_is_read_with_a_note(subject, tmp_path
     original = read_markers(subject / "flexion_2s.trc")
     short = {1000.0: "mm", 100.0: "cm", 1.0: "m"}[per_m]
     path = tmp_path / "spelled.trc"
-    original.to_trc(path, units=short)
+    write_trc(path, original, units=short)
     lines = path.read_text().split("\n")
     lines[2] = lines[2].replace(f"\t{short}\t", f"\t{written}\t")
     path.write_text("\n".join(lines))

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 from _helpers import calibrate_postures
 
+from probskin.readers.trc import write_trc
 from probskin.cli import main
 from probskin.readers.c3d import read_c3d_events
 from probskin.readers.event_files import GaitEvents, event_frame, read_events_csv
@@ -268,10 +269,10 @@ def gait_folder(tmp_path_factory):
     subject, rec, rng = _gait(11, cycles=3)
     model = subject.model(folder)
     for posture in ("extended", "flexed"):
-        subject.static(posture, rng).to_trc(folder / f"static_{posture}.trc")
+        write_trc(folder / f"static_{posture}.trc", subject.static(posture, rng))
     model = replace(model, calibrations={p: model.calibrations[p] for p in ("extended", "flexed")})
     write_model(folder / "model.toml", model)
-    rec["trial"].to_trc(folder / "gait.trc")
+    write_trc(folder / "gait.trc", rec["trial"])
     return folder, subject, rec
 
 

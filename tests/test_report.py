@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 from matplotlib.collections import PolyCollection
 
+from probskin.readers.trc import write_trc
 from probskin import conventions as cv
 from probskin import normalised as curves
 from probskin.calibration import calibrate, read_trial
@@ -391,7 +392,7 @@ def test_report_command_and_its_errors(study, tmp_path, capsys):
 # --------------------------------------------------------------------------- compare command
 def test_compare_command_writes_tables_figure_and_words(study, tmp_path, capsys):
     short = tmp_path / "short.trc"
-    study["trial"].window(1, 16).to_trc(short)
+    write_trc(short, study["trial"].window(1, 16))
     model = str(study["subject"] / "model.toml")
     assert main(["compare", model, str(short), "--candidate", "two=extended,flexed", "--candidate",
                  "rigid=extended", "--seed", "3", "--tau", "0.05", "--out", str(tmp_path / "cmp")]) == 0

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 from _helpers import calibrate_postures
 
+from probskin.readers.trc import write_trc
 from probskin.cli import main
 from probskin.inference import SamplerSettings, sample
 from probskin.config.model import CalibrationSource, load_model, write_model
@@ -69,7 +70,7 @@ def test_sample_with_and_the_functional_table_of_the_model_file(tmp_path, capsys
     folder = tmp_path / "s" / "subject_01"
     model = load_model(folder / "model.toml")
     short = folder / "short.trc"
-    read_trc(folder / "swing_4s.trc").window(1, 30).to_trc(short)
+    write_trc(short, read_trc(folder / "swing_4s.trc").window(1, 30))
     write_model(folder / "functional.toml", replace(model, functional={
         "knee": CalibrationSource("knee", (folder / "flexion_4s.trc").resolve(), (1, 150)),
         "hip": CalibrationSource("hip", (folder / "rotation_2s.trc").resolve())}))

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from _helpers import calibrate_postures
 
+from probskin.readers.trc import write_trc
 from probskin.cli import main
 from probskin.readers.trc import read_trc
 from probskin.quantities import KeyValues, key_values, whole_trial
@@ -148,7 +149,7 @@ def seated_samples(tmp_path_factory):
     outs = []
     for trial in ("flexion_2s.trc", "combined_6s.trc"):
         short = s / f"short_{trial}"  # 40 frames keep the test quick
-        read_trc(s / trial).window(1, 40).to_trc(short)
+        write_trc(short, read_trc(s / trial).window(1, 40))
         out = root / trial.split(".")[0]
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")

@@ -11,6 +11,7 @@ import pytest
 from _helpers import csv_rows
 from scipy import signal
 
+from probskin.readers.trc import write_trc
 from probskin.calibration import calibrate, read_trial
 from probskin.cli import main
 from probskin.estimation import estimate
@@ -202,7 +203,7 @@ def test_sample_of_a_trial_with_gaps_says_why_its_key_values_are_empty_and_frame
     positions[:15, thigh] = np.nan  # the thigh is out of view at the start and the end
     positions[-10:, thigh] = np.nan
     gappy = MarkerTrial(motion.labels, motion.rate_hz, positions, motion.time_s, motion.frame_numbers, "gappy")
-    gappy.to_trc(subject / "gappy.trc")
+    write_trc(subject / "gappy.trc", gappy)
     model, trial = str(subject / "model.toml"), str(subject / "gappy.trc")
     n = motion.n_frames
     assert main(["sample", model, trial, "--calibrations", "extended,flexed", "--jobs", "1", "--out",

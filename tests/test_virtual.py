@@ -6,6 +6,7 @@ import pytest
 from _helpers import model_from_text
 from scipy.spatial.transform import Rotation
 
+from probskin.readers.trc import write_trc
 from probskin.calibration import Calibration, read_trial, with_virtual_points
 from probskin.cli import main
 from probskin.config.model import VIRTUAL_METHODS
@@ -204,7 +205,7 @@ def test_cli_info_and_estimate_see_virtual_points(tmp_path, capsys):
     assert main(["info", str(model.path)]) == 0
     assert "standing" in capsys.readouterr().out
     trial, _ = _standing_subject()
-    trial.to_trc(tmp_path / "walk.trc")
+    write_trc(tmp_path / "walk.trc", trial)
     out = tmp_path / "out"
     assert main(["estimate", str(model.path), str(tmp_path / "walk.trc"), "--method", "local", "--out", str(out)]) == 0
     assert (out / "angles.csv").is_file()

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import difflib
 import math
-import os
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -130,26 +129,6 @@ class MarkerTrial:
         n = np.shape(positions_m)[0]
         frames = np.arange(first_frame, first_frame + n)
         return cls(tuple(labels), rate_hz, positions_m, (frames - 1) / rate_hz, frames, source, tuple(notes))
-
-    @classmethod
-    def from_trc(cls, path: str | os.PathLike) -> "MarkerTrial":
-        """Read an OpenSim TRC file (see :mod:`probskin.readers.trc`)."""
-        from probskin.readers.trc import read_trc
-
-        return read_trc(path)
-
-    @classmethod
-    def from_c3d(cls, path: str | os.PathLike) -> "MarkerTrial":
-        """Read a C3D file through ezc3d (see :mod:`probskin.readers.c3d`)."""
-        from probskin.readers.c3d import read_c3d
-
-        return read_c3d(path)
-
-    def to_trc(self, path: str | os.PathLike, units: str = "mm") -> None:
-        """Write the trial as an OpenSim TRC file, atomically."""
-        from probskin.readers.trc import write_trc
-
-        write_trc(path, self, units=units)
 
     @property
     def n_frames(self) -> int:
