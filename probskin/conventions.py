@@ -97,7 +97,7 @@ def units_per_metre(unit: str, where: str) -> float:
     try:
         return UNITS_PER_M[unit.strip().lower()]
     except KeyError:
-        raise ValueError(
+        raise InputError(
             f"Expected length units {', '.join(UNITS_PER_M)} in {where}, got {unit!r}; "
             "convert the file to one of these units."
         ) from None
@@ -152,13 +152,13 @@ def side_sign(side: str) -> float:
     try:
         return SIDE_SIGN[side]
     except KeyError:
-        raise ValueError(f"Expected side 'right' or 'left', got {side!r}.") from None
+        raise InputError(f"Expected side 'right' or 'left', got {side!r}.") from None
 
 
 def _unit(v: np.ndarray, what: str) -> np.ndarray:
     norm = np.linalg.norm(v, axis=-1, keepdims=True)
     if np.any(norm < MIN_LANDMARK_DISTANCE_M):
-        raise ValueError(
+        raise InputError(
             f"Expected distinct landmarks for the {what}, got points less than "
             f"{MIN_LANDMARK_DISTANCE_M * MM_PER_M:.0f} mm apart; check the landmark labels."
         )
@@ -170,7 +170,7 @@ def _frame(y_raw: np.ndarray, lateral_raw: np.ndarray, s: float, what: str) -> n
     lat = _unit(lateral_raw, f"{what} medio-lateral axis")
     cross = np.cross(y, lat)
     if np.any(np.linalg.norm(cross, axis=-1) < MIN_AXIS_SINE):
-        raise ValueError(
+        raise InputError(
             f"Expected the {what} landmarks to span a plane, got collinear landmarks; "
             "check the landmark labels and positions."
         )

@@ -3,19 +3,22 @@
 :class:`InputError` is raised for everything a user can fix: a missing or malformed file, wrong
 labels, gaps, degenerate postures, an unknown option, a parameter out of range. Its message is
 one sentence that starts with what was expected and names the parameter as a library user
-writes it (``ci``, ``calibrations``): a Python user never reads about a command-line flag. The
-command line adds its own flag names (:meth:`InputError.naming`). Any other exception is a bug
-in probskin: the command line exits 1 and says so, instead of blaming the input.
+writes it, in backticks (```ci```, ```calibrations```): a Python user never reads about a
+command-line flag. The command line puts its own flag names in their place
+(:meth:`InputError.naming`). Any other exception is a bug in probskin: the command line exits 1
+and says so, instead of blaming the input.
 
 ``InputError`` is a ``ValueError``, so code written against the library's earlier contract
 (``except ValueError``) keeps working.
 
 Examples
 --------
->>> err = InputError("Expected ci strictly between 0 and 1, got 1.5.", parameter="ci")
+>>> err = InputError("Expected `draws` that fit in memory, got 10000000; lower `draws` or `jobs`.")
 >>> str(err)
-'Expected ci strictly between 0 and 1, got 1.5.'
->>> err.naming({"ci": "--ci"})
+'Expected `draws` that fit in memory, got 10000000; lower `draws` or `jobs`.'
+>>> err.naming({"draws": "--draws", "jobs": "--jobs"})
+'Expected --draws that fit in memory, got 10000000; lower --draws or --jobs.'
+>>> InputError("Expected ci strictly between 0 and 1, got 1.5.", parameter="ci").naming({"ci": "--ci"})
 'Expected --ci strictly between 0 and 1, got 1.5.'
 """
 
@@ -24,7 +27,25 @@ from __future__ import annotations
 import re
 from typing import Mapping
 
-__all__ = ["InputError"]
+__all__ = ["InputError", "name_parameters"]
+
+
+def name_parameters(text: str, names: Mapping[str, str]) -> str:
+    """``text`` with each backticked parameter of ``names`` (```ci```) in a front end's name (``--ci``).
+
+    Parameters
+    ----------
+    text : str
+        A message or warning of the library's.
+    names : mapping of str to str
+        A front end's name for each library parameter, e.g. ``{"ci": "--ci"}``.
+
+    Returns
+    -------
+    str
+        ``text``; backticked names not in ``names`` stay as they are.
+    """
+    return re.sub(r"`([A-Za-z_][\w.]*)`", lambda m: names.get(m.group(1), m.group(0)), text)
 
 
 class InputError(ValueError):
@@ -35,8 +56,8 @@ class InputError(ValueError):
     message : str
         One sentence, starting with what was expected.
     parameter : str, optional
-        The library parameter the message names, as the sentence spells it (a word of it), so
-        that a front end can name it its own way (see :meth:`naming`).
+        The library parameter the message is about, as the sentence spells it without backticks
+        (its first use is renamed by :meth:`naming`, as every backticked name is).
     """
 
     def __init__(self, message: str, parameter: str | None = None):
@@ -44,7 +65,8 @@ class InputError(ValueError):
         self.parameter = parameter
 
     def naming(self, names: Mapping[str, str]) -> str:
-        """The message with the parameter's name replaced by ``names[parameter]`` (its first use).
+        """The message in a front end's names: each backticked parameter of ``names`` (```ci```)
+        becomes ``names[...]`` (``--ci``), and so does the first plain use of :attr:`parameter`.
 
         Parameters
         ----------
@@ -54,10 +76,10 @@ class InputError(ValueError):
         Returns
         -------
         str
-            The message, unchanged when the parameter is unnamed or not in ``names``.
+            The message; names not in ``names`` stay as they are.
         """
-        message = str(self)
+        message = name_parameters(str(self), names)
         if self.parameter is None or self.parameter not in names:
             return message
-        pattern = rf"(?<![\w-]){re.escape(self.parameter)}(?![\w-])"
+        pattern = rf"(?<![\w`-]){re.escape(self.parameter)}(?![\w`-])"
         return re.sub(pattern, lambda _: names[self.parameter], message, count=1)

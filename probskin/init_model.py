@@ -44,10 +44,11 @@ from pathlib import Path
 import numpy as np
 
 from probskin import conventions as cv
-from probskin.readers.markersets import ROLE, recognise, split_side
 from probskin.config.model import CalibrationSource, EventMarkers, KneeModel, VirtualPoint
-from probskin.readers.markers import read_markers
+from probskin.errors import InputError
 from probskin.kinematics.virtual import MARKER_DIAMETER_MM
+from probskin.readers.markers import read_markers
+from probskin.readers.markersets import ROLE, recognise, split_side
 
 #: Keywords of the name-based guess for labels no role matches, by role (lower case).
 _GUESS = (
@@ -287,7 +288,7 @@ def _proximal(b: _Builder, landmarks: dict) -> str:
         b.decide("landmarks.greater_trochanter", gt, f"{gt}: the greater trochanter (no pelvis to regress a hip "
                  "centre from)", check=b.is_guess(gt))
         return gt
-    raise ValueError(
+    raise InputError(
         f"Expected a hip centre in {b.trial.source} (both ASIS with both PSIS or the sacrum, a hip centre marker) or "
         f"a {b.side} greater trochanter marker, got none of them; add the pelvis markers or write the model file "
         "by hand (docs/model-file.md)."
@@ -317,7 +318,7 @@ def _pair(b: _Builder, joint: str, lateral_role: str, medial_role: str, wand_rol
         b.decide(f"landmarks.{key_lat}", lateral, f"virtual: the apex of the knee alignment device {', '.join(kad)}, "
                  "named as the KNE marker of the motion trials", check=True)
     if lateral is None:
-        raise ValueError(f"Expected a {b.side} lateral {joint} marker ({'KNE' if joint == 'knee' else 'ANK'}, "
+        raise InputError(f"Expected a {b.side} lateral {joint} marker ({'KNE' if joint == 'knee' else 'ANK'}, "
                          f"{'LE' if joint == 'knee' else 'LM'}, …) in {where}, got none; write the model file "
                          "by hand (docs/model-file.md).")
     if medial is not None:
@@ -339,8 +340,8 @@ def _pair(b: _Builder, joint: str, lateral_role: str, medial_role: str, wand_rol
     axis_wand = kad[0] if kad_used else wand
     if axis_wand is None or width is None:
         missing = " and ".join(x for x, ok in ((f"a {joint} wand", axis_wand), (f"the {joint} width", width)) if not ok)
-        option = "--knee-width" if joint == "knee" else "--ankle-width"
-        raise ValueError(
+        option = "`knee_width_mm`" if joint == "knee" else "`ankle_width_mm`"
+        raise InputError(
             f"Expected a medial {joint} marker in {where}, or {missing} for Plug-in Gait's chord function, got "
             f"neither; add the medial marker, or give the width ({option} MM, or {b.prefix.upper()}"
             f"{joint.title()}Width in the C3D's PROCESSING group)."
@@ -376,7 +377,7 @@ def _cluster(b: _Builder, segment: str, extra: list[str], taken: set[str]) -> li
         if label and label not in labels and label not in taken and not (role and role.static_only):
             labels.append(label)
     if len(labels) < 3:
-        raise ValueError(
+        raise InputError(
             f"Expected three or more {b.side} {segment} markers that are tracked in motion in {b.trial.source}, got "
             f"{len(labels)} ({', '.join(labels) or 'none'}); add cluster markers or write the model file by hand "
             "(docs/model-file.md)."
@@ -412,7 +413,7 @@ def propose_model(static, side: str | None = None, *, knee_width_mm: float | Non
     static = Path(static)
     trial = read_markers(static)
     if side is not None and side not in cv.SIDES:
-        raise ValueError(f"Expected side 'right' or 'left', got {side!r}.")
+        raise InputError(f"Expected side 'right' or 'left', got {side!r}.")
     found = recognise(_visible(trial))
     undecided = []
     if side is None:

@@ -130,7 +130,7 @@ def write_proposal(proposal: ModelProposal, out) -> Path:
     from probskin.storage.outputs import check_own_file
 
     out = Path(out)
-    check_own_file(out, INIT_SIGNATURE.encode(), what="--out")
+    check_own_file(out, INIT_SIGNATURE.encode(), what="`out`")
     text = model_text(proposal, out)
     parsed = parse_model(tomllib.loads(text), base_dir=Path(os.path.abspath(out)).parent, source=str(out))
     if parsed != proposal.model:  # a defect of the writer, never of the user's input

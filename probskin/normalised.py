@@ -23,6 +23,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from probskin.errors import InputError
+
 TURNS = ("extremum", "midpoint")
 
 
@@ -64,20 +66,20 @@ def normalise_curve(time_s, angle_deg, zero_deg: float, one_deg: float, n_points
         turning point is the first or last frame.
     """
     if turn not in TURNS:
-        raise ValueError(f"Expected turn to be one of {', '.join(TURNS)}, got {turn!r}.")
+        raise InputError(f"Expected turn to be one of {', '.join(TURNS)}, got {turn!r}.")
     t = np.asarray(time_s, float)
     a = np.asarray(angle_deg, float)
     if not np.isfinite(one_deg - zero_deg) or one_deg == zero_deg:
-        raise ValueError(f"Expected two different calibrated extremes, got {zero_deg} and {one_deg} deg.")
+        raise InputError(f"Expected two different calibrated extremes, got {zero_deg} and {one_deg} deg.")
     ok = np.flatnonzero(np.isfinite(a))
     if ok.size < 3:
-        raise ValueError(f"Expected at least three estimated frames to normalise, got {ok.size}.")
+        raise InputError(f"Expected at least three estimated frames to normalise, got {ok.size}.")
     y = (a - zero_deg) / (one_deg - zero_deg)
     start, end = ok[0], ok[-1]
     t0, t1 = t[0], t[-1]
     tk = t[ok[np.argmax(np.abs(y[ok] - y[start]))]] if turn == "extremum" else 0.5 * (t0 + t1)
     if not t0 < tk < t1:
-        raise ValueError(
+        raise InputError(
             "Expected a turning point inside the trial, got the angle moving one way only; "
             "the normalised view needs a there-and-back motion (e.g. flexed, extended, flexed)."
         )
@@ -163,13 +165,13 @@ def agreement(time_s, angle_deg, reference_time_s, reference_deg) -> Agreement:
     t_ref, ref = np.asarray(reference_time_s, float), np.asarray(reference_deg, float)
     for what, times, values in (("the curve", t, a), ("the reference", t_ref, ref)):
         if times.ndim != 1 or values.shape != times.shape:
-            raise ValueError(
+            raise InputError(
                 f"Expected the times and angles of {what} as two 1-D arrays of one length, got shapes "
                 f"{times.shape} and {values.shape}; pass one angle, e.g. result.angles_deg[:, 0]."
             )
         known = times[np.isfinite(times)]
         if np.any(np.diff(known) <= 0):
-            raise ValueError(f"Expected the times of {what} to increase, got them out of order or repeated; "
+            raise InputError(f"Expected the times of {what} to increase, got them out of order or repeated; "
                              "sort the samples by time.")
     ok = np.isfinite(t) & np.isfinite(a)
     if ok.any():
@@ -177,7 +179,7 @@ def agreement(time_s, angle_deg, reference_time_s, reference_deg) -> Agreement:
     else:
         inside = np.zeros(t_ref.shape, bool)
     if inside.sum() < 3:
-        raise ValueError(
+        raise InputError(
             f"Expected at least three reference samples inside the curve's estimated time span, got {inside.sum()}; "
             "check that the two curves cover the same trial and time base."
         )

@@ -29,6 +29,7 @@ import numpy as np
 
 from probskin import conventions as cv
 from probskin.calibration import Calibration
+from probskin.errors import InputError
 from probskin.frozen import FrozenDict, readonly
 
 #: Two postures closer than this along δ cannot define a linear shape model (rad).
@@ -42,9 +43,9 @@ def check_delta(delta: str | None, what: str = "delta", n_postures: int | None =
     """Refuse, in one sentence, an interpolation coordinate that is not a knee angle (None: the default),
     or one given for ``n_postures`` = 4, whose bilinear shape has its own two (flexion × internal rotation)."""
     if delta is not None and delta not in cv.ANGLE_NAMES:
-        raise ValueError(f"Expected {what} to be one of {', '.join(cv.ANGLE_NAMES)}, got {delta!r}.")
+        raise InputError(f"Expected {what} to be one of {', '.join(cv.ANGLE_NAMES)}, got {delta!r}.")
     if delta is not None and n_postures == 4:
-        raise ValueError(
+        raise InputError(
             f"Expected no {what} for four postures, whose bilinear shape is interpolated over flexion × internal "
             f"rotation, got {delta!r}; leave it out, or name two postures for a shape along {delta}."
         )
@@ -103,7 +104,7 @@ class ShapeModel:
         first = calibrations[0]
         for cal in calibrations[1:]:
             if cal.labels != first.labels or cal.side != first.side:
-                raise ValueError(
+                raise InputError(
                     f"Expected calibrations with the same side and cluster labels, got {first.name!r} "
                     f"and {cal.name!r} that differ."
                 )
@@ -114,7 +115,7 @@ class ShapeModel:
         if kind == "bilinear":
             cond = np.linalg.cond(V)
             if not np.isfinite(cond) or cond > MAX_BILINEAR_CONDITION:
-                raise ValueError(
+                raise InputError(
                     "Expected four postures spanning flexion × internal rotation (two flexions, each at an "
                     f"internal and an external rotation), got postures {', '.join(c.name for c in calibrations)} "
                     f"whose bilinear system has condition number {cond:.3g}; choose four corner postures."
@@ -169,7 +170,7 @@ class ShapeModel:
         check_delta(delta)
         i = cv.ANGLE_NAMES.index(delta)
         if abs(diff[i]) < MIN_DELTA_SPAN:
-            raise ValueError(
+            raise InputError(
                 f"Expected postures {first.name!r} and {second.name!r} to differ by at least "
                 f"{np.rad2deg(MIN_DELTA_SPAN):.0f} deg of {delta}, got {abs(np.rad2deg(diff[i])):.1f} deg; "
                 "calibrate two postures at the extremes of the motion."
@@ -187,14 +188,14 @@ class ShapeModel:
         """
         calibrations = list(calibrations)
         if len(calibrations) != 4:
-            raise ValueError(f"Expected four postures for a bilinear shape model, got {len(calibrations)}.")
+            raise InputError(f"Expected four postures for a bilinear shape model, got {len(calibrations)}.")
         delta = ("flexion", "internal_rotation")
         idx = [cv.ANGLE_NAMES.index(d) for d in delta]
         ang = np.stack([c.angles[idx] for c in calibrations])
         lo, span = ang.min(axis=0), np.ptp(ang, axis=0)
         if np.any(span < MIN_DELTA_SPAN):
             d = delta[int(np.argmin(span))]
-            raise ValueError(
+            raise InputError(
                 f"Expected four postures spanning at least {np.rad2deg(MIN_DELTA_SPAN):.0f} deg of {d}, got "
                 f"{np.rad2deg(span.min()):.1f} deg; choose four corner postures."
             )
@@ -211,9 +212,9 @@ class ShapeModel:
         if len(calibrations) == 4:
             check_delta(delta, n_postures=4)
             return cls.bilinear(calibrations)
-        raise ValueError(
+        raise InputError(
             f"Expected one, two or four calibrations, got {len(calibrations)}; "
-            "name one posture, two (A,B) or four (A,B,C,D) with --calibrations."
+            "name one posture, two (A,B) or four (A,B,C,D) with `calibrations`."
         )
 
     # ---------------------------------------------------------------- evaluation

@@ -29,6 +29,7 @@ from typing import Mapping
 import numpy as np
 
 from probskin import conventions as cv
+from probskin.errors import InputError
 from probskin.readers.markersets import recognise, split_side
 
 #: A posture with less flexion than this (deg) is a standing one for :func:`check_standing`.
@@ -171,7 +172,7 @@ def check_side(model, landmarks: Mapping[str, np.ndarray], means: Mapping[str, n
                 f"{'one' if len(keys) == 1 else 'ones'}, which on a {model.side} leg is the medial side")
     strong = axes.strong and len(wrong) == 2 and all(verdicts[name][1] > MIN_ALIGNMENT for name in wrong)
     if strong:
-        raise ValueError(
+        raise InputError(
             f"Expected the {model.side} leg's markers in {where}, got markers that look like a {other} leg's: "
             f"{sentence[0].lower()}{sentence[1:]}; set side = \"{other}\" in the model file, or swap its lateral and medial labels."
         )

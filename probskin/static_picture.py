@@ -22,6 +22,7 @@ from typing import Mapping
 import numpy as np
 
 from probskin import conventions as cv
+from probskin.errors import InputError
 from probskin.frozen import FrozenDict
 
 #: The file a result folder keeps its static's picture in.
@@ -94,7 +95,7 @@ class StaticPicture:
                        FrozenDict({str(k): tuple(map(str, v)) for k, v in record["segments"].items()}),
                        FrozenDict(frames), m(record["ankle_centre_mm"]))
         except (KeyError, TypeError, ValueError, AttributeError) as err:
-            raise ValueError(f"Expected a static picture record (posture, markers, landmarks, frames …), got one "
+            raise InputError(f"Expected a static picture record (posture, markers, landmarks, frames …), got one "
                              f"that does not read ({type(err).__name__}); write it again.") from None
 
     def save(self, folder: str | os.PathLike) -> Path:

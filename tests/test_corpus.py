@@ -516,33 +516,33 @@ def _compare(s: Path, *candidates, extra=()):
 
 @case
 def option_tau_inf(s):
-    return _sample(s, "--tau", "inf"), ["tau (--tau)", "finite number above 0", "got inf", "prior width"]
+    return _sample(s, "--tau", "inf"), ["Expected --tau to be", "finite number above 0", "got inf", "prior width"]
 
 
 @case
 def option_tau_nan(s):
-    return _sample(s, "--tau", "nan"), ["tau (--tau)", "finite number above 0", "got nan"]
+    return _sample(s, "--tau", "nan"), ["Expected --tau to be", "finite number above 0", "got nan"]
 
 
 @case
 def option_tau_negative(s):
-    return _sample(s, "--tau", "-0.1"), ["tau (--tau)", "got -0.1"]
+    return _sample(s, "--tau", "-0.1"), ["Expected --tau to be", "got -0.1"]
 
 
 @case
 def option_nu_zero(s):
-    return _sample(s, "--likelihood", "student_t", "--nu", "0"), ["nu (--nu)", "finite number above 0", "got 0.0",
+    return _sample(s, "--likelihood", "student_t", "--nu", "0"), ["Expected --nu to be", "finite number above 0", "got 0.0",
                                                                   "degrees of freedom"]
 
 
 @case
 def option_nu_inf(s):
-    return _sample(s, "--nu", "inf"), ["nu (--nu)", "got inf"]
+    return _sample(s, "--nu", "inf"), ["Expected --nu to be", "got inf"]
 
 
 @case
 def option_seed_negative(s):
-    return _sample(s, "--seed", "-1"), ["seed (--seed)", "whole number of at least 0", "got -1"]
+    return _sample(s, "--seed", "-1"), ["Expected --seed to be", "whole number of at least 0", "got -1"]
 
 
 @case
@@ -557,12 +557,12 @@ def option_compare_ci_nan(s):
 
 @case
 def option_compare_tau_inf(s):
-    return _compare(s, extra=("--tau", "inf")), ["tau (--tau)", "got inf"]
+    return _compare(s, extra=("--tau", "inf")), ["Expected --tau to be", "got inf"]
 
 
 @case
 def option_compare_seed_negative(s):
-    return _compare(s, extra=("--seed", "-5")), ["seed (--seed)", "got -5"]
+    return _compare(s, extra=("--seed", "-5")), ["Expected --seed to be", "got -5"]
 
 
 @case
@@ -1658,7 +1658,7 @@ def sample_draws_a_fraction(s):
 
 @case
 def sample_seed_of_301_digits(s):
-    return _sample_argv(s, "--seed", "1" + "0" * 300), ["seed (--seed)", "of at most 9.22e+18", "got 1e+300"]
+    return _sample_argv(s, "--seed", "1" + "0" * 300), ["Expected --seed to be", "of at most 9.22e+18", "got 1e+300"]
 
 
 @case

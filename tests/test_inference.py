@@ -75,12 +75,12 @@ def test_each_frame_stops_once_its_own_draws_reach_the_targets():
 
 def test_too_few_kept_draws_for_the_ess_target_are_named_in_the_warning():
     # 12 walkers x 10 kept draws cannot show a bulk ESS of 400: the sampler runs to its cap and
-    # the warning says why, and what --draws to give
+    # the warning says why, and what `draws` to give (the command line says --draws)
     from probskin.inference.ensemble import SamplingWarning
 
     mu, cov, log_prob = _gaussian_frames(n_frames=2, d=3)
     with pytest.warns(SamplingWarning, match=r"\(120 draws are kept per frame, fewer than the bulk ESS asked of "
-                                             r"them: keep at least 400 with --draws"):
+                                             r"them: keep at least 400 with `draws`"):
         chains = sample_frames(log_prob, mu, np.linalg.cholesky(cov), seed=1, n_walkers=12, draws=10, max_steps=400)
     assert not chains.reached.any()
 

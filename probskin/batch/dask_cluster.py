@@ -13,6 +13,7 @@ import uuid
 from typing import Callable, Mapping, Sequence
 
 from probskin.batch.units import Unit, crash_outcome, run_unit, sentence
+from probskin.errors import InputError
 
 #: Keys of a TLS settings mapping, as :class:`distributed.Security` names them.
 TLS_KEYS = ("tls_ca_file", "tls_client_cert", "tls_client_key")
@@ -22,8 +23,8 @@ def _distributed():
     try:
         import dask.distributed as distributed
     except ImportError:
-        raise ValueError(
-            'Expected dask.distributed for --scheduler, got no such module; install it with pip install "probskin[dask]".'
+        raise InputError(
+            'Expected dask.distributed for `scheduler`, got no such module; install it with pip install "probskin[dask]".'
         ) from None
     return distributed
 
@@ -57,19 +58,19 @@ def security(tls: Mapping | None = None):
     if tls is not None:
         unknown = sorted(set(tls) - set(TLS_KEYS))
         if unknown:
-            raise ValueError(f"Expected TLS settings among {', '.join(TLS_KEYS)}, got {', '.join(unknown)}.")
+            raise InputError(f"Expected TLS settings among {', '.join(TLS_KEYS)}, got {', '.join(unknown)}.")
         sec = distributed.Security(require_encryption=True, **{k: str(v) for k, v in tls.items() if v})
     else:
         sec = distributed.Security(require_encryption=True)
     for name, what in (("tls_ca_file", "CA certificate"), ("tls_client_cert", "client certificate")):
         path = getattr(sec, name, None)
         if not path:
-            raise ValueError(
+            raise InputError(
                 f"Expected a {what} for a tls:// scheduler, got none; set {name} (or "
                 "distributed.comm.tls.ca-file, .client.cert and .client.key in the Dask config)."
             )
         if not os.path.isfile(path):
-            raise ValueError(f"Expected the {what} {path} for a tls:// scheduler, got no such file; check the path.")
+            raise InputError(f"Expected the {what} {path} for a tls:// scheduler, got no such file; check the path.")
     return sec
 
 
@@ -123,10 +124,10 @@ def connect(scheduler, tls: Mapping | None = None, timeout_s: float = CONNECT_TI
     if isinstance(scheduler, distributed.Client):
         return scheduler, False
     if not isinstance(scheduler, str) or scheduler.split("://", 1)[0] not in ("tcp", "tls") or "://" not in scheduler:
-        raise ValueError(f"Expected a scheduler address such as tls://HOST:8786 or tcp://HOST:8786, got {scheduler!r}.")
+        raise InputError(f"Expected a scheduler address such as tls://HOST:8786 or tcp://HOST:8786, got {scheduler!r}.")
     if isinstance(timeout_s, bool) or not isinstance(timeout_s, (int, float)) or not (
             math.isfinite(timeout_s) and timeout_s > 0):
-        raise ValueError(f"Expected --connect-timeout to be a positive number of seconds, got {timeout_s!r:.20}.")
+        raise InputError(f"Expected `connect_timeout_s` to be a positive number of seconds, got {timeout_s!r:.20}.")
     options = {"security": security(tls)} if scheduler.startswith("tls://") else {}
     connection_args = options["security"].get_connection_args("client") if options else {}
     advice = "start one with dask scheduler, or check the address and certificates"
@@ -139,13 +140,13 @@ def connect(scheduler, tls: Mapping | None = None, timeout_s: float = CONNECT_TI
             why = f"no answer within {timeout_s:g} s"
         else:  # refused, reset or closed: the address answered, but not as a scheduler does
             why = f"no connection ({text:.120})"
-        raise ValueError(f"Expected a Dask scheduler at {scheduler}, got {why}; {advice}.") from None
+        raise InputError(f"Expected a Dask scheduler at {scheduler}, got {why}; {advice}.") from None
     except Exception as err:  # noqa: BLE001 - bytes that are not Dask's protocol: struct.error, ValueError, ...
         kind = type(err).__name__ if type(err).__module__ == "builtins" else \
             f"{type(err).__module__.split('.')[0]}.{type(err).__name__}"  # struct.error, not "error"
         reason = f"{kind}: {sentence(err).rstrip('.')}" if str(err).strip() else kind
         reason = reason if len(reason) <= 120 else reason[:119] + "…"
-        raise ValueError(
+        raise InputError(
             f"Expected a Dask scheduler at {scheduler}, got a reply that is not Dask's protocol ({reason}); "
             "check that the address is a Dask scheduler's, and that tls:// or tcp:// matches it."
         ) from None

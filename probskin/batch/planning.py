@@ -12,8 +12,9 @@ from pathlib import Path
 from typing import Mapping, Sequence
 
 from probskin.batch.units import Unit, hash_file, input_files, unit_key, unit_seed
-from probskin.storage.names import check_name
 from probskin.config.study import METHOD_POSTURES, Study
+from probskin.errors import InputError
+from probskin.storage.names import check_name
 
 _UNSAFE = re.compile(r"[^A-Za-z0-9_.-]+")
 
@@ -76,7 +77,7 @@ def _check_posture(model, posture: str, field_name: str, source: str) -> None:
     if posture not in model.calibrations:
         close = difflib.get_close_matches(posture, model.calibration_names, n=1)
         hint = f"did you mean {close[0]!r}?" if close else "add it to the model or change the study."
-        raise ValueError(
+        raise InputError(
             f"Expected posture {posture!r} of {field_name} in {source} to be a calibration of {model.path} "
             f"({', '.join(model.calibration_names)}), got no such posture; {hint}"
         )
@@ -144,8 +145,8 @@ def plan_study(study: Study, out: str | os.PathLike) -> Plan:
         subject, a trial pattern (of the study, a model or a curve) matches no trial, two
         trials of a subject get the same name, or no unit results.
     """
-    from probskin.inference import SamplerSettings
     from probskin.config.model import load_model
+    from probskin.inference import SamplerSettings
 
     out = Path(out).resolve()
     source = study.source
@@ -153,15 +154,15 @@ def plan_study(study: Study, out: str | os.PathLike) -> Plan:
     ids = subject_ids(files)
     if len(set(ids)) != len(ids):
         twice = next(i for k, i in enumerate(ids) if i in ids[:k])
-        raise ValueError(
+        raise InputError(
             f"Expected distinct subject names in {source}, got {twice!r} for two model files; "
             "rename one of the folders."
         )
     try:
         sampler = SamplerSettings(**study.sampler)
-    except ValueError as err:
-        text = str(err)
-        raise ValueError(f"In [sampler] of {source}: {text[:1].lower()}{text[1:]}") from None
+    except InputError as err:  # the settings' names as the study file spells them
+        text = err.naming({name: f"sampler.{name}" for name in SamplerSettings.__dataclass_fields__})
+        raise InputError(f"In [sampler] of {source}: {text[:1].lower()}{text[1:]}") from None
     sampler_settings = {k: getattr(sampler, k) for k in sampler.__dataclass_fields__
                         if k not in ("seed", "jobs", "discrepancy")}
     hashes: dict[str, str | None] = {}
@@ -188,7 +189,7 @@ def plan_study(study: Study, out: str | os.PathLike) -> Plan:
         for path in trial_files:
             tid, rel = _trial_id(model_dir, path)
             if tid in seen:
-                raise ValueError(
+                raise InputError(
                     f"Expected distinct trial names for subject {sid} of {source}, got {seen[tid]!r} and "
                     f"{rel!r}, both named {tid!r}; keep one of them in trials."
                 )
@@ -208,10 +209,10 @@ def plan_study(study: Study, out: str | os.PathLike) -> Plan:
         missing = next((k for k, hit in hits.items() if not hit), None)
         if missing is not None:
             name = f"trials entry {missing!r}" if what == "trials" else what.format(missing)
-            raise ValueError(
+            raise InputError(
                 f"Expected {name} in {source} to match a trial of at least one subject, got none; "
                 "check the pattern against the subjects' folders."
             )
     if not units:
-        raise ValueError(f"Expected at least one unit of work in {source}, got none; check trials, models and methods.")
+        raise InputError(f"Expected at least one unit of work in {source}, got none; check trials, models and methods.")
     return Plan(study, out, tuple(units), subjects, trials_of)

@@ -26,11 +26,13 @@ from typing import Mapping, Sequence
 import numpy as np
 
 from probskin import conventions as cv
+from probskin.errors import InputError
+from probskin.provenance import file_sha256, versions
 from probskin.storage.atomic import replace_folder, write_text
-from probskin.storage.manifest import MANIFEST, TEMPORARY_RECORD, check_own_files, journal, mark_temporary, write_manifest
+from probskin.storage.manifest import (MANIFEST, TEMPORARY_RECORD, check_own_files, journal, mark_temporary,
+                                       write_manifest)
 from probskin.storage.schema import Bool, List, Num, OneOf, Problem, Str, Table, check_file, read_json
 from probskin.storage.tables import json_text, write_json
-from probskin.provenance import file_sha256, versions
 
 UNIT_FILE = "unit.json"
 #: Keys every finished unit's ``unit.json`` holds; a record without one of them is not reused.
@@ -234,9 +236,8 @@ def _compute(unit: Unit, model, tmp: Path) -> list[dict]:
 
     settings = SamplerSettings(**s["sampler"], seed=unit.seed, jobs=1)
     if unit.method == "sample":
-        from probskin.inference import sample
-
         from probskin.calibration import read_session
+        from probskin.inference import sample
 
         (name, _, delta), = unit.candidates
         session, _ = read_session(model, s.get("session", ()))
@@ -453,7 +454,7 @@ def read_record(unit: Unit) -> dict | None:
     try:
         check_file(record, UNIT_RECORD, UNIT_FILE)
     except Problem as err:
-        raise ValueError(f"Expected a batch unit record at {path}, got {err.phrase}; {_advice(unit)}.") from None
+        raise InputError(f"Expected a batch unit record at {path}, got {err.phrase}; {_advice(unit)}.") from None
     return record
 
 

@@ -17,7 +17,7 @@ from pathlib import Path
 
 from probskin.cli.common import UsageError
 from probskin.cli.parser import build_parser, flag_names
-from probskin.errors import InputError
+from probskin.errors import InputError, name_parameters
 from probskin.interrupts import EXIT_INTERRUPTED, EXIT_TERMINATED, Terminated, terminate_as_interrupt
 
 #: Commands whose --out gets everything at once or nothing (:func:`probskin.storage.atomic.atomic_folder`).
@@ -25,8 +25,10 @@ ALL_OR_NOTHING = ("estimate", "sample", "compare", "simulate", "report")
 
 
 def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
-    """A warning as one line, ``Category: sentence``, without the library's file and source line."""
-    print(f"{category.__name__}: {message}", file=sys.stderr if file is None else file)
+    """A warning as one line, ``Category: sentence``, without the library's file and source line, its
+    parameters named by the command line's flags."""
+    text = name_parameters(str(message), flag_names(build_parser()))
+    print(f"{category.__name__}: {text}", file=sys.stderr if file is None else file)
 
 
 #: Exit code when the reader of stdout has gone (``| head``): a program killed by SIGPIPE, 128 + 13.

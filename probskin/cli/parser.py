@@ -263,7 +263,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 #: Library parameters that a command's flag sets under another name.
-_PARAMETER_FLAGS = {"session": "--with", "connect_timeout_s": "--connect-timeout", "dest": "--to"}
+_PARAMETER_FLAGS = {"session": "--with", "connect_timeout_s": "--connect-timeout", "dest": "--to",
+                    "knee_width_mm": "--knee-width", "ankle_width_mm": "--ankle-width"}
 
 
 def flag_names(parser: argparse.ArgumentParser) -> dict[str, str]:

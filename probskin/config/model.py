@@ -45,21 +45,23 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Mapping
 
-from probskin.conventions import (
-    DISTAL_THIGH_LANDMARKS,
-    FLEXION_AXIS_METHODS,
-    PROXIMAL_THIGH_LANDMARKS,
-    SEGMENTS,
-    SHANK_LANDMARKS,
-    SIDES,
+from probskin.config.model_virtual import (  # noqa: F401 (re-exported)
+    REGRESSION_KEYS,
+    VIRTUAL_KEYS,
+    VIRTUAL_KIND_KEYS,
+    VIRTUAL_METHODS,
+    VirtualPoint,
+    parse_virtual,
+    virtual_lines,
 )
-from probskin.frozen import FrozenDict
-from probskin.storage.atomic import write_text
-from probskin.config.model_virtual import (REGRESSION_KEYS, VIRTUAL_KEYS, VIRTUAL_KIND_KEYS,  # noqa: F401 (re-exported)
-                                      VIRTUAL_METHODS, VirtualPoint, parse_virtual, virtual_lines)
 from probskin.config.tomlfile import Fields, clip, describe, first_repeat, read_toml, shown
 from probskin.config.tomlfile import toml_key as _toml_key
 from probskin.config.tomlfile import toml_string as _toml_string
+from probskin.conventions import (DISTAL_THIGH_LANDMARKS, FLEXION_AXIS_METHODS, PROXIMAL_THIGH_LANDMARKS, SEGMENTS,
+                                  SHANK_LANDMARKS, SIDES)
+from probskin.errors import InputError
+from probskin.frozen import FrozenDict
+from probskin.storage.atomic import write_text
 
 #: Keys of the top-level table, in the order they are written; all but ``virtual`` required.
 TOP_LEVEL_KEYS = ("side", "landmarks", "segments", "calibrations", "virtual", "landmark_sd_mm", "flexion_axis",
@@ -236,7 +238,7 @@ class KneeModel:
         except KeyError:
             close = difflib.get_close_matches(name, self.calibration_names, n=1)
             hint = f"; did you mean {close[0]!r}?" if close else "."
-            raise ValueError(
+            raise InputError(
                 f"Expected a calibration of {self.path or 'the model'} "
                 f"({_listed(self.calibration_names)}), got {shown(name)}{hint}"
             ) from None
@@ -292,7 +294,7 @@ def _parse_landmarks(fields: _Fields, data: Any) -> dict[str, str]:
     proximal = [key for key in PROXIMAL_THIGH_LANDMARKS if key in data]
     if len(proximal) != 1:
         got = "both" if proximal else "neither"
-        raise ValueError(
+        raise InputError(
             f"Expected exactly one of landmarks.{PROXIMAL_THIGH_LANDMARKS[0]} and "
             f"landmarks.{PROXIMAL_THIGH_LANDMARKS[1]} in {fields.source}, got {got}; "
             "give the hip joint centre if known, else the greater trochanter."
@@ -323,7 +325,7 @@ def _parse_segments(fields: _Fields, data: Any) -> dict[str, tuple[str, ...]]:
     shank = set(segments["shank"])
     shared = [label for label in segments["thigh"] if label in shank]
     if shared:
-        raise ValueError(
+        raise InputError(
             f"Expected segments.thigh and segments.shank in {fields.source} to share no marker, "
             f"got {_listed(shared, repr)} in both; assign each marker to one segment."
         )
@@ -391,7 +393,7 @@ def _check_hip_side(fields: _Fields, landmarks: Mapping[str, str], virtual: Mapp
         while point is not None and point.kind == "marker":
             point = virtual.get(point.inputs[0])
         if point is not None and point.kind == "regression" and point.side != side:
-            raise ValueError(
+            raise InputError(
                 f"Expected the hip centre of landmarks.{key} in {fields.source} to be the {side} hip's, as the "
                 f"model's side, got virtual.{point.name}.side = {point.side!r}; set virtual.{point.name}.side "
                 f'to "{side}" or leave it out (it defaults to the model\'s side).'
@@ -427,7 +429,7 @@ def parse_model(data: dict, *, base_dir: Path, source: str) -> KneeModel:
     """
     fields = _Fields(source)
     if not isinstance(data, dict):
-        raise ValueError(
+        raise InputError(
             f"Expected the model in {source} to be a table with keys {', '.join(TOP_LEVEL_KEYS)}, "
             f"got {type(data).__name__}; pass the table that tomllib parsed."
         )

@@ -37,8 +37,9 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
-from probskin.conventions import SIDES
 from probskin.config.tomlfile import describe, first_repeat, shown, toml_key, toml_string
+from probskin.conventions import SIDES
+from probskin.errors import InputError
 
 #: Hip joint centre regressions a ``[virtual.NAME]`` table may name in ``method``
 #: (computed by :mod:`probskin.kinematics.virtual`).
@@ -120,7 +121,7 @@ def _parse_regression(fields, key: str, data: dict, default_side: str) -> Virtua
     psis = [k for k in ("right_psis", "left_psis") if k in data]
     if has_sacrum == bool(psis) or (psis and len(psis) != 2):
         got = "both" if has_sacrum and psis else f"only {name}.{psis[0]}" if len(psis) == 1 else "neither"
-        raise ValueError(
+        raise InputError(
             f"Expected either {name}.sacrum or both {name}.right_psis and {name}.left_psis in "
             f"{fields.source}, got {got}; give the sacral marker (used as the mid-PSIS point) "
             "or the two PSIS markers."
@@ -198,7 +199,7 @@ def _parse_virtual_point(fields, key: str, data: Any, default_side: str) -> Virt
     every = tuple(dict.fromkeys(k for keys in VIRTUAL_KEYS.values() for k in keys))
     for sub, value in data.items():
         if sub not in every and isinstance(value, dict):
-            raise ValueError(
+            raise InputError(
                 f"Expected only known keys in {name} of {fields.source}, got the table {shown(sub)}; "
                 f'a virtual point whose name has a dot must be quoted, e.g. [virtual."{key}.{sub}"].'
             )
@@ -207,7 +208,7 @@ def _parse_virtual_point(fields, key: str, data: Any, default_side: str) -> Virt
     if len(kinds) != 1:
         keys = ", ".join(f"{name}.{k}" for k in VIRTUAL_KIND_KEYS.values())
         got = "none" if not kinds else " and ".join(f"{name}.{VIRTUAL_KIND_KEYS[k]}" for k in kinds)
-        raise ValueError(
+        raise InputError(
             f"Expected exactly one of {keys} in {fields.source}, got {got}; say whether the point is a hip "
             "centre regression, a midpoint, an alias, a chord-function centre, a mirror or a KAD apex."
         )
@@ -256,12 +257,12 @@ def parse_virtual(fields, data: Any, default_side: str) -> dict[str, VirtualPoin
     for k, point in enumerate(points.values()):
         later = next((label for label in point.inputs if order.get(label, -1) >= k), None)
         if later == point.name:
-            raise ValueError(
+            raise InputError(
                 f"Expected the inputs of virtual.{point.name} in {fields.source} to be markers or "
                 "earlier virtual points, got the point itself; name the markers it is computed from."
             )
         if later is not None:
-            raise ValueError(
+            raise InputError(
                 f"Expected the inputs of virtual.{point.name} in {fields.source} to be markers or "
                 f"earlier virtual points, got virtual point {shown(later)}, defined after it; "
                 f"move [virtual.{toml_key(later)}] above it."

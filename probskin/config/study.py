@@ -47,9 +47,10 @@ from pathlib import Path
 from types import MappingProxyType
 from typing import Any, Mapping
 
-from probskin.conventions import ANGLE_NAMES, check_level
-from probskin.storage.names import is_safe_name
 from probskin.config.tomlfile import Fields, describe, first_repeat, read_toml, shown
+from probskin.conventions import ANGLE_NAMES, check_level
+from probskin.errors import InputError
+from probskin.storage.names import is_safe_name
 
 #: Keys of the top-level table; the first four are required.
 TOP_LEVEL_KEYS = ("subjects", "trials", "methods", "models", "name", "sampler", "estimate", "curves")
@@ -199,7 +200,7 @@ class Study:
             found = _expand(self.base_dir, pattern)
             if not found:
                 what = "match at least one model file" if _is_pattern(pattern) else "name an existing model file"
-                raise ValueError(
+                raise InputError(
                     f"Expected subjects[{k}] ({shown(pattern)}) in {self.source} to {what} relative to "
                     f"{self.base_dir}, got none; check the path."
                 )
@@ -224,7 +225,7 @@ class Study:
         for k, pattern in enumerate(self.trials, start=1):
             found = _expand(folder, pattern, resolve=False)
             if not found and not _is_pattern(pattern):
-                raise ValueError(
+                raise InputError(
                     f"Expected trials[{k}] ({shown(pattern)}) in {self.source} to name a file in {folder}, "
                     "got no such file; check the subject's folder or use a glob pattern."
                 )
@@ -269,10 +270,10 @@ def _check_inside(patterns: tuple[str, ...], field: str, folder: str, source: st
         why = _outside(pattern)
         if why:
             shown = pattern if len(pattern) <= 80 else pattern[:79] + "…"
-            raise ValueError(
+            raise InputError(
                 f"Expected {field}[{k}] in {source} to be a glob pattern inside {folder}, got {shown!r}, which "
                 f"{why} and would scan the folders above it; give a pattern relative to {folder}, or pass "
-                "--allow-outside (allow_outside=True) to let it look there."
+                "`allow_outside` to let it look there."
             )
 
 
@@ -315,7 +316,7 @@ class _Fields(Fields):
     def name(self, value: str, table: str) -> str:
         if not is_safe_name(value) or value in RESERVED_NAMES:
             why = "is reserved" if value in RESERVED_NAMES else "becomes a folder name"
-            raise ValueError(
+            raise InputError(
                 f"Expected names in [{table}] of {self.source} made of ASCII letters, digits, '_' and '-', "
                 f"other than {', '.join(map(repr, RESERVED_NAMES))}, got {shown(value)}, which {why}; rename it."
             )
@@ -378,13 +379,13 @@ def _parse_models(fields: _Fields, data: Any, methods: tuple[str, ...]) -> dict[
         counts = METHOD_POSTURES.get(method)
         if counts and not any(len(m.postures) in counts for m in models.values()):
             need = " or ".join(map(str, counts))
-            raise ValueError(
+            raise InputError(
                 f"Expected a model of {need} posture{'s' if counts != (1,) else ''} in [models] of {fields.source} "
                 f"for method {shown(method)}, got none; add one (e.g. extended = [\"extended\"] for local and lu) "
                 "or drop the method."
             )
     if "compare" in methods and len(models) < 2:
-        raise ValueError(
+        raise InputError(
             f"Expected at least two models in [models] of {fields.source} for method 'compare', got "
             f"{len(models)}; add a candidate or drop the method."
         )
@@ -485,7 +486,7 @@ def parse_study(data: dict, *, base_dir: Path, source: str, allow_outside: bool 
     """
     fields = _Fields(source)
     if not isinstance(data, dict):
-        raise ValueError(
+        raise InputError(
             f"Expected the study in {source} to be a table with keys {', '.join(TOP_LEVEL_KEYS)}, "
             f"got {type(data).__name__}; pass the table that tomllib parsed."
         )

@@ -14,9 +14,9 @@ import tomllib
 from pathlib import Path
 from typing import Any
 
-from probskin.readers.files import check_regular_file
+from probskin.errors import InputError
 from probskin.messages import clip, shown  # noqa: F401  (re-exported: the TOML readers' messages use them)
-
+from probskin.readers.files import check_regular_file
 
 #: The largest TOML file read, 1 MiB: a model or study file is a few kB.
 MAX_TOML_BYTES = 1 << 20
@@ -105,14 +105,14 @@ def read_toml(path: str | os.PathLike, what: str) -> dict:
         with open(path, "rb") as f:
             raw = f.read(MAX_TOML_BYTES + 1)
         if len(raw) > MAX_TOML_BYTES:
-            raise ValueError(
+            raise InputError(
                 f"Expected a {what} of at most 1 MiB ({MAX_TOML_BYTES} bytes) at {path}, got "
                 f"{path.stat().st_size / (1 << 20):.1f} MiB; a {what} is a few kB, so check that this is the right file."
             )
         text = raw.decode("utf-8-sig")  # a byte-order mark (Windows Notepad) is not TOML
     except (OSError, UnicodeDecodeError) as exc:
         reason = exc.strerror if isinstance(exc, OSError) else exc
-        raise ValueError(
+        raise InputError(
             f"Expected a readable UTF-8 {what} at {path}, got an error ({reason}); "
             "check the file's permissions and save it as UTF-8."
         ) from None
@@ -120,16 +120,16 @@ def read_toml(path: str | os.PathLike, what: str) -> dict:
     if deepest > MAX_TOML_DEPTH or parts > MAX_TOML_DEPTH:
         got, line = ((f"arrays or tables nested {deepest} deep", deepest_line) if deepest > MAX_TOML_DEPTH
                      else (f"a key of {parts} dotted parts", parts_line))
-        raise ValueError(
+        raise InputError(
             f"Expected a {what} nested at most {MAX_TOML_DEPTH} levels deep at {path}, got {got} "
             f"(from line {line}); a {what} nests 3 levels, so check that this is the right file."
         )
     try:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise ValueError(f"Expected valid TOML in {path}, got a syntax error ({exc}); fix the file.") from None
+        raise InputError(f"Expected valid TOML in {path}, got a syntax error ({exc}); fix the file.") from None
     except RecursionError:  # not reached within the depth limit; kept so no traceback can escape
-        raise ValueError(f"Expected a {what} nested at most {MAX_TOML_DEPTH} levels deep at {path}, got one "
+        raise InputError(f"Expected a {what} nested at most {MAX_TOML_DEPTH} levels deep at {path}, got one "
                          "nested deeper; check that this is the right file.") from None
 
 
@@ -139,8 +139,8 @@ class Fields:
     def __init__(self, source: str):
         self.source = source
 
-    def error(self, name: str, expected: str, got: Any, advice: str) -> ValueError:
-        return ValueError(f"Expected {name} in {self.source} to be {expected}, got {got}; {advice}.")
+    def error(self, name: str, expected: str, got: Any, advice: str) -> InputError:
+        return InputError(f"Expected {name} in {self.source} to be {expected}, got {got}; {advice}.")
 
     def table(self, data: Any, name: str) -> dict:
         if not isinstance(data, dict):
@@ -153,13 +153,13 @@ class Fields:
             if key not in allowed:
                 close = difflib.get_close_matches(key, allowed, n=1)
                 hint = f"did you mean {close[0]!r}?" if close else f"allowed keys are {', '.join(allowed)}."
-                raise ValueError(
+                raise InputError(
                     f"Expected only known keys in {table} of {self.source}, got unknown key {shown(key)}; {hint}"
                 )
         for key in required:
             if key not in data:
                 name = key if table == "the top level" else f"{table}.{key}"
-                raise ValueError(f"Expected {name} in {self.source}, got no such key; add it.")
+                raise InputError(f"Expected {name} in {self.source}, got no such key; add it.")
 
 
 _BARE_KEY = re.compile(r"[A-Za-z0-9_-]+")

@@ -25,9 +25,10 @@ from types import MappingProxyType
 from typing import Iterator, Mapping
 
 from probskin import cache
+from probskin.errors import InputError
+from probskin.provenance import file_sha256
 from probskin.storage.atomic import atomic_folder, check_links
 from probskin.storage.outputs import prepare_out
-from probskin.provenance import file_sha256
 
 #: Environment variable naming the folder that fetched examples go into (one subfolder each).
 DATA_ENV = "PROBSKIN_DATA"
@@ -305,7 +306,7 @@ def get_example(name: str) -> Example:
     except (KeyError, TypeError):
         close = difflib.get_close_matches(str(name), list(EXAMPLES), n=1)
         hint = f"did you mean {close[0]!r}?" if close else "'probskin fetch-example --list' lists them."
-        raise ValueError(f"Expected an example name ({', '.join(EXAMPLES)}), got {name!r}; {hint}") from None
+        raise InputError(f"Expected an example name ({', '.join(EXAMPLES)}), got {name!r}; {hint}") from None
 
 
 def cache_folder() -> Path:
@@ -342,11 +343,11 @@ def check_example(name: str, folder: str | os.PathLike) -> Path:
     for file in example.files:
         path = folder / file.name
         if not path.is_file():
-            raise ValueError(f"Expected {example.name}'s {file.name} in {folder}, got no such file; "
+            raise InputError(f"Expected {example.name}'s {file.name} in {folder}, got no such file; "
                              f"run 'probskin fetch-example {example.name}', or name the folder that holds it.")
         digest = file_sha256(path)
         if digest != file.sha256:
-            raise ValueError(f"Expected {path} to be {example.name}'s {file.name} (SHA-256 {file.sha256}), "
+            raise InputError(f"Expected {path} to be {example.name}'s {file.name} (SHA-256 {file.sha256}), "
                              f"got a file with SHA-256 {digest}; replace it with the file from {file.url}.")
     return folder
 
@@ -392,7 +393,7 @@ def _local_chunks(path: Path) -> Iterator[bytes]:
             while chunk := fh.read(_CHUNK):
                 yield chunk
     except OSError as err:
-        raise ValueError(f"Expected to read {path}, got an error: {err.strerror or err}; check the file "
+        raise InputError(f"Expected to read {path}, got an error: {err.strerror or err}; check the file "
                          "and its permissions.") from None
 
 
@@ -408,10 +409,10 @@ def _url_chunks(example: Example, file: ExampleFile, timeout_s: float) -> Iterat
         else:
             reason = getattr(err, "reason", None) or err  # URLError wraps the socket's error
             reason = getattr(reason, "strerror", None) or str(reason) or type(reason).__name__
-        raise ValueError(
+        raise InputError(
             f"Expected to download {example.name}'s {file.name} from {file.url}, got an error: "
             f"{str(reason).rstrip('.')}; check the network connection, or get the files another way and run "
-            f"'probskin fetch-example {example.name} --from DIR' with the folder that holds them."
+            f"'probskin fetch-example {example.name} --from DIR' (`source`) with the folder that holds them."
         ) from None
 
 
@@ -424,13 +425,13 @@ def _transfer(example: Example, file: ExampleFile, chunks: Iterator[bytes], targ
             n_bytes += len(chunk)
             if n_bytes > file.size:
                 chunks.close()
-                raise ValueError(f"Expected {origin} to be {example.name}'s {file.name} of {file.size} bytes "
+                raise InputError(f"Expected {origin} to be {example.name}'s {file.name} of {file.size} bytes "
                                  f"(SHA-256 {file.sha256}), got more bytes than that; {advice}")
             h.update(chunk)
             out.write(chunk)
     digest = h.hexdigest()
     if n_bytes != file.size or digest != file.sha256:
-        raise ValueError(f"Expected {origin} to be {example.name}'s {file.name} of {file.size} bytes with SHA-256 "
+        raise InputError(f"Expected {origin} to be {example.name}'s {file.name} of {file.size} bytes with SHA-256 "
                          f"{file.sha256}, got {n_bytes} bytes with SHA-256 {digest}; {advice}")
 
 
@@ -480,10 +481,10 @@ def fetch_example(name: str, dest: str | os.PathLike | None = None, source: str 
     """
     example = get_example(name)
     folder = Path(dest) if dest is not None else cache_folder() / example.name
-    check_links(folder, "--to")  # a dangling or looping link, named before anything is read or fetched
+    check_links(folder, "`dest`")  # a dangling or looping link, named before anything is read or fetched
     source = None if source is None else Path(source)
     if source is not None and not source.is_dir():
-        raise ValueError(f"Expected a folder holding {example.name}'s files to copy, got {source}, which is not "
+        raise InputError(f"Expected a folder holding {example.name}'s files to copy, got {source}, which is not "
                          f"a folder; give the folder that holds {', '.join(f.name for f in example.files)}.")
     present, missing = [], []
     for file in example.files:
@@ -495,11 +496,11 @@ def fetch_example(name: str, dest: str | os.PathLike | None = None, source: str 
     if source is not None:
         for file in missing:
             if not (source / file.name).is_file():
-                raise ValueError(f"Expected {example.name}'s {file.name} in {source}, got no such file; copy it "
-                                 f"there (from {file.url}), or fetch without --from.")
+                raise InputError(f"Expected {example.name}'s {file.name} in {source}, got no such file; copy it "
+                                 f"there (from {file.url}), or fetch without `source`.")
     if not missing:
         return FetchResult(example, folder, (), tuple(present))
-    prepare_out(folder, tuple(f.name for f in missing), what="--to")
+    prepare_out(folder, tuple(f.name for f in missing), what="`dest`")
     with atomic_folder(folder) as stage:
         for file in missing:
             if source is None:
@@ -508,7 +509,7 @@ def fetch_example(name: str, dest: str | os.PathLike | None = None, source: str 
                           f"the files another way and run 'probskin fetch-example {example.name} --from DIR'.")
             else:
                 chunks, origin = _local_chunks(source / file.name), str(source / file.name)
-                advice = f"replace it with the file from {file.url}, or fetch without --from."
+                advice = f"replace it with the file from {file.url}, or fetch without `source`."
             _transfer(example, file, chunks, stage / file.name, origin, advice)
     written = tuple(folder / f.name for f in missing)
     return FetchResult(example, folder, written, tuple(present))

@@ -14,15 +14,16 @@ import numpy as np
 
 from probskin import conventions as cv
 from probskin.calibration import MIN_PLAUSIBLE_FLEXION, Calibration
+from probskin.errors import InputError
 from probskin.estimation.problem import Layout, frame_parameters, shape_parameters
 from probskin.estimation.quality import CrossTalk, mismatch_notes, residual_notes
 from probskin.estimation.result import EstimateResult
 from probskin.estimation.solve import COLLINEAR, CONVERGED, TOO_FEW, solve_frames
-from probskin.messages import beyond
-from probskin.readers.trial import MarkerTrial
 from probskin.kinematics import fit_rigid, knee_angles, transform_points
 from probskin.kinematics.rigid import MIN_MARKERS
+from probskin.messages import beyond
 from probskin.provenance import provenance
+from probskin.readers.trial import MarkerTrial
 from probskin.shapes import ShapeModel, check_delta
 
 METHODS = ("local", "lu", "proposed")
@@ -58,20 +59,20 @@ def calibration_list(calibrations, what: str = "calibrations") -> list[Calibrati
     """
     hint = "e.g. list(probskin.calibrate(model, ['extended', 'flexed']).values())"
     if isinstance(calibrations, Mapping):
-        raise ValueError(
+        raise InputError(
             f"Expected {what} as a sequence of Calibration, got a mapping of {', '.join(map(str, calibrations))}; "
             "pass list(calibrations.values()), or the postures you want in order."
         )
     if isinstance(calibrations, Calibration):
-        raise ValueError(f"Expected {what} as a sequence of Calibration, got one Calibration "
+        raise InputError(f"Expected {what} as a sequence of Calibration, got one Calibration "
                          f"({calibrations.name!r}); pass it in a list, [calibration].")
     if isinstance(calibrations, (str, bytes)) or not isinstance(calibrations, Iterable):
-        raise ValueError(f"Expected {what} as a sequence of Calibration, got {calibrations!r}; pass calibrations, "
+        raise InputError(f"Expected {what} as a sequence of Calibration, got {calibrations!r}; pass calibrations, "
                          f"{hint}.")
     out = list(calibrations)
     for k, cal in enumerate(out, start=1):
         if not isinstance(cal, Calibration):
-            raise ValueError(f"Expected {what} as a sequence of Calibration, got {type(cal).__name__} {cal!r} at "
+            raise InputError(f"Expected {what} as a sequence of Calibration, got {type(cal).__name__} {cal!r} at "
                              f"position {k}; calibrate the postures first, {hint}.")
     return out
 
@@ -120,7 +121,7 @@ def _check_markers(trial: MarkerTrial, labels, observed: np.ndarray) -> list[str
         k += len(labels[seg])
         left = len(labels[seg]) - len(never)
         if left < MIN_MARKERS:
-            raise ValueError(
+            raise InputError(
                 f"Expected at least {MIN_MARKERS} {seg} cluster markers with data in {where}, got {left} "
                 f"({', '.join(never)} only gaps in every frame); fill the gaps or choose another trial."
             )
@@ -164,7 +165,7 @@ def _check_scale(trial: MarkerTrial, calibration: Calibration, observed: np.ndar
         ratio = float(np.median(d)) if d.size else 1.0
         if not 1.0 / MAX_CLUSTER_SCALE <= ratio <= MAX_CLUSTER_SCALE:
             guess = "metres written as millimetres?" if ratio < 1 else "millimetres written as metres?"
-            raise ValueError(
+            raise InputError(
                 f"Expected the {seg} cluster in {trial.source or 'the trial'} to have the size calibrated in "
                 f"{calibration.name!r}, got distances {ratio:.3g} times the calibrated ones; the trial's units "
                 f"are probably wrong ({guess}), so check its units."
@@ -243,16 +244,16 @@ def estimate(
     the epicondyle markers (or artefact beyond the literature's) does.
     """
     if method not in METHODS:
-        raise ValueError(f"Expected method to be one of {', '.join(METHODS)}, got {method!r}.")
+        raise InputError(f"Expected method to be one of {', '.join(METHODS)}, got {method!r}.")
     check_delta(delta)  # refused whatever the method, though only proposed uses it
     calibrations = calibration_list(calibrations)
     if not calibrations:
-        raise ValueError("Expected at least one calibration, got none.")
+        raise InputError("Expected at least one calibration, got none.")
     if method == "proposed":
         if len(calibrations) not in (2, 4):
-            raise ValueError(
+            raise InputError(
                 f"Expected two or four calibrations for the proposed method, got {len(calibrations)}; "
-                "name them with --calibrations A,B or A,B,C,D."
+                "name them with `calibrations` A,B or A,B,C,D."
             )
         shape = ShapeModel.from_calibrations(calibrations, delta=delta)
     else:
@@ -327,7 +328,7 @@ def estimate(
         notes += _collinear_notes(trial, labels, observed, init)
     estimated = np.all(np.isfinite(angles), axis=1)
     if estimated.any() and np.median(angles[estimated, 0]) < MIN_PLAUSIBLE_FLEXION:
-        raise ValueError(
+        raise InputError(
             f"Expected a median knee flexion above {np.rad2deg(MIN_PLAUSIBLE_FLEXION):.0f} deg in "
             f"{trial.source or 'the trial'}, got {beyond(np.rad2deg(np.median(angles[estimated, 0])), np.rad2deg(MIN_PLAUSIBLE_FLEXION))} deg; the model's "
             f"side ({shape.side}) or the lateral/medial landmark labels are probably swapped."
@@ -336,7 +337,7 @@ def estimate(
     # above the limit while its swing reads as 70 deg of hyperextension: look at the low tail too
     if estimated.any() and np.quantile(angles[estimated, 0], HYPEREXTENDED_SHARE) < MIN_PLAUSIBLE_FLEXION:
         low = np.rad2deg(np.quantile(angles[estimated, 0], HYPEREXTENDED_SHARE))
-        raise ValueError(
+        raise InputError(
             f"Expected a knee flexion above {np.rad2deg(MIN_PLAUSIBLE_FLEXION):.0f} deg in most frames of "
             f"{trial.source or 'the trial'}, got {beyond(low, np.rad2deg(MIN_PLAUSIBLE_FLEXION))} deg or less in a tenth of them (down to "
             f"{np.rad2deg(np.min(angles[estimated, 0])):.0f} deg); the model's side ({shape.side}) or the "

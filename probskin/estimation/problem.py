@@ -41,6 +41,7 @@ import casadi as ca
 import numpy as np
 
 from probskin import conventions as cv
+from probskin.errors import InputError
 from probskin.shapes import ShapeModel
 
 CASADI_OPS = SimpleNamespace(atan2=ca.atan2, asin=ca.asin, get=lambda M, i, j: M[i, j])
@@ -336,7 +337,7 @@ def log_posterior_model(layout: Layout, likelihood: str = "gaussian") -> tuple[c
         ``(x, pf, ps_post) -> (logp, grad[n_x], hess[n_x, n_x])``.
     """
     if likelihood not in LIKELIHOODS:
-        raise ValueError(f"Expected likelihood to be one of {', '.join(LIKELIHOODS)}, got {likelihood!r}.")
+        raise InputError(f"Expected likelihood to be one of {', '.join(LIKELIHOODS)}, got {likelihood!r}.")
     full = frame_model(layout)[1]
     x = ca.SX.sym("x", layout.n_x)
     pf = ca.SX.sym("pf", layout.n_frame_param)

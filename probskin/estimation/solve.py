@@ -29,13 +29,9 @@ from itertools import pairwise
 import casadi as ca
 import numpy as np
 
+from probskin.errors import InputError
 from probskin.estimation.compiled import compiled
-from probskin.estimation.problem import (
-    Layout,
-    cayley_numpy,
-    frame_model,
-    reference_rotations,
-)
+from probskin.estimation.problem import Layout, cayley_numpy, frame_model, reference_rotations
 
 MAX_ITERATIONS = 100
 STEP_TOL = 1e-9  # rad or m
@@ -152,7 +148,7 @@ def evaluate_frames(F: ca.Function, x: np.ndarray, pf: np.ndarray, ps: np.ndarra
     """
     n, m = x.shape[0], pf.shape[0]
     if n % m:
-        raise ValueError(f"Expected the number of points ({n}) to be a multiple of the frames ({m}).")
+        raise InputError(f"Expected the number of points ({n}) to be a multiple of the frames ({m}).")
     r = n // m
     X = np.ascontiguousarray(x, dtype=float).reshape(r, m, -1)
     outs = [np.empty((r, m) + shape) for shape in _out_shapes(F)]
@@ -281,7 +277,7 @@ def solve_frames(
     FrameSolution
     """
     if solver not in ("lm", "ipopt"):
-        raise ValueError(f"Expected solver 'lm' or 'ipopt', got {solver!r}.")
+        raise InputError(f"Expected solver 'lm' or 'ipopt', got {solver!r}.")
     n = x0.shape[0]
     x = np.full((n, layout.n_x), np.nan)
     cost = np.full(n, np.nan)

@@ -46,6 +46,7 @@ from scipy.spatial.transform import Rotation
 from scipy.stats import t as student_t
 
 from probskin import conventions as cv
+from probskin.errors import InputError
 from probskin.inference.discrepancy.prior import INPUT_INDEX, DiscrepancyPrior
 
 #: The grid each segment's posterior of ``log a`` is evaluated on: amplitudes 1/20 to 20.
@@ -135,7 +136,7 @@ def mismatch_covariance(prior: DiscrepancyPrior, posture_angles: np.ndarray, par
         Per segment and component (rotation x, y, z, translation x, y, z).
     """
     if part not in PART_INPUTS:
-        raise ValueError(f"Expected part 'all', 'scaled' or 'fixed', got {part!r}.")
+        raise InputError(f"Expected part 'all', 'scaled' or 'fixed', got {part!r}.")
     theta = np.asarray(posture_angles, float)[:, list(INPUT_INDEX)]  # (P, 2)
     rot = np.asarray(prior.rotation_rate, float)  # (2, 2, 3)
     tr = np.asarray(prior.translation_rate, float)  # (2, 2)
@@ -276,7 +277,7 @@ def amplitude_sentence(summary) -> str:
         return (f"Artefact amplitude against the prior learned across labs (median [90 %], given "
                 f"{summary['evidence']}): {cells}; across trials it spans [{float(lo):.2f}, {float(hi):.2f}].")
     except (KeyError, TypeError, ValueError):
-        raise ValueError("Expected an artefact amplitude summary with thigh, shank, prior_interval and evidence, "
+        raise InputError("Expected an artefact amplitude summary with thigh, shank, prior_interval and evidence, "
                          "got another record.") from None
 
 

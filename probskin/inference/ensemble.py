@@ -300,7 +300,7 @@ def sample_frames(
             f"reached a bulk ESS of {target_ess_bulk:.0f}, a tail ESS of {target_ess_tail:.0f} and R-hat below "
             f"{max_rhat} on the kept draws; their diagnostics say so"
             + (f" ({n_walkers * draws} draws are kept per frame, fewer than the bulk ESS asked of them: keep at "
-               f"least {int(np.ceil(target_ess_bulk))} with --draws, the default is 500)."
+               f"least {int(np.ceil(target_ess_bulk))} with `draws`, the default is 500)."
                if n_walkers * draws < target_ess_bulk else "."),
             SamplingWarning,
             stacklevel=2,

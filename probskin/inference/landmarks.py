@@ -24,13 +24,9 @@ from typing import Mapping, Sequence
 import numpy as np
 
 from probskin import conventions as cv
+from probskin.errors import InputError
 from probskin.frozen import FrozenDict
-from probskin.inference.discrepancy import (
-    DiscrepancyPrior,
-    Perturbations,
-    perturbed_angles,
-    prior_landmark_offsets,
-)
+from probskin.inference.discrepancy import DiscrepancyPrior, Perturbations, perturbed_angles, prior_landmark_offsets
 from probskin.shapes import ShapeModel
 
 #: How much a slope fitted over a trial is blurred by what a straight line does not follow (true
@@ -395,7 +391,7 @@ def landmark_sentence(summary: Mapping) -> str:
                 f"size {float(summary['ess']):.0f} of {int(summary['pool'])} prior draws; SD of the slope against "
                 f"flexion they induce, prior -> posterior (rad/rad): {slopes}.")
     except (KeyError, TypeError, ValueError, AttributeError, OverflowError):
-        raise ValueError("Expected a landmark posterior summary with ess, pool, frames and slopes, got another "
+        raise InputError("Expected a landmark posterior summary with ess, pool, frames and slopes, got another "
                          "record.") from None
 
 

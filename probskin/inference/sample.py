@@ -15,38 +15,22 @@ import numpy as np
 
 from probskin import conventions as cv
 from probskin.calibration.static import Calibration
+from probskin.errors import InputError
 from probskin.estimation.estimate import calibration_list, estimate
 from probskin.estimation.problem import N_POSE, reference_rotations
-from probskin.inference.discrepancy import (
-    DiscrepancyPrior,
-    draw_perturbations,
-    has_landmarks,
-    part_sds,
-    perturbed_angles,
-)
 from probskin.inference.amplitude import amplitude_posterior
+from probskin.inference.checks import ess_thresholds, frame_checks
+from probskin.inference.discrepancy import (DiscrepancyPrior, draw_perturbations, has_landmarks, part_sds,
+                                            perturbed_angles)
 from probskin.inference.ensemble import SamplingWarning, sample_frames
 from probskin.inference.evidence import angle_rate, session_evidence, trial_evidence
 from probskin.inference.landmarks import landmark_posterior
 from probskin.inference.pool import held_interrupt, ordered_map
-from probskin.inference.posterior import (
-    build_posterior,
-    knee_centre_sensitivity,
-    model_constants,
-    noise_sigma,
-    prepare_model,
-)
-from probskin.inference.checks import ess_thresholds, frame_checks
+from probskin.inference.posterior import (build_posterior, knee_centre_sensitivity, model_constants, noise_sigma,
+                                          prepare_model)
 from probskin.inference.result import curve_parts, frame_summary
 from probskin.inference.settings import SamplerSettings, chain_options, check_memory, check_settings
-from probskin.inference.store import (
-    KEEPS,
-    MARKERS_SUFFIX,
-    SESSION_SUFFIX,
-    FileStore,
-    MemoryStore,
-    StoreLayout,
-)
+from probskin.inference.store import KEEPS, MARKERS_SUFFIX, SESSION_SUFFIX, FileStore, MemoryStore, StoreLayout
 from probskin.readers.trial import MarkerTrial
 from probskin.shapes import ShapeModel
 
@@ -245,12 +229,12 @@ def sample(
     cv.check_level(ci)
     calibrations = calibration_list(calibrations)
     if len(calibrations) not in (1, 2, 4):
-        raise ValueError(
+        raise InputError(
             f"Expected one, two or four calibrations, got {len(calibrations)}; "
-            "name one posture, two (A,B) or four (A,B,C,D) with --calibrations."
+            "name one posture, two (A,B) or four (A,B,C,D) with `calibrations`."
         )
     if keep not in KEEPS:
-        raise ValueError(f"Expected the stored posterior to be one of {', '.join(KEEPS)}, got {keep!r}.")
+        raise InputError(f"Expected the stored posterior to be one of {', '.join(KEEPS)}, got {keep!r}.")
     check_memory(settings, len(calibrations), trial.n_frames, held=0 if store is not None else 1)
     method = "lu" if len(calibrations) == 1 else "proposed"
     map_result = estimate(trial, calibrations, method=method, delta=delta, progress=progress)

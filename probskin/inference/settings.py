@@ -6,6 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from probskin.errors import InputError
 from probskin.inference.discrepancy.prior import DiscrepancyPrior
 from probskin.inference.ensemble import walker_count
 
@@ -164,36 +165,36 @@ def chain_options(settings: SamplerSettings, d: int) -> dict:
 def _check_settings(s: SamplerSettings) -> None:
     from probskin.storage.schema import short
 
-    def number(name, flag, value, advice):
+    def number(name, value, advice):
         if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) \
                 or not (isinstance(value, (int, np.integer)) or np.isfinite(value)) or not value > 0:
-            raise ValueError(f"Expected {name} ({flag}) to be a finite number above 0, got {short(value)}; {advice}.")
+            raise InputError(f"Expected `{name}` to be a finite number above 0, got {short(value)}; {advice}.")
 
-    def integer(name, flag, value, low, high=None):
+    def integer(name, value, low, high=None):
         if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low \
                 or (high is not None and value > high):
             within = f"of at most {short(high)}" if high is not None and value > high else f"of at least {low}"
-            raise ValueError(f"Expected {name} ({flag}) to be a whole number {within}, got {short(value)}.")
+            raise InputError(f"Expected `{name}` to be a whole number {within}, got {short(value)}.")
 
-    number("tau", "--tau", s.tau, "give the prior width of λ, e.g. 0.07")
+    number("tau", s.tau, "give the prior width of λ, e.g. 0.07")
     if s.likelihood not in ("gaussian", "student_t"):
-        raise ValueError(f"Expected likelihood (--likelihood) 'gaussian' or 'student_t', got {s.likelihood!r}.")
-    number("nu", "--nu", s.nu, "give the Student-t degrees of freedom, e.g. 4")
+        raise InputError(f"Expected `likelihood` 'gaussian' or 'student_t', got {s.likelihood!r}.")
+    number("nu", s.nu, "give the Student-t degrees of freedom, e.g. 4")
     if s.n_walkers is not None:
-        integer("n_walkers", "sampler.n_walkers", s.n_walkers, MIN_WALKERS)
-    number("target_ess_bulk", "sampler.target_ess_bulk", s.target_ess_bulk, "give e.g. 400")
-    number("target_ess_tail", "sampler.target_ess_tail", s.target_ess_tail, "give e.g. 200")
-    integer("draws", "--draws", s.draws, MIN_DRAWS)
-    integer("max_steps", "sampler.max_steps", s.max_steps, 1)
-    integer("frames_per_block", "frames_per_block", s.frames_per_block, 1)
-    integer("seed", "--seed", s.seed, 0, MAX_SEED)
-    integer("jobs", "--jobs", s.jobs, 1)
+        integer("n_walkers", s.n_walkers, MIN_WALKERS)
+    number("target_ess_bulk", s.target_ess_bulk, "give e.g. 400")
+    number("target_ess_tail", s.target_ess_tail, "give e.g. 200")
+    integer("draws", s.draws, MIN_DRAWS)
+    integer("max_steps", s.max_steps, 1)
+    integer("frames_per_block", s.frames_per_block, 1)
+    integer("seed", s.seed, 0, MAX_SEED)
+    integer("jobs", s.jobs, 1)
 
 
 def check_settings(settings) -> None:
     """Refuse, in one sentence, settings that are not a :class:`SamplerSettings` (a dict of them, say)."""
     if not isinstance(settings, SamplerSettings):
-        raise ValueError(f"Expected settings as a SamplerSettings, got a {type(settings).__name__}; pass "
+        raise InputError(f"Expected settings as a SamplerSettings, got a {type(settings).__name__}; pass "
                          "SamplerSettings(...) with the settings as keywords, e.g. SamplerSettings(seed=1).")
 
 
@@ -287,8 +288,8 @@ def check_memory(settings: SamplerSettings, n_postures: int, n_frames: int, held
     Raises
     ------
     ValueError
-        ``Expected --draws that fit in memory, got N, which needs about X GiB where this
-        machine has Y GiB available; lower --draws to at most M (…).``
+        ``Expected `draws` that fit in memory, got N, which needs about X GiB where this
+        machine has Y GiB available; lower `draws` to at most M (…).``
     """
     from probskin.storage.schema import short_number
 
@@ -301,13 +302,13 @@ def check_memory(settings: SamplerSettings, n_postures: int, n_frames: int, held
                                             n_postures, n_frames, held)) / -1000, 1.0)
     most = int((have - fixed) / per_draw) + MIN_DRAWS
     workers = min(int(settings.jobs), -(-max(int(n_frames), 1) // int(settings.frames_per_block)))
-    jobs = f" with {workers} blocks of frames sampled at once (--jobs)" if workers > 1 else ""
+    jobs = f" with {workers} blocks of frames sampled at once (`jobs`)" if workers > 1 else ""
     most = most - most % 100 if most > 1000 else most
-    advice = (f"lower --draws to at most {short_number(most)}{', or --jobs' if workers > 1 else ''}"
+    advice = (f"lower `draws` to at most {short_number(most)}{', or `jobs`' if workers > 1 else ''}"
               if most >= MIN_DRAWS else
               f"this machine cannot sample this trial even at {MIN_DRAWS} draws{jobs}; use one with more memory")
-    raise ValueError(
-        f"Expected --draws that fit in memory, got {short_number(settings.draws)}{jobs}, which needs about "
+    raise InputError(
+        f"Expected `draws` that fit in memory, got {short_number(settings.draws)}{jobs}, which needs about "
         f"{_gib(need)} where this machine has {_gib(have)} available; {advice}."
     )
 

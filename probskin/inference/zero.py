@@ -22,6 +22,7 @@ from dataclasses import replace
 import numpy as np
 
 from probskin import conventions as cv
+from probskin.errors import InputError
 
 #: Provenance key of the zero.
 ZERO = "zero"
@@ -59,7 +60,7 @@ def relative_to(result, calibration):
     True
     """
     if ZERO in dict(result.provenance):
-        raise ValueError(f"Expected anatomical angles, got a result already relative to posture "
+        raise InputError(f"Expected anatomical angles, got a result already relative to posture "
                          f"{dict(result.provenance)[ZERO].get('posture')!r}; apply one zero only.")
     offset = np.asarray(calibration.angles, float)
     record = {**dict(result.provenance), ZERO: {"posture": calibration.name,
@@ -70,7 +71,7 @@ def relative_to(result, calibration):
         return replace(result, provenance=record, **shifted)
     if hasattr(result, "angles") and hasattr(result, "method"):
         return replace(result, angles=np.asarray(result.angles) - offset, provenance=record)
-    raise ValueError(f"Expected an estimate or a posterior, got a {type(result).__name__}.")
+    raise InputError(f"Expected an estimate or a posterior, got a {type(result).__name__}.")
 
 
 def zero_deg(result) -> np.ndarray:

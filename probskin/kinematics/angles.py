@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from probskin import conventions as cv
-
+from probskin.errors import InputError
 
 _AXIS = {"X": 0, "Y": 1, "Z": 2}
 
@@ -22,7 +22,7 @@ _AXIS = {"X": 0, "Y": 1, "Z": 2}
 def _sequence(seq: str) -> tuple[int, int, int, float]:
     """Axes (i, j, k) and parity of an intrinsic Tait-Bryan sequence such as "ZXY"."""
     if len(seq) != 3 or not seq.isupper() or len(set(seq)) != 3:
-        raise ValueError(f"Expected an intrinsic sequence of three distinct axes, got {seq!r}.")
+        raise InputError(f"Expected an intrinsic sequence of three distinct axes, got {seq!r}.")
     i, j, k = (_AXIS[a] for a in seq)
     return i, j, k, 1.0 if (j - i) % 3 == 1 else -1.0
 

@@ -61,6 +61,7 @@ import numpy as np
 from scipy.optimize import least_squares
 from scipy.spatial.transform import Rotation
 
+from probskin.errors import InputError
 from probskin.kinematics.angles import knee_angles
 
 #: |correlation| of adduction with flexion above which adduction is said to follow flexion.
@@ -155,13 +156,13 @@ def _trial_poses(R_lab_thigh, R_lab_shank, side: str, source: str, *positions):
         ok &= np.isfinite(np.asarray(p, float)).all(axis=1)
     trial = source or "the trial"
     if ok.sum() < MIN_FRAMES:
-        raise ValueError(
+        raise InputError(
             f"Expected at least {MIN_FRAMES} frames with both clusters in {trial} to correct the "
             f"flexion axis, got {int(ok.sum())}; choose a longer trial for flexion_axis."
         )
     before = CrossTalk.from_angles(knee_angles(R_th[ok], R_sh[ok], side))
     if before.flexion_range_deg < MIN_FLEXION_RANGE_DEG:
-        raise ValueError(
+        raise InputError(
             f"Expected a flexion range of at least {MIN_FLEXION_RANGE_DEG:.0f} deg in {trial} to correct the "
             f"flexion axis, got {before.flexion_range_deg:.1f} deg; choose a flexion-extension trial for "
             "flexion_axis."
@@ -425,7 +426,7 @@ class AxisCorrection:
         axis = FunctionalAxis.from_poses(R_th, R_sh, *points)
         off = float(np.arccos(np.clip(axis.direction_thigh[2], -1.0, 1.0)))
         if off > MAX_TILT:
-            raise ValueError(
+            raise InputError(
                 f"Expected the functional axis of {source or 'the trial'} within {np.rad2deg(MAX_TILT):.0f} deg of "
                 f"the thigh's anatomical flexion axis, got {np.rad2deg(off):.1f} deg; choose a flexion-extension "
                 "trial for flexion_axis, and check the epicondyle labels of the static."

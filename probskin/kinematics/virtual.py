@@ -62,6 +62,7 @@ from __future__ import annotations
 import numpy as np
 
 from probskin import conventions as cv
+from probskin.errors import InputError
 
 __all__ = ["HIP_REGRESSIONS", "MARKER_DIAMETER_MM", "chord_centre", "chord_offset_m", "evaluate", "hip_joint_centre",
            "kad_apex", "midpoint", "mirror", "pelvic_frame"]
@@ -82,7 +83,7 @@ MARKER_DIAMETER_MM = 14.0
 def _unit(v: np.ndarray, what: str, markers: str = "pelvis markers") -> np.ndarray:
     norm = np.linalg.norm(v, axis=-1, keepdims=True)
     if np.any(norm < cv.MIN_LANDMARK_DISTANCE_M):
-        raise ValueError(
+        raise InputError(
             f"Expected distinct {markers} for the {what}, got points less than "
             f"{cv.MIN_LANDMARK_DISTANCE_M * cv.MM_PER_M:.0f} mm apart; check the {markers.split()[0]} marker labels."
         )
@@ -149,7 +150,7 @@ def hip_joint_centre(
     try:
         coefficients = np.array(HIP_REGRESSIONS[method])
     except KeyError:
-        raise ValueError(
+        raise InputError(
             f"Expected a hip joint centre regression among {', '.join(HIP_REGRESSIONS)}, got {method!r}."
         ) from None
     s = cv.side_sign(side)
@@ -217,7 +218,7 @@ def chord_centre(proximal: np.ndarray, lateral: np.ndarray, wand: np.ndarray, of
     length = np.linalg.norm(axis, axis=-1)
     gap = np.isnan(axis).any(axis=-1) | np.isnan(W).any(axis=-1) | np.isnan(d)
     if np.any(~gap & ~(d < length)):
-        raise ValueError(
+        raise InputError(
             f"Expected the chord function's offset (half the width plus half the marker diameter, "
             f"{1000 * float(np.nanmax(d)):.0f} mm) to be shorter than the distance from the lateral marker to the "
             f"proximal joint centre, got {1000 * float(np.nanmin(np.where(gap, np.nan, length))):.0f} mm; check the "
@@ -228,7 +229,7 @@ def chord_centre(proximal: np.ndarray, lateral: np.ndarray, wand: np.ndarray, of
     away = away - np.sum(away * u, axis=-1, keepdims=True) * u
     spread = np.linalg.norm(away, axis=-1)
     if np.any(~gap & (spread < cv.MIN_LANDMARK_DISTANCE_M)):
-        raise ValueError(
+        raise InputError(
             "Expected the wand marker of the chord function off the line from the lateral marker to the proximal "
             f"joint centre, got it within {cv.MIN_LANDMARK_DISTANCE_M * cv.MM_PER_M:.0f} mm of that line; check the "
             "wand's label."
@@ -286,7 +287,7 @@ def kad_apex(axis_marker: np.ndarray, first: np.ndarray, second: np.ndarray, tow
     normal = np.cross(B - A, C - A)
     size = np.linalg.norm(normal, axis=-1)
     if np.any(~gap & (np.nanmin(np.where(gap, np.inf, sides), axis=0) < cv.MIN_LANDMARK_DISTANCE_M)):
-        raise ValueError(
+        raise InputError(
             f"Expected the three knee alignment device markers to be apart, got two within "
             f"{cv.MIN_LANDMARK_DISTANCE_M * cv.MM_PER_M:.0f} mm; check the KAD marker labels."
         )

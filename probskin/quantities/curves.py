@@ -21,6 +21,7 @@ from typing import Mapping
 import numpy as np
 
 from probskin import conventions as cv
+from probskin.errors import InputError
 from probskin.frozen import readonly
 from probskin.quantities.cycles import CYCLE_POINTS, normalise
 from probskin.quantities.trajectory import BANDS
@@ -66,13 +67,13 @@ class CycleCurves:
             object.__setattr__(self, name, readonly(getattr(self, name)))
         n = len(self.labels)
         if self.quantiles.shape != (len(CURVE_BANDS), len(CURVE_STATISTICS), n, self.percent.size, 3):
-            raise ValueError(f"Expected quantiles of shape (2, 3, {n}, {self.percent.size}, 3), got "
+            raise InputError(f"Expected quantiles of shape (2, 3, {n}, {self.percent.size}, 3), got "
                              f"{self.quantiles.shape}.")
 
     def band(self, band: str = "absolute") -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Median, lower and upper of ``band``, each of shape (n_cycles + 1, n_points, 3), deg."""
         if band not in CURVE_BANDS:
-            raise ValueError(f"Expected band to be one of {', '.join(map(repr, CURVE_BANDS))}, got {band!r}.")
+            raise InputError(f"Expected band to be one of {', '.join(map(repr, CURVE_BANDS))}, got {band!r}.")
         median, lower, upper = self.quantiles[CURVE_BANDS.index(band)]
         return median, lower, upper
 
@@ -111,7 +112,7 @@ class CycleCurves:
         """
         missing = [c for c in CURVE_COLUMNS if c not in columns]
         if missing:
-            raise ValueError(f"Expected the columns {', '.join(CURVE_COLUMNS)} in cycles_long.csv, got none named "
+            raise InputError(f"Expected the columns {', '.join(CURVE_COLUMNS)} in cycles_long.csv, got none named "
                              f"{', '.join(missing)}.")
         cycle = np.asarray(columns["cycle"]).astype(str)
         labels = tuple(dict.fromkeys(cycle))
@@ -124,13 +125,13 @@ class CycleCurves:
         for names, got in keys:
             lookup = {n: i for i, n in enumerate(names)}
             if not set(got) <= set(lookup):
-                raise ValueError(f"Expected only {', '.join(names)} in cycles_long.csv, got "
+                raise InputError(f"Expected only {', '.join(names)} in cycles_long.csv, got "
                                  f"{', '.join(sorted(set(got) - set(lookup)))}.")
             index.append(np.array([lookup[g] for g in got], int))
         index.append(np.searchsorted(percent, np.asarray(columns["percent"], float)))
         flat = np.ravel_multi_index(index, shape)
         if cycle.size != np.prod(shape) or np.unique(flat).size != flat.size:
-            raise ValueError(f"Expected every cycle × band × statistic × angle × percent once in cycles_long.csv "
+            raise InputError(f"Expected every cycle × band × statistic × angle × percent once in cycles_long.csv "
                              f"({np.prod(shape)} rows), got {cycle.size} rows.")
         values = np.empty(np.prod(shape))
         values[flat] = np.asarray(columns["value"], float)
@@ -173,13 +174,13 @@ def cycle_curves(draws_abs_deg: np.ndarray, draws_session_deg: np.ndarray, time_
     cycles = tuple(cycles)
     cv.check_level(ci)
     if not cycles:
-        raise ValueError("Expected at least one cycle, got none; pass the whole trial as one (whole_trial).")
+        raise InputError("Expected at least one cycle, got none; pass the whole trial as one (whole_trial).")
     edge = (1.0 - ci) / 2.0
     out = np.full((len(CURVE_BANDS), len(CURVE_STATISTICS), len(cycles) + 1, n_points, 3), np.nan)
     for b, draws in enumerate((draws_abs_deg, draws_session_deg)):
         draws = np.asarray(draws, float)
         if draws.ndim != 3 or draws.shape[1:] != (t.size, 3) or t.size < 2:
-            raise ValueError(f"Expected {CURVE_BANDS[b]} draws of shape (n_draws, {t.size}, 3) over at least two "
+            raise InputError(f"Expected {CURVE_BANDS[b]} draws of shape (n_draws, {t.size}, 3) over at least two "
                              f"frames, got {draws.shape}; pass every frame of the trial, NaN where it has no draws.")
         curves = np.stack([normalise(draws, t, c, n_points) for c in cycles], axis=1)  # (n_draws, n_cycles, n, 3)
         complete = np.isfinite(curves).all(axis=(0, 2, 3))

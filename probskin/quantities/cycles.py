@@ -213,7 +213,7 @@ def cycle_gap(cycle: Cycle, time_s: np.ndarray, frame_numbers: np.ndarray, has_d
     if not usable or max(b - a for a, b in usable) < 1:
         return text + "; no two consecutive frames have bands: check the markers each segment needs."
     a, b = max(usable, key=lambda r: r[1] - r[0])
-    return text + f"; sample the frames {a}-{b} alone (--frames {a}:{b}), the longest run with bands."
+    return text + f"; sample the frames {a}-{b} alone (`frames` {a}:{b}), the longest run with bands."
 
 
 __all__ = ["CYCLE_POINTS", "Cycle", "WHOLE_TRIAL", "cycle_gap", "frame_runs", "gait_cycles", "max_cycles", "normalise",

@@ -45,6 +45,7 @@ import numpy as np
 from scipy import linalg, optimize
 
 from probskin import conventions as cv
+from probskin.errors import InputError
 
 #: Stream of ``numpy.random.SeedSequence([seed, TRAJECTORY_STREAM])`` drawing the smoothed
 #: marker part: the same trajectories for the absolute and the within-session band.
@@ -138,7 +139,7 @@ def smooth_marker_part(markers_deg: np.ndarray, rng: np.random.Generator) -> tup
     n_draws, n, _ = x.shape
     seen = np.isfinite(x).all(axis=(0, 2))
     if seen.sum() < 3:
-        raise ValueError(f"Expected draws at three frames or more to smooth a trajectory, got {int(seen.sum())}.")
+        raise InputError(f"Expected draws at three frames or more to smooth a trajectory, got {int(seen.sum())}.")
     mean = np.zeros((n, 3))
     sd = np.full((n, 3), np.inf)
     mean[seen], sd[seen] = x[:, seen].mean(axis=0), np.maximum(x[:, seen].std(axis=0), _MIN_SD_DEG)
@@ -201,10 +202,10 @@ def band_draws(result, bands=BANDS, seed: int | None = None) -> tuple[dict[str, 
 
     for band in bands:
         if band not in BANDS:
-            raise ValueError(f"Expected a band of {' or '.join(BANDS)}, got {band!r}.")
+            raise InputError(f"Expected a band of {' or '.join(BANDS)}, got {band!r}.")
     post = result.datatree["posterior"]
     if f"{cv.ANGLE_NAMES[0]}{MARKERS_SUFFIX}" not in post:
-        raise ValueError("Expected the marker model's angles (flexion_markers, …) in the posterior, got a posterior "
+        raise InputError("Expected the marker model's angles (flexion_markers, …) in the posterior, got a posterior "
                          "without them; sample the trial again with this version.")
     frames = np.asarray(post["frame"].values)
     index = np.searchsorted(result.frame_numbers, frames)

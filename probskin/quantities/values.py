@@ -41,6 +41,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from probskin import conventions as cv
+from probskin.errors import InputError
 from probskin.quantities.cycles import CYCLE_POINTS, Cycle, cycle_gap, normalise
 
 DEG, PERCENT = "deg", "% cycle"
@@ -92,7 +93,7 @@ class KeyValues:
         object.__setattr__(self, "values", arr)
         reasons = tuple(str(r) for r in self.reasons) or ("",) * len(self.cycles)
         if len(reasons) != len(self.cycles):
-            raise ValueError(f"Expected one reason per cycle ({len(self.cycles)}), got {len(reasons)}.")
+            raise InputError(f"Expected one reason per cycle ({len(self.cycles)}), got {len(reasons)}.")
         object.__setattr__(self, "reasons", reasons)
 
     def mean_reason(self) -> str:
@@ -116,7 +117,7 @@ class KeyValues:
         from probskin.quantities.trajectory import BANDS, band_draws
 
         if band not in BANDS:
-            raise ValueError(f"Expected a band of {' or '.join(BANDS)}, got {band!r}.")
+            raise InputError(f"Expected a band of {' or '.join(BANDS)}, got {band!r}.")
         return cls.from_draws(band_draws(result, ("session", "absolute") if band == "absolute" else (band,))[0],
                               result.time_s, cycles, events, frame_numbers=result.frame_numbers,
                               status=result.columns()["status"])[band]
@@ -144,7 +145,7 @@ class KeyValues:
                                         status=status)
         if "absolute" in draws:
             if "session" not in draws:
-                raise ValueError("Expected the within-session draws beside the absolute ones, got none.")
+                raise InputError("Expected the within-session draws beside the absolute ones, got none.")
             out["absolute"] = key_values(draws["session"], time_s, cycles, events,
                                          shared_deg=draws["absolute"] - draws["session"],
                                          frame_numbers=frame_numbers, status=status)
@@ -183,7 +184,7 @@ class KeyValues:
         q, q_mean = self.quantiles(ci)
         if session is not None:
             if session.names != self.names or len(session.cycles) != len(self.cycles):
-                raise ValueError("Expected the within-session key values of the same quantities and cycles, got "
+                raise InputError("Expected the within-session key values of the same quantities and cycles, got "
                                  "another table.")
             s, s_mean = session.quantiles(ci)
         else:
@@ -250,9 +251,9 @@ def read_quantities(path, n_frames: int, advice: str = "sample the trial again")
         A ``ValueError`` naming the file, the line and the column, whose ``problem`` is the
         same as a phrase.
     """
-    from probskin.readers.csvfile import TableError, read_table
     from probskin.messages import short_number
     from probskin.quantities.cycles import max_cycles
+    from probskin.readers.csvfile import TableError, read_table
 
     most = max_cycles(n_frames)
     table = read_table(path, "the key values of a sample folder (quantities.csv)", advice, complete=True,
@@ -313,7 +314,7 @@ def read_cycles(path, n_frames: int) -> tuple[tuple[Cycle, ...], str]:
 
     path = Path(path)
     if not path.is_file():
-        raise ValueError(f"Expected the key values of a sample folder at {path}, but there is no such file; "
+        raise InputError(f"Expected the key values of a sample folder at {path}, but there is no such file; "
                          "sample the trial again with this version.")
     return read_quantities(path, n_frames, "sample the trial again with this version")[1:]
 
@@ -401,15 +402,15 @@ def key_values(draws_deg: np.ndarray, time_s: np.ndarray, cycles, events: str = 
     draws = np.asarray(draws_deg, float)
     t = np.asarray(time_s, float)
     if draws.ndim != 3 or draws.shape[1:] != (t.size, 3) or t.size < 2:
-        raise ValueError(f"Expected draws of shape (n_draws, {t.size}, 3) over at least two frames, got "
+        raise InputError(f"Expected draws of shape (n_draws, {t.size}, 3) over at least two frames, got "
                          f"{draws.shape}; pass every frame of the trial, NaN where a frame has no draws.")
     shared = None if shared_deg is None else np.asarray(shared_deg, float)
     if shared is not None and shared.shape != draws.shape:
-        raise ValueError(f"Expected the shared error of shape {draws.shape} (as the draws), got {shared.shape}.")
+        raise InputError(f"Expected the shared error of shape {draws.shape} (as the draws), got {shared.shape}.")
     cycles = tuple(cycles)
     gait = {c.foot_off_s is not None for c in cycles}
     if len(gait) > 1:
-        raise ValueError("Expected gait cycles or the whole trial, got both; key values of one table share "
+        raise InputError("Expected gait cycles or the whole trial, got both; key values of one table share "
                          "their quantities.")
     names = GAIT_QUANTITIES if gait != {False} else TRIAL_QUANTITIES
     values = np.full((draws.shape[0], len(cycles), len(names)), np.nan)

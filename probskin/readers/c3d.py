@@ -31,6 +31,7 @@ import ezc3d
 import numpy as np
 
 from probskin.conventions import UNITS_PER_M, spelled_unit, units_per_metre
+from probskin.errors import InputError
 from probskin.readers.c3d_check import check_c3d
 from probskin.readers.files import check_regular_file
 from probskin.readers.trial import MarkerTrial, check_rate
@@ -172,7 +173,7 @@ def _points_at_header_stride(path: Path, layout: _Layout | None, shape: tuple[in
     if ours == theirs or not _fits(layout, n_frames, ours * word) or _fits(layout, n_frames, theirs * word):
         return None
     if float_data and layout.processor == _DEC:
-        raise ValueError(
+        raise InputError(
             f"Expected the analog samples per frame of {path} to agree between its header ({layout.analog_words}) "
             f"and its parameters ({ezc3d_analog_words}), got a DEC float file where they do not; re-export it."
         )
@@ -197,7 +198,7 @@ def _open(path: Path):
     try:
         return ezc3d.c3d(str(path))
     except Exception as exc:  # ezc3d raises OSError or RuntimeError for unreadable files
-        raise ValueError(
+        raise InputError(
             f"Expected a C3D file at {path}, got a file ezc3d cannot read ({exc}); "
             "check that it is a C3D file and not truncated."
         ) from None
@@ -234,7 +235,7 @@ def read_c3d(path: str | os.PathLike) -> MarkerTrial:
     layout = _raw_layout(path)
     counts = _announced_frames(layout, float_data)
     if counts is not None and counts[1] < counts[0]:
-        raise ValueError(
+        raise InputError(
             f"Expected {counts[0]} frames in {path} (its header's frame range), got a file that ends after "
             f"{counts[1]}; the file is truncated, copy or export it again."
         )
@@ -243,7 +244,7 @@ def read_c3d(path: str | os.PathLike) -> MarkerTrial:
     if points.shape[1] == 0:
         n_analogs = c3d["data"]["analogs"].shape[1] if "analogs" in c3d["data"] else 0
         holds = f"only {n_analogs} analog channel(s)" if n_analogs else "neither points nor analog channels"
-        raise ValueError(
+        raise InputError(
             f"Expected 3D marker points in {path}, got {holds}; export the trial with its markers."
         )
     notes: list[str] = []
@@ -254,7 +255,7 @@ def read_c3d(path: str | os.PathLike) -> MarkerTrial:
         points, residuals = reread, reread[3:]
     labels = _point_labels(point)
     if len(labels) < points.shape[1]:
-        raise ValueError(
+        raise InputError(
             f"Expected {points.shape[1]} labels in POINT:LABELS of {path}, got {len(labels)}; "
             "the file's parameters are inconsistent, re-export it."
         )
@@ -262,7 +263,7 @@ def read_c3d(path: str | os.PathLike) -> MarkerTrial:
     per_m = _unit(path, point, notes)
     rates = point["RATE"]["value"] if "RATE" in point else []
     if len(rates) == 0:
-        raise ValueError(f"Expected a sampling rate in POINT:RATE of {path}, got none; re-export the file.")
+        raise InputError(f"Expected a sampling rate in POINT:RATE of {path}, got none; re-export the file.")
     rate_hz = check_rate(float(rates[0]), f"POINT:RATE of {path}")
 
     positions = np.transpose(points[:3], (2, 1, 0)) / per_m

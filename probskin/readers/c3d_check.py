@@ -37,6 +37,7 @@ import struct
 from pathlib import Path
 from typing import NamedTuple
 
+from probskin.errors import InputError
 from probskin.messages import short_number
 from probskin.readers.trial import check_rate
 
@@ -84,11 +85,11 @@ class _Checker:
     def __init__(self, path: Path):
         self.path = path
 
-    def refuse(self, expected: str, got: str, advice: str = "the file is damaged, re-export it") -> ValueError:
-        return ValueError(f"Expected {expected} in {self.path}, got {got}; {advice}.")
+    def refuse(self, expected: str, got: str, advice: str = "the file is damaged, re-export it") -> InputError:
+        return InputError(f"Expected {expected} in {self.path}, got {got}; {advice}.")
 
-    def truncated(self, need: int, what: str, size: int) -> ValueError:
-        return ValueError(
+    def truncated(self, need: int, what: str, size: int) -> InputError:
+        return InputError(
             f"Expected {self.path} to hold {what} (through byte {need}, as its header says), got a file that "
             f"ends after {size} bytes; the file is truncated, copy or export it again."
         )

@@ -34,9 +34,10 @@ from typing import Mapping
 
 import numpy as np
 
+from probskin.errors import InputError
 from probskin.frozen import FrozenDict
-from probskin.readers.files import check_regular_file
 from probskin.messages import beyond, clip, shown
+from probskin.readers.files import check_regular_file
 
 __all__ = ["MAX_COLUMNS", "MAX_FIELD_CHARS", "MAX_LINE_CHARS", "MAX_ROWS", "MAX_TABLE_BYTES", "Table", "TableError",
            "read_table"]
@@ -57,7 +58,7 @@ MAX_ROWS = 10_000_000
 _BOM = b"\xef\xbb\xbf"
 
 
-class TableError(ValueError):
+class TableError(InputError):
     """A table that cannot be read. ``str(err)`` is one sentence naming the file; ``problem`` the
     same as a phrase naming the file by its name (``angles.csv with …``), for a caller's sentence."""
 

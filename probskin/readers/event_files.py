@@ -28,6 +28,7 @@ from typing import Mapping
 import numpy as np
 
 from probskin.conventions import SIDES
+from probskin.errors import InputError
 from probskin.frozen import FrozenDict
 from probskin.messages import clip, shown
 from probskin.readers.trial import MarkerTrial
@@ -132,11 +133,11 @@ def _c3d_values(group: Mapping, key: str, source: str, kind: str):
     value = group[key]["value"] if key in group and isinstance(group[key], Mapping) and "value" in group[key] else []
     if kind == "text":
         if isinstance(value, np.ndarray) and value.size:
-            raise ValueError(f"Expected EVENT:{key} of {source} to hold text, got numbers {shown(value.ravel()[:3].tolist())}"
+            raise InputError(f"Expected EVENT:{key} of {source} to hold text, got numbers {shown(value.ravel()[:3].tolist())}"
                              "; correct the file's EVENT group, or give its events as an events CSV.")
         return [str(v) for v in value]
     if len(value) and not (isinstance(value, np.ndarray) and value.dtype.kind in "iuf"):
-        raise ValueError(f"Expected EVENT:{key} of {source} to hold numbers, got text {shown(list(value)[:3])}; "
+        raise InputError(f"Expected EVENT:{key} of {source} to hold numbers, got text {shown(list(value)[:3])}; "
                          "correct the file's EVENT group, or give its events as an events CSV.")
     return np.asarray(value, float)
 
@@ -173,14 +174,14 @@ def events_from_c3d_group(group: Mapping, source: str, first_frame: int, last_fr
     contexts = _c3d_values(group, "CONTEXTS", source, "text")
     times = _c3d_values(group, "TIMES", source, "numbers")
     if used.size > 1 or (used.size and not (np.isfinite(used[0]) and used[0] >= 0 and used[0] == int(used[0]))):
-        raise ValueError(f"Expected EVENT:USED of {source} to be one count of events, got "
+        raise InputError(f"Expected EVENT:USED of {source} to be one count of events, got "
                          f"{shown(used[:3].tolist())}; correct the file's EVENT group, or give its events as an "
                          "events CSV.")
     n = int(used[0]) if used.size else len(labels)
     if times.ndim == 1 and times.size == 2:  # one event, written with dimensions [2]
         times = times.reshape(2, 1)
     if labels and n and (times.ndim != 2 or times.shape[0] != 2):
-        raise ValueError(f"Expected EVENT:TIMES of {source} to be 2 × n (the minutes and seconds of each event), got "
+        raise InputError(f"Expected EVENT:TIMES of {source} to be 2 × n (the minutes and seconds of each event), got "
                          f"an array of shape {times.shape}; correct the file's EVENT group, or give its events as an "
                          "events CSV.")
     n = min(n, len(labels), times.shape[1] if times.ndim == 2 else 0)
@@ -241,7 +242,7 @@ def read_events_csv(path: str | os.PathLike, trial: MarkerTrial | None = None) -
     header = {name.strip().lower(): name for name in reversed(list(table.columns))}
     missing = [c for c in CSV_COLUMNS if c not in header]
     if missing:
-        raise ValueError(f"Expected the columns {', '.join(CSV_COLUMNS)} in the header of {path}, got "
+        raise InputError(f"Expected the columns {', '.join(CSV_COLUMNS)} in the header of {path}, got "
                          f"{clip(', '.join(table.columns)) or 'an empty file'}; write e.g. 'side,event,time_s'.")
     sides, kinds, times = (table.columns[header[c]] for c in CSV_COLUMNS)
     found = []
@@ -256,7 +257,7 @@ def read_events_csv(path: str | os.PathLike, trial: MarkerTrial | None = None) -
         except ValueError:
             t = math.nan
         if side is None or kind is None or not math.isfinite(t):
-            raise ValueError(
+            raise InputError(
                 f"Expected on line {line} of {path} a side (right or left), an event (foot_strike or foot_off) "
                 f"and a time in s, got {clip(', '.join(cells))!r}; correct the line."
             )

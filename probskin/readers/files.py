@@ -6,6 +6,8 @@ import errno
 import stat
 from pathlib import Path
 
+from probskin.errors import InputError
+
 
 def check_regular_file(path: Path, kind: str, advice: str, copy: str = "the recording") -> None:
     """Refuse a path that is not a regular, readable file, in one sentence naming it.
@@ -30,23 +32,23 @@ def check_regular_file(path: Path, kind: str, advice: str, copy: str = "the reco
         mode = path.stat().st_mode
     except FileNotFoundError:
         if path.is_symlink():
-            raise ValueError(
+            raise InputError(
                 f"Expected {kind} at {path}, got a symbolic link to nothing; point the link at the recording."
             ) from None
-        raise ValueError(f"Expected {kind} at {path}, got no such file; check the path.") from None
+        raise InputError(f"Expected {kind} at {path}, got no such file; check the path.") from None
     except OSError as err:  # a link loop, a name too long, a folder without search permission
         if err.errno == errno.ELOOP:
-            raise ValueError(
+            raise InputError(
                 f"Expected {kind} at {path}, got a symbolic link loop ({err.strerror}), which never "
                 "reaches a file; point the link at the file."
             ) from None
-        raise ValueError(
+        raise InputError(
             f"Expected {kind} at {path}, got an error ({err.strerror}); check the path."
         ) from None
     if stat.S_ISDIR(mode):
-        raise ValueError(f"Expected {kind} at {path}, got a folder; {advice}.")
+        raise InputError(f"Expected {kind} at {path}, got a folder; {advice}.")
     if not stat.S_ISREG(mode):
         what = "a named pipe" if stat.S_ISFIFO(mode) else "a device or socket"
-        raise ValueError(
+        raise InputError(
             f"Expected {kind} at {path}, got {what}, not a regular file; copy {copy} to a file first."
         )

@@ -24,6 +24,7 @@ import math
 import numpy as np
 from scipy import signal
 
+from probskin.errors import InputError
 from probskin.readers.trial import MarkerTrial
 
 #: Order of each pass (run twice: zero lag, fourth order in effect).
@@ -43,11 +44,11 @@ def check_cutoff(cutoff_hz, rate_hz: float, where: str = "the low-pass cut-off")
     """
     if isinstance(cutoff_hz, bool) or not isinstance(cutoff_hz, (int, float, np.integer, np.floating)) \
             or not math.isfinite(cutoff_hz) or cutoff_hz <= 0:
-        raise ValueError(f"Expected {where} to be a positive number of Hz, got {cutoff_hz!r}; labs use about 6 Hz "
+        raise InputError(f"Expected {where} to be a positive number of Hz, got {cutoff_hz!r}; labs use about 6 Hz "
                          "for walking.")
     highest = rate_hz / 2.0 / TWO_PASS_CORRECTION
     if cutoff_hz >= highest:
-        raise ValueError(f"Expected {where} below {highest:.3g} Hz for markers sampled at {rate_hz:g} Hz (the "
+        raise InputError(f"Expected {where} below {highest:.3g} Hz for markers sampled at {rate_hz:g} Hz (the "
                          f"Nyquist frequency, {rate_hz / 2:g} Hz, over the two-pass correction), got {cutoff_hz:g} Hz; "
                          "lower it.")
     return float(cutoff_hz)

@@ -9,6 +9,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+from probskin.errors import InputError
 from probskin.readers.files import check_regular_file
 from probskin.readers.trial import MarkerTrial
 
@@ -33,6 +34,6 @@ def read_markers(path: str | os.PathLike) -> MarkerTrial:
         from probskin.readers.c3d import read_c3d  # ezc3d loads only for a C3D file
 
         return read_c3d(path)
-    raise ValueError(
+    raise InputError(
         f"Expected a .trc or .c3d marker file, got {path}; export the trial as TRC or C3D."
     )

@@ -25,6 +25,7 @@ from typing import Mapping, NamedTuple
 
 import numpy as np
 
+from probskin.errors import InputError
 from probskin.frozen import FrozenDict, readonly
 from probskin.readers.files import check_regular_file
 
@@ -77,7 +78,7 @@ def read_mot(path: str | os.PathLike) -> MotTable:
     try:
         end = next(k for k, line in enumerate(lines) if line.strip().lower() == _END)
     except StopIteration:
-        raise ValueError(
+        raise InputError(
             f"Expected a header closed by an '{_END}' line in {path}, got none; the file is not an "
             "OpenSim .mot or .sto file."
         ) from None
@@ -87,38 +88,38 @@ def read_mot(path: str | os.PathLike) -> MotTable:
         if equals:
             header[key.strip()] = value.strip()
     if end + 1 >= len(lines) or not lines[end + 1].strip():
-        raise ValueError(f"Expected a line of column names after line {end + 1} of {path}, got none.")
+        raise InputError(f"Expected a line of column names after line {end + 1} of {path}, got none.")
     names = [name.strip() for name in lines[end + 1].split("\t")]
     if len(names) == 1:  # some writers separate the names with spaces
         names = lines[end + 1].split()
     if names[0].lower() != "time":
-        raise ValueError(
+        raise InputError(
             f"Expected the first column of {path} (line {end + 2}) to be 'time', got {names[0]!r}."
         )
     duplicate = next((name for k, name in enumerate(names) if name in names[:k]), None)
     if duplicate is not None:
-        raise ValueError(f"Expected unique column names in {path}, got {duplicate!r} twice.")
+        raise InputError(f"Expected unique column names in {path}, got {duplicate!r} twice.")
     rows = []
     for lineno, line in enumerate(lines[end + 2 :], start=end + 3):
         if not line.strip():
             continue
         fields = line.split()
         if len(fields) != len(names):
-            raise ValueError(
+            raise InputError(
                 f"Expected {len(names)} values at line {lineno} of {path} (one per column), got {len(fields)}."
             )
         try:
             rows.append([float(value) for value in fields])
         except ValueError:
-            raise ValueError(f"Expected numbers at line {lineno} of {path}, got {line.strip()[:60]!r}.") from None
+            raise InputError(f"Expected numbers at line {lineno} of {path}, got {line.strip()[:60]!r}.") from None
     data = np.array(rows, dtype=float).reshape(len(rows), len(names))
     if "nRows" in header and header["nRows"] != str(len(rows)):
-        raise ValueError(
+        raise InputError(
             f"Expected {header['nRows']} data rows in {path} (nRows in the header), got {len(rows)}; "
             "the file looks truncated or its header is wrong."
         )
     if np.any(np.diff(data[:, 0]) <= 0):
-        raise ValueError(f"Expected increasing time stamps in {path}, got a time that does not increase.")
+        raise InputError(f"Expected increasing time stamps in {path}, got a time that does not increase.")
     columns = {name: readonly(data[:, k]) for k, name in enumerate(names[1:], start=1)}
     in_degrees = header.get("inDegrees", "yes").lower() != "no"
     return MotTable(tuple(names[1:]), readonly(data[:, 0]), FrozenDict(columns), in_degrees)

@@ -56,10 +56,11 @@ from typing import Mapping, Sequence
 import numpy as np
 
 from probskin import conventions as cv
-from probskin.frozen import FrozenDict, readonly
-from probskin.readers.files import check_regular_file
-from probskin.messages import clip
 from probskin.config.model import CalibrationSource, KneeModel
+from probskin.errors import InputError
+from probskin.frozen import FrozenDict, readonly
+from probskin.messages import clip
+from probskin.readers.files import check_regular_file
 from probskin.readers.sta_files import MAX_FILE_BYTES, load_tree, matrix, parse_rate, sample_events, text_fields  # noqa: F401
 from probskin.readers.sta_lab import write_lab
 from probskin.readers.trial import MarkerTrial, check_rate
@@ -244,7 +245,7 @@ class STASample:
             missing = [n for n in (*cv.DISTAL_THIGH_LANDMARKS, *cv.SHANK_LANDMARKS) if n not in lm]
             if not any(n in lm for n in cv.PROXIMAL_THIGH_LANDMARKS):
                 missing.append("hip_centre or greater_trochanter")
-            raise ValueError(
+            raise InputError(
                 f"Expected the landmarks probskin's frames need in {self.source}, got none for {', '.join(missing)}; "
                 "place them in the bone frame with probskin.readers.sta_data.nominal_landmarks and pass them as landmarks=."
             )
@@ -280,7 +281,7 @@ class STASample:
         R_th, kjc = cv.thigh_frame(lm[proximal], lm["lateral_epicondyle"], lm["medial_epicondyle"], self.side)
         if tibia_fixed:
             if not 0 <= reference_frame < self.n_frames:
-                raise ValueError(f"Expected a reference frame in 0-{self.n_frames - 1}, got {reference_frame}.")
+                raise InputError(f"Expected a reference frame in 0-{self.n_frames - 1}, got {reference_frame}.")
             shank = self.segments["shank"]
             local = shank.R_lab_bone[reference_frame].T @ (kjc[reference_frame] - shank.origin_lab_m[reference_frame])
             kjc = shank.to_lab(local)
@@ -322,7 +323,7 @@ class STASample:
         """
         idx = np.asarray(list(frames), int)
         if idx.size == 0 or idx.min() < 0 or idx.max() >= self.n_frames:
-            raise ValueError(f"Expected frames of {self.name} in 0-{self.n_frames - 1}, got {list(frames)}.")
+            raise InputError(f"Expected frames of {self.name} in 0-{self.n_frames - 1}, got {list(frames)}.")
         trial = self.markers()
         lm = self.landmarks_lab(placed)
         labels = [*trial.labels, *(LANDMARK_LABELS[k] for k in lm)]
@@ -371,7 +372,7 @@ def _struct(tree: dict, key: str, where: str, what: str) -> dict:
     if not isinstance(value, dict):
         shape = getattr(value, "shape", None)
         got = f"a matrix of shape {shape}" if shape is not None else f"{type(value).__name__}"
-        raise ValueError(f"Expected {where}/{key} to be a structure of {what}, got {got}; each marker or landmark is "
+        raise InputError(f"Expected {where}/{key} to be a structure of {what}, got {got}; each marker or landmark is "
                          "a field of its own in the data set's format.")
     return value
 
@@ -381,7 +382,7 @@ def _positions_m(value, where: str, columns: int) -> np.ndarray:
     arr = matrix(value, where, columns)
     big = np.abs(arr) > MAX_POSITION_MM
     if big.any():
-        raise ValueError(f"Expected positions of at most {MAX_POSITION_MM:.0e} mm in {where}, got "
+        raise InputError(f"Expected positions of at most {MAX_POSITION_MM:.0e} mm in {where}, got "
                          f"{arr[big][0]:.3g} mm in row {int(np.flatnonzero(big.any(axis=1))[0]) + 1}; check that the "
                          "file is an STA sample.")
     out = arr / cv.MM_PER_M
@@ -406,7 +407,7 @@ def _rotations(value, where: str) -> np.ndarray:
         err = max(err, float(np.abs(np.swapaxes(block, 1, 2) @ block - np.eye(3)).max()))
         reflected = reflected or bool((np.linalg.det(block) < 0).any())
     if err > MAX_ORTHOGONALITY_ERROR or reflected:
-        raise ValueError(f"Expected rotation matrices in {where}, got matrices {err:.2g} from orthogonal or "
+        raise InputError(f"Expected rotation matrices in {where}, got matrices {err:.2g} from orthogonal or "
                          "reflections; check that the file is an STA sample.")
     R.flags.writeable = False
     return R
@@ -415,19 +416,19 @@ def _rotations(value, where: str) -> np.ndarray:
 def _segment(name: str, tree: dict, where: str, raw: bool) -> BoneSegment:
     for key in ("gRa", "gta"):
         if key not in tree:
-            raise ValueError(f"Expected a bone pose ({key}) for {where}, got none; this sample gives no bone "
+            raise InputError(f"Expected a bone pose ({key}) for {where}, got none; this sample gives no bone "
                              "poses and cannot be read as markers with truth.")
     R = _rotations(tree["gRa"], f"{where}/gRa")
     origin = _positions_m(tree["gta"], f"{where}/gta", 3)
     n = R.shape[0]
     if origin.shape[0] != n:
-        raise ValueError(f"Expected as many origins as orientations in {where}, got {origin.shape[0]} and {n}.")
+        raise InputError(f"Expected as many origins as orientations in {where}, got {origin.shape[0]} and {n}.")
     key = "mrk_raw" if raw and "mrk_raw" in tree else "mrk"
     markers = {}
     for label, value in _struct(tree, key, where, "markers (M01, M02 …, each n × 3, mm)").items():
         arr = _positions_m(value, f"{where}/{key}/{label}", 3)
         if arr.shape[0] != n:
-            raise ValueError(f"Expected {n} frames of marker {label} in {where}, got {arr.shape[0]}.")
+            raise InputError(f"Expected {n} frames of marker {label} in {where}, got {arr.shape[0]}.")
         markers[label] = arr
     landmarks = {}
     for label, value in _struct(tree, "ALs", where, "landmarks (LE, ME …, each 3 values, mm)").items():
@@ -475,12 +476,12 @@ def read_sta(path: str | os.PathLike, subject: str = "subj01", trial: str = "tri
     tree = load_tree(path)
     if subject not in tree or not isinstance(tree[subject], dict):
         subjects = [k for k in tree if k.startswith("subj")]
-        raise ValueError(f"Expected subject {clip(repr(subject))} in {path}, got "
+        raise InputError(f"Expected subject {clip(repr(subject))} in {path}, got "
                          f"{clip(', '.join(subjects)) or 'no subjects'}.")
     subj = tree[subject]
     if trial not in subj or not isinstance(subj[trial], dict):
         trials = [k for k in subj if k.startswith("trial")]
-        raise ValueError(f"Expected trial {clip(repr(trial))} of {subject} in {path}, got "
+        raise InputError(f"Expected trial {clip(repr(trial))} of {subject} in {path}, got "
                          f"{clip(', '.join(trials)) or 'no trials'}.")
     data = subj[trial]
     segments, sides = {}, set()
@@ -494,22 +495,22 @@ def read_sta(path: str | os.PathLike, subject: str = "subj01", trial: str = "tri
         segments[name] = _segment(name, value, f"{path.name}:{subject}/{trial}/{tag}", raw)
     for name in cv.SEGMENTS:
         if name not in segments:
-            raise ValueError(f"Expected a thigh and a shank in {path}:{subject}/{trial}, got "
+            raise InputError(f"Expected a thigh and a shank in {path}:{subject}/{trial}, got "
                              f"{clip(', '.join(segments)) or 'no segments'}.")
         if len(segments[name].markers_bone_m) < 3:
-            raise ValueError(f"Expected 3 or more skin markers on the {name} in {path}:{subject}/{trial}, got "
+            raise InputError(f"Expected 3 or more skin markers on the {name} in {path}:{subject}/{trial}, got "
                              f"{len(segments[name].markers_bone_m)}; this sample cannot be estimated.")
     if len(sides) != 1 or None in sides:
-        raise ValueError(f"Expected thigh and shank of one side (R_ or L_) in {path}, got tags "
+        raise InputError(f"Expected thigh and shank of one side (R_ or L_) in {path}, got tags "
                          f"{clip(', '.join(t for t in data if _SEGMENT_TAG.match(t)))}.")
     n = {s.n_frames for s in segments.values()}
     if len(n) != 1:
-        raise ValueError(f"Expected the same number of frames in every segment of {path}, got {sorted(n)}.")
+        raise InputError(f"Expected the same number of frames in every segment of {path}, got {sorted(n)}.")
     info = {**text_fields(_info(tree)), **text_fields(_info(subj), "subject.")}
     if rate_hz is None:
         rate_text = next((v for k, v in _info(tree).items() if k.lower() == "sampling_frequency"), None)
         if rate_text is None:
-            raise ValueError(f"Expected a sampling_frequency in the info of {path}, got none; pass rate_hz=.")
+            raise InputError(f"Expected a sampling_frequency in the info of {path}, got none; pass rate_hz=.")
         rate_hz = parse_rate(rate_text, f"the sampling_frequency of {path}")
     else:
         rate_hz = check_rate(float(rate_hz), "rate_hz")
@@ -556,7 +557,7 @@ def nominal_landmarks(sample: STASample, thigh_length_m: float, shank_length_m: 
                                   ("an epicondylar width", epicondylar_width_m, (0.04, 0.16)),
                                   ("a malleolar width", malleolar_width_m, (0.03, 0.12))):
         if not (isinstance(value, (int, float)) and math.isfinite(value) and lo <= value <= hi):
-            raise ValueError(f"Expected {name} of {lo:g}-{hi:g} m, got {value!r}.")
+            raise InputError(f"Expected {name} of {lo:g}-{hi:g} m, got {value!r}.")
     s = cv.side_sign(sample.side)
     z = np.array([0.0, 0.0, 1.0])
     ankle = np.zeros(3) if shank_origin_at_ankle(sample) else np.array([0.0, -shank_length_m, 0.0])

@@ -29,6 +29,7 @@ from xml.parsers import expat
 
 import numpy as np
 
+from probskin.errors import InputError
 from probskin.messages import clip
 from probskin.readers.trial import check_rate
 
@@ -44,8 +45,8 @@ MAX_DEPTH = 32
 _BLOCK_CHARS = 1 << 20
 
 
-def _refuse_xml(path: Path, got: str) -> ValueError:
-    return ValueError(f"Expected an XML file of the STA open data at {path}, got {got}; check that the file is a "
+def _refuse_xml(path: Path, got: str) -> InputError:
+    return InputError(f"Expected an XML file of the STA open data at {path}, got {got}; check that the file is a "
                       "dataSample file of the data set.")
 
 
@@ -66,7 +67,7 @@ class _Budget:
     def spend(self, n: int, line: int) -> None:
         self.left -= n
         if self.left < 0:
-            raise ValueError(f"Expected the numbers of an STA sample in {self.path} (about 18 characters each), got so "
+            raise InputError(f"Expected the numbers of an STA sample in {self.path} (about 18 characters each), got so "
                              f"many short ones that they would take more than three times the file's "
                              f"{self.size / 1e6:.3g} MB in memory (by line {line}); check that the file is an STA sample.")
 
@@ -209,7 +210,7 @@ def _xml(path: Path) -> dict | str:
         raise _refuse_xml(path, f"invalid XML ({expat.ErrorString(err.code)}: line {err.lineno}, column "
                                 f"{err.offset})") from None
     except OSError as err:
-        raise ValueError(f"Expected a readable STA sample at {path}, got an error ({err.strerror}); check the file's "
+        raise InputError(f"Expected a readable STA sample at {path}, got an error ({err.strerror}); check the file's "
                          "permissions.") from None
     root = tree.stack[0][1]
     return next(iter(root.values())) if root else ""
@@ -234,7 +235,7 @@ class _Content:
     def _count(self, n: int) -> None:
         self.seen[0] += n
         if self.seen[0] > MAX_FILE_BYTES:
-            raise ValueError(f"Expected a MATLAB file of the STA open data at {self.path} holding at most "
+            raise InputError(f"Expected a MATLAB file of the STA open data at {self.path} holding at most "
                              f"{MAX_FILE_BYTES // 1_000_000} MB uncompressed, got more; the data set's samples hold "
                              "a few MB.")
 
@@ -295,7 +296,7 @@ def _walk(stream: _Content, endian: str, path: Path) -> None:
             stream.skip(n + (-n % 8))
             continue
         if len(stack) >= MAX_DEPTH:
-            raise ValueError(f"Expected a MATLAB file of the STA open data at {path} with structures and cells nested "
+            raise InputError(f"Expected a MATLAB file of the STA open data at {path} with structures and cells nested "
                              f"at most {MAX_DEPTH} deep, got deeper; the data set's samples nest 6.")
         head = stream.read(24)  # the array flags (a miUINT32 element of 8 bytes), then the dimensions' tag
         if len(head) < 24:
@@ -305,10 +306,10 @@ def _walk(stream: _Content, endian: str, path: Path) -> None:
         dims = head[20:24] if dims_small else stream.read(dims_tag[1] + (-dims_tag[1] % 8))[:dims_tag[1]]
         count = float(np.prod(np.frombuffer(dims[:len(dims) // 4 * 4], endian + "i4").astype(float)))
         if (flags & 0xFF) == _MX_SPARSE:
-            raise ValueError(f"Expected a MATLAB file of the STA open data at {path} holding full matrices, got a "
+            raise InputError(f"Expected a MATLAB file of the STA open data at {path} holding full matrices, got a "
                              "sparse one; save the sample's arrays as full matrices.")
         if count > n:
-            raise ValueError(f"Expected each array of the MATLAB file {path} to hold the elements its dimensions "
+            raise InputError(f"Expected each array of the MATLAB file {path} to hold the elements its dimensions "
                              f"declare, got one declaring {count:.3g} elements in {n} bytes; the file is damaged or "
                              "not a sample.")
         stack.append(n - 24 - (0 if dims_small else dims_tag[1] + (-dims_tag[1] % 8)))
@@ -330,12 +331,12 @@ def _mat(path: Path) -> dict:
     try:
         data = scipy.io.loadmat(path, simplify_cells=True)
     except Exception as err:  # scipy raises several types for a file that is not MATLAB's  # noqa: BLE001
-        raise ValueError(f"Expected a MATLAB file of the STA open data at {path}, got one scipy cannot read "
+        raise InputError(f"Expected a MATLAB file of the STA open data at {path}, got one scipy cannot read "
                          f"({clip(str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__)}).") \
             from None
     tops = [k for k in data if not k.startswith("__")]
     if len(tops) != 1 or not isinstance(data[tops[0]], dict):
-        raise ValueError(f"Expected one structure (the sample) in {path}, got variables {clip(str(tops))}.")
+        raise InputError(f"Expected one structure (the sample) in {path}, got variables {clip(str(tops))}.")
     return _mat_tree(data[tops[0]])
 
 
@@ -368,11 +369,11 @@ def load_tree(path: Path) -> dict:
     """
     size = path.stat().st_size
     if size > MAX_FILE_BYTES:
-        raise ValueError(f"Expected an STA sample of at most {MAX_FILE_BYTES // 1_000_000} MB at {path}, got "
+        raise InputError(f"Expected an STA sample of at most {MAX_FILE_BYTES // 1_000_000} MB at {path}, got "
                          f"{size // 1_000_000} MB; the data set's samples are a few MB.")
     tree = _mat(path) if path.suffix.lower() == ".mat" else _xml(path)
     if not isinstance(tree, dict):
-        raise ValueError(f"Expected a <data> tree with subjects in {path}, got an empty document.")
+        raise InputError(f"Expected a <data> tree with subjects in {path}, got an empty document.")
     return tree
 
 
@@ -409,26 +410,26 @@ def matrix(value, where: str, columns: int) -> np.ndarray:
         value = _MatrixText(value)
     if isinstance(value, _BadMatrix):
         if value.phrase.startswith("lengths"):
-            raise ValueError(f"Expected rows of equal length in {where}, got {value.phrase}.")
-        raise ValueError(f"Expected numbers in {where}, got {value.phrase}.")
+            raise InputError(f"Expected rows of equal length in {where}, got {value.phrase}.")
+        raise InputError(f"Expected numbers in {where}, got {value.phrase}.")
     shape = "3 values" if columns == 1 else f"n × {columns}"
     if not (isinstance(value, np.ndarray) and value.dtype.kind in "iufb"):
-        raise ValueError(f"Expected {where} to be a matrix of numbers ({shape}), got {_describe(value)}; check that "
+        raise InputError(f"Expected {where} to be a matrix of numbers ({shape}), got {_describe(value)}; check that "
                          "the file is an STA sample.")
     arr = np.asarray(value, dtype=float)
     if arr.size == 0:
-        raise ValueError(f"Expected {where} to be a matrix of numbers ({shape}), got an empty matrix; check that the "
+        raise InputError(f"Expected {where} to be a matrix of numbers ({shape}), got an empty matrix; check that the "
                          "file is an STA sample.")
     if columns == 1:
         if arr.size != 3:
-            raise ValueError(f"Expected {where} to be a point (3 values), got an array of shape {arr.shape}.")
+            raise InputError(f"Expected {where} to be a point (3 values), got an array of shape {arr.shape}.")
         arr = arr.reshape(1, 3)
     arr = np.atleast_2d(arr)
     if arr.ndim != 2 or (columns > 1 and arr.shape[1] != columns):
-        raise ValueError(f"Expected {columns} columns in {where}, got an array of shape {arr.shape}.")
+        raise InputError(f"Expected {columns} columns in {where}, got an array of shape {arr.shape}.")
     if np.isinf(arr).any():
         row = int(np.flatnonzero(np.isinf(arr).any(axis=1))[0])
-        raise ValueError(f"Expected finite numbers (or NaN for a gap) in {where}, got an infinite value in row "
+        raise InputError(f"Expected finite numbers (or NaN for a gap) in {where}, got an infinite value in row "
                          f"{row + 1}; check that the file is an STA sample.")
     return arr
 
@@ -464,7 +465,7 @@ def parse_rate(text, where: str) -> float:
     if not isinstance(text, str):
         values = np.asarray(text).ravel() if isinstance(text, np.ndarray) else np.array([])
         if values.size != 1 or values.dtype.kind not in "iuf":
-            raise ValueError(f"Expected a sampling rate such as '120 Hz' in {where}, got {_describe(text)}; pass "
+            raise InputError(f"Expected a sampling rate such as '120 Hz' in {where}, got {_describe(text)}; pass "
                              "rate_hz= to read_sta.")
         return check_rate(float(values[0]), where)
     found = re.findall(r"(\d+(?:\.\d+)?)\s*hz", text[:10_000], flags=re.IGNORECASE)
@@ -472,7 +473,7 @@ def parse_rate(text, where: str) -> float:
         return check_rate(float(found[-1]), where)
     if _is_number(text):
         return check_rate(float(text), where)
-    raise ValueError(f"Expected a sampling rate such as '120 Hz' in {where}, got {text[:60]!r}; "
+    raise InputError(f"Expected a sampling rate such as '120 Hz' in {where}, got {text[:60]!r}; "
                      "pass rate_hz= to read_sta.")
 
 

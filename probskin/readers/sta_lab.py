@@ -15,9 +15,10 @@ from typing import Mapping, Sequence
 import numpy as np
 
 from probskin import conventions as cv
-from probskin.storage.atomic import write_text
 from probskin.config.model import CalibrationSource
+from probskin.errors import InputError
 from probskin.readers.trial import MarkerTrial
+from probskin.storage.atomic import write_text
 
 __all__ = ["write_lab"]
 
@@ -27,7 +28,7 @@ def _check_consecutive(frames: np.ndarray, what: str) -> None:
     jumps = np.flatnonzero(np.diff(frames) != 1)
     if jumps.size:
         j = jumps[0]
-        raise ValueError(f"Expected consecutive frames for {what}, got {frames[j]} then {frames[j + 1]}; a TRC file's "
+        raise InputError(f"Expected consecutive frames for {what}, got {frames[j]} then {frames[j + 1]}; a TRC file's "
                          "frames follow one another, so give a window, range(first, last + 1).")
 
 
@@ -65,19 +66,19 @@ def write_lab(sample, folder: str | os.PathLike, postures: Mapping[str, Sequence
         If no posture is given, a posture's or the trial's frames are outside the sample or not
         consecutive, or a file in the way is not one probskin wrote there (nothing is written).
     """
-    from probskin.storage.atomic import atomic_folder
     from probskin.config.model import write_model
+    from probskin.readers.trc import write_trc
+    from probskin.storage.atomic import atomic_folder
     from probskin.storage.outputs import prepare_out
     from probskin.storage.tables import write_csv
-    from probskin.readers.trc import write_trc
 
     if not postures:
-        raise ValueError(f"Expected one or more postures (name -> frames) for the statics of {sample.name}, got none.")
+        raise InputError(f"Expected one or more postures (name -> frames) for the statics of {sample.name}, got none.")
     keep = np.arange(sample.n_frames) if frames is None else np.asarray(list(frames), int)
     outside = keep[(keep < 0) | (keep >= sample.n_frames)]
     if keep.size == 0 or outside.size:
         got = "none" if keep.size == 0 else ", ".join(str(k) for k in outside[:5]) + (" …" if outside.size > 5 else "")
-        raise ValueError(f"Expected trial frames of {sample.name} in 0-{sample.n_frames - 1}, got {got}.")
+        raise InputError(f"Expected trial frames of {sample.name} in 0-{sample.n_frames - 1}, got {got}.")
     _check_consecutive(keep, f"the trial of {sample.name}")
     statics = {name: sample.static(idx, placed) for name, idx in postures.items()}  # refused before writing
     for name, static in statics.items():

@@ -32,10 +32,11 @@ from pathlib import Path
 import numpy as np
 
 from probskin.conventions import spelled_unit, units_per_metre
-from probskin.storage.atomic import atomic_path
-from probskin.readers.files import check_regular_file
+from probskin.errors import InputError
 from probskin.messages import short_number, shown
+from probskin.readers.files import check_regular_file
 from probskin.readers.trial import MAX_FRAME_NUMBER, MarkerTrial, check_rate
+from probskin.storage.atomic import atomic_path
 
 #: Decimals written per unit: a resolution of 1e-12 m, far below any lab's accuracy.
 _DECIMALS = {"mm": 9, "cm": 10, "m": 12}
@@ -48,7 +49,7 @@ def _read_lines(path: Path) -> list[str]:
     try:
         data = path.read_bytes()
     except OSError as err:
-        raise ValueError(
+        raise InputError(
             f"Expected a readable TRC file at {path}, got an error ({err.strerror}); check the file's permissions."
         ) from None
     try:
@@ -58,7 +59,7 @@ def _read_lines(path: Path) -> list[str]:
     nul = text.find("\x00")
     if nul >= 0:  # no text format holds NUL bytes: a UTF-16 export, or a file overwritten with zeros
         line = text.count("\n", 0, nul) + 1
-        raise ValueError(
+        raise InputError(
             f"Expected a text TRC file at {path}, got a file that holds NUL bytes (the first at line {line}); "
             "the file is binary or damaged (a UTF-16 export, or zeros from an interrupted copy), export it again "
             "as UTF-8 or ASCII text."
@@ -67,7 +68,7 @@ def _read_lines(path: Path) -> list[str]:
     while lines and not lines[-1].strip():
         lines.pop()
     if not lines:
-        raise ValueError(f"Expected a TRC file at {path}, got an empty file; re-export the trial.")
+        raise InputError(f"Expected a TRC file at {path}, got an empty file; re-export the trial.")
     return lines
 
 
@@ -80,12 +81,12 @@ def _header(path: Path, lines: list[str]) -> dict[str, str]:
     """
     first = lines[0].split()
     if not first or first[0] != "PathFileType":
-        raise ValueError(
+        raise InputError(
             f"Expected line 1 of {path} to start with 'PathFileType', got {lines[0][:40]!r}; "
             "the file is not a TRC file, export the trial as TRC or C3D."
         )
     if len(lines) < _N_HEADER_LINES:
-        raise ValueError(
+        raise InputError(
             f"Expected {_N_HEADER_LINES} header lines in {path}, got {len(lines)}; "
             "the file is not a complete TRC file, re-export it."
         )
@@ -99,7 +100,7 @@ def _header(path: Path, lines: list[str]) -> dict[str, str]:
 def _header_value(path: Path, header: dict[str, str], key: str) -> str:
     value = header.get(key, "")
     if not value:
-        raise ValueError(
+        raise InputError(
             f"Expected a {key} field on lines 2-3 of {path}, got none; add it to the header."
         )
     return value
@@ -109,7 +110,7 @@ def _rate(path: Path, header: dict[str, str]) -> float:
     text = _header_value(path, header, "DataRate")
     value = _to_float(text)
     if value is None or not value > 0:
-        raise ValueError(
+        raise InputError(
             f"Expected DataRate on line 3 of {path} to be a positive number (Hz), got {shown(text)}; "
             "correct the header."
         )
@@ -123,7 +124,7 @@ def _count(path: Path, header: dict[str, str], key: str, minimum: int) -> int | 
         return None
     value = _to_float(text)
     if value is None or not (value >= minimum and value == int(value)):
-        raise ValueError(
+        raise InputError(
             f"Expected {key} on line 3 of {path} to be an integer of at least {minimum}, "
             f"got {shown(text)}; correct the header."
         )
@@ -138,7 +139,7 @@ def _labels(path: Path, line: str, announced: int | None) -> list[str]:
     """
     fields = [f.strip() for f in line.split("\t")]
     if fields[:2] != ["Frame#", "Time"]:
-        raise ValueError(
+        raise InputError(
             f"Expected line 4 of {path} to start with 'Frame#' and 'Time', got {fields[:2]}; "
             "the marker-label line is missing or malformed."
         )
@@ -147,7 +148,7 @@ def _labels(path: Path, line: str, announced: int | None) -> list[str]:
         labels = [f for f in rest if f]
         if announced != len(labels):
             count = "no NumMarkers" if announced is None else f"NumMarkers {short_number(announced)}"
-            raise ValueError(
+            raise InputError(
                 f"Expected marker labels in columns 3, 6, 9, ... of line 4 of {path} (one per X/Y/Z triplet), "
                 f"got labels between them and {count} for {len(labels)} labels; "
                 "align the labels with their columns."
@@ -158,7 +159,7 @@ def _labels(path: Path, line: str, announced: int | None) -> list[str]:
         labels.pop()
     for k, label in enumerate(labels):
         if not label:
-            raise ValueError(
+            raise InputError(
                 f"Expected a marker label in column {3 + 3 * k} of line 4 of {path}, "
                 "got an empty field; name the marker."
             )
@@ -174,8 +175,8 @@ def _to_float(text: str) -> float | None:
     return None if math.isinf(value) else value
 
 
-def _not_a_number(path: Path, lineno: int, column: int, what: str, text: str, advice: str) -> ValueError:
-    return ValueError(
+def _not_a_number(path: Path, lineno: int, column: int, what: str, text: str, advice: str) -> InputError:
+    return InputError(
         f"Expected a number for {what} at line {lineno}, column {column} of {path}, got {shown(text)}; {advice}."
     )
 
@@ -184,12 +185,12 @@ def _parse_row(path: Path, lineno: int, fields: list[str], labels: list[str]):
     frame_text, time_text = fields[0].strip(), fields[1].strip()
     frame = _to_float(frame_text)
     if frame is None or not math.isfinite(frame) or frame != int(frame):
-        raise ValueError(
+        raise InputError(
             f"Expected an integer frame number at line {lineno}, column 1 of {path}, "
             f"got {shown(frame_text)}; renumber the frames."
         )
     if not 0 <= frame <= MAX_FRAME_NUMBER:
-        raise ValueError(
+        raise InputError(
             f"Expected a frame number between 0 and {MAX_FRAME_NUMBER} at line {lineno}, column 1 of {path}, "
             f"got {shown(frame_text)}; renumber the frames."
         )
@@ -237,7 +238,7 @@ def _check_time(path: Path, times: list[float], time_texts: list[str], frames: n
     back = np.flatnonzero(np.diff(t) <= 0)
     if back.size:
         i = int(back[0]) + 1
-        raise ValueError(
+        raise InputError(
             f"Expected increasing times in the Time column of {path}, got {shown(time_texts[i])} at line "
             f"{first_line + i} after {shown(time_texts[i - 1])}; correct the Time column."
         )
@@ -246,7 +247,7 @@ def _check_time(path: Path, times: list[float], time_texts: list[str], frames: n
     off = np.abs(derived - t)
     worst = int(np.argmax(off))
     if off[worst] > tolerance:
-        raise ValueError(
+        raise InputError(
             f"Expected the Time column of {path} to advance by 1/DataRate ({1 / rate:.6g} s) per frame, got "
             f"{shown(time_texts[worst])} at line {first_line + worst}, where frame {frames[worst]} at {rate:g} Hz "
             f"gives {derived[worst]:.6g} s; correct DataRate or the Time column."
@@ -291,7 +292,7 @@ def read_trc(path: str | os.PathLike) -> MarkerTrial:
     labels = _labels(path, lines[3], markers_announced)
     n_markers = len(labels)
     if n_markers == 0:
-        raise ValueError(
+        raise InputError(
             f"Expected marker labels on line 4 of {path}, got none; the file holds only unlabelled markers, "
             "label them in the capture software and export again."
         )
@@ -315,14 +316,14 @@ def read_trc(path: str | os.PathLike) -> MarkerTrial:
         if len(fields) < n_fields:
             while fields and not fields[-1].strip():
                 fields.pop()
-            raise ValueError(
+            raise InputError(
                 f"Expected {n_fields} tab-separated fields (frame, time, 3 per marker) at line "
                 f"{lineno} of {path}, got {len(fields)}; the row is short (a file cut in mid-row, or a "
                 "field lost), fix the row or re-export the file."
             )
         frame, time, xyz = _parse_row(path, lineno, fields, labels)
         if frames and frame != frames[-1] + 1:
-            raise ValueError(
+            raise InputError(
                 f"Expected frame number {frames[-1] + 1} at line {lineno} of {path}, got {frame}; "
                 "frames must be consecutive."
             )
@@ -335,11 +336,11 @@ def read_trc(path: str | os.PathLike) -> MarkerTrial:
         rows.append(xyz)
 
     if not rows:
-        raise ValueError(f"Expected data rows after the header of {path}, got none; re-export the trial.")
+        raise InputError(f"Expected data rows after the header of {path}, got none; re-export the trial.")
     if n_announced is None:
         notes.append(f"{path} has no NumFrames on line 3; read its {len(rows)} data rows")
     elif len(rows) < n_announced:
-        raise ValueError(
+        raise InputError(
             f"Expected {short_number(n_announced)} data rows in {path} (NumFrames on line 3), got {len(rows)}; "
             "the file looks truncated, re-export it."
         )
@@ -391,10 +392,10 @@ def write_trc(path: str | os.PathLike, trial: MarkerTrial, units: str = "mm") ->
     decimals = _DECIMALS[units]
     n = trial.n_frames
     if n == 0:
-        raise ValueError(f"Expected a trial with at least one frame to write to {path}, got none.")
+        raise InputError(f"Expected a trial with at least one frame to write to {path}, got none.")
     for label in trial.labels:
         if not label or label != label.strip() or any(c in label for c in "\t\n\r"):
-            raise ValueError(
+            raise InputError(
                 f"Expected marker labels without surrounding whitespace, tabs or line breaks "
                 f"to write to {path}, got {label!r}; rename the marker."
             )

@@ -12,6 +12,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from probskin.errors import InputError
+
 #: Sampling rates a marker file may announce (Hz): below 1 Hz or above 100 kHz the header is
 #: wrong (optical systems record at 50-2000 Hz), and such rates break the time column.
 MIN_RATE_HZ = 1.0
@@ -35,7 +37,7 @@ def check_rate(rate_hz: float, where: str) -> float:
         The file and field, e.g. ``"DataRate on line 3 of trial.trc"``.
     """
     if not (math.isfinite(rate_hz) and MIN_RATE_HZ <= rate_hz <= MAX_RATE_HZ):
-        raise ValueError(
+        raise InputError(
             f"Expected {where} to be a sampling rate between {MIN_RATE_HZ:g} and {MAX_RATE_HZ:g} Hz, "
             f"got {rate_hz!r}; correct the rate in the file."
         )
@@ -45,9 +47,9 @@ def check_rate(rate_hz: float, where: str) -> float:
 def _rate_hz(value) -> float:
     """A sampling rate as a float, or a ``ValueError`` for one that is not a positive number."""
     if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise ValueError(f"Expected a sampling rate in Hz as a number, got {value!r}; write e.g. 100.0.")
+        raise InputError(f"Expected a sampling rate in Hz as a number, got {value!r}; write e.g. 100.0.")
     if not (np.isfinite(value) and value > 0):
-        raise ValueError(f"Expected a positive sampling rate, got {value!r} Hz.")
+        raise InputError(f"Expected a positive sampling rate, got {value!r} Hz.")
     return float(value)
 
 
@@ -85,14 +87,14 @@ class MarkerTrial:
         labels = tuple(str(label) for label in self.labels)
         positions = np.array(self.positions_m, dtype=float)
         if positions.ndim != 3 or positions.shape[2] != 3 or positions.shape[1] != len(labels):
-            raise ValueError(
+            raise InputError(
                 f"Expected positions of shape (n_frames, {len(labels)}, 3) for {self.source or 'the trial'}, "
                 f"got {positions.shape}."
             )
         seen = set()
         for label in labels:
             if label in seen:
-                raise ValueError(
+                raise InputError(
                     f"Expected unique marker labels in {self.source or 'the trial'}, got {label!r} twice; "
                     "rename one of them."
                 )
@@ -100,15 +102,15 @@ class MarkerTrial:
         time = np.array(self.time_s, dtype=float).reshape(-1)
         frames = np.array(self.frame_numbers, dtype=int).reshape(-1)
         if time.shape[0] != positions.shape[0] or frames.shape[0] != positions.shape[0]:
-            raise ValueError(
+            raise InputError(
                 f"Expected {positions.shape[0]} time stamps and frame numbers, got {time.shape[0]} and {frames.shape[0]}."
             )
         rate = _rate_hz(self.rate_hz)
         if time.size and not np.all(np.isfinite(time)):
-            raise ValueError(f"Expected finite time stamps in {self.source or 'the trial'}, got NaN or inf; "
+            raise InputError(f"Expected finite time stamps in {self.source or 'the trial'}, got NaN or inf; "
                              "derive them from the frame numbers and the rate (MarkerTrial.from_arrays).")
         if np.any(np.diff(time) <= 0) or np.any(np.diff(frames) <= 0):
-            raise ValueError(f"Expected time stamps and frame numbers that increase in {self.source or 'the trial'}, "
+            raise InputError(f"Expected time stamps and frame numbers that increase in {self.source or 'the trial'}, "
                              "got some that repeat or go back; sort the frames or drop the repeated ones.")
         for arr in (positions, time, frames):
             arr.flags.writeable = False
@@ -150,7 +152,7 @@ class MarkerTrial:
                 hint = f" (it has {alike[0]!r}, which differs only in letter case or spaces)"
             else:
                 hint = f" (Closest labels: {', '.join(close)})" if close else ""
-            raise ValueError(
+            raise InputError(
                 f"Expected marker {label!r} in {self.source or 'the trial'}, but it has no such label{hint}; "
                 "correct the label in the model file or in the trial."
             ) from None
@@ -186,13 +188,13 @@ class MarkerTrial:
         labels = tuple(str(label) for label in labels)
         clash = next((label for label in labels if label in self._index), None)
         if clash is not None:
-            raise ValueError(
+            raise InputError(
                 f"Expected new marker labels for {self.source or 'the trial'}, got {clash!r}, "
                 "which it already has; rename the new marker."
             )
         positions = np.asarray(positions_m, dtype=float)
         if positions.shape != (self.n_frames, len(labels), 3):
-            raise ValueError(
+            raise InputError(
                 f"Expected positions of shape ({self.n_frames}, {len(labels)}, 3) for the new markers "
                 f"of {self.source or 'the trial'}, got {positions.shape}."
             )
@@ -244,13 +246,13 @@ class MarkerTrial:
         """Frames ``first``..``last`` (1-based frame numbers as in the file, inclusive)."""
         lo, hi = int(self.frame_numbers[0]), int(self.frame_numbers[-1])
         if not (lo <= first <= last <= hi):
-            raise ValueError(
+            raise InputError(
                 f"Expected a frame window within {lo}..{hi} of {self.source or 'the trial'}, "
                 f"got [{first}, {last}]; choose frames inside the trial."
             )
         sl = (self.frame_numbers >= first) & (self.frame_numbers <= last)  # by number: they need not be consecutive
         if not sl.any():
-            raise ValueError(f"Expected frames of {self.source or 'the trial'} in the window [{first}, {last}], got "
+            raise InputError(f"Expected frames of {self.source or 'the trial'} in the window [{first}, {last}], got "
                              "none (its frames skip it); choose a wider window.")
         return MarkerTrial(
             self.labels, self.rate_hz, self.positions_m[sl], self.time_s[sl], self.frame_numbers[sl],

@@ -16,6 +16,7 @@ import warnings
 import numpy as np
 
 from probskin import conventions as cv
+from probskin.errors import InputError
 
 #: Figure sizes (inches) of the three plots.
 SIZES = {"trace": (11, 6.5), "rank": (11, 3.4), "pair": (8, 8)}
@@ -38,7 +39,7 @@ def worst_frame(diagnostics) -> int:
 
     per_frame = _diagnostics(diagnostics, "worst_frame").get("per_frame")
     if not per_frame or not per_frame.get("frame"):
-        raise ValueError("Expected per-frame diagnostics, got none; no frame of this trial was sampled.")
+        raise InputError("Expected per-frame diagnostics, got none; no frame of this trial was sampled.")
     rhat = np.stack([np.asarray(per_frame[f"rhat_{a}"], float) for a in cv.ANGLE_NAMES])
     rhat = np.where(np.isfinite(rhat), rhat, np.inf)
     return int(per_frame["frame"][int(np.argmax(rhat.max(axis=0)))])
@@ -50,7 +51,7 @@ def check_frame(dt, frame: int) -> None:
 
     frames = np.asarray(dt["posterior"]["frame"])
     if int(frame) not in set(frames.tolist()):
-        raise ValueError(
+        raise InputError(
             f"Expected a sampled frame ({frames.min()}..{frames.max()}, gaps excepted), got {short_number(frame)}."
         )
 
@@ -65,7 +66,7 @@ def _tree(posterior, figure: str):
     tree = _result_with(posterior, "datatree", "a posterior (DataTree, PosteriorResult or sample folder)",
                         figure).datatree
     if tree is None:
-        raise ValueError(f"Expected a posterior with draws for {figure}, got none; no frame of this trial was sampled.")
+        raise InputError(f"Expected a posterior with draws for {figure}, got none; no frame of this trial was sampled.")
     return tree
 
 

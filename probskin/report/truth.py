@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from probskin import conventions as cv
+from probskin.errors import InputError
 
 #: The files of a truth folder: the errors, the record, and a copy of the truth scored against.
 TABLE_FILE = "truth_errors.csv"
@@ -35,7 +36,7 @@ def _matched(cols: Mapping, truth: Mapping) -> tuple[np.ndarray, np.ndarray]:
     truth_frames = np.asarray(truth["frame"], float)
     common, rows, truth_rows = np.intersect1d(frames, truth_frames, return_indices=True)
     if not common.size:
-        raise ValueError("Expected results and truth of the same trial, got no frame number in common.")
+        raise InputError("Expected results and truth of the same trial, got no frame number in common.")
     return rows, truth_rows
 
 
@@ -47,7 +48,7 @@ def _truth_table(truth) -> Mapping:
 
     path = Path(truth)
     if not path.is_file():
-        raise ValueError(f"Expected a truth table (truth_<trial>.csv) at {path}, but there is no such file.")
+        raise InputError(f"Expected a truth table (truth_<trial>.csv) at {path}, but there is no such file.")
     return read_csv(path)
 
 
@@ -85,12 +86,12 @@ def truth_at(truth, frames) -> dict[str, np.ndarray]:
     frames = np.asarray(frames, float)
     missing = [a for a in cv.ANGLE_NAMES if a not in truth]
     if missing:
-        raise ValueError(f"Expected a truth with the angles {', '.join(cv.ANGLE_NAMES)}, got one without "
+        raise InputError(f"Expected a truth with the angles {', '.join(cv.ANGLE_NAMES)}, got one without "
                          f"{', '.join(missing)}; give the trial's truth_<trial>.csv or a mapping of every angle.")
     if "frame" not in truth:
         n = {len(np.asarray(truth[a])) for a in cv.ANGLE_NAMES}
         if n != {frames.size}:
-            raise ValueError(f"Expected a truth of one value per frame of the result ({frames.size}), got "
+            raise InputError(f"Expected a truth of one value per frame of the result ({frames.size}), got "
                              f"{', '.join(map(str, sorted(n)))} values and no frame column; give the truth of the "
                              "same frames, or its frame numbers.")
         return {a: np.asarray(truth[a], float) for a in cv.ANGLE_NAMES}
@@ -99,7 +100,7 @@ def truth_at(truth, frames) -> dict[str, np.ndarray]:
     absent = [f for f in frames if f not in rows]
     if absent:
         shown = ", ".join(f"{f:g}" for f in absent[:3]) + (", …" if len(absent) > 3 else "")
-        raise ValueError(f"Expected a truth that covers every frame of the result ({frames[0]:g}-{frames[-1]:g}), "
+        raise InputError(f"Expected a truth that covers every frame of the result ({frames[0]:g}-{frames[-1]:g}), "
                          f"got one without {len(absent)} of them ({shown}); give the truth of the same trial.")
     index = np.array([rows[f] for f in frames], int)
     return {a: np.asarray(truth[a], float)[index] for a in cv.ANGLE_NAMES}
@@ -259,9 +260,9 @@ def save_truth(folder, table: Mapping[str, np.ndarray], truth_path, ci: float | 
     dict of str to pathlib.Path
         ``"table"``, ``"angles"`` and ``"meta"``.
     """
+    from probskin.provenance import provenance
     from probskin.storage.atomic import atomic_path
     from probskin.storage.tables import write_csv, write_json
-    from probskin.provenance import provenance
 
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)

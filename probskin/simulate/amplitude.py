@@ -23,6 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from probskin.conventions import SEGMENTS
+from probskin.errors import InputError
 from probskin.frozen import FrozenDict
 
 
@@ -49,7 +50,7 @@ class RigidAmplitude:
         for name in ("scale", "z"):
             value = getattr(self, name)
             if set(value) != set(SEGMENTS):
-                raise ValueError(f"Expected {name} for the thigh and the shank, got {sorted(value)}.")
+                raise InputError(f"Expected {name} for the thigh and the shank, got {sorted(value)}.")
             object.__setattr__(self, name, FrozenDict({seg: float(value[seg]) for seg in SEGMENTS}))
         object.__setattr__(self, "log_sd", float(self.log_sd))
 

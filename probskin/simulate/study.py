@@ -17,12 +17,13 @@ from pathlib import Path
 
 import numpy as np
 
-from probskin.conventions import ANGLE_NAMES
-from probskin.storage.atomic import write_text
 from probskin.config.model import write_model
+from probskin.conventions import ANGLE_NAMES
+from probskin.errors import InputError
 from probskin.readers.trc import write_trc
 from probskin.simulate.protocol import POSTURES, TRIALS
 from probskin.simulate.subject import Recording, SimOptions, Subject
+from probskin.storage.atomic import write_text
 
 
 def _csv(header: list[str], rows) -> str:
@@ -103,7 +104,7 @@ def simulate_study(out: str | os.PathLike, n_subjects: int, seed: int,
         The subject folders.
     """
     if n_subjects < 1:
-        raise ValueError(f"Expected at least one subject, got {n_subjects}.")
+        raise InputError(f"Expected at least one subject, got {n_subjects}.")
     out = Path(out)
     folders = []
     for name, rng in zip(subject_names(n_subjects), np.random.default_rng(seed).spawn(n_subjects)):

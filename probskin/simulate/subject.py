@@ -32,16 +32,11 @@ from scipy.spatial.transform import Rotation
 
 from probskin import conventions as cv
 from probskin.config.model import CalibrationSource, KneeModel
-from probskin.readers.trial import MarkerTrial
+from probskin.errors import InputError
 from probskin.kinematics import knee_angles, knee_rotation, transform_points
+from probskin.readers.trial import MarkerTrial
 from probskin.simulate import protocol
-from probskin.simulate.geometry import (
-    LANDMARK_POINTS,
-    SHANK_LANDMARKS,
-    THIGH_LANDMARKS,
-    Geometry,
-    skin_markers,
-)
+from probskin.simulate.geometry import LANDMARK_POINTS, SHANK_LANDMARKS, THIGH_LANDMARKS, Geometry, skin_markers
 from probskin.simulate.knee import KneeCoupling, RangeOfMotion
 from probskin.simulate.parameters import RANGES, REFERENCES
 from probskin.simulate.sta import EXACT_MODES, STA_MODES, SoftTissueModel
@@ -123,13 +118,13 @@ class SimOptions:
     def __post_init__(self):
         cv.side_sign(self.side)
         if self.landmarks not in LANDMARK_OPTIONS:
-            raise ValueError(f"Expected landmarks 'palpated' or 'skin', got {self.landmarks!r}.")
+            raise InputError(f"Expected landmarks 'palpated' or 'skin', got {self.landmarks!r}.")
         if self.sta not in STA_MODES:
-            raise ValueError(f"Expected sta one of {', '.join(STA_MODES)}, got {self.sta!r}.")
+            raise InputError(f"Expected sta one of {', '.join(STA_MODES)}, got {self.sta!r}.")
         if not (np.isfinite(self.noise_mm) and self.noise_mm >= 0):
-            raise ValueError(f"Expected a non-negative noise_mm, got {self.noise_mm!r}.")
+            raise InputError(f"Expected a non-negative noise_mm, got {self.noise_mm!r}.")
         if not (np.isfinite(self.rate_hz) and self.rate_hz > 0):
-            raise ValueError(f"Expected a positive rate_hz, got {self.rate_hz!r}.")
+            raise InputError(f"Expected a positive rate_hz, got {self.rate_hz!r}.")
         if self.sta in EXACT_MODES:
             object.__setattr__(self, "knee_translation", False)
             object.__setattr__(self, "landmarks", "palpated")
@@ -260,7 +255,7 @@ class Subject:
     def static(self, posture: str, rng: np.random.Generator) -> MarkerTrial:
         """A ~1 s quasi-static posture (one of :data:`~probskin.simulate.protocol.POSTURES`) with noise."""
         if posture not in protocol.POSTURES:
-            raise ValueError(f"Expected a posture among {', '.join(protocol.POSTURES)}, got {posture!r}.")
+            raise InputError(f"Expected a posture among {', '.join(protocol.POSTURES)}, got {posture!r}.")
         return self.record(posture, rng).trial
 
     def motion(self, trial: str, rng: np.random.Generator) -> tuple[MarkerTrial, np.ndarray]:
@@ -273,7 +268,7 @@ class Subject:
             Flexion, adduction, internal rotation of the true bony landmarks.
         """
         if trial not in protocol.TRIALS:
-            raise ValueError(f"Expected a trial among {', '.join(protocol.TRIALS)}, got {trial!r}.")
+            raise InputError(f"Expected a trial among {', '.join(protocol.TRIALS)}, got {trial!r}.")
         rec = self.record(trial, rng)
         return rec.trial, rec.angles
 
@@ -295,7 +290,7 @@ class Subject:
         opts = self.options
         is_static = name in protocol.POSTURES
         if not (is_static or name in protocol.TRIALS):
-            raise ValueError(
+            raise InputError(
                 f"Expected a posture ({', '.join(protocol.POSTURES)}) or a trial "
                 f"({', '.join(protocol.TRIALS)}), got {name!r}."
             )

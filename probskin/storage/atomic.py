@@ -35,13 +35,31 @@ import uuid
 from contextlib import contextmanager
 from pathlib import Path, PurePosixPath
 
+from probskin.errors import InputError
 from probskin.interrupts import check_interrupted
-from probskin.storage.manifest import (MANIFEST, TEMPORARY_RECORD, check_own_files, clean_temporaries,  # noqa: F401
-                                  files_at, make_temporary, mark_temporary, owned, read_manifest, seal_files,
-                                  write_manifest)  # (MANIFEST, check_own_files, seal_files: re-exported)
-from probskin.storage.writes import (WriteError, atomic_path, check_free_space, nearest_existing,  # noqa: F401
-                                write_bytes, write_error, write_text)  # (re-exported: the writers' one home is io.writes)
 from probskin.provenance import file_sha256
+from probskin.storage.manifest import (  # noqa: F401
+    MANIFEST,
+    TEMPORARY_RECORD,
+    check_own_files,
+    clean_temporaries,
+    files_at,
+    make_temporary,
+    mark_temporary,
+    owned,
+    read_manifest,
+    seal_files,
+    write_manifest,  # (MANIFEST, check_own_files, seal_files: re-exported)
+)
+from probskin.storage.writes import (  # noqa: F401
+    WriteError,
+    atomic_path,
+    check_free_space,
+    nearest_existing,
+    write_bytes,  # (re-exported: the writers' one home is io.writes)
+    write_error,
+    write_text,
+)
 
 #: Prefix of the staging folder of :func:`atomic_folder` (and of what it leaves to clean).
 STAGE_PREFIX = ".probskin-stage-"
@@ -71,7 +89,7 @@ def replace_folder(tmp: str | os.PathLike, final: str | os.PathLike) -> None:
             old.unlink(missing_ok=True)
 
 
-def check_links(path: str | os.PathLike, what: str = "--out", kind: str = "folder") -> None:
+def check_links(path: str | os.PathLike, what: str = "`out`", kind: str = "folder") -> None:
     """Refuse a path that is, or passes through, a symbolic link leading nowhere.
 
     A dangling link (its target does not exist) or a looping one (it leads back to itself)
@@ -117,7 +135,7 @@ def check_links(path: str | os.PathLike, what: str = "--out", kind: str = "folde
                          f"{fix}, or choose another {what} {kind}.")
 
 
-def check_writable_folder(path: str | os.PathLike, files: tuple[str, ...] = (), what: str = "--out",
+def check_writable_folder(path: str | os.PathLike, files: tuple[str, ...] = (), what: str = "`out`",
                           folders: tuple[str, ...] = ()) -> Path:
     """Check, without creating it, that a result folder can be made and written.
 
@@ -194,8 +212,8 @@ def check_not_another_commands(folder: str | os.PathLike, command: str, what: st
     for other, names in OWN_FILES.items():
         found = [name for name in names if other != command and (folder / name).is_file()]
         if found:
-            raise ValueError(
-                f"Expected {'an' if what[0] in 'aeiou-' else 'a'} {what} without the results of another command, "
+            raise InputError(
+                f"Expected {'an' if what.strip('`')[0] in 'aeiou-' else 'a'} {what} without the results of another command, "
                 f"got probskin {other}'s {', '.join(found)} in {folder}; choose another {what} for {command}, "
                 "or remove them."
             )

@@ -236,7 +236,7 @@ def check_own_files(out: str | os.PathLike, names: Iterable[str], what: str = "-
     if foreign:
         more = f" (and {len(foreign) - 1} more)" if len(foreign) > 1 else ""
         raise ValueError(
-            f"Expected {'an' if what[0] in 'aeiou-' else 'a'} {what} in which probskin replaces only files it wrote, "
+            f"Expected {'an' if what.strip('`')[0] in 'aeiou-' else 'a'} {what} in which probskin replaces only files it wrote, "
             f"got {foreign[0]}{more}, which probskin did not write (or which was changed since); move or rename it, "
             f"or choose another {what}."
         )

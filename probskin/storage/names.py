@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import re
 
+from probskin.errors import InputError
+
 #: A safe name: ASCII letters, digits, ``_`` and ``-``, not starting with ``-``.
 NAME_PATTERN = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_-]*")
 #: The longest name (most file systems allow 255 bytes per path component).
@@ -31,7 +33,7 @@ def check_name(name: object, what: str, advice: str = "rename it") -> str:
         "Expected <what> made of ASCII letters, digits, '_' and '-' (it becomes a file name), got <name>; <advice>."
     """
     if not is_safe_name(name):
-        raise ValueError(
+        raise InputError(
             f"Expected {what} made of ASCII letters, digits, '_' and '-' (at most {MAX_NAME}, not starting with '-'; "
             f"it becomes a file name and a figure label), got {name!r}; {advice}."
         )

@@ -12,14 +12,15 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+from probskin.errors import InputError
 from probskin.storage.atomic import (WriteError, check_links, check_not_another_commands, check_own_files,
-                                check_writable_folder, write_error)
+                                     check_writable_folder, write_error)
 
 __all__ = ["REPORT_SIGNATURE", "check_own_file", "prepare_out"]
 
 
 def prepare_out(path: str | os.PathLike, files: tuple[str, ...] = (), folders: tuple[str, ...] = (),
-                what: str = "--out", command: str | None = None) -> Path:
+                what: str = "`out`", command: str | None = None) -> Path:
     """Every check of an output folder, before any work: the one gate of every command's ``--out``.
 
     The folder (or its nearest existing parent) must be writable, with no dangling or looping
@@ -34,7 +35,8 @@ def prepare_out(path: str | os.PathLike, files: tuple[str, ...] = (), folders: t
     files, folders : tuple of str
         What the command writes into the folder: files, and folders it replaces whole.
     what : str
-        The option that named the folder (``--out``, ``--to``), for the messages.
+        The parameter that named the folder, in backticks (``"`out`"``, ``"`dest`"``), for the messages;
+        the command line names its flag in its place.
     command : str, optional
 
     Returns
@@ -57,7 +59,7 @@ def prepare_out(path: str | os.PathLike, files: tuple[str, ...] = (), folders: t
 REPORT_SIGNATURE = b"<title>probskin report"
 
 
-def check_own_file(path: str | os.PathLike, signature: bytes, what: str = "--out") -> None:
+def check_own_file(path: str | os.PathLike, signature: bytes, what: str = "`out`") -> None:
     """Refuse to replace a file that probskin did not write: one whose first 4 kB lack ``signature``.
 
     For a file named on its own (``report --out FILE.html``), whose folder is the user's and
@@ -81,5 +83,5 @@ def check_own_file(path: str | os.PathLike, signature: bytes, what: str = "--out
     except OSError as err:
         raise write_error(path, err) from None
     if signature not in head:
-        raise ValueError(f"Expected {what} to name a new file or one probskin wrote, got {path}, which probskin did "
+        raise InputError(f"Expected {what} to name a new file or one probskin wrote, got {path}, which probskin did "
                          f"not write; move or rename it, or choose another {what} file.")

@@ -18,6 +18,8 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Callable
 
+from probskin.errors import InputError
+
 __all__ = ["WriteError", "atomic_path", "check_free_space", "nearest_existing", "write_bytes", "write_error",
            "write_text"]
 
@@ -34,7 +36,7 @@ _ADVICE = {
 }
 
 
-class WriteError(ValueError):
+class WriteError(InputError):
     """A file or folder could not be written; the message names the destination."""
 
 

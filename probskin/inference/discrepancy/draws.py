@@ -43,6 +43,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from probskin import conventions as cv
+from probskin.errors import InputError
 from probskin.frozen import FrozenDict
 from probskin.inference.discrepancy.prior import INPUT_INDEX, INPUTS, DiscrepancyPrior
 from probskin.shapes import ShapeModel
@@ -207,7 +208,7 @@ def draw_perturbations(prior: DiscrepancyPrior, shape: ShapeModel, calibrations:
     floor = (None, None)
     if prior.shape and prior.has_floor:
         if time_s is None:
-            raise ValueError("Expected the frames' times for a discrepancy prior with a floor, got none.")
+            raise InputError("Expected the frames' times for a discrepancy prior with a floor, got none.")
         sd = prior.floor_sd
         unit = floor_draws(time_s, n_draws, 12, prior.floor_time_s, rng, active=sd.ravel() != 0)
         unit = unit.reshape(n_draws, n, 2, 2, 3) * a[:, None, :, None, None]

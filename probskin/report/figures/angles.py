@@ -9,9 +9,9 @@ from collections.abc import Mapping
 import numpy as np
 
 from probskin import conventions as cv
-from probskin.report.figures.style import (
-    _BASELINE_STYLES, _COLOURS, ANGLE_LABELS, METHOD_COLOURS, TRUTH_STYLE, Panels, _colours, _legend, _panels,
-    _result_with, _text, _truth)
+from probskin.errors import InputError
+from probskin.report.figures.style import (_BASELINE_STYLES, _COLOURS, ANGLE_LABELS, METHOD_COLOURS, TRUTH_STYLE,
+                                           Panels, _colours, _legend, _panels, _result_with, _text, _truth)
 
 
 def plot_angles(result, baselines: Mapping[str, object] | None = None, label: str | None = None,
@@ -175,7 +175,7 @@ def plot_cycles(curves, title: str | None = None, axes=None) -> Panels:
         folder = _result_with(curves, "cycle_curves", "cycle curves or a sample folder", "plot_cycles")
         curves = folder.cycle_curves
         if curves is None:
-            raise ValueError(f"Expected a sample folder with cycles_long.csv for plot_cycles, got {folder.path} "
+            raise InputError(f"Expected a sample folder with cycles_long.csv for plot_cycles, got {folder.path} "
                              "without it; sample it again to write the cycle curves.")
     mean = curves.mean
     gait = curves.labels[0] != "trial"

@@ -9,6 +9,7 @@ from collections.abc import Mapping
 import numpy as np
 
 from probskin import conventions as cv
+from probskin.errors import InputError
 from probskin.report.figures.style import _COLOURS, Panels, _diagnostics, _legend, _panels
 
 
@@ -40,7 +41,7 @@ def plot_diagnostics(diagnostics, title: str | None = None, axes=None) -> Panels
     diagnostics = _diagnostics(diagnostics, "plot_diagnostics")
     per_frame = diagnostics.get("per_frame")
     if not per_frame:
-        raise ValueError("Expected per-frame diagnostics, got none; no frame of this trial was sampled.")
+        raise InputError("Expected per-frame diagnostics, got none; no frame of this trial was sampled.")
     frames = np.asarray(per_frame["frame"], float)
     thr = diagnostics.get("thresholds", {})
     failed = np.isin(frames, [f["frame"] for f in diagnostics.get("failed_frames", [])])
@@ -111,7 +112,7 @@ def plot_band_parts(diagnostics, title: str | None = None, axes=None) -> Panels:
     diagnostics = _diagnostics(diagnostics, "plot_band_parts")
     parts = band_parts(diagnostics)
     if not parts:
-        raise ValueError("Expected per-frame band parts in the diagnostics, got none; no frame was sampled, or the "
+        raise InputError("Expected per-frame band parts in the diagnostics, got none; no frame was sampled, or the "
                          "result predates them: sample the trial again.")
     per_frame = diagnostics["per_frame"]
     frames = np.asarray(per_frame["frame"], float)

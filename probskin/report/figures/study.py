@@ -14,9 +14,10 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 
 from probskin import conventions as cv
+from probskin.errors import InputError
 from probskin.normalised import mean_sd, normalise_curve
-from probskin.report.figures.style import (
-    _COLOURS, EXTREME_NAMES, Figure, Panels, _legend, _panels, _result_with, _text, method_colour)
+from probskin.report.figures.style import (_COLOURS, EXTREME_NAMES, Figure, Panels, _legend, _panels, _result_with,
+                                           _text, method_colour)
 
 
 def plot_normalised(methods: Mapping[str, Sequence[object]], extremes: Sequence[tuple[float, float]],
@@ -56,7 +57,7 @@ def plot_normalised(methods: Mapping[str, Sequence[object]], extremes: Sequence[
         :func:`probskin.normalised.normalise_curve`.
     """
     if angle not in cv.ANGLE_NAMES:
-        raise ValueError(f"Expected angle to be one of {', '.join(cv.ANGLE_NAMES)}, got {angle!r}.")
+        raise InputError(f"Expected angle to be one of {', '.join(cv.ANGLE_NAMES)}, got {angle!r}.")
     extremes = list(extremes)
     axes = _panels(axes, len(methods), "plot_normalised", "one per method", figsize=(5.2 * len(methods), 4.6), nrows=1,
                    ncols=len(methods), sharey=True)
@@ -64,7 +65,7 @@ def plot_normalised(methods: Mapping[str, Sequence[object]], extremes: Sequence[
     for ax, (name, results) in zip(axes, methods.items()):
         results = list(results)
         if len(results) != len(extremes):
-            raise ValueError(f"Expected one result per subject ({len(extremes)}) for {name!r}, got {len(results)}.")
+            raise InputError(f"Expected one result per subject ({len(extremes)}) for {name!r}, got {len(results)}.")
         curves = []
         for result, (zero, one) in zip(results, extremes):
             cols = _result_with(result, "columns", "estimates or posteriors, or their folders",
@@ -128,7 +129,7 @@ def plot_key_values_forest(study, quantities: Sequence[str] = FOREST_QUANTITIES,
     names = np.asarray(table.get("quantity", ()), dtype=str)
     panels = [q for q in quantities if q in set(names)]
     if not panels:
-        raise ValueError(f"Expected key values {', '.join(quantities)} in the key_values.csv of {study.path}, got "
+        raise InputError(f"Expected key values {', '.join(quantities)} in the key_values.csv of {study.path}, got "
                          "none; the study has no sample units with quantities.csv.")
     units = list(dict.fromkeys(np.asarray(table["unit"], dtype=str)[np.isin(names, panels)]))
     ci = study.study.get("ci")

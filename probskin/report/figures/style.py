@@ -16,7 +16,6 @@ import numpy as np
 
 from probskin.errors import InputError
 
-
 #: Axis labels of the knee angles (degrees; flexion, adduction and internal rotation positive).
 ANGLE_LABELS = {
     "flexion": "flexion (deg)",
@@ -164,7 +163,7 @@ def _result_with(result, attribute: str, kinds: str, figure: str):
         got = f"the {result.kind} folder {path}"
     if hasattr(result, attribute):
         return result
-    raise ValueError(f"Expected {kinds} for {figure}, got {got}; pass one of those.")
+    raise InputError(f"Expected {kinds} for {figure}, got {got}; pass one of those.")
 
 
 def _diagnostics(result, figure: str) -> Mapping:

@@ -46,20 +46,20 @@ import numpy as np
 from scipy.interpolate import CubicSpline
 
 from probskin import conventions as cv
-from probskin.errors import InputError
-from probskin.readers.event_files import GaitEvents
 from probskin.config.model import CalibrationSource, EventMarkers, KneeModel
-from probskin.readers.trial import MarkerTrial
+from probskin.errors import InputError
 from probskin.kinematics import knee_angles
+from probskin.readers.event_files import GaitEvents
+from probskin.readers.trial import MarkerTrial
 from probskin.simulate.amplitude import RigidAmplitude
 from probskin.simulate.modal import anatomy
 from probskin.simulate.modal.artefact import (BASIS_NAMES, MODE_NAMES, displacement, draw_plate, held_modes,
                                               mode_amplitudes, motion_modes)
-from probskin.simulate.modal.sources import (
-    DEG, FOOT_LENGTH, FOOT_OFF_PHASE, HEEL_CLEARANCE, HEEL_HEIGHT, LANDMARK_SEGMENT, LANDMARK_STEMS, MM,
-    MODAL_POSTURES, MODAL_TRIALS, PALPATION_SD, RIGID_AMPLITUDE_SCALE, SACRUM_ABOVE, SACRUM_BEHIND, SEATED_HIP,
-    SEATED_TRIAL_S, STATIC_DURATION_S, SWING_END_SPEED, TOE_CLEARANCE, palpation_scale,
-)
+from probskin.simulate.modal.sources import (DEG, FOOT_LENGTH, FOOT_OFF_PHASE, HEEL_CLEARANCE, HEEL_HEIGHT,
+                                             LANDMARK_SEGMENT, LANDMARK_STEMS, MM, MODAL_POSTURES, MODAL_TRIALS,
+                                             PALPATION_SD, RIGID_AMPLITUDE_SCALE, SACRUM_ABOVE, SACRUM_BEHIND,
+                                             SEATED_HIP, SEATED_TRIAL_S, STATIC_DURATION_S, SWING_END_SPEED,
+                                             TOE_CLEARANCE, palpation_scale)
 
 
 @dataclass(frozen=True)
@@ -320,7 +320,7 @@ class ModalSubject:
                             np.full(n, SEATED_HIP[2])], axis=1)
             rest = (0.0, 0.0, 0.0)  # standing rest
         else:
-            raise ValueError(f"Expected a posture of {MODAL_POSTURES} or a trial of {MODAL_TRIALS}, got {name!r}.")
+            raise InputError(f"Expected a posture of {MODAL_POSTURES} or a trial of {MODAL_TRIALS}, got {name!r}.")
         R_F, o_F, R_T, o_T, rotation = anatomy.bone_poses(p, hip, flexion, voluntary, hjc, opts.knee_translation)
 
         # ---- soft-tissue artefact (bone frame)
