@@ -31,7 +31,7 @@ import time
 import numpy as np
 from _common import CORNERS, subjects
 
-from probskin.compare import compare
+from probskin.comparison import compare
 from probskin.estimation import estimate
 from probskin.inference import SamplerSettings
 from probskin.simulate import SimOptions

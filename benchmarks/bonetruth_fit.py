@@ -90,7 +90,7 @@ def linearise(c, n_postures: int, jobs: int) -> Linearised:
         r = sample(trial, cals, SamplerSettings(seed=1, jobs=jobs, discrepancy=literature_prior(landmarks=False)), ci=CI)
     ok = r.frame_ok
     dt = r.datatree
-    markers = np.deg2rad(np.stack([np.asarray(dt["posterior"][f"{a}_markers"]) for a in cv.ANGLE_NAMES], -1))
+    markers = np.deg2rad(np.stack([np.asarray(dt["posterior"][a].sel(band="markers")) for a in cv.ANGLE_NAMES], -1))
     markers = markers.reshape(-1, *markers.shape[2:])[:, ok]
     sampled = np.asarray(dt["constant_data"]["frame"])  # the frames the sampler ran, some without a band
     S = np.asarray(dt["constant_data"]["knee_centre_sensitivity"])[np.isin(sampled, r.frame_numbers[ok])]

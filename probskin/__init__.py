@@ -1,8 +1,8 @@
 """probskin: knee angles from skin markers, corrected for the soft-tissue artefact, with bands.
 
 The names a notebook needs are re-exported here and load lazily, so ``import probskin``
-stays cheap and the command line starts fast. ``compare`` is not among them: its module
-has the name (``from probskin.compare import compare``).
+stays cheap and the command line starts fast. ``probskin.compare`` is the function that
+compares shape models; its module is :mod:`probskin.comparison`.
 """
 
 from __future__ import annotations
@@ -25,6 +25,7 @@ _EXPORTS = {
     "estimate": "probskin.estimation",
     "sample": "probskin.inference",
     "SamplerSettings": "probskin.inference",
+    "compare": "probskin.comparison",
     "load_posterior": "probskin.inference.result",
 }
 

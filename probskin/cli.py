@@ -517,7 +517,7 @@ def _print_comparison(result, truth_errors=None) -> None:
 
 def _cmd_compare(args) -> int:
     from probskin.calibration import calibrate, read_trial
-    from probskin.compare import compare, parse_candidate
+    from probskin.comparison import compare, parse_candidate
     from probskin.inference.settings import check_memory
     from probskin.io.atomic import atomic_folder
     from probskin.io.model import load_model
@@ -657,7 +657,7 @@ def _cmd_demo(args) -> int:
     import time
 
     from probskin.calibration import calibrate, read_trial
-    from probskin.compare import compare
+    from probskin.comparison import compare
     from probskin.estimation import estimate
     from probskin.inference import SamplerSettings, sample
     from probskin.io.manifest import seal_files

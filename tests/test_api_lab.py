@@ -10,7 +10,7 @@ import pytest
 
 import probskin
 from probskin.batch import plan_study
-from probskin.compare import compare
+from probskin.comparison import compare
 from probskin.estimation import estimate
 from probskin.inference import SamplerSettings, sample
 from probskin.io.study import load_study

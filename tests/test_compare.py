@@ -9,7 +9,7 @@ from scipy.special import logsumexp
 from scipy.stats import multivariate_t
 
 from probskin.calibration import Calibration
-from probskin.compare import KHAT_THRESHOLD, compare
+from probskin.comparison import KHAT_THRESHOLD, compare
 from probskin.estimation.problem import set_visibility
 from probskin.inference import SamplerSettings, sample
 from probskin.inference.loo import posterior_frame_parameters, posterior_theta, refit_left_out
@@ -110,7 +110,7 @@ def test_psis_log_weights_and_khat_are_arvizs(r_eff):
     import arviz_stats  # noqa: F401 - the azstats accessor
     import xarray as xr
 
-    from probskin.compare import psislw
+    from probskin.comparison import psislw
 
     rng = np.random.default_rng(4)
     ll = rng.normal(size=(12, 42, 60)) * rng.uniform(0.05, 4, 60) - 3
@@ -130,7 +130,7 @@ def test_psis_log_weights_and_khat_are_arvizs(r_eff):
 def test_psis_loo_is_arvizs_loo(monkeypatch):
     import arviz as az
 
-    import probskin.compare as compare_module
+    import probskin.comparison as compare_module
 
     rng = np.random.default_rng(2)
     trees = {}
@@ -222,7 +222,7 @@ def test_a_candidates_driving_angle_reaches_its_posterior_and_its_refits(case, m
 
 
 def test_block_standard_error_sees_serial_correlation():
-    from probskin.compare import block_dse
+    from probskin.comparison import block_dse
 
     rng = np.random.default_rng(0)
     frames = np.repeat(np.arange(300), 8)  # 8 markers per frame

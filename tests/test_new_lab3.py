@@ -81,7 +81,7 @@ def test_a_delta_given_with_four_postures_is_refused_not_ignored(subject, tmp_pa
 
 def test_compare_refuses_a_delta_for_a_four_posture_candidate_before_sampling(subject):
     import probskin
-    from probskin.compare import compare
+    from probskin.comparison import compare
     from probskin.inference import SamplerSettings
 
     model = probskin.load_model(subject / "model.toml")

@@ -11,7 +11,7 @@ from probskin import conventions as cv
 from probskin import curves
 from probskin.calibration import calibrate, read_trial
 from probskin.cli import main
-from probskin.compare import compare
+from probskin.comparison import compare
 from probskin.estimation import estimate
 from probskin.inference import SamplerSettings, sample
 from probskin.io.model import load_model

@@ -244,7 +244,7 @@ def _compute(unit: Unit, model, tmp: Path) -> list[dict]:
         post.save(tmp)
         _save_quantities(unit, model, trial, post, tmp)
         return [_posterior_row(post)]
-    from probskin.compare import compare
+    from probskin.comparison import compare
 
     result = compare(trial, cals, settings, ci=s["ci"], deltas={name: delta for name, _, delta in unit.candidates})
     result.save(tmp)

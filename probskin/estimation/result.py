@@ -1,14 +1,26 @@
-"""The result of estimating one trial: poses, knee angles, λ, residuals, status, provenance."""
+"""The result of estimating one trial: poses, knee angles, λ, residuals, status, provenance.
+
+:class:`EstimateResult` is the ``estimate`` result kind (:mod:`probskin.results`): its
+:meth:`~EstimateResult.save` writes the folder (``angles.csv``, ``residuals.csv``,
+``result.json``, optionally ``angles.mot``) and :meth:`~EstimateResult.load` reads it back.
+"""
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
-from typing import Mapping
+from pathlib import Path
+from typing import ClassVar, Mapping
 
 import numpy as np
 
 from probskin import conventions as cv
 from probskin.frozen import FrozenDict
+from probskin.io.names import MAX_NAME
+from probskin.io.schema import PROVENANCE, List, Num, Str, Table
+from probskin.results.layout import COUNT, FILES, NOTES, check_columns, read_record, read_table
+
+#: The files of an estimate folder.
+_ANGLES, _RESIDUALS, _RESULT, _MOT = FILES["estimate"]
 
 
 @dataclass(frozen=True)
@@ -52,6 +64,11 @@ class EstimateResult:
     notes : tuple of str
         What the user should know about the input, e.g. a cluster marker left out because it
         is a gap in every frame.
+    path : Path or None
+        The folder the result was read from (:meth:`load`); None for a result made in memory.
+
+    A result read back from its folder has what the folder holds: the poses
+    (``R_lab_*``, ``t_*``) and ``segment_weights`` are not saved, and are NaN.
     """
 
     method: str
@@ -74,6 +91,10 @@ class EstimateResult:
     segment_weights: np.ndarray
     provenance: Mapping[str, object] = field(default_factory=dict)
     notes: tuple[str, ...] = ()
+    path: Path | None = field(default=None, compare=False)
+
+    #: The result kind (:mod:`probskin.results`).
+    kind: ClassVar[str] = "estimate"
 
     #: The per-frame fields (leading axis n_frames).
     PER_FRAME = ("frame_numbers", "time_s", "R_lab_thigh", "R_lab_shank", "t_thigh", "t_shank", "angles", "lam",
@@ -94,6 +115,11 @@ class EstimateResult:
     @property
     def n_frames(self) -> int:
         return self.angles.shape[0]
+
+    @property
+    def label(self) -> str:
+        """``method (shape: postures)``, how reports name the result."""
+        return f"{self.method} ({self.shape_kind}: {', '.join(self.calibrations)})"
 
     @property
     def ok(self) -> np.ndarray:
@@ -173,28 +199,101 @@ class EstimateResult:
         ValueError
             If ``folder`` holds another command's results (``sample``'s, ``compare``'s).
         """
-        from pathlib import Path
-
         from probskin.io.atomic import check_not_another_commands
         from probskin.io.tables import write_csv, write_json, write_mot
+        from probskin.results.layout import LAYOUT
 
         folder = Path(folder)
         check_not_another_commands(folder, "estimate")
         folder.mkdir(parents=True, exist_ok=True)
-        paths = {
-            "angles": folder / "angles.csv",
-            "residuals": folder / "residuals.csv",
-            "result": folder / "result.json",
-        }
+        paths = {"angles": folder / _ANGLES, "residuals": folder / _RESIDUALS, "result": folder / _RESULT}
         write_csv(paths["angles"], self.columns())
         write_csv(paths["residuals"], self.residual_columns())
         if "mot" in formats:
-            paths["mot"] = folder / "angles.mot"
+            paths["mot"] = folder / _MOT
             deg = self.angles_deg
             write_mot(
                 paths["mot"], self.time_s,
                 {f"knee_{name}": deg[:, i] for i, name in enumerate(cv.ANGLE_NAMES)},
                 name=f"probskin {self.method}",
             )
-        write_json(paths["result"], {"summary": self.summary(), "provenance": self.provenance})
+        write_json(paths["result"], {"layout": LAYOUT, "summary": self.summary(), "provenance": self.provenance})
         return {k: str(v) for k, v in paths.items()}
+
+    @classmethod
+    def load(cls, folder) -> "EstimateResult":
+        """Read back a folder :meth:`save` wrote (``result.json``, ``angles.csv``, ``residuals.csv``).
+
+        Every file is read bounded and checked (:mod:`probskin.results.layout`) before use.
+
+        Parameters
+        ----------
+        folder : path-like
+
+        Returns
+        -------
+        EstimateResult
+            Angles (6 decimals of a degree), residuals, λ, markers seen and status as saved;
+            poses and segment weights NaN (they are not saved); ``path`` the folder.
+
+        Raises
+        ------
+        ValueError
+            If the folder is of an earlier layout (one sentence: run ``probskin estimate``
+            again), or one of its files is missing, truncated or inconsistent.
+        """
+        folder = Path(folder)
+        meta, angles, residuals = _read(folder)
+        s = meta["summary"]
+        n = int(s["n_frames"])
+        delta = tuple(s.get("delta") or ())
+        lam = np.column_stack([np.asarray(residuals[f"lambda_{d}"], float) for d in delta]) if delta else np.zeros((n, 0))
+        nan = lambda *shape: np.full((n, *shape), np.nan)  # noqa: E731
+        rms = np.column_stack([np.asarray(residuals[f"{seg}_rms_mm"], float) for seg in cv.SEGMENTS])
+        seen = np.column_stack([np.nan_to_num(np.asarray(residuals.get(f"{seg}_markers", np.zeros(n)), float))
+                                for seg in cv.SEGMENTS]).astype(int)
+        return cls(
+            method=str(s["method"]), shape_kind=str(s["shape"]), calibrations=tuple(s["calibrations"]), delta=delta,
+            side=str(s["side"]), frame_numbers=np.asarray(angles["frame"]).astype(int),
+            time_s=np.asarray(angles["time"], float), R_lab_thigh=nan(3, 3), R_lab_shank=nan(3, 3), t_thigh=nan(3),
+            t_shank=nan(3), angles=np.deg2rad(np.column_stack([np.asarray(angles[a], float) for a in cv.ANGLE_NAMES])),
+            lam=lam, rms_mm=rms, knee_mismatch_mm=np.asarray(residuals["knee_mismatch_mm"], float), n_visible=seen,
+            status=np.asarray(residuals["status"]).astype(str), segment_weights=nan(2),
+            provenance=meta.get("provenance") or {}, notes=tuple(s.get("notes") or ()), path=folder)
+
+
+#: Keys of ``result.json``'s summary that its writer always writes.
+SUMMARY_KEYS = ("method", "shape", "calibrations", "side", "n_frames", "n_frames_estimated", "status_counts",
+                "median_rms_mm")
+#: Columns of the tables read back: the angles and the residuals.
+ANGLES_COLUMNS = ("frame", "time", *cv.ANGLE_NAMES)
+RESIDUALS_COLUMNS = ("frame", "time", "thigh_rms_mm", "shank_rms_mm", "knee_mismatch_mm", "status")
+RESIDUAL_VALUES = ("time", "thigh_rms_mm", "shank_rms_mm", "knee_mismatch_mm")
+
+_STATS = Table(values=Num(0, 1e9, null=True), max_keys=100)
+#: ``result.json`` of an estimate folder (:meth:`EstimateResult.save`).
+RESULT = Table({
+    "layout": Num(0, 2**31, integer=True),
+    "summary": Table({
+        "method": Str(100), "shape": Str(100), "calibrations": List(Str(MAX_NAME), min_len=1, max_len=4),
+        "side": Str(100), "n_frames": COUNT, "n_frames_estimated": COUNT,
+        "status_counts": Table(values=COUNT, max_keys=100), "median_rms_mm": _STATS,
+        "delta": List(Str(100), max_len=4), "max_knee_mismatch_mm": Num(0, 1e9, null=True), "notes": NOTES,
+    }, required=SUMMARY_KEYS),
+    "provenance": PROVENANCE,
+}, required=("summary",))
+
+
+def _read(folder: Path) -> tuple[Mapping, Mapping, Mapping]:
+    """``result.json``, ``angles.csv`` and ``residuals.csv`` of ``folder``, checked."""
+    meta = read_record(folder, _RESULT, RESULT, "estimate")
+    n = meta["summary"]["n_frames"]
+    angles = check_columns(folder, _ANGLES, read_table(folder, _ANGLES, n, ANGLES_COLUMNS), ANGLES_COLUMNS,
+                           ANGLES_COLUMNS)
+    residual_values = ("frame", *RESIDUAL_VALUES)
+    residuals = check_columns(folder, _RESIDUALS, read_table(folder, _RESIDUALS, n, residual_values),
+                              RESIDUALS_COLUMNS, residual_values)
+    lam = [f"lambda_{d}" for d in meta["summary"].get("delta") or ()]
+    if lam:
+        check_columns(folder, _RESIDUALS, residuals, lam)
+    return meta, angles, residuals

@@ -1,258 +1,17 @@
-"""The posterior of a trial: an ArviZ DataTree, knee-angle bands and per-frame diagnostics.
+"""A trial's posterior assembled from its sampled blocks: bands, simultaneous bands, diagnostics.
 
-DataTree groups (ArviZ 1.x; sample dims ``chain`` = emcee walker, ``draw`` = kept step):
-
-- ``posterior``: ``flexion``, ``adduction``, ``internal_rotation`` (deg, dims chain, draw,
-  frame; with the shape discrepancy and landmark error of :mod:`.discrepancy` added, what the
-  bands are computed from), ``flexion_markers`` … (the marker model alone: the MCMC chains,
-  on which R-hat and ESS are computed), ``lambda`` (…, lambda_dim), ``thigh_rotation`` and ``shank_rotation`` (rad, Cayley
-  chart coordinates about each frame's MAP, …, axis), ``thigh_translation`` (m, …, axis);
-- ``log_likelihood``: ``markers`` (chain, draw, frame, marker), pointwise per marker (zero at
-  gaps, which carry no information);
-- ``sample_stats``: ``lp`` (chain, draw, frame), the log posterior;
-- ``observed_data``: ``markers`` (frame, marker, axis), m, NaN at gaps;
-- ``constant_data``: the chart references, MAP angles, σ_k, time, and each frame's
-  ``knee_centre_sensitivity`` (rad/m, frame × angle × axis; NaN without a discrepancy prior).
-
-The root's ``probskin_provenance`` attribute holds the provenance record (versions, input
-hashes, seed, options) as JSON, as ``diagnostics.json`` does.
-
-Frames the deterministic fit could not estimate (too few markers) are not in the tree.
+The result type, :class:`~probskin.results.sample.PosteriorResult` (its DataTree's groups,
+variables and dimensions, and its folder), lives in :mod:`probskin.results.sample`, with its
+``save`` and ``load``; it is re-exported here, as is :func:`load_posterior`.
 """
 
 from __future__ import annotations
 
-import json
-import os
-from dataclasses import dataclass, field
-from pathlib import Path
-from typing import Mapping
-
 import numpy as np
 
 from probskin import conventions as cv
-from probskin.frozen import FrozenDict
 from probskin.inference.checks import MAX_RHAT, MIN_ACCEPTANCE
-from probskin.inference.store import KEEPS, encoding, kind_of
-
-
-@dataclass(frozen=True)
-class PosteriorResult:
-    """Posterior knee angles of one trial.
-
-    Attributes
-    ----------
-    datatree : xarray.DataTree
-        See the module docstring.
-    frame_numbers, time_s : ndarray, shape (n_frames,)
-        Every frame of the trial (sampled or not).
-    map_angles : ndarray, shape (n_frames, 3), rad
-        The deterministic estimate (seed method, or Lu's for one posture).
-    median, lower, upper : ndarray, shape (n_frames, 3), rad
-        Posterior median and equal-tailed ``ci`` band; NaN where the frame was not sampled or
-        failed its diagnostics.
-    hdi_lower, hdi_upper : ndarray, shape (n_frames, 3), rad
-        Highest-density interval at ``ci`` (NaN likewise).
-    curve_lower, curve_upper : ndarray, shape (n_frames, 3), rad
-        Simultaneous band at ``ci`` over the frames with bands (:func:`simultaneous_band`):
-        it holds a whole curve drawn from the posterior with probability ``ci``.
-    ci : float
-    frame_ok : ndarray of bool, shape (n_frames,)
-    diagnostics : Mapping
-        Per-frame R-hat, ESS, τ, acceptance, and the failing frames with reasons.
-    provenance : Mapping
-    posterior_file : str or None
-        The ``posterior.nc`` the draws were streamed into (``datatree`` is read from it
-        lazily), or None when they are held in memory.
-    """
-
-    datatree: object
-    frame_numbers: np.ndarray
-    time_s: np.ndarray
-    map_angles: np.ndarray
-    median: np.ndarray
-    lower: np.ndarray
-    upper: np.ndarray
-    hdi_lower: np.ndarray
-    hdi_upper: np.ndarray
-    curve_lower: np.ndarray
-    curve_upper: np.ndarray
-    ci: float
-    frame_ok: np.ndarray
-    diagnostics: Mapping = field(default_factory=dict)
-    provenance: Mapping = field(default_factory=dict)
-    posterior_file: str | None = None
-
-    def __post_init__(self):
-        for name in ("frame_numbers", "time_s", "map_angles", "median", "lower", "upper", "hdi_lower", "hdi_upper",
-                     "curve_lower", "curve_upper", "frame_ok"):
-            arr = np.array(getattr(self, name))
-            arr.flags.writeable = False
-            object.__setattr__(self, name, arr)
-        object.__setattr__(self, "diagnostics", FrozenDict(dict(self.diagnostics)))
-        object.__setattr__(self, "provenance", FrozenDict(dict(self.provenance)))
-
-    def columns(self) -> dict[str, np.ndarray]:
-        """``angles.csv``: frame, time, posterior medians, bands and the MAP (degrees)."""
-        cols = {"frame": self.frame_numbers, "time": self.time_s}
-        deg = {k: np.rad2deg(getattr(self, k)) for k in ("median", "lower", "upper", "hdi_lower", "hdi_upper",
-                                                         "curve_lower", "curve_upper", "map_angles")}
-        for i, name in enumerate(cv.ANGLE_NAMES):
-            cols[name] = deg["median"][:, i]
-        for i, name in enumerate(cv.ANGLE_NAMES):
-            cols[f"{name}_lower"] = deg["lower"][:, i]
-            cols[f"{name}_upper"] = deg["upper"][:, i]
-        for i, name in enumerate(cv.ANGLE_NAMES):
-            cols[f"{name}_hdi_lower"] = deg["hdi_lower"][:, i]
-            cols[f"{name}_hdi_upper"] = deg["hdi_upper"][:, i]
-        for i, name in enumerate(cv.ANGLE_NAMES):
-            cols[f"{name}_curve_lower"] = deg["curve_lower"][:, i]
-            cols[f"{name}_curve_upper"] = deg["curve_upper"][:, i]
-        for i, name in enumerate(cv.ANGLE_NAMES):
-            cols[f"{name}_map"] = deg["map_angles"][:, i]
-        reasons = {int(f["frame"]): f["reasons"] for f in self.diagnostics.get("failed_frames", [])}
-        cols["status"] = np.array(["ok" if ok else "; ".join(reasons.get(int(fr), ["not sampled"]))
-                                   for fr, ok in zip(self.frame_numbers, self.frame_ok)])
-        return cols
-
-    def save(self, folder, keep: str = "compact") -> dict[str, str]:
-        """Write ``angles.csv``, ``posterior.nc`` (netCDF-4) and ``diagnostics.json`` atomically.
-
-        Parameters
-        ----------
-        folder : path-like
-        keep : {"compact", "full"}
-            What ``posterior.nc`` holds (:mod:`.store`) when the draws are in memory; a
-            streamed posterior keeps what it was streamed with.
-
-        Returns
-        -------
-        dict
-            ``angles``, ``posterior`` (absent when no frame was sampled), ``diagnostics``.
-
-        Raises
-        ------
-        ValueError
-            If ``keep`` is unknown, or ``folder`` holds another command's results.
-        """
-        from probskin.inference.store import check_netcdf
-        from probskin.io.atomic import check_not_another_commands, write_bytes, write_error
-        from probskin.io.tables import write_csv, write_json
-
-        if keep not in KEEPS:
-            raise ValueError(f"Expected the stored posterior to be one of {', '.join(KEEPS)}, got {keep!r}.")
-        folder = Path(folder)
-        check_not_another_commands(folder, "sample")
-        folder.mkdir(parents=True, exist_ok=True)
-        paths = {k: folder / v for k, v in
-                 (("angles", "angles.csv"), ("posterior", "posterior.nc"), ("diagnostics", "diagnostics.json"))}
-        # posterior.nc carries the same provenance record as diagnostics.json (set at saving, so
-        # it is the record this result holds now)
-        record = json.dumps(dict(self.provenance), default=str)
-        data = None
-        if self.datatree is not None and self.posterior_file is None:
-            tree = _kept(self.datatree, keep)
-            tree.attrs["probskin_provenance"] = record
-            # made in memory, then written by Python: HDF5 never meets a full disk (on which it
-            # may crash the process rather than raise), and the space is checked before any file
-            try:
-                data = _netcdf_bytes(tree)
-            except OSError as err:
-                raise write_error(paths["posterior"], err) from None
-            _check_space(folder, paths["posterior"], len(data))
-        write_csv(paths["angles"], self.columns())
-        if self.datatree is None:
-            paths.pop("posterior")
-        elif self.posterior_file is not None:
-            _save_streamed(self.datatree, Path(self.posterior_file), paths["posterior"], record)
-        else:
-            write_bytes(paths["posterior"], data, check=check_netcdf)
-        write_json(paths["diagnostics"], {**self.diagnostics, "provenance": dict(self.provenance)})
-        return {k: str(v) for k, v in paths.items()}
-
-
-def _kept(tree, keep: str):
-    """The tree with only the variables ``keep`` stores (:class:`~.store.StoreLayout`)."""
-    tree = tree.copy()
-    if keep == "full":
-        return tree
-    if "posterior" in tree.children:
-        ds = tree["posterior"].to_dataset()
-        ds = ds.drop_vars([n for n in ("thigh_rotation", "thigh_translation", "shank_rotation") if n in ds.data_vars])
-        used = {d for var in ds.data_vars.values() for d in var.dims}
-        tree["posterior"] = ds.drop_vars([c for c in ds.coords if c not in used])
-    if "log_likelihood" in tree.children:
-        del tree["log_likelihood"]
-    return tree
-
-
-def _encoding(tree) -> dict:
-    """The store's encodings of every float variable (:func:`~.store.encoding` of
-    :func:`~.store.kind_of`): packed angles, float32 draws, compressed double constants."""
-    return {f"/{group}": {name: encoding(kind_of(group, name)) for name, var in node.data_vars.items()
-                          if var.dtype.kind == "f"}
-            for group, node in tree.children.items()}
-
-
-def _netcdf_bytes(tree) -> bytes:
-    """The netCDF-4 file of ``tree`` (with the store's encodings), made in memory."""
-    import contextlib
-
-    try:  # on a Dask worker xarray would take a distributed lock named after the in-memory
-        import dask  # file, which the scheduler cannot name ("Semaphore or Lock ... not known")
-
-        scheduler = dask.config.set(scheduler="synchronous")
-    except ImportError:
-        scheduler = contextlib.nullcontext()
-    with scheduler:
-        view = tree.to_netcdf(engine="h5netcdf", encoding=_encoding(tree))
-    try:
-        return bytes(view)  # a copy: the view's buffer belongs to a BytesIO that goes with it
-    finally:
-        view.release()
-
-
-#: Bytes beside a file that the files written with it (angles.csv, diagnostics.json) and
-#: HDF5's own growth when an attribute is added need, at most, for a posterior's save.
-SAVE_MARGIN_BYTES = 256_000
-
-
-def _check_space(folder: Path, posterior: Path, nbytes: int) -> None:
-    """Refuse a save whose posterior.nc (``nbytes``) and its companions do not fit in ``folder``'s disk."""
-    from probskin.io.atomic import check_free_space
-
-    check_free_space(posterior, nbytes + SAVE_MARGIN_BYTES)
-
-
-def _save_streamed(tree, source: Path, target: Path, record: str) -> None:
-    """Put a streamed ``posterior.nc`` at ``target`` (moved if it is in the same folder, else
-    copied) with the provenance ``record``.
-
-    HDF5 adds the record only once the space it needs (and the copy's) is checked: on a full
-    disk it may crash the process rather than raise.
-    """
-    import shutil
-
-    import h5netcdf
-
-    from probskin.inference.store import check_netcdf
-    from probskin.io.atomic import atomic_path, check_free_space, write_error
-
-    tree.close()  # xarray reopens the file on demand
-    margin = 2 * len(record.encode()) + SAVE_MARGIN_BYTES
-    if source.resolve() != target.resolve():
-        check_free_space(target, source.stat().st_size + margin)
-        with atomic_path(target, errors=(RuntimeError,), check=check_netcdf) as tmp:
-            shutil.copyfile(source, tmp)
-            with h5netcdf.File(tmp, "a") as f:
-                f.attrs["probskin_provenance"] = record
-        return
-    check_free_space(target, margin)
-    try:
-        with h5netcdf.File(target, "a") as f:
-            f.attrs["probskin_provenance"] = record
-    except (OSError, RuntimeError) as err:
-        raise write_error(target, err) from None
+from probskin.results.sample import PosteriorResult
 
 
 def frame_summary(angles: np.ndarray, ci: float) -> dict[str, np.ndarray]:
@@ -337,6 +96,7 @@ def assemble(trial, map_result, settings, ci, sigma, blocks, summaries, tree, ca
     from probskin.inference.checks import ess_thresholds
     from probskin.inference.settings import dimension, monte_carlo
     from probskin.provenance import provenance
+    from probskin.results.sample import diagnostics_group
 
     n = trial.n_frames
     nan3 = np.full((n, 3), np.nan)
@@ -394,6 +154,8 @@ def assemble(trial, map_result, settings, ci, sigma, blocks, summaries, tree, ca
     diagnostics["failed_frames"] = diagnostics.get("failed_frames", []) + unsampled
     diagnostics["n_failed"] = len(diagnostics["failed_frames"])
     diagnostics["notes"] = list(getattr(map_result, "notes", ()))
+    if tree is not None and "per_frame" in diagnostics:  # the tree is the store's, fresh: made whole here
+        tree["diagnostics"] = diagnostics_group(diagnostics["per_frame"])
     record = _merged_provenance(map_result.provenance, provenance(
         seed=settings.seed,
         options={"tau": settings.tau, "likelihood": settings.likelihood, "nu": settings.nu, "ci": ci}))
@@ -440,16 +202,8 @@ def _merged_provenance(estimate_provenance, sampling_provenance) -> dict:
     return merged
 
 
-#: Most bytes per row of a saved ``angles.csv`` read back.
-_MAX_ROW_BYTES = 16 << 10
-#: PosteriorResult field -> suffix of its columns in ``angles.csv`` (:meth:`PosteriorResult.columns`).
-_SAVED_BANDS = {"median": "", "lower": "_lower", "upper": "_upper", "hdi_lower": "_hdi_lower",
-                "hdi_upper": "_hdi_upper", "curve_lower": "_curve_lower", "curve_upper": "_curve_upper",
-                "map_angles": "_map"}
-
-
 def load_posterior(path) -> PosteriorResult:
-    """Read back a saved posterior as the :class:`PosteriorResult` that :func:`~probskin.inference.sample` returns.
+    """Read back a saved posterior: :meth:`PosteriorResult.load <probskin.results.sample.PosteriorResult.load>`.
 
     Parameters
     ----------
@@ -460,85 +214,17 @@ def load_posterior(path) -> PosteriorResult:
     Returns
     -------
     PosteriorResult
-        Medians, bands and MAP from ``angles.csv`` (6 decimals of a degree), ``diagnostics``
-        and ``provenance`` from ``diagnostics.json``, and ``datatree`` read lazily from
-        ``posterior.nc`` (``posterior_file``), or None when no frame was sampled. The draws
-        alone, without the folder around them, are
-        :func:`probskin.inference.store.open_datatree`.
+        As :func:`~probskin.inference.sample` returned it; ``datatree`` read lazily from
+        ``posterior.nc`` (None when no frame was sampled). The draws alone, without the
+        folder around them, are :func:`probskin.inference.store.open_datatree`.
 
     Raises
     ------
     ValueError
-        If ``path`` is not a path, names nothing, or is not a sample folder (or a file in
-        one) whose files are complete.
+        If ``path`` is not a path, names nothing, is a folder of an earlier layout, or is not
+        a sample folder (or a file in one) whose files are complete.
     """
-    from probskin.inference.store import open_datatree
-    from probskin.inference.validate import Problem, check_diagnostics, check_posterior_file
-    from probskin.io.schema import read_json
-    from probskin.io.tables import read_csv
-
-    if not isinstance(path, (str, os.PathLike)):
-        raise ValueError(f"Expected the path of a sample folder or of its posterior.nc, got an object of type "
-                         f"{type(path).__name__}.")
-    path = Path(path)
-    if not path.exists():
-        raise ValueError(f"Expected a sample folder or its posterior.nc at {path}, but there is no such file or folder.")
-    folder, netcdf = (path.parent, path) if path.is_file() else (path, path / "posterior.nc")
-    missing = [name for name in ("angles.csv", "diagnostics.json") if not (folder / name).is_file()]
-    if missing:
-        raise ValueError(f"Expected a folder written by probskin sample at {folder}, got one without "
-                         f"{' and '.join(missing)}; give the --out folder of probskin sample.")
-
-    def refuse(problem: str) -> ValueError:
-        return ValueError(f"Expected a complete sample folder at {folder}, got {problem}; sample the trial again.")
-
-    diagnostics = read_json(folder / "diagnostics.json", f"sample the trial again (in {folder})")
-    if not isinstance(diagnostics, Mapping) or "ci" not in diagnostics:
-        raise refuse("diagnostics.json without ci")
-    try:
-        check_diagnostics(diagnostics)
-    except Problem as err:
-        raise refuse(err.phrase) from None
-    size = (folder / "angles.csv").stat().st_size
-    if size > (int(diagnostics["n_frames"]) + 1) * _MAX_ROW_BYTES:
-        raise refuse(f"angles.csv of {size / 2**20:.3g} MB for {diagnostics['n_frames']} frames")
-    try:
-        cols = read_csv(folder / "angles.csv")
-    except ValueError as err:  # the bounded reader's TableError says what, as a phrase
-        raise refuse(getattr(err, "problem", f"an angles.csv that is not a CSV table ({type(err).__name__})")) from None
-    names = ["frame", "time", "status", *(f"{a}{s}" for s in _SAVED_BANDS.values() for a in cv.ANGLE_NAMES)]
-    absent = [name for name in names if name not in cols]
-    if absent:
-        raise refuse(f"angles.csv without {', '.join(absent[:3])}")
-    wrong = next((name for name in names if name != "status" and np.asarray(cols[name]).dtype.kind != "f"), None)
-    if wrong is not None:
-        raise refuse(f"angles.csv whose column {wrong} holds text where numbers go")
-    frame = np.asarray(cols["frame"], float)
-    if len(frame) != diagnostics["n_frames"] or not (np.isfinite(frame).all() and (frame == np.round(frame)).all()
-                                                      and (np.abs(frame) < 2**31).all()):
-        raise refuse(f"angles.csv with {len(frame)} rows of frame numbers where diagnostics.json says "
-                     f"{diagnostics['n_frames']} frames")
-    diagnostics = dict(diagnostics)
-    provenance = diagnostics.pop("provenance", None) or {}
-    bands = {field: np.deg2rad(np.column_stack([cols[f"{a}{suffix}"] for a in cv.ANGLE_NAMES]))
-             for field, suffix in _SAVED_BANDS.items()}
-    tree = None
-    if netcdf.is_file():
-        per = diagnostics.get("per_frame") or {}
-        try:
-            check_posterior_file(netcdf, diagnostics.get("n_sampled", len(per.get("frame", ()))), per.get("frame"))
-        except Problem as err:
-            raise refuse(err.phrase) from None
-        try:
-            tree = open_datatree(netcdf)
-        except Exception as err:  # noqa: BLE001 - h5py and xarray raise many kinds on a damaged file
-            raise ValueError(f"Expected a readable posterior.nc at {netcdf}, got an error "
-                             f"({type(err).__name__}); sample the trial again.") from None
-    return PosteriorResult(
-        datatree=tree, frame_numbers=np.asarray(cols["frame"]).astype(int), time_s=np.asarray(cols["time"], float),
-        ci=float(diagnostics["ci"]), frame_ok=np.asarray(cols["status"]) == "ok", diagnostics=diagnostics,
-        provenance=provenance, posterior_file=None if tree is None else str(netcdf), **bands,
-    )
+    return PosteriorResult.load(path)
 
 
 __all__ = ["PosteriorResult", "assemble", "load_posterior", "simultaneous_band"]

@@ -11,8 +11,9 @@ read it without extra packages, and every variable's size is known before sampli
 
 What is stored (``keep``):
 
-- ``"compact"`` (the default of ``probskin sample``): the knee angles (full band, marker
-  model alone and within-session band), as 16-bit integers of 0.01° (decoded to float by xarray: the CF
+- ``"compact"`` (the default of ``probskin sample``): the knee angles, each one variable
+  with a ``band`` dimension (:data:`BAND_KINDS`: the full band, the marker model alone and the
+  within-session band), as 16-bit integers of 0.01° (decoded to float by xarray: the CF
   ``scale_factor`` convention), λ and the log posterior as float32, the observed markers
   and constants. About 9 kB per frame with 500 draws (a 300-frame trial: 2.8 MB).
 - ``"full"``: also the pose parameters and the pointwise log-likelihood, float32: what
@@ -30,9 +31,10 @@ from pathlib import Path
 import numpy as np
 
 from probskin import conventions as cv
+from probskin.results.layout import BAND_KINDS
 
-__all__ = ["StoreLayout", "MemoryStore", "FileStore", "KEEPS", "ANGLE_QUANTUM_DEG", "MARKERS_SUFFIX", "SESSION_SUFFIX",
-           "encoding", "kind_of", "check_netcdf", "open_datatree"]
+__all__ = ["StoreLayout", "MemoryStore", "FileStore", "KEEPS", "ANGLE_QUANTUM_DEG", "BAND_KINDS", "MARKERS_SUFFIX",
+           "SESSION_SUFFIX", "encoding", "kind_of", "check_netcdf", "open_datatree"]
 
 KEEPS = ("compact", "full")
 #: Resolution of the stored angles, deg: far below any band's Monte Carlo error (about 0.01
@@ -40,20 +42,12 @@ KEEPS = ("compact", "full")
 ANGLE_QUANTUM_DEG = 0.01
 _INT16_FILL = np.int16(-32768)
 _GZIP = dict(compression="gzip", compression_opts=4, shuffle=True)
-#: Suffix of the posterior variables holding the marker model's angles alone (conditional on
-#: the shape model and the landmarks); the plain names carry the full band.
+#: Suffixes of the sampler's block keys ``("posterior", "<angle><suffix>")`` of each band
+#: kind, which the stores stack along ``band``.
 MARKERS_SUFFIX = "_markers"
-#: Suffix of the posterior variables holding the within-session band's angles: the marker model
-#: with only what trials calibrated on the same statics do not share (the artefact's floor);
-#: equal to the marker model's when the band carries no floor (:mod:`probskin.quantities.trajectory`).
 SESSION_SUFFIX = "_session"
-_ANGLE_SUFFIXES = ("", MARKERS_SUFFIX, SESSION_SUFFIX)
+_BLOCK_SUFFIXES = ("", MARKERS_SUFFIX, SESSION_SUFFIX)
 _SAMPLE_GROUPS = ("posterior", "sample_stats", "log_likelihood")
-
-
-#: The knee angles' posterior variables: the full band, the marker model alone and the
-#: within-session band.
-_ANGLE_VARIABLES = frozenset(f"{name}{suffix}" for name in cv.ANGLE_NAMES for suffix in _ANGLE_SUFFIXES)
 
 
 def kind_of(group: str, name: str) -> str:
@@ -61,7 +55,7 @@ def kind_of(group: str, name: str) -> str:
     integers of :data:`ANGLE_QUANTUM_DEG`), ``"draw"`` (any other draw: float32) or
     ``"const"`` (observed data and constants: float64). The one rule for the file store and
     for saving a tree held in memory."""
-    if group == "posterior" and name in _ANGLE_VARIABLES:
+    if group == "posterior" and name in cv.ANGLE_NAMES:
         return "angle"
     return "draw" if group in _SAMPLE_GROUPS else "const"
 
@@ -116,8 +110,7 @@ class StoreLayout:
 
     def variables(self) -> list[_Var]:
         s = ("chain", "draw", "frame")
-        out = [_Var("posterior", f"{n}{suffix}", s, "deg")
-               for suffix in _ANGLE_SUFFIXES for n in cv.ANGLE_NAMES]
+        out = [_Var("posterior", n, s + ("band",), "deg") for n in cv.ANGLE_NAMES]
         if self.lambda_dims:
             out.append(_Var("posterior", "lambda", s + ("lambda_dim",)))
         if self.keep == "full":
@@ -138,7 +131,7 @@ class StoreLayout:
     def sizes(self) -> dict[str, int]:
         return {"chain": self.n_chain, "draw": self.n_draw, "frame": self.n_frames, "marker": len(self.markers),
                 "axis": 3, "angle": 3, "row": 3, "col": 3, "segment": len(cv.SEGMENTS),
-                "lambda_dim": len(self.lambda_dims)}
+                "lambda_dim": len(self.lambda_dims), "band": len(BAND_KINDS)}
 
     def coords(self) -> dict[str, np.ndarray]:
         return {"chain": np.arange(self.n_chain), "draw": np.arange(self.n_draw),
@@ -146,7 +139,8 @@ class StoreLayout:
                 "axis": np.array(["x", "y", "z"], dtype=object),
                 "angle": np.array(cv.ANGLE_NAMES, dtype=object),
                 "segment": np.array(cv.SEGMENTS, dtype=object),
-                "lambda_dim": np.array(self.lambda_dims, dtype=object)}
+                "lambda_dim": np.array(self.lambda_dims, dtype=object),
+                "band": np.array(BAND_KINDS, dtype=object)}
 
     def shape(self, var: _Var) -> tuple[int, ...]:
         sizes = self.sizes()
@@ -167,6 +161,14 @@ def encoding(var_kind: str) -> dict:
     if var_kind == "draw":
         return {"dtype": "float32", "zlib": True, "complevel": 4, "shuffle": True}
     return {"zlib": True, "complevel": 4, "shuffle": True}
+
+
+def _block_value(var: _Var, block: dict) -> np.ndarray:
+    """``var``'s array in a block from the sampler: an angle's band kinds stacked along ``band``
+    (the sampler hands them as ``<angle>``, ``<angle>_markers``, ``<angle>_session``)."""
+    if var.kind == "angle":
+        return np.stack([np.asarray(block[(var.group, f"{var.name}{suffix}")]) for suffix in _BLOCK_SUFFIXES], -1)
+    return np.asarray(block[(var.group, var.name)])
 
 
 def _frames_at(var: _Var, value: np.ndarray, start: int) -> tuple:
@@ -190,7 +192,7 @@ def check_netcdf(path) -> None:
 def open_datatree(path):
     """The ArviZ DataTree of a ``posterior.nc`` (:mod:`.result`), read lazily from the file.
 
-    :func:`probskin.inference.result.load_posterior` reads the folder around it (bands,
+    :meth:`probskin.results.sample.PosteriorResult.load` reads the folder around it (bands,
     diagnostics) into a ``PosteriorResult``; this is the draws alone. Close the tree (or
     ``load()`` it into memory first) when done with it.
     """
@@ -213,10 +215,11 @@ class MemoryStore:
         self._arrays = {(v.group, v.name): np.full(layout.shape(v), np.nan) for v in layout.variables()}
 
     def write(self, start: int, block: dict) -> None:
-        """Store a block's arrays (keyed ``(group, name)``, frame axis as in the layout) at
-        frame positions ``start …``."""
+        """Store a block's arrays (keyed ``(group, name)``, frame axis as in the layout; each
+        angle's band kinds under their own keys, :func:`_block_value`) at frame positions
+        ``start …``."""
         for v in self.layout.variables():
-            value = np.asarray(block[(v.group, v.name)])
+            value = _block_value(v, block)
             self._arrays[(v.group, v.name)][_frames_at(v, value, start)] = value
 
     def discard(self) -> None:
@@ -320,8 +323,8 @@ class FileStore:
             If the disk refuses the block (the message names ``path``).
         """
         try:
-            for key, (v, var) in self._vars.items():
-                value = np.asarray(block[key])
+            for v, var in self._vars.values():
+                value = _block_value(v, block)
                 var[_frames_at(v, value, start)] = _pack_angles(value) if v.kind == "angle" else value
             self._file.flush()
         except (OSError, RuntimeError) as err:

@@ -8,7 +8,7 @@ the *structure* of ``posterior.nc`` (each variable's shape, type and dimensions,
 attribute's size: HDF5 metadata, no data) and refuses, before xarray allocates anything, a
 file that declares more data than its size can hold compressed (:data:`MAX_COMPRESSION`) or
 than this machine's memory holds, whose frame dimension differs from the frames sampled, or
-whose knee angles are not numbers with the dimensions ``chain, draw, frame``.
+whose knee angles are not numbers with the dimensions ``chain, draw, frame, band``.
 
 Every problem is a :class:`probskin.io.schema.Problem` whose phrase names the file and the
 field or variable; the callers put it in their own sentence.
@@ -199,9 +199,9 @@ def _check_structure(nc, n_sampled: int, frames) -> None:
         if name not in post.variables:
             raise Problem(f"a posterior.nc without posterior/{name}")
         var = post.variables[name]
-        if tuple(var.dimensions) != ("chain", "draw", "frame"):
+        if tuple(var.dimensions) != ("chain", "draw", "frame", "band"):
             raise Problem(f"a posterior.nc whose posterior/{name} has the dimensions "
-                          f"{', '.join(map(str, var.dimensions))[:80]} instead of chain, draw, frame")
+                          f"{', '.join(map(str, var.dimensions))[:80]} instead of chain, draw, frame, band")
         if not _numeric(var):
             raise Problem(f"a posterior.nc whose posterior/{name} holds {np.dtype(var.dtype).name} values, not numbers")
     if "lambda" in post.variables:

@@ -1,7 +1,7 @@
 """Whole-trajectory draws of a trial's knee angles: the marker model's part smoothed in time.
 
 The sampler treats the frames as independent given the calibrations, so the marker model's part
-of draw ``k`` (:data:`~probskin.inference.store.MARKERS_SUFFIX`) is an independent draw at every
+of draw ``k`` (``band="markers"``) is an independent draw at every
 frame. A per-frame band is right about each frame, but a quantity of the whole curve is not: the
 largest minus the smallest of a curve with independent noise at every frame picks up the noise
 twice (the range of motion of a draw is biased upward by about four of the marker part's SDs over
@@ -197,27 +197,26 @@ def band_draws(result, bands=BANDS, seed: int | None = None) -> tuple[dict[str, 
         By band, in the order of ``bands``.
     smoothing : Smoothing
     """
-    from probskin.inference.store import MARKERS_SUFFIX, SESSION_SUFFIX
-
     for band in bands:
         if band not in BANDS:
             raise ValueError(f"Expected a band of {' or '.join(BANDS)}, got {band!r}.")
     post = result.datatree["posterior"]
-    if f"{cv.ANGLE_NAMES[0]}{MARKERS_SUFFIX}" not in post:
-        raise ValueError("Expected the marker model's angles (flexion_markers, …) in the posterior, got a posterior "
-                         "without them; sample the trial again with this version.")
+    first = post[cv.ANGLE_NAMES[0]]
+    if "band" not in first.dims:
+        raise ValueError("Expected the posterior's angles with their band dimension (absolute, markers, session), "
+                         "got a posterior without it; sample the trial again with this version.")
     frames = np.asarray(post["frame"].values)
     index = np.searchsorted(result.frame_numbers, frames)
-    first = post[cv.ANGLE_NAMES[0]]
     n = first.sizes["chain"] * first.sizes["draw"]
+    kinds = set(np.asarray(post["band"]).astype(str))
 
-    def read(suffix: str) -> np.ndarray:
+    def read(kind: str) -> np.ndarray:
         out = np.full((n, result.frame_numbers.size, 3), np.nan)
         for j, name in enumerate(cv.ANGLE_NAMES):
-            out[:, index, j] = post[f"{name}{suffix}"].transpose("chain", "draw", "frame").values.reshape(n, -1)
+            out[:, index, j] = post[name].sel(band=kind).transpose("chain", "draw", "frame").values.reshape(n, -1)
         return out
 
-    markers = read(MARKERS_SUFFIX)
+    markers = read("markers")
     if seed is None:
         seed = int(result.provenance.get("seed", 0) or 0)
     rng = np.random.default_rng(np.random.SeedSequence([seed, TRAJECTORY_STREAM]))
@@ -225,9 +224,9 @@ def band_draws(result, bands=BANDS, seed: int | None = None) -> tuple[dict[str, 
     out = {}
     for band in bands:
         if band == "absolute":
-            full = read("")
-        elif f"{cv.ANGLE_NAMES[0]}{SESSION_SUFFIX}" in post:
-            full = read(SESSION_SUFFIX)
+            full = read("absolute")
+        elif "session" in kinds:
+            full = read("session")
         else:  # a posterior without a floor, or sampled without a discrepancy: nothing unshared to add
             full = markers
         out[band] = smooth + (full - markers)  # NaN where the frame was not sampled

@@ -67,6 +67,13 @@ def _tree(posterior, figure: str):
     return tree
 
 
+def _full_band(dt, var_names) -> dict:
+    """The coordinate that picks the full band of the knee angles (their ``band`` dimension)."""
+    if any("band" in dt["posterior"][name].dims for name in var_names):
+        return {"band": "absolute"}
+    return {}
+
+
 def _figure(plot, dt, frame: int, kind: str, var_names):
     import matplotlib.pyplot as plt
 
@@ -77,7 +84,7 @@ def _figure(plot, dt, frame: int, kind: str, var_names):
     with warnings.catch_warnings():
         # arviz-plots 1.3's rank plot calls a deprecated xarray method internally
         warnings.filterwarnings("ignore", message="Dataset.to_array is deprecated", category=FutureWarning)
-        pc = plot(dt, var_names=var_names, coords={"frame": int(frame)}, backend="matplotlib",
+        pc = plot(dt, var_names=var_names, coords={"frame": int(frame), **_full_band(dt, var_names)}, backend="matplotlib",
                   figure_kwargs={"figsize": SIZES[kind], "layout": "constrained", "FigureClass": Figure})
     fig = pc.get_viz("figure")
     plt.close(fig)

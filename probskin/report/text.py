@@ -24,7 +24,7 @@ def describe_comparison(table: Sequence[dict]) -> str:
     (both to two significant figures of the standard error) and their ratio; below
     :data:`CLEAR_DIFFERENCE_SE` standard errors the sentence says the data do not separate
     the two, and below :data:`WEAK_DIFFERENCE_SE` that the difference is weak. Where a row's
-    ``dse_blocks`` (the SE over blocks of frames, :func:`probskin.compare.block_dse`) exceeds
+    ``dse_blocks`` (the SE over blocks of frames, :func:`probskin.comparison.block_dse`) exceeds
     ``dse`` by :data:`BLOCK_WARNING_FACTOR`, the sentence gives the ratio to it as well; where it
     is NaN (fewer frames than blocks), it says the standard error is optimistic.
 
