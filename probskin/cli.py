@@ -585,7 +585,6 @@ def _cmd_contrast(args) -> int:
     from probskin.io.atomic import atomic_folder
     from probskin.quantities import KeyValues
     from probskin.quantities.contrast import contrast
-    from probskin.quantities.values import read_cycles
 
     _check_ci(args.ci)
     out = _prepare_out(args.out, CONTRAST_FILES, create=False, command="contrast")
@@ -596,12 +595,13 @@ def _cmd_contrast(args) -> int:
     for folder, result in zip(folders, results):
         if result.datatree is None:
             raise ValueError(f"Expected posterior draws in {folder}, got a folder where no frame was sampled.")
-        where = Path(folder) if Path(folder).is_dir() else Path(folder).parent
-        cycles, events = read_cycles(where / "quantities.csv", len(result.time_s))
-        tables.append(KeyValues.from_posterior(result, cycles, events, band=band))
+        if not result.quantities:
+            raise ValueError(f"Expected the key values of a sample folder at {result.path / 'quantities.csv'}, but "
+                             "there is no such file; sample the trial again with this version.")
+        tables.append(KeyValues.from_posterior(result, result.cycles, result.events, band=band))
     found = contrast(*tables, seed=args.seed, band=band)
     with atomic_folder(out) as stage:
-        found.save(stage / "contrast.csv", args.ci)
+        found.result(args.ci).save(stage)
     rows = found.summary(args.ci)
     how = ("within-session band: one session's statics, so the calibration's shared error cancels" if band == "session"
            else "absolute bands: the statics differ, so the two are sessions of their own and each one's landmark "

@@ -28,55 +28,21 @@ from __future__ import annotations
 
 import copy
 import warnings
-from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Mapping, Sequence
 
 import numpy as np
 
-from probskin import conventions as cv
 from probskin.calibration import Calibration
 from probskin.estimation import calibration_list
-from probskin.frozen import FrozenDict
 from probskin.inference import SamplerSettings, check_settings, sample
 from probskin.io.names import check_name
 from probskin.io.trial import MarkerTrial
+from probskin.results.compare import N_BLOCKS, CompareResult, block_dse  # noqa: F401 (re-exported: the type's home)
 from probskin.shapes import check_delta
 
 #: Pareto k̂ above which a leave-one-out estimate is unreliable (Vehtari et al. 2024); ArviZ
 #: lowers it to 1 - 1/log10(S) for S < 2200 draws, and so does this module.
 KHAT_THRESHOLD = 0.7
-
-
-#: Contiguous blocks of frames for the serial-correlation-aware standard error.
-N_BLOCKS = 10
-
-
-def block_dse(pointwise: Mapping, a: str, b: str, n_blocks: int = N_BLOCKS) -> float:
-    """Standard error of ELPD(a) − ELPD(b) from contiguous blocks of frames (batch means).
-
-    The pointwise differences are summed per frame, the frames cut into ``n_blocks``
-    contiguous blocks, and the SE taken from the spread of the block sums. Unlike ``dse``
-    (which treats every observation as independent), this allows for the serial correlation
-    of the differences: an artefact a model misses is smooth in time. It does not see errors
-    that every frame shares (the calibrations'). NaN with fewer frames than blocks.
-
-    Parameters
-    ----------
-    pointwise : Mapping
-        ``CompareResult.pointwise``: ``"frame"`` per observation and each candidate's
-        pointwise ELPD, nats.
-    a, b : str
-        Candidate names.
-    n_blocks : int
-    """
-    diff = np.asarray(pointwise[a], float) - np.asarray(pointwise[b], float)
-    _, index = np.unique(np.asarray(pointwise["frame"]), return_inverse=True)
-    per_frame = np.bincount(index, weights=diff)
-    if per_frame.size < n_blocks or n_blocks < 2:
-        return float("nan")
-    sums = np.array([blk.sum() for blk in np.array_split(per_frame, n_blocks)])
-    return float(np.sqrt(n_blocks * np.var(sums, ddof=1)))
 
 
 def parse_candidate(text: str) -> tuple[str, tuple[str, ...]]:
@@ -95,88 +61,6 @@ def parse_candidate(text: str) -> tuple[str, tuple[str, ...]]:
             "for example --candidate two=extended,flexed."
         )
     return name.strip(), postures
-
-
-@dataclass(frozen=True)
-class CompareResult:
-    """PSIS-LOO comparison of candidate shape models on one trial.
-
-    Attributes
-    ----------
-    table : list of dict
-        One row per candidate, best first: candidate, elpd, se, elpd_diff, dse, p_loo,
-        warning (plain words), n_high_khat (observations left with Pareto k > 0.7), n_refit
-        (observations refitted exactly), postures.
-    posteriors : Mapping[str, PosteriorResult]
-    n_observations : int
-        Marker observations scored (frames × visible markers).
-    frames : ndarray of int
-        Frames scored (sampled by every candidate).
-    pointwise : Mapping[str, ndarray]
-        ``"frame"`` and ``"marker"`` (frame number and marker label of each scored
-        observation, shape (n_observations,)) and, per candidate, its leave-one-out log
-        predictive density of each observation (refits included), nats.
-    """
-
-    table: list
-    posteriors: Mapping
-    n_observations: int
-    frames: np.ndarray
-    provenance: Mapping = field(default_factory=dict)
-    pointwise: Mapping = field(default_factory=dict)
-
-    def __post_init__(self):
-        object.__setattr__(self, "posteriors", FrozenDict(dict(self.posteriors)))
-        object.__setattr__(self, "pointwise", FrozenDict(dict(self.pointwise)))
-
-    def block_dse(self, other: str, n_blocks: int = N_BLOCKS) -> float:
-        """:func:`block_dse` of the best candidate against ``other``."""
-        return block_dse(self.pointwise, self.best, other, n_blocks)
-
-    @property
-    def best(self) -> str:
-        return self.table[0]["candidate"]
-
-    def angle_columns(self) -> dict[str, np.ndarray]:
-        """Per frame: every candidate's posterior median angles and their difference to the best (deg)."""
-        any_post = next(iter(self.posteriors.values()))
-        cols = {"frame": any_post.frame_numbers, "time": any_post.time_s}
-        best = np.rad2deg(self.posteriors[self.best].median)
-        for name, post in self.posteriors.items():
-            med = np.rad2deg(post.median)
-            for i, angle in enumerate(cv.ANGLE_NAMES):
-                cols[f"{name}_{angle}"] = med[:, i]
-        for name, post in self.posteriors.items():
-            if name != self.best:
-                diff = np.rad2deg(post.median) - best
-                for i, angle in enumerate(cv.ANGLE_NAMES):
-                    cols[f"{name}_minus_{self.best}_{angle}"] = diff[:, i]
-        return cols
-
-    def save(self, folder) -> dict[str, str]:
-        """Write ``compare.csv``, ``compare_angles.csv``, ``compare.json`` and each candidate's
-        posterior in ``folder/<candidate>/``; a folder holding another command's results is
-        refused (ValueError)."""
-        from probskin.io.atomic import check_not_another_commands
-        from probskin.io.tables import write_csv, write_json
-
-        folder = Path(folder)
-        check_not_another_commands(folder, "compare")
-        folder.mkdir(parents=True, exist_ok=True)
-        paths = {"compare": folder / "compare.csv", "angles": folder / "compare_angles.csv",
-                 "pointwise": folder / "compare_pointwise.csv", "json": folder / "compare.json"}
-        keys = ("candidate", "elpd", "se", "elpd_diff", "dse", "p_loo", "warning", "n_refit", "dse_blocks")
-        write_csv(paths["compare"], {k: np.array([row[k] for row in self.table], dtype=object) for k in keys})
-        write_csv(paths["angles"], self.angle_columns())
-        if self.pointwise:
-            write_csv(paths["pointwise"], {k: np.asarray(v) for k, v in self.pointwise.items()})
-        else:
-            del paths["pointwise"]  # the paths returned are the files written
-        for name, post in self.posteriors.items():
-            post.save(folder / name)
-        write_json(paths["json"], {"table": self.table, "n_observations": self.n_observations,
-                                   "frames": self.frames, "best": self.best, "provenance": dict(self.provenance)})
-        return {k: str(v) for k, v in paths.items()}
 
 
 def _pointwise(post, frames):

@@ -117,7 +117,7 @@ def test_saved_and_streamed_files_store_every_variable_alike(case, tmp_path):
 
     cals, trial, settings, memory = case
     memory.save(tmp_path / "saved", keep="full")
-    sample(trial, cals, settings, store=tmp_path / "streamed.nc", keep="full")
+    sample(trial, cals, settings, store=tmp_path / "streamed.nc", keep="full").save(tmp_path / "streamed")
 
     def dtypes(path):
         out = {}
@@ -128,9 +128,10 @@ def test_saved_and_streamed_files_store_every_variable_alike(case, tmp_path):
                         out[f"{group.name}/{name}"] = var.dtype
         return out
 
-    saved, streamed = dtypes(tmp_path / "saved" / "posterior.nc"), dtypes(tmp_path / "streamed.nc")
+    saved, streamed = dtypes(tmp_path / "saved" / "posterior.nc"), dtypes(tmp_path / "streamed" / "posterior.nc")
     assert saved == streamed
-    assert saved["/posterior/flexion"] == np.int16 and saved["/posterior/flexion_markers"] == np.int16
+    assert saved["/posterior/flexion"] == np.int16  # every band kind of it, along its band dimension
+    assert saved["/diagnostics/rhat"] == np.float64
     assert saved["/posterior/lambda"] == np.float32 and saved["/log_likelihood/markers"] == np.float32
     assert saved["/constant_data/R_map_thigh"] == np.float64
     assert store_module.kind_of("sample_stats", "lp") == "draw"

@@ -175,7 +175,7 @@ def check_writable_folder(path: str | os.PathLike, files: tuple[str, ...] = (), 
 OWN_FILES = {"estimate": ("result.json", "residuals.csv"),
              "sample": ("posterior.nc", "diagnostics.json", "quantities.csv", "cycles_long.csv", "angles_long.csv"),
              "compare": ("compare.csv", "compare_angles.csv", "compare_pointwise.csv", "compare.json", "compare.png"),
-             "contrast": ("contrast.csv",)}
+             "contrast": ("contrast.csv", "contrast.json")}
 
 
 def check_not_another_commands(folder: str | os.PathLike, command: str, what: str = "folder") -> None:

@@ -30,13 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from probskin.quantities.values import KeyValues
-
-#: Columns of ``contrast.csv``.
-CSV_COLUMNS = ("quantity", "unit", "a_median", "b_median", "difference", "lower", "upper", "p_positive",
-               "cycles_a", "cycles_b", "band")
-#: What a contrast's draws carry: ``session`` (two trials of one session, the calibration's shared
-#: error left out) or ``absolute`` (two sessions, each trial's whole band, independent).
-CONTRAST_BANDS = ("session", "absolute")
+from probskin.results.contrast import CONTRAST_BANDS, CSV_COLUMNS, ContrastResult
 
 
 @dataclass(frozen=True)
@@ -84,11 +78,9 @@ class Contrast:
                    self.p_positive(), [self.cycles[0]] * n, [self.cycles[1]] * n, [self.band] * n)
         return {c: np.array(list(v), dtype=object) for c, v in zip(CSV_COLUMNS, columns)}
 
-    def save(self, path, ci: float) -> None:
-        """Write :meth:`summary` as ``contrast.csv``, atomically."""
-        from probskin.io.tables import write_csv
-
-        write_csv(path, self.summary(ci))
+    def result(self, ci: float) -> ContrastResult:
+        """:meth:`summary` as the ``contrast`` result, which saves and loads its folder."""
+        return ContrastResult(self.summary(ci), ci, self.band, self.cycles)
 
 
 def contrast(a: KeyValues, b: KeyValues, seed: int = 0, band: str = "session") -> Contrast:
@@ -133,4 +125,4 @@ def contrast(a: KeyValues, b: KeyValues, seed: int = 0, band: str = "session") -
     return Contrast(a.names, a.units, da, db, db - da, (int(a.complete().sum()), int(b.complete().sum())), band)
 
 
-__all__ = ["CONTRAST_BANDS", "CSV_COLUMNS", "Contrast", "contrast"]
+__all__ = ["CONTRAST_BANDS", "CSV_COLUMNS", "Contrast", "ContrastResult", "contrast"]

@@ -288,36 +288,6 @@ def read_quantities(path, n_frames: int, advice: str = "sample the trial again")
     return table, tuple(cycles.values()), events
 
 
-def read_cycles(path, n_frames: int) -> tuple[tuple[Cycle, ...], str]:
-    """The cycles and the events' source a ``quantities.csv`` was computed on (:func:`read_quantities`).
-
-    Parameters
-    ----------
-    path : path-like
-        A ``quantities.csv`` written by ``probskin sample``.
-    n_frames : int
-        The frames of the trial sampled.
-
-    Returns
-    -------
-    cycles : tuple of Cycle
-    events : str
-
-    Raises
-    ------
-    ValueError
-        If the file is missing, lacks the cycles' columns (written before they were kept), or
-        is refused by :func:`read_quantities`.
-    """
-    from pathlib import Path
-
-    path = Path(path)
-    if not path.is_file():
-        raise ValueError(f"Expected the key values of a sample folder at {path}, but there is no such file; "
-                         "sample the trial again with this version.")
-    return read_quantities(path, n_frames, "sample the trial again with this version")[1:]
-
-
 def _cycle_values(curves: np.ndarray, cycle: Cycle, shared: np.ndarray | None = None) -> np.ndarray:
     """Key values (n_draws, n_quantities) of one cycle's normalised curves (n_draws, n_points, 3).
 
@@ -429,4 +399,4 @@ def key_values(draws_deg: np.ndarray, time_s: np.ndarray, cycles, events: str = 
 
 
 __all__ = ["GAIT_QUANTITIES", "KeyValues", "MEAN", "QUANTITIES_NUMBERS", "QUANTITIES_REQUIRED", "TRIAL_QUANTITIES",
-           "key_values", "read_cycles", "read_quantities"]
+           "key_values", "read_quantities"]
