@@ -18,7 +18,6 @@ internal/external rotation (Fig. 2 and 3).
 from __future__ import annotations
 
 import warnings
-from pathlib import Path
 from typing import Mapping, Sequence
 
 import numpy as np
@@ -28,8 +27,8 @@ from probskin.batch.planning import Plan
 from probskin.batch.units import is_finished, read_record, sentence, warning_lines
 from probskin.curves import mean_sd, normalise_curve
 from probskin.io.schema import read_json
-from probskin.io.tables import read_csv, write_csv, write_json
 from probskin.provenance import file_sha256, versions
+from probskin.results.batch import BatchResult
 
 #: Points of the normalised time axis 0, 0.01, ..., 1 on which curves are averaged.
 CURVE_POINTS = 101
@@ -49,9 +48,16 @@ KEY_VALUE_COLUMNS = ("unit", "subject", "trial", "model", "quantity", "median", 
                      "between_cycle_sd", "n_cycles", "events")
 
 
-def _write_rows(path: Path, columns: Sequence[str], rows: Sequence[Mapping]) -> None:
-    """Rows of dicts as CSV with the given columns (missing cells empty), atomically."""
-    write_csv(path, {c: np.array([row.get(c) for row in rows], dtype=object) for c in columns})
+def _columns(columns: Sequence[str], rows: Sequence[Mapping]) -> dict[str, np.ndarray]:
+    """Rows of dicts as a table's columns (missing cells None: empty in the CSV)."""
+    return {c: np.array([row.get(c) for row in rows], dtype=object) for c in columns}
+
+
+def _unit_result(unit):
+    """The finished unit's result, read through its type (:func:`probskin.results.read.load_result`)."""
+    from probskin.results.read import load_result
+
+    return load_result(unit.folder)
 
 
 def _calibrated(plan: Plan, notes: list[str]) -> dict[str, dict[str, np.ndarray]]:
@@ -124,8 +130,8 @@ def _curve_members(plan: Plan, curve, records: dict, calibrated: dict, notes: li
             notes.append(f"no {curve.name} curve for subject {unit.subject}: postures {curve.zero} and "
                          f"{curve.one} have the same calibrated {curve.angle}")
             continue
-        cols = read_csv(unit.folder / "angles.csv")
         try:
+            cols = _unit_result(unit).columns()
             _, values = normalise_curve(cols["time"], cols[curve.angle], zero, one, CURVE_POINTS, curve.turn)
         except ValueError as err:
             notes.append(f"no {curve.name} curve for unit {unit.id}: {sentence(err)}")
@@ -154,11 +160,12 @@ def _key_value_rows(plan: Plan, records: dict, notes: list) -> list[dict]:
     """``key_values.csv`` rows: the ``mean`` rows of each finished sample unit's ``quantities.csv``."""
     rows = []
     for unit in plan.units:
-        path = unit.folder / "quantities.csv"
-        if unit.method != "sample" or unit.id not in records or not path.is_file():
+        if unit.method != "sample" or unit.id not in records:
             continue
         try:
-            q = read_csv(path)
+            q = _unit_result(unit).quantities
+            if not q:
+                continue
             cycle = np.asarray(q["cycle"], dtype=str)
             n_cycles = len({c for c in cycle if c != "mean"})
             head = {"unit": unit.id, "subject": unit.subject, "trial": unit.trial, "model": unit.model}
@@ -190,20 +197,16 @@ def summarise(plan: Plan, last_run: Mapping | None = None) -> dict[str, str]:
         ``{"study", "summary", "curves", "curves_subjects", "key_values"}`` -> written path.
     """
     study, out = plan.study, plan.out
-    paths = {"study": out / "study.json", "summary": out / "summary.csv", "curves": out / "curves.csv",
-             "curves_subjects": out / "curves_subjects.csv", "key_values": out / "key_values.csv"}
     rows, entries, records = _unit_rows(plan)
-    _write_rows(paths["summary"], SUMMARY_COLUMNS, rows)
     notes: list[str] = []
     calibrated = _calibrated(plan, notes)
     curve_rows, subject_rows = _curve_rows(plan, records, calibrated, notes)
-    _write_rows(paths["curves"], CURVE_COLUMNS, curve_rows)
-    _write_rows(paths["curves_subjects"], SUBJECT_CURVE_COLUMNS, subject_rows)
-    _write_rows(paths["key_values"], KEY_VALUE_COLUMNS, _key_value_rows(plan, records, notes))
-
+    key_value_rows = _key_value_rows(plan, records, notes)
     n_ok = sum(e["status"] == "ok" for e in entries)
     study_file = str(study.path) if study.path else None
-    write_json(paths["study"], {
+    files = {"summary": "summary.csv", "curves": "curves.csv", "curves_subjects": "curves_subjects.csv",
+             "key_values": "key_values.csv"}
+    record = {
         "kind": "probskin-batch",
         "format": FORMAT,
         "name": study.name,
@@ -219,11 +222,13 @@ def summarise(plan: Plan, last_run: Mapping | None = None) -> dict[str, str]:
         "calibrated_deg": {sid: {p: dict(zip(cv.ANGLE_NAMES, map(float, a))) for p, a in cals.items()}
                            for sid, cals in calibrated.items()},
         "n_units": len(entries), "n_ok": n_ok, "n_failed": sum(e["status"] == "failed" for e in entries),
-        "files": {k: v.name for k, v in paths.items() if k != "study"},
+        "files": files,
         "columns": {"summary": list(SUMMARY_COLUMNS), "curves": list(CURVE_COLUMNS),
                     "curves_subjects": list(SUBJECT_CURVE_COLUMNS), "key_values": list(KEY_VALUE_COLUMNS)},
         "notes": notes,
         "last_run": dict(last_run or {}),
         "units": entries,
-    })
-    return {k: str(v) for k, v in paths.items()}
+    }
+    result = BatchResult(record, _columns(SUMMARY_COLUMNS, rows), _columns(CURVE_COLUMNS, curve_rows),
+                         _columns(SUBJECT_CURVE_COLUMNS, subject_rows), _columns(KEY_VALUE_COLUMNS, key_value_rows))
+    return result.save(out)

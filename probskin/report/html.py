@@ -1,6 +1,6 @@
 """One self-contained HTML report of finished result folders (figures embedded as PNG).
 
-:func:`render_report` turns loaded folders (:mod:`probskin.report.folders`) into a single
+:func:`render_report` turns loaded results (:func:`probskin.results.read.load_result`) into a single
 HTML page — no scripts, images as base64 ``data:`` URIs, links only to the documentation
 site (:data:`DOCS_URL`), so it reads offline and prints — and :func:`write_report` reads
 the folders and writes the page atomically.
@@ -24,7 +24,8 @@ import numpy as np
 
 from probskin import conventions as cv
 from probskin.report import figures, mcmc
-from probskin.report.folders import load_folder, trial_key
+from probskin.results.layout import trial_key
+from probskin.results.read import load_result
 from probskin.report.text import (amplitude_row, cycles_caption, describe_comparison, gap_reasons, key_value_rows,
                                   landmark_row, monte_carlo_sentence, pareto_warnings)
 
@@ -146,8 +147,9 @@ def _truth_of(result, context, frames=None) -> tuple[Mapping | None, str]:
 def _static_part(result) -> list[str]:
     """The static's picture, where the folder keeps one (``static.json``)."""
     from probskin.report.static import plot_static
+    from probskin.static_picture import StaticPicture
 
-    picture = getattr(result, "static", None)
+    picture = StaticPicture.load(result.path) if result.path is not None else None
     if picture is None:
         return []
     return ["<h4>The static</h4>", _figure(plot_static(picture), (
@@ -160,7 +162,7 @@ def _static_part(result) -> list[str]:
 
 # --------------------------------------------------------------------------- estimate
 def _estimate_section(result, context) -> str:
-    s = result.summary
+    s = result.summary()
     rms = s.get("median_rms_mm", {})
     rows = [
         ("method", s["method"]), ("shape", s["shape"]), ("calibrations", ", ".join(s["calibrations"])),
@@ -231,7 +233,7 @@ def _failed_list(d: Mapping, limit: int = 12) -> str:
 
 def _named(estimates) -> dict:
     """Legend names of estimates: method and shape where those are unique, else the full labels."""
-    short = [f"{e.summary['method']} ({e.summary['shape']})" for e in estimates]
+    short = [f"{e.method} ({e.shape_kind})" for e in estimates]
     return dict(zip(short if len(set(short)) == len(short) else [e.label for e in estimates], estimates))
 
 
@@ -239,7 +241,7 @@ def _baselines(result, estimates) -> tuple[dict, str]:
     key = trial_key(result)
     if key[0] is None:
         return {}, "This posterior's provenance does not name its trial, so no estimate could be matched to it."
-    chosen = _named([e for e in estimates if e.summary["method"] in BASELINE_METHODS and trial_key(e) == key])
+    chosen = _named([e for e in estimates if e.method in BASELINE_METHODS and trial_key(e) == key])
     note = (f"Baselines of the same trial: {', '.join(chosen)}." if chosen else
             "No local or lu estimate of this trial is among the report's folders.")
     return chosen, note
@@ -485,8 +487,16 @@ def _overview(results, context) -> str:
 
 
 #: Folder kind -> (section title, writer of the section's body).
+def _contrast_section(result, context) -> str:
+    t = result.table
+    rows = [[t["quantity"][i], t["unit"][i], t["difference"][i], t["lower"][i], t["upper"][i], t["p_positive"][i]]
+            for i in range(len(t["quantity"]))]
+    return _table(rows, ("quantity", "unit", "difference (second − first)", "lower", "upper", "P(> 0)"))
+
+
 SECTIONS = {
     "estimate": ("Estimate", _estimate_section),
+    "contrast": ("Contrast", _contrast_section),
     "sample": ("Posterior", _sample_section),
     "compare": ("Comparison", _compare_section),
     "batch": ("Study", _batch_section),
@@ -566,7 +576,7 @@ def write_report(folders: Sequence, out, frame: int | None = None, progress: boo
 
     if not folders:
         raise ValueError("Expected at least one result folder to report on, got none.")
-    results = [load_folder(f) for f in folders]
+    results = [load_result(f) for f in folders]
     if frame is not None:  # every input checked before the progress bar starts: errors come alone
         for result in results:
             if result.kind == "sample" and result.diagnostics.get("per_frame"):
