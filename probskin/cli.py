@@ -601,7 +601,7 @@ def _cmd_contrast(args) -> int:
         tables.append(KeyValues.from_posterior(result, result.cycles, result.events, band=band))
     found = contrast(*tables, seed=args.seed, band=band)
     with atomic_folder(out) as stage:
-        found.result(args.ci).save(stage)
+        paths = [_written(stage, out, p) for p in found.result(args.ci).save(stage).values()]
     rows = found.summary(args.ci)
     how = ("within-session band: one session's statics, so the calibration's shared error cancels" if band == "session"
            else "absolute bands: the statics differ, so the two are sessions of their own and each one's landmark "
@@ -611,7 +611,7 @@ def _cmd_contrast(args) -> int:
     for j, name in enumerate(rows["quantity"]):
         print(f"  {name:<28} {rows['difference'][j]:+7.2f} [{rows['lower'][j]:+7.2f}, {rows['upper'][j]:+7.2f}] "
               f"{rows['unit'][j]:<8} P(> 0) = {rows['p_positive'][j]:.2f}")
-    print(f"wrote {out / 'contrast.csv'}")
+    print(_wrote(paths))
     return 0
 
 

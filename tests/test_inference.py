@@ -184,7 +184,12 @@ def test_sample_end_to_end_bands_and_datatree(rotation_case, tmp_path):
     assert dict(dt["posterior"]["flexion"].sizes)["frame"] == 40
     assert dt["log_likelihood"]["markers"].dims == ("chain", "draw", "frame", "marker")
     # angles are stored in steps of 0.01°
-    np.testing.assert_allclose(np.median(dt["posterior"]["internal_rotation"], axis=(0, 1)),
+    assert dt["posterior"]["flexion"].dims == ("chain", "draw", "frame", "band")
+    assert list(dt["posterior"]["band"].values) == ["absolute", "markers", "session"]
+    # the per-frame diagnostics are the tree's (frame, angle) variables, as the result holds them
+    assert dt["diagnostics"]["rhat"].dims == ("frame", "angle")
+    np.testing.assert_allclose(dt["diagnostics"]["rhat"].sel(angle="flexion"), result.diagnostics["per_frame"]["rhat_flexion"])
+    np.testing.assert_allclose(np.median(dt["posterior"]["internal_rotation"].sel(band="absolute"), axis=(0, 1)),
                                np.rad2deg(result.median[:, 2]), atol=0.006)
     # 500 draws by default, over all walkers
     assert dt["posterior"].sizes["chain"] * dt["posterior"].sizes["draw"] >= 500

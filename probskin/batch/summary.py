@@ -29,6 +29,7 @@ from probskin.curves import mean_sd, normalise_curve
 from probskin.io.schema import read_json
 from probskin.provenance import file_sha256, versions
 from probskin.results.batch import BatchResult
+from probskin.results.layout import FILES
 
 #: Points of the normalised time axis 0, 0.01, ..., 1 on which curves are averaged.
 CURVE_POINTS = 101
@@ -204,8 +205,7 @@ def summarise(plan: Plan, last_run: Mapping | None = None) -> dict[str, str]:
     key_value_rows = _key_value_rows(plan, records, notes)
     n_ok = sum(e["status"] == "ok" for e in entries)
     study_file = str(study.path) if study.path else None
-    files = {"summary": "summary.csv", "curves": "curves.csv", "curves_subjects": "curves_subjects.csv",
-             "key_values": "key_values.csv"}
+    files = dict(zip(("summary", "curves", "curves_subjects", "key_values"), FILES["batch"][1:]))
     record = {
         "kind": "probskin-batch",
         "format": FORMAT,
