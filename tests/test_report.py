@@ -488,8 +488,8 @@ def test_forest_plot_of_key_values_across_subjects(tmp_path):
     from probskin.batch import KEY_VALUE_COLUMNS, SUMMARY_COLUMNS
     from probskin.io.tables import write_csv, write_json
 
-    write_json(tmp_path / "study.json", {"kind": "probskin-batch", "name": "gait", "units": [], "n_units": 2,
-                                         "ci": 0.8})
+    write_json(tmp_path / "study.json", {"layout": 2, "kind": "probskin-batch", "name": "gait", "units": [],
+                                         "n_units": 2, "ci": 0.8})
     write_csv(tmp_path / "summary.csv", {c: np.array([], dtype=object) for c in SUMMARY_COLUMNS})
     write_csv(tmp_path / "curves.csv", {"curve": np.array([], dtype=object)})
     units = ["s1/walk/sample-two", "s2/walk/sample-two"]
@@ -600,7 +600,7 @@ def _hostile_batch(folder):
         "method": np.array([HOSTILE[0]] * n), "angle": np.array(["flexion"] * n), "time": np.linspace(0, 1, n),
         "mean": np.zeros(n), "sd": np.ones(n), "n": np.full(n, 2)})
     write_json(folder / "study.json", _poison({
-        "name": "a study", "study": {"path": "study.toml", "sha256": "ab" * 32}, "versions": {"probskin": "0"},
+        "layout": 2, "name": "a study", "study": {"path": "study.toml", "sha256": "ab" * 32}, "versions": {"probskin": "0"},
         "methods": ["local"], "models": {"m": {"postures": ["extended"], "delta": "flexion"}},
         "sampler": {"tau": 0.07, "likelihood": "gaussian"}, "ci": 0.9, "solver": "lm", "seed": 1,
         "subjects": {"s": "model.toml"}, "n_units": n, "n_ok": 1, "n_failed": 1, "notes": ["a note"],

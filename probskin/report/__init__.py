@@ -1,7 +1,7 @@
 """Figures and a self-contained HTML report of finished results; nothing here re-runs inference.
 
-- :mod:`.folders`: recognise and read result folders of ``estimate``, ``sample`` and
-  ``compare`` (:func:`load_folder`), with the same accessors as the in-memory results.
+- :mod:`.folders`: :func:`load_folder`, which reads a result folder of any kind through its
+  result type (:func:`probskin.results.read.load_result`): the same types as in memory.
 - :mod:`.figures`: knee angles with bands, MAP and baselines; residuals; per-frame
   convergence; the comparison of candidates; the seed paper's normalised view across subjects.
 - :mod:`.mcmc`: ArviZ trace, rank and pair plots of one frame.
