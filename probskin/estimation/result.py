@@ -247,7 +247,9 @@ class EstimateResult:
         s = meta["summary"]
         n = int(s["n_frames"])
         delta = tuple(s.get("delta") or ())
-        lam = np.column_stack([np.asarray(residuals[f"lambda_{d}"], float) for d in delta]) if delta else np.zeros((n, 0))
+        lam_columns = [c for c in residuals if c.startswith("lambda_")]  # one per δ, in order
+        lam = (np.column_stack([np.asarray(residuals[c], float) for c in lam_columns]) if lam_columns
+               else np.zeros((n, 0)))
         nan = lambda *shape: np.full((n, *shape), np.nan)  # noqa: E731
         rms = np.column_stack([np.asarray(residuals[f"{seg}_rms_mm"], float) for seg in cv.SEGMENTS])
         seen = np.column_stack([np.nan_to_num(np.asarray(residuals.get(f"{seg}_markers", np.zeros(n)), float))
@@ -293,7 +295,4 @@ def _read(folder: Path) -> tuple[Mapping, Mapping, Mapping]:
     residual_values = ("frame", *RESIDUAL_VALUES)
     residuals = check_columns(folder, _RESIDUALS, read_table(folder, _RESIDUALS, n, residual_values),
                               RESIDUALS_COLUMNS, residual_values)
-    lam = [f"lambda_{d}" for d in meta["summary"].get("delta") or ()]
-    if lam:
-        check_columns(folder, _RESIDUALS, residuals, lam)
     return meta, angles, residuals
