@@ -208,10 +208,10 @@ def test_the_full_band_contains_the_marker_band_and_says_what_it_holds(rigid_sub
     assert ok.mean() > 0.9
     assert np.all((full.upper - full.lower)[ok] > 3 * (markers.upper - markers.lower)[ok])
     assert np.all((full.lower <= truth)[ok] & (truth <= full.upper)[ok])
-    # the marker model's chains are stored beside the full draws and keep the same median
+    # the marker model's chains are stored beside the full draws (band "markers") and keep the same median
     post = full.datatree["posterior"]
-    assert "flexion_markers" in post.data_vars
-    np.testing.assert_allclose(np.median(post["flexion_markers"].values, axis=(0, 1)),
+    assert list(post["band"].values) == ["absolute", "markers", "session"]
+    np.testing.assert_allclose(np.median(post["flexion"].sel(band="markers").values, axis=(0, 1)),
                                np.rad2deg(markers.median[ok, 0]), atol=0.05)
     assert full.diagnostics["band_includes"].startswith("Bands include marker noise")
     assert "landmark palpation error" in full.diagnostics["band_includes"]
