@@ -135,7 +135,7 @@ def test_report_refuses_a_posterior_folder_whose_angles_have_no_bands_in_one_sen
 
     out = lab / "out"
     assert _estimate(lab, out) == 0
-    (out / "diagnostics.json").write_text(json.dumps({"n_frames": 5, "ci": 0.9, "n_failed": 0, "settings": {}}))
+    (out / "diagnostics.json").write_text(json.dumps({"layout": 2, "n_frames": 5, "ci": 0.9, "n_failed": 0, "settings": {}}))
     capsys.readouterr()
     assert main(["report", str(out), "--out", str(lab / "report.html")]) == 2
     err = capsys.readouterr().err.strip()
