@@ -65,8 +65,10 @@ _SAVED_BANDS = {"median": "", "lower": "_lower", "upper": "_upper", "hdi_lower":
                 "hdi_upper": "_hdi_upper", "curve_lower": "_curve_lower", "curve_upper": "_curve_upper",
                 "map_angles": "_map"}
 #: Columns of ``angles.csv`` read back, and those that must hold numbers.
-SAMPLE_ANGLES_COLUMNS = ("frame", "time", *cv.ANGLE_NAMES, *(f"{a}{s}" for s in list(_SAVED_BANDS.values())[1:]
-                                                             for a in cv.ANGLE_NAMES), "status")
+SAMPLE_ANGLES_COLUMNS = ("frame", "time", *cv.ANGLE_NAMES,
+                         *(f"{a}{s}" for a in cv.ANGLE_NAMES for s in ("_lower", "_upper", "_map")),
+                         *(f"{a}{s}" for s in ("_hdi_lower", "_hdi_upper", "_curve_lower", "_curve_upper")
+                           for a in cv.ANGLE_NAMES), "status")
 _ANGLE_VALUES = tuple(c for c in SAMPLE_ANGLES_COLUMNS if c not in ("frame", "status"))
 #: Columns of ``quantities.csv`` and ``cycles_long.csv`` that the report reads.
 QUANTITIES_COLUMNS = ("quantity", "cycle", "median", "lower", "upper", "unit", "between_cycle_sd")
