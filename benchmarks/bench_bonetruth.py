@@ -52,11 +52,30 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
+from bonetruth_fit import (  # noqa: F401  (the tests read the fit's machinery through this module)
+    CI,
+    LITERATURE_LAG_S,
+    LITERATURE_LENGTH_SCALE,
+    N_PARAMS,
+    OFF,
+    Z,
+    axis_prior,
+    band_variance,
+    band_width,
+    calibrated,
+    coupling_prior,
+    describe,
+    fmt,
+    learn,
+    linearise,
+    literature_prior,
+    prior_from,
+    prior_line,
+    rms,
+    variants,
+)
 from scipy.spatial.transform import Rotation
 
-from bonetruth_fit import (  # noqa: F401  (the tests read the fit's machinery through this module)
-    CI, LITERATURE_LAG_S, LITERATURE_LENGTH_SCALE, N_PARAMS, OFF, Z, axis_prior, band_variance, band_width, calibrated,
-    coupling_prior, describe, fmt, learn, linearise, literature_prior, prior_from, prior_line, rms, variants)
 from probskin import conventions as cv
 from probskin.calibration import Calibration
 from probskin.estimation import estimate

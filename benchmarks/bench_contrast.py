@@ -25,8 +25,8 @@ import warnings
 from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
-
 from bench_quantities import gait_subject
+
 from probskin.inference import SamplerSettings, sample
 from probskin.quantities import KeyValues, detect_events, key_values, trial_cycles
 from probskin.quantities.contrast import contrast

@@ -23,12 +23,12 @@ import numpy as np
 
 from probskin import conventions as cv
 from probskin.calibration import calibrate, read_trial
+from probskin.config.model import load_model
 from probskin.estimation import estimate
 from probskin.inference import SamplerSettings, sample
-from probskin.config.model import load_model
-from probskin.storage.tables import read_csv
 from probskin.report.truth import errors_against_truth
 from probskin.simulate import SimOptions, simulate_study
+from probskin.storage.tables import read_csv
 
 METHODS = ("lu", "proposed", "posterior median")
 

@@ -37,13 +37,13 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_sample import _subject  # noqa: E402  (the benchmarks' simulated subjects)
 
 from probskin.calibration import calibrate, read_trial  # noqa: E402
+from probskin.config.model import load_model  # noqa: E402
 from probskin.conventions import ANGLE_NAMES  # noqa: E402
+from probskin.datasets.examples import find_example  # noqa: E402
 from probskin.estimation import estimate  # noqa: E402
 from probskin.inference import SamplerSettings, sample  # noqa: E402
-from probskin.datasets.examples import find_example  # noqa: E402
-from probskin.readers.lowpass import butterworth, filter_runs, lowpass  # noqa: E402
-from probskin.config.model import load_model  # noqa: E402
 from probskin.quantities import KeyValues, whole_trial  # noqa: E402
+from probskin.readers.lowpass import butterworth, filter_runs, lowpass  # noqa: E402
 
 REPOSITORY = Path(__file__).resolve().parents[1]
 SHARED = Path(os.environ.get("PROBSKIN_SHARED_DATA") or REPOSITORY.parent / "shared" / "data") / "real"

@@ -27,8 +27,8 @@ import numpy as np
 
 from probskin.calibration import calibrate
 from probskin.cli import main
-from probskin.datasets.examples import cache_folder
 from probskin.config.model import parse_model
+from probskin.datasets.examples import cache_folder
 from probskin.readers.markers import read_markers
 
 SESSIONS = {

@@ -14,9 +14,9 @@ import os
 import textwrap
 from pathlib import Path
 
-from probskin.init_model import ModelProposal, relative_to
 from probskin.config.model_virtual import virtual_lines
 from probskin.config.tomlfile import toml_key, toml_string
+from probskin.init_model import ModelProposal, relative_to
 
 #: The start of the first line of every model file ``probskin init`` writes.
 INIT_SIGNATURE = "# probskin init:"
@@ -125,8 +125,8 @@ def write_proposal(proposal: ModelProposal, out) -> Path:
     """
     import tomllib
 
-    from probskin.storage.atomic import write_text
     from probskin.config.model import parse_model
+    from probskin.storage.atomic import write_text
     from probskin.storage.outputs import check_own_file
 
     out = Path(out)

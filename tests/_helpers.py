@@ -20,8 +20,8 @@ import numpy as np
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
-from probskin.readers.trc import write_trc
 from probskin.calibration import Calibration
+from probskin.readers.trc import write_trc
 from probskin.readers.trial import MarkerTrial
 from probskin.simulate import SimOptions, Subject
 

@@ -10,10 +10,10 @@ import pytest
 
 import probskin
 from probskin.batch import plan_study
-from probskin.compare import compare
+from probskin.comparison import compare
+from probskin.config.study import load_study
 from probskin.estimation import estimate
 from probskin.inference import SamplerSettings, sample
-from probskin.config.study import load_study
 
 MODEL = """\
 side = "right"

@@ -25,14 +25,14 @@ import pytest
 from _helpers import simulated_case
 from scipy.spatial.transform import Rotation
 
-from probskin.readers.trc import write_trc
 from probskin.calibration import Calibration, calibrate
-from probskin.normalised import agreement
+from probskin.config.model import load_model, write_model
 from probskin.estimation import estimate
 from probskin.frozen import FrozenDict
-from probskin.config.model import load_model, write_model
 from probskin.kinematics import knee_angles
 from probskin.kinematics.axis import AxisCorrection, FunctionalAxis
+from probskin.normalised import agreement
+from probskin.readers.trc import write_trc
 from probskin.simulate import SimOptions, Subject
 
 SEEDS = (0, 1, 2)
@@ -420,13 +420,12 @@ def _walk_survey():
 
     sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "examples" / "gait2354"))
     import run as gait
+    from _paths import real_path
 
     from probskin.calibration import read_trial
     from probskin.config.model import FlexionAxisSource
-    from probskin.readers.mot import read_mot
     from probskin.kinematics.axis import CrossTalk
-
-    from _paths import real_path
+    from probskin.readers.mot import read_mot
 
     data = real_path("gait2354_subject01")
     if not (data / gait.WALK).is_file():

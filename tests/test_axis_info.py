@@ -5,9 +5,9 @@ from dataclasses import replace
 
 import numpy as np
 
-from probskin.readers.trc import write_trc
 from probskin.cli import main
 from probskin.config.model import write_model
+from probskin.readers.trc import write_trc
 from probskin.simulate import SimOptions, Subject
 
 

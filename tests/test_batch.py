@@ -19,19 +19,12 @@ import numpy as np
 import pytest
 from _helpers import csv_rows
 
-from probskin.batch import (
-    CURVE_COLUMNS,
-    KEY_VALUE_COLUMNS,
-    SUMMARY_COLUMNS,
-    plan_study,
-    run_study,
-    subject_ids,
-    unit_seed,
-)
+from probskin.batch import (CURVE_COLUMNS, KEY_VALUE_COLUMNS, SUMMARY_COLUMNS, plan_study, run_study, subject_ids,
+                            unit_seed)
 from probskin.batch.runner import lock
 from probskin.cli import main
-from probskin.normalised import agreement, normalise_curve
 from probskin.config.study import load_study
+from probskin.normalised import agreement, normalise_curve
 from probskin.readers.trc import read_trc, write_trc
 from probskin.readers.trial import MarkerTrial
 from probskin.simulate import simulate_study

@@ -14,8 +14,8 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 import bench_bonetruth as bt  # noqa: E402
-
 from _paths import SHARED_DATA  # noqa: E402
+
 from probskin.inference import discrepancy as dsc  # noqa: E402
 
 STA = SHARED_DATA / "sta_opendata"

@@ -6,17 +6,10 @@ import numpy as np
 import pytest
 from _helpers import calibrate_postures, model_from_text
 
-from probskin.readers.trc import write_trc
-from probskin.calibration import (
-    QUASI_STATIC_SPEED_MM_S,
-    SPEED_BASELINE_S,
-    Calibration,
-    QuasiStaticWarning,
-    marker_speed,
-    quasi_static_speed_mm_s,
-    stillest_window,
-)
+from probskin.calibration import (QUASI_STATIC_SPEED_MM_S, SPEED_BASELINE_S, Calibration, QuasiStaticWarning,
+                                  marker_speed, quasi_static_speed_mm_s, stillest_window)
 from probskin.config.model import load_model
+from probskin.readers.trc import write_trc
 from probskin.readers.trial import MarkerTrial
 
 RATE_HZ = 100.0
@@ -181,8 +174,9 @@ def test_posture_noise_is_the_measurement_noise_whatever_the_sway(noise_mm):
 
 
 def test_a_rigidly_moving_noise_free_cluster_has_no_noise():
-    from probskin.calibration.static import _rigid_noise_mm
     from scipy.spatial.transform import Rotation
+
+    from probskin.calibration.static import _rigid_noise_mm
 
     rng = np.random.default_rng(0)
     shape = rng.normal(0, 0.05, (4, 3))

@@ -10,12 +10,12 @@ import pytest
 from _helpers import model_from_text
 from scipy.spatial.transform import Rotation
 
-from probskin.readers.trc import write_trc
 from probskin.calibration import Calibration, PlausibilityWarning
 from probskin.config.model import load_model, write_model
-from probskin.readers.trial import MarkerTrial
 from probskin.kinematics.virtual import chord_centre, chord_offset_m, kad_apex, mirror
 from probskin.landmark_sources import STEP_M, WAND_SD_MM, WIDTH_SD_MM
+from probskin.readers.trc import write_trc
+from probskin.readers.trial import MarkerTrial
 
 
 def test_the_chord_reproduces_pycgms_published_example():

@@ -234,7 +234,8 @@ def test_every_command_help_ends_with_two_runnable_examples(tmp_path, monkeypatc
     import argparse
     import shlex
 
-    from probskin.cli.parser import EXAMPLES, build_parser as _build_parser
+    from probskin.cli.parser import EXAMPLES
+    from probskin.cli.parser import build_parser as _build_parser
 
     parser = _build_parser()
     (commands,) = [a for a in parser._actions if isinstance(a, argparse._SubParsersAction)]

@@ -21,6 +21,7 @@ import numpy as np
 import pytest
 
 from probskin.cli import main
+from probskin.errors import InputError
 from probskin.readers.trc import read_trc, write_trc
 from probskin.readers.trial import MarkerTrial
 from probskin.simulate import SimOptions, simulate_study
@@ -1359,10 +1360,10 @@ def test_inputs_200000_labels_are_checked_in_linear_time(subject):
     model = parse_model(data, base_dir=subject, source="model.toml")
     assert len(model.cluster_labels) == 200_000
     data["segments"]["shank"] = labels[100_000:] + [labels[99_999]]  # shared, found at the very end
-    with pytest.raises(ValueError, match=r"share no marker, got 'M99999' in both"):
+    with pytest.raises(InputError, match=r"share no marker, got 'M99999' in both"):
         parse_model(data, base_dir=subject, source="model.toml")
     data["segments"]["shank"] = labels[100_000:] + [labels[100_000]]  # a duplicate at the very end
-    with pytest.raises(ValueError, match=r"distinct markers, got 'M100000' twice"):
+    with pytest.raises(InputError, match=r"distinct markers, got 'M100000' twice"):
         parse_model(data, base_dir=subject, source="model.toml")
     assert time.perf_counter() - start < 5
 
@@ -1565,7 +1566,7 @@ def report_posterior_renamed_dimension(s):
     sample = _sample_folder(s)
     crafted.posterior_renamed_dimension(s, sample / "posterior.nc", name="renamed.nc").replace(
         sample / "posterior.nc")
-    return _report(s, sample), ["posterior/flexion has the dimensions chain, draw, frames instead of chain, draw, frame",
+    return _report(s, sample), ["posterior/flexion has the dimensions chain, draw, frames, band instead of chain, draw, frame, band",
                                 _REFUSED]
 
 
@@ -1692,7 +1693,7 @@ def test_the_memory_estimate_refuses_what_would_not_fit_and_its_advice_fits():
                                                                                         2, 100)
     # the measurement it is built on: 1.65 GB at 5,000 draws on one 50-frame block
     assert 1.3e9 < sampling_memory(SamplerSettings(draws=5000), 2, 50) < 2.5e9
-    with pytest.raises(ValueError, match=r"at most (\d+)") as err:
+    with pytest.raises(InputError, match=r"at most (\d+)") as err:
         check_memory(SamplerSettings(draws=10**7, jobs=2), 2, 100, available=8 << 30)
     most = int(_re.search(r"at most (\d+)", str(err.value)).group(1))
     check_memory(SamplerSettings(draws=most, jobs=2), 2, 100, available=8 << 30)  # fits
@@ -1736,13 +1737,13 @@ def test_load_posterior_refuses_a_crafted_posterior_in_one_sentence(subject):
 
     sample = _sample_folder(subject)
     crafted.edit_json(sample / "diagnostics.json", lambda r: r.update(n_frames=1e999))
-    with pytest.raises(ValueError, match=r"^Expected a complete sample folder at .*samp, got diagnostics\.json with "
+    with pytest.raises(InputError, match=r"^Expected a complete sample folder at .*samp, got diagnostics\.json with "
                                          r"n_frames = inf \(expected a whole number from 0 to 10000000\); sample the "
                                          r"trial again\.$"):
         load_posterior(sample)
     crafted.edit_json(sample / "diagnostics.json", lambda r: r.update(n_frames=6))
     crafted.posterior_renamed_dimension(subject, sample / "posterior.nc", name="r.nc").replace(sample / "posterior.nc")
-    with pytest.raises(ValueError, match=r"posterior/flexion has the dimensions chain, draw, frames"):
+    with pytest.raises(InputError, match=r"posterior/flexion has the dimensions chain, draw, frames"):
         load_posterior(sample)
 
 
@@ -2530,7 +2531,7 @@ def test_write_lab_keeps_the_promise(tmp_path):
     lab = tmp_path / "lab"
     lab.mkdir()
     (lab / "model.toml").write_text("# my own model\n")
-    with pytest.raises(ValueError, match=r"^Expected a lab folder in which probskin replaces only files it wrote, "
+    with pytest.raises(InputError, match=r"^Expected a lab folder in which probskin replaces only files it wrote, "
                                          r"got .*model\.toml, which probskin did not write") as err:
         write_lab(sample, lab, {"first": [0]}, placed)
     _check_message(str(err.value), ["model.toml"])
@@ -2631,9 +2632,9 @@ def test_a_result_saved_through_atomic_folder_keeps_the_promise(subject):
     """docs/errors.md: from Python, `save(folder)` replaces files of its names (as numpy's writers
     do); written through atomic_folder it replaces only what probskin wrote, as the command does."""
     from probskin.calibration import calibrate, read_trial
+    from probskin.config.model import load_model
     from probskin.estimation import estimate
     from probskin.storage.atomic import atomic_folder
-    from probskin.config.model import load_model
 
     model = load_model(subject / "model.toml")
     result = estimate(read_trial(subject / "flexion_2s.trc", model), [calibrate(model, ["extended"])["extended"]],
@@ -2641,7 +2642,7 @@ def test_a_result_saved_through_atomic_folder_keeps_the_promise(subject):
     folder = subject / "mine"
     folder.mkdir()
     (folder / "angles.csv").write_text("my own angles\n")
-    with pytest.raises(ValueError, match=r"got .*mine/angles\.csv, which probskin did not write"):
+    with pytest.raises(InputError, match=r"got .*mine/angles\.csv, which probskin did not write"):
         with atomic_folder(folder) as stage:
             result.save(stage)
     assert (folder / "angles.csv").read_text() == "my own angles\n"

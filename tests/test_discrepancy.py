@@ -11,14 +11,8 @@ from probskin import conventions as cv
 from probskin.calibration import Calibration
 from probskin.estimation import estimate
 from probskin.inference import DEFAULT_TAU, SamplerSettings, sample
-from probskin.inference.discrepancy import (
-    DiscrepancyPrior,
-    Perturbations,
-    band_statement,
-    draw_perturbations,
-    effective_distance,
-    perturbed_angles,
-)
+from probskin.inference.discrepancy import (DiscrepancyPrior, Perturbations, band_statement, draw_perturbations,
+                                            effective_distance, perturbed_angles)
 from probskin.inference.posterior import build_posterior, knee_centre_sensitivity, noise_sigma
 from probskin.readers.trial import MarkerTrial
 from probskin.shapes import ShapeModel
@@ -208,10 +202,10 @@ def test_the_full_band_contains_the_marker_band_and_says_what_it_holds(rigid_sub
     assert ok.mean() > 0.9
     assert np.all((full.upper - full.lower)[ok] > 3 * (markers.upper - markers.lower)[ok])
     assert np.all((full.lower <= truth)[ok] & (truth <= full.upper)[ok])
-    # the marker model's chains are stored beside the full draws and keep the same median
+    # the marker model's chains are stored beside the full draws (band "markers") and keep the same median
     post = full.datatree["posterior"]
-    assert "flexion_markers" in post.data_vars
-    np.testing.assert_allclose(np.median(post["flexion_markers"].values, axis=(0, 1)),
+    assert list(post["band"].values) == ["absolute", "markers", "session"]
+    np.testing.assert_allclose(np.median(post["flexion"].sel(band="markers").values, axis=(0, 1)),
                                np.rad2deg(markers.median[ok, 0]), atol=0.05)
     assert full.diagnostics["band_includes"].startswith("Bands include marker noise")
     assert "landmark palpation error" in full.diagnostics["band_includes"]

@@ -378,9 +378,9 @@ def test_study_curves_draw_each_methods_mean_sd_and_subjects():
 @pytest.fixture(scope="module")
 def picture(tmp_path_factory):
     from probskin.calibration import calibrate
+    from probskin.config.model import load_model
     from probskin.init_model import propose_model
     from probskin.init_text import write_proposal
-    from probskin.config.model import load_model
     from probskin.static_picture import static_picture
 
     out = tmp_path_factory.mktemp("static") / "model.toml"

@@ -13,8 +13,8 @@ from _helpers import simulated_case
 
 from probskin.estimation import estimate
 from probskin.inference import SamplerSettings, sample
-from probskin.readers.trial import MarkerTrial
 from probskin.kinematics.rigid import MIN_SPREAD_RATIO, spread_ratio
+from probskin.readers.trial import MarkerTrial
 from probskin.simulate import SimOptions
 
 METHODS = {"local": ["extended"], "lu": ["extended"], "proposed": ["extended", "flexed"]}

@@ -8,14 +8,14 @@ import numpy as np
 import pytest
 from _paths import STATICS, real_file, real_path
 
-from probskin.readers.trc import write_trc
 from probskin.calibration import calibrate
 from probskin.cli import main
+from probskin.config.model import load_model
 from probskin.init_model import propose_model
 from probskin.init_text import INIT_SIGNATURE
-from probskin.readers.markersets import recognise, split_side
-from probskin.config.model import load_model
 from probskin.readers.markers import read_markers
+from probskin.readers.markersets import recognise, split_side
+from probskin.readers.trc import write_trc
 from probskin.readers.trial import MarkerTrial
 
 

@@ -5,10 +5,10 @@ folder (or the fetch cache; skipped without either), and downloads are ``file://
 a toy example, or a proxy that refuses every connection.
 """
 
-import sys
 import hashlib
 import json
 import re
+import sys
 from pathlib import Path
 
 import pytest
@@ -16,7 +16,7 @@ from _paths import EXAMPLE_OF, real_path
 
 from probskin.datasets import examples as ex
 from probskin.datasets.examples import (EXAMPLES, Example, ExampleFile, cache_folder, check_example, fetch_example,
-                                  find_example, get_example)
+                                        find_example, get_example)
 
 #: The shared data's folder of each example.
 FOLDER_OF = {name: folder for folder, name in EXAMPLE_OF.items()}

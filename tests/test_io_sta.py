@@ -15,19 +15,13 @@ import pytest
 from _paths import SHARED_DATA
 from scipy.spatial.transform import Rotation
 
-from probskin.readers.trc import read_trc
 from probskin.calibration import Calibration
 from probskin.cli import main as cli
 from probskin.config.model import load_model
+from probskin.readers.sta_data import (LANDMARK_LABELS, nominal_landmarks, parse_rate, read_sta, shank_origin_at_ankle,
+                                       write_lab)
+from probskin.readers.trc import read_trc
 from probskin.readers.trial import MarkerTrial
-from probskin.readers.sta_data import (
-    LANDMARK_LABELS,
-    nominal_landmarks,
-    parse_rate,
-    read_sta,
-    shank_origin_at_ankle,
-    write_lab,
-)
 from probskin.storage.tables import read_csv
 
 STA = SHARED_DATA / "sta_opendata"

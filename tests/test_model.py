@@ -6,14 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from probskin.config.model import (
-    CalibrationSource,
-    KneeModel,
-    VirtualPoint,
-    load_model,
-    parse_model,
-    write_model,
-)
+from probskin.config.model import CalibrationSource, KneeModel, VirtualPoint, load_model, parse_model, write_model
 
 VALID = """\
 side = "right"

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 from _helpers import model_from_text
 
-from probskin.readers.trc import write_trc
 from probskin.calibration import Calibration, QuasiStaticWarning
 from probskin.config.model import load_model
+from probskin.readers.trc import write_trc
 from probskin.readers.trial import MarkerTrial
 
 RATE_HZ = 100.0
@@ -136,7 +136,7 @@ def test_report_refuses_a_posterior_folder_whose_angles_have_no_bands_in_one_sen
 
     out = lab / "out"
     assert _estimate(lab, out) == 0
-    (out / "diagnostics.json").write_text(json.dumps({"n_frames": 5, "ci": 0.9, "n_failed": 0, "settings": {}}))
+    (out / "diagnostics.json").write_text(json.dumps({"layout": 2, "n_frames": 5, "ci": 0.9, "n_failed": 0, "settings": {}}))
     capsys.readouterr()
     assert main(["report", str(out), "--out", str(lab / "report.html")]) == 2
     err = capsys.readouterr().err.strip()

@@ -2,9 +2,9 @@
 
 import pytest
 
-from probskin.readers.trc import write_trc
 from probskin.cli import main
 from probskin.config.model import load_model
+from probskin.readers.trc import write_trc
 
 LEFT_MODEL = """\
 side = "left"
@@ -80,7 +80,7 @@ def test_a_delta_given_with_four_postures_is_refused_not_ignored(subject, tmp_pa
 
 def test_compare_refuses_a_delta_for_a_four_posture_candidate_before_sampling(subject):
     import probskin
-    from probskin.compare import compare
+    from probskin.comparison import compare
     from probskin.inference import SamplerSettings
 
     model = probskin.load_model(subject / "model.toml")

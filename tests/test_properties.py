@@ -23,8 +23,8 @@ from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
 from probskin.calibration import Calibration
-from probskin.estimation import estimate
 from probskin.config.model import CalibrationSource, KneeModel, load_model, write_model
+from probskin.estimation import estimate
 from probskin.readers.markers import read_markers
 from probskin.readers.trc import write_trc
 from probskin.readers.trial import MarkerTrial

@@ -10,22 +10,14 @@ import numpy as np
 import pytest
 from _helpers import calibrate_postures
 
-from probskin.readers.trc import write_trc
 from probskin.cli import main
+from probskin.config.model import EventMarkers, load_model, write_model
+from probskin.quantities import (KeyValues, detect_events, gait_cycles, key_values, normalise, trial_cycles,
+                                 trial_events, whole_trial)
+from probskin.quantities.cycles import Cycle
 from probskin.readers.c3d import read_c3d_events
 from probskin.readers.event_files import GaitEvents, event_frame, read_events_csv
-from probskin.config.model import EventMarkers, load_model, write_model
-from probskin.quantities import (
-    KeyValues,
-    detect_events,
-    gait_cycles,
-    key_values,
-    normalise,
-    trial_cycles,
-    trial_events,
-    whole_trial,
-)
-from probskin.quantities.cycles import Cycle
+from probskin.readers.trc import write_trc
 from probskin.simulate.modal import ModalOptions, ModalSubject
 
 CONFORMANCE_C3D = Path(__file__).parent / "data" / "conformance" / "c3d"
@@ -299,9 +291,9 @@ def test_sample_writes_quantities_from_detected_events(gait_folder, tmp_path, ca
     assert 0 < width["session"] < 0.5 * width["abs"], width
     # the exports beside them: the MOT reads back as angles.csv's medians and band edges, and the
     # cycle curves at 0 % are the draws' flexion at initial contact, per cycle and averaged
+    from probskin.quantities.curves import CycleCurves
     from probskin.readers.mot import read_mot
     from probskin.storage.tables import read_csv
-    from probskin.quantities.curves import CycleCurves
 
     angles, mot = read_csv(out / "angles.csv"), read_mot(out / "angles.mot")
     np.testing.assert_allclose(mot.columns["knee_flexion_upper"], angles["flexion_upper"], atol=1e-6, equal_nan=True)

@@ -273,10 +273,10 @@ def test_gait2354_flexion_axis_correction_keeps_flexion_and_says_what_it_did():
     from dataclasses import replace
 
     from probskin.calibration import calibrate, read_trial
-    from probskin.estimation import estimate
     from probskin.config.model import FlexionAxisSource, load_model
-    from probskin.readers.mot import read_mot
+    from probskin.estimation import estimate
     from probskin.kinematics.axis import AxisCorrection, CrossTalk
+    from probskin.readers.mot import read_mot
 
     model = load_model(EXAMPLES / "gait2354" / "model.toml", data_dir=GAIT_DATA)
     (plain,) = calibrate(model).values()
@@ -322,8 +322,8 @@ def test_gait2354_functional_axis_lowers_adduction_range_and_keeps_flexion():
     from dataclasses import replace
 
     from probskin.calibration import calibrate, read_trial
-    from probskin.estimation import estimate
     from probskin.config.model import FlexionAxisSource, load_model
+    from probskin.estimation import estimate
     from probskin.readers.mot import read_mot
 
     model = load_model(EXAMPLES / "gait2354" / "model.toml", data_dir=GAIT_DATA)

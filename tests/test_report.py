@@ -7,15 +7,15 @@ import numpy as np
 import pytest
 from matplotlib.collections import PolyCollection
 
-from probskin.readers.trc import write_trc
 from probskin import conventions as cv
 from probskin import normalised as curves
 from probskin.calibration import calibrate, read_trial
 from probskin.cli import main
-from probskin.compare import compare
+from probskin.comparison import compare
+from probskin.config.model import load_model
 from probskin.estimation import estimate
 from probskin.inference import SamplerSettings, sample
-from probskin.config.model import load_model
+from probskin.readers.trc import write_trc
 from probskin.report import figures as fg
 from probskin.report import folders, html, mcmc, text
 from probskin.report import truth as truth_module
@@ -460,10 +460,10 @@ def test_report_reads_a_batch_folder(tmp_path):
 def _gait_tables(folder):
     """quantities.csv and cycles_long.csv of known gait draws in ``folder``: 3 cycles whose swing
     peaks are 60, 62, 64 deg, and a per-draw offset of ±2 deg that the session band leaves out."""
-    from probskin.readers.event_files import GaitEvents
-    from probskin.storage.tables import write_csv
     from probskin.quantities import key_values, trial_cycles
     from probskin.quantities.curves import cycle_curves
+    from probskin.readers.event_files import GaitEvents
+    from probskin.storage.tables import write_csv
 
     t = np.arange(0, 3 + 1e-9, 0.01)
     percent = 100 * (t % 1.0)
@@ -507,8 +507,8 @@ def test_forest_plot_of_key_values_across_subjects(tmp_path):
     from probskin.batch import KEY_VALUE_COLUMNS, SUMMARY_COLUMNS
     from probskin.storage.tables import write_csv, write_json
 
-    write_json(tmp_path / "study.json", {"kind": "probskin-batch", "name": "gait", "units": [], "n_units": 2,
-                                         "ci": 0.8})
+    write_json(tmp_path / "study.json", {"layout": 2, "kind": "probskin-batch", "name": "gait", "units": [],
+                                         "n_units": 2, "ci": 0.8})
     write_csv(tmp_path / "summary.csv", {c: np.array([], dtype=object) for c in SUMMARY_COLUMNS})
     write_csv(tmp_path / "curves.csv", {"curve": np.array([], dtype=object)})
     units = ["s1/walk/sample-two", "s2/walk/sample-two"]
@@ -619,7 +619,7 @@ def _hostile_batch(folder):
         "method": np.array([HOSTILE[0]] * n), "angle": np.array(["flexion"] * n), "time": np.linspace(0, 1, n),
         "mean": np.zeros(n), "sd": np.ones(n), "n": np.full(n, 2)})
     write_json(folder / "study.json", _poison({
-        "name": "a study", "study": {"path": "study.toml", "sha256": "ab" * 32}, "versions": {"probskin": "0"},
+        "layout": 2, "name": "a study", "study": {"path": "study.toml", "sha256": "ab" * 32}, "versions": {"probskin": "0"},
         "methods": ["local"], "models": {"m": {"postures": ["extended"], "delta": "flexion"}},
         "sampler": {"tau": 0.07, "likelihood": "gaussian"}, "ci": 0.9, "solver": "lm", "seed": 1,
         "subjects": {"s": "model.toml"}, "n_units": n, "n_ok": 1, "n_failed": 1, "notes": ["a note"],
@@ -649,8 +649,8 @@ def _check_no_hostile_tag(page):
 def test_hostile_strings_in_every_field_of_every_result_kind_reach_the_report_as_text(study, tmp_path):
     import shutil
 
-    from probskin.storage.tables import read_csv, write_csv
     from probskin.report.truth import errors_against_truth, save_truth
+    from probskin.storage.tables import read_csv, write_csv
 
     root = study["root"]
     estimate_dir, sample_dir, compare_dir = (tmp_path / f"{HOSTILE_NAMES[0]} {kind}" for kind in

@@ -10,9 +10,9 @@ import pytest
 
 from probskin.cli import main
 from probskin.inference.result import load_posterior
+from probskin.provenance import DEPENDENCIES
 from probskin.readers.trc import read_trc, write_trc
 from probskin.readers.trial import MarkerTrial
-from probskin.provenance import DEPENDENCIES
 
 CALIBRATIONS = "extended,flexed"
 
@@ -164,8 +164,8 @@ def test_a_posterior_whose_netcdf_fails_leaves_no_posterior_file(subject, tmp_pa
     from dataclasses import replace
 
     from probskin.calibration import calibrate, read_trial
-    from probskin.inference import SamplerSettings, sample
     from probskin.config.model import load_model
+    from probskin.inference import SamplerSettings, sample
 
     model = load_model(subject / "model.toml")
     trial = read_trial(subject / "short.trc", model)

@@ -13,11 +13,10 @@ import numpy as np
 import pytest
 from _helpers import calibrate_postures
 
-from probskin.readers.trc import write_trc
 from probskin.cli import main
-from probskin.inference import SamplerSettings, sample
 from probskin.config.model import CalibrationSource, load_model, write_model
-from probskin.readers.trc import read_trc
+from probskin.inference import SamplerSettings, sample
+from probskin.readers.trc import read_trc, write_trc
 from probskin.simulate import SimOptions, Subject
 
 

@@ -18,13 +18,7 @@ from probskin.simulate.amplitude import RigidAmplitude
 from probskin.simulate.modal import ModalSubject
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
-from bench_sim_artefact import (  # noqa: E402
-    draw_subject,
-    implied_ratio,
-    mismatches,
-    subject_amplitude,
-    subject_seeds,
-)
+from bench_sim_artefact import draw_subject, implied_ratio, mismatches, subject_amplitude, subject_seeds  # noqa: E402
 
 FAMILIES = ("project", "modal")
 #: How the constants are set again when the prior changes.

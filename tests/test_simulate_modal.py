@@ -8,17 +8,8 @@ import pytest
 from probskin import conventions as cv
 from probskin.calibration import Calibration
 from probskin.kinematics import fit_rigid, knee_angles, transform_points
-from probskin.simulate.modal import (
-    DEG,
-    FLEXION_REF,
-    MM,
-    MODAL_POSTURES,
-    MODAL_TRIALS,
-    PALPATION_SD,
-    PALPATION_NORMAL_RATIO,
-    ModalOptions,
-    ModalSubject,
-)
+from probskin.simulate.modal import (DEG, FLEXION_REF, MM, MODAL_POSTURES, MODAL_TRIALS, PALPATION_NORMAL_RATIO,
+                                     PALPATION_SD, ModalOptions, ModalSubject)
 
 EXACT = dict(palpation=False, noise_mm=0.0, sta=False)
 

@@ -10,9 +10,9 @@ from _paths import STATICS
 from probskin.calibration import calibrate
 from probskin.cli import main
 from probskin.cli.modelfile import STATIC_FIGURE_SIGNATURE
+from probskin.config.model import load_model
 from probskin.init_model import propose_model
 from probskin.init_text import write_proposal
-from probskin.config.model import load_model
 from probskin.static_picture import STATIC_FILE, StaticPicture, static_picture
 
 

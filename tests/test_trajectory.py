@@ -8,13 +8,12 @@ import numpy as np
 import pytest
 from _helpers import calibrate_postures
 
-from probskin.readers.trc import write_trc
 from probskin.cli import main
-from probskin.readers.trc import read_trc
 from probskin.quantities import KeyValues, key_values, whole_trial
 from probskin.quantities.contrast import contrast
 from probskin.quantities.cycles import Cycle
 from probskin.quantities.trajectory import _gram, _neg_log_marginal, _posterior, smooth_marker_part
+from probskin.readers.trc import read_trc, write_trc
 
 
 def _d2(n):

@@ -11,17 +11,17 @@ import pytest
 from _helpers import csv_rows
 from scipy import signal
 
-from probskin.readers.trc import write_trc
 from probskin.calibration import calibrate, read_trial
 from probskin.cli import main
+from probskin.config.model import load_model, write_model
 from probskin.estimation import estimate
 from probskin.inference import SamplerSettings, sample
 from probskin.inference.zero import relative_to, zero_deg
-from probskin.readers.lowpass import MIN_RUN_FRAMES, TWO_PASS_CORRECTION, butterworth, filter_runs, lowpass
-from probskin.config.model import load_model, write_model
-from probskin.readers.trial import MarkerTrial
 from probskin.quantities import key_values
 from probskin.quantities.cycles import Cycle, cycle_gap, frame_runs, runs_text, whole_trial
+from probskin.readers.lowpass import MIN_RUN_FRAMES, TWO_PASS_CORRECTION, butterworth, filter_runs, lowpass
+from probskin.readers.trc import write_trc
+from probskin.readers.trial import MarkerTrial
 
 
 @pytest.fixture(scope="module")

@@ -6,17 +6,12 @@ import pytest
 from _helpers import model_from_text
 from scipy.spatial.transform import Rotation
 
-from probskin.readers.trc import write_trc
 from probskin.calibration import Calibration, read_trial, with_virtual_points
 from probskin.cli import main
 from probskin.config.model import VIRTUAL_METHODS
+from probskin.kinematics.virtual import HIP_REGRESSIONS, hip_joint_centre, midpoint, pelvic_frame
+from probskin.readers.trc import write_trc
 from probskin.readers.trial import MarkerTrial
-from probskin.kinematics.virtual import (
-    HIP_REGRESSIONS,
-    hip_joint_centre,
-    midpoint,
-    pelvic_frame,
-)
 
 PW, PD = 0.26, 0.16  # m
 #: Pelvis markers with the pelvic frame equal to the lab frame, origin at mid-ASIS = 0.

@@ -34,13 +34,13 @@ from pathlib import Path
 import numpy as np
 
 from probskin.calibration import calibrate, read_trial
-from probskin.normalised import agreement
+from probskin.config.model import load_model
+from probskin.datasets.examples import find_example
 from probskin.estimation import estimate
 from probskin.inference import SamplerSettings, sample
-from probskin.storage.atomic import atomic_path
-from probskin.datasets.examples import find_example
-from probskin.config.model import load_model
+from probskin.normalised import agreement
 from probskin.readers.mot import read_mot
+from probskin.storage.atomic import atomic_path
 
 HERE = Path(__file__).resolve().parent
 REPOSITORY = HERE.parents[1]

@@ -19,7 +19,7 @@ from probskin.batch.units import Unit, crash_outcome, run_unit
 from probskin.inference.pool import WorkerPool
 
 #: Modules imported once by the fork server, so workers start warm.
-PRELOAD = ("probskin.batch", "probskin.estimation", "probskin.inference", "probskin.compare")
+PRELOAD = ("probskin.batch", "probskin.estimation", "probskin.inference", "probskin.comparison")
 
 
 def run_local(units: Sequence[Unit], jobs: int, done: Callable[[dict], None], on_stop: Callable[[], None]) -> None:

@@ -24,12 +24,13 @@ from probskin.batch.dask_cluster import CONNECT_TIMEOUT_S
 from probskin.batch.planning import plan_study
 from probskin.batch.summary import summarise
 from probskin.batch.units import STOP_FILE, Unit, check_finished, check_own_outputs, is_finished
+from probskin.config.study import Study, load_study
+from probskin.errors import InputError
+from probskin.interrupts import Terminated, terminate_as_interrupt
 from probskin.storage.atomic import check_links, check_writable_folder, write_error, write_text
 from probskin.storage.manifest import check_own_files, is_temporary, seal_files
 from probskin.storage.manifest import owned as probskins
 from probskin.storage.outputs import prepare_out
-from probskin.interrupts import Terminated, terminate_as_interrupt
-from probskin.config.study import Study, load_study
 
 #: Rough relative cost of a unit: the longest are started first, which shortens the run.
 COST = {"compare": 3, "sample": 2, "proposed": 1, "lu": 1, "local": 0}
@@ -157,7 +158,7 @@ def lock(out: Path):
         except OSError:
             fh.seek(0)
             holder = fh.read().strip() or "another run"
-            raise ValueError(
+            raise InputError(
                 f"Expected no other batch writing to {out}, got a lock held by {holder}; wait for it or stop it."
             ) from None
         try:
@@ -268,7 +269,7 @@ def run_study(
     if not isinstance(study, Study):
         study = load_study(study, allow_outside=allow_outside)
     if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
-        raise ValueError(f"Expected --jobs of at least 1, got {jobs!r}.")
+        raise InputError(f"Expected --jobs of at least 1, got {jobs!r}.")
     check_links(out)  # before resolving: a dangling link would resolve to its target, and be created
     out = Path(out).resolve()
     check_writable_folder(out)

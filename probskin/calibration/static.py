@@ -33,24 +33,19 @@ import numpy as np
 
 from probskin import conventions as cv
 from probskin.calibration.checks import check_angles, check_dimensions, check_label_sides
-from probskin.calibration.stillness import (
-    QUASI_STATIC_PERCENTILE,
-    QUASI_STATIC_SPEED_MM_S,
-    QuasiStaticWarning,
-    quasi_static_speed_mm_s,
-    still_hint,
-)
+from probskin.calibration.stillness import (QUASI_STATIC_PERCENTILE, QUASI_STATIC_SPEED_MM_S, QuasiStaticWarning,
+                                            quasi_static_speed_mm_s, still_hint)
 from probskin.calibration.trials import needed_labels, with_virtual_points
+from probskin.config.model import KneeModel
 from probskin.errors import InputError
 from probskin.frozen import FrozenDict, readonly
-from probskin.messages import beyond
-from probskin.config.model import KneeModel
-from probskin.readers.markers import read_markers
-from probskin.readers.trial import MarkerTrial
 from probskin.kinematics import fit_rigid, knee_angles
 from probskin.kinematics.axis import AxisCorrection
 from probskin.kinematics.rigid import MIN_SPREAD_RATIO, spread_ratio
 from probskin.landmark_sources import LandmarkSources, landmark_sources
+from probskin.messages import beyond
+from probskin.readers.markers import read_markers
+from probskin.readers.trial import MarkerTrial
 from probskin.sides import check_side, check_standing
 
 #: Largest per-coordinate scatter (mm) of a static's cluster markers about a rigid copy of their

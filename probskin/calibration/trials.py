@@ -13,11 +13,11 @@ from typing import Iterable, Sequence
 
 import numpy as np
 
-from probskin.errors import InputError
 from probskin.config.model import KneeModel, VirtualPoint
+from probskin.errors import InputError
+from probskin.kinematics.virtual import evaluate
 from probskin.readers.markers import read_markers
 from probskin.readers.trial import MarkerTrial
-from probskin.kinematics.virtual import evaluate
 
 
 def needed_labels(model: KneeModel) -> list[str]:

@@ -96,8 +96,8 @@ def load_inputs(args):
     first for rigid methods), trial with virtual points (low-pass filtered and cut to ``--frames``
     if asked), and the ``--zero`` posture's calibration."""
     from probskin.calibration import calibrate, read_trial
-    from probskin.readers.lowpass import lowpass
     from probskin.config.model import load_model
+    from probskin.readers.lowpass import lowpass
 
     model = load_model(args.model)
     names = _split_names(args.calibrations)

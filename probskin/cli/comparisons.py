@@ -40,12 +40,12 @@ def print_comparison(result, truth_errors=None) -> None:
 
 def cmd_compare(args) -> int:
     from probskin.calibration import calibrate, read_trial
-    from probskin.compare import compare, parse_candidate
-    from probskin.inference.settings import check_memory
-    from probskin.storage.atomic import atomic_folder
+    from probskin.comparison import compare, parse_candidate
     from probskin.config.model import load_model
-    from probskin.storage.names import check_name
+    from probskin.inference.settings import check_memory
     from probskin.report.figures import plot_compare
+    from probskin.storage.atomic import atomic_folder
+    from probskin.storage.names import check_name
 
     candidates = {}
     for text in args.candidate:
@@ -105,10 +105,9 @@ def _contrast_band(provenances, folders) -> str:
 
 def cmd_contrast(args) -> int:
     from probskin.inference.result import load_posterior
-    from probskin.storage.atomic import atomic_folder
     from probskin.quantities import KeyValues
     from probskin.quantities.contrast import contrast
-    from probskin.quantities.values import read_cycles
+    from probskin.storage.atomic import atomic_folder
 
     check_level(args.ci)
     out = prepare_out(args.out, CONTRAST_FILES, create=False, command="contrast")
@@ -119,12 +118,13 @@ def cmd_contrast(args) -> int:
     for folder, result in zip(folders, results):
         if result.datatree is None:
             raise InputError(f"Expected posterior draws in {folder}, got a folder where no frame was sampled.")
-        where = Path(folder) if Path(folder).is_dir() else Path(folder).parent
-        cycles, events = read_cycles(where / "quantities.csv", len(result.time_s))
-        tables.append(KeyValues.from_posterior(result, cycles, events, band=band))
+        if not result.quantities:
+            raise InputError(f"Expected the key values of a sample folder at {result.path / 'quantities.csv'}, but "
+                             "there is no such file; sample the trial again with this version.")
+        tables.append(KeyValues.from_posterior(result, result.cycles, result.events, band=band))
     found = contrast(*tables, seed=args.seed, band=band)
     with atomic_folder(out) as stage:
-        found.save(stage / "contrast.csv", args.ci)
+        paths = [landed(stage, out, p) for p in found.result(args.ci).save(stage).values()]
     rows = found.summary(args.ci)
     how = ("within-session band: one session's statics, so the calibration's shared error cancels" if band == "session"
            else "absolute bands: the statics differ, so the two are sessions of their own and each one's landmark "
@@ -134,5 +134,5 @@ def cmd_contrast(args) -> int:
     for j, name in enumerate(rows["quantity"]):
         print(f"  {name:<28} {rows['difference'][j]:+7.2f} [{rows['lower'][j]:+7.2f}, {rows['upper'][j]:+7.2f}] "
               f"{rows['unit'][j]:<8} P(> 0) = {rows['p_positive'][j]:.2f}")
-    print(f"wrote {out / 'contrast.csv'}")
+    print(wrote(paths))
     return 0

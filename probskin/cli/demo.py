@@ -31,16 +31,16 @@ def cmd_demo(args) -> int:
     import time
 
     from probskin.calibration import calibrate, read_trial
-    from probskin.compare import compare
+    from probskin.comparison import compare
+    from probskin.config.model import load_model
     from probskin.estimation import estimate
     from probskin.inference import SamplerSettings, sample
-    from probskin.storage.manifest import seal_files
-    from probskin.config.model import load_model
-    from probskin.storage.tables import read_csv
     from probskin.report.figures import plot_compare
     from probskin.report.html import write_report
     from probskin.report.truth import errors_against_truth, format_truth_table, save_truth
     from probskin.simulate import SimOptions, simulate_study
+    from probskin.storage.manifest import seal_files
+    from probskin.storage.tables import read_csv
 
     if args.jobs < 1:
         raise InputError(f"Expected --jobs of at least 1, got {short(args.jobs)}.")

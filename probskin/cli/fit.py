@@ -42,10 +42,10 @@ def cmd_sample(args) -> int:
     from probskin.inference.discrepancy import parts_sentence
     from probskin.inference.landmarks import landmark_sentence
     from probskin.inference.zero import zero_sentence
-    from probskin.storage.atomic import atomic_folder
     from probskin.quantities import trial_cycles, trial_events
     from probskin.quantities.export import write_exports
     from probskin.report.text import monte_carlo_sentence
+    from probskin.storage.atomic import atomic_folder
 
     check_level(args.ci)
     settings = sampler_settings(args, likelihood=args.likelihood, nu=args.nu)

@@ -133,9 +133,6 @@ def main(argv=None) -> int:
     except InputError as err:  # the library names its parameters; the command line names its flags
         print(_first_line(err, flag_names(parser)), file=sys.stderr)
         return 2
-    except ValueError as err:  # TRANSITION: the library's remaining ValueErrors still read as bad input
-        print(_first_line(err), file=sys.stderr)
-        return 2
     except OSError as err:
         if isinstance(err, BrokenPipeError) and _stdout_closed():
             return EXIT_PIPE_CLOSED  # the reader stopped early (| head): nothing to say, and no one to say it to

@@ -22,10 +22,10 @@ def cmd_info(args) -> int:
     cals = calibrate(model)
     figure = None
     if args.figure:
-        from probskin.storage.atomic import atomic_path
-        from probskin.storage.outputs import check_own_file
         from probskin.report.static import plot_static
         from probskin.static_picture import static_picture
+        from probskin.storage.atomic import atomic_path
+        from probskin.storage.outputs import check_own_file
 
         headless()
         figure = Path(args.figure)

@@ -16,9 +16,9 @@ from probskin.interrupts import EXIT_INTERRUPTED, EXIT_TERMINATED, Terminated
 # --------------------------------------------------------------------------- simulate
 def cmd_simulate(args) -> int:
     from probskin.inference.settings import MAX_SEED
-    from probskin.storage.atomic import atomic_folder
     from probskin.simulate import POSTURES, TRIALS, SimOptions, simulate_study
     from probskin.simulate.study import subject_names
+    from probskin.storage.atomic import atomic_folder
 
     if args.subjects < 1:
         raise InputError(f"Expected --subjects of at least 1, got {args.subjects}.")
@@ -48,9 +48,9 @@ def cmd_simulate(args) -> int:
 
 # --------------------------------------------------------------------------- report
 def cmd_report(args) -> int:
+    from probskin.report.html import write_report
     from probskin.storage.atomic import check_writable_folder
     from probskin.storage.outputs import REPORT_SIGNATURE, check_own_file
-    from probskin.report.html import write_report
 
     out = Path(args.out)
     if out.suffix.lower() not in (".html", ".htm"):

@@ -20,15 +20,11 @@ import numpy as np
 from probskin.estimation import EstimateResult
 from probskin.estimation.estimate import estimate
 from probskin.inference.discrepancy.draws import draw_perturbations
-from probskin.inference.landmarks import (
-    AXIS_MAX_HINGE_RATIO,
-    AXIS_MIN_FLEXION_RANGE_DEG,
-    COUPLING_FRAMES,
-    TrialEvidence,
-)
+from probskin.inference.landmarks import (AXIS_MAX_HINGE_RATIO, AXIS_MIN_FLEXION_RANGE_DEG, COUPLING_FRAMES,
+                                          TrialEvidence)
 from probskin.inference.posterior import build_posterior, knee_centre_sensitivity, noise_sigma
-from probskin.readers.trial import MarkerTrial
 from probskin.kinematics.axis import FunctionalAxis
+from probskin.readers.trial import MarkerTrial
 from probskin.shapes import ShapeModel
 
 

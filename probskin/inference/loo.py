@@ -32,15 +32,11 @@ import numpy as np
 from scipy.special import logsumexp
 
 from probskin.calibration.static import Calibration
+from probskin.errors import InputError
 from probskin.estimation.problem import frame_parameters, set_visibility
 from probskin.inference.ensemble import SamplingWarning, sample_frames
 from probskin.inference.pool import ordered_map
-from probskin.inference.posterior import (
-    FramePosterior,
-    laplace_fit,
-    model_constants,
-    prepare_model,
-)
+from probskin.inference.posterior import FramePosterior, laplace_fit, model_constants, prepare_model
 from probskin.inference.settings import chain_options
 from probskin.shapes import ShapeModel
 
@@ -155,14 +151,14 @@ def refit_left_out(
     frame_index = np.asarray(frame_index, int)
     marker_index = np.asarray(marker_index, int)
     if frame_index.shape != marker_index.shape or frame_index.ndim != 1:
-        raise ValueError("Expected frame_index and marker_index as two 1-D arrays of the same length.")
+        raise InputError("Expected frame_index and marker_index as two 1-D arrays of the same length.")
     observed = np.asarray(datatree["observed_data"]["markers"])
     n_frames, n_markers, _ = observed.shape
     if frame_index.size and (frame_index.min() < 0 or frame_index.max() >= n_frames
                              or marker_index.min() < 0 or marker_index.max() >= n_markers):
-        raise ValueError(f"Expected observations within {n_frames} frames and {n_markers} markers.")
+        raise InputError(f"Expected observations within {n_frames} frames and {n_markers} markers.")
     if not np.all(np.isfinite(observed[frame_index, marker_index])):
-        raise ValueError("Expected every left-out observation to be a visible marker, got a gap.")
+        raise InputError("Expected every left-out observation to be a visible marker, got a gap.")
     shape = ShapeModel.from_calibrations(list(calibrations), delta=delta)
     layout, ps = model_constants(shape, settings.tau, settings.nu)
     elpd = np.full(frame_index.size, np.nan)

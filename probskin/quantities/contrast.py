@@ -29,14 +29,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from probskin.errors import InputError
 from probskin.quantities.values import KeyValues
-
-#: Columns of ``contrast.csv``.
-CSV_COLUMNS = ("quantity", "unit", "a_median", "b_median", "difference", "lower", "upper", "p_positive",
-               "cycles_a", "cycles_b", "band")
-#: What a contrast's draws carry: ``session`` (two trials of one session, the calibration's shared
-#: error left out) or ``absolute`` (two sessions, each trial's whole band, independent).
-CONTRAST_BANDS = ("session", "absolute")
+from probskin.results.contrast import CONTRAST_BANDS, CSV_COLUMNS, ContrastResult
 
 
 @dataclass(frozen=True)
@@ -84,11 +79,9 @@ class Contrast:
                    self.p_positive(), [self.cycles[0]] * n, [self.cycles[1]] * n, [self.band] * n)
         return {c: np.array(list(v), dtype=object) for c, v in zip(CSV_COLUMNS, columns)}
 
-    def save(self, path, ci: float) -> None:
-        """Write :meth:`summary` as ``contrast.csv``, atomically."""
-        from probskin.storage.tables import write_csv
-
-        write_csv(path, self.summary(ci))
+    def result(self, ci: float) -> ContrastResult:
+        """:meth:`summary` as the ``contrast`` result, which saves and loads its folder."""
+        return ContrastResult(self.summary(ci), ci, self.band, self.cycles)
 
 
 def contrast(a: KeyValues, b: KeyValues, seed: int = 0, band: str = "session") -> Contrast:
@@ -115,14 +108,14 @@ def contrast(a: KeyValues, b: KeyValues, seed: int = 0, band: str = "session") -
         trial has no complete cycle.
     """
     if band not in CONTRAST_BANDS:
-        raise ValueError(f"Expected the band of a contrast to be one of {', '.join(CONTRAST_BANDS)}, got {band!r}.")
+        raise InputError(f"Expected the band of a contrast to be one of {', '.join(CONTRAST_BANDS)}, got {band!r}.")
     if a.names != b.names:
         kinds = ["gait cycles" if "peak_flexion_swing" in t.names else "the whole trial" for t in (a, b)]
-        raise ValueError(f"Expected two trials with the same key values, got {kinds[0]} against {kinds[1]}; "
+        raise InputError(f"Expected two trials with the same key values, got {kinds[0]} against {kinds[1]}; "
                          "contrast gait trials with gait trials and seated trials with seated ones.")
     for label, table in (("first", a), ("second", b)):
         if not table.complete().any():
-            raise ValueError(f"Expected the {label} trial to have a cycle with draws at every frame, got none; "
+            raise InputError(f"Expected the {label} trial to have a cycle with draws at every frame, got none; "
                              "its key values are undefined (see its quantities.csv).")
     mean_a, mean_b = a.mean_over_cycles(), b.mean_over_cycles()
     n = min(mean_a.shape[0], mean_b.shape[0])
@@ -133,4 +126,4 @@ def contrast(a: KeyValues, b: KeyValues, seed: int = 0, band: str = "session") -
     return Contrast(a.names, a.units, da, db, db - da, (int(a.complete().sum()), int(b.complete().sum())), band)
 
 
-__all__ = ["CONTRAST_BANDS", "CSV_COLUMNS", "Contrast", "contrast"]
+__all__ = ["CONTRAST_BANDS", "CSV_COLUMNS", "Contrast", "ContrastResult", "contrast"]

@@ -20,8 +20,8 @@ from pathlib import Path
 import numpy as np
 from scipy.signal import find_peaks
 
-from probskin.readers.event_files import GaitEvents, read_events_csv
 from probskin.config.model import EventMarkers, KneeModel
+from probskin.readers.event_files import GaitEvents, read_events_csv
 from probskin.readers.trial import MarkerTrial
 
 #: Shortest stride (s) between two foot strikes (or two foot offs) of one side.

@@ -93,10 +93,10 @@ def write_exports(folder: str | os.PathLike, result, cycles=(), events: str = ""
         The absolute band's key values; None without cycles.
     """
     from probskin.inference.zero import zero_deg
-    from probskin.storage.tables import write_csv, write_mot
     from probskin.quantities.curves import cycle_curves
     from probskin.quantities.trajectory import band_draws
     from probskin.quantities.values import KeyValues
+    from probskin.storage.tables import write_csv, write_mot
 
     folder = Path(folder)
     cols = result.columns()

@@ -19,8 +19,8 @@ import numpy as np
 from matplotlib.ticker import MaxNLocator
 
 from probskin import conventions as cv
-from probskin.readers.markersets import role_of
 from probskin.errors import InputError
+from probskin.readers.markersets import role_of
 from probskin.report.figures.style import Figure, Panels, _panels, _text
 
 #: Length of the drawn axes, m.

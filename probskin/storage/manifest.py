@@ -29,8 +29,9 @@ import uuid
 from pathlib import Path, PurePosixPath
 from typing import Iterable, Mapping
 
-from probskin.storage.writes import write_text
+from probskin.errors import InputError
 from probskin.provenance import file_sha256
+from probskin.storage.writes import write_text
 
 __all__ = ["JOURNAL", "MANIFEST", "TEMPORARY_RECORD", "check_own_files", "clean_temporaries", "files_at", "is_temporary",
            "journal", "make_temporary", "mark_temporary", "owned", "read_manifest", "seal_files", "write_manifest"]
@@ -235,7 +236,7 @@ def check_own_files(out: str | os.PathLike, names: Iterable[str], what: str = "-
                if not owned(out, p.relative_to(out).as_posix(), manifests, changed)]
     if foreign:
         more = f" (and {len(foreign) - 1} more)" if len(foreign) > 1 else ""
-        raise ValueError(
+        raise InputError(
             f"Expected {'an' if what.strip('`')[0] in 'aeiou-' else 'a'} {what} in which probskin replaces only files it wrote, "
             f"got {foreign[0]}{more}, which probskin did not write (or which was changed since); move or rename it, "
             f"or choose another {what}."

@@ -32,6 +32,8 @@ from pathlib import Path
 
 import numpy as np
 
+from probskin.errors import InputError
+
 #: Largest JSON file read back (bytes): a diagnostics.json of a 30,000-frame trial is about 16 MB.
 MAX_JSON_BYTES = 64 << 20
 #: Deepest nesting of arrays and objects read back; probskin writes at most 7 levels.
@@ -42,7 +44,7 @@ MAX_ECHO = 80
 _MAX_INT_DIGITS = 18
 
 
-class Problem(ValueError):
+class Problem(InputError):
     """What is wrong with a file read back, as a phrase (``phrase``: ``diagnostics.json with
     n_frames = inf (expected …)``) for the caller's one-sentence message."""
 
@@ -60,7 +62,7 @@ def check_file(value, spec, name: str) -> None:
         raise Problem(err.problem(name)) from None
 
 
-class SchemaError(ValueError):
+class SchemaError(InputError):
     """A value that does not fit its schema: ``field`` (a path such as ``table[1].elpd``, ""
     for the whole file), ``expected`` and ``got`` (already shortened by :func:`short`)."""
 
@@ -177,30 +179,30 @@ def read_json(path, advice: str, max_bytes: int = MAX_JSON_BYTES, max_depth: int
     check_regular_file(path, "a JSON file written by probskin", "give the result folder, not a folder inside it")
     size = path.stat().st_size
     if size > max_bytes:
-        raise ValueError(f"Expected JSON in {path} of at most {max_bytes >> 20} MB, got {size / 2**20:.3g} MB; "
+        raise InputError(f"Expected JSON in {path} of at most {max_bytes >> 20} MB, got {size / 2**20:.3g} MB; "
                          f"{advice}.")
     try:
         with open(path, "rb") as fh:
             data = fh.read(max_bytes + 1)
     except OSError as err:
-        raise ValueError(f"Expected a readable JSON file at {path}, got an error ({err.strerror}); {advice}.") from None
+        raise InputError(f"Expected a readable JSON file at {path}, got an error ({err.strerror}); {advice}.") from None
     if len(data) > max_bytes:  # it grew since stat
-        raise ValueError(f"Expected JSON in {path} of at most {max_bytes >> 20} MB, got more; {advice}.")
+        raise InputError(f"Expected JSON in {path} of at most {max_bytes >> 20} MB, got more; {advice}.")
     deepest = json_depth(data)
     if deepest > max_depth:
-        raise ValueError(f"Expected JSON in {path} nested at most {max_depth} levels deep, got {deepest} levels; "
+        raise InputError(f"Expected JSON in {path} nested at most {max_depth} levels deep, got {deepest} levels; "
                          f"{advice}.")
     try:
         text = data.decode("utf-8-sig")
     except UnicodeDecodeError as err:
-        raise ValueError(f"Expected UTF-8 JSON in {path}, got a byte that is not UTF-8 at byte {err.start}; "
+        raise InputError(f"Expected UTF-8 JSON in {path}, got a byte that is not UTF-8 at byte {err.start}; "
                          f"{advice}.") from None
     try:
         return json.loads(text, parse_int=_number)
     except json.JSONDecodeError as err:
-        raise ValueError(f"Expected JSON in {path}, got a parse error at line {err.lineno}; {advice}.") from None
+        raise InputError(f"Expected JSON in {path}, got a parse error at line {err.lineno}; {advice}.") from None
     except (ValueError, RecursionError) as err:  # belt and braces: the checks above should leave none
-        raise ValueError(f"Expected JSON in {path}, got a value it cannot hold ({type(err).__name__}); "
+        raise InputError(f"Expected JSON in {path}, got a value it cannot hold ({type(err).__name__}); "
                          f"{advice}.") from None
 
 

@@ -14,6 +14,7 @@ from typing import Mapping
 
 import numpy as np
 
+from probskin.errors import InputError
 from probskin.storage.atomic import write_text
 
 
@@ -40,7 +41,7 @@ def write_csv(path: str | os.PathLike, columns: Mapping[str, np.ndarray]) -> Non
     data = [np.asarray(columns[k]) for k in names]
     n = {len(d) for d in data}
     if len(n) > 1:
-        raise ValueError(f"Expected columns of equal length, got lengths {sorted(n)}.")
+        raise InputError(f"Expected columns of equal length, got lengths {sorted(n)}.")
     buffer = io.StringIO()
     writer = csv.writer(buffer, lineterminator="\n")
     writer.writerow(names)
@@ -97,7 +98,7 @@ def read_json(path) -> object:
         with open(path, encoding="utf-8") as fh:
             return json.load(fh)
     except json.JSONDecodeError as err:
-        raise ValueError(f"Expected JSON in {path}, got a parse error at line {err.lineno}.") from None
+        raise InputError(f"Expected JSON in {path}, got a parse error at line {err.lineno}.") from None
 
 
 def json_text(obj) -> str:

@@ -15,15 +15,14 @@ posterior draw of the marker model, and propagated to the knee angles.
   and the band's parts.
 """
 
-from probskin.inference.discrepancy.draws import (
-    N_FOURIER, Perturbations, draw_perturbations, effective_distance, floor_draws, has_landmarks, prior_landmark_offsets,
-)
-from probskin.inference.discrepancy.prior import (
-    AMPLITUDE_NU, AMPLITUDE_SD, AXIS_NU, AXIS_PRIOR, COUPLING_PRIOR, FLOOR_ROTATION, FLOOR_TIME_S, FLOOR_TRANSLATION,
-    INPUT_INDEX, INPUTS, KNEE_RATE_SCALE, KNEE_TRANSLATION_SCALE, LAG_S, LANDMARK_NAMES, LANDMARK_SD_MM,
-    LENGTH_SCALE, LITERATURE_ROTATION_RATE, LITERATURE_TRANSLATION_RATE, MISMATCH_RATIO, ROTATION_RATE,
-    TRANSLATION_RATE, DiscrepancyPrior, band_statement,
-)
+from probskin.inference.discrepancy.draws import (N_FOURIER, Perturbations, draw_perturbations, effective_distance,
+                                                  floor_draws, has_landmarks, prior_landmark_offsets)
+from probskin.inference.discrepancy.prior import (AMPLITUDE_NU, AMPLITUDE_SD, AXIS_NU, AXIS_PRIOR, COUPLING_PRIOR,
+                                                  FLOOR_ROTATION, FLOOR_TIME_S, FLOOR_TRANSLATION, INPUT_INDEX, INPUTS,
+                                                  KNEE_RATE_SCALE, KNEE_TRANSLATION_SCALE, LAG_S, LANDMARK_NAMES,
+                                                  LANDMARK_SD_MM, LENGTH_SCALE, LITERATURE_ROTATION_RATE,
+                                                  LITERATURE_TRANSLATION_RATE, MISMATCH_RATIO, ROTATION_RATE,
+                                                  TRANSLATION_RATE, DiscrepancyPrior, band_statement)
 from probskin.inference.discrepancy.propagation import BAND_PARTS, part_sds, parts_sentence, perturbed_angles
 
 __all__ = ["BAND_PARTS", "DiscrepancyPrior", "Perturbations", "band_statement", "draw_perturbations",

@@ -25,8 +25,8 @@ estimator or a sampler.
 from probskin.report.figures.angles import plot_angles, plot_cycles, plot_residuals
 from probskin.report.figures.comparison import candidate_colours, plot_compare
 from probskin.report.figures.posterior import PART_COLOURS, band_parts, plot_band_parts, plot_diagnostics
-from probskin.report.figures.study import (
-    FOREST_QUANTITIES, STUDY_COLUMNS, plot_key_values_forest, plot_normalised, plot_study_curves)
+from probskin.report.figures.study import (FOREST_QUANTITIES, STUDY_COLUMNS, plot_key_values_forest, plot_normalised,
+                                           plot_study_curves)
 from probskin.report.figures.style import ANGLE_LABELS, METHOD_COLOURS, TRUTH_STYLE, Figure, Panels, method_colour
 
 __all__ = ["ANGLE_LABELS", "FOREST_QUANTITIES", "METHOD_COLOURS", "PART_COLOURS", "STUDY_COLUMNS", "TRUTH_STYLE",

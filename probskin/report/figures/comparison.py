@@ -14,8 +14,8 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 
 from probskin import conventions as cv
-from probskin.report.figures.style import (
-    ANGLE_LABELS, SHAPE_METHODS, TRUTH_STYLE, Figure, Panels, _colours, _panels, _result_with, _text, _truth)
+from probskin.report.figures.style import (ANGLE_LABELS, SHAPE_METHODS, TRUTH_STYLE, Figure, Panels, _colours, _panels,
+                                           _result_with, _text, _truth)
 from probskin.report.text import compare_band_note
 
 

@@ -14,11 +14,11 @@ was chosen by looking at probskin's estimators or sampler (``docs/simulator-moda
 
 from probskin.simulate.modal.artefact import BASIS_NAMES, FLEXION_REF, HIP_REF, MODE_NAMES, ROTATION_REF
 from probskin.simulate.modal.check import amplitude_check
-from probskin.simulate.modal.sources import (
-    DEG, FOOT_LENGTH, FOOT_OFF_PHASE, HEEL_CLEARANCE, HEEL_HEIGHT, LANDMARK_STEMS, MM, MODAL_POSTURES, MODAL_TRIALS,
-    PALPATION_NORMAL_RATIO, PALPATION_SD, RIGID_AMPLITUDE_SCALE, SACRUM_ABOVE, SACRUM_BEHIND, SEATED_HIP,
-    SEATED_TRIAL_S, SOURCES, STATIC_DURATION_S, SWING_END_SPEED, TOE_CLEARANCE,
-)
+from probskin.simulate.modal.sources import (DEG, FOOT_LENGTH, FOOT_OFF_PHASE, HEEL_CLEARANCE, HEEL_HEIGHT,
+                                             LANDMARK_STEMS, MM, MODAL_POSTURES, MODAL_TRIALS, PALPATION_NORMAL_RATIO,
+                                             PALPATION_SD, RIGID_AMPLITUDE_SCALE, SACRUM_ABOVE, SACRUM_BEHIND,
+                                             SEATED_HIP, SEATED_TRIAL_S, SOURCES, STATIC_DURATION_S, SWING_END_SPEED,
+                                             TOE_CLEARANCE)
 from probskin.simulate.modal.subject import ModalOptions, ModalSubject
 
 __all__ = [
