@@ -121,6 +121,28 @@ def read_trial(path: str | os.PathLike, model: KneeModel) -> MarkerTrial:
     ValueError
         As :func:`probskin.readers.markers.read_markers`, :func:`probskin.readers.lowpass.lowpass` and
         :func:`with_virtual_points`.
+
+    Examples
+    --------
+    A simulated subject's model asks for no filter and no virtual points, so its trial is read
+    as the file holds it.
+
+    >>> import tempfile
+    >>> import numpy as np
+    >>> import probskin
+    >>> from probskin.simulate import simulate_study
+    >>> tmp = tempfile.TemporaryDirectory()
+    >>> (subject,) = simulate_study(tmp.name, 1, seed=0)
+    >>> model = probskin.load_model(subject / "model.toml")
+    >>> trial = probskin.read_trial(subject / "flexion_4s.trc", model)
+    >>> trial.labels == model.cluster_labels
+    True
+    >>> trial.positions_m.shape  # (n_frames, n_markers, 3), metres
+    (200, 10, 3)
+    >>> raw = probskin.read_markers(subject / "flexion_4s.trc")
+    >>> np.array_equal(trial.positions_m, raw.positions_m, equal_nan=True)
+    True
+    >>> tmp.cleanup()
     """
     trial = read_markers(path).with_sentinels_as_gaps(model.cluster_labels)
     if model.lowpass_hz is not None:

@@ -514,6 +514,27 @@ def load_model(path: str | os.PathLike, *, data_dir: str | os.PathLike | None = 
     ValueError
         If the file is missing, unreadable, not valid TOML, or not a valid model
         (see :func:`parse_model`).
+
+    Examples
+    --------
+    The model file of a simulated subject: the side, the cluster markers of each segment and
+    the static postures, whose files are found beside it.
+
+    >>> import tempfile
+    >>> import probskin
+    >>> from probskin.simulate import simulate_study
+    >>> tmp = tempfile.TemporaryDirectory()
+    >>> (subject,) = simulate_study(tmp.name, 1, seed=0)
+    >>> model = probskin.load_model(subject / "model.toml")
+    >>> model.side
+    'right'
+    >>> model.segments["thigh"], model.segments["shank"]
+    (('RTH1', 'RTH2', 'RTH3', 'RTH4'), ('RFH', 'RTT', 'RSH1', 'RSH2', 'RSH3', 'RSH4'))
+    >>> model.calibration_names[:2]
+    ('extended', 'flexed')
+    >>> model.calibrations["flexed"].file.name
+    'static_flexed.trc'
+    >>> tmp.cleanup()
     """
     path = Path(path)
     data = read_toml(path, "model file")

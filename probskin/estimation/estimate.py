@@ -241,6 +241,32 @@ def estimate(
     artefact makes adduction follow a 100° flexion over 11° with the axis right, so a correct
     estimate of the built-in simulated trials gets no such note; a flexion axis misaligned by
     the epicondyle markers (or artefact beyond the literature's) does.
+
+    Examples
+    --------
+    Twenty frames of a simulated flexion trial, with the two-posture (linear) shape model of
+    the extended and flexed statics, beside the simulator's truth (degrees).
+
+    >>> import tempfile
+    >>> import numpy as np
+    >>> import probskin
+    >>> from probskin.simulate import simulate_study
+    >>> tmp = tempfile.TemporaryDirectory()
+    >>> (subject,) = simulate_study(tmp.name, 1, seed=0)
+    >>> model = probskin.load_model(subject / "model.toml")
+    >>> calibrations = probskin.calibrate(model, ["extended", "flexed"])
+    >>> trial = probskin.read_trial(subject / "flexion_4s.trc", model).window(41, 60)
+    >>> result = probskin.estimate(trial, list(calibrations.values()))
+    >>> result.method, result.shape_kind, result.angles_deg.shape
+    ('proposed', 'linear', (20, 3))
+    >>> bool(result.ok.all()), result.notes
+    (True, ())
+    >>> np.round(result.angles_deg[0], 1)  # frame 41: flexion, adduction, internal rotation
+    array([72.4, -2.6,  5.1])
+    >>> truth = np.loadtxt(subject / "truth_flexion_4s.csv", delimiter=",", skiprows=1)
+    >>> np.round(truth[40, 2:], 1)
+    array([72.2, -3.3,  6.3])
+    >>> tmp.cleanup()
     """
     if method not in METHODS:
         raise ValueError(f"Expected method to be one of {', '.join(METHODS)}, got {method!r}.")

@@ -238,6 +238,35 @@ def sample(
     Returns
     -------
     probskin.inference.result.PosteriorResult
+        Angles in radians, shape (n_frames, 3): the median and the bands (``lower``,
+        ``upper``), the MAP fit (``map_angles``), and the draws in ``datatree``.
+
+    Examples
+    --------
+    Twelve frames of a simulated flexion trial, with 100 draws per frame to be quick (the
+    default is :data:`~probskin.inference.settings.DEFAULT_DRAWS`, 500); the simulator's true
+    flexion lies inside the 90 % band in every frame.
+
+    >>> import tempfile
+    >>> import numpy as np
+    >>> import probskin
+    >>> from probskin import SamplerSettings
+    >>> from probskin.simulate import simulate_study
+    >>> tmp = tempfile.TemporaryDirectory()
+    >>> (subject,) = simulate_study(tmp.name, 1, seed=0)
+    >>> model = probskin.load_model(subject / "model.toml")
+    >>> calibrations = probskin.calibrate(model, ["extended", "flexed"])
+    >>> trial = probskin.read_trial(subject / "flexion_4s.trc", model).window(41, 52)
+    >>> posterior = probskin.sample(trial, list(calibrations.values()), SamplerSettings(draws=100, seed=0))
+    >>> posterior.median.shape, posterior.ci
+    ((12, 3), 0.9)
+    >>> round(float(np.degrees(posterior.map_angles[0, 0])), 1)  # MAP flexion at frame 41, degrees
+    72.4
+    >>> truth = np.loadtxt(subject / "truth_flexion_4s.csv", delimiter=",", skiprows=1)
+    >>> flexion = np.radians(truth[40:52, 2])
+    >>> bool(np.all((posterior.lower[:, 0] <= flexion) & (flexion <= posterior.upper[:, 0])))
+    True
+    >>> tmp.cleanup()
     """
     from probskin.inference.result import assemble
 

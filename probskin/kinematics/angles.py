@@ -99,6 +99,41 @@ def knee_angles(R_lab_thigh: np.ndarray, R_lab_shank: np.ndarray, side: str) -> 
     -------
     ndarray, shape (..., 3), rad
         Flexion, adduction (varus), internal rotation.
+
+    Examples
+    --------
+    With scipy's ``Rotation`` as an independent check: the shank turned 30 degrees about the
+    thigh's z axis, in the negative sense (:mod:`probskin.conventions`), is a pure flexion of
+    30 degrees.
+
+    >>> import numpy as np
+    >>> from scipy.spatial.transform import Rotation
+    >>> from probskin import knee_angles
+    >>> R_lab_thigh = np.eye(3)
+    >>> R_lab_shank = Rotation.from_euler("Z", -30, degrees=True).as_matrix()
+    >>> angles = knee_angles(R_lab_thigh, R_lab_shank, "right")
+    >>> bool(np.allclose(np.degrees(angles), [30, 0, 0]))
+    True
+
+    Intrinsic Z-X-Y angles (a, b, c) are (-flexion, adduction, internal rotation) on a right
+    leg; a left leg mirrors adduction and internal rotation.
+
+    >>> R_lab_shank = Rotation.from_euler("ZXY", [-30, 5, 10], degrees=True).as_matrix()
+    >>> np.round(np.degrees(knee_angles(R_lab_thigh, R_lab_shank, "right")), 1)
+    array([30.,  5., 10.])
+    >>> np.round(np.degrees(knee_angles(R_lab_thigh, R_lab_shank, "left")), 1)
+    array([ 30.,  -5., -10.])
+
+    Orientations stack, one row of angles per frame; turning the whole leg in the lab leaves
+    the knee angles as they were.
+
+    >>> R_lab_thigh = Rotation.from_euler("Y", [[0], [45], [90]], degrees=True).as_matrix()
+    >>> R_lab_thigh.shape
+    (3, 3, 3)
+    >>> np.round(np.degrees(knee_angles(R_lab_thigh, R_lab_thigh @ R_lab_shank, "right")), 1)
+    array([[30.,  5., 10.],
+           [30.,  5., 10.],
+           [30.,  5., 10.]])
     """
     R_rel = np.swapaxes(np.asarray(R_lab_thigh, float), -1, -2) @ np.asarray(R_lab_shank, float)
     with np.errstate(invalid="ignore"):

@@ -384,6 +384,30 @@ def write_trc(path: str | os.PathLike, trial: MarkerTrial, units: str = "mm") ->
     ValueError
         If ``units`` is not one of the accepted units, the trial has no frames, or a label
         has surrounding whitespace, a tab or a line break (it would not read back).
+
+    Examples
+    --------
+    Twenty frames of a simulated trial written in millimetres and read back.
+
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> import numpy as np
+    >>> import probskin
+    >>> from probskin.readers.trc import write_trc
+    >>> from probskin.simulate import simulate_study
+    >>> tmp = tempfile.TemporaryDirectory()
+    >>> (subject,) = simulate_study(tmp.name, 1, seed=0)
+    >>> short = probskin.read_markers(subject / "flexion_4s.trc").window(41, 60)
+    >>> path = Path(tmp.name) / "short.trc"
+    >>> write_trc(path, short, units="mm")
+    >>> path.read_text().splitlines()[2].split()  # rate, camera rate, frames, markers, units, ...
+    ['50', '50', '20', '10', 'mm', '50', '41', '20']
+    >>> back = probskin.read_markers(path)
+    >>> back.labels == short.labels, back.frame_numbers[[0, -1]].tolist()
+    (True, [41, 60])
+    >>> bool(np.allclose(back.positions_m, short.positions_m, rtol=0, atol=1e-9))
+    True
+    >>> tmp.cleanup()
     """
     path = Path(path)
     per_m = units_per_metre(units, "the units argument of write_trc")

@@ -241,7 +241,45 @@ class MarkerTrial:
                            self.notes + tuple(notes))
 
     def window(self, first: int, last: int) -> "MarkerTrial":
-        """Frames ``first``..``last`` (1-based frame numbers as in the file, inclusive)."""
+        """Frames ``first``..``last`` (1-based frame numbers as in the file, inclusive).
+
+        Parameters
+        ----------
+        first, last : int
+            Frame numbers, ``first <= last``, within the trial's.
+
+        Returns
+        -------
+        MarkerTrial
+            Its ``source`` names the window, e.g. ``"walk.trc[41:60]"``.
+
+        Raises
+        ------
+        ValueError
+            If the window is not within the trial's frames, or holds none of them.
+
+        Examples
+        --------
+        >>> import tempfile
+        >>> from pathlib import Path
+        >>> import probskin
+        >>> from probskin.simulate import simulate_study
+        >>> tmp = tempfile.TemporaryDirectory()
+        >>> (subject,) = simulate_study(tmp.name, 1, seed=0)
+        >>> trial = probskin.read_markers(subject / "flexion_4s.trc")
+        >>> short = trial.window(41, 60)
+        >>> short.n_frames, int(short.frame_numbers[0]), int(short.frame_numbers[-1])
+        (20, 41, 60)
+        >>> round(float(short.time_s[0]), 2)  # seconds, as in the file
+        0.8
+        >>> Path(short.source).name
+        'flexion_4s.trc[41:60]'
+        >>> trial.window(190, 210)  # doctest: +ELLIPSIS
+        Traceback (most recent call last):
+        ...
+        ValueError: Expected a frame window within 1..200 of ...flexion_4s.trc, got [190, 210]; choose frames inside the trial.
+        >>> tmp.cleanup()
+        """
         lo, hi = int(self.frame_numbers[0]), int(self.frame_numbers[-1])
         if not (lo <= first <= last <= hi):
             raise ValueError(

@@ -97,10 +97,41 @@ def simulate_study(out: str | os.PathLike, n_subjects: int, seed: int,
     (:func:`write_subject`) from ``np.random.default_rng(seed).spawn(n_subjects)[k - 1]``, so it
     is the same whatever ``n_subjects`` is.
 
+    Parameters
+    ----------
+    out : str or path-like
+        The study folder; the subject folders are created in it.
+    n_subjects : int
+        At least one.
+    seed : int
+        Seed of every subject's parameters and recordings.
+    options : SimOptions
+        What to simulate: the side, the landmarks, the soft-tissue artefact, the noise, ...
+
     Returns
     -------
     list of Path
         The subject folders.
+
+    Examples
+    --------
+    One simulated subject in a temporary folder: its model file, its static postures, its
+    trials (TRC) and their truth (CSV, degrees).
+
+    >>> import tempfile
+    >>> from probskin.simulate import simulate_study
+    >>> tmp = tempfile.TemporaryDirectory()
+    >>> (subject,) = simulate_study(tmp.name, 1, seed=0)
+    >>> subject.name
+    'subject_01'
+    >>> (subject / "model.toml").is_file()
+    True
+    >>> sorted(p.name for p in subject.glob("*s.trc"))  # doctest: +NORMALIZE_WHITESPACE
+    ['combined_6s.trc', 'flexion_2s.trc', 'flexion_4s.trc', 'flexion_6s.trc',
+     'rotation_2s.trc', 'rotation_4s.trc', 'rotation_6s.trc', 'swing_4s.trc']
+    >>> (subject / "truth_flexion_4s.csv").read_text().splitlines()[0]
+    'frame,time,flexion,adduction,internal_rotation'
+    >>> tmp.cleanup()
     """
     if n_subjects < 1:
         raise ValueError(f"Expected at least one subject, got {n_subjects}.")
