@@ -517,8 +517,7 @@ def load_model(path: str | os.PathLike, *, data_dir: str | os.PathLike | None = 
 
     Examples
     --------
-    The model file of a simulated subject: the side, the cluster markers of each segment and
-    the static postures, whose files are found beside it.
+    A simulated subject's model: its side, its segments' cluster markers, its postures' files.
 
     >>> import tempfile
     >>> import probskin
@@ -526,12 +525,8 @@ def load_model(path: str | os.PathLike, *, data_dir: str | os.PathLike | None = 
     >>> tmp = tempfile.TemporaryDirectory()
     >>> (subject,) = simulate_study(tmp.name, 1, seed=0)
     >>> model = probskin.load_model(subject / "model.toml")
-    >>> model.side
-    'right'
-    >>> model.segments["thigh"], model.segments["shank"]
-    (('RTH1', 'RTH2', 'RTH3', 'RTH4'), ('RFH', 'RTT', 'RSH1', 'RSH2', 'RSH3', 'RSH4'))
-    >>> model.calibration_names[:2]
-    ('extended', 'flexed')
+    >>> model.side, model.segments["thigh"]
+    ('right', ('RTH1', 'RTH2', 'RTH3', 'RTH4'))
     >>> model.calibrations["flexed"].file.name
     'static_flexed.trc'
     >>> tmp.cleanup()
