@@ -516,6 +516,22 @@ def load_model(path: str | os.PathLike, *, data_dir: str | os.PathLike | None = 
     ValueError
         If the file is missing, unreadable, not valid TOML, or not a valid model
         (see :func:`parse_model`).
+
+    Examples
+    --------
+    A simulated subject's model: its side, its segments' cluster markers, its postures' files.
+
+    >>> import tempfile
+    >>> import probskin
+    >>> from probskin.simulate import simulate_study
+    >>> tmp = tempfile.TemporaryDirectory()
+    >>> (subject,) = simulate_study(tmp.name, 1, seed=0)
+    >>> model = probskin.load_model(subject / "model.toml")
+    >>> model.side, model.segments["thigh"]
+    ('right', ('RTH1', 'RTH2', 'RTH3', 'RTH4'))
+    >>> model.calibrations["flexed"].file.name
+    'static_flexed.trc'
+    >>> tmp.cleanup()
     """
     path = Path(path)
     data = read_toml(path, "model file")
