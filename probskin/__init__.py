@@ -7,7 +7,7 @@ compares shape models; its module is :mod:`probskin.comparison`.
 
 from __future__ import annotations
 
-import importlib
+from probskin.exports import lazy_exports
 
 __version__ = "0.1.0"
 
@@ -31,13 +31,4 @@ _EXPORTS = {
 
 __all__ = sorted(_EXPORTS) + ["__version__"]
 
-
-def __dir__():
-    """The lazy names too, so that tab completion in a notebook shows them."""
-    return sorted(set(globals()) | set(_EXPORTS))
-
-
-def __getattr__(name):
-    if name in _EXPORTS:
-        return getattr(importlib.import_module(_EXPORTS[name]), name)
-    raise AttributeError(f"module 'probskin' has no attribute {name!r}")
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS, globals())

@@ -51,7 +51,7 @@ def parse_candidate(text: str) -> tuple[str, tuple[str, ...]]:
 
     Raises
     ------
-    ValueError
+    InputError
         If the text is not ``NAME=A[,B[,C,D]]`` with one, two or four postures.
     """
     name, sep, rest = text.partition("=")
@@ -301,7 +301,7 @@ def compare(
 
     Raises
     ------
-    ValueError
+    InputError
         Before any sampling, on fewer than two candidates, a name that is not safe as a folder
         name, calibrations that are not a sequence of Calibration, or ``deltas`` naming a
         candidate that does not exist, an angle that is not a knee angle, or any delta for a

@@ -91,7 +91,7 @@ def units_per_metre(unit: str, where: str) -> float:
 
     Raises
     ------
-    ValueError
+    InputError
         If the unit is not a length unit probskin accepts.
     """
     try:
@@ -146,7 +146,7 @@ def side_sign(side: str) -> float:
 
     Raises
     ------
-    ValueError
+    InputError
         If ``side`` is neither.
     """
     try:
@@ -200,7 +200,7 @@ def thigh_frame(
 
     Raises
     ------
-    ValueError
+    InputError
         If landmarks coincide or are collinear.
     """
     s = side_sign(side)

@@ -79,3 +79,24 @@ class FrozenDict(Mapping):
 
     def __reduce__(self):
         return (FrozenDict, (self._data,))
+
+
+def freeze_mappings(obj, *names: str) -> None:
+    """Replace each field ``names`` of the frozen dataclass ``obj`` by a :class:`FrozenDict` of it.
+
+    For ``__post_init__``: a result type's mappings become read-only and picklable, whatever
+    mapping the caller passed.
+
+    Examples
+    --------
+    >>> from dataclasses import dataclass
+    >>> @dataclass(frozen=True)
+    ... class Record:
+    ...     meta: dict
+    ...     def __post_init__(self):
+    ...         freeze_mappings(self, "meta")
+    >>> Record({"a": 1}).meta
+    FrozenDict({'a': 1})
+    """
+    for name in names:
+        object.__setattr__(obj, name, FrozenDict(dict(getattr(obj, name))))

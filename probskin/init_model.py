@@ -404,7 +404,7 @@ def propose_model(static, side: str | None = None, *, knee_width_mm: float | Non
 
     Raises
     ------
-    ValueError
+    InputError
         If the static cannot be read, the side is neither right nor left, a landmark or three
         cluster markers cannot be found, or the mapping does not calibrate.
     """

@@ -120,7 +120,7 @@ def write_proposal(proposal: ModelProposal, out) -> Path:
 
     Raises
     ------
-    ValueError
+    InputError
         If ``out`` is a folder, or a file that ``probskin init`` did not write.
     """
     import tomllib

@@ -27,18 +27,62 @@ def shown(value: Any, limit: int = MAX_SHOWN) -> str:
     return clip(repr(value), limit)
 
 
-def short_number(value: float | int) -> str:
-    """A number for a message: whole numbers up to 12 digits as they are, others in short form.
+def short_number(value) -> str:
+    """A number as a message shows it, whatever its size: the one rule of every message.
 
-    ``short_number(100)`` is ``"100"``, ``short_number(int(1e300))`` and ``short_number(1e300)``
-    are ``"1e+300"``, ``short_number(150.2)`` is ``"150.2"``.
+    Whole numbers up to 12 digits in full, longer ones in short form (``1e+13``, ``9.22e+18``,
+    ``1e+300`` for a 301-digit count); floats as Python writes them when that takes at most 12
+    characters (``0.0``, ``150.2``, ``1e-320``), else to 6 significant digits; booleans as
+    ``True`` / ``False``.
+
+    Examples
+    --------
+    >>> [short_number(v) for v in (100, 10**13, 2**63 - 1, 10**300, 0.0, 150.2, 1 / 3, 1e13, True)]
+    ['100', '1e+13', '9.22e+18', '1e+300', '0.0', '150.2', '0.333333', '1e+13', 'True']
     """
-    if isinstance(value, int) and not isinstance(value, bool):
-        return str(value) if len(str(abs(value))) <= MAX_DIGITS else f"{float(value):.3g}"
+    import numpy as np
+
+    if isinstance(value, (bool, np.bool_)):
+        return str(bool(value))
+    if isinstance(value, (int, np.integer)):
+        value = int(value)
+        digits = str(abs(value))
+        if len(digits) <= MAX_DIGITS:
+            return str(value)
+        mantissa = f"{digits[0]}.{digits[1:3]}".rstrip("0").rstrip(".")
+        return f"{'-' if value < 0 else ''}{mantissa}e+{len(digits) - 1:02d}"
     value = float(value)
-    if math.isfinite(value) and value == int(value) and abs(value) < 10**MAX_DIGITS:
-        return str(int(value))
-    return f"{value:.6g}"
+    if not math.isfinite(value):
+        return str(value)
+    text = repr(value)
+    return text if len(text) <= MAX_DIGITS else f"{value:.6g}"
+
+
+def short(value, limit: int = MAX_SHOWN) -> str:
+    """``value`` as a message echoes a value read from a file: numbers by :func:`short_number`,
+    strings quoted and cut at ``limit`` characters (with "…"), ``None`` as ``null``, anything
+    else by its JSON type (``an object``, ``a list of 3``).
+
+    Examples
+    --------
+    >>> short(None), short("x" * 3), short([1, 2]), short({"a": 1}), short(1e300)
+    ('null', "'xxx'", 'a list of 2', 'an object', '1e+300')
+    """
+    from collections.abc import Mapping
+
+    import numpy as np
+
+    if value is None:
+        return "null"
+    if isinstance(value, (bool, int, float, np.integer, np.floating, np.bool_)):
+        return short_number(value)
+    if isinstance(value, str):
+        return repr(value if len(value) <= limit else value[:limit] + "…")
+    if isinstance(value, Mapping):
+        return "an object"
+    if isinstance(value, (list, tuple)):
+        return f"a list of {len(value)}"
+    return f"a {type(value).__name__}"
 
 
 def beyond(value: float, limit: float, digits: int = 0, significant: bool = False) -> str:

@@ -61,7 +61,7 @@ def normalise_curve(time_s, angle_deg, zero_deg: float, one_deg: float, n_points
 
     Raises
     ------
-    ValueError
+    InputError
         If the extremes are equal, there are fewer than three estimated frames, or the
         turning point is the first or last frame.
     """
@@ -156,7 +156,7 @@ def agreement(time_s, angle_deg, reference_time_s, reference_deg) -> Agreement:
 
     Raises
     ------
-    ValueError
+    InputError
         If a curve's times and angles are not 1-D arrays of one length (all three angles of a
         result, say), or its times do not increase, or fewer than three reference samples
         fall inside the curve's estimated span.

@@ -161,7 +161,7 @@ class ShapeModel:
 
         Raises
         ------
-        ValueError
+        InputError
             If the postures' δ differ by less than 5°.
         """
         diff = second.angles - first.angles
@@ -183,7 +183,7 @@ class ShapeModel:
 
         Raises
         ------
-        ValueError
+        InputError
             If there are not four postures, or they do not span flexion × rotation.
         """
         calibrations = list(calibrations)

@@ -147,7 +147,7 @@ def check_side(model, landmarks: Mapping[str, np.ndarray], means: Mapping[str, n
 
     Raises
     ------
-    ValueError
+    InputError
         When the pelvis shows the lateral markers of both segments on the medial side.
 
     Warns

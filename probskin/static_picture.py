@@ -81,7 +81,7 @@ class StaticPicture:
 
         Raises
         ------
-        ValueError
+        InputError
             If the record lacks a field or holds no numbers where positions go.
         """
         try:
@@ -112,7 +112,7 @@ class StaticPicture:
 
         Raises
         ------
-        ValueError
+        InputError
             If the file is there but is no picture.
         """
         from probskin.storage.schema import read_json

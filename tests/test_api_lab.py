@@ -142,7 +142,7 @@ def test_figures_refuse_what_they_cannot_draw_in_one_sentence(subject, tmp_path)
                                          r"estimate folder .*lu; pass one of those\.$"):
         plot_compare(tmp_path / "lu")
     with pytest.raises(ValueError, match="Expected a CompareResult or compare folder for plot_compare, got an object "
-                                         "of type EstimateFolder"):
+                                         "of type EstimateResult"):
         plot_compare(load_folder(tmp_path / "lu"))
     with pytest.raises(ValueError, match="Expected an EstimateResult or estimate folder for plot_residuals, got an "
                                          "object of type dict"):

@@ -214,7 +214,7 @@ def test_the_full_band_contains_the_marker_band_and_says_what_it_holds(rigid_sub
     # the band's parts: independent, so their variances add to the full band's; the marker
     # part is the marker band's, and a prior without landmarks has no landmark part
     parts = np.deg2rad([full.diagnostics["band_parts_sd_deg"][p] for p in ("markers", "landmarks", "shape")])
-    total_sd = [np.median(post[name].values.std(axis=(0, 1))) for name in cv.ANGLE_NAMES]
+    total_sd = [np.median(post[name].sel(band="absolute").values.std(axis=(0, 1))) for name in cv.ANGLE_NAMES]
     np.testing.assert_allclose(np.sqrt(np.sum(parts**2, axis=0)), np.deg2rad(total_sd), rtol=0.05)
     assert np.all(parts[1] > 2 * parts[0]) and np.all(parts[2] > 0)
     assert list(markers.diagnostics["band_parts_sd_deg"]) == ["markers"]

@@ -18,6 +18,7 @@ from pathlib import Path
 import pytest
 
 import probskin
+from probskin.simulate import remove_example_subjects
 
 PACKAGE = Path(probskin.__file__).resolve().parent
 
@@ -92,6 +93,7 @@ def test_docstring_examples_pass(module_name):
     try:
         for test in sorted(tests, key=lambda t: t.name):
             runner.run(test, out=report.append, clear_globs=False)  # a forgotten folder is still there
+        remove_example_subjects()  # the one folder examples share, removed as its docstring says
         left = sorted(p.name for p in set(temp.iterdir()) - before)
     finally:
         with warnings.catch_warnings():  # a TemporaryDirectory not cleaned up warns as it goes

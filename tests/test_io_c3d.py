@@ -286,5 +286,5 @@ def test_a_file_cut_in_its_parameter_section_is_refused_at_once(tmp_path):
     (tmp_path / "cut.c3d").write_bytes((tmp_path / "whole.c3d").read_bytes()[:700])
     code = f"from probskin.readers.c3d import read_c3d\nread_c3d({str(tmp_path / 'cut.c3d')!r})"
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
-    assert re.search(r"ValueError: Expected .*cut\.c3d to hold its parameter section \(through byte 1536, as its "
+    assert re.search(r"InputError: Expected .*cut\.c3d to hold its parameter section \(through byte 1536, as its "
                      r"header says\), got a file that ends after 700 bytes; the file is truncated", proc.stderr)

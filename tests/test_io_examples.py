@@ -150,7 +150,7 @@ def test_a_corrupted_local_copy_is_refused_naming_it_and_both_hashes_and_nothing
     message = str(info.value)
     assert message.startswith(f"Expected {walk} to be gait2354's subject01_walk1.trc of 209181 bytes with SHA-256 "
                               f"{expected.sha256}, got 209181 bytes with SHA-256 {_sha(bytes(data))}; ")
-    assert message.endswith(f"replace it with the file from {expected.url}, or fetch without --from.")
+    assert message.endswith(f"replace it with the file from {expected.url}, or fetch without `source`.")
     assert not (tmp_path / "cache").exists()  # not even the first file, checked and good
 
 
@@ -184,8 +184,8 @@ def test_a_failed_download_says_which_url_and_what_to_do_in_one_sentence(toy, tm
         fetch_example("toy")
     message = str(info.value)
     assert message.startswith(f"Expected to download toy's b.mot from {toy.files[1].url}, got an error: ")
-    assert message.endswith("; check the network connection, or get the files another way and run "
-                            "'probskin fetch-example toy --from DIR' with the folder that holds them.")
+    assert message.endswith("; check the network connection, or get the files another way and fetch again with "
+                            "`source` set to the folder that holds them.")
     assert message.count(". ") == 0 and "\n" not in message
     # a network that refuses: the real URLs, through a proxy that refuses every connection
     monkeypatch.setenv("https_proxy", NO_NETWORK)
@@ -198,7 +198,7 @@ def test_a_failed_download_says_which_url_and_what_to_do_in_one_sentence(toy, tm
 
 def test_a_local_source_must_hold_the_files(toy, tmp_path):
     with pytest.raises(ValueError, match=r"^Expected toy's a\.trc in \S+empty, got no such file; copy it there "
-                                         r"\(from file://\S+\), or fetch without --from\.$"):
+                                         r"\(from file://\S+\), or fetch without `source`\.$"):
         (tmp_path / "empty").mkdir()
         fetch_example("toy", source=tmp_path / "empty")
     with pytest.raises(ValueError, match=r"^Expected a folder holding toy's files to copy, got \S+nothing, which is "

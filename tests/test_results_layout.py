@@ -29,10 +29,13 @@ OWNERS = {"results/layout.py", "results/sample.py", "results/compare.py", "resul
 LISTS = {
     # what each command writes, checked before any work (folders in the way, files the user owns);
     # the streamed draws' path in the staging folder, and the comparison figure beside compare.json
-    "cli.py": {"angles.csv", "residuals.csv", "result.json", "angles.mot", "posterior.nc", "diagnostics.json",
-               "quantities.csv", "angles_long.csv", "cycles_long.csv", "compare.png"},
+    "cli/common.py": {"angles.csv", "residuals.csv", "result.json", "angles.mot", "posterior.nc", "diagnostics.json",
+                      "quantities.csv", "angles_long.csv", "cycles_long.csv"},
+    "cli/fit.py": {"angles.mot", "posterior.nc", "quantities.csv"},  # the staged draws' path; what it wrote, by name
+    "cli/comparisons.py": {"compare.png", "quantities.csv"},  # the figure beside compare.json; a sentence naming it
+    "cli/demo.py": {"compare.png"},
     # which command's results a folder holds (a save refuses to mix two)
-    "io/atomic.py": {name for kind in ("estimate", "sample", "compare", "contrast") for name in FILES[kind]}
+    "storage/atomic.py": {name for kind in ("estimate", "sample", "compare", "contrast") for name in FILES[kind]}
     - {"angles.csv", "angles.mot"},
     # what a batch writes into its output folder, checked before any work
     "batch/runner.py": set(FILES["batch"]),

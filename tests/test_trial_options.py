@@ -178,7 +178,7 @@ def test_a_cycle_with_frames_without_bands_says_which_why_and_what_to_do():
     whole = whole_trial(t)
     assert cycle_gap(whole, t, frames, has, status) == (
         "frames 1-20 and 91-100 of the trial have no bands (too few markers), and key values need bands at every "
-        "frame of a cycle; sample the frames 21-90 alone (--frames 21:90), the longest run with bands.")
+        "frame of a cycle; sample the frames 21-90 alone (`frames` 21:90), the longest run with bands.")
     gait = Cycle("2", 0.5, 0.95, 0.8)  # frames 51-96: its end reaches into the gap
     assert cycle_gap(gait, t, frames, has, status).startswith("frames 91-96 of cycle 2 have no bands (too few "
                                                               "markers)")
@@ -214,7 +214,9 @@ def test_sample_of_a_trial_with_gaps_says_why_its_key_values_are_empty_and_frame
               "longest run with bands.")
     assert advice in out
     rows = csv_rows(tmp_path / "all" / "quantities.csv")
-    assert all(r["median"] == "" for r in rows) and rows[0]["reason"] == advice.removeprefix("note: ")
+    # the file is the library's: it names the parameter as Python spells it, where the note names the flag
+    assert all(r["median"] == "" for r in rows)
+    assert rows[0]["reason"] == advice.removeprefix("note: ").replace("(--frames ", "(`frames` ")
     assert main(["report", str(tmp_path / "all"), "--out", str(tmp_path / "all.html")]) == 0
     page = (tmp_path / "all.html").read_text()
     assert "Nothing to draw: no cycle has bands at every frame." in page

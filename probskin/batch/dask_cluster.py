@@ -49,7 +49,7 @@ def security(tls: Mapping | None = None):
 
     Raises
     ------
-    ValueError
+    InputError
         On an unknown key, a missing CA or client certificate, or a file that does not exist.
     """
     import os
@@ -112,7 +112,7 @@ def connect(scheduler, tls: Mapping | None = None, timeout_s: float = CONNECT_TI
 
     Raises
     ------
-    ValueError
+    InputError
         On a missing dask, an address that is not ``tcp://`` or ``tls://``, missing
         certificates, a ``timeout_s`` that is not a positive number, no answer from the
         scheduler within ``timeout_s`` (naming the address), or a reply that is not Dask's

@@ -139,7 +139,7 @@ def plan_study(study: Study, out: str | os.PathLike) -> Plan:
 
     Raises
     ------
-    ValueError
+    InputError
         If a subject pattern matches nothing, a model file is invalid, a posture of a model
         or curve is not a calibration of some subject, a plain trial name is missing from a
         subject, a trial pattern (of the study, a model or a curve) matches no trial, two

@@ -139,7 +139,7 @@ def lock(out: Path):
 
     Raises
     ------
-    ValueError
+    InputError
         If another run holds the lock.
     """
     try:
@@ -255,7 +255,7 @@ def run_study(
 
     Raises
     ------
-    ValueError
+    InputError
         On an invalid study (see :func:`probskin.config.study.parse_study`, :func:`plan_study`),
         ``jobs < 1``, an unwritable or locked output folder, a file in the way that probskin
         did not write (:func:`probskin.storage.atomic.check_own_files`), a missing dask, missing

@@ -438,7 +438,7 @@ def read_record(unit: Unit) -> dict | None:
 
     Raises
     ------
-    ValueError
+    InputError
         If it is not a JSON object probskin could have written (larger than 64 MB, nested
         deeper than 32 levels, not JSON), or a field holds what :data:`UNIT_RECORD` does not
         allow (``rows`` as a string, say): one sentence naming the file and the field. The
@@ -488,7 +488,7 @@ def check_own_outputs(unit: Unit) -> None:
 
     Raises
     ------
-    ValueError
+    InputError
         Naming the file (:func:`probskin.storage.atomic.check_own_files`).
     """
     # the folder's manifest lists its files by hash; a folder written before units had one is

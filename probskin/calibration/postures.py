@@ -35,13 +35,10 @@ def calibrate(model: KneeModel, names=None) -> dict[str, Calibration]:
     --------
     The extended and flexed statics of a simulated subject, and the knee angles each posture
     was calibrated at (degrees), beside the simulator's truth.
-
-    >>> import tempfile
     >>> import numpy as np
     >>> import probskin
-    >>> from probskin.simulate import simulate_study
-    >>> tmp = tempfile.TemporaryDirectory()
-    >>> (subject,) = simulate_study(tmp.name, 1, seed=0)
+    >>> from probskin.simulate import example_subject
+    >>> subject = example_subject()  # a simulated subject's folder (simulate_study, seed 0)
     >>> model = probskin.load_model(subject / "model.toml")
     >>> calibrations = probskin.calibrate(model, ["extended", "flexed"])
     >>> list(calibrations)
@@ -50,7 +47,6 @@ def calibrate(model: KneeModel, names=None) -> dict[str, Calibration]:
     array([107.9,  -4.5,   7.2])
     >>> (subject / "truth_postures.csv").read_text().splitlines()[2]
     'flexed,107.882300131,-4.465565880,7.199230917'
-    >>> tmp.cleanup()
     """
     if isinstance(names, str):
         raise InputError(f"Expected a list of posture names, got the string {names!r}; write [{names!r}].")

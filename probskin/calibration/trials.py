@@ -118,7 +118,7 @@ def read_trial(path: str | os.PathLike, model: KneeModel) -> MarkerTrial:
 
     Raises
     ------
-    ValueError
+    InputError
         As :func:`probskin.readers.markers.read_markers`, :func:`probskin.readers.lowpass.lowpass` and
         :func:`with_virtual_points`.
 
@@ -126,13 +126,10 @@ def read_trial(path: str | os.PathLike, model: KneeModel) -> MarkerTrial:
     --------
     A simulated subject's model asks for no filter and no virtual points, so its trial is read
     as the file holds it.
-
-    >>> import tempfile
     >>> import numpy as np
     >>> import probskin
-    >>> from probskin.simulate import simulate_study
-    >>> tmp = tempfile.TemporaryDirectory()
-    >>> (subject,) = simulate_study(tmp.name, 1, seed=0)
+    >>> from probskin.simulate import example_subject
+    >>> subject = example_subject()  # a simulated subject's folder (simulate_study, seed 0)
     >>> model = probskin.load_model(subject / "model.toml")
     >>> trial = probskin.read_trial(subject / "flexion_4s.trc", model)
     >>> trial.labels == model.cluster_labels
@@ -142,7 +139,6 @@ def read_trial(path: str | os.PathLike, model: KneeModel) -> MarkerTrial:
     >>> raw = probskin.read_markers(subject / "flexion_4s.trc")
     >>> np.array_equal(trial.positions_m, raw.positions_m, equal_nan=True)
     True
-    >>> tmp.cleanup()
     """
     trial = read_markers(path).with_sentinels_as_gaps(model.cluster_labels)
     if model.lowpass_hz is not None:
@@ -170,7 +166,7 @@ def read_session(model: KneeModel, paths: Sequence[str | os.PathLike] = ()) -> t
 
     Raises
     ------
-    ValueError
+    InputError
         If a file is missing or unreadable (the message names it), or a window lies outside it.
     """
     trials = [read_trial(path, model) for path in paths]

@@ -27,7 +27,7 @@ class UsageError(Exception):
 
 def whole(text: str) -> int:
     """An option's whole number: ``500``, ``1e7`` and ``500.0`` alike (argparse ``type``)."""
-    from probskin.storage.schema import short
+    from probskin.messages import short
 
     try:
         return int(text)
@@ -44,7 +44,7 @@ def whole(text: str) -> int:
 
 def real(text: str) -> float:
     """An option's number (argparse ``type``), echoed short when it is not one."""
-    from probskin.storage.schema import short
+    from probskin.messages import short
 
     try:
         return float(text)
@@ -57,7 +57,7 @@ MAX_SUBJECTS = 10_000
 
 
 def short(x) -> str:
-    from probskin.storage.schema import short_number
+    from probskin.messages import short_number
 
     return short_number(x)
 
@@ -78,7 +78,7 @@ def _split_names(text: str | None) -> list[str] | None:
 
 def _frame_window(text: str) -> tuple[int, int]:
     """``--frames A:B``: 1-based frame numbers as in the file, inclusive (argparse ``type``)."""
-    from probskin.storage.schema import short
+    from probskin.messages import short
 
     first, colon, last = str(text).partition(":")
     try:
@@ -215,9 +215,12 @@ def save_static(stage: Path, model, calibration) -> Path:
     return static_picture(model, calibration).save(stage)
 
 
-def print_notes(notes) -> None:
+def print_notes(notes, args) -> None:
+    """Each of the library's notes as ``note: …``, its parameters named by the command's flags."""
+    from probskin.errors import name_parameters
+
     for note in notes:
-        print(f"note: {note}")
+        print(f"note: {name_parameters(str(note), getattr(args, 'flags', {}))}")
 
 
 

@@ -19,7 +19,7 @@ def cmd_estimate(args) -> int:
     with atomic_folder(out, stale=ESTIMATE_FILES) as stage:
         paths = result.save(stage, formats=("csv", args.format) if args.format != "csv" else ("csv",))
         save_static(stage, model, cals[0])  # for the report's picture of the static
-    print_notes(result.notes)
+    print_notes(result.notes, args)
     s = result.summary()
     print(
         f"{args.method} ({s['shape']}: {', '.join(s['calibrations'])}) on {trial.source}: "
@@ -64,7 +64,7 @@ def cmd_sample(args) -> int:
         written, table = write_exports(stage, result, cycles, method)
         exports = {k: landed(stage, out, v) for k, v in written.items()}
     d = result.diagnostics
-    print_notes([*d.get("notes", []), *event_notes, *session_notes])
+    print_notes([*d.get("notes", []), *event_notes, *session_notes], args)
     print(
         f"posterior ({len(cals)} calibration{'s' if len(cals) > 1 else ''}: {', '.join(c.name for c in cals)}) on "
         f"{trial.source}: bands for {d.get('n_ok', 0)}/{d['n_frames']} frames; "
@@ -84,7 +84,7 @@ def cmd_sample(args) -> int:
         complete = int(table.complete().sum())
         print(f"key values of {complete}/{len(cycles)} cycle(s) with draws at every frame (cycles: {method}): "
               f"{wrote([out / 'quantities.csv', exports['cycles_long']])}")
-        print_notes(dict.fromkeys(r for r in table.reasons if r))  # why the others are empty, and what to do
+        print_notes(dict.fromkeys(r for r in table.reasons if r), args)  # why the others are empty, and what to do
     if zero is not None:
         print(zero_sentence(result))
     return 0

@@ -27,7 +27,7 @@ ALL_OR_NOTHING = ("estimate", "sample", "compare", "simulate", "report")
 def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
     """A warning as one line, ``Category: sentence``, without the library's file and source line, its
     parameters named by the command line's flags."""
-    text = name_parameters(str(message), flag_names(build_parser()))
+    text = name_parameters(str(message), _FLAGS)
     print(f"{category.__name__}: {text}", file=sys.stderr if file is None else file)
 
 
@@ -61,6 +61,9 @@ def _stdout_closed() -> bool:
             pass
     return closed
 
+
+#: The flags of the library's parameters, for warnings (:func:`~probskin.cli.parser.flag_names`).
+_FLAGS = flag_names(build_parser())
 
 #: Exit code of a bug: an exception that is not the input's fault.
 EXIT_BUG = 1
@@ -118,6 +121,7 @@ def main(argv=None) -> int:
         with terminate_as_interrupt():
             try:
                 args = parser.parse_args(argv)
+                args.flags = flag_names(parser)  # how the library's parameters read here
                 with warnings.catch_warnings():
                     warnings.showwarning = _show_warning
                     return args.run(args)

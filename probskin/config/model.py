@@ -230,7 +230,7 @@ class KneeModel:
 
         Raises
         ------
-        ValueError
+        InputError
             If there is none; the message lists the known names and the closest one.
         """
         try:
@@ -419,7 +419,7 @@ def parse_model(data: dict, *, base_dir: Path, source: str) -> KneeModel:
 
     Raises
     ------
-    ValueError
+    InputError
         Naming the model and the field: unknown or missing keys, wrong types, a side other
         than right/left, not exactly one proximal landmark, a segment with fewer than three
         markers or a duplicate, a marker in both segments, a bad frame window, or a bad
@@ -513,25 +513,21 @@ def load_model(path: str | os.PathLike, *, data_dir: str | os.PathLike | None = 
 
     Raises
     ------
-    ValueError
+    InputError
         If the file is missing, unreadable, not valid TOML, or not a valid model
         (see :func:`parse_model`).
 
     Examples
     --------
     A simulated subject's model: its side, its segments' cluster markers, its postures' files.
-
-    >>> import tempfile
     >>> import probskin
-    >>> from probskin.simulate import simulate_study
-    >>> tmp = tempfile.TemporaryDirectory()
-    >>> (subject,) = simulate_study(tmp.name, 1, seed=0)
+    >>> from probskin.simulate import example_subject
+    >>> subject = example_subject()  # a simulated subject's folder (simulate_study, seed 0)
     >>> model = probskin.load_model(subject / "model.toml")
     >>> model.side, model.segments["thigh"]
     ('right', ('RTH1', 'RTH2', 'RTH3', 'RTH4'))
     >>> model.calibrations["flexed"].file.name
     'static_flexed.trc'
-    >>> tmp.cleanup()
     """
     path = Path(path)
     data = read_toml(path, "model file")

@@ -246,7 +246,7 @@ def parse_virtual(fields, data: Any, default_side: str) -> dict[str, VirtualPoin
 
     Raises
     ------
-    ValueError
+    InputError
         An unknown kind, key or method, missing pelvis markers, a midpoint of fewer than two
         markers, a chord or mirror with the wrong number of inputs, a width that is not a
         positive number of mm, or an input defined later in the file (or the point itself).

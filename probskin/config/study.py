@@ -192,7 +192,7 @@ class Study:
 
         Raises
         ------
-        ValueError
+        InputError
             If a file name does not exist or a pattern matches no file.
         """
         files: dict[Path, None] = {}
@@ -216,7 +216,7 @@ class Study:
 
         Raises
         ------
-        ValueError
+        InputError
             If a plain file name (not a glob pattern) is missing from the subject's folder;
             a glob pattern may match nothing for some subjects.
         """
@@ -237,7 +237,7 @@ class Study:
 
         Raises
         ------
-        ValueError
+        InputError
             As :meth:`trial_matches`.
         """
         files: dict[Path, None] = {}
@@ -477,7 +477,7 @@ def parse_study(data: dict, *, base_dir: Path, source: str, allow_outside: bool 
 
     Raises
     ------
-    ValueError
+    InputError
         Naming the study file and the field: unknown or missing keys (with a did-you-mean),
         wrong types, an unknown method, a model of other than 1, 2 or 4 postures, a ``delta``
         on a model of other than two postures, a method no model suits, ``compare`` with
@@ -536,7 +536,7 @@ def load_study(path: str | os.PathLike, *, allow_outside: bool = False) -> Study
 
     Raises
     ------
-    ValueError
+    InputError
         If the file is missing, unreadable, not valid TOML, or not a valid study
         (see :func:`parse_study`).
     """

@@ -94,7 +94,7 @@ def read_toml(path: str | os.PathLike, what: str) -> dict:
 
     Raises
     ------
-    ValueError
+    InputError
         If the path is a folder, missing, a broken link or a link loop, a device, pipe or
         socket, unreadable, larger than 1 MB, not UTF-8, nested too deep, or not valid TOML.
     """

@@ -298,7 +298,7 @@ def get_example(name: str) -> Example:
 
     Raises
     ------
-    ValueError
+    InputError
         If there is none; the message lists the examples and the closest name.
     """
     try:
@@ -336,7 +336,7 @@ def check_example(name: str, folder: str | os.PathLike) -> Path:
 
     Raises
     ------
-    ValueError
+    InputError
         Naming the first file that is missing or differs (with both hashes).
     """
     example, folder = get_example(name), Path(folder)
@@ -372,7 +372,7 @@ def find_example(name: str, folders=(), *, folder: str | os.PathLike | None = No
 
     Raises
     ------
-    ValueError
+    InputError
         As :func:`check_example` for ``folder``; else as :func:`fetch_example`, if none of
         ``folders`` holds them and they cannot be fetched.
     """
@@ -411,8 +411,8 @@ def _url_chunks(example: Example, file: ExampleFile, timeout_s: float) -> Iterat
             reason = getattr(reason, "strerror", None) or str(reason) or type(reason).__name__
         raise InputError(
             f"Expected to download {example.name}'s {file.name} from {file.url}, got an error: "
-            f"{str(reason).rstrip('.')}; check the network connection, or get the files another way and run "
-            f"'probskin fetch-example {example.name} --from DIR' (`source`) with the folder that holds them."
+            f"{str(reason).rstrip('.')}; check the network connection, or get the files another way and fetch "
+            "again with `source` set to the folder that holds them."
         ) from None
 
 
@@ -466,7 +466,7 @@ def fetch_example(name: str, dest: str | os.PathLike | None = None, source: str 
 
     Raises
     ------
-    ValueError
+    InputError
         An unknown name (with a did-you-mean); a file missing from ``source``; a file of the
         wrong size or SHA-256 (naming it and both hashes); a download that fails (one sentence
         naming the URL and what to do); a file in ``dest`` that differs and that probskin did
@@ -506,7 +506,7 @@ def fetch_example(name: str, dest: str | os.PathLike | None = None, source: str 
             if source is None:
                 chunks, origin = _url_chunks(example, file, timeout_s), f"the download from {file.url}"
                 advice = ("the file at that address has changed or the download was corrupted; try again, or get "
-                          f"the files another way and run 'probskin fetch-example {example.name} --from DIR'.")
+                          "the files another way and fetch again with `source` set to their folder.")
             else:
                 chunks, origin = _local_chunks(source / file.name), str(source / file.name)
                 advice = f"replace it with the file from {file.url}, or fetch without `source`."

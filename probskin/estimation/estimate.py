@@ -53,7 +53,7 @@ def calibration_list(calibrations, what: str = "calibrations") -> list[Calibrati
 
     Raises
     ------
-    ValueError
+    InputError
         If ``calibrations`` is the dict :func:`probskin.calibrate` returns, one Calibration,
         a string, or holds anything that is not a Calibration (a posture name, say).
     """
@@ -221,7 +221,7 @@ def estimate(
 
     Raises
     ------
-    ValueError
+    InputError
         On an unknown method, a wrong number of calibrations, a cluster label absent from
         the trial, a segment with fewer than three markers that are ever visible, clusters
         whose size disagrees with the calibration (wrong units), or a median flexion (or that
@@ -247,13 +247,10 @@ def estimate(
     --------
     Twenty frames of a simulated flexion trial, with the two-posture (linear) shape model of
     the extended and flexed statics, beside the simulator's truth (degrees).
-
-    >>> import tempfile
     >>> import numpy as np
     >>> import probskin
-    >>> from probskin.simulate import simulate_study
-    >>> tmp = tempfile.TemporaryDirectory()
-    >>> (subject,) = simulate_study(tmp.name, 1, seed=0)
+    >>> from probskin.simulate import example_subject
+    >>> subject = example_subject()  # a simulated subject's folder (simulate_study, seed 0)
     >>> model = probskin.load_model(subject / "model.toml")
     >>> calibrations = probskin.calibrate(model, ["extended", "flexed"])
     >>> trial = probskin.read_trial(subject / "flexion_4s.trc", model).window(41, 60)
@@ -267,7 +264,6 @@ def estimate(
     >>> truth = np.loadtxt(subject / "truth_flexion_4s.csv", delimiter=",", skiprows=1)
     >>> np.round(truth[40, 2:], 1)
     array([72.2, -3.3,  6.3])
-    >>> tmp.cleanup()
     """
     if method not in METHODS:
         raise InputError(f"Expected method to be one of {', '.join(METHODS)}, got {method!r}.")

@@ -196,7 +196,7 @@ class EstimateResult:
 
         Raises
         ------
-        ValueError
+        InputError
             If ``folder`` holds another command's results (``sample``'s, ``compare``'s).
         """
         from probskin.results.layout import LAYOUT
@@ -238,7 +238,7 @@ class EstimateResult:
 
         Raises
         ------
-        ValueError
+        InputError
             If the folder is of an earlier layout (one sentence: run ``probskin estimate``
             again), or one of its files is missing, truncated or inconsistent.
         """

@@ -267,7 +267,7 @@ def amplitude_sentence(summary) -> str:
 
     Raises
     ------
-    ValueError
+    InputError
         If the summary lacks its fields.
     """
     try:

@@ -137,7 +137,7 @@ def session_evidence(trials: Sequence[MarkerTrial], calibrations: Sequence, shap
 
     Raises
     ------
-    ValueError
+    InputError
         If a trial lacks the model's cluster markers (the message names the trial).
     """
     labels = [*shape.labels["thigh"], *shape.labels["shank"]]

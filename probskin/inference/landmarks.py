@@ -380,7 +380,7 @@ def landmark_sentence(summary: Mapping) -> str:
 
     Raises
     ------
-    ValueError
+    InputError
         If the summary lacks its fields or holds no numbers there.
     """
     try:

@@ -145,7 +145,7 @@ def refit_left_out(
 
     Raises
     ------
-    ValueError
+    InputError
         If an index is out of range or names a gap.
     """
     frame_index = np.asarray(frame_index, int)

@@ -220,7 +220,7 @@ def load_posterior(path) -> PosteriorResult:
 
     Raises
     ------
-    ValueError
+    InputError
         If ``path`` is not a path, names nothing, is a folder of an earlier layout, or is not
         a sample folder (or a file in one) whose files are complete.
     """

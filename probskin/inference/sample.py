@@ -230,14 +230,11 @@ def sample(
     Twelve frames of a simulated flexion trial, with 100 draws per frame to be quick (the
     default is :data:`~probskin.inference.settings.DEFAULT_DRAWS`, 500); the simulator's true
     flexion lies inside the 90 % band in every frame.
-
-    >>> import tempfile
     >>> import numpy as np
     >>> import probskin
     >>> from probskin import SamplerSettings
-    >>> from probskin.simulate import simulate_study
-    >>> tmp = tempfile.TemporaryDirectory()
-    >>> (subject,) = simulate_study(tmp.name, 1, seed=0)
+    >>> from probskin.simulate import example_subject
+    >>> subject = example_subject()  # a simulated subject's folder (simulate_study, seed 0)
     >>> model = probskin.load_model(subject / "model.toml")
     >>> calibrations = probskin.calibrate(model, ["extended", "flexed"])
     >>> trial = probskin.read_trial(subject / "flexion_4s.trc", model).window(41, 52)
@@ -250,7 +247,6 @@ def sample(
     >>> flexion = np.radians(truth[40:52, 2])
     >>> bool(np.all((posterior.lower[:, 0] <= flexion) & (flexion <= posterior.upper[:, 0])))
     True
-    >>> tmp.cleanup()
     """
     from probskin.inference.result import assemble
 

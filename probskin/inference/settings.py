@@ -163,7 +163,7 @@ def chain_options(settings: SamplerSettings, d: int) -> dict:
 
 
 def _check_settings(s: SamplerSettings) -> None:
-    from probskin.storage.schema import short
+    from probskin.messages import short
 
     def number(name, value, advice):
         if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) \
@@ -275,7 +275,7 @@ def sampling_memory(settings: SamplerSettings, n_postures: int, n_frames: int, h
 
 
 def _gib(n: float) -> str:
-    from probskin.storage.schema import short_number
+    from probskin.messages import short_number
 
     gib = n / 2**30
     return f"{gib:.2g} GiB" if gib < 100 else f"{short_number(float(f'{gib:.2g}'))} GiB"
@@ -287,11 +287,11 @@ def check_memory(settings: SamplerSettings, n_postures: int, n_frames: int, held
 
     Raises
     ------
-    ValueError
+    InputError
         ``Expected `draws` that fit in memory, got N, which needs about X GiB where this
         machine has Y GiB available; lower `draws` to at most M (…).``
     """
-    from probskin.storage.schema import short_number
+    from probskin.messages import short_number
 
     need = sampling_memory(settings, n_postures, n_frames, held)
     have = available_memory() if available is None else int(available)

@@ -22,7 +22,8 @@ from pathlib import Path
 import numpy as np
 
 from probskin import conventions as cv
-from probskin.storage.schema import PROVENANCE, List, Num, Problem, Str, Table, check_file, short_number
+from probskin.messages import short_number
+from probskin.storage.schema import PROVENANCE, List, Num, Problem, Str, Table, check_file
 
 #: Most frames a saved trial may have (an hour at 2 kHz is 7.2 million).
 MAX_FRAMES = 10_000_000

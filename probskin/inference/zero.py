@@ -49,7 +49,7 @@ def relative_to(result, calibration):
 
     Raises
     ------
-    ValueError
+    InputError
         If ``result`` has a zero already, or is neither kind of result.
 
     Examples

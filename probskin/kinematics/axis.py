@@ -350,7 +350,7 @@ class AxisCorrection:
 
         Raises
         ------
-        ValueError
+        InputError
             If fewer than :data:`MIN_FRAMES` frames have both orientations, or flexion ranges
             over less than :data:`MIN_FLEXION_RANGE_DEG`.
 
@@ -412,7 +412,7 @@ class AxisCorrection:
 
         Raises
         ------
-        ValueError
+        InputError
             As :meth:`from_trial`; and if the functional axis is more than :data:`MAX_TILT`
             from the anatomical flexion axis (not a flexion-extension trial, or swapped markers).
 

@@ -110,7 +110,7 @@ def pelvic_frame(
 
     Raises
     ------
-    ValueError
+    InputError
         If, in a frame without gaps, the ASIS markers coincide or the mid-PSIS point lies on
         the line through them.
     """
@@ -144,7 +144,7 @@ def hip_joint_centre(
 
     Raises
     ------
-    ValueError
+    InputError
         On an unknown method or side, or degenerate pelvis markers (see :func:`pelvic_frame`).
     """
     try:
@@ -201,7 +201,7 @@ def chord_centre(proximal: np.ndarray, lateral: np.ndarray, wand: np.ndarray, of
 
     Raises
     ------
-    ValueError
+    InputError
         If, in a frame without gaps, the offset is not shorter than ‖P − L‖ or the wand lies on
         the line LP (no plane).
 
@@ -277,7 +277,7 @@ def kad_apex(axis_marker: np.ndarray, first: np.ndarray, second: np.ndarray, tow
 
     Raises
     ------
-    ValueError
+    InputError
         If, in a frame without gaps, two of the markers coincide.
     """
     A, B, C, T = (np.asarray(a, dtype=float) for a in (axis_marker, first, second, toward))
@@ -323,7 +323,7 @@ def evaluate(point, inputs: np.ndarray, width_change_m: float = 0.0) -> np.ndarr
 
     Raises
     ------
-    ValueError
+    InputError
         As the kind's function, for degenerate inputs.
     """
     inputs = np.asarray(inputs, dtype=float)

@@ -103,7 +103,7 @@ def contrast(a: KeyValues, b: KeyValues, seed: int = 0, band: str = "session") -
 
     Raises
     ------
-    ValueError
+    InputError
         If the two tables hold different quantities (a gait trial and a seated one), or a
         trial has no complete cycle.
     """

@@ -106,7 +106,7 @@ class CycleCurves:
 
         Raises
         ------
-        ValueError
+        InputError
             If a column is missing, or the rows are not every cycle × band × statistic × angle ×
             point once.
         """
@@ -166,7 +166,7 @@ def cycle_curves(draws_abs_deg: np.ndarray, draws_session_deg: np.ndarray, time_
 
     Raises
     ------
-    ValueError
+    InputError
         If the draws are not (n_draws, n_frames, 3) over ``time_s``, there is no cycle, or ``ci``
         is not in (0, 1).
     """

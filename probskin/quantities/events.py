@@ -64,7 +64,7 @@ def detect_events(trial: MarkerTrial, markers: EventMarkers, side: str) -> GaitE
 
     Raises
     ------
-    ValueError
+    InputError
         If a marker is not in the trial (the message names it).
     """
     heel, toe = trial.marker(markers.heel), trial.marker(markers.toe)

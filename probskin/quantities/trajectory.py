@@ -132,7 +132,7 @@ def smooth_marker_part(markers_deg: np.ndarray, rng: np.random.Generator) -> tup
 
     Raises
     ------
-    ValueError
+    InputError
         If fewer than three frames have draws.
     """
     x = np.asarray(markers_deg, float)
@@ -181,7 +181,7 @@ def trajectory_draws(result, band: str = "absolute", seed: int | None = None) ->
 
     Raises
     ------
-    ValueError
+    InputError
         For an unknown band, or a posterior without the marker model's angles.
     """
     draws, smoothing = band_draws(result, (band,), seed)

@@ -365,7 +365,7 @@ def key_values(draws_deg: np.ndarray, time_s: np.ndarray, cycles, events: str = 
 
     Raises
     ------
-    ValueError
+    InputError
         If the draws are not (n_draws, n_frames, 3) over ``time_s``, or gait cycles and the whole
         trial are mixed.
     """

@@ -221,7 +221,7 @@ def read_c3d(path: str | os.PathLike) -> MarkerTrial:
 
     Raises
     ------
-    ValueError
+    InputError
         If the file is missing, not a regular file, not a C3D file or truncated (shorter than
         its header's frame range needs), has no points (an analog-only file), unsupported
         units, an implausible POINT:RATE (0 Hz, for one), or a label count that disagrees
@@ -294,7 +294,7 @@ def read_c3d_events(path: str | os.PathLike):
 
     Raises
     ------
-    ValueError
+    InputError
         As :func:`read_c3d` for a file that is missing or not a C3D file.
     """
     from probskin.readers.event_files import events_from_c3d_group
@@ -351,7 +351,7 @@ def read_c3d_measurements(path: str | os.PathLike, side: str) -> Measurements:
 
     Raises
     ------
-    ValueError
+    InputError
         As :func:`read_c3d` for a file that is missing or not a C3D file.
     """
     c3d = _open(Path(path))

@@ -220,7 +220,7 @@ def check_c3d(path: Path) -> None:
 
     Raises
     ------
-    ValueError
+    InputError
         One sentence naming the file and the field, for the cases listed in the module's
         docstring.
     """

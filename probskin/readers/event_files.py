@@ -165,7 +165,7 @@ def events_from_c3d_group(group: Mapping, source: str, first_frame: int, last_fr
 
     Raises
     ------
-    ValueError
+    InputError
         If ``USED`` is not one count, ``LABELS`` or ``CONTEXTS`` hold numbers, or ``TIMES``
         holds text or is not 2 × n for n events; the message names the parameter.
     """
@@ -227,7 +227,7 @@ def read_events_csv(path: str | os.PathLike, trial: MarkerTrial | None = None) -
 
     Raises
     ------
-    ValueError
+    InputError
         If the file is missing, larger than :data:`MAX_EVENTS_BYTES`, not UTF-8, has a line or
         field beyond the bounds of :func:`probskin.readers.csvfile.read_table`, more events than the
         trial has frames, lacks a column, or a row has an unknown side or event or a time that

@@ -24,7 +24,7 @@ def check_regular_file(path: Path, kind: str, advice: str, copy: str = "the reco
 
     Raises
     ------
-    ValueError
+    InputError
         If the path does not exist, is a broken link or a link loop, a folder, or not a
         regular file (a named pipe, a device or a socket: reading one could block forever).
     """

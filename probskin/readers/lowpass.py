@@ -111,7 +111,7 @@ def lowpass(trial: MarkerTrial, cutoff_hz: float, where: str = "the low-pass cut
 
     Raises
     ------
-    ValueError
+    InputError
         If the cut-off is not a positive number below the Nyquist frequency over
         :data:`TWO_PASS_CORRECTION` (:func:`check_cutoff`).
 

@@ -29,19 +29,16 @@ def read_markers(path: str | os.PathLike) -> MarkerTrial:
 
     Raises
     ------
-    ValueError
+    InputError
         If the file is missing, a folder, not a regular file (a named pipe), or of an unknown
         type.
 
     Examples
     --------
     A simulated flexion trial: 4 s at 50 Hz of ten cluster markers.
-
-    >>> import tempfile
     >>> import probskin
-    >>> from probskin.simulate import simulate_study
-    >>> tmp = tempfile.TemporaryDirectory()
-    >>> (subject,) = simulate_study(tmp.name, 1, seed=0)
+    >>> from probskin.simulate import example_subject
+    >>> subject = example_subject()  # a simulated subject's folder (simulate_study, seed 0)
     >>> trial = probskin.read_markers(subject / "flexion_4s.trc")
     >>> trial.labels  # doctest: +NORMALIZE_WHITESPACE
     ('RTH1', 'RTH2', 'RTH3', 'RTH4', 'RFH', 'RTT', 'RSH1', 'RSH2', 'RSH3', 'RSH4')
@@ -49,7 +46,6 @@ def read_markers(path: str | os.PathLike) -> MarkerTrial:
     (50.0, 200)
     >>> trial.positions_m.shape  # (n_frames, n_markers, 3), metres
     (200, 10, 3)
-    >>> tmp.cleanup()
     """
     path = Path(path)
     check_regular_file(path, "a marker file", "give the trial's .trc or .c3d file")

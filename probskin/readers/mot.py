@@ -67,7 +67,7 @@ def read_mot(path: str | os.PathLike) -> MotTable:
 
     Raises
     ------
-    ValueError
+    InputError
         If the file is missing, has no ``endheader`` line, a first column other than
         ``time``, duplicate column names, rows of the wrong length or non-numeric values, a
         row count that disagrees with ``nRows``, or time stamps that do not increase.

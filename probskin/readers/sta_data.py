@@ -237,7 +237,7 @@ class STASample:
 
         Raises
         ------
-        ValueError
+        InputError
             If neither gives both epicondyles, both malleoli and a hip centre or trochanter.
         """
         lm = {**self.given_landmarks(), **{k: np.asarray(v, float) for k, v in (placed or {}).items()}}
@@ -466,7 +466,7 @@ def read_sta(path: str | os.PathLike, subject: str = "subj01", trial: str = "tri
 
     Raises
     ------
-    ValueError
+    InputError
         If the file is missing or not a sample, the subject or trial is absent, a thigh or
         shank lacks its bone pose (samples that give angles only) or markers, or arrays
         disagree in length.

@@ -362,7 +362,7 @@ def load_tree(path: Path) -> dict:
 
     Raises
     ------
-    ValueError
+    InputError
         If the file is larger than :data:`MAX_FILE_BYTES`, not XML (or MATLAB's), declares a
         document type, nests deeper than :data:`MAX_DEPTH`, or (MATLAB) holds more than its
         bytes declare or one variable that is not the sample's structure.
@@ -401,7 +401,7 @@ def matrix(value, where: str, columns: int) -> np.ndarray:
 
     Raises
     ------
-    ValueError
+    InputError
         Naming ``where`` and the shape expected: text that is not a matrix, an empty matrix,
         a structure, text or objects where numbers go, the wrong number of columns, or an
         infinite value.

@@ -62,7 +62,7 @@ def write_lab(sample, folder: str | os.PathLike, postures: Mapping[str, Sequence
 
     Raises
     ------
-    ValueError
+    InputError
         If no posture is given, a posture's or the trial's frames are outside the sample or not
         consecutive, or a file in the way is not one probskin wrote there (nothing is written).
     """

@@ -273,7 +273,7 @@ def read_trc(path: str | os.PathLike) -> MarkerTrial:
 
     Raises
     ------
-    ValueError
+    InputError
         If the file is missing, not a regular file, empty, not a TRC file, has unsupported
         units, an implausible DataRate, labels that are missing or misaligned, non-numeric
         values, short rows, frame numbers that are negative, huge or not consecutive, a Time
@@ -382,7 +382,7 @@ def write_trc(path: str | os.PathLike, trial: MarkerTrial, units: str = "mm") ->
 
     Raises
     ------
-    ValueError
+    InputError
         If ``units`` is not one of the accepted units, the trial has no frames, or a label
         has surrounding whitespace, a tab or a line break (it would not read back).
 
@@ -395,9 +395,9 @@ def write_trc(path: str | os.PathLike, trial: MarkerTrial, units: str = "mm") ->
     >>> import numpy as np
     >>> import probskin
     >>> from probskin.readers.trc import write_trc
-    >>> from probskin.simulate import simulate_study
+    >>> from probskin.simulate import example_subject
     >>> tmp = tempfile.TemporaryDirectory()
-    >>> (subject,) = simulate_study(tmp.name, 1, seed=0)
+    >>> subject = example_subject()  # a simulated subject's folder (simulate_study, seed 0)
     >>> short = probskin.read_markers(subject / "flexion_4s.trc").window(41, 60)
     >>> path = Path(tmp.name) / "short.trc"
     >>> write_trc(path, short, units="mm")

@@ -182,7 +182,7 @@ class MarkerTrial:
 
         Raises
         ------
-        ValueError
+        InputError
             If a label is already in the trial or the positions have the wrong shape.
         """
         labels = tuple(str(label) for label in labels)
@@ -257,17 +257,15 @@ class MarkerTrial:
 
         Raises
         ------
-        ValueError
+        InputError
             If the window is not within the trial's frames, or holds none of them.
 
         Examples
         --------
-        >>> import tempfile
         >>> from pathlib import Path
         >>> import probskin
-        >>> from probskin.simulate import simulate_study
-        >>> tmp = tempfile.TemporaryDirectory()
-        >>> (subject,) = simulate_study(tmp.name, 1, seed=0)
+        >>> from probskin.simulate import example_subject
+        >>> subject = example_subject()  # a simulated subject's folder (simulate_study, seed 0)
         >>> trial = probskin.read_markers(subject / "flexion_4s.trc")
         >>> short = trial.window(41, 60)
         >>> short.n_frames, int(short.frame_numbers[0]), int(short.frame_numbers[-1])
@@ -279,8 +277,7 @@ class MarkerTrial:
         >>> trial.window(190, 210)  # doctest: +ELLIPSIS
         Traceback (most recent call last):
         ...
-        ValueError: Expected a frame window within 1..200 of ...flexion_4s.trc, got [190, 210]; choose frames inside the trial.
-        >>> tmp.cleanup()
+        probskin.errors.InputError: Expected a frame window within 1..200 of ...flexion_4s.trc, got [190, 210]; choose frames inside the trial.
         """
         lo, hi = int(self.frame_numbers[0]), int(self.frame_numbers[-1])
         if not (lo <= first <= last <= hi):

@@ -16,7 +16,7 @@ a matplotlib figure that Jupyter shows inline. See docs/report.md.
 
 from __future__ import annotations
 
-import importlib
+from probskin.exports import lazy_exports
 
 _EXPORTS = {
     "load_folder": "probskin.report.folders",
@@ -40,8 +40,4 @@ _EXPORTS = {
 
 __all__ = sorted(_EXPORTS)
 
-
-def __getattr__(name):
-    if name in _EXPORTS:
-        return getattr(importlib.import_module(_EXPORTS[name]), name)
-    raise AttributeError(f"module 'probskin.report' has no attribute {name!r}")
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS, globals())

@@ -571,7 +571,7 @@ def write_report(folders: Sequence, out, frame: int | None = None, progress: boo
 
     Raises
     ------
-    ValueError
+    InputError
         If there are no folders, one is not a result folder, or ``frame`` was not sampled.
     """
     from probskin.storage.atomic import write_text

@@ -32,7 +32,7 @@ def worst_frame(diagnostics) -> int:
 
     Raises
     ------
-    ValueError
+    InputError
         If no frame was sampled.
     """
     from probskin.report.figures.style import _diagnostics
@@ -47,7 +47,7 @@ def worst_frame(diagnostics) -> int:
 
 def check_frame(dt, frame: int) -> None:
     """Raise ``ValueError`` unless ``frame`` was sampled in the posterior ``dt``."""
-    from probskin.storage.schema import short_number
+    from probskin.messages import short_number
 
     frames = np.asarray(dt["posterior"]["frame"])
     if int(frame) not in set(frames.tolist()):

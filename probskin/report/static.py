@@ -58,7 +58,7 @@ def plot_static(picture, title: str | None = None, axes=None) -> Panels:
 
     Raises
     ------
-    ValueError
+    InputError
         If ``axes`` are not two 3D Axes.
     """
     if axes is None:

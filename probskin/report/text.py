@@ -171,28 +171,30 @@ def cycles_caption(curves, quantities: Mapping, ci: float) -> str:
                    "(sampled with --band markers)." if same else "")
 
 
+def _record_row(summary, sentence, absent: str) -> str:
+    """``sentence(summary)``, ``absent`` when there is no record, or that the record is not readable."""
+    if summary is None:
+        return absent
+    try:
+        return sentence(summary)
+    except ValueError:
+        return "not readable (the record is not probskin's)"
+
+
 def landmark_row(summary) -> str:
     """The landmark posterior's sentence, or why there is none."""
     from probskin.inference.landmarks import landmark_sentence
 
-    if summary is None:
-        return "their prior (no landmark posterior: none asked for, no landmarks, or an older result)"
-    try:
-        return landmark_sentence(summary)
-    except ValueError:
-        return "not readable (the record is not probskin's)"
+    return _record_row(summary, landmark_sentence,
+                       "their prior (no landmark posterior: none asked for, no landmarks, or an older result)")
 
 
 def amplitude_row(summary) -> str:
     """The artefact amplitude's sentence, or why there is none."""
     from probskin.inference.amplitude import amplitude_sentence
 
-    if summary is None:
-        return "one size for every trial (no amplitude: no discrepancy prior, or an older result)"
-    try:
-        return amplitude_sentence(summary)
-    except ValueError:
-        return "not readable (the record is not probskin's)"
+    return _record_row(summary, amplitude_sentence,
+                       "one size for every trial (no amplitude: no discrepancy prior, or an older result)")
 
 
 __all__ = ["CLEAR_DIFFERENCE_SE", "KEY_VALUE_ORDER", "WEAK_DIFFERENCE_SE", "amplitude_row", "compare_band_note",

@@ -71,7 +71,7 @@ def truth_at(truth, frames) -> dict[str, np.ndarray]:
 
     Raises
     ------
-    ValueError
+    InputError
         If the truth lacks an angle, or does not hold every one of ``frames`` (without a
         ``frame`` column: has another number of values).
 
@@ -131,7 +131,7 @@ def errors_against_truth(results: Mapping[str, object], truth: Mapping[str, np.n
 
     Raises
     ------
-    ValueError
+    InputError
         If a result shares no frame number with a truth.
     """
     table = {"method": [], "n_frames": []}

@@ -17,7 +17,7 @@ the bounded readers. :func:`load_result` reads a folder of any kind. Names load 
 
 from __future__ import annotations
 
-import importlib
+from probskin.exports import lazy_exports
 
 _EXPORTS = {
     "LAYOUT": "probskin.results.layout",
@@ -31,12 +31,4 @@ _EXPORTS = {
 
 __all__ = sorted(_EXPORTS)
 
-
-def __getattr__(name):
-    if name in _EXPORTS:
-        return getattr(importlib.import_module(_EXPORTS[name]), name)
-    raise AttributeError(f"module 'probskin.results' has no attribute {name!r}")
-
-
-def __dir__():
-    return __all__
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS, globals())

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import ClassVar, Mapping
 
-from probskin.frozen import FrozenDict
+from probskin.frozen import freeze_mappings
 from probskin.results.layout import COUNT, FILES, LAYOUT, MAX_FRAMES, NOTES, check_columns, read_record, read_table
 from probskin.storage.names import MAX_NAME
 from probskin.storage.schema import Anything, List, Num, Str, Table
@@ -66,8 +66,7 @@ class BatchResult:
     kind: ClassVar[str] = "batch"
 
     def __post_init__(self):
-        for name in ("study", "summary", "curves", "curves_subjects", "key_values"):
-            object.__setattr__(self, name, FrozenDict(dict(getattr(self, name))))
+        freeze_mappings(self, "study", "summary", "curves", "curves_subjects", "key_values")
 
     @property
     def label(self) -> str:
@@ -105,7 +104,7 @@ class BatchResult:
 
         Raises
         ------
-        ValueError
+        InputError
             If the folder is of an earlier layout (run ``probskin batch`` again: its units are
             reused), or a file is missing, truncated or inconsistent.
         """

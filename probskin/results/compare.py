@@ -19,7 +19,7 @@ import numpy as np
 
 from probskin import conventions as cv
 from probskin.errors import InputError
-from probskin.frozen import FrozenDict
+from probskin.frozen import freeze_mappings
 from probskin.results.layout import (FILES, LAYOUT, MAX_FRAMES, check_columns, folder_kind, read_record, read_table,
                                      refuse)
 from probskin.storage.names import MAX_NAME, is_safe_name
@@ -116,8 +116,7 @@ class CompareResult:
     kind: ClassVar[str] = "compare"
 
     def __post_init__(self):
-        for name in ("posteriors", "pointwise", "provenance", "saved_angles"):
-            object.__setattr__(self, name, FrozenDict(dict(getattr(self, name))))
+        freeze_mappings(self, "posteriors", "pointwise", "provenance", "saved_angles")
 
     @property
     def label(self) -> str:
@@ -183,7 +182,7 @@ class CompareResult:
 
         Raises
         ------
-        ValueError
+        InputError
             If the folder is of an earlier layout (run ``probskin compare`` again), a
             candidate is not a plain folder name inside it, or a file is missing, truncated or
             inconsistent.
@@ -214,7 +213,7 @@ class CompareResult:
 
 def _candidate_folder(folder: Path, name) -> Path:
     """The sample folder of candidate ``name``: a plain name, whose folder lies inside ``folder``."""
-    from probskin.storage.schema import short
+    from probskin.messages import short
 
     if not is_safe_name(name):
         raise refuse(folder, f"{_JSON} naming the candidate {short(name)}, which is not a plain folder name "

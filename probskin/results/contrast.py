@@ -92,7 +92,7 @@ class ContrastResult:
 
         Raises
         ------
-        ValueError
+        InputError
             If the folder is of an earlier layout (run ``probskin contrast`` again), or a file
             is missing, truncated or inconsistent.
         """

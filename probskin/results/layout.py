@@ -77,7 +77,7 @@ def folder_kind(folder) -> str:
 
     Raises
     ------
-    ValueError
+    InputError
         If ``folder`` is not a folder holding one of the kinds' files.
     """
     folder = Path(folder)
@@ -101,7 +101,7 @@ def check_layout(folder, record, kind: str) -> None:
 
     Raises
     ------
-    ValueError
+    InputError
         One sentence: the folder's layout (1 when it has none: written before folders carried
         one) and what to do, run the command that wrote it again.
     """

@@ -11,7 +11,7 @@ from pathlib import Path
 from typing import ClassVar, Mapping
 
 from probskin.errors import InputError
-from probskin.frozen import FrozenDict
+from probskin.frozen import freeze_mappings
 from probskin.results.layout import FolderError, check_columns, folder_kind, read_record, read_table, refuse
 from probskin.storage.schema import PROVENANCE, Num, Str, Table
 
@@ -42,8 +42,7 @@ class TruthResult:
     kind: ClassVar[str] = "truth"
 
     def __post_init__(self):
-        for name in ("meta", "provenance", "table", "truth"):
-            object.__setattr__(self, name, FrozenDict(dict(getattr(self, name))))
+        freeze_mappings(self, "meta", "provenance", "table", "truth")
 
     @property
     def label(self) -> str:
@@ -93,7 +92,7 @@ def load_result(folder):
 
     Raises
     ------
-    ValueError
+    InputError
         If the folder is not a probskin result folder, is of an earlier layout, or one of its
         files is malformed (one sentence: :class:`~probskin.results.layout.FolderError`, which
         names the damaged folder and what is wrong).

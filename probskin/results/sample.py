@@ -225,7 +225,7 @@ class PosteriorResult:
 
         Raises
         ------
-        ValueError
+        InputError
             If ``keep`` is unknown, or ``folder`` holds another command's results.
         """
         from probskin.inference.store import KEEPS, check_netcdf
@@ -285,7 +285,7 @@ class PosteriorResult:
 
         Raises
         ------
-        ValueError
+        InputError
             If ``path`` is not a path, names nothing, is a folder of an earlier layout (one
             sentence: sample the trial again), or is not a sample folder (or a file in one)
             whose files are complete.

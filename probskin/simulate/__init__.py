@@ -21,7 +21,8 @@ Leardini A et al. (2005). Gait Posture 21:212.
 """
 
 from probskin.simulate.protocol import POSTURES, TRIALS
-from probskin.simulate.study import simulate_study, write_subject
+from probskin.simulate.study import example_subject, remove_example_subjects, simulate_study, write_subject
 from probskin.simulate.subject import Recording, SimOptions, Subject
 
-__all__ = ["SimOptions", "Subject", "Recording", "write_subject", "simulate_study", "POSTURES", "TRIALS"]
+__all__ = ["SimOptions", "Subject", "Recording", "write_subject", "simulate_study", "example_subject",
+           "remove_example_subjects", "POSTURES", "TRIALS"]

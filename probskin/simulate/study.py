@@ -148,3 +148,52 @@ def simulate_study(out: str | os.PathLike, n_subjects: int, seed: int,
 def subject_names(n_subjects: int) -> list[str]:
     """The folders :func:`simulate_study` writes: ``subject_01``, ``subject_02``, …"""
     return [f"subject_{k:02d}" for k in range(1, n_subjects + 1)]
+
+
+#: The example subjects of this process: seed -> the temporary folder holding it.
+_EXAMPLES: dict = {}
+
+
+def example_subject(seed: int = 0) -> Path:
+    """The folder of one simulated subject, for examples and notebooks: made once per process.
+
+    The subject (:func:`simulate_study` with ``seed``, default options) is written into a
+    temporary folder the first time it is asked for; later calls return the same folder. The
+    folder is removed when the interpreter exits, or by :func:`remove_example_subjects`.
+
+    Parameters
+    ----------
+    seed : int
+        The subject's random seed.
+
+    Returns
+    -------
+    Path
+        The subject's folder: ``model.toml``, the statics, the trials and their truth.
+
+    Examples
+    --------
+    >>> from probskin.simulate import example_subject, remove_example_subjects
+    >>> subject = example_subject()
+    >>> subject.name, (subject / "model.toml").is_file()
+    ('subject_01', True)
+    >>> example_subject() == subject
+    True
+    >>> remove_example_subjects()
+    >>> subject.exists()
+    False
+    """
+    import tempfile
+
+    if seed not in _EXAMPLES:
+        folder = tempfile.TemporaryDirectory(prefix="probskin-example-")
+        (subject,) = simulate_study(folder.name, 1, seed)
+        _EXAMPLES[seed] = (folder, subject)
+    return _EXAMPLES[seed][1]
+
+
+def remove_example_subjects() -> None:
+    """Remove the folders :func:`example_subject` made (they are removed at exit anyway)."""
+    while _EXAMPLES:
+        folder, _ = _EXAMPLES.popitem()[1]
+        folder.cleanup()

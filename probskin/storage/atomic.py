@@ -205,7 +205,7 @@ def check_not_another_commands(folder: str | os.PathLike, command: str, what: st
 
     Raises
     ------
-    ValueError
+    InputError
         Naming the other command and its files.
     """
     folder = Path(folder)

@@ -226,7 +226,7 @@ def check_own_files(out: str | os.PathLike, names: Iterable[str], what: str = "-
 
     Raises
     ------
-    ValueError
+    InputError
         Naming the first file in the way that is not probskin's, and how many more there are.
     """
     out = Path(out)

@@ -29,7 +29,7 @@ def check_name(name: object, what: str, advice: str = "rename it") -> str:
 
     Raises
     ------
-    ValueError
+    InputError
         "Expected <what> made of ASCII letters, digits, '_' and '-' (it becomes a file name), got <name>; <advice>."
     """
     if not is_safe_name(name):

@@ -45,7 +45,7 @@ def prepare_out(path: str | os.PathLike, files: tuple[str, ...] = (), folders: t
 
     Raises
     ------
-    ValueError
+    InputError
         :class:`~probskin.storage.atomic.WriteError` for an unwritable folder; a plain one naming a file in the way.
     """
     out = check_writable_folder(path, files, what=what, folders=folders)
@@ -68,7 +68,7 @@ def check_own_file(path: str | os.PathLike, signature: bytes, what: str = "`out`
 
     Raises
     ------
-    ValueError
+    InputError
         Naming the file.
     """
     path = Path(path)

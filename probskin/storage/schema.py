@@ -15,7 +15,7 @@ edited, damaged or crafted, so nothing is used before it is checked:
   :class:`OneOf`: required keys, types, numeric ranges (finite unless said otherwise),
   string and list lengths. It descends only as deep as the schema, so its own recursion is
   bounded by the schema, not by the file;
-- :func:`short` echoes a value in a message: numbers in short form (``1e+300``, not 301
+- :func:`probskin.messages.short` echoes a value in a message: numbers in short form (``1e+300``, not 301
   digits), strings cut at 80 characters with "…", containers by their type.
 
 A problem is a :class:`SchemaError` naming the field (``summary.calibrations[2]``), what was
@@ -33,13 +33,12 @@ from pathlib import Path
 import numpy as np
 
 from probskin.errors import InputError
+from probskin.messages import short, short_number
 
 #: Largest JSON file read back (bytes): a diagnostics.json of a 30,000-frame trial is about 16 MB.
 MAX_JSON_BYTES = 64 << 20
 #: Deepest nesting of arrays and objects read back; probskin writes at most 7 levels.
 MAX_JSON_DEPTH = 32
-#: Longest string echoed in a message.
-MAX_ECHO = 80
 #: Integers with more digits than this are read as floats (int64 holds 18 digits).
 _MAX_INT_DIGITS = 18
 
@@ -80,43 +79,6 @@ class SchemaError(InputError):
         if not self.field and self.kind:
             return f"{name} holding {self.kind} instead of a table"
         return f"{name} with {self.field or 'its value'} = {self.got} (expected {self.expected})"
-
-
-# --------------------------------------------------------------------------- echoing values
-def short_number(x) -> str:
-    """A number as a message shows it: integers in full up to 15 digits, floats as Python writes
-    them up to 12 characters; else short, ``1e+300``, ``0.333333``."""
-    if isinstance(x, (bool, np.bool_)):
-        return str(bool(x))
-    if isinstance(x, (int, np.integer)):
-        x = int(x)
-        if abs(x) < 10**15:
-            return str(x)
-        digits = str(abs(x))
-        return f"{'-' if x < 0 else ''}{digits[0]}{'.' + digits[1:3].rstrip('0') if digits[1:3].strip('0') else ''}" \
-               f"e+{len(digits) - 1:02d}"
-    x = float(x)
-    if not math.isfinite(x):
-        return str(x)
-    text = repr(x)
-    return text if len(text) <= 12 else f"{x:.6g}"
-
-
-def short(value, limit: int = MAX_ECHO) -> str:
-    """``value`` as a message echoes it: numbers short, strings quoted and cut at ``limit``
-    characters (with "…"), anything else by its JSON type."""
-    if value is None:
-        return "null"
-    if isinstance(value, (bool, int, float, np.integer, np.floating, np.bool_)):
-        return short_number(value)
-    if isinstance(value, str):
-        text = value if len(value) <= limit else value[:limit] + "…"
-        return repr(text)
-    if isinstance(value, Mapping):
-        return "an object"
-    if isinstance(value, (list, tuple)):
-        return f"a list of {len(value)}"
-    return f"a {type(value).__name__}"
 
 
 # --------------------------------------------------------------------------- bounded JSON
@@ -169,7 +131,7 @@ def read_json(path, advice: str, max_bytes: int = MAX_JSON_BYTES, max_depth: int
 
     Raises
     ------
-    ValueError
+    InputError
         ``Expected JSON in PATH …, got …; <advice>.``: not a regular file, larger than
         ``max_bytes``, nested deeper than ``max_depth``, not UTF-8, or not JSON (with the line).
     """

@@ -49,7 +49,7 @@ def plot_angles(result, baselines: Mapping[str, object] | None = None, label: st
 
     Raises
     ------
-    ValueError
+    InputError
         If ``result`` or a baseline is neither such a result nor such a folder (a comparison,
         say), ``truth`` lacks an angle or a frame of ``result``, or ``axes`` are not three Axes.
         Every ``plot_*`` function refuses likewise what it cannot draw (a posterior's
@@ -114,7 +114,7 @@ def plot_residuals(result, title: str | None = None, axes=None) -> Panels:
 
     Raises
     ------
-    ValueError
+    InputError
         If ``result`` is not an estimate (nor its folder), or ``axes`` are not as many Axes as
         the panels.
     """
@@ -167,7 +167,7 @@ def plot_cycles(curves, title: str | None = None, axes=None) -> Panels:
 
     Raises
     ------
-    ValueError
+    InputError
         If ``curves`` is none of those, a folder without ``cycles_long.csv``, or ``axes`` are
         not three Axes.
     """

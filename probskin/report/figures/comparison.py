@@ -71,7 +71,7 @@ def plot_compare(result, title: str | None = None, truth=None, axes=None) -> Pan
 
     Raises
     ------
-    ValueError
+    InputError
         If ``result`` is not a comparison, ``truth`` lacks an angle or a frame of it, or
         ``axes`` are not four Axes.
     """

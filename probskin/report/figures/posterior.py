@@ -34,7 +34,7 @@ def plot_diagnostics(diagnostics, title: str | None = None, axes=None) -> Panels
 
     Raises
     ------
-    ValueError
+    InputError
         If no frame was sampled (no ``per_frame`` diagnostics), ``diagnostics`` is none of the
         above, or ``axes`` are not four Axes.
     """
@@ -105,7 +105,7 @@ def plot_band_parts(diagnostics, title: str | None = None, axes=None) -> Panels:
 
     Raises
     ------
-    ValueError
+    InputError
         If the diagnostics hold no per-frame band parts (no frame sampled, or an older result),
         ``diagnostics`` is none of the above, or ``axes`` are not three Axes.
     """

@@ -51,7 +51,7 @@ def plot_normalised(methods: Mapping[str, Sequence[object]], extremes: Sequence[
 
     Raises
     ------
-    ValueError
+    InputError
         If a method has not one result per subject, a result is neither an estimate nor a
         posterior (nor their folder), ``axes`` are not one Axes per method, or see
         :func:`probskin.normalised.normalise_curve`.
@@ -120,7 +120,7 @@ def plot_key_values_forest(study, quantities: Sequence[str] = FOREST_QUANTITIES,
 
     Raises
     ------
-    ValueError
+    InputError
         If ``study`` is neither a batch folder nor its path, no unit has one of ``quantities``,
         or ``axes`` are not one Axes per panel.
     """
@@ -193,7 +193,7 @@ def plot_study_curves(study, curve: str, trial: str, axes=None) -> Panels:
 
     Raises
     ------
-    ValueError
+    InputError
         If ``study`` is neither a batch folder nor its path, or ``axes`` are not one Axes per
         (method, model).
     """
