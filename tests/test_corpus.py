@@ -22,6 +22,7 @@ import pytest
 
 from probskin.cli import main
 from probskin.errors import InputError
+from probskin.results.layout import LAYOUT
 from probskin.readers.trc import read_trc, write_trc
 from probskin.readers.trial import MarkerTrial
 from probskin.simulate import SimOptions, simulate_study
@@ -798,13 +799,13 @@ def _sample_like_folder(s: Path) -> Path:
     sample.mkdir()
     shutil.copy(folder / "angles.csv", sample / "angles.csv")
     (sample / "diagnostics.json").write_text(json.dumps(
-        {"n_frames": 100, "ci": 0.9, "n_failed": 0, "settings": {}, "failed_frames": []}))
+        {"layout": LAYOUT, "n_frames": 100, "ci": 0.9, "n_failed": 0, "settings": {}, "failed_frames": []}))
     return sample
 
 
 @case
 def report_posterior_truncated(s):
-    sample = _sample_like_folder(s)
+    sample = _sample_folder(s)  # every other file whole, so the posterior is what is refused
     (sample / "posterior.nc").write_bytes(b"\x89HDF\r\n\x1a\n" + bytes(200))
     return _report(s, sample), ["samp", "posterior.nc that cannot be read", _REFUSED]
 
@@ -812,14 +813,14 @@ def report_posterior_truncated(s):
 @case
 def report_diagnostics_missing_a_key(s):
     sample = _sample_like_folder(s)
-    (sample / "diagnostics.json").write_text(json.dumps({"n_frames": 100, "ci": 0.9}))
+    (sample / "diagnostics.json").write_text(json.dumps({"layout": LAYOUT, "n_frames": 100, "ci": 0.9}))
     return _report(s, sample), ["diagnostics.json without 'n_failed', 'settings'", _REFUSED]
 
 
 @case
 def report_sample_rows_disagree(s):
     sample = _sample_like_folder(s)
-    (sample / "diagnostics.json").write_text(json.dumps({"n_frames": 120, "ci": 0.9, "n_failed": 0, "settings": {}}))
+    (sample / "diagnostics.json").write_text(json.dumps({"layout": LAYOUT, "n_frames": 120, "ci": 0.9, "n_failed": 0, "settings": {}}))
     return _report(s, sample), ["angles.csv with 100 rows", "says 120 frames", _REFUSED]
 
 
@@ -1481,7 +1482,7 @@ def _compare_like_folder(s: Path, candidate: str) -> Path:
     folder.mkdir()
     row = {"candidate": candidate, "elpd": -10.0, "se": 1.0, "elpd_diff": 0.0, "dse": 0.0, "p_loo": 2.0,
            "warning": ""}
-    (folder / "compare.json").write_text(json.dumps({"table": [row], "n_observations": 60}))
+    (folder / "compare.json").write_text(json.dumps({"layout": LAYOUT, "table": [row], "n_observations": 60}))
     (folder / "compare.csv").write_text("candidate,elpd\nx,-10\n")
     (folder / "compare_angles.csv").write_text("frame,time\n1,0.0\n")
     return folder
@@ -1546,7 +1547,7 @@ def report_angles_with_text_where_numbers_go(s):
 def report_study_json_units_a_number(s):
     folder = s / "study_out"
     folder.mkdir()
-    (folder / "study.json").write_text(json.dumps({"units": 5, "n_units": 1}))
+    (folder / "study.json").write_text(json.dumps({"layout": LAYOUT, "units": 5, "n_units": 1}))
     (folder / "summary.csv").write_text("unit,status\n")
     (folder / "curves.csv").write_text("curve,trial\n")
     return _report(s, folder), ["study_out", "study.json with units = 5", "a list of at most", _REFUSED]

@@ -185,7 +185,8 @@ def test_a_failed_download_says_which_url_and_what_to_do_in_one_sentence(toy, tm
     message = str(info.value)
     assert message.startswith(f"Expected to download toy's b.mot from {toy.files[1].url}, got an error: ")
     assert message.endswith("; check the network connection, or get the files another way and fetch again with "
-                            "`source` set to the folder that holds them.")
+                            "`source` set to the folder that holds them (from a shell: probskin fetch-example toy "
+                            "--from DIR).")
     assert message.count(". ") == 0 and "\n" not in message
     # a network that refuses: the real URLs, through a proxy that refuses every connection
     monkeypatch.setenv("https_proxy", NO_NETWORK)

@@ -186,8 +186,8 @@ def test_examples_exit_2_with_one_sentence_when_the_recordings_can_be_neither_fo
         assert module.main(["--out", str(tmp_path / "out")]) == 2
         err = capsys.readouterr().err
         assert err.startswith(f"Expected to download {module.EXAMPLE}'s ") and err.count("\n") == 1
-        assert f"check the network connection, or get the files another way and run 'probskin fetch-example " \
-               f"{module.EXAMPLE} --from DIR'" in err
+        assert f"check the network connection, or get the files another way and fetch again with --data set to " \
+               f"the folder that holds them (from a shell: probskin fetch-example {module.EXAMPLE} --from DIR)" in err
         # a folder named with --data must hold them
         assert module.main(["--data", str(tmp_path), "--out", str(tmp_path / "out")]) == 2
         assert capsys.readouterr().err.startswith(f"Expected {module.EXAMPLE}'s ")

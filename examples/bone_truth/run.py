@@ -47,6 +47,7 @@ from pathlib import Path
 
 import numpy as np
 
+from probskin.errors import InputError
 from probskin.calibration import Calibration
 from probskin.datasets.examples import find_example, get_example
 from probskin.estimation import estimate
@@ -231,8 +232,8 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     try:
         data = find_example(EXAMPLE, LOOK_IN, folder=args.data)
-    except ValueError as err:
-        print(err, file=sys.stderr)
+    except InputError as err:  # the library's parameter for the recordings' folder is this script's --data
+        print(err.naming({"source": "--data"}), file=sys.stderr)
         return 2
     start = time.perf_counter()
     rows = []

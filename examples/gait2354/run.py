@@ -33,6 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
+from probskin.errors import InputError
 from probskin.calibration import calibrate, read_trial
 from probskin.config.model import load_model
 from probskin.datasets.examples import find_example
@@ -154,8 +155,8 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     try:
         data = find_example(EXAMPLE, LOOK_IN, folder=args.data)
-    except ValueError as err:
-        print(err, file=sys.stderr)
+    except InputError as err:  # the library's parameter for the recordings' folder is this script's --data
+        print(err.naming({"source": "--data"}), file=sys.stderr)
         return 2
     comparison = compare(data)
     args.out.mkdir(parents=True, exist_ok=True)

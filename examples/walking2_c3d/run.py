@@ -33,6 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
+from probskin.errors import InputError
 from probskin import conventions as cv
 from probskin.calibration import Calibration, calibrate, read_trial
 from probskin.config.model import KneeModel, load_model
@@ -170,8 +171,8 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     try:
         data = find_example(EXAMPLE, LOOK_IN, folder=args.data)
-    except ValueError as err:
-        print(err, file=sys.stderr)
+    except InputError as err:  # the library's parameter for the recordings' folder is this script's --data
+        print(err.naming({"source": "--data"}), file=sys.stderr)
         return 2
     report = analyse(data)
     trial, cal = report.trial, report.calibration

@@ -412,7 +412,8 @@ def _url_chunks(example: Example, file: ExampleFile, timeout_s: float) -> Iterat
         raise InputError(
             f"Expected to download {example.name}'s {file.name} from {file.url}, got an error: "
             f"{str(reason).rstrip('.')}; check the network connection, or get the files another way and fetch "
-            "again with `source` set to the folder that holds them."
+            f"again with `source` set to the folder that holds them (from a shell: probskin fetch-example "
+            f"{example.name} --from DIR)."
         ) from None
 
 
