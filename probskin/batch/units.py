@@ -59,6 +59,9 @@ STOP_FILE = ".batch-stop"
 class Unit:
     """One piece of work: a method on one trial of one subject, with one model (or all, for compare).
 
+    A unit runs on its own (a local worker or a Dask worker) and publishes its folder whole,
+    so a study stopped half-way resumes at the units not yet done.
+
     Attributes
     ----------
     id : str

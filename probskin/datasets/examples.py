@@ -369,6 +369,7 @@ def find_example(name: str, folders=(), *, folder: str | os.PathLike | None = No
     Returns
     -------
     Path
+        The folder that holds every file of the example, each with its pinned SHA-256.
 
     Raises
     ------

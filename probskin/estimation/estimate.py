@@ -252,9 +252,9 @@ def estimate(
     >>> from probskin.simulate import example_subject
     >>> subject = example_subject()  # a simulated subject's folder (simulate_study, seed 0)
     >>> model = probskin.load_model(subject / "model.toml")
-    >>> calibrations = probskin.calibrate(model, ["extended", "flexed"])
     >>> trial = probskin.read_trial(subject / "flexion_4s.trc", model).window(41, 60)
-    >>> result = probskin.estimate(trial, list(calibrations.values()))
+    >>> extended, flexed = probskin.calibrate(model, ["extended", "flexed"]).values()
+    >>> result = probskin.estimate(trial, [extended, flexed])
     >>> result.method, result.shape_kind, result.angles_deg.shape
     ('proposed', 'linear', (20, 3))
     >>> bool(result.ok.all()), result.notes

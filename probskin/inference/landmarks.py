@@ -55,6 +55,9 @@ MEDIAN_SHIFT_POOL = 2000
 class LandmarkPosterior:
     """Landmark offsets conditioned on the trial, and how much the trial told.
 
+    The prior's offsets (palpation SDs) are drawn once into a pool and weighed by the
+    trial's cross-talk and functional axis; the posterior's draws are resampled from it.
+
     Attributes
     ----------
     offsets : Mapping[str, ndarray of shape (n_draws, 3)], m
@@ -288,6 +291,9 @@ def axis_log_weights(prior: DiscrepancyPrior, calibrations: Sequence, side: str,
 @dataclass(frozen=True)
 class TrialEvidence:
     """What one trial of the placement can tell about the landmark offsets.
+
+    The sampled trial and each companion (``session``) or functional trial of the model
+    file give one; their log weights add, as independent evidence on offsets they share.
 
     Attributes
     ----------

@@ -19,7 +19,9 @@ DEFAULT_TAU = 0.07
 
 @dataclass(frozen=True)
 class SamplerSettings:
-    """How to sample.
+    """How to sample: the prior of λ, the noise model, the draws and the sampler's limits.
+
+    Every value is checked when the settings are made (one sentence naming the parameter).
 
     Attributes
     ----------

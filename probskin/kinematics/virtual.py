@@ -197,7 +197,7 @@ def chord_centre(proximal: np.ndarray, lateral: np.ndarray, wand: np.ndarray, of
     Returns
     -------
     ndarray, shape (..., 3), m
-        NaN where an input is NaN.
+        The joint centre J in every frame; NaN where an input is NaN.
 
     Raises
     ------
@@ -269,11 +269,12 @@ def kad_apex(axis_marker: np.ndarray, first: np.ndarray, second: np.ndarray, tow
     axis_marker, first, second : ndarray, shape (..., 3), m
         KAX, KD1, KD2.
     toward : ndarray, shape (..., 3), m
+        A point inside the limb, choosing the side of the markers' plane.
 
     Returns
     -------
     ndarray, shape (..., 3), m
-        NaN where an input is NaN.
+        The apex (the KAD's virtual knee marker) in every frame; NaN where an input is NaN.
 
     Raises
     ------

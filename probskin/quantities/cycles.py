@@ -22,7 +22,9 @@ WHOLE_TRIAL = "trial"
 
 @dataclass(frozen=True)
 class Cycle:
-    """One cycle of a trial.
+    """One cycle of a trial: foot strike to the next foot strike of the model's side.
+
+    A trial without events is one cycle, the whole trial (:data:`WHOLE_TRIAL`).
 
     Attributes
     ----------

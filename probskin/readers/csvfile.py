@@ -296,7 +296,7 @@ def _numbers(path: Path, name: str, cells, lines, advice: str, strict: bool) -> 
     except ValueError:
         if not strict:
             return None
-        i = next(i for i, c in enumerate(cells) if c and not _is_float(c))
+        i = next(i for i, c in enumerate(cells) if c and not is_number(c))
         raise TableError(f"Expected a number in column {clip(name)} of {path}, got {shown(cells[i])} at line "
                          f"{lines[i]}; {advice}.",
                          f"{path.name} with {shown(cells[i])} in its column {clip(name)} (line {lines[i]}), which "
@@ -310,7 +310,8 @@ def _numbers(path: Path, name: str, cells, lines, advice: str, strict: bool) -> 
     return values
 
 
-def _is_float(text: str) -> bool:
+def is_number(text: str) -> bool:
+    """Whether ``text`` reads as a number (``float`` takes it: ``nan`` and ``inf`` too)."""
     try:
         float(text)
     except ValueError:

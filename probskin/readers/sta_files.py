@@ -31,6 +31,7 @@ import numpy as np
 
 from probskin.errors import InputError
 from probskin.messages import clip
+from probskin.readers.csvfile import is_number
 from probskin.readers.trial import check_rate
 
 __all__ = ["MAX_DEPTH", "MAX_FILE_BYTES", "load_tree", "matrix", "parse_rate", "sample_events", "text_fields"]
@@ -116,7 +117,7 @@ class _Matrix:
             self.bad = f"lengths {sorted(widths)}"
             return
         if block is None:
-            bad = next((v for row in rows for v in row.split() if not _is_number(v)), "")
+            bad = next((v for row in rows for v in row.split() if not is_number(v)), "")
             self.bad = f"{clip(bad, 20)!r}"
             return
         self.width = block.shape[1]
@@ -378,14 +379,6 @@ def load_tree(path: Path) -> dict:
 
 
 # ------------------------------------------------------------------------------------- fields
-def _is_number(text: str) -> bool:
-    try:
-        float(text)
-    except ValueError:
-        return False
-    return True
-
-
 def _describe(value) -> str:
     if isinstance(value, dict):
         return f"a structure of {len(value)} field(s)"
@@ -471,7 +464,7 @@ def parse_rate(text, where: str) -> float:
     found = re.findall(r"(\d+(?:\.\d+)?)\s*hz", text[:10_000], flags=re.IGNORECASE)
     if found:
         return check_rate(float(found[-1]), where)
-    if _is_number(text):
+    if is_number(text):
         return check_rate(float(text), where)
     raise InputError(f"Expected a sampling rate such as '120 Hz' in {where}, got {text[:60]!r}; "
                      "pass rate_hz= to read_sta.")

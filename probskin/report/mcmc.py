@@ -102,14 +102,14 @@ def plot_trace(dt, frame: int):
     ----------
     dt : xarray.DataTree, PosteriorResult, or the path of a sample folder
         A posterior: its draws (``PosteriorResult.datatree``), or a result or folder that
-        holds them (also a ``SampleFolder``).
+        holds them.
     frame : int
         A sampled frame number.
 
     Returns
     -------
     Panels
-        The Axes of the new figure (``.figure``).
+        The Axes of the new figure (``.figure``): a trace and a density per angle.
     """
     import arviz as az
 
@@ -122,15 +122,8 @@ def plot_rank(dt, frame: int):
     Each panel carries ArviZ's multi-chain uniformity test (``p``, corrected for the ranks'
     autocorrelation): ``p`` below its ``α`` flags walkers that disagree.
 
-    Parameters
-    ----------
-    dt : xarray.DataTree, PosteriorResult, or the path of a sample folder
-    frame : int
-
-    Returns
-    -------
-    Panels
-        The Axes of the new figure (``.figure``).
+    ``dt`` and ``frame`` are as for :func:`plot_trace`; the Axes of the new figure, one per
+    angle, are returned as a :class:`~probskin.report.figures.style.Panels` (``.figure``).
     """
     import arviz as az
 
@@ -140,15 +133,8 @@ def plot_rank(dt, frame: int):
 def plot_pair(dt, frame: int):
     """Pairwise draws of the knee angles (and λ, when the shape interpolates) at ``frame``.
 
-    Parameters
-    ----------
-    dt : xarray.DataTree, PosteriorResult, or the path of a sample folder
-    frame : int
-
-    Returns
-    -------
-    Panels
-        The Axes of the new figure (``.figure``).
+    ``dt`` and ``frame`` are as for :func:`plot_trace`; the Axes of the new figure, one per
+    pair of variables, are returned as a :class:`~probskin.report.figures.style.Panels`.
     """
     import arviz as az
 

@@ -38,10 +38,12 @@ def prepare_out(path: str | os.PathLike, files: tuple[str, ...] = (), folders: t
         The parameter that named the folder, in backticks (``"`out`"``, ``"`dest`"``), for the messages;
         the command line names its flag in its place.
     command : str, optional
+        The command about to write there: a folder holding another command's results is refused.
 
     Returns
     -------
     Path
+        The folder, resolved (nothing is created).
 
     Raises
     ------
