@@ -478,7 +478,7 @@ def sample_events(tree) -> dict[str, tuple[int, ...]]:
     for key, value in tree.items():
         if isinstance(value, str):
             words = value.split()
-            value = np.array([float(v) for v in words], float) if all(map(_is_number, words)) else np.array([])
+            value = np.array([float(v) for v in words], float) if all(map(is_number, words)) else np.array([])
         if not (isinstance(value, np.ndarray) and value.dtype.kind in "iuf"):
             out[key] = ()
             continue
