@@ -1,5 +1,5 @@
 """What the figures draw: each plot function's lines hold the data given, its bands lie between
-the bounds given, its labels name the angles and units, and ``axes=`` draws where it is told.
+the bounds given, its labels name the angles and units, and ``ax=`` draws where it is told.
 
 The inputs are small results made here (anything with the accessors the figures read:
 ``columns()``, ``residual_columns()``, ``diagnostics``, ``table``, ``angle_columns()``,
@@ -408,18 +408,18 @@ def test_static_figure_draws_both_frames_at_the_knee_and_names_the_landmarks(pic
     assert "virtual landmark (computed)" in legend and "landmark (marker)" in legend
 
 
-# --------------------------------------------------------------------------- axes=
+# --------------------------------------------------------------------------- ax=
 #: Each figure function, what it draws, and how many Axes it draws on.
 DRAWN = {
-    "plot_angles": (lambda axes: fg.plot_angles(posterior(), {"lu": estimate(1.0)}, title="t", axes=axes), 3),
-    "plot_residuals": (lambda axes: fg.plot_residuals(estimate(), axes=axes), 3),
-    "plot_diagnostics": (lambda axes: fg.plot_diagnostics(diagnostics(), axes=axes), 4),
-    "plot_band_parts": (lambda axes: fg.plot_band_parts(diagnostics(), axes=axes), 3),
-    "plot_compare": (lambda axes: fg.plot_compare(comparison(), title="t", axes=axes), 4),
-    "plot_normalised": (lambda axes: fg.plot_normalised({"lu": [estimate()]}, [(0.0, 40.0)], axes=axes), 1),
-    "plot_cycles": (lambda axes: fg.plot_cycles(cycle_curves(), axes=axes), 3),
-    "plot_key_values_forest": (lambda axes: fg.plot_key_values_forest(study(), axes=axes), 2),
-    "plot_study_curves": (lambda axes: fg.plot_study_curves(study(), "flexion", "walk", axes=axes), 2),
+    "plot_angles": (lambda axes: fg.plot_angles(posterior(), {"lu": estimate(1.0)}, title="t", ax=axes), 3),
+    "plot_residuals": (lambda axes: fg.plot_residuals(estimate(), ax=axes), 3),
+    "plot_diagnostics": (lambda axes: fg.plot_diagnostics(diagnostics(), ax=axes), 4),
+    "plot_band_parts": (lambda axes: fg.plot_band_parts(diagnostics(), ax=axes), 3),
+    "plot_compare": (lambda axes: fg.plot_compare(comparison(), title="t", ax=axes), 4),
+    "plot_normalised": (lambda axes: fg.plot_normalised({"lu": [estimate()]}, [(0.0, 40.0)], ax=axes), 1),
+    "plot_cycles": (lambda axes: fg.plot_cycles(cycle_curves(), ax=axes), 3),
+    "plot_key_values_forest": (lambda axes: fg.plot_key_values_forest(study(), ax=axes), 2),
+    "plot_study_curves": (lambda axes: fg.plot_study_curves(study(), "flexion", "walk", ax=axes), 2),
 }
 
 
@@ -438,7 +438,7 @@ def test_a_figure_draws_on_the_axes_it_is_given_and_makes_no_figure(name):
         assert [ln.get_label() for ln in ours.lines] == [ln.get_label() for ln in theirs.lines]
         for a, b in zip(ours.lines, theirs.lines):
             np.testing.assert_array_equal(a.get_xydata(), b.get_xydata())
-    with pytest.raises(ValueError, match=rf"^Expected axes to be {n} matplotlib Axes for {name} \(.*\), got {n + 1}"):
+    with pytest.raises(ValueError, match=rf"^Expected `ax` to be {n} matplotlib Axes for {name} \(.*\), got {n + 1}"):
         draw(list(given[0]) + [given[0][0]])
     plt.close(fig)
 
@@ -446,8 +446,8 @@ def test_a_figure_draws_on_the_axes_it_is_given_and_makes_no_figure(name):
 def test_a_figure_draws_into_a_subfigure_of_a_larger_figure():
     fig = plt.figure(figsize=(14, 6), layout="constrained")
     left, right = fig.subfigures(1, 2)
-    angles_axes = fg.plot_angles(estimate(), title="estimate", axes=left.subplots(3, 1))
-    compare_axes = fg.plot_compare(comparison(), title="comparison", axes=right.subplots(2, 2).ravel())
+    angles_axes = fg.plot_angles(estimate(), title="estimate", ax=left.subplots(3, 1))
+    compare_axes = fg.plot_compare(comparison(), title="comparison", ax=right.subplots(2, 2).ravel())
     assert angles_axes.figure is left and compare_axes.figure is right  # each legend and title in its own part
     assert left.legends[0].get_title().get_text() == "estimate" and right.get_suptitle() == "comparison"
     assert angles_axes._repr_png_() is None  # a figure of the caller's own shows as the caller shows it
@@ -458,9 +458,9 @@ def test_the_static_figure_draws_on_two_3d_axes_it_is_given(picture):
     fig = plt.figure()
     given = [fig.add_subplot(1, 2, i + 1, projection="3d") for i in range(2)]
     before = plt.get_fignums()
-    drawn = plot_static(picture, axes=given)
+    drawn = plot_static(picture, ax=given)
     assert plt.get_fignums() == before and list(drawn) == given and drawn.figure is fig
-    with pytest.raises(ValueError, match=r"^Expected axes to be two 3D Axes for plot_static \(projection='3d'\), got "
+    with pytest.raises(ValueError, match=r"^Expected `ax` to be two 3D Axes for plot_static \(projection='3d'\), got "
                                          r"rectilinear, rectilinear Axes\.$"):
-        plot_static(picture, axes=fig.subplots(1, 2))
+        plot_static(picture, ax=fig.subplots(1, 2))
     plt.close(fig)

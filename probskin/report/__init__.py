@@ -10,7 +10,7 @@
 - :mod:`.truth`: results of a simulated trial scored against the simulator's bone truth.
 
 Every figure function returns the Axes it drew on (:class:`probskin.report.figures.Panels`,
-with ``.figure``): those of ``axes=``, or of a new :class:`probskin.report.figures.Figure`,
+with ``.figure``): those of ``ax=``, or of a new :class:`probskin.report.figures.Figure`,
 a matplotlib figure that Jupyter shows inline. See docs/report.md.
 """
 

@@ -5,7 +5,7 @@ the plots select one frame with ``coords={"frame": f}``. The chains are emcee wa
 are not independent: their rank plots look worse than a well-mixed run is (see
 docs/report.md). Every function draws a new :class:`probskin.report.figures.Figure`, already
 released from pyplot, and returns its Axes (:class:`~probskin.report.figures.style.Panels`),
-which Jupyter shows as the figure whatever the backend. They take no ``axes=``: arviz-plots
+which Jupyter shows as the figure whatever the backend. They take no ``ax=``: arviz-plots
 makes the figure of its own grid.
 """
 

@@ -38,7 +38,7 @@ def _views(side: str) -> Mapping[str, tuple[float, float]]:
     return {"front": (10.0, 90.0), f"lateral side ({side} leg)": (10.0, 0.0 if side == "right" else 180.0)}
 
 
-def plot_static(picture, title: str | None = None, axes=None) -> Panels:
+def plot_static(picture, title: str | None = None, ax=None) -> Panels:
     """Draw a static's markers, landmarks and frames from the front and the lateral side.
 
     Parameters
@@ -46,7 +46,7 @@ def plot_static(picture, title: str | None = None, axes=None) -> Panels:
     picture : StaticPicture
         From :func:`probskin.static_picture.static_picture` or a result folder's ``static.json``.
     title : str, optional
-    axes : sequence of 2 matplotlib 3D Axes, optional
+    ax : sequence of 2 matplotlib 3D Axes, optional
         Where to draw the front and the lateral view (Axes made with ``projection="3d"``); the
         legend and title go on the figure that holds them. Default: a new
         :class:`~probskin.report.figures.Figure`, the views side by side.
@@ -59,15 +59,15 @@ def plot_static(picture, title: str | None = None, axes=None) -> Panels:
     Raises
     ------
     InputError
-        If ``axes`` are not two 3D Axes.
+        If ``ax`` are not two 3D Axes.
     """
-    if axes is None:
+    if ax is None:
         fig = Figure(figsize=(9, 7.5), layout="constrained")
-        axes = [fig.add_subplot(1, 2, i + 1, projection="3d") for i in range(2)]
-    axes = _panels(axes, 2, "plot_static", "the front and the lateral view")
+        ax = [fig.add_subplot(1, 2, i + 1, projection="3d") for i in range(2)]
+    axes = _panels(ax, 2, "plot_static", "the front and the lateral view")
     if any(ax.name != "3d" for ax in axes):
-        raise InputError(f"Expected axes to be two 3D Axes for plot_static (projection='3d'), got "
-                         f"{', '.join(ax.name for ax in axes)} Axes.", parameter="axes")
+        raise InputError(f"Expected `ax` to be two 3D Axes for plot_static (projection='3d'), got "
+                         f"{', '.join(ax.name for ax in axes)} Axes.", parameter="ax")
     R, origin = picture.frames["thigh"][:, :3], picture.frames["thigh"][:, 3]
 
     def local(p):  # thigh-frame coordinates, drawn as (z, x, y): right, anterior, up

@@ -13,7 +13,7 @@
 Every function takes finished results — in memory (``EstimateResult``, ``PosteriorResult``,
 ``CompareResult``) or read back from their folders (:mod:`probskin.report.folders`), which
 expose the same ``columns()``, ``residual_columns()``, ``diagnostics``, ``table`` and
-``angle_columns()`` — and draws on the Axes given as ``axes=`` (one per panel; the legend and
+``angle_columns()`` — and draws on the Axes given as ``ax=`` (one per panel; the legend and
 title go on the figure or subfigure that holds them), or else on a new :class:`Figure` (a
 matplotlib figure) made without touching pyplot's global state, so a script or the command line
 can make any number of them headless. Each returns the Axes it drew on, a :class:`Panels`

@@ -15,7 +15,7 @@ from probskin.report.figures.style import (_BASELINE_STYLES, _COLOURS, ANGLE_LAB
 
 
 def plot_angles(result, baselines: Mapping[str, object] | None = None, label: str | None = None,
-                title: str | None = None, truth=None, axes=None) -> Panels:
+                title: str | None = None, truth=None, ax=None) -> Panels:
     """The three knee angles over time; with the posterior median, band and MAP for a posterior.
 
     Parameters
@@ -37,7 +37,7 @@ def plot_angles(result, baselines: Mapping[str, object] | None = None, label: st
         or its columns, read with :func:`probskin.storage.tables.read_csv`), or a mapping of each
         angle name to its values in degrees, with a ``frame`` column or one value per frame of
         ``result`` (:func:`probskin.report.truth.truth_at`).
-    axes : sequence of 3 matplotlib Axes, optional
+    ax : sequence of 3 matplotlib Axes, optional
         Where to draw flexion, adduction and internal rotation; the legend and title go on the
         figure that holds them (``axes[0].figure``). Default: a new :class:`~probskin.report.figures.Figure`, the
         panels sharing their time axis.
@@ -51,7 +51,7 @@ def plot_angles(result, baselines: Mapping[str, object] | None = None, label: st
     ------
     InputError
         If ``result`` or a baseline is neither such a result nor such a folder (a comparison,
-        say), ``truth`` lacks an angle or a frame of ``result``, or ``axes`` are not three Axes.
+        say), ``truth`` lacks an angle or a frame of ``result``, or ``ax`` are not three Axes.
         Every ``plot_*`` function refuses likewise what it cannot draw (a posterior's
         residuals), and reads a folder's path with :func:`probskin.report.folders.load_folder`.
     """
@@ -66,7 +66,7 @@ def plot_angles(result, baselines: Mapping[str, object] | None = None, label: st
     ci = getattr(result, "ci", None)
     label = label or ("posterior median" if banded else "estimate")
     colour, *others = _colours([label, *baselines])
-    axes = _panels(axes, 3, "plot_angles", "flexion, adduction, internal rotation", figsize=(10, 7.5), sharex=True)
+    axes = _panels(ax, 3, "plot_angles", "flexion, adduction, internal rotation", figsize=(10, 7.5), sharex=True)
     for ax, angle in zip(axes, cv.ANGLE_NAMES):
         if banded:
             band = f"{ci:.0%} credible band" if ci is not None else "credible band"
@@ -93,7 +93,7 @@ def _failed_frames(status) -> np.ndarray:
     return np.array([not (s.startswith("converged") or s == "ok") for s in status], bool)
 
 
-def plot_residuals(result, title: str | None = None, axes=None) -> Panels:
+def plot_residuals(result, title: str | None = None, ax=None) -> Panels:
     """Per-segment marker residuals, the knee-centre mismatch and λ of an estimate, per frame.
 
     Parameters
@@ -101,7 +101,7 @@ def plot_residuals(result, title: str | None = None, axes=None) -> Panels:
     result : EstimateResult, or the path of an estimate folder
         Anything whose ``residual_columns()`` are a ``residuals.csv`` (also an ``EstimateFolder``).
     title : str, optional
-    axes : sequence of matplotlib Axes, optional
+    ax : sequence of matplotlib Axes, optional
         Where to draw: two (residuals, knee mismatch), or three with λ when ``result``'s shape
         interpolates (it has ``lambda_*`` columns). Default: a new :class:`~probskin.report.figures.Figure`, the panels
         sharing their time axis.
@@ -115,14 +115,14 @@ def plot_residuals(result, title: str | None = None, axes=None) -> Panels:
     Raises
     ------
     InputError
-        If ``result`` is not an estimate (nor its folder), or ``axes`` are not as many Axes as
+        If ``result`` is not an estimate (nor its folder), or ``ax`` are not as many Axes as
         the panels.
     """
     cols = _result_with(result, "residual_columns", "an EstimateResult or estimate folder",
                         "plot_residuals").residual_columns()
     t = np.asarray(cols["time"], float)
     lam = [k for k in cols if k.startswith("lambda_")]
-    axes = _panels(axes, 2 + bool(lam), "plot_residuals", "marker residuals, knee mismatch" + (", λ" if lam else ""),
+    axes = _panels(ax, 2 + bool(lam), "plot_residuals", "marker residuals, knee mismatch" + (", λ" if lam else ""),
                    figsize=(10, 2.4 * (2 + bool(lam)) + 0.6), sharex=True)
     for seg, colour in zip(cv.SEGMENTS, _COLOURS):
         axes[0].plot(t, cols[f"{seg}_rms_mm"], color=colour, lw=1.2, label=seg)
@@ -146,7 +146,7 @@ def plot_residuals(result, title: str | None = None, axes=None) -> Panels:
     return axes
 
 
-def plot_cycles(curves, title: str | None = None, axes=None) -> Panels:
+def plot_cycles(curves, title: str | None = None, ax=None) -> Panels:
     """The knee angles over a normalised cycle: the mean cycle with both bands, the cycles behind it.
 
     Parameters
@@ -154,7 +154,7 @@ def plot_cycles(curves, title: str | None = None, axes=None) -> Panels:
     curves : CycleCurves, a SampleFolder with ``cycles_long.csv``, or the path of such a folder
         :func:`probskin.quantities.curves.cycle_curves` of a posterior's draws.
     title : str, optional
-    axes : sequence of 3 matplotlib Axes, optional
+    ax : sequence of 3 matplotlib Axes, optional
         Where to draw flexion, adduction and internal rotation. Default: a new :class:`~probskin.report.figures.Figure`,
         the panels side by side sharing their % axis.
 
@@ -168,7 +168,7 @@ def plot_cycles(curves, title: str | None = None, axes=None) -> Panels:
     Raises
     ------
     InputError
-        If ``curves`` is none of those, a folder without ``cycles_long.csv``, or ``axes`` are
+        If ``curves`` is none of those, a folder without ``cycles_long.csv``, or ``ax`` are
         not three Axes.
     """
     if not hasattr(curves, "quantiles"):
@@ -185,7 +185,7 @@ def plot_cycles(curves, title: str | None = None, axes=None) -> Panels:
     x = curves.percent
     ci = f"{curves.ci:.0%} " if np.isfinite(curves.ci) else ""
     n_cycles = mean if gait else 0
-    axes = _panels(axes, 3, "plot_cycles", "flexion, adduction, internal rotation", figsize=(12, 3.9), nrows=1,
+    axes = _panels(ax, 3, "plot_cycles", "flexion, adduction, internal rotation", figsize=(12, 3.9), nrows=1,
                    ncols=3, sharex=True)
     if not np.isfinite(med[mean]).any():  # no cycle with draws at every frame: say so, not empty axes
         for ax, angle in zip(axes, cv.ANGLE_NAMES):

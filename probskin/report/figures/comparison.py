@@ -41,7 +41,7 @@ def candidate_colours(table: Sequence[Mapping]) -> dict[str, str]:
     return dict(zip((row["candidate"] for row in table), _colours(labels)))
 
 
-def plot_compare(result, title: str | None = None, truth=None, axes=None) -> Panels:
+def plot_compare(result, title: str | None = None, truth=None, ax=None) -> Panels:
     """ELPD ± SE per candidate, and the candidates' posterior median angles over time.
 
     Parameters
@@ -52,7 +52,7 @@ def plot_compare(result, title: str | None = None, truth=None, axes=None) -> Pan
     title : str, optional
     truth : path or Mapping[str, array_like], optional
         The trial's true angles, drawn in the right panels as in :func:`plot_angles`.
-    axes : sequence of 4 matplotlib Axes, optional
+    ax : sequence of 4 matplotlib Axes, optional
         Where to draw the ELPD, then flexion, adduction and internal rotation; the title and
         the note on the bands go on the figure that holds them. Default: a new
         :class:`~probskin.report.figures.Figure`, the ELPD left of the three angles.
@@ -73,19 +73,19 @@ def plot_compare(result, title: str | None = None, truth=None, axes=None) -> Pan
     ------
     InputError
         If ``result`` is not a comparison, ``truth`` lacks an angle or a frame of it, or
-        ``axes`` are not four Axes.
+        ``ax`` are not four Axes.
     """
     result = _result_with(result, "angle_columns", "a CompareResult or compare folder", "plot_compare")
     cols = result.angle_columns()
     true = _truth(truth, cols["frame"])
     table = list(result.table)
     names = [row["candidate"] for row in table]
-    new = axes is None
+    new = ax is None
     if new:
         fig = Figure(figsize=(12, 6.5), layout="constrained")
         grid = fig.add_gridspec(3, 2, width_ratios=(1, 1.6))
-        axes = [fig.add_subplot(grid[:, 0]), *(fig.add_subplot(grid[i, 1]) for i in range(3))]
-    axes = _panels(axes, 4, "plot_compare", "ELPD, flexion, adduction, internal rotation")
+        ax = [fig.add_subplot(grid[:, 0]), *(fig.add_subplot(grid[i, 1]) for i in range(3))]
+    axes = _panels(ax, 4, "plot_compare", "ELPD, flexion, adduction, internal rotation")
     ax = axes[0]
     best = table[0]["elpd"]
     y = -np.arange(len(table), dtype=float)

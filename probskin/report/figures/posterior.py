@@ -13,7 +13,7 @@ from probskin.errors import InputError
 from probskin.report.figures.style import _COLOURS, Panels, _diagnostics, _legend, _panels
 
 
-def plot_diagnostics(diagnostics, title: str | None = None, axes=None) -> Panels:
+def plot_diagnostics(diagnostics, title: str | None = None, ax=None) -> Panels:
     """Per-frame convergence of a posterior: R-hat, bulk and tail ESS, τ and acceptance.
 
     Parameters
@@ -22,7 +22,7 @@ def plot_diagnostics(diagnostics, title: str | None = None, axes=None) -> Panels
         A posterior (also a ``SampleFolder``), or its ``diagnostics``: a ``diagnostics.json``
         read (``per_frame``, ``thresholds``, ``failed_frames``).
     title : str, optional
-    axes : sequence of 4 matplotlib Axes, optional
+    ax : sequence of 4 matplotlib Axes, optional
         Where to draw R-hat, ESS, τ and acceptance. Default: a new :class:`~probskin.report.figures.Figure`, the
         panels sharing their frame axis.
 
@@ -36,7 +36,7 @@ def plot_diagnostics(diagnostics, title: str | None = None, axes=None) -> Panels
     ------
     InputError
         If no frame was sampled (no ``per_frame`` diagnostics), ``diagnostics`` is none of the
-        above, or ``axes`` are not four Axes.
+        above, or ``ax`` are not four Axes.
     """
     diagnostics = _diagnostics(diagnostics, "plot_diagnostics")
     per_frame = diagnostics.get("per_frame")
@@ -45,7 +45,7 @@ def plot_diagnostics(diagnostics, title: str | None = None, axes=None) -> Panels
     frames = np.asarray(per_frame["frame"], float)
     thr = diagnostics.get("thresholds", {})
     failed = np.isin(frames, [f["frame"] for f in diagnostics.get("failed_frames", [])])
-    axes = _panels(axes, 4, "plot_diagnostics", "R-hat, ESS, τ, acceptance", figsize=(10, 9), sharex=True)
+    axes = _panels(ax, 4, "plot_diagnostics", "R-hat, ESS, τ, acceptance", figsize=(10, 9), sharex=True)
     for angle, colour in zip(cv.ANGLE_NAMES, _COLOURS):
         axes[0].plot(frames, per_frame[f"rhat_{angle}"], color=colour, lw=1.0, label=angle)
         axes[1].plot(frames, per_frame[f"ess_bulk_{angle}"], color=colour, lw=1.0)
@@ -83,7 +83,7 @@ def band_parts(diagnostics: Mapping) -> list[str]:
     return [p for p in PART_COLOURS if f"band_sd_{p}_{cv.ANGLE_NAMES[0]}" in per_frame]
 
 
-def plot_band_parts(diagnostics, title: str | None = None, axes=None) -> Panels:
+def plot_band_parts(diagnostics, title: str | None = None, ax=None) -> Panels:
     """What each frame's band is made of: the SD of each of its parts, per knee angle.
 
     Parameters
@@ -92,7 +92,7 @@ def plot_band_parts(diagnostics, title: str | None = None, axes=None) -> Panels:
         A posterior (also a ``SampleFolder``), or its ``diagnostics``: a ``diagnostics.json``
         read (``per_frame`` with ``band_sd_<part>_<angle>``, deg).
     title : str, optional
-    axes : sequence of 3 matplotlib Axes, optional
+    ax : sequence of 3 matplotlib Axes, optional
         Where to draw flexion, adduction and internal rotation. Default: a new :class:`~probskin.report.figures.Figure`,
         the panels sharing their frame axis.
 
@@ -107,7 +107,7 @@ def plot_band_parts(diagnostics, title: str | None = None, axes=None) -> Panels:
     ------
     InputError
         If the diagnostics hold no per-frame band parts (no frame sampled, or an older result),
-        ``diagnostics`` is none of the above, or ``axes`` are not three Axes.
+        ``diagnostics`` is none of the above, or ``ax`` are not three Axes.
     """
     diagnostics = _diagnostics(diagnostics, "plot_band_parts")
     parts = band_parts(diagnostics)
@@ -116,7 +116,7 @@ def plot_band_parts(diagnostics, title: str | None = None, axes=None) -> Panels:
                          "result predates them: sample the trial again.")
     per_frame = diagnostics["per_frame"]
     frames = np.asarray(per_frame["frame"], float)
-    axes = _panels(axes, 3, "plot_band_parts", "flexion, adduction, internal rotation", figsize=(10, 7), sharex=True)
+    axes = _panels(ax, 3, "plot_band_parts", "flexion, adduction, internal rotation", figsize=(10, 7), sharex=True)
     for ax, angle in zip(axes, cv.ANGLE_NAMES):
         sds = {p: np.asarray(per_frame[f"band_sd_{p}_{angle}"], float) for p in parts}
         ax.plot(frames, np.sqrt(sum(v**2 for v in sds.values())), color="black", lw=1.2, label="all parts")

@@ -21,7 +21,7 @@ from probskin.report.figures.style import (_COLOURS, EXTREME_NAMES, Figure, Pane
 
 
 def plot_normalised(methods: Mapping[str, Sequence[object]], extremes: Sequence[tuple[float, float]],
-                    angle: str = "flexion", n_points: int = 101, title: str | None = None, axes=None) -> Panels:
+                    angle: str = "flexion", n_points: int = 101, title: str | None = None, ax=None) -> Panels:
     """The seed's Fig. 2/3 view across subjects: one panel per method.
 
     Parameters
@@ -37,7 +37,7 @@ def plot_normalised(methods: Mapping[str, Sequence[object]], extremes: Sequence[
     n_points : int
         Points of the normalised time grid.
     title : str, optional
-    axes : sequence of matplotlib Axes, optional
+    ax : sequence of matplotlib Axes, optional
         Where to draw, one per method in the order of ``methods``. Default: a new
         :class:`~probskin.report.figures.Figure`, the panels side by side sharing their angle axis.
 
@@ -53,13 +53,13 @@ def plot_normalised(methods: Mapping[str, Sequence[object]], extremes: Sequence[
     ------
     InputError
         If a method has not one result per subject, a result is neither an estimate nor a
-        posterior (nor their folder), ``axes`` are not one Axes per method, or see
+        posterior (nor their folder), ``ax`` are not one Axes per method, or see
         :func:`probskin.normalised.normalise_curve`.
     """
     if angle not in cv.ANGLE_NAMES:
         raise InputError(f"Expected angle to be one of {', '.join(cv.ANGLE_NAMES)}, got {angle!r}.")
     extremes = list(extremes)
-    axes = _panels(axes, len(methods), "plot_normalised", "one per method", figsize=(5.2 * len(methods), 4.6), nrows=1,
+    axes = _panels(ax, len(methods), "plot_normalised", "one per method", figsize=(5.2 * len(methods), 4.6), nrows=1,
                    ncols=len(methods), sharey=True)
     low, high = EXTREME_NAMES.get(angle, ("extreme 0", "extreme 1"))
     for ax, (name, results) in zip(axes, methods.items()):
@@ -98,7 +98,7 @@ FOREST_QUANTITIES = ("peak_flexion_swing", "peak_flexion_stance", "rom_flexion",
                      "rom_internal_rotation")
 
 
-def plot_key_values_forest(study, quantities: Sequence[str] = FOREST_QUANTITIES, axes=None) -> Panels:
+def plot_key_values_forest(study, quantities: Sequence[str] = FOREST_QUANTITIES, ax=None) -> Panels:
     """Key values across a study's subjects: one row per sample unit, its median and interval.
 
     Parameters
@@ -108,7 +108,7 @@ def plot_key_values_forest(study, quantities: Sequence[str] = FOREST_QUANTITIES,
         median, lower, upper, quantity_unit, …), the ``mean`` row of each unit's ``quantities.csv``.
     quantities : sequence of str
         The panels, those of them the table has (default :data:`FOREST_QUANTITIES`).
-    axes : sequence of matplotlib Axes, optional
+    ax : sequence of matplotlib Axes, optional
         Where to draw, one per panel (each of ``quantities`` the table has, in that order).
         Default: a new :class:`~probskin.report.figures.Figure`, the panels side by side sharing the units' rows.
 
@@ -122,7 +122,7 @@ def plot_key_values_forest(study, quantities: Sequence[str] = FOREST_QUANTITIES,
     ------
     InputError
         If ``study`` is neither a batch folder nor its path, no unit has one of ``quantities``,
-        or ``axes`` are not one Axes per panel.
+        or ``ax`` are not one Axes per panel.
     """
     study = _result_with(study, "key_values", "a batch folder", "plot_key_values_forest")
     table = study.key_values
@@ -133,8 +133,8 @@ def plot_key_values_forest(study, quantities: Sequence[str] = FOREST_QUANTITIES,
                          "none; the study has no sample units with quantities.csv.")
     units = list(dict.fromkeys(np.asarray(table["unit"], dtype=str)[np.isin(names, panels)]))
     ci = study.study.get("ci")
-    shared = axes is None
-    axes = _panels(axes, len(panels), "plot_key_values_forest", ", ".join(panels),
+    shared = ax is None
+    axes = _panels(ax, len(panels), "plot_key_values_forest", ", ".join(panels),
                    figsize=(2.9 * len(panels) + 2.6, 1.0 + 0.32 * len(units)), nrows=1, ncols=len(panels), sharey=True)
     y = np.arange(len(units))[::-1]
     trials = np.asarray(table.get("trial", [""] * len(names)), dtype=str)
@@ -168,7 +168,7 @@ def plot_key_values_forest(study, quantities: Sequence[str] = FOREST_QUANTITIES,
 STUDY_COLUMNS = 3
 
 
-def plot_study_curves(study, curve: str, trial: str, axes=None) -> Panels:
+def plot_study_curves(study, curve: str, trial: str, ax=None) -> Panels:
     """A study's normalised curves of one trial (the seed's Fig. 2/3 view from ``batch``).
 
     Parameters
@@ -179,7 +179,7 @@ def plot_study_curves(study, curve: str, trial: str, axes=None) -> Panels:
         model, method, angle, subject, time, value; may be empty).
     curve, trial : str
         Which curve and trial to draw: one panel per (method, model).
-    axes : sequence of matplotlib Axes, optional
+    ax : sequence of matplotlib Axes, optional
         Where to draw, one per (method, model) of the curve and trial, in the order of
         ``curves.csv`` (one if it has none). Default: a new :class:`~probskin.report.figures.Figure`, a grid of at
         most :data:`STUDY_COLUMNS` panels a row sharing their axes.
@@ -194,7 +194,7 @@ def plot_study_curves(study, curve: str, trial: str, axes=None) -> Panels:
     Raises
     ------
     InputError
-        If ``study`` is neither a batch folder nor its path, or ``axes`` are not one Axes per
+        If ``study`` is neither a batch folder nor its path, or ``ax`` are not one Axes per
         (method, model).
     """
     study = _result_with(study, "curves_subjects", "a batch folder", "plot_study_curves")
@@ -204,13 +204,13 @@ def plot_study_curves(study, curve: str, trial: str, axes=None) -> Panels:
     n_cols = min(max(len(combos), 1), STUDY_COLUMNS)  # a grid, not a strip too wide to read
     n_rows = -(-max(len(combos), 1) // n_cols)
     grid = None
-    if axes is None:
+    if ax is None:
         fig = Figure(figsize=(4.6 * n_cols, 3.7 * n_rows + 0.4), layout="constrained")
         grid = fig.subplots(n_rows, n_cols, sharex=True, sharey=True, squeeze=False)
         for extra in grid.ravel()[max(len(combos), 1):]:  # the last row's empty places
             extra.set_visible(False)
-        axes = grid.ravel()[:max(len(combos), 1)]
-    axes = _panels(axes, max(len(combos), 1), "plot_study_curves", "one per method and model")
+        ax = grid.ravel()[:max(len(combos), 1)]
+    axes = _panels(ax, max(len(combos), 1), "plot_study_curves", "one per method and model")
     angle = str(np.asarray(curves["angle"])[pick][0]) if pick.any() else ""
     for ax, (method, model) in zip(axes, combos):
         sel = pick & (np.asarray(curves["method"]) == method) & (np.asarray(curves["model"]) == model)

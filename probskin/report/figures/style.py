@@ -1,6 +1,6 @@
 """What every figure shares: the angles' labels, one colour per method, the :class:`Figure` that
 Jupyter shows inline, the :class:`Panels` every figure function returns, the Axes it draws on
-(``axes=`` or a new figure's), the legend above the panels, and how a figure takes its input (a
+(``ax=`` or a new figure's), the legend above the panels, and how a figure takes its input (a
 result in memory or the path of its folder, the truth of a simulated trial).
 """
 
@@ -126,8 +126,8 @@ def _panels(axes, n: int, figure: str, what: str, figsize=None, nrows: int | Non
     given = np.ravel(np.asarray(axes, dtype=object))
     if given.size != n or not all(isinstance(ax, matplotlib.axes.Axes) for ax in given):
         kinds = ", ".join(sorted({type(ax).__name__ for ax in given})) or "none"
-        raise InputError(f"Expected axes to be {n} matplotlib Axes for {figure} ({what}), got {given.size} "
-                         f"({kinds}).", parameter="axes")
+        raise InputError(f"Expected `ax` to be {n} matplotlib Axes for {figure} ({what}), got {given.size} "
+                         f"({kinds}).", parameter="ax")
     return given.view(Panels)
 
 
