@@ -130,7 +130,7 @@ def test_figures_refuse_what_they_cannot_draw_in_one_sentence(subject, tmp_path)
     # path were AttributeErrors ('SampleFolder' object has no attribute 'residual_columns');
     # a folder's path is now read as its folder
     from probskin.report.figures import plot_angles, plot_compare, plot_residuals
-    from probskin.report.folders import load_folder
+    from probskin.results import load_result as load_folder
 
     _, cals, trial = subject
     lu = estimate(trial, [cals["extended"]], method="lu")

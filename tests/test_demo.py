@@ -10,7 +10,7 @@ import pytest
 from probskin import conventions as cv
 from probskin.cli import main
 from probskin.inference.ensemble import SamplingWarning
-from probskin.report.folders import folder_kind
+from probskin.results.layout import folder_kind
 from probskin.storage.tables import read_csv
 
 #: Runs for several seconds (the whole demo): left out by ``pytest -m 'not slow'``.

@@ -17,7 +17,9 @@ from probskin.estimation import estimate
 from probskin.inference import SamplerSettings, sample
 from probskin.readers.trc import write_trc
 from probskin.report import figures as fg
-from probskin.report import folders, html, mcmc, text
+from probskin import results as folders
+from probskin.results import layout
+from probskin.report import html, mcmc, text
 from probskin.report import truth as truth_module
 
 #: Runs for several seconds (every figure and whole reports of sampled folders): left out by ``pytest -m 'not slow'``.
@@ -62,7 +64,7 @@ def test_folder_kinds_are_recognised(study):
 
 def test_loaded_folders_mirror_the_results_they_were_saved_from(study):
     root = study["root"]
-    est, post, cmp = (folders.load_folder(root / n) for n in ("proposed", "sample", "compare"))
+    est, post, cmp = (folders.load_result(root / n) for n in ("proposed", "sample", "compare"))
     for loaded, result in ((est, study["proposed"]), (post, study["posterior"])):
         for name, column in result.columns().items():
             if np.asarray(column).dtype.kind == "U":
@@ -78,15 +80,15 @@ def test_loaded_folders_mirror_the_results_they_were_saved_from(study):
 
 def test_estimates_of_one_trial_share_a_trial_key(study):
     root = study["root"]
-    lu, local = folders.load_folder(root / "lu"), folders.load_folder(root / "local")
-    assert folders.trial_key(lu) == folders.trial_key(local) and folders.trial_key(lu)[0]
+    lu, local = folders.load_result(root / "lu"), folders.load_result(root / "local")
+    assert layout.trial_key(lu) == layout.trial_key(local) and layout.trial_key(lu)[0]
     other = estimate(study["trial"].window(1, 30), [study["cals"]["extended"]], method="lu")
-    assert folders.trial_key(other) != folders.trial_key(lu)
+    assert layout.trial_key(other) != layout.trial_key(lu)
 
 
 # --------------------------------------------------------------------------- figures
 def test_angle_figure_draws_band_median_map_and_baselines(study):
-    for result in (study["posterior"], folders.load_folder(study["root"] / "sample")):
+    for result in (study["posterior"], folders.load_result(study["root"] / "sample")):
         axes = fg.plot_angles(result, {"local": study["local"], "lu": study["lu"]}, title="flexion_2s")
         post = study["posterior"]
         for j, ax in enumerate(axes):
@@ -152,7 +154,7 @@ def test_angle_figure_refuses_a_truth_that_is_not_the_results(study):
 
 def test_residual_and_diagnostics_figures_of_real_results(study):
     proposed = study["proposed"].residual_columns()
-    axes = fg.plot_residuals(folders.load_folder(study["root"] / "proposed"))
+    axes = fg.plot_residuals(folders.load_result(study["root"] / "proposed"))
     lam = [k for k in proposed if k.startswith("lambda_")]
     assert axes[2].get_ylabel() == "interpolation weight λ" and lam  # the shape interpolates: its λ drawn
     np.testing.assert_allclose(axes[2].lines[0].get_ydata(), proposed[lam[0]], atol=1e-6)
@@ -190,7 +192,7 @@ def test_every_figure_takes_a_result_or_the_path_of_its_folder(study):
     frame = mcmc.worst_frame(posterior.diagnostics)
     expected = fg.plot_band_parts(posterior.diagnostics)[0].lines[0].get_ydata()
     rhat = np.asarray(posterior.diagnostics["per_frame"]["rhat_flexion"], float)
-    for given in (posterior, root / "sample", str(root / "sample"), folders.load_folder(root / "sample")):
+    for given in (posterior, root / "sample", str(root / "sample"), folders.load_result(root / "sample")):
         np.testing.assert_allclose(fg.plot_band_parts(given)[0].lines[0].get_ydata(), expected)
         np.testing.assert_allclose(fg.plot_diagnostics(given)[0].lines[0].get_ydata(), rhat)
         assert mcmc.worst_frame(given) == frame
@@ -223,7 +225,7 @@ def test_figures_refuse_a_result_of_another_kind_in_one_sentence(study):
 
 
 def test_compare_figure_from_memory_and_folder(study):
-    for result in (study["compare"], folders.load_folder(study["root"] / "compare")):
+    for result in (study["compare"], folders.load_result(study["root"] / "compare")):
         axes = fg.plot_compare(result)
         names = [r["candidate"] for r in result.table]
         assert [t.get_text() for t in axes[0].get_yticklabels()] == names
@@ -242,7 +244,7 @@ def test_compare_figure_from_memory_and_folder(study):
 
 
 def test_a_method_has_one_colour_in_every_figure(study):
-    local = folders.load_folder(study["root"] / "local")
+    local = folders.load_result(study["root"] / "local")
     posterior = fg.plot_angles(study["posterior"], {"local (rigid)": local, "lu (rigid)": study["lu"]})
     overview = fg.plot_angles(study["proposed"], {"lu (rigid)": study["lu"], "local (rigid)": local},
                               label="proposed (linear)")
@@ -296,7 +298,7 @@ def test_mcmc_plots_of_one_frame(study):
     per = d["per_frame"]
     worst = max(max(per[f"rhat_{a}"][i] for a in cv.ANGLE_NAMES) for i in range(len(per["frame"])))
     assert max(per[f"rhat_{a}"][per["frame"].index(frame)] for a in cv.ANGLE_NAMES) == worst
-    loaded = folders.load_folder(study["root"] / "sample")
+    loaded = folders.load_result(study["root"] / "sample")
     dt = loaded.datatree  # an attribute, as on the in-memory result
     # the saved (compact) posterior keeps every angle's draws
     sizes = study["posterior"].datatree["posterior"]["flexion"].sizes
@@ -449,7 +451,7 @@ def test_report_reads_a_batch_folder(tmp_path):
     )
     run_study(load_study(study_file), tmp_path / "out", progress=False)
     assert folders.folder_kind(tmp_path / "out") == "batch"
-    result = folders.load_folder(tmp_path / "out")
+    result = folders.load_result(tmp_path / "out")
     assert result.label == "tiny (4 units, 0 failed)"
     page = html.render_report([result])
     assert "Study: tiny" in page and "Normalised curves across subjects" in page
@@ -483,7 +485,7 @@ def test_cycle_figure_and_key_value_table_from_the_folders_files(study, tmp_path
 
     shutil.copytree(study["root"] / "sample", tmp_path / "gait")
     _gait_tables(tmp_path / "gait")
-    folder = folders.load_folder(tmp_path / "gait")
+    folder = folders.load_result(tmp_path / "gait")
     assert folder.has_cycles and folder.cycle_curves.labels == ("1", "2", "3", "mean")
     flexion = fg.plot_cycles(tmp_path / "gait")[0]
     assert sum(isinstance(c, PolyCollection) for c in flexion.collections) == 2  # absolute and session bands
@@ -493,7 +495,7 @@ def test_cycle_figure_and_key_value_table_from_the_folders_files(study, tmp_path
     np.testing.assert_allclose(off.get_xdata(), [60, 60], atol=1e-5)
     absolute, session = (c.get_paths()[0].vertices[:, 1] for c in flexion.collections[:2])
     assert np.ptp(absolute) > np.ptp(session)  # the offset's ±1.8 deg widens only the absolute band
-    page = html.render_report([folder, folders.load_folder(study["root"] / "sample")])
+    page = html.render_report([folder, folders.load_result(study["root"] / "sample")])
     # the mean cycle's swing peak: 62 deg, ±1.8 (90 % of offsets ±2), cycles 60, 62, 64 (SD 2); the
     # within-session draws have no offset: an interval of one value
     assert ("<td>peak flexion swing</td><td>mean</td><td>62.0 [60.2, 63.8] deg</td><td>[62.0, 62.0] deg</td>"
@@ -519,7 +521,7 @@ def test_forest_plot_of_key_values_across_subjects(tmp_path):
         table[column] = np.array([r[k] for r in rows], dtype=object)
     table["quantity_unit"] = np.array(["deg"] * len(rows), dtype=object)
     write_csv(tmp_path / "key_values.csv", table)
-    study = folders.load_folder(tmp_path)
+    study = folders.load_result(tmp_path)
     axes = fg.plot_key_values_forest(tmp_path)
     assert [ax.get_title() for ax in axes] == ["peak flexion swing", "rom flexion"]  # only those it has
     swing = axes[0].lines  # per unit from the top: its interval, then its median
@@ -708,8 +710,8 @@ def test_report_draws_the_truth_in_the_figures_of_its_trial_and_scores_the_candi
     assert paths["angles"].read_bytes() == path.read_bytes()  # the folder keeps the truth it was scored against
     meta = json.loads(paths["meta"].read_text(encoding="utf-8"))
     assert meta["provenance"]["inputs"]["trial"]["sha256"] == study["lu"].provenance["inputs"]["trial"]["sha256"]
-    results = [folders.load_folder(root / n) for n in ("local", "lu", "proposed", "sample", "compare")]
-    page = html.render_report([*results, folders.load_folder(tmp_path / "truth")])
+    results = [folders.load_result(root / n) for n in ("local", "lu", "proposed", "sample", "compare")]
+    page = html.render_report([*results, folders.load_result(tmp_path / "truth")])
     note = "Thin solid black: the true angles ("
     # the overview, three estimates, the posterior, the comparison's figure and its two candidates
     assert page.count(note) == 1 + 3 + 1 + 1 + 2
@@ -724,13 +726,13 @@ def test_report_draws_the_truth_in_the_figures_of_its_trial_and_scores_the_candi
     assert html._e(truth_module.describe_pick(table[0]["candidate"], errors)) in page
     # the truth of another trial file is drawn nowhere, and the comparison gets no RMSE
     truth_module.save_truth(tmp_path / "other", scored, path, trial=subject / "flexion_4s.trc")
-    other = html.render_report([folders.load_folder(root / "lu"), folders.load_folder(root / "compare"),
-                                folders.load_folder(tmp_path / "other")])
+    other = html.render_report([folders.load_result(root / "lu"), folders.load_result(root / "compare"),
+                                folders.load_result(tmp_path / "other")])
     assert note not in other and "RMSE against the truth" not in other
     # a truth that stops short of the result's frames is left out with a sentence; the report is still made
     write_csv(tmp_path / "truth_short.csv", {k: v[:10] for k, v in truth.items()})
     truth_module.save_truth(tmp_path / "short", scored, tmp_path / "truth_short.csv", trial=subject / "flexion_2s.trc")
-    short = html.render_report([folders.load_folder(root / "lu"), folders.load_folder(tmp_path / "short")])
+    short = html.render_report([folders.load_result(root / "lu"), folders.load_result(tmp_path / "short")])
     assert note not in short and "is not drawn: Expected a truth that covers every frame of the result" in short
 
 

@@ -1,7 +1,8 @@
 """Figures and a self-contained HTML report of finished results; nothing here re-runs inference.
 
-- :mod:`.folders`: :func:`load_folder`, which reads a result folder of any kind through its
-  result type (:func:`probskin.results.read.load_result`): the same types as in memory.
+Result folders are read by their result types (:func:`probskin.results.load_result`): the
+figures take those, the results made in memory, or a folder's path.
+
 - :mod:`.figures`: knee angles with bands, MAP and baselines; residuals; per-frame
   convergence; the comparison of candidates; the seed paper's normalised view across subjects.
 - :mod:`.mcmc`: ArviZ trace, rank and pair plots of one frame.
@@ -19,8 +20,7 @@ from __future__ import annotations
 from probskin.exports import lazy_exports
 
 _EXPORTS = {
-    "load_folder": "probskin.report.folders",
-    "folder_kind": "probskin.report.folders",
+    "folder_kind": "probskin.results.layout",
     "plot_angles": "probskin.report.figures",
     "plot_residuals": "probskin.report.figures",
     "plot_diagnostics": "probskin.report.figures",

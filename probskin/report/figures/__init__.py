@@ -11,7 +11,7 @@
   forest plot and its normalised curves.
 
 Every function takes finished results — in memory (``EstimateResult``, ``PosteriorResult``,
-``CompareResult``) or read back from their folders (:mod:`probskin.report.folders`), which
+``CompareResult``) or read back from their folders (:func:`probskin.results.load_result`), which
 expose the same ``columns()``, ``residual_columns()``, ``diagnostics``, ``table`` and
 ``angle_columns()`` — and draws on the Axes given as ``ax=`` (one per panel; the legend and
 title go on the figure or subfigure that holds them), or else on a new :class:`Figure` (a

@@ -53,7 +53,7 @@ def plot_angles(result, baselines: Mapping[str, object] | None = None, label: st
         If ``result`` or a baseline is neither such a result nor such a folder (a comparison,
         say), ``truth`` lacks an angle or a frame of ``result``, or ``ax`` are not three Axes.
         Every ``plot_*`` function refuses likewise what it cannot draw (a posterior's
-        residuals), and reads a folder's path with :func:`probskin.report.folders.load_folder`.
+        residuals), and reads a folder's path with :func:`probskin.results.load_result`.
     """
     kinds = "a result or result folder (estimate or sample)"
     result = _result_with(result, "columns", kinds, "plot_angles")

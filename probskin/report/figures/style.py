@@ -152,14 +152,14 @@ def _legend(fig, axes, title: str | None, ncols: int = 4) -> None:
 
 
 def _result_with(result, attribute: str, kinds: str, figure: str):
-    """``result``, or the result folder a path names (:func:`~probskin.report.folders.load_folder`),
+    """``result``, or the result folder a path names (:func:`~probskin.results.read.load_result`),
     if it has ``attribute`` (what every result of ``kinds`` has); else a ``ValueError`` saying in
     one sentence what ``figure`` takes."""
     got = f"an object of type {type(result).__name__}"
     if isinstance(result, (str, os.PathLike)):
-        from probskin.report.folders import load_folder
+        from probskin.results.read import load_result
 
-        path, result = result, load_folder(result)
+        path, result = result, load_result(result)
         got = f"the {result.kind} folder {path}"
     if hasattr(result, attribute):
         return result
