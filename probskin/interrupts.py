@@ -4,7 +4,7 @@
 is active (the command line's ``main``, a batch run), SIGTERM raises :class:`Terminated`, a
 ``KeyboardInterrupt``: every cleanup that Ctrl-C runs (staging folders, partial files, worker
 processes) runs for it too, and the command line exits with 143 (128 + SIGTERM) instead of 130.
-:func:`probskin.inference.pool.held_interrupt` holds both as a flag where Ctrl-C is held.
+:func:`probskin.pool.held_interrupt` holds both as a flag where Ctrl-C is held.
 
 Python ignores an exception raised where it cannot propagate (a weakref callback,
 ``__del__``): it prints "Exception ignored in …" and goes on, and a signal whose handler

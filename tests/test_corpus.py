@@ -2142,7 +2142,7 @@ def test_a_sigterm_whose_exception_python_lost_still_stops_the_commit(tmp_path):
 def test_a_lost_sigterm_is_seen_by_the_sampler_at_its_next_check():
     # held_interrupt's check (between sampler steps, between waits for a worker) also raises a
     # SIGTERM whose exception was lost before the flag held it, so sampling stops there
-    from probskin.inference.pool import held_interrupt
+    from probskin.pool import held_interrupt
     from probskin.interrupts import Terminated, raise_terminated, terminate_as_interrupt
 
     with terminate_as_interrupt(force=True):
@@ -2589,7 +2589,7 @@ def test_a_ctrl_c_whose_exception_python_lost_still_stops_the_commit(tmp_path, c
 
 
 def test_a_lost_ctrl_c_is_seen_by_the_sampler_at_its_next_check():
-    from probskin.inference.pool import held_interrupt
+    from probskin.pool import held_interrupt
     from probskin.interrupts import raise_interrupted, terminate_as_interrupt
 
     with terminate_as_interrupt(force=True):

@@ -1,4 +1,4 @@
-"""The one pool of local parallel work (probskin.inference.pool): results in order, errors and
+"""The one pool of local parallel work (probskin.pool): results in order, errors and
 dead workers reported, single-threaded BLAS in the workers, a prompt stop on Ctrl-C and SIGTERM,
 and no worker outliving its parent."""
 
@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from probskin.inference.pool import WorkerPool, ordered_map
+from probskin.pool import WorkerPool, ordered_map
 
 
 def _sleep_then_square(task):
@@ -110,7 +110,7 @@ _SCRIPT = """\
 import os, sys, time
 sys.path.insert(0, {tests!r})
 from probskin.interrupts import terminate_as_interrupt
-from probskin.inference.pool import WorkerPool
+from probskin.pool import WorkerPool
 import test_pool
 
 def main():

@@ -1,13 +1,13 @@
 """The local executor: units in this process (``jobs=1``) or on worker processes that die with it.
 
-The workers are :class:`probskin.inference.pool.WorkerPool`'s (the sampler's too), started
+The workers are :class:`probskin.pool.WorkerPool`'s (the sampler's too), started
 from a fork server that imported :data:`PRELOAD` once, so they start warm and inherit nothing
 of the batch's own process. Each is given one unit at a time, so after Ctrl-C nothing new
 starts. On Ctrl-C (or SIGTERM, handled as Ctrl-C by the runner) the runner is told first
 (``on_stop``: no unit of this run may start or publish any more), then the running units are
 asked to stop (SIGTERM, which a worker turns into ``SystemExit`` so
 :func:`probskin.batch.units.run_unit` removes its temporary folder) and killed after
-:data:`probskin.inference.pool.GRACE_S`; they are discarded. A unit whose worker died
+:data:`probskin.pool.GRACE_S`; they are discarded. A unit whose worker died
 (killed, out of memory) is that unit's failure, and a fresh worker takes the next unit.
 """
 
@@ -16,7 +16,7 @@ from __future__ import annotations
 from typing import Callable, Sequence
 
 from probskin.batch.units import Unit, crash_outcome, run_unit
-from probskin.inference.pool import WorkerPool
+from probskin.pool import WorkerPool
 
 #: Modules imported once by the fork server, so workers start warm.
 PRELOAD = ("probskin.batch", "probskin.estimation", "probskin.inference", "probskin.comparison")

@@ -55,10 +55,11 @@ def _columns(columns: Sequence[str], rows: Sequence[Mapping]) -> dict[str, np.nd
 
 
 def _unit_result(unit):
-    """The finished unit's result, read through its type (:func:`probskin.results.read.load_result`)."""
+    """The finished unit's result, read through its type (:func:`probskin.results.read.load_result`);
+    the summary takes bands and key values, so a sample's draws stay unopened."""
     from probskin.results.read import load_result
 
-    return load_result(unit.folder)
+    return load_result(unit.folder, draws=False)
 
 
 def _calibrated(plan: Plan, notes: list[str]) -> dict[str, dict[str, np.ndarray]]:

@@ -24,11 +24,14 @@ from probskin.interrupts import EXIT_INTERRUPTED, EXIT_TERMINATED, Terminated, t
 ALL_OR_NOTHING = ("estimate", "sample", "compare", "simulate", "report")
 
 
-def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
-    """A warning as one line, ``Category: sentence``, without the library's file and source line, its
-    parameters named by the command line's flags."""
-    text = name_parameters(str(message), _FLAGS)
-    print(f"{category.__name__}: {text}", file=sys.stderr if file is None else file)
+def _warning_printer(flags):
+    """``warnings.showwarning`` for the command line: a warning as one line, ``Category: sentence``,
+    without the library's file and source line, its parameters named by ``flags``."""
+
+    def show(message, category, filename, lineno, file=None, line=None) -> None:
+        print(f"{category.__name__}: {name_parameters(str(message), flags)}", file=sys.stderr if file is None else file)
+
+    return show
 
 
 #: Exit code when the reader of stdout has gone (``| head``): a program killed by SIGPIPE, 128 + 13.
@@ -61,9 +64,6 @@ def _stdout_closed() -> bool:
             pass
     return closed
 
-
-#: The flags of the library's parameters, for warnings (:func:`~probskin.cli.parser.flag_names`).
-_FLAGS = flag_names(build_parser())
 
 #: Exit code of a bug: an exception that is not the input's fault.
 EXIT_BUG = 1
@@ -100,6 +100,7 @@ def main(argv=None) -> int:
     import warnings
 
     parser = build_parser()
+    flags = flag_names(parser)
     argv = sys.argv[1:] if argv is None else list(argv)
     if not argv:  # 'probskin' alone: what it can do, as a usage error (exit 2, on stderr)
         print(parser.format_help(), end="", file=sys.stderr)
@@ -121,9 +122,9 @@ def main(argv=None) -> int:
         with terminate_as_interrupt():
             try:
                 args = parser.parse_args(argv)
-                args.flags = flag_names(parser)  # how the library's parameters read here
+                args.flags = flags  # how the library's parameters read here
                 with warnings.catch_warnings():
-                    warnings.showwarning = _show_warning
+                    warnings.showwarning = _warning_printer(flags)
                     return args.run(args)
             except KeyboardInterrupt as err:
                 # handled inside the context: what the interrupt left half-made (a netCDF file being
@@ -135,7 +136,7 @@ def main(argv=None) -> int:
         print(_first_line(err), file=sys.stderr)
         return 2
     except InputError as err:  # the library names its parameters; the command line names its flags
-        print(_first_line(err, flag_names(parser)), file=sys.stderr)
+        print(_first_line(err, flags), file=sys.stderr)
         return 2
     except OSError as err:
         if isinstance(err, BrokenPipeError) and _stdout_closed():

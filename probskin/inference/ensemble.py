@@ -19,7 +19,7 @@ import numpy as np
 
 from probskin.inference.convergence import ess_bulk, ess_tail, integrated_time, rhat
 from probskin.inference.moves import INDEPENDENCE_NU, FrameDEMove, FrameIndependenceMove
-from probskin.inference.pool import held_interrupt
+from probskin.pool import held_interrupt
 
 
 class SamplingWarning(UserWarning):
@@ -83,7 +83,7 @@ def _run(sampler: emcee.EnsembleSampler, state, iterations: int, interrupted: Ca
          store: bool = False, progress: bool = False):
     """Advance ``state`` by ``iterations × thin`` steps, raising ``KeyboardInterrupt`` between
     steps (emcee prints a traceback for any exception raised inside the density, so Ctrl-C is
-    held as a flag, :func:`~probskin.inference.pool.held_interrupt`, and turned into an
+    held as a flag, :func:`~probskin.pool.held_interrupt`, and turned into an
     interrupt here); returns the last state and, with ``store``, the coordinates and blobs of every
     ``thin``-th step, each (iterations, n_walkers, ...)."""
     chain, blobs = [], []

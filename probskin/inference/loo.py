@@ -35,7 +35,7 @@ from probskin.calibration.static import Calibration
 from probskin.errors import InputError
 from probskin.estimation.problem import frame_parameters, set_visibility
 from probskin.inference.ensemble import SamplingWarning, sample_frames
-from probskin.inference.pool import ordered_map
+from probskin.pool import ordered_map
 from probskin.inference.posterior import FramePosterior, laplace_fit, model_constants, prepare_model
 from probskin.inference.settings import chain_options
 from probskin.shapes import ShapeModel

@@ -25,7 +25,7 @@ from probskin.inference.discrepancy import (DiscrepancyPrior, draw_perturbations
 from probskin.inference.ensemble import SamplingWarning, sample_frames
 from probskin.inference.evidence import angle_rate, session_evidence, trial_evidence
 from probskin.inference.landmarks import landmark_posterior
-from probskin.inference.pool import held_interrupt, ordered_map
+from probskin.pool import held_interrupt, ordered_map
 from probskin.inference.posterior import (build_posterior, knee_centre_sensitivity, model_constants, noise_sigma,
                                           prepare_model)
 from probskin.inference.result import curve_parts, frame_summary

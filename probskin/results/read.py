@@ -77,12 +77,15 @@ def _types() -> dict:
             "contrast": ContrastResult, "batch": BatchResult, "truth": TruthResult}
 
 
-def load_result(folder):
+def load_result(folder, draws: bool = True):
     """Read a finished result folder of any kind through its type's ``load``.
 
     Parameters
     ----------
     folder : path-like
+    draws : bool
+        False leaves a sample folder's ``posterior.nc`` unopened
+        (:meth:`~probskin.results.sample.PosteriorResult.load`).
 
     Returns
     -------
@@ -100,7 +103,7 @@ def load_result(folder):
     folder = Path(folder)
     kind = folder_kind(folder)
     try:
-        return _types()[kind].load(folder)
+        return _types()[kind].load(folder, draws=draws) if kind == "sample" else _types()[kind].load(folder)
     except FolderError as err:  # one sentence for every kind, whichever reader found the problem
         raise refuse(err.folder, err.problem) from None
     except KeyError as err:

@@ -263,7 +263,7 @@ class PosteriorResult:
         return {k: str(v) for k, v in paths.items()}
 
     @classmethod
-    def load(cls, path) -> "PosteriorResult":
+    def load(cls, path, draws: bool = True) -> "PosteriorResult":
         """Read back a saved posterior as the :class:`PosteriorResult` that
         :func:`~probskin.inference.sample` returns.
 
@@ -272,6 +272,10 @@ class PosteriorResult:
         path : path-like
             The folder ``probskin sample`` (or :meth:`save`) wrote, or the ``posterior.nc``
             inside it.
+        draws : bool
+            Open ``posterior.nc`` (checked; ``datatree`` and the per-frame diagnostics). False
+            reads the bands, summary and key values alone, for a reader that needs no draws
+            (a study's summary over many units): ``datatree`` is then None.
 
         Returns
         -------
@@ -303,7 +307,7 @@ class PosteriorResult:
             raise InputError(f"Expected a folder written by probskin sample at {folder}, got one without "
                              f"{' and '.join(missing)}; give the --out folder of probskin sample.")
         try:
-            diagnostics, cols, tree = _read(folder, netcdf)
+            diagnostics, cols, tree = _read(folder, netcdf, draws)
         except FolderError as err:  # load_posterior's own sentence; the report says it in its own
             raise FolderError(f"Expected a complete sample folder at {folder}, got {err.problem}; sample the trial "
                               "again.", folder, err.problem) from None
@@ -314,12 +318,13 @@ class PosteriorResult:
         return cls(
             datatree=tree, frame_numbers=np.asarray(cols["frame"]).astype(int), time_s=np.asarray(cols["time"], float),
             ci=float(diagnostics["ci"]), frame_ok=np.asarray(cols["status"]) == "ok", diagnostics=diagnostics,
-            provenance=provenance, posterior_file=None if tree is None else str(netcdf), path=folder,
+            provenance=provenance, posterior_file=None if tree is None and (draws or not netcdf.is_file()) else str(netcdf),
+            path=folder,
             quantities=quantities, cycle_columns=cycle_columns, cycles=cycles, events=events, **bands,
         )
 
 
-def _read(folder: Path, netcdf: Path):
+def _read(folder: Path, netcdf: Path, draws: bool = True):
     """``diagnostics.json`` (its per-frame copy dropped, the tree's group read instead),
     ``angles.csv`` and the DataTree (or None) of a sample folder, checked."""
     from probskin.inference.store import open_datatree
@@ -337,7 +342,7 @@ def _read(folder: Path, netcdf: Path):
     cols = check_columns(folder, _ANGLES, read_table(folder, _ANGLES, n_frames, ("frame", *_ANGLE_VALUES)),
                          SAMPLE_ANGLES_COLUMNS, ("frame", *_ANGLE_VALUES))
     tree = None
-    if netcdf.is_file():
+    if draws and netcdf.is_file():
         try:
             check_posterior_file(netcdf, diagnostics.get("n_sampled", 0))
         except Problem as err:
