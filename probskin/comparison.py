@@ -87,10 +87,11 @@ def _khat_limit(loo) -> float:
     return min(KHAT_THRESHOLD, loo.good_k)
 
 
-def _warning(n_high: int, n_obs: int) -> str:
+def _warning(n_high: int, n_obs: int, limit: float = KHAT_THRESHOLD) -> str:
+    """The row's warning: how many observations lie above the Pareto k̂ ``limit`` in force."""
     if n_high == 0:
         return ""
-    return (f"{n_high} of {n_obs} observations have Pareto k > {KHAT_THRESHOLD}: their leave-one-out "
+    return (f"{n_high} of {n_obs} observations have Pareto k > {limit:.2g}: their leave-one-out "
             "estimates are unreliable, so treat small ELPD differences with caution")
 
 
@@ -358,7 +359,7 @@ def compare(
         done = np.zeros(0, int)
         if refit and high.size:
             if progress:
-                print(f"candidate {name}: refitting {high.size} observations with Pareto k > {KHAT_THRESHOLD}",
+                print(f"candidate {name}: refitting {high.size} observations with Pareto k > {_khat_limit(loo):.2g}",
                       flush=True)
             elpd_refit, _ = refit_left_out(post.datatree, candidates[name], frame_pos[high], marker[high], settings,
                                            delta=deltas.get(name), progress=progress)
@@ -385,7 +386,7 @@ def compare(
             "elpd_diff": float(table.loc[name, "elpd_diff"]),
             "dse": float(table.loc[name, "dse"]),
             "p_loo": float(table.loc[name, "p"]),
-            "warning": _warning(n_high, n_obs),
+            "warning": _warning(n_high, n_obs, _khat_limit(loos[name])),
             "n_high_khat": n_high,
             "n_refit": int(refits[name]),
             "dse_blocks": 0.0 if name == table.index[0] else block_dse(pointwise, str(table.index[0]), str(name)),

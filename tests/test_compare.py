@@ -258,3 +258,14 @@ def test_block_standard_error_sees_serial_correlation():
     assert 0.5 < iid_se / dse(iid) < 1.6  # independent terms: the same SE (9 degrees of freedom)
     assert smooth_se > 3 * dse(smooth)
     assert np.isnan(block_dse({"frame": frames[:40], "a": iid[:40], "b": zero[:40]}, "a", "b"))
+
+
+def test_the_warning_names_the_pareto_k_limit_in_force():
+    # ArviZ lowers the limit below 0.7 for few draws (1 - 1 / log10 S: 0.63 at 504 draws); the
+    # warning names the limit that was applied, not 0.7
+    from probskin.comparison import _warning
+
+    limit = 1 - 1 / np.log10(504)
+    assert _warning(3, 60, limit).startswith("3 of 60 observations have Pareto k > 0.63: ")
+    assert _warning(3, 60).startswith("3 of 60 observations have Pareto k > 0.7: ")
+    assert _warning(0, 60, limit) == ""

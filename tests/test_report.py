@@ -407,7 +407,7 @@ def test_compare_command_writes_tables_figure_and_words(study, tmp_path, capsys)
     assert lines[0] == "candidate,elpd,se,elpd_diff,dse,p_loo,warning,n_refit,dse_blocks"
     best, other = (line.split(",")[0] for line in lines[1:3])
     assert re.search(rf"{best} is best; {other} is worse by [\d.]+ ± [\d.]+ \(", stdout)
-    refits = re.search(r"refitted exactly where Pareto k > 0.7: (\w+) (\d+), (\w+) (\d+)", stdout)
+    refits = re.search(r"refitted exactly where Pareto k > 0.7, or above ArviZ's lower limit for the draws kept: (\w+) (\d+), (\w+) (\d+)", stdout)
     import csv
 
     table = list(csv.DictReader(lines))

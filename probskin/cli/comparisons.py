@@ -75,7 +75,7 @@ def cmd_compare(args) -> int:
                   stage / "compare.png")
     refitted = ", ".join(f"{r['candidate']} {r['n_refit']}" for r in result.table)
     print(f"PSIS-LOO on {result.n_observations} marker observations of {trial.source} ({len(result.frames)} frames); "
-          f"refitted exactly where Pareto k > 0.7: {refitted}:")
+          f"refitted exactly where Pareto k > 0.7, or above ArviZ's lower limit for the draws kept: {refitted}:")
     print_comparison(result)
     print(f"{wrote([*paths.values(), out / 'compare.png'])}, and each candidate's sample folder: "
           + ", ".join(str(out / name) for name in candidates))
