@@ -58,7 +58,7 @@ def check_frame(dt, frame: int) -> None:
 
 def _tree(posterior, figure: str):
     """The DataTree of a posterior: ``posterior`` itself, or the ``datatree`` of a
-    ``PosteriorResult``, a ``SampleFolder`` or the sample folder a path names."""
+    ``PosteriorResult`` (made or loaded) or the sample folder a path names."""
     from probskin.report.figures.style import _result_with
 
     if hasattr(posterior, "children"):  # an xarray DataTree

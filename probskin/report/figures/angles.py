@@ -21,8 +21,8 @@ def plot_angles(result, baselines: Mapping[str, object] | None = None, label: st
     Parameters
     ----------
     result : EstimateResult, PosteriorResult, or the path of an estimate or sample folder
-        Anything whose ``columns()`` are an ``angles.csv`` (also an ``EstimateFolder`` or
-        ``SampleFolder``): a posterior's bands (``<angle>_lower``/``_upper``) are shaded and
+        Anything whose ``columns()`` are an ``angles.csv`` (also a loaded ``EstimateResult`` or
+        ``PosteriorResult``): a posterior's bands (``<angle>_lower``/``_upper``) are shaded and
         its MAP (``<angle>_map``) dashed.
     baselines : Mapping[str, result or path], optional
         Other estimates of the same trial (e.g. ``{"local": …, "lu": "out/lu"}``), drawn as
@@ -99,7 +99,7 @@ def plot_residuals(result, title: str | None = None, ax=None) -> Panels:
     Parameters
     ----------
     result : EstimateResult, or the path of an estimate folder
-        Anything whose ``residual_columns()`` are a ``residuals.csv`` (also an ``EstimateFolder``).
+        Anything whose ``residual_columns()`` are a ``residuals.csv`` (also a loaded ``EstimateResult``).
     title : str, optional
     ax : sequence of matplotlib Axes, optional
         Where to draw: two (residuals, knee mismatch), or three with λ when ``result``'s shape
@@ -151,7 +151,7 @@ def plot_cycles(curves, title: str | None = None, ax=None) -> Panels:
 
     Parameters
     ----------
-    curves : CycleCurves, a SampleFolder with ``cycles_long.csv``, or the path of such a folder
+    curves : CycleCurves, a PosteriorResult loaded from a folder with ``cycles_long.csv``, or the path of such a folder
         :func:`probskin.quantities.curves.cycle_curves` of a posterior's draws.
     title : str, optional
     ax : sequence of 3 matplotlib Axes, optional

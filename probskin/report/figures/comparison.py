@@ -48,7 +48,7 @@ def plot_compare(result, title: str | None = None, truth=None, ax=None) -> Panel
     ----------
     result : CompareResult, or the path of a compare folder
         Its ``table`` (best first) and ``angle_columns()`` (``compare_angles.csv``; also a
-        ``CompareFolder``).
+        ``CompareResult`` loaded from a folder).
     title : str, optional
     truth : path or Mapping[str, array_like], optional
         The trial's true angles, drawn in the right panels as in :func:`plot_angles`.

@@ -19,7 +19,7 @@ def plot_diagnostics(diagnostics, title: str | None = None, ax=None) -> Panels:
     Parameters
     ----------
     diagnostics : PosteriorResult, the path of a sample folder, or Mapping
-        A posterior (also a ``SampleFolder``), or its ``diagnostics``: a ``diagnostics.json``
+        A posterior (made or loaded), or its ``diagnostics``: a ``diagnostics.json``
         read (``per_frame``, ``thresholds``, ``failed_frames``).
     title : str, optional
     ax : sequence of 4 matplotlib Axes, optional
@@ -89,7 +89,7 @@ def plot_band_parts(diagnostics, title: str | None = None, ax=None) -> Panels:
     Parameters
     ----------
     diagnostics : PosteriorResult, the path of a sample folder, or Mapping
-        A posterior (also a ``SampleFolder``), or its ``diagnostics``: a ``diagnostics.json``
+        A posterior (made or loaded), or its ``diagnostics``: a ``diagnostics.json``
         read (``per_frame`` with ``band_sd_<part>_<angle>``, deg).
     title : str, optional
     ax : sequence of 3 matplotlib Axes, optional

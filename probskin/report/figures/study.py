@@ -103,7 +103,7 @@ def plot_key_values_forest(study, quantities: Sequence[str] = FOREST_QUANTITIES,
 
     Parameters
     ----------
-    study : BatchFolder, or the path of a folder written by ``batch``
+    study : BatchResult, or the path of a folder written by ``batch``
         Its ``key_values`` (``key_values.csv`` columns: unit, subject, trial, model, quantity,
         median, lower, upper, quantity_unit, …), the ``mean`` row of each unit's ``quantities.csv``.
     quantities : sequence of str
@@ -173,7 +173,7 @@ def plot_study_curves(study, curve: str, trial: str, ax=None) -> Panels:
 
     Parameters
     ----------
-    study : BatchFolder, or the path of a folder written by ``batch``
+    study : BatchResult, or the path of a folder written by ``batch``
         Its ``curves`` (``curves.csv`` columns: curve, trial, model, method, angle, time,
         mean, sd, n) and ``curves_subjects`` (``curves_subjects.csv`` columns: curve, trial,
         model, method, angle, subject, time, value; may be empty).
