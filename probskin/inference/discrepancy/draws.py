@@ -208,7 +208,8 @@ def draw_perturbations(prior: DiscrepancyPrior, shape: ShapeModel, calibrations:
     floor = (None, None)
     if prior.shape and prior.has_floor:
         if time_s is None:
-            raise InputError("Expected the frames' times for a discrepancy prior with a floor, got none.")
+            raise InputError("Expected the frames' times (`time_s`) for a discrepancy prior with a floor, got none.",
+                             parameter="time_s")
         sd = prior.floor_sd
         unit = floor_draws(time_s, n_draws, 12, prior.floor_time_s, rng, active=sd.ravel() != 0)
         unit = unit.reshape(n_draws, n, 2, 2, 3) * a[:, None, :, None, None]

@@ -320,7 +320,8 @@ class ModalSubject:
                             np.full(n, SEATED_HIP[2])], axis=1)
             rest = (0.0, 0.0, 0.0)  # standing rest
         else:
-            raise InputError(f"Expected a posture of {MODAL_POSTURES} or a trial of {MODAL_TRIALS}, got {name!r}.")
+            # unreachable: static() and motion_record() refuse other names first
+            raise RuntimeError(f"_simulate was given {name!r}, neither a posture nor a trial of the modal family")
         R_F, o_F, R_T, o_T, rotation = anatomy.bone_poses(p, hip, flexion, voluntary, hjc, opts.knee_translation)
 
         # ---- soft-tissue artefact (bone frame)
