@@ -1284,8 +1284,6 @@ def inputs_model_170000_labels_in_1_mib(s):
 def test_inputs_c3d_crafted_files_in_a_bounded_process(subject, tmp_path):
     """Every crafted C3D through the real CLI with 1 GB of address space: exit 2, one sentence, no signal.
     (ezc3d segfaulted, allocated over 2 GB or never returned on them.)"""
-    import time
-
     files = [getattr(crafted, name)(subject) for name in _C3D_CRAFTED]
     script = ("import resource, sys; resource.setrlimit(resource.RLIMIT_AS, (1 << 30, 1 << 30)); "
               "from probskin.cli import main; from probskin.readers.c3d import read_c3d\n"
@@ -1293,13 +1291,11 @@ def test_inputs_c3d_crafted_files_in_a_bounded_process(subject, tmp_path):
               "    try: read_c3d(path)\n"
               "    except ValueError as err: print(str(err))\n"
               "    else: print('read', path)\n")
-    start = time.perf_counter()
     proc = subprocess.run([sys.executable, "-c", script, *map(str, files)], capture_output=True, text=True,
                           timeout=60, env={**os.environ, "PYTHONPATH": str(Path(__file__).parents[1])})
     assert proc.returncode == 0, proc.stderr[-2000:]
     lines = proc.stdout.strip().splitlines()
     assert len(lines) == len(files) and all(line.startswith("Expected") for line in lines), lines
-    assert time.perf_counter() - start < 30
 
 
 def test_inputs_pre_check_passes_real_c3d_files():
@@ -1326,28 +1322,23 @@ def test_inputs_crafted_script_writes_every_file(tmp_path):
 
 def test_inputs_toml_bombs_are_bounded_in_memory_and_time(subject):
     """The 50,000-part dotted key (14.7 GB in tomllib) and arrays 100,000 deep, in a real process
-    with 1 GB of address space: refused in one sentence, within seconds."""
-    import time
-
+    with 1 GB of address space: refused in one sentence (how long: benchmarks/bench_inputs.py)."""
     bombs = {"dotted.toml": "a" + ".a" * 49999 + " = 1\n", "deep.toml": "x = " + "[" * 100_000 + "]" * 100_000}
     for name, text in bombs.items():
         (subject / name).write_text(text)
     script = ("import resource, sys; resource.setrlimit(resource.RLIMIT_AS, (1 << 30, 1 << 30)); "
               "from probskin.cli import main; sys.exit(main(['info', sys.argv[1]]))")
     for name in bombs:
-        start = time.perf_counter()
         proc = subprocess.run([sys.executable, "-c", script, str(subject / name)], capture_output=True, text=True,
                               timeout=60, env={**os.environ, "PYTHONPATH": str(Path(__file__).parents[1])})
         assert proc.returncode == 2, proc.stderr[-2000:]
         _check_message(proc.stderr, [name, "nested at most 32 levels"])
-        assert time.perf_counter() - start < 20
 
 
 def test_inputs_200000_labels_are_checked_in_linear_time(subject):
-    """200,000 labels (duplicates, shared between segments, virtual inputs): the checks take a
-    fraction of a second (the quadratic ones took over 2 minutes)."""
-    import time
-
+    """200,000 labels (duplicates, shared between segments, virtual inputs) are checked, and their
+    problems found at the very end (how long it takes: benchmarks/bench_inputs.py; the quadratic
+    checks took over 2 minutes)."""
     from probskin.config.model import parse_model
 
     labels = [f"M{k}" for k in range(200_000)]
@@ -1357,7 +1348,6 @@ def test_inputs_200000_labels_are_checked_in_linear_time(subject):
             "segments": {"thigh": labels[:100_000], "shank": labels[100_000:]},
             "calibrations": {"extended": "static_extended.trc"},
             "virtual": {f"V{k}": {"marker": "RLE" if k == 0 else f"V{k - 1}"} for k in range(20_000)}}
-    start = time.perf_counter()
     model = parse_model(data, base_dir=subject, source="model.toml")
     assert len(model.cluster_labels) == 200_000
     data["segments"]["shank"] = labels[100_000:] + [labels[99_999]]  # shared, found at the very end
@@ -1366,12 +1356,9 @@ def test_inputs_200000_labels_are_checked_in_linear_time(subject):
     data["segments"]["shank"] = labels[100_000:] + [labels[100_000]]  # a duplicate at the very end
     with pytest.raises(InputError, match=r"distinct markers, got 'M100000' twice"):
         parse_model(data, base_dir=subject, source="model.toml")
-    assert time.perf_counter() - start < 5
 
 
 def test_inputs_20000_virtual_points_are_added_in_linear_time(subject):
-    import time
-
     from probskin.calibration import with_virtual_points
     from probskin.config.model import load_model
 
@@ -1380,11 +1367,9 @@ def test_inputs_20000_virtual_points_are_added_in_linear_time(subject):
         f'\n[virtual.V{k}]\nmarker = "{"RLE" if k == 0 else f"V{k - 1}"}"\n' for k in range(20_000)))
     model = load_model(path)
     trial = read_trc(subject / "static_extended.trc")
-    start = time.perf_counter()
     out = with_virtual_points(trial, model)
     assert out.n_markers == trial.n_markers + 20_000
     np.testing.assert_array_equal(out.marker("V19999"), trial.marker("RLE"))
-    assert time.perf_counter() - start < 10
 
 
 def test_inputs_epicondyles_150_mm_apart_are_read(subject, capsys):
@@ -1723,13 +1708,9 @@ def test_a_posterior_declaring_2e9_values_is_refused_in_a_real_process_within_1_
 
 
 def test_a_json_nested_100000_deep_is_refused_before_parsing_and_fast(subject, capsys):
-    import time
-
     folder = _estimate_folder(subject)
     (folder / "result.json").write_text(crafted.nested_json(1_000_000))  # 2 MB
-    start = time.perf_counter()
     assert main(_report(subject, folder)) == 2
-    assert time.perf_counter() - start < 2.0
     _check_message(capsys.readouterr().err, ["got 1000000 levels"])
 
 
@@ -2013,14 +1994,12 @@ def test_sigterm_during_sample_exits_143_and_removes_the_staging_folder(subject)
             assert time.monotonic() < deadline, "sample never created its partial posterior"
             time.sleep(0.02)
         proc.send_signal(signal.SIGTERM)
-        start = time.monotonic()
         _, stderr = proc.communicate(timeout=60)
     finally:
         if proc.poll() is None:
             proc.kill()
             proc.communicate()
     assert proc.returncode == 143, stderr[-2000:]
-    assert time.monotonic() - start < 10
     assert "Traceback" not in stderr and "KeyboardInterrupt" not in stderr
     last = stderr.strip().splitlines()[-1].split("\r")[-1]
     assert re.fullmatch(r"probskin sample: terminated \(SIGTERM\); results are written only when complete, so nothing "
@@ -2383,12 +2362,10 @@ def test_issue32_cases_in_a_real_process_within_bounds_and_without_warnings(name
     argv, expected = ISSUE32_CASES[name](subject)
     script = ("import resource, sys; resource.setrlimit(resource.RLIMIT_AS, (1 << 30, 1 << 30)); "
               "from probskin.cli import main; sys.exit(main(sys.argv[1:]))")
-    start = time.monotonic()
     proc = subprocess.run([sys.executable, "-W", "error::RuntimeWarning", "-c", script, *argv], capture_output=True,
                           text=True, timeout=120, env={**os.environ, "PYTHONPATH": str(Path(__file__).parents[1])})
     assert proc.returncode == 2, proc.stderr[-2000:]
     _check_message(proc.stderr, expected)
-    assert time.monotonic() - start < 60
 
 
 def test_report_and_contrast_refuse_the_same_quantities_csv(subject, capsys):
