@@ -18,6 +18,7 @@ internal/external rotation (Fig. 2 and 3).
 from __future__ import annotations
 
 import warnings
+from pathlib import Path
 from typing import Mapping, Sequence
 
 import numpy as np
@@ -54,12 +55,16 @@ def _columns(columns: Sequence[str], rows: Sequence[Mapping]) -> dict[str, np.nd
     return {c: np.array([row.get(c) for row in rows], dtype=object) for c in columns}
 
 
-def _unit_result(unit):
-    """The finished unit's result, read through its type (:func:`probskin.results.read.load_result`);
-    the summary takes bands and key values, so a sample's draws stay unopened."""
+def _unit_loader():
+    """``load(unit)``: a finished unit's result, read through its type
+    (:func:`probskin.results.read.load_result`) once per summary, however many curves and key
+    values take it; the summary takes bands and key values, so a sample's draws stay unopened."""
+    from functools import cache
+
     from probskin.results.read import load_result
 
-    return load_result(unit.folder, draws=False)
+    read = cache(lambda folder: load_result(folder, draws=False))
+    return lambda unit: read(Path(unit.folder))
 
 
 def _calibrated(plan: Plan, notes: list[str]) -> dict[str, dict[str, np.ndarray]]:
@@ -117,7 +122,7 @@ def _unit_rows(plan: Plan) -> tuple[list, list, dict]:
     return rows, entries, records
 
 
-def _curve_members(plan: Plan, curve, records: dict, calibrated: dict, notes: list) -> dict[tuple, list]:
+def _curve_members(plan: Plan, curve, records: dict, calibrated: dict, notes: list, load) -> dict[tuple, list]:
     """(trial, model, method) -> [(subject, normalised curve)] for one curve."""
     groups: dict[tuple, list] = {}
     index = cv.ANGLE_NAMES.index(curve.angle)
@@ -133,7 +138,7 @@ def _curve_members(plan: Plan, curve, records: dict, calibrated: dict, notes: li
                          f"{curve.one} have the same calibrated {curve.angle}")
             continue
         try:
-            cols = _unit_result(unit).columns()
+            cols = load(unit).columns()
             _, values = normalise_curve(cols["time"], cols[curve.angle], zero, one, CURVE_POINTS, curve.turn)
         except ValueError as err:
             notes.append(f"no {curve.name} curve for unit {unit.id}: {sentence(err)}")
@@ -142,12 +147,13 @@ def _curve_members(plan: Plan, curve, records: dict, calibrated: dict, notes: li
     return groups
 
 
-def _curve_rows(plan: Plan, records: dict, calibrated: dict, notes: list) -> tuple[list, list]:
+def _curve_rows(plan: Plan, records: dict, calibrated: dict, notes: list, load) -> tuple[list, list]:
     """``curves.csv`` rows (mean ± SD across subjects) and ``curves_subjects.csv`` rows."""
     grid = np.linspace(0.0, 1.0, CURVE_POINTS)
     curve_rows, subject_rows = [], []
     for curve in plan.study.curves.values():
-        for (trial, model, method), members in sorted(_curve_members(plan, curve, records, calibrated, notes).items()):
+        members_of = _curve_members(plan, curve, records, calibrated, notes, load)
+        for (trial, model, method), members in sorted(members_of.items()):
             stack = np.array([values for _, values in members])
             n = np.isfinite(stack).sum(axis=0)
             mean, sd = mean_sd(stack)
@@ -158,14 +164,14 @@ def _curve_rows(plan: Plan, records: dict, calibrated: dict, notes: list) -> tup
     return curve_rows, subject_rows
 
 
-def _key_value_rows(plan: Plan, records: dict, notes: list) -> list[dict]:
+def _key_value_rows(plan: Plan, records: dict, notes: list, load) -> list[dict]:
     """``key_values.csv`` rows: the ``mean`` rows of each finished sample unit's ``quantities.csv``."""
     rows = []
     for unit in plan.units:
         if unit.method != "sample" or unit.id not in records:
             continue
         try:
-            q = _unit_result(unit).quantities
+            q = load(unit).quantities
             if not q:
                 continue
             cycle = np.asarray(q["cycle"], dtype=str)
@@ -202,8 +208,9 @@ def summarise(plan: Plan, last_run: Mapping | None = None) -> dict[str, str]:
     rows, entries, records = _unit_rows(plan)
     notes: list[str] = []
     calibrated = _calibrated(plan, notes)
-    curve_rows, subject_rows = _curve_rows(plan, records, calibrated, notes)
-    key_value_rows = _key_value_rows(plan, records, notes)
+    load = _unit_loader()
+    curve_rows, subject_rows = _curve_rows(plan, records, calibrated, notes, load)
+    key_value_rows = _key_value_rows(plan, records, notes, load)
     n_ok = sum(e["status"] == "ok" for e in entries)
     study_file = str(study.path) if study.path else None
     files = dict(zip(("summary", "curves", "curves_subjects", "key_values"), FILES["batch"][1:]))

@@ -221,7 +221,7 @@ class EstimateResult:
         return {k: str(v) for k, v in paths.items()}
 
     @classmethod
-    def load(cls, folder) -> "EstimateResult":
+    def load(cls, folder, draws: bool = True) -> "EstimateResult":
         """Read back a folder :meth:`save` wrote (``result.json``, ``angles.csv``, ``residuals.csv``).
 
         Every file is read bounded and checked (:mod:`probskin.results.layout`) before use.
@@ -229,6 +229,9 @@ class EstimateResult:
         Parameters
         ----------
         folder : path-like
+        draws : bool
+            Every result type's keyword (:func:`~probskin.results.read.load_result`); an
+            estimate holds no draws, so it changes nothing here.
 
         Returns
         -------

@@ -99,8 +99,11 @@ class BatchResult:
         return {k: str(v) for k, v in paths.items()}
 
     @classmethod
-    def load(cls, folder) -> "BatchResult":
+    def load(cls, folder, draws: bool = True) -> "BatchResult":
         """Read back a folder :meth:`save` wrote.
+
+        ``draws`` is every result type's keyword (:func:`~probskin.results.read.load_result` passes it
+        to any kind); a study folder holds no draws, so it changes nothing here.
 
         Raises
         ------

@@ -175,10 +175,11 @@ class CompareResult:
         return {k: str(v) for k, v in paths.items()}
 
     @classmethod
-    def load(cls, folder) -> "CompareResult":
+    def load(cls, folder, draws: bool = True) -> "CompareResult":
         """Read back a folder :meth:`save` wrote: ``compare.json``, ``compare.csv``,
         ``compare_angles.csv``, ``compare_pointwise.csv`` (if written) and each candidate's
-        sample folder (:meth:`PosteriorResult.load <probskin.results.sample.PosteriorResult.load>`).
+        sample folder (:meth:`PosteriorResult.load <probskin.results.sample.PosteriorResult.load>`,
+        given ``draws``: False leaves the candidates' ``posterior.nc`` unopened).
 
         Raises
         ------
@@ -200,7 +201,7 @@ class CompareResult:
             path = _candidate_folder(folder, name)
             if folder_kind(path) != "sample":
                 raise InputError(f"Expected the sample folder of candidate {name!r} at {path}, got another kind.")
-            posteriors[name] = PosteriorResult.load(path)
+            posteriors[name] = PosteriorResult.load(path, draws=draws)
         columns = ("frame", "time", *(f"{name}_{a}" for name in names for a in cv.ANGLE_NAMES))
         angles = check_columns(folder, _ANGLES, read_table(folder, _ANGLES, numbers=columns), columns, columns)
         pointwise = {}

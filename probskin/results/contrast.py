@@ -87,8 +87,11 @@ class ContrastResult:
         return {k: str(v) for k, v in paths.items()}
 
     @classmethod
-    def load(cls, folder) -> "ContrastResult":
+    def load(cls, folder, draws: bool = True) -> "ContrastResult":
         """Read back a folder :meth:`save` wrote.
+
+        ``draws`` is every result type's keyword (:func:`~probskin.results.read.load_result` passes it
+        to any kind); a contrast folder holds no draws, so it changes nothing here.
 
         Raises
         ------

@@ -49,7 +49,12 @@ class TruthResult:
         return f"{self.meta.get('trial') or 'a simulated trial'} against the simulated bone truth"
 
     @classmethod
-    def load(cls, folder) -> "TruthResult":
+    def load(cls, folder, draws: bool = True) -> "TruthResult":
+        """Read back a truth folder (:func:`probskin.report.truth.save_truth`).
+
+        ``draws`` is every result type's keyword (:func:`~probskin.results.read.load_result` passes it
+        to any kind); a truth folder holds no draws, so it changes nothing here.
+        """
         from probskin.report.truth import ANGLES_FILE, META_FILE, TABLE_FILE
 
         folder = Path(folder)
@@ -84,8 +89,9 @@ def load_result(folder, draws: bool = True):
     ----------
     folder : path-like
     draws : bool
-        False leaves a sample folder's ``posterior.nc`` unopened
-        (:meth:`~probskin.results.sample.PosteriorResult.load`).
+        False leaves the ``posterior.nc`` of a sample folder (and of a comparison's candidates)
+        unopened (:meth:`~probskin.results.sample.PosteriorResult.load`); other kinds hold no
+        draws.
 
     Returns
     -------
@@ -103,7 +109,7 @@ def load_result(folder, draws: bool = True):
     folder = Path(folder)
     kind = folder_kind(folder)
     try:
-        return _types()[kind].load(folder, draws=draws) if kind == "sample" else _types()[kind].load(folder)
+        return _types()[kind].load(folder, draws=draws)
     except FolderError as err:  # one sentence for every kind, whichever reader found the problem
         raise refuse(err.folder, err.problem) from None
     except KeyError as err:
