@@ -85,6 +85,19 @@ def short(value, limit: int = MAX_SHOWN) -> str:
     return f"a {type(value).__name__}"
 
 
+def with_article(noun: str) -> str:
+    """``noun`` after "a" or "an", as it reads: "an `out` folder" (an --out folder), "a `dest` folder".
+
+    Backticks around a parameter's name are passed over, and a flag's "-" takes "an".
+
+    Examples
+    --------
+    >>> with_article("`out` folder"), with_article("`dest` folder"), with_article("--out folder")
+    ('an `out` folder', 'a `dest` folder', 'an --out folder')
+    """
+    return f"{'an' if noun.strip('`')[:1] in tuple('aeiou-') else 'a'} {noun}"
+
+
 def beyond(value: float, limit: float, digits: int = 0, significant: bool = False) -> str:
     """``value`` with the fewest digits (from ``digits``) that keep it on its side of ``limit``.
 

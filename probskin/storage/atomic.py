@@ -37,6 +37,7 @@ from pathlib import Path, PurePosixPath
 
 from probskin.errors import InputError
 from probskin.interrupts import check_interrupted
+from probskin.messages import with_article
 from probskin.provenance import file_sha256
 from probskin.storage.manifest import (  # noqa: F401
     MANIFEST,
@@ -213,7 +214,7 @@ def check_not_another_commands(folder: str | os.PathLike, command: str, what: st
         found = [name for name in names if other != command and (folder / name).is_file()]
         if found:
             raise InputError(
-                f"Expected {'an' if what.strip('`')[0] in 'aeiou-' else 'a'} {what} without the results of another command, "
+                f"Expected {with_article(what)} without the results of another command, "
                 f"got probskin {other}'s {', '.join(found)} in {folder}; choose another {what} for {command}, "
                 "or remove them."
             )

@@ -30,6 +30,7 @@ from pathlib import Path, PurePosixPath
 from typing import Iterable, Mapping
 
 from probskin.errors import InputError
+from probskin.messages import with_article
 from probskin.provenance import file_sha256
 from probskin.storage.writes import write_text
 
@@ -237,7 +238,7 @@ def check_own_files(out: str | os.PathLike, names: Iterable[str], what: str = "-
     if foreign:
         more = f" (and {len(foreign) - 1} more)" if len(foreign) > 1 else ""
         raise InputError(
-            f"Expected {'an' if what.strip('`')[0] in 'aeiou-' else 'a'} {what} in which probskin replaces only files it wrote, "
+            f"Expected {with_article(what)} in which probskin replaces only files it wrote, "
             f"got {foreign[0]}{more}, which probskin did not write (or which was changed since); move or rename it, "
             f"or choose another {what}."
         )
