@@ -29,6 +29,8 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "tests"))
+import crafted  # noqa: E402  (the corpus's inputs: the same ones timed here)
 
 
 def _seconds(fn) -> float:
@@ -41,13 +43,8 @@ def labels_200000(subject: Path) -> float:
     from probskin.config.model import parse_model
     from probskin.errors import InputError
 
-    labels = [f"M{k}" for k in range(200_000)]
-    data = {"side": "right", "landmarks": {"lateral_epicondyle": "RLE", "medial_epicondyle": "RME",
-                                           "lateral_malleolus": "RLM", "medial_malleolus": "RMM",
-                                           "greater_trochanter": "RGT"},
-            "segments": {"thigh": labels[:100_000], "shank": labels[100_000:]},
-            "calibrations": {"extended": "static_extended.trc"},
-            "virtual": {f"V{k}": {"marker": "RLE" if k == 0 else f"V{k - 1}"} for k in range(20_000)}}
+    data = crafted.many_labels_model()
+    labels = data["segments"]["thigh"] + data["segments"]["shank"]
 
     def run():
         parse_model(data, base_dir=subject, source="model.toml")
@@ -89,7 +86,7 @@ def nested_json(subject: Path) -> float:
 
 
 def toml_bombs(subject: Path) -> dict[str, float]:
-    bombs = {"dotted.toml": "a" + ".a" * 49999 + " = 1\n", "deep.toml": "x = " + "[" * 100_000 + "]" * 100_000}
+    bombs = crafted.TOML_BOMBS
     script = ("import resource, sys; resource.setrlimit(resource.RLIMIT_AS, (1 << 30, 1 << 30)); "
               "from probskin.cli import main; sys.exit(main(['info', sys.argv[1]]))")
     out = {}

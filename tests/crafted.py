@@ -352,6 +352,23 @@ def scheduler_replies(folder: Path) -> Path:
     return Path(folder) / "scheduler_silent.bin"
 
 
+# ---- sizes that were quadratic (the corpus checks what they get, benchmarks/bench_inputs.py their time)
+#: The TOML bombs: a 50,000-part dotted key (14.7 GB in tomllib) and arrays 100,000 deep.
+TOML_BOMBS = {"dotted.toml": "a" + ".a" * 49999 + " = 1\n", "deep.toml": "x = " + "[" * 100_000 + "]" * 100_000}
+
+
+def many_labels_model(n_labels: int = 200_000, n_virtual: int = 20_000) -> dict:
+    """A parsed model table with ``n_labels`` cluster labels (half per segment) and a chain of
+    ``n_virtual`` virtual points, each built on the one before, the first on RLE."""
+    labels = [f"M{k}" for k in range(n_labels)]
+    return {"side": "right", "landmarks": {"lateral_epicondyle": "RLE", "medial_epicondyle": "RME",
+                                           "lateral_malleolus": "RLM", "medial_malleolus": "RMM",
+                                           "greater_trochanter": "RGT"},
+            "segments": {"thigh": labels[:n_labels // 2], "shank": labels[n_labels // 2:]},
+            "calibrations": {"extended": "static_extended.trc"},
+            "virtual": {f"V{k}": {"marker": "RLE" if k == 0 else f"V{k - 1}"} for k in range(n_virtual)}}
+
+
 # ---- issue 32: readers bounded before they allocate
 def _sta_matrix(rows) -> str:
     return "[" + ";".join(" ".join(repr(float(v)) for v in row) for row in np.atleast_2d(rows)) + "]"

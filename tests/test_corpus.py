@@ -1323,7 +1323,7 @@ def test_inputs_crafted_script_writes_every_file(tmp_path):
 def test_inputs_toml_bombs_are_bounded_in_memory_and_time(subject):
     """The 50,000-part dotted key (14.7 GB in tomllib) and arrays 100,000 deep, in a real process
     with 1 GB of address space: refused in one sentence (how long: benchmarks/bench_inputs.py)."""
-    bombs = {"dotted.toml": "a" + ".a" * 49999 + " = 1\n", "deep.toml": "x = " + "[" * 100_000 + "]" * 100_000}
+    bombs = crafted.TOML_BOMBS
     for name, text in bombs.items():
         (subject / name).write_text(text)
     script = ("import resource, sys; resource.setrlimit(resource.RLIMIT_AS, (1 << 30, 1 << 30)); "
@@ -1341,13 +1341,8 @@ def test_inputs_200000_labels_are_checked_in_linear_time(subject):
     checks took over 2 minutes)."""
     from probskin.config.model import parse_model
 
-    labels = [f"M{k}" for k in range(200_000)]
-    data = {"side": "right", "landmarks": {"lateral_epicondyle": "RLE", "medial_epicondyle": "RME",
-                                           "lateral_malleolus": "RLM", "medial_malleolus": "RMM",
-                                           "greater_trochanter": "RGT"},
-            "segments": {"thigh": labels[:100_000], "shank": labels[100_000:]},
-            "calibrations": {"extended": "static_extended.trc"},
-            "virtual": {f"V{k}": {"marker": "RLE" if k == 0 else f"V{k - 1}"} for k in range(20_000)}}
+    data = crafted.many_labels_model()
+    labels = data["segments"]["thigh"] + data["segments"]["shank"]
     model = parse_model(data, base_dir=subject, source="model.toml")
     assert len(model.cluster_labels) == 200_000
     data["segments"]["shank"] = labels[100_000:] + [labels[99_999]]  # shared, found at the very end
