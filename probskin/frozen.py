@@ -100,3 +100,31 @@ def freeze_mappings(obj, *names: str) -> None:
     """
     for name in names:
         object.__setattr__(obj, name, FrozenDict(dict(getattr(obj, name))))
+
+
+def freeze_arrays(obj, *names: str, dtype=None) -> None:
+    """Replace each field ``names`` of the frozen dataclass ``obj`` by a read-only copy of it.
+
+    For ``__post_init__``: a result's arrays cannot be changed through the result, nor through
+    the caller's own arrays it was made from. ``dtype`` (e.g. ``float``) converts them; by
+    default each keeps its own (frame numbers stay integers, status flags booleans).
+
+    Examples
+    --------
+    >>> from dataclasses import dataclass
+    >>> @dataclass(frozen=True)
+    ... class Record:
+    ...     frames: np.ndarray
+    ...     def __post_init__(self):
+    ...         freeze_arrays(self, "frames")
+    >>> mine = np.arange(3)
+    >>> record = Record(mine)
+    >>> mine[0] = 9
+    >>> record.frames, record.frames.flags.writeable
+    (array([0, 1, 2]), False)
+    """
+    for name in names:
+        arr = np.array(getattr(obj, name), dtype)
+        arr.flags.writeable = False
+        object.__setattr__(obj, name, arr)
+

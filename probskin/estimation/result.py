@@ -14,7 +14,7 @@ from typing import ClassVar, Mapping
 import numpy as np
 
 from probskin import conventions as cv
-from probskin.frozen import FrozenDict
+from probskin.frozen import freeze_arrays, freeze_mappings
 from probskin.results.layout import COUNT, FILES, NOTES, check_columns, read_record, read_table
 from probskin.storage.names import MAX_NAME
 from probskin.storage.schema import PROVENANCE, List, Num, Str, Table
@@ -101,11 +101,8 @@ class EstimateResult:
                  "rms_mm", "knee_mismatch_mm", "n_visible", "status", "segment_weights")
 
     def __post_init__(self):
-        for name in self.PER_FRAME:
-            arr = np.array(getattr(self, name))
-            arr.flags.writeable = False
-            object.__setattr__(self, name, arr)
-        object.__setattr__(self, "provenance", FrozenDict(dict(self.provenance)))
+        freeze_arrays(self, *self.PER_FRAME)
+        freeze_mappings(self, "provenance")
         object.__setattr__(self, "notes", tuple(self.notes))
 
     def select(self, mask: np.ndarray) -> "EstimateResult":

@@ -30,6 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from probskin.errors import InputError
+from probskin.frozen import freeze_arrays
 from probskin.quantities.values import KeyValues
 from probskin.results.contrast import CONTRAST_BANDS, CSV_COLUMNS, ContrastResult
 
@@ -60,10 +61,7 @@ class Contrast:
     band: str = "session"
 
     def __post_init__(self):
-        for name in ("a", "b", "difference"):
-            arr = np.array(getattr(self, name), float)
-            arr.flags.writeable = False
-            object.__setattr__(self, name, arr)
+        freeze_arrays(self, "a", "b", "difference", dtype=float)
 
     def p_positive(self) -> np.ndarray:
         """Posterior probability that ``b − a`` > 0, per quantity, shape (n_quantities,)."""

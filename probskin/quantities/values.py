@@ -42,6 +42,7 @@ import numpy as np
 
 from probskin import conventions as cv
 from probskin.errors import InputError
+from probskin.frozen import freeze_arrays
 from probskin.quantities.cycles import CYCLE_POINTS, Cycle, cycle_gap, normalise
 
 DEG, PERCENT = "deg", "% cycle"
@@ -88,9 +89,7 @@ class KeyValues:
     reasons: tuple[str, ...] = ()
 
     def __post_init__(self):
-        arr = np.array(self.values, float)
-        arr.flags.writeable = False
-        object.__setattr__(self, "values", arr)
+        freeze_arrays(self, "values", dtype=float)
         reasons = tuple(str(r) for r in self.reasons) or ("",) * len(self.cycles)
         if len(reasons) != len(self.cycles):
             raise InputError(f"Expected one reason per cycle ({len(self.cycles)}), got {len(reasons)}.")

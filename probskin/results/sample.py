@@ -54,7 +54,7 @@ import numpy as np
 
 from probskin import conventions as cv
 from probskin.errors import InputError
-from probskin.frozen import FrozenDict
+from probskin.frozen import freeze_arrays, freeze_mappings
 from probskin.results.layout import (BAND_KINDS, FILES, LAYOUT, FolderError, check_columns, check_layout, read_table,
                                      refuse)
 from probskin.storage.names import MAX_NAME
@@ -148,13 +148,9 @@ class PosteriorResult:
     kind: ClassVar[str] = "sample"
 
     def __post_init__(self):
-        for name in ("frame_numbers", "time_s", "map_angles", "median", "lower", "upper", "hdi_lower", "hdi_upper",
-                     "curve_lower", "curve_upper", "frame_ok"):
-            arr = np.array(getattr(self, name))
-            arr.flags.writeable = False
-            object.__setattr__(self, name, arr)
-        for name in ("diagnostics", "provenance", "quantities", "cycle_columns"):
-            object.__setattr__(self, name, FrozenDict(dict(getattr(self, name))))
+        freeze_arrays(self, "frame_numbers", "time_s", "map_angles", "median", "lower", "upper", "hdi_lower",
+                      "hdi_upper", "curve_lower", "curve_upper", "frame_ok")
+        freeze_mappings(self, "diagnostics", "provenance", "quantities", "cycle_columns")
         object.__setattr__(self, "cycles", tuple(self.cycles))
 
     @property
