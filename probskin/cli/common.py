@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from probskin.errors import InputError
+from probskin.errors import InputError, name_parameters
 from probskin.storage.atomic import OWN_FILES
 
 
@@ -217,8 +217,6 @@ def save_static(stage: Path, model, calibration) -> Path:
 
 def print_notes(notes, args) -> None:
     """Each of the library's notes as ``note: …``, its parameters named by the command's flags."""
-    from probskin.errors import name_parameters
-
     for note in notes:
         print(f"note: {name_parameters(str(note), getattr(args, 'flags', {}))}")
 
