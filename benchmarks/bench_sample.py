@@ -183,7 +183,7 @@ def honest_low(result, threshold: float = 0.6) -> np.ndarray:
     band is a per-trial offset, which is what the measured count is to be judged against."""
     ok = result.frame_ok
     post = result.datatree["posterior"]
-    draws = np.stack([np.deg2rad(post[a].values) for a in ANGLE_NAMES], axis=-1)  # chain, draw, frame, angle
+    draws = np.stack([np.deg2rad(post[a].sel(band="absolute").values) for a in ANGLE_NAMES], axis=-1)  # chain, draw, frame, angle
     draws = draws.reshape(-1, *draws.shape[2:])[:, ok]
     inside = (draws >= result.lower[ok]) & (draws <= result.upper[ok])
     return (inside.mean(axis=1) < threshold).mean(axis=0)

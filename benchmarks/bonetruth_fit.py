@@ -37,7 +37,8 @@ from probskin import conventions as cv
 from probskin.frozen import FrozenDict
 from probskin.inference import SamplerSettings, sample
 from probskin.inference import discrepancy as dsc
-from probskin.inference.amplitude import LOG_GRID, PART_INPUTS, amplitude_posterior, mismatch, mismatch_covariance
+from probskin.inference.amplitude import (LOG_GRID, PART_INPUTS, MismatchEvidence, amplitude_posterior,
+                                         mismatch_evidence)
 from probskin.inference.landmarks import AXIS_KEYS, axis_angles, flexion_slopes
 from probskin.kinematics.axis import FunctionalAxis
 from probskin.shapes import ShapeModel
@@ -283,35 +284,26 @@ SPREAD_GRID = np.linspace(0.0, 1.5, 31)
 SPREAD_PRIOR_SD = 1.0
 
 
-def _mismatch_q(data: list[Linearised], prior: dsc.DiscrepancyPrior) -> list[np.ndarray]:
-    """Per two-posture case, the squared mismatch per component in prior SDs, (2, 6)."""
-    out = []
-    for d in data:
-        if d.n_postures != 2:
-            continue
-        observed = mismatch(d.calibrations)[:, 0]  # (2, 6)
-        cov = mismatch_covariance(prior, np.stack([np.asarray(c.angles, float) for c in d.calibrations]))[..., 0, 0]
-        out.append(observed**2 / cov)
-    return out
+def _evidence(data: list[Linearised], prior: dsc.DiscrepancyPrior) -> list[MismatchEvidence]:
+    """Per two-posture case, what its postures' mismatch says of its amplitudes under ``prior``: the
+    sampler's own evidence (:func:`probskin.inference.amplitude.mismatch_evidence`)."""
+    out = [mismatch_evidence(prior, d.calibrations) for d in data if d.n_postures == 2]
+    return [e for e in out if e.n_pairs]
 
 
-def _mismatch_nll(log_kappa: np.ndarray, s: float, q: list[np.ndarray], nu: float) -> float:
-    """Minus the marginal log-likelihood of the mismatches ``q`` (:func:`_mismatch_q`), log a about
-    log κ with the amplitude's hyperprior (Student-t, scale s, ν degrees of freedom), on the grid of
-    :data:`probskin.inference.amplitude.LOG_GRID` as the sampler evaluates it."""
+def _mismatch_nll(log_kappa: np.ndarray, s: float, evidence: list[MismatchEvidence], nu: float) -> float:
+    """Minus the marginal log-likelihood of the mismatches (:func:`_evidence`) at mismatch ratio
+    exp(``log_kappa``), log a integrated over the amplitude's hyperprior (Student-t, scale s, ν
+    degrees of freedom) on the grid :data:`probskin.inference.amplitude.LOG_GRID`, as the sampler
+    evaluates it."""
     u = LOG_GRID
     if s == 0:
         log_prior = np.where(u == 0.0, 0.0, -np.inf)
     else:
         log_prior = student_t.logpdf(u / s, nu)
         log_prior = log_prior - logsumexp(log_prior)
-    total = 0.0
-    for qi in q:
-        for k in range(2):
-            a2 = np.exp(2 * (log_kappa[k] + u))  # (G,)
-            ll = np.sum(-0.5 * qi[k][None] / a2[:, None] - 0.5 * np.log(2 * np.pi * a2[:, None]), axis=1)
-            total -= logsumexp(ll + log_prior)
-    return total
+    kappa = np.exp(log_kappa)
+    return -float(sum(logsumexp(e.log_likelihood(kappa, u) + log_prior, axis=1).sum() for e in evidence))
 
 
 def mismatch_hyper(data: list[Linearised], prior: dsc.DiscrepancyPrior) -> tuple[np.ndarray, float]:
@@ -319,8 +311,8 @@ def mismatch_hyper(data: list[Linearised], prior: dsc.DiscrepancyPrior) -> tuple
     the spread s as the posterior median under a half-normal(:data:`SPREAD_PRIOR_SD`) hyperprior
     (profile likelihood over :data:`SPREAD_GRID`), κ per segment by maximum likelihood at it; the
     amplitude's degrees of freedom are the prior's."""
-    q = _mismatch_q(data, prior)
-    fits = [minimize(_mismatch_nll, np.zeros(2), args=(s, q, prior.amplitude_nu), method="Nelder-Mead",
+    evidence = _evidence(data, prior)
+    fits = [minimize(_mismatch_nll, np.zeros(2), args=(s, evidence, prior.amplitude_nu), method="Nelder-Mead",
                      options=dict(xatol=1e-4, fatol=1e-6)) for s in SPREAD_GRID]
     log_post = np.array([-f.fun for f in fits]) - 0.5 * (SPREAD_GRID / SPREAD_PRIOR_SD) ** 2
     w = np.exp(log_post - log_post.max())
@@ -330,7 +322,7 @@ def mismatch_hyper(data: list[Linearised], prior: dsc.DiscrepancyPrior) -> tuple
 
 def mismatch_ratio(data: list[Linearised], prior: dsc.DiscrepancyPrior, s: float) -> np.ndarray:
     """κ per segment by maximum likelihood of the mismatches of ``data`` against ``prior``, s fixed."""
-    return np.exp(minimize(_mismatch_nll, np.zeros(2), args=(s, _mismatch_q(data, prior), prior.amplitude_nu),
+    return np.exp(minimize(_mismatch_nll, np.zeros(2), args=(s, _evidence(data, prior), prior.amplitude_nu),
                            method="Nelder-Mead", options=dict(xatol=1e-4, fatol=1e-6)).x)
 
 

@@ -70,3 +70,25 @@ def test_the_linearised_band_is_the_sampled_band():
     np.testing.assert_allclose(bt.band_width(d, one), 2 * bt.Z * np.sqrt(bt.band_variance(d, one)), rtol=1e-6)
     # the errors it was fitted to are the MAP's against the bone truth
     assert np.rad2deg(np.sqrt(np.mean(d.err**2, axis=0))) == pytest.approx(OTTAWA_CUTTING_MAP_RMSE_DEG, abs=0.05)
+
+
+def test_the_mismatch_fit_recovers_the_ratio_it_was_simulated_with_under_the_samplers_split():
+    # the fit of κ reads the mismatch as the sampler does: κ² (a² A + B), A the part the amplitude
+    # scales and B the rest, so a trial whose mismatch is mostly B says little of its amplitude
+    import bonetruth_fit as fit
+    from scipy.optimize import minimize
+
+    from probskin.inference.amplitude import MismatchEvidence
+
+    rng = np.random.default_rng(3)
+    kappa, s, nu, n = np.array([1.6, 0.7]), 0.3, 3.0, 400
+    A = rng.uniform(0.5, 2.0, (n, 1, 2, 6)) * 1e-4
+    B = rng.uniform(0.0, 1.0, (n, 1, 2, 6)) * A
+    a2 = np.exp(2 * s * rng.standard_t(nu, (n, 1, 2, 1)))
+    squares = (kappa[None, None, :, None] ** 2 * (a2 * A + B)) * rng.standard_normal((n, 1, 2, 6)) ** 2
+    evidence = [MismatchEvidence(squares[i], A[i], B[i]) for i in range(n)]
+    found = np.exp(minimize(fit._mismatch_nll, np.zeros(2), args=(s, evidence, nu), method="Nelder-Mead").x)
+    np.testing.assert_allclose(found, kappa, rtol=0.08)
+    # the same mismatches read as if all of the variance were scaled by the amplitude give another κ
+    lumped = [MismatchEvidence(e.squares, e.scaled + e.fixed, 0 * e.fixed) for e in evidence]
+    assert fit._mismatch_nll(np.log(kappa), s, lumped, nu) != pytest.approx(fit._mismatch_nll(np.log(kappa), s, evidence, nu))

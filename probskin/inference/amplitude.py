@@ -213,6 +213,89 @@ class AmplitudePosterior:
         return out
 
 
+@dataclass(frozen=True)
+class MismatchEvidence:
+    """What a trial's calibrations say of each segment's amplitude: the mismatch of each pair of
+    :func:`flexion_pairs`, with its covariance's two parts (mismatch ratio 1).
+
+    Under amplitude ``a`` and mismatch ratio ``κ`` each component of a pair's mismatch is
+    N(0, κ² (a² A + B)), pairs taken as independent. The sampler's posterior
+    (:func:`amplitude_posterior`) and the fit of κ and the spread on bone-level truth
+    (``benchmarks/bonetruth_fit.py``) both read the trial through :meth:`log_likelihood`.
+
+    Attributes
+    ----------
+    squares : ndarray, shape (n, 2, 6), rad² or m²
+        Each pair's squared mismatch per segment and component (rotation x, y, z, translation
+        x, y, z).
+    scaled, fixed : ndarray, shape (n, 2, 6)
+        The parts A (scaled by the amplitude) and B (not) of its prior variance.
+    """
+
+    squares: np.ndarray
+    scaled: np.ndarray
+    fixed: np.ndarray
+
+    @property
+    def n_pairs(self) -> int:
+        """The number of pairs of postures that are evidence."""
+        return self.squares.shape[0]
+
+    def log_likelihood(self, ratio: Sequence[float], log_amplitude: np.ndarray) -> np.ndarray:
+        """Log-likelihood of the mismatches at each amplitude, up to a constant, shape (2, G).
+
+        Parameters
+        ----------
+        ratio : sequence of 2 float
+            The mismatch ratio κ per segment (thigh, shank).
+        log_amplitude : ndarray, shape (G,)
+            Nodes of ``log a``.
+        """
+        a2 = np.exp(2.0 * np.asarray(log_amplitude, float))[:, None]  # (G, 1)
+        out = np.zeros((2, a2.shape[0]))
+        for k in range(2):
+            r2 = float(ratio[k]) ** 2
+            for sq, A, B in zip(self.squares[:, k], self.scaled[:, k], self.fixed[:, k]):
+                keep = A + B > 0
+                var = r2 * (a2 * A[keep] + B[keep])  # (G, components kept)
+                out[k] += np.sum(-0.5 * sq[keep] / var - 0.5 * np.log(var), axis=1)
+        return out
+
+    def z(self, ratio: Sequence[float]) -> np.ndarray | None:
+        """Each component's mismatch in SDs of its prediction (amplitude 1, mismatch ratio
+        ``ratio`` per segment; RMS over the pairs), shape (2, 6); None without a pair."""
+        if not self.n_pairs:
+            return None
+        total = np.asarray(ratio, float)[None, :, None] ** 2 * (self.scaled + self.fixed)
+        q = np.divide(self.squares, total, out=np.zeros_like(total), where=total > 0)
+        return np.sqrt(q.mean(axis=0))
+
+
+def mismatch_evidence(prior: DiscrepancyPrior, calibrations: Sequence) -> MismatchEvidence:
+    """The evidence of a trial's calibrations on its amplitudes (:class:`MismatchEvidence`).
+
+    Parameters
+    ----------
+    prior : DiscrepancyPrior
+        The rates and length scales the mismatch is predicted with.
+    calibrations : sequence of Calibration
+        In the shape model's order.
+
+    Returns
+    -------
+    MismatchEvidence
+        With no pair when no two postures differ in flexion (:func:`flexion_pairs`).
+    """
+    angles = np.stack([np.asarray(c.angles, float) for c in calibrations])
+    squares, scaled, fixed = [], [], []
+    for p, q in flexion_pairs(angles):
+        squares.append(mismatch([calibrations[p], calibrations[q]])[:, 0] ** 2)
+        scaled.append(mismatch_covariance(prior, angles[[p, q]], "scaled")[:, :, 0, 0])
+        fixed.append(mismatch_covariance(prior, angles[[p, q]], "fixed")[:, :, 0, 0])
+    empty = np.zeros((0, 2, 6))
+    return MismatchEvidence(*(np.array(v) if v else empty for v in (squares, scaled, fixed)))
+
+
 def amplitude_posterior(prior: DiscrepancyPrior, calibrations: Sequence) -> AmplitudePosterior:
     """Each segment's artefact amplitude given the trial's calibrations (module docstring).
 
@@ -232,29 +315,14 @@ def amplitude_posterior(prior: DiscrepancyPrior, calibrations: Sequence) -> Ampl
     s, nu = float(prior.amplitude_sd), float(prior.amplitude_nu)
     grid = LOG_GRID
     if s == 0:
-        log_w = np.where(grid == 0.0, 0.0, -np.inf)[None].repeat(2, axis=0)
-    else:
-        log_w = np.broadcast_to(student_t.logpdf(grid / s, nu), (2, grid.size)).copy()
-    z = None
-    angles = np.stack([np.asarray(c.angles, float) for c in calibrations])
-    pairs = flexion_pairs(angles) if s > 0 else []
-    if pairs:
-        ratio = np.asarray(prior.mismatch_ratio, float)
-        a2 = np.exp(2.0 * grid)
-        squares = np.zeros((2, 6))
-        for p, q in pairs:  # each pair's mismatch, taken as independent of the others'
-            observed = mismatch([calibrations[p], calibrations[q]])[:, 0]  # (2, 6)
-            scaled, fixed = (mismatch_covariance(prior, angles[[p, q]], part)[:, :, 0, 0] for part in ("scaled", "fixed"))
-            for k in range(2):
-                A, B = ratio[k] ** 2 * scaled[k], ratio[k] ** 2 * fixed[k]  # (6,)
-                var = a2[:, None] * A + B  # (G, 6): N(0, a² A + B) per component
-                keep = A + B > 0
-                log_w[k] += np.sum(-0.5 * observed[k, keep] ** 2 / var[:, keep] - 0.5 * np.log(var[:, keep]), axis=1)
-                squares[k, keep] += observed[k, keep] ** 2 / (A + B)[keep]
-        z = np.sqrt(squares / len(pairs))  # RMS over the pairs, in prior SDs (amplitude 1)
+        return AmplitudePosterior(grid, (grid == 0.0)[None].repeat(2, axis=0).astype(float), s, nu)
+    log_w = np.broadcast_to(student_t.logpdf(grid / s, nu), (2, grid.size)).copy()
+    evidence = mismatch_evidence(prior, calibrations)
+    if evidence.n_pairs:
+        log_w += evidence.log_likelihood(prior.mismatch_ratio, grid)
     w = np.exp(log_w - log_w.max(axis=1, keepdims=True))
     w /= w.sum(axis=1, keepdims=True)
-    return AmplitudePosterior(grid, w, s, nu, z)
+    return AmplitudePosterior(grid, w, s, nu, evidence.z(prior.mismatch_ratio))
 
 
 def amplitude_sentence(summary) -> str:
