@@ -19,7 +19,7 @@ never used to choose anything: out-of-sample.
 
     python benchmarks/bench_sample.py [--subjects 30] [--frame-step 4] [--jobs 2] [--families project,modal]
                                       [--trials gait,...] [--postures 1,2,4] [--length-scale 1,1] [--lag 0.1]
-                                      [--landmark-sd name=mm,...] [--session TRIAL]
+                                      [--landmark-sd name=mm,...] [--session TRIAL] [--tau 0.07]
                                       [--lengths 300,3000,30000]
                                       [--no-speed] [--no-coverage]
 """
@@ -43,7 +43,7 @@ from _common import CORNERS, subjects, two_postures
 
 from probskin.calibration import Calibration
 from probskin.conventions import ANGLE_NAMES
-from probskin.inference import SamplerSettings, sample
+from probskin.inference import DEFAULT_TAU, SamplerSettings, sample
 from probskin.inference.discrepancy import LAG_S, LANDMARK_SD_MM, LENGTH_SCALE, DiscrepancyPrior
 from probskin.readers.trial import MarkerTrial
 from probskin.simulate import POSTURES, SimOptions, Subject
@@ -199,7 +199,7 @@ def tail_count(p: np.ndarray, q: float = 0.95) -> int:
 
 
 def _one_subject(task):
-    family, k, ci, step, chosen, prior, counts, session = task
+    family, k, ci, step, chosen, prior, counts, session, tau = task
     subject, cals, rng = _subject(family, k, FAMILIES[family][2])
     rows = []
     trials = list(chosen_trials(subject, family, rng, chosen, step))
@@ -212,7 +212,7 @@ def _one_subject(task):
         for n in counts:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
-                r = sample(motion, [cals[p] for p in postures(trial, n)], SamplerSettings(seed=1, discrepancy=prior),
+                r = sample(motion, [cals[p] for p in postures(trial, n)], SamplerSettings(seed=1, tau=tau, discrepancy=prior),
                            ci=ci, session=others)
             ok = r.frame_ok
             inside = (truth >= r.lower) & (truth <= r.upper)
@@ -226,17 +226,19 @@ def _one_subject(task):
 
 
 def coverage(family: str, n_subjects: int, jobs: int, step: int, ci: float = 0.9, only: tuple[str, ...] = (),
-             prior: DiscrepancyPrior = DiscrepancyPrior(), counts: tuple[int, ...] = N_POSTURES, session: str = ""):
+             prior: DiscrepancyPrior = DiscrepancyPrior(), counts: tuple[int, ...] = N_POSTURES, session: str = "",
+             tau: float = DEFAULT_TAU):
     label, trials, _ = FAMILIES[family]
     trials = tuple(t for t in trials if not only or t in only)
-    tasks = [(family, k, ci, step, trials, prior, counts, session) for k in range(n_subjects)]
+    tasks = [(family, k, ci, step, trials, prior, counts, session, tau) for k in range(n_subjects)]
     with ProcessPoolExecutor(jobs) as pool:
         runs = [row for rows in pool.map(_one_subject, tasks) for row in rows]
     print(f"\nFamily {family!r} ({label}); {n_subjects} subjects, every {step}th frame; length scales "
           f"{', '.join(f'{v:g}' for v in prior.length_scale)} rad, tissue lag {prior.lag_s:g} s"
           + "".join(f", {k} SD {v:g} mm (default {LANDMARK_SD_MM[k]:g})" for k, v in prior.landmark_sd_mm.items()
                     if v != LANDMARK_SD_MM[k])
-          + (f"; the subject's {session} given as another trial of the session" if session else "") + ". Coverage of the "
+          + (f"; the subject's {session} given as another trial of the session" if session else "")
+          + (f"; λ's prior width τ {tau:g} (default {DEFAULT_TAU:g})" if tau != DEFAULT_TAU else "") + ". Coverage of the "
           f"{ci:.0%} bands: mean over subjects ± its standard error (the SD over subjects / sqrt(subjects): a "
           "systematic error makes a subject's coverage nearly all or nothing, so the number of subjects, not of "
           "frames, sets it); "
@@ -292,6 +294,8 @@ def main():
                    help="coverage: the discrepancy's length scales, flexion and internal rotation, rad (how the "
                         "defaults were chosen, on the project family)")
     p.add_argument("--lag", type=float, default=LAG_S, help="coverage: the discrepancy's tissue lag, s")
+    p.add_argument("--tau", type=float, default=DEFAULT_TAU,
+                   help="coverage: the prior width τ of the interpolation weights λ about λ(δ(R))")
     p.add_argument("--landmark-sd", default="",
                    help="coverage: landmark palpation SDs in place of the defaults, mm per coordinate "
                         "(e.g. lateral_malleolus=5,medial_malleolus=5), as a lab's [landmark_sd_mm] would")
@@ -334,7 +338,7 @@ def main():
     if args.coverage:
         for family in families:
             coverage(family, args.subjects, args.jobs, args.frame_step, only=only, prior=prior, counts=counts,
-                     session=args.session)
+                     session=args.session, tau=args.tau)
 
 
 if __name__ == "__main__":

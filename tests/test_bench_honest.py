@@ -9,6 +9,7 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
+import xarray as xr
 from scipy import stats
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
@@ -30,7 +31,8 @@ def test_tail_count_of_certain_outcomes():
 def _result(draws_deg: np.ndarray, ci: float = 0.9):
     """A stand-in for a PosteriorResult: draws (n_draws, n_frames, 3) deg, equal-tailed band."""
     lo, hi = np.quantile(np.deg2rad(draws_deg), [(1 - ci) / 2, (1 + ci) / 2], axis=0)
-    posterior = {a: SimpleNamespace(values=draws_deg[None, ..., j]) for j, a in enumerate(ANGLE_NAMES)}
+    posterior = {a: xr.DataArray(draws_deg[None, ..., j, None], dims=("chain", "draw", "frame", "band"),
+                                 coords={"band": ["absolute"]}) for j, a in enumerate(ANGLE_NAMES)}
     return SimpleNamespace(frame_ok=np.ones(draws_deg.shape[1], bool), lower=lo, upper=hi,
                            datatree={"posterior": posterior})
 

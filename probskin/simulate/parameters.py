@@ -181,4 +181,4 @@ RANGES: dict[str, Range] = {
 #: discrepancy prior fitted on bone-level truth predicts. Set by
 #: ``python benchmarks/bench_sim_artefact.py --subjects 2000`` (its "m for r = 1" column) against the
 #: prior's constants of the time; re-run it when they change.
-RIGID_AMPLITUDE_SCALE = {"thigh": 1.057, "shank": 1.684}
+RIGID_AMPLITUDE_SCALE = {"thigh": 1.069, "shank": 1.655}

@@ -50,11 +50,11 @@ LITERATURE_TRANSLATION_RATE = ((0.0055, 0.003), (0.005, 0.003))
 #: The factors bone-level truth scales the literature's rotation rates by, about each segment axis
 #: (x, y, z), and the translation rates by (as about z): the ISB STA open data's development labs,
 #: fitted by ``python benchmarks/bench_bonetruth.py`` (docs/validation.md): maximum likelihood of the
-#: MAP's angle errors, each trial's amplitude integrated over its posterior (2.53 × (1, 0.66, 1.03)),
+#: MAP's angle errors, each trial's amplitude integrated over its posterior (2.52 × (1, 0.66, 1.02)),
 #: then the per-axis calibration that makes bands fitted without a lab cover that lab as stated
-#: (× 1.00 / 1.00 / 1.09; it may widen them only).
-KNEE_RATE_SCALE = (2.530, 1.657, 2.823)
-KNEE_TRANSLATION_SCALE = 2.823
+#: (× 1.00 / 1.00 / 1.11; it may widen them only).
+KNEE_RATE_SCALE = (2.523, 1.657, 2.868)
+KNEE_TRANSLATION_SCALE = 2.868
 ROTATION_RATE = tuple(tuple(tuple(f * v for f, v in zip(KNEE_RATE_SCALE, axis)) for axis in seg)
                       for seg in LITERATURE_ROTATION_RATE)
 TRANSLATION_RATE = tuple(tuple(KNEE_TRANSLATION_SCALE * v for v in seg) for seg in LITERATURE_TRANSLATION_RATE)
@@ -65,7 +65,7 @@ TRANSLATION_RATE = tuple(tuple(KNEE_TRANSLATION_SCALE * v for v in seg) for seg 
 #: flexion range than the project's simulator, where 1 rad had been chosen (30 subjects: 2 rad
 #: gave 0.98 with one posture). Internal rotation's stays at the simulator's 1 rad: the samples
 #: rotate by under 15°, which does not inform it.
-LENGTH_SCALE = (0.549, 1.0)
+LENGTH_SCALE = (0.555, 1.0)
 #: Tissue lag, s: the artefact follows the knee angles this much later (an input uncertainty of the
 #: discrepancy). Fitted with the rates on bone-level truth (22-48 ms lab by lab left out); the
 #: literature's first-order lags are 0.05-0.15 s (docs/simulator.md), the value used before.
@@ -74,10 +74,10 @@ LAG_S = 0.032
 #: the hip, the task), per segment (thigh, shank): SD of the rotation about each segment axis
 #: (x, y, z), rad, and of the translation along each axis, m. It does not vanish at the calibrated
 #: postures: in a real session the statics are held apart from the motion. Fitted with the rates on
-#: bone-level truth (bench_bonetruth.py): the data put it on the shank only (0.07 deg about x, 0.09
-#: deg about z; up to 0.36 and 0.49 deg in the fits that leave a lab out); the thigh's motion the
-#: scaled rates carry.
-FLOOR_ROTATION = ((0.0, 0.00001, 0.0), (0.00121, 0.0, 0.00153))
+#: bone-level truth (bench_bonetruth.py): the data put it on the shank only (0.14 deg about z, next
+#: to none about x; up to 0.36 about x and 0.48 deg about z in the fits that leave a lab out); the
+#: thigh's motion the scaled rates carry.
+FLOOR_ROTATION = ((0.0, 0.00001, 0.0), (0.00006, 0.0, 0.00239))
 FLOOR_TRANSLATION = (0.0, 0.0)
 #: Time scale of that motion, s: each draw of it is a smooth random function of time with a
 #: squared-exponential correlation of this length (random Fourier features, :func:`floor_draws`).
@@ -112,9 +112,9 @@ AMPLITUDE_SD = 0.25
 AMPLITUDE_NU = 3.0
 #: How large the postures' mismatch runs against the discrepancy prior's prediction of it, thigh and
 #: shank (the same fit): the prior's rates are fitted to the angle errors between and beyond the
-#: postures, the mismatch is the artefact at the postures (0.91-1.31 and 0.95-1.67 in the fits that
-#: leave a lab out).
-MISMATCH_RATIO = (0.903, 0.997)
+#: postures, the mismatch is the artefact at the postures (0.91-1.31 and 0.92-1.66 in the fits that
+#: leave a lab out). Fitted as the sampler reads the mismatch (:class:`~probskin.inference.amplitude.MismatchEvidence`).
+MISMATCH_RATIO = (0.890, 0.962)
 #: Degrees of freedom of the Student-t a trial's axis angles are weighed with: knees − 1, as the
 #: spread between knees was learned from two.
 AXIS_NU = 1.0

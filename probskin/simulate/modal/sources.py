@@ -47,7 +47,7 @@ SEATED_HIP = np.array([0.0, 0.50, 0.10])
 #: calibration mismatch what the fitted discrepancy prior predicts. Set by
 #: ``python benchmarks/bench_sim_artefact.py --subjects 2000`` (its "m for r = 1" column); re-run it
 #: when the prior's constants change.
-RIGID_AMPLITUDE_SCALE = {"thigh": 0.864, "shank": 1.114}
+RIGID_AMPLITUDE_SCALE = {"thigh": 0.873, "shank": 1.101}
 
 #: Each drawn range (or fixed choice) and the source it follows, or "assumed".
 SOURCES = {
