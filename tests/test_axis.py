@@ -39,14 +39,15 @@ SEEDS = (0, 1, 2)
 TEN = np.deg2rad(10.0)
 EXACT = SimOptions(sta="zero", noise_mm=0.0)
 
-# Regression values, deg (holding at 8350cbb, checked with ``pytest tests/test_axis.py``): what the simulator's
+# Regression values, deg (holding since the simulators' amplitude constants of RIGID_AMPLITUDE_SCALE were last
+# refitted, checked with ``pytest tests/test_axis.py``): what the simulator's
 # draws for the seeds below give. There is no closed form for a simulated subject's fitted tilt or
 # for the RMSEs it leads to; a change means the simulator's draws, the estimator or the axis fit
 # changed, and the docstrings' (and docs/real-data.md's) figures need the new values.
 #: Subject 8, realistic artefact, flexion_6s: the tilt the fit finds, what applying it would add
 #: to each angle's RMSE against the truth, and adduction's SD on the trial.
-CROSS_TALK_FITTED_TILT_DEG = 3.16
-CROSS_TALK_RMSE_RISE_DEG = (0.00, 1.85, 2.42)
+CROSS_TALK_FITTED_TILT_DEG = 3.19
+CROSS_TALK_RMSE_RISE_DEG = (0.00, 1.87, 2.44)
 CROSS_TALK_ADDUCTION_SD_DEG = 0.57
 #: Subject 0, no artefact nor screw-home, the thigh's frame turned 10 deg: adduction's RMSE before
 #: and after SARA's correction.

@@ -17,9 +17,9 @@ DEMO_FOLDERS = ("subject", "estimate", "sample", "truth", "compare", "truth_comp
 #: seeds 0-9 (flexion, adduction, internal rotation), and the RMSE (deg) of lu and proposed (linear)
 #: against the bones and against the palpated landmarks, the same means: measured by
 #: ``python benchmarks/bench_demo.py`` (each seed's figures too).
-DEMO_COVERAGE_SEEDS_0_9 = (0.972, 0.932, 0.9555)
-DEMO_RMSE_SEEDS_0_9 = {"lu": {"bones": (3.99, 6.50, 6.17), "palpated landmarks": (4.25, 4.55, 6.32)},
-                       "proposed": {"bones": (1.61, 4.09, 5.42), "palpated landmarks": (0.70, 0.82, 1.42)}}
+DEMO_COVERAGE_SEEDS_0_9 = (0.9685, 0.9335, 0.9555)
+DEMO_RMSE_SEEDS_0_9 = {"lu": {"bones": (3.98, 6.50, 6.13), "palpated landmarks": (4.23, 4.55, 6.32)},
+                       "proposed": {"bones": (1.61, 4.09, 5.43), "palpated landmarks": (0.70, 0.82, 1.40)}}
 
 
 def _degrees(values) -> str:

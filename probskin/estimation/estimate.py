@@ -260,7 +260,7 @@ def estimate(
     >>> bool(result.ok.all()), result.notes
     (True, ())
     >>> np.round(result.angles_deg[0], 1)  # frame 41: flexion, adduction, internal rotation
-    array([72.4, -2.6,  5.1])
+    array([72.4, -2.5,  5.1])
     >>> truth = np.loadtxt(subject / "truth_flexion_4s.csv", delimiter=",", skiprows=1)
     >>> np.round(truth[40, 2:], 1)
     array([72.2, -3.3,  6.3])
