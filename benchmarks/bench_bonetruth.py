@@ -1,6 +1,7 @@
 """Bone-level truth: every method, and the bands, against the ISB STA open data's bone poses.
 
     python benchmarks/bench_bonetruth.py [--data DIR] [--palpation-draws 10] [--protocol-draws 5] [--jobs 2]
+                                         [--tau 0.07]
 
 The development samples of the ISB soft-tissue-artefact open data (Cereatti et al. 2017;
 ``../shared/data/sta_opendata``) give skin markers with the bone's true pose. Each usable
@@ -52,6 +53,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
+import bonetruth_fit
 from bonetruth_fit import (  # noqa: F401  (the tests read the fit's machinery through this module)
     CI,
     LITERATURE_LAG_S,
@@ -263,7 +265,8 @@ def score(c: Case, n_postures: int, prior: dsc.DiscrepancyPrior, jobs: int, land
         trial, kept = trial.window(int(numbers[half]), int(numbers[-1])), kept[half:]
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        r = sample(trial, cals, SamplerSettings(seed=seed, jobs=jobs, discrepancy=prior), ci=CI, session=others)
+        r = sample(trial, cals, SamplerSettings(seed=seed, tau=bonetruth_fit.TAU, jobs=jobs, discrepancy=prior),
+                   ci=CI, session=others)
     ok = r.frame_ok
     truth = np.rad2deg(c.truth()[kept][ok])
     tibia = np.rad2deg(c.truth(tibia_fixed=True)[kept][ok])
@@ -369,8 +372,11 @@ def main(argv=None) -> int:
     p.add_argument("--protocol-draws", type=int, default=5, help="palpation draws per trial of each protocol (7.)")
     p.add_argument("--jobs", type=int, default=2)
     p.add_argument("--skip", default="", help="comma-separated sections to skip (1-7)")
+    p.add_argument("--tau", type=float, default=bonetruth_fit.TAU,
+                   help="the prior width τ of the interpolation weights λ in every sample run")
     p.add_argument("--figure", type=Path, help="write the two-posture leave-one-lab-out bands against the truth here (PNG)")
     args = p.parse_args(argv)
+    bonetruth_fit.TAU = args.tau
     skip = {int(v) for v in args.skip.split(",") if v}
     if not args.data.is_dir():
         print(f"No development samples at {args.data}; give --data.", file=sys.stderr)

@@ -35,7 +35,7 @@ from scipy.stats import t as student_t
 
 from probskin import conventions as cv
 from probskin.frozen import FrozenDict
-from probskin.inference import SamplerSettings, sample
+from probskin.inference import DEFAULT_TAU, SamplerSettings, sample
 from probskin.inference import discrepancy as dsc
 from probskin.inference.amplitude import (LOG_GRID, PART_INPUTS, MismatchEvidence, amplitude_posterior,
                                          mismatch_evidence)
@@ -49,6 +49,8 @@ Z = 1.6448536269514722  # the 95th percentile of the standard normal: a 90 % equ
 #: of 0.05-0.15 s, and the length scale chosen on the project's simulator.
 LITERATURE_LAG_S = 0.1
 LITERATURE_LENGTH_SCALE = 1.0
+#: The prior width τ of λ every ``sample`` run of the fit and the benchmark uses (``--tau``).
+TAU = DEFAULT_TAU
 
 
 def fmt(values, spec="{:.2f}") -> str:
@@ -88,7 +90,8 @@ def linearise(c, n_postures: int, jobs: int) -> Linearised:
     trial = c.scored_trial()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        r = sample(trial, cals, SamplerSettings(seed=1, jobs=jobs, discrepancy=literature_prior(landmarks=False)), ci=CI)
+        r = sample(trial, cals, SamplerSettings(seed=1, tau=TAU, jobs=jobs,
+                                                   discrepancy=literature_prior(landmarks=False)), ci=CI)
     ok = r.frame_ok
     dt = r.datatree
     markers = np.deg2rad(np.stack([np.asarray(dt["posterior"][a].sel(band="markers")) for a in cv.ANGLE_NAMES], -1))
