@@ -14,7 +14,8 @@ the postures' mismatch makes the band a scale mixture.
 The fit, in order: (1) the rates, lag, floors and flexion length scale by maximum likelihood of
 the MAP errors with amplitude 1 (a composite likelihood: each trial counts as one observation
 per angle, as its frames are not independent); (2) the amplitude's hyperparameters from the
-training labs' calibration mismatches alone: the mismatch ratio κ per segment by maximum
+training labs' calibration mismatches alone, read as the sampler reads them
+(:class:`~probskin.inference.amplitude.MismatchEvidence`): the mismatch ratio κ per segment by maximum
 likelihood, the spread s between trials as the posterior median under a half-normal(1)
 hyperprior (a few similar labs cannot rule a spread out); (3) the rates again, with each trial's
 amplitude posterior as a mixture; (4) one factor per segment axis (at least 1) that makes bands
