@@ -142,8 +142,10 @@ def test_demo_scores_each_candidate_against_the_truth_beside_its_elpd(demo):
     start = next(i for i, line in enumerate(printed) if line.startswith("  candidate ") and "RMSE int rot" in line)
     for i, name in enumerate(table["method"]):
         (line,) = [p for p in printed[start + 1:start + 3] if p.split()[0] == name]
-        for j, angle in enumerate(cv.ANGLE_NAMES):  # the candidate's posterior median against the truth
-            rmse = np.sqrt(np.mean((angles[f"{name}_{angle}"] - truth[angle][rows]) ** 2))
+        for j, angle in enumerate(cv.ANGLE_NAMES):  # the candidate's posterior median against the truth,
+            error = angles[f"{name}_{angle}"] - truth[angle][rows]  # on the frames it has a median for
+            assert np.isfinite(error).sum() >= 0.9 * error.size
+            rmse = np.sqrt(np.nanmean(error**2))
             assert table[f"rmse_{angle}"][i] == pytest.approx(rmse, abs=1e-5)
             assert float(line.split()[-6 + 2 * j]) == pytest.approx(rmse, abs=0.006)
     assert printed[start + 4].startswith("Against the truth, the ELPD's pick ")
