@@ -47,6 +47,7 @@ from scipy.stats import t as student_t
 
 from probskin import conventions as cv
 from probskin.errors import InputError
+from probskin.frozen import readonly
 from probskin.inference.discrepancy.prior import INPUT_INDEX, DiscrepancyPrior
 
 #: The grid each segment's posterior of ``log a`` is evaluated on: amplitudes 1/20 to 20.
@@ -236,6 +237,10 @@ class MismatchEvidence:
     scaled: np.ndarray
     fixed: np.ndarray
 
+    def __post_init__(self):
+        for name in ("squares", "scaled", "fixed"):
+            object.__setattr__(self, name, readonly(getattr(self, name)))
+
     @property
     def n_pairs(self) -> int:
         """The number of pairs of postures that are evidence."""
@@ -349,5 +354,5 @@ def amplitude_sentence(summary) -> str:
                          "got another record.") from None
 
 
-__all__ = ["PART_INPUTS", "AmplitudePosterior", "amplitude_posterior", "amplitude_sentence", "flexion_pairs",
-           "mismatch", "mismatch_covariance"]
+__all__ = ["PART_INPUTS", "AmplitudePosterior", "MismatchEvidence", "amplitude_posterior", "amplitude_sentence",
+           "flexion_pairs", "mismatch", "mismatch_covariance", "mismatch_evidence"]
