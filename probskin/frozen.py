@@ -127,4 +127,3 @@ def freeze_arrays(obj, *names: str, dtype=None) -> None:
         arr = np.array(getattr(obj, name), dtype)
         arr.flags.writeable = False
         object.__setattr__(obj, name, arr)
-

@@ -47,7 +47,7 @@ from scipy.stats import t as student_t
 
 from probskin import conventions as cv
 from probskin.errors import InputError
-from probskin.frozen import readonly
+from probskin.frozen import freeze_arrays
 from probskin.inference.discrepancy.prior import INPUT_INDEX, DiscrepancyPrior
 
 #: The grid each segment's posterior of ``log a`` is evaluated on: amplitudes 1/20 to 20.
@@ -238,8 +238,7 @@ class MismatchEvidence:
     fixed: np.ndarray
 
     def __post_init__(self):
-        for name in ("squares", "scaled", "fixed"):
-            object.__setattr__(self, name, readonly(getattr(self, name)))
+        freeze_arrays(self, "squares", "scaled", "fixed", dtype=float)
 
     @property
     def n_pairs(self) -> int:
