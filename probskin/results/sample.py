@@ -314,8 +314,7 @@ class PosteriorResult:
         return cls(
             datatree=tree, frame_numbers=np.asarray(cols["frame"]).astype(int), time_s=np.asarray(cols["time"], float),
             ci=float(diagnostics["ci"]), frame_ok=np.asarray(cols["status"]) == "ok", diagnostics=diagnostics,
-            provenance=provenance, posterior_file=None if tree is None and (draws or not netcdf.is_file()) else str(netcdf),
-            path=folder,
+            provenance=provenance, posterior_file=str(netcdf) if netcdf.is_file() else None, path=folder,
             quantities=quantities, cycle_columns=cycle_columns, cycles=cycles, events=events, **bands,
         )
 
