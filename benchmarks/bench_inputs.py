@@ -62,25 +62,24 @@ def virtual_20000(subject: Path) -> float:
     from probskin.readers.trc import read_trc
 
     path = subject / "model_virtual.toml"
-    path.write_text((subject / "model.toml").read_text() + "".join(
-        f'\n[virtual.V{k}]\nmarker = "{"RLE" if k == 0 else f"V{k - 1}"}"\n' for k in range(20_000)))
+    path.write_text((subject / "model.toml").read_text() + crafted.virtual_chain_toml(20_000))
     model = load_model(path)
     trial = read_trc(subject / "static_extended.trc")
     return _seconds(lambda: with_virtual_points(trial, model))
 
 
 def nested_json(subject: Path) -> float:
-    from probskin.cli import main
-    from probskin.estimation import estimate
     from probskin.calibration import calibrate, read_trial
+    from probskin.cli import main
     from probskin.config.model import load_model
+    from probskin.estimation import estimate
 
     model = load_model(subject / "model.toml")
     result = estimate(read_trial(subject / "flexion_2s.trc", model), list(calibrate(model, ["extended"]).values()),
                       method="lu")
     folder = subject / "lu"
     result.save(folder)
-    (folder / "result.json").write_text("[" * 1_000_000 + "]" * 1_000_000)
+    (folder / "result.json").write_text(crafted.nested_json(1_000_000))
     with contextlib.redirect_stderr(io.StringIO()):
         return _seconds(lambda: main(["report", str(folder), "--out", str(subject / "r.html")]))
 

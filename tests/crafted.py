@@ -357,6 +357,12 @@ def scheduler_replies(folder: Path) -> Path:
 TOML_BOMBS = {"dotted.toml": "a" + ".a" * 49999 + " = 1\n", "deep.toml": "x = " + "[" * 100_000 + "]" * 100_000}
 
 
+def virtual_chain_toml(n_virtual: int = 20_000) -> str:
+    """Model-file tables of a chain of ``n_virtual`` virtual points, each on the one before, the
+    first on RLE (appended to a model file)."""
+    return "".join(f'\n[virtual.V{k}]\nmarker = "{"RLE" if k == 0 else f"V{k - 1}"}"\n' for k in range(n_virtual))
+
+
 def many_labels_model(n_labels: int = 200_000, n_virtual: int = 20_000) -> dict:
     """A parsed model table with ``n_labels`` cluster labels (half per segment) and a chain of
     ``n_virtual`` virtual points, each built on the one before, the first on RLE."""

@@ -1358,8 +1358,7 @@ def test_inputs_20000_virtual_points_are_added_in_linear_time(subject):
     from probskin.config.model import load_model
 
     path = subject / "model.toml"
-    path.write_text(path.read_text() + "".join(
-        f'\n[virtual.V{k}]\nmarker = "{"RLE" if k == 0 else f"V{k - 1}"}"\n' for k in range(20_000)))
+    path.write_text(path.read_text() + crafted.virtual_chain_toml(20_000))
     model = load_model(path)
     trial = read_trc(subject / "static_extended.trc")
     out = with_virtual_points(trial, model)
