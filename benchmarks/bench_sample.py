@@ -183,7 +183,8 @@ def honest_low(result, threshold: float = 0.6) -> np.ndarray:
     band is a per-trial offset, which is what the measured count is to be judged against."""
     ok = result.frame_ok
     post = result.datatree["posterior"]
-    draws = np.stack([np.deg2rad(post[a].sel(band="absolute").values) for a in ANGLE_NAMES], axis=-1)  # chain, draw, frame, angle
+    draws = np.stack([np.deg2rad(post[a].sel(band="absolute").values) for a in ANGLE_NAMES],
+                     axis=-1)  # chain, draw, frame, angle
     draws = draws.reshape(-1, *draws.shape[2:])[:, ok]
     inside = (draws >= result.lower[ok]) & (draws <= result.upper[ok])
     return (inside.mean(axis=1) < threshold).mean(axis=0)
@@ -212,8 +213,8 @@ def _one_subject(task):
         for n in counts:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
-                r = sample(motion, [cals[p] for p in postures(trial, n)], SamplerSettings(seed=1, tau=tau, discrepancy=prior),
-                           ci=ci, session=others)
+                r = sample(motion, [cals[p] for p in postures(trial, n)],
+                           SamplerSettings(seed=1, tau=tau, discrepancy=prior), ci=ci, session=others)
             ok = r.frame_ok
             inside = (truth >= r.lower) & (truth <= r.upper)
             rows.append(dict(
@@ -238,7 +239,8 @@ def coverage(family: str, n_subjects: int, jobs: int, step: int, ci: float = 0.9
           + "".join(f", {k} SD {v:g} mm (default {LANDMARK_SD_MM[k]:g})" for k, v in prior.landmark_sd_mm.items()
                     if v != LANDMARK_SD_MM[k])
           + (f"; the subject's {session} given as another trial of the session" if session else "")
-          + (f"; λ's prior width τ {tau:g} (default {DEFAULT_TAU:g})" if tau != DEFAULT_TAU else "") + ". Coverage of the "
+          + (f"; λ's prior width τ {tau:g} (default {DEFAULT_TAU:g})" if tau != DEFAULT_TAU else "")
+          + ". Coverage of the "
           f"{ci:.0%} bands: mean over subjects ± its standard error (the SD over subjects / sqrt(subjects): a "
           "systematic error makes a subject's coverage nearly all or nothing, so the number of subjects, not of "
           "frames, sets it); "

@@ -130,7 +130,7 @@ def test_figures_refuse_what_they_cannot_draw_in_one_sentence(subject, tmp_path)
     # path were AttributeErrors ('SampleFolder' object has no attribute 'residual_columns');
     # a folder's path is now read as its folder
     from probskin.report.figures import plot_angles, plot_compare, plot_residuals
-    from probskin.results import load_result as load_folder
+    from probskin.results import load_result
 
     _, cals, trial = subject
     lu = estimate(trial, [cals["extended"]], method="lu")
@@ -143,11 +143,11 @@ def test_figures_refuse_what_they_cannot_draw_in_one_sentence(subject, tmp_path)
         plot_compare(tmp_path / "lu")
     with pytest.raises(ValueError, match="Expected a CompareResult or compare folder for plot_compare, got an object "
                                          "of type EstimateResult"):
-        plot_compare(load_folder(tmp_path / "lu"))
+        plot_compare(load_result(tmp_path / "lu"))
     with pytest.raises(ValueError, match="Expected an EstimateResult or estimate folder for plot_residuals, got an "
                                          "object of type dict"):
         plot_residuals(lu.columns())
-    assert plot_residuals(load_folder(tmp_path / "lu")) is not None
+    assert plot_residuals(load_result(tmp_path / "lu")) is not None
 
 
 def test_agreement_refuses_curves_of_the_wrong_shape_or_order():

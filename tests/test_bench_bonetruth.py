@@ -91,4 +91,5 @@ def test_the_mismatch_fit_recovers_the_ratio_it_was_simulated_with_under_the_sam
     np.testing.assert_allclose(found, kappa, rtol=0.08)
     # the same mismatches read as if all of the variance were scaled by the amplitude give another κ
     lumped = [MismatchEvidence(e.squares, e.scaled + e.fixed, 0 * e.fixed) for e in evidence]
-    assert fit._mismatch_nll(np.log(kappa), s, lumped, nu) != pytest.approx(fit._mismatch_nll(np.log(kappa), s, evidence, nu))
+    split = fit._mismatch_nll(np.log(kappa), s, evidence, nu)
+    assert fit._mismatch_nll(np.log(kappa), s, lumped, nu) != pytest.approx(split)

@@ -22,9 +22,9 @@ import pytest
 
 from probskin.cli import main
 from probskin.errors import InputError
-from probskin.results.layout import LAYOUT
 from probskin.readers.trc import read_trc, write_trc
 from probskin.readers.trial import MarkerTrial
+from probskin.results.layout import LAYOUT
 from probskin.simulate import SimOptions, simulate_study
 
 CASES = {}
@@ -820,7 +820,8 @@ def report_diagnostics_missing_a_key(s):
 @case
 def report_sample_rows_disagree(s):
     sample = _sample_like_folder(s)
-    (sample / "diagnostics.json").write_text(json.dumps({"layout": LAYOUT, "n_frames": 120, "ci": 0.9, "n_failed": 0, "settings": {}}))
+    (sample / "diagnostics.json").write_text(json.dumps({"layout": LAYOUT, "n_frames": 120, "ci": 0.9, "n_failed": 0,
+                                                         "settings": {}}))
     return _report(s, sample), ["angles.csv with 100 rows", "says 120 frames", _REFUSED]
 
 

@@ -168,7 +168,8 @@ def test_real_recording_notebook_stops_gracefully_when_the_recordings_can_be_nei
     book = _execute(nbformat.read(examples / "real_recording.ipynb", as_version=4), kernel, examples)
     printed = "".join(out.get("text", "") for cell in book.cells if cell.cell_type == "code" for out in cell.outputs)
     assert "Expected to download gait2354's subject01_static.trc from https://" in printed
-    assert "(from a shell: probskin fetch-example gait2354 --from DIR)" in printed and "Nothing else will run." in printed
+    assert "(from a shell: probskin fetch-example gait2354 --from DIR)" in printed
+    assert "Nothing else will run." in printed
     assert "bands for" not in printed and not (tmp_path / "cache").exists()
 
 

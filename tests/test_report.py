@@ -8,7 +8,7 @@ import pytest
 from matplotlib.collections import PolyCollection
 
 from probskin import conventions as cv
-from probskin import normalised as curves
+from probskin.normalised import normalise_curve
 from probskin.calibration import calibrate, read_trial
 from probskin.cli import main
 from probskin.comparison import compare
@@ -17,10 +17,9 @@ from probskin.estimation import estimate
 from probskin.inference import SamplerSettings, sample
 from probskin.readers.trc import write_trc
 from probskin.report import figures as fg
-from probskin import results as folders
-from probskin.results import layout
 from probskin.report import html, mcmc, text
 from probskin.report import truth as truth_module
+from probskin.results import folder_kind, layout, load_result
 
 #: Runs for several seconds (every figure and whole reports of sampled folders): left out by ``pytest -m 'not slow'``.
 pytestmark = pytest.mark.slow
@@ -51,20 +50,20 @@ def study(tmp_path_factory):
 # --------------------------------------------------------------------------- folders
 def test_folder_kinds_are_recognised(study):
     root = study["root"]
-    assert [folders.folder_kind(root / n) for n in ("lu", "sample", "compare")] == ["estimate", "sample", "compare"]
+    assert [folder_kind(root / n) for n in ("lu", "sample", "compare")] == ["estimate", "sample", "compare"]
     with pytest.raises(ValueError, match="Expected a result folder at .*no such folder"):
-        folders.folder_kind(root / "missing")
+        folder_kind(root / "missing")
     with pytest.raises(ValueError, match="Expected a result folder written by probskin"):
-        folders.folder_kind(study["subject"])
+        folder_kind(study["subject"])
     # a file inside a result folder (report out/lu/result.json) had been called "no such folder"
     with pytest.raises(ValueError, match=r"Expected a result folder at .*result.json, got a file; give the folder "
                                          r"that holds it \(.*lu\)"):
-        folders.folder_kind(root / "lu" / "result.json")
+        folder_kind(root / "lu" / "result.json")
 
 
 def test_loaded_folders_mirror_the_results_they_were_saved_from(study):
     root = study["root"]
-    est, post, cmp = (folders.load_result(root / n) for n in ("proposed", "sample", "compare"))
+    est, post, cmp = (load_result(root / n) for n in ("proposed", "sample", "compare"))
     for loaded, result in ((est, study["proposed"]), (post, study["posterior"])):
         for name, column in result.columns().items():
             if np.asarray(column).dtype.kind == "U":
@@ -80,7 +79,7 @@ def test_loaded_folders_mirror_the_results_they_were_saved_from(study):
 
 def test_estimates_of_one_trial_share_a_trial_key(study):
     root = study["root"]
-    lu, local = folders.load_result(root / "lu"), folders.load_result(root / "local")
+    lu, local = load_result(root / "lu"), load_result(root / "local")
     assert layout.trial_key(lu) == layout.trial_key(local) and layout.trial_key(lu)[0]
     other = estimate(study["trial"].window(1, 30), [study["cals"]["extended"]], method="lu")
     assert layout.trial_key(other) != layout.trial_key(lu)
@@ -88,7 +87,7 @@ def test_estimates_of_one_trial_share_a_trial_key(study):
 
 # --------------------------------------------------------------------------- figures
 def test_angle_figure_draws_band_median_map_and_baselines(study):
-    for result in (study["posterior"], folders.load_result(study["root"] / "sample")):
+    for result in (study["posterior"], load_result(study["root"] / "sample")):
         axes = fg.plot_angles(result, {"local": study["local"], "lu": study["lu"]}, title="flexion_2s")
         post = study["posterior"]
         for j, ax in enumerate(axes):
@@ -154,7 +153,7 @@ def test_angle_figure_refuses_a_truth_that_is_not_the_results(study):
 
 def test_residual_and_diagnostics_figures_of_real_results(study):
     proposed = study["proposed"].residual_columns()
-    axes = fg.plot_residuals(folders.load_result(study["root"] / "proposed"))
+    axes = fg.plot_residuals(load_result(study["root"] / "proposed"))
     lam = [k for k in proposed if k.startswith("lambda_")]
     assert axes[2].get_ylabel() == "interpolation weight λ" and lam  # the shape interpolates: its λ drawn
     np.testing.assert_allclose(axes[2].lines[0].get_ydata(), proposed[lam[0]], atol=1e-6)
@@ -192,7 +191,7 @@ def test_every_figure_takes_a_result_or_the_path_of_its_folder(study):
     frame = mcmc.worst_frame(posterior.diagnostics)
     expected = fg.plot_band_parts(posterior.diagnostics)[0].lines[0].get_ydata()
     rhat = np.asarray(posterior.diagnostics["per_frame"]["rhat_flexion"], float)
-    for given in (posterior, root / "sample", str(root / "sample"), folders.load_result(root / "sample")):
+    for given in (posterior, root / "sample", str(root / "sample"), load_result(root / "sample")):
         np.testing.assert_allclose(fg.plot_band_parts(given)[0].lines[0].get_ydata(), expected)
         np.testing.assert_allclose(fg.plot_diagnostics(given)[0].lines[0].get_ydata(), rhat)
         assert mcmc.worst_frame(given) == frame
@@ -225,7 +224,7 @@ def test_figures_refuse_a_result_of_another_kind_in_one_sentence(study):
 
 
 def test_compare_figure_from_memory_and_folder(study):
-    for result in (study["compare"], folders.load_result(study["root"] / "compare")):
+    for result in (study["compare"], load_result(study["root"] / "compare")):
         axes = fg.plot_compare(result)
         names = [r["candidate"] for r in result.table]
         assert [t.get_text() for t in axes[0].get_yticklabels()] == names
@@ -244,7 +243,7 @@ def test_compare_figure_from_memory_and_folder(study):
 
 
 def test_a_method_has_one_colour_in_every_figure(study):
-    local = folders.load_result(study["root"] / "local")
+    local = load_result(study["root"] / "local")
     posterior = fg.plot_angles(study["posterior"], {"local (rigid)": local, "lu (rigid)": study["lu"]})
     overview = fg.plot_angles(study["proposed"], {"lu (rigid)": study["lu"], "local (rigid)": local},
                               label="proposed (linear)")
@@ -262,17 +261,17 @@ def test_normalised_curve_recovers_the_turning_point_and_extremes():
     turn = 1.0  # the turning point at one third of the trial: normalised time 0.5 must land on it
     phase = np.where(t <= turn, t / turn, 1 + (t - turn) / (t[-1] - turn))
     angle = 5 + 95 * (0.5 + 0.5 * np.cos(np.pi * phase))  # flexed (100) -> extended (5) -> flexed
-    u, y = curves.normalise_curve(t, angle, 5.0, 100.0)
+    u, y = normalise_curve(t, angle, 5.0, 100.0)
     assert u[0] == 0 and u[-1] == 1 and u.size == 101
     np.testing.assert_allclose(y[[0, 50, 100]], [1.0, 0.0, 1.0], atol=1e-3)
     np.testing.assert_allclose(y, 0.5 + 0.5 * np.cos(2 * np.pi * u), atol=2e-3)
     gappy = angle.copy()
     gappy[200:210] = np.nan
-    assert np.isnan(curves.normalise_curve(t, gappy, 5.0, 100.0)[1]).any()
+    assert np.isnan(normalise_curve(t, gappy, 5.0, 100.0)[1]).any()
     with pytest.raises(ValueError, match="Expected two different calibrated extremes"):
-        curves.normalise_curve(t, angle, 5.0, 5.0)
+        normalise_curve(t, angle, 5.0, 5.0)
     with pytest.raises(ValueError, match="Expected a turning point inside the trial"):
-        curves.normalise_curve(t, t, 0.0, 3.0)
+        normalise_curve(t, t, 0.0, 3.0)
 
 
 def test_normalised_view_across_subjects(study):
@@ -298,7 +297,7 @@ def test_mcmc_plots_of_one_frame(study):
     per = d["per_frame"]
     worst = max(max(per[f"rhat_{a}"][i] for a in cv.ANGLE_NAMES) for i in range(len(per["frame"])))
     assert max(per[f"rhat_{a}"][per["frame"].index(frame)] for a in cv.ANGLE_NAMES) == worst
-    loaded = folders.load_result(study["root"] / "sample")
+    loaded = load_result(study["root"] / "sample")
     dt = loaded.datatree  # an attribute, as on the in-memory result
     # the saved (compact) posterior keeps every angle's draws
     sizes = study["posterior"].datatree["posterior"]["flexion"].sizes
@@ -407,7 +406,8 @@ def test_compare_command_writes_tables_figure_and_words(study, tmp_path, capsys)
     assert lines[0] == "candidate,elpd,se,elpd_diff,dse,p_loo,warning,n_refit,dse_blocks"
     best, other = (line.split(",")[0] for line in lines[1:3])
     assert re.search(rf"{best} is best; {other} is worse by [\d.]+ ± [\d.]+ \(", stdout)
-    refits = re.search(r"refitted exactly where Pareto k > 0.7, or above ArviZ's lower limit for the draws kept: (\w+) (\d+), (\w+) (\d+)", stdout)
+    refits = re.search(r"refitted exactly where Pareto k > 0.7, or above ArviZ's lower limit for the draws kept: "
+                       r"(\w+) (\d+), (\w+) (\d+)", stdout)
     import csv
 
     table = list(csv.DictReader(lines))
@@ -450,8 +450,8 @@ def test_report_reads_a_batch_folder(tmp_path):
         '[curves.flexion]\ntrials = ["flexion_*"]\nangle = "flexion"\nzero = "extended"\none = "flexed"\n'
     )
     run_study(load_study(study_file), tmp_path / "out", progress=False)
-    assert folders.folder_kind(tmp_path / "out") == "batch"
-    result = folders.load_result(tmp_path / "out")
+    assert folder_kind(tmp_path / "out") == "batch"
+    result = load_result(tmp_path / "out")
     assert result.label == "tiny (4 units, 0 failed)"
     page = html.render_report([result])
     assert "Study: tiny" in page and "Normalised curves across subjects" in page
@@ -485,7 +485,7 @@ def test_cycle_figure_and_key_value_table_from_the_folders_files(study, tmp_path
 
     shutil.copytree(study["root"] / "sample", tmp_path / "gait")
     _gait_tables(tmp_path / "gait")
-    folder = folders.load_result(tmp_path / "gait")
+    folder = load_result(tmp_path / "gait")
     assert folder.has_cycles and folder.cycle_curves.labels == ("1", "2", "3", "mean")
     flexion = fg.plot_cycles(tmp_path / "gait")[0]
     assert sum(isinstance(c, PolyCollection) for c in flexion.collections) == 2  # absolute and session bands
@@ -495,7 +495,7 @@ def test_cycle_figure_and_key_value_table_from_the_folders_files(study, tmp_path
     np.testing.assert_allclose(off.get_xdata(), [60, 60], atol=1e-5)
     absolute, session = (c.get_paths()[0].vertices[:, 1] for c in flexion.collections[:2])
     assert np.ptp(absolute) > np.ptp(session)  # the offset's ±1.8 deg widens only the absolute band
-    page = html.render_report([folder, folders.load_result(study["root"] / "sample")])
+    page = html.render_report([folder, load_result(study["root"] / "sample")])
     # the mean cycle's swing peak: 62 deg, ±1.8 (90 % of offsets ±2), cycles 60, 62, 64 (SD 2); the
     # within-session draws have no offset: an interval of one value
     assert ("<td>peak flexion swing</td><td>mean</td><td>62.0 [60.2, 63.8] deg</td><td>[62.0, 62.0] deg</td>"
@@ -521,7 +521,7 @@ def test_forest_plot_of_key_values_across_subjects(tmp_path):
         table[column] = np.array([r[k] for r in rows], dtype=object)
     table["quantity_unit"] = np.array(["deg"] * len(rows), dtype=object)
     write_csv(tmp_path / "key_values.csv", table)
-    study = folders.load_result(tmp_path)
+    study = load_result(tmp_path)
     axes = fg.plot_key_values_forest(tmp_path)
     assert [ax.get_title() for ax in axes] == ["peak flexion swing", "rom flexion"]  # only those it has
     swing = axes[0].lines  # per unit from the top: its interval, then its median
@@ -710,8 +710,8 @@ def test_report_draws_the_truth_in_the_figures_of_its_trial_and_scores_the_candi
     assert paths["angles"].read_bytes() == path.read_bytes()  # the folder keeps the truth it was scored against
     meta = json.loads(paths["meta"].read_text(encoding="utf-8"))
     assert meta["provenance"]["inputs"]["trial"]["sha256"] == study["lu"].provenance["inputs"]["trial"]["sha256"]
-    results = [folders.load_result(root / n) for n in ("local", "lu", "proposed", "sample", "compare")]
-    page = html.render_report([*results, folders.load_result(tmp_path / "truth")])
+    results = [load_result(root / n) for n in ("local", "lu", "proposed", "sample", "compare")]
+    page = html.render_report([*results, load_result(tmp_path / "truth")])
     note = "Thin solid black: the true angles ("
     # the overview, three estimates, the posterior, the comparison's figure and its two candidates
     assert page.count(note) == 1 + 3 + 1 + 1 + 2
@@ -726,13 +726,13 @@ def test_report_draws_the_truth_in_the_figures_of_its_trial_and_scores_the_candi
     assert html._e(truth_module.describe_pick(table[0]["candidate"], errors)) in page
     # the truth of another trial file is drawn nowhere, and the comparison gets no RMSE
     truth_module.save_truth(tmp_path / "other", scored, path, trial=subject / "flexion_4s.trc")
-    other = html.render_report([folders.load_result(root / "lu"), folders.load_result(root / "compare"),
-                                folders.load_result(tmp_path / "other")])
+    other = html.render_report([load_result(root / "lu"), load_result(root / "compare"),
+                                load_result(tmp_path / "other")])
     assert note not in other and "RMSE against the truth" not in other
     # a truth that stops short of the result's frames is left out with a sentence; the report is still made
     write_csv(tmp_path / "truth_short.csv", {k: v[:10] for k, v in truth.items()})
     truth_module.save_truth(tmp_path / "short", scored, tmp_path / "truth_short.csv", trial=subject / "flexion_2s.trc")
-    short = html.render_report([folders.load_result(root / "lu"), folders.load_result(tmp_path / "short")])
+    short = html.render_report([load_result(root / "lu"), load_result(tmp_path / "short")])
     assert note not in short and "is not drawn: Expected a truth that covers every frame of the result" in short
 
 

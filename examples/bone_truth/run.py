@@ -47,9 +47,9 @@ from pathlib import Path
 
 import numpy as np
 
-from probskin.errors import InputError
 from probskin.calibration import Calibration
 from probskin.datasets.examples import find_example, get_example
+from probskin.errors import InputError
 from probskin.estimation import estimate
 from probskin.inference import SamplerSettings, sample
 from probskin.readers.sta_data import STASample, nominal_landmarks, read_sta

@@ -33,10 +33,10 @@ from pathlib import Path
 
 import numpy as np
 
-from probskin.errors import InputError
 from probskin.calibration import calibrate, read_trial
 from probskin.config.model import load_model
 from probskin.datasets.examples import find_example
+from probskin.errors import InputError
 from probskin.estimation import estimate
 from probskin.inference import SamplerSettings, sample
 from probskin.normalised import agreement

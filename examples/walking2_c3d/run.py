@@ -33,11 +33,11 @@ from pathlib import Path
 
 import numpy as np
 
-from probskin.errors import InputError
 from probskin import conventions as cv
 from probskin.calibration import Calibration, calibrate, read_trial
 from probskin.config.model import KneeModel, load_model
 from probskin.datasets.examples import find_example
+from probskin.errors import InputError
 from probskin.estimation import estimate
 from probskin.kinematics import knee_angles
 from probskin.kinematics.rigid import MIN_MARKERS

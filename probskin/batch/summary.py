@@ -18,6 +18,7 @@ internal/external rotation (Fig. 2 and 3).
 from __future__ import annotations
 
 import warnings
+from functools import cache
 from pathlib import Path
 from typing import Mapping, Sequence
 
@@ -59,8 +60,6 @@ def _unit_loader():
     """``load(unit)``: a finished unit's result, read through its type
     (:func:`probskin.results.read.load_result`) once per summary, however many curves and key
     values take it; the summary takes bands and key values, so a sample's draws stay unopened."""
-    from functools import cache
-
     from probskin.results.read import load_result
 
     read = cache(lambda folder: load_result(folder, draws=False))

@@ -35,9 +35,9 @@ from probskin.calibration.static import Calibration
 from probskin.errors import InputError
 from probskin.estimation.problem import frame_parameters, set_visibility
 from probskin.inference.ensemble import SamplingWarning, sample_frames
-from probskin.pool import ordered_map
 from probskin.inference.posterior import FramePosterior, laplace_fit, model_constants, prepare_model
 from probskin.inference.settings import chain_options
+from probskin.pool import ordered_map
 from probskin.shapes import ShapeModel
 
 __all__ = ["refit_left_out", "posterior_theta", "posterior_frame_parameters"]
