@@ -52,8 +52,9 @@ import warnings
 from dataclasses import dataclass, replace
 from pathlib import Path
 
-import numpy as np
 import bonetruth_fit
+import numpy as np
+from bench_sample import honest_coverage, honest_wide, tail_count
 from bonetruth_fit import (  # noqa: F401  (the tests read the fit's machinery through this module)
     CI,
     LITERATURE_LAG_S,
@@ -103,6 +104,13 @@ NOMINAL = {
     "CSUOHIO": (0.245 * 1.87, 0.246 * 1.87, 0.052 * 1.87, 0.039 * 1.87),
     "LMAM": (0.245 * 1.67, 0.246 * 1.67, 0.052 * 1.67, 0.039 * 1.67),
 }
+#: A trial's band is judged against what an exactly honest band would leave (the per-subject
+#: criterion of docs/validation.md): trials below this coverage, and trials whose mean width exceeds
+#: this many times the posterior median's RMSE (the acceptance's "no trial below 0.5" and "no trial
+#: wider than 6 × its own RMSE").
+LOW_COVERAGE, WIDE_RATIO = 0.5, 6.0
+#: The acceptance's interval for a table's mean coverage.
+TARGET_COVERAGE = (0.85, 0.95)
 #: Sampling rate the bands are scored at (every k-th frame of faster recordings), Hz.
 SCORE_RATE_HZ = 50.0
 #: A cluster kept its place between two trials if its markers, fitted rigidly from one trial's
@@ -277,6 +285,7 @@ def score(c: Case, n_postures: int, prior: dsc.DiscrepancyPrior, jobs: int, land
                 rmse_median=rms(med - truth), rmse_map=rms(mp - truth), ok=ok.mean(),
                 ess=r.diagnostics.get("landmark_posterior", {}).get("ess", np.nan),
                 amplitude=np.array([amp[s]["median"] for s in cv.SEGMENTS]) if amp else np.ones(2),
+                honest_coverage=honest_coverage(r), honest_wide=honest_wide(r, WIDE_RATIO),
                 curves=(r.time_s[ok], truth, lo, hi, med))
 
 
@@ -325,7 +334,35 @@ def table(rows: list[tuple[str, dict]], title: str) -> dict:
           f"(widest trial {fmt(widest, '{:.1f}')}) | | {fmt(mean['coverage_tibia'])} |")
     print(f"median / MAP RMSE ratio per angle: {fmt(mean['rmse_median'] / mean['rmse_map'], '{:.3f}')}; "
           f"median - MAP RMSE, deg: {fmt(mean['rmse_median'] - mean['rmse_map'], '{:+.3f}')}")
+    if all("honest_wide" in s for _, s in rows):
+        honest(rows)
     return mean
+
+
+def honest(rows: list[tuple[str, dict]], n: int = 4000) -> None:
+    """What an exactly honest band would leave on these trials, each trial's posterior draws taken
+    in turn as its truth (the per-subject criterion of docs/validation.md): the mean coverage's
+    95 % interval (one draw per trial, ``n`` times) and its chance of falling in
+    :data:`TARGET_COVERAGE`, and the number of trials below
+    :data:`LOW_COVERAGE` and wider than :data:`WIDE_RATIO` × their RMSE, beside the measured ones."""
+    rng = np.random.default_rng(0)
+    per_draw = [s["honest_coverage"] for _, s in rows]  # each (draws, 3)
+    means = np.mean([c[rng.integers(0, len(c), n)] for c in per_draw], axis=0)  # (n, 3)
+    lo, hi = np.quantile(means, [0.025, 0.975], axis=0)
+    measured = np.mean([s["coverage"] for _, s in rows], axis=0)
+    target = np.mean((means >= TARGET_COVERAGE[0]) & (means <= TARGET_COVERAGE[1]), axis=0)
+    print(f"an exactly honest band's mean coverage over these {len(rows)} trials: 95 % within "
+          + " / ".join(f"[{a:.2f}, {b:.2f}]" for a, b in zip(lo, hi)) + f" (measured {fmt(measured)}); in "
+          f"[{TARGET_COVERAGE[0]:g}, {TARGET_COVERAGE[1]:g}] with chance {fmt(target)}")
+    width_ratio = np.array([s["width"] / np.maximum(s["rmse_median"], 1e-9) for _, s in rows])
+    for what, count, chances in (
+            (f"below {LOW_COVERAGE:g} coverage", np.array([s["coverage"] for _, s in rows]) < LOW_COVERAGE,
+             np.array([(c < LOW_COVERAGE).mean(axis=0) for c in per_draw])),
+            (f"wider than {WIDE_RATIO:g} x their RMSE", width_ratio > WIDE_RATIO,
+             np.array([s["honest_wide"] for _, s in rows]))):
+        print(f"trials {what}: {fmt(count.sum(axis=0), '{:d}')} of {len(rows)}; an exactly honest band leaves "
+              f"{fmt(chances.sum(axis=0), '{:.1f}')} on average, at most "
+              f"{fmt([tail_count(chances[:, j]) for j in range(3)], '{:d}')} at 95 %")
 
 
 def palpated(c: Case, rng: np.random.Generator, sd_mm=None) -> dict[str, np.ndarray]:
@@ -358,7 +395,8 @@ def palpated_rows(all_cases, labs, prior_of, draws: int, jobs: int, n_postures: 
         rng = np.random.default_rng(np.random.SeedSequence([2026, labs.index(c.lab), c.scored.size]))
         runs = [score(c, n_postures, prior_of(c), jobs, palpated(c, rng, sd_mm), seed=k, session=session)
                 for k in range(draws)]
-        rows.append((c.name, {k: np.mean([d[k] for d in runs], axis=0) for k in runs[0] if k != "curves"}))
+        rows.append((c.name, {k: np.mean([d[k] for d in runs], axis=0) for k in runs[0]
+                              if k not in ("curves", "honest_coverage", "honest_wide")}))  # one band's, not a mean's
     return rows
 
 

@@ -173,21 +173,44 @@ def chosen_trials(subject, family: str, rng, chosen, step: int):
                                                  source=motion.source), truth[::step]
 
 
-def honest_low(result, threshold: float = 0.6) -> np.ndarray:
-    """Per angle, the chance that this subject's coverage falls below ``threshold`` if the band
-    were exactly honest: each posterior draw taken in turn as the truth, shape (3,).
-
-    A draw is a whole trajectory (its landmark offset and discrepancy are shared by every frame,
-    as a real subject's are), so its coverage by the band is what the band's own model says one
-    subject's coverage is; how often it falls below ``threshold`` depends on how much of the
-    band is a per-trial offset, which is what the measured count is to be judged against."""
-    ok = result.frame_ok
+def _band_draws(result) -> np.ndarray:
+    """The absolute band's posterior draws of the frames with a band, (draws, frames, 3) rad."""
     post = result.datatree["posterior"]
     draws = np.stack([np.deg2rad(post[a].sel(band="absolute").values) for a in ANGLE_NAMES],
                      axis=-1)  # chain, draw, frame, angle
-    draws = draws.reshape(-1, *draws.shape[2:])[:, ok]
-    inside = (draws >= result.lower[ok]) & (draws <= result.upper[ok])
-    return (inside.mean(axis=1) < threshold).mean(axis=0)
+    return draws.reshape(-1, *draws.shape[2:])[:, result.frame_ok]
+
+
+def honest_coverage(result) -> np.ndarray:
+    """Each posterior draw's coverage by the band, taken as the truth, shape (draws, 3): what the
+    band's own model says this subject's coverage is, draw by draw.
+
+    A draw is a whole trajectory (its landmark offset and discrepancy are shared by every frame,
+    as a real subject's are), so how its coverage spreads depends on how much of the band is a
+    per-trial offset, which is what a measured coverage is to be judged against."""
+    ok, draws = result.frame_ok, _band_draws(result)
+    return ((draws >= result.lower[ok]) & (draws <= result.upper[ok])).mean(axis=1)
+
+
+def honest_low(result, threshold: float = 0.6) -> np.ndarray:
+    """Per angle, the chance that this subject's coverage falls below ``threshold`` if the band
+    were exactly honest (:func:`honest_coverage`), shape (3,)."""
+    return (honest_coverage(result) < threshold).mean(axis=0)
+
+
+def honest_wide(result, ratio: float = 6.0) -> np.ndarray:
+    """Per angle, the chance that the band's mean width exceeds ``ratio`` × the posterior median's
+    RMSE if the band were exactly honest: each posterior draw taken in turn as the truth, shape (3,).
+
+    A trial's error is one draw of a smooth artefact, so even an exactly honest band is many
+    times its own trial's RMSE when that draw happens to stay near the median (a shared offset
+    that happens to be small); this is the chance of it, which a measured count of trials wider
+    than ``ratio`` × their RMSE is to be judged against."""
+    ok = result.frame_ok
+    draws = _band_draws(result)
+    width = np.mean((result.upper - result.lower)[ok], axis=0)
+    rmse = np.sqrt(np.mean((result.median[ok] - draws) ** 2, axis=1))  # (draws, 3)
+    return (width > ratio * rmse).mean(axis=0)
 
 
 def tail_count(p: np.ndarray, q: float = 0.95) -> int:

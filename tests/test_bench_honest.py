@@ -13,7 +13,7 @@ import xarray as xr
 from scipy import stats
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
-from bench_sample import honest_low, tail_count  # noqa: E402
+from bench_sample import honest_low, honest_wide, tail_count  # noqa: E402
 
 from probskin.conventions import ANGLE_NAMES  # noqa: E402
 
@@ -34,7 +34,7 @@ def _result(draws_deg: np.ndarray, ci: float = 0.9):
     posterior = {a: xr.DataArray(draws_deg[None, ..., j, None], dims=("chain", "draw", "frame", "band"),
                                  coords={"band": ["absolute"]}) for j, a in enumerate(ANGLE_NAMES)}
     return SimpleNamespace(frame_ok=np.ones(draws_deg.shape[1], bool), lower=lo, upper=hi,
-                           datatree={"posterior": posterior})
+                           median=np.median(np.deg2rad(draws_deg), axis=0), datatree={"posterior": posterior})
 
 
 def test_a_purely_systematic_error_leaves_a_tenth_of_subjects_below():
@@ -57,3 +57,21 @@ def test_half_offset_half_scatter_matches_the_gaussian_calculation():
     n = 6000
     draws = np.sqrt(0.6) * rng.standard_normal((n, 1, 3)) + np.sqrt(0.4) * rng.standard_normal((n, 400, 3))
     np.testing.assert_allclose(honest_low(_result(draws)), 0.055, atol=0.012)
+
+
+def test_a_purely_systematic_error_is_six_times_narrower_than_the_band_as_often_as_the_normal_says():
+    # one offset z·σ per trial: the 90 % band is 3.29 σ wide and the RMSE is |z| σ, so the band
+    # exceeds 6 × the RMSE when |z| < 3.29 / 6
+    rng = np.random.default_rng(3)
+    offsets = rng.standard_normal((8000, 1, 3)) * 2.0
+    p = honest_wide(_result(np.broadcast_to(offsets, (8000, 40, 3)).copy()))
+    expected = 2 * stats.norm.cdf(2 * stats.norm.ppf(0.95) / 6.0) - 1
+    np.testing.assert_allclose(p, expected, atol=0.015)
+
+
+def test_an_error_new_on_every_frame_is_never_six_times_narrower_than_the_band():
+    # the RMSE over 50 frames is close to σ and the band 3.29 σ wide
+    rng = np.random.default_rng(4)
+    p = honest_wide(_result(rng.standard_normal((4000, 50, 3)) * 3.0))
+    np.testing.assert_array_equal(p, 0.0)
+    assert np.all(honest_wide(_result(rng.standard_normal((4000, 50, 3)) * 3.0), ratio=3.0) > 0.5)
