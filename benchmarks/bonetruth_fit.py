@@ -121,7 +121,7 @@ def linearise(c, n_postures: int, jobs: int) -> Linearised:
                       [by_name[name] for name in shape.calibration_names])
 
 
-def _pinned2(x: np.ndarray, xc: np.ndarray, w: np.ndarray, scale: float) -> np.ndarray:
+def pinned_distance2(x: np.ndarray, xc: np.ndarray, w: np.ndarray, scale: float) -> np.ndarray:
     """Squared effective distance of inputs ``x`` (n,) from postures at ``xc`` (P,) interpolated with
     weights ``w`` (n, P), for a squared-exponential kernel of length ``scale`` (as
     :func:`probskin.inference.discrepancy.effective_distance`)."""
@@ -166,7 +166,7 @@ def segment_parts(d: Linearised, prior: dsc.DiscrepancyPrior, part: str = "all")
     :func:`probskin.inference.discrepancy.draw_perturbations` draws them."""
     rot, tr = np.asarray(prior.rotation_rate), np.asarray(prior.translation_rate)
     # the effective distance of :func:`probskin.inference.discrepancy.effective_distance`
-    q2 = np.stack([_pinned2(d.map_angles[:, i], d.posture_angles[:, i], d.weights, ell)
+    q2 = np.stack([pinned_distance2(d.map_angles[:, i], d.posture_angles[:, i], d.weights, ell)
                    for i, ell in zip(dsc.INPUT_INDEX, prior.length_scale)], axis=1)
     inputs = np.array(PART_INPUTS[part])
     dist2 = (q2 + d.rate2 * prior.lag_s**2) * inputs                # (n, 2)
@@ -216,18 +216,30 @@ def trial_loglik(d: Linearised, prior: dsc.DiscrepancyPrior) -> float:
 def coverage(d: Linearised, prior: dsc.DiscrepancyPrior) -> np.ndarray:
     """The share of the case's frames whose error lies inside the 90 % band (the scale mixture's
     equal-tailed interval), per angle."""
-    sd = np.sqrt(_mixture_variance(d, prior))
-    inside = np.mean(2 * norm.cdf(np.abs(d.err) / sd) - 1, axis=(0, 1))  # P(|E| < |e|) under the mixture
-    return np.mean(inside < CI, axis=0)
+    return mixture_coverage(_mixture_variance(d, prior), d.err)
 
 
 def band_width(d: Linearised, prior: dsc.DiscrepancyPrior) -> np.ndarray:
-    """Each frame's 90 % band width of the scale mixture, (n, 3) rad (bisection)."""
-    sd = np.sqrt(_mixture_variance(d, prior))
-    lo, hi = np.zeros(d.err.shape), 10 * sd.max(axis=(0, 1))
+    """Each frame's 90 % band width of the scale mixture, (n, 3) rad."""
+    return mixture_width(_mixture_variance(d, prior))
+
+
+def mixture_coverage(variance: np.ndarray, err: np.ndarray) -> np.ndarray:
+    """The share of frames whose error ``err`` (n, 3) lies inside the 90 % equal-tailed interval of
+    an equal-weight mixture of zero-mean normals of ``variance`` (..., n, 3), per angle."""
+    sd = np.sqrt(variance).reshape(-1, *err.shape)
+    inside = np.mean(2 * norm.cdf(np.abs(err) / sd) - 1, axis=0)  # P(|E| < |e|) under the mixture
+    return np.mean(inside < CI, axis=0)
+
+
+def mixture_width(variance: np.ndarray) -> np.ndarray:
+    """Each frame's 90 % interval width of the mixture of :func:`mixture_coverage`, (n, 3) rad
+    (bisection)."""
+    sd = np.sqrt(variance).reshape(-1, *variance.shape[-2:])
+    lo, hi = np.zeros(sd.shape[1:]), 10 * sd.max(axis=0)
     for _ in range(40):
         q = 0.5 * (lo + hi)
-        low = np.mean(2 * norm.cdf(q / sd) - 1, axis=(0, 1)) < CI
+        low = np.mean(2 * norm.cdf(q / sd) - 1, axis=0) < CI
         lo, hi = np.where(low, q, lo), np.where(low, hi, q)
     return lo + hi  # twice the midpoint
 
