@@ -114,6 +114,7 @@ def test_the_amplitudes_posterior_covers_the_amplitude_the_mismatch_was_drawn_wi
                                          _posture({"thigh": moved[0], "shank": moved[1]}, [90, 0, 0])])
     assert np.all(moving.quantiles([0.5])[:, 0] > 2.0)
     assert "thigh" in amplitude_sentence(moving.to_dict()) and "mismatch" in moving.to_dict()["evidence"]
+    assert "second static" not in amplitude_sentence(moving.to_dict())  # the statics were evidence
     with pytest.raises(ValueError, match="Expected an artefact amplitude summary"):
         amplitude_sentence({"thigh": {}})
 
@@ -158,6 +159,7 @@ def test_postures_that_differ_in_rotation_only_leave_the_amplitude_its_hyperprio
     rotated = amplitude_posterior(prior, [_posture({"thigh": base, "shank": base}, [90, 0, -25]),
                                           _posture({"thigh": turned, "shank": turned}, [90, 0, 25])])
     assert rotated.z is None and rotated.to_dict()["evidence"].startswith("none (no two postures that differ in flexion")
+    assert "second static" in amplitude_sentence(rotated.to_dict())
     np.testing.assert_allclose(rotated.weights, hyper.weights)
     flexed = amplitude_posterior(prior, [_posture({"thigh": base, "shank": base}, [5, 0, 0]),
                                          _posture({"thigh": turned, "shank": turned}, [90, 0, 0])])

@@ -329,6 +329,13 @@ def amplitude_posterior(prior: DiscrepancyPrior, calibrations: Sequence) -> Ampl
     return AmplitudePosterior(grid, w, s, nu, evidence.z(prior.mismatch_ratio))
 
 
+#: What ``probskin sample`` adds when the trial's statics are no evidence on its amplitude: the
+#: bone-level trials' mean band widths, each lab left out, with one posture and with two
+#: (docs/validation.md, "Leave one lab out": 13.4 / 14.1 / 16.4° against 7.2 / 7.5 / 9.3°).
+SECOND_STATIC_ADVICE = ("A second static at another flexion (60-90 deg) pins the artefact there and gives the trial "
+                        "its own amplitude: on the bone-level trials, each lab left out, it about halved the bands.")
+
+
 def amplitude_sentence(summary) -> str:
     """One line of the artefact's amplitude per segment, as ``probskin sample`` prints it.
 
@@ -346,8 +353,10 @@ def amplitude_sentence(summary) -> str:
         cells = "; ".join(f"{seg} {float(summary[seg]['median']):.2f} [{float(summary[seg]['lower']):.2f}, "
                           f"{float(summary[seg]['upper']):.2f}]" for seg in cv.SEGMENTS)
         lo, hi = summary["prior_interval"]
+        advice = "" if "mismatch_z" in summary else " " + SECOND_STATIC_ADVICE
         return (f"Artefact amplitude against the prior learned across labs (median [90 %], given "
-                f"{summary['evidence']}): {cells}; across trials it spans [{float(lo):.2f}, {float(hi):.2f}].")
+                f"{summary['evidence']}): {cells}; across trials it spans [{float(lo):.2f}, {float(hi):.2f}]."
+                + advice)
     except (KeyError, TypeError, ValueError):
         raise InputError("Expected an artefact amplitude summary with thigh, shank, prior_interval and evidence, "
                          "got another record.") from None
