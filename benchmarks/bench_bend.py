@@ -1,4 +1,4 @@
-"""How far the clusters' rigid motion on the bone departs from a straight line between two statics: bone truth against the project simulator.
+"""How far the clusters' rigid motion on the bone departs from a straight line between two statics: bone truth against the simulators.
 
 Two calibrated postures remove whatever of the artefact is linear in flexion between them, so
 what a two-posture band must hold is the rest. This script measures that rest directly on the
@@ -10,10 +10,12 @@ rotation over the trial and the share of it left.
 
 - Bone truth: the ISB STA open data's development samples (never NTU), the frames scored at
   about 50 Hz, the postures chosen as ``bench_bonetruth.py`` chooses them.
-- The project simulator (``Subject``, realistic artefact, no marker noise): its flexion-driven
-  trials, the markers carried into the true bone frames.
+- Both simulator families (no marker noise): their flexion-driven trials (``--trials``: the
+  project family's flexion and swing, the modal family's flexion and gait by default), the markers
+  carried into the true anatomical frames, which are fixed to the bone.
 
-    python benchmarks/bench_bend.py [--data DIR] [--subjects 12] [--seed 100] [--trials flexion_4s,swing_4s]
+    python benchmarks/bench_bend.py [--data DIR] [--subjects 12] [--seed 100]
+                                    [--trials project:flexion_4s,project:swing_4s,modal:flexion_4s,modal:gait]
 
 A simulator whose artefact is nearly linear in flexion leaves little for the band to hold: its
 two-posture flexion bands then look too wide, though they are right for real artefact.
@@ -30,6 +32,16 @@ from bench_bonetruth import DATA, cases
 from scipy.spatial.transform import Rotation
 
 from probskin.simulate import SimOptions, Subject
+from probskin.simulate.modal import ModalOptions, ModalSubject
+
+#: Each family's subject, drawn without marker noise, and its record of a trial (the true knee
+#: angles, frames and knee centre beside the markers).
+FAMILIES = {
+    "project": (lambda rng: Subject.random(rng, SimOptions(noise_mm=0.0)),
+                lambda subject, trial, rng: vars(subject.record(trial, rng))),
+    "modal": (lambda rng: ModalSubject.random(rng, ModalOptions(noise_mm=0.0)),
+              lambda subject, trial, rng: subject.motion_record(trial, rng)),
+}
 
 
 def rigid_motion(markers: np.ndarray, reference: int) -> np.ndarray:
@@ -57,8 +69,8 @@ def bend(motion: np.ndarray, flexion: np.ndarray, extended: int, flexed: int) ->
     along = (flexion - flexion[extended]) / (flexion[flexed] - flexion[extended])
     left = motion - along[:, None] * motion[flexed][None]
     seen = np.all(np.isfinite(left), axis=1)
-    rms = lambda a: float(np.rad2deg(np.sqrt(np.mean(np.sum(a[seen] ** 2, axis=1)))))  # noqa: E731
-    return rms(motion), rms(left)
+    total, rest = (float(np.rad2deg(np.sqrt(np.mean(np.sum(a[seen] ** 2, axis=1))))) for a in (motion, left))
+    return total, rest
 
 
 def postures(flexion: np.ndarray) -> tuple[int, int]:
@@ -81,19 +93,23 @@ def bone_rows(folder: Path) -> list[tuple[str, str, float, float]]:
     return rows
 
 
-def simulated_rows(n: int, seed: int, trials: list[str]) -> list[tuple[str, str, float, float]]:
+def simulated_rows(family: str, n: int, seed: int, trials: list[str]) -> list[tuple[str, str, float, float]]:
+    """Per subject, trial and segment of ``family``: the RMS rotation and what the line leaves, deg."""
+    draw, record = FAMILIES[family]
     rows = []
     for k, child in enumerate(np.random.SeedSequence(seed).spawn(n)):
         rng = np.random.default_rng(child)
-        subject = Subject.random(rng, SimOptions(noise_mm=0.0))
+        subject = draw(rng)
         for trial in trials:
-            rec = subject.record(trial, rng)
-            flexion = rec.angles[:, 0]
+            rec = record(subject, trial, rng)
+            flexion = rec["truth" if "truth" in rec else "angles"][:, 0]
             extended, flexed = postures(flexion)
-            for seg, R in (("thigh", rec.R_lab_thigh), ("shank", rec.R_lab_shank)):
-                columns = [rec.trial.labels.index(x) for x in subject.cluster_labels(seg)]
-                lab = rec.trial.positions_m[:, columns] - rec.kjc_lab[:, None]
-                markers = np.einsum("nji,nmj->nmi", R, lab)  # into the true anatomical (bone-fixed) frame
+            labels = rec["trial"].labels
+            for seg in ("thigh", "shank"):
+                names = (subject.cluster_labels(seg) if family == "project" else subject.cluster_labels[seg])
+                columns = [labels.index(x) for x in names]
+                lab = rec["trial"].positions_m[:, columns] - rec["kjc_lab"][:, None]
+                markers = np.einsum("nji,nmj->nmi", rec[f"R_lab_{seg}"], lab)  # into the true bone-fixed frame
                 rows.append((f"subject {k} {trial}", seg, *bend(rigid_motion(markers, extended), flexion,
                                                                extended, flexed)))
     return rows
@@ -112,12 +128,17 @@ def main() -> None:
     p.add_argument("--data", type=Path, default=DATA, help="folder of the development samples")
     p.add_argument("--subjects", type=int, default=12)
     p.add_argument("--seed", type=int, default=100)
-    p.add_argument("--trials", default="flexion_4s,swing_4s", help="the project simulator's trials")
+    p.add_argument("--trials", default="project:flexion_4s,project:swing_4s,modal:flexion_4s,modal:gait",
+                   help="family:trial pairs of the simulators (comma-separated)")
     args = p.parse_args()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         bone = bone_rows(args.data)
-        sim = simulated_rows(args.subjects, args.seed, [t for t in args.trials.split(",") if t])
+        chosen = [t.split(":") for t in args.trials.split(",") if t]
+        if any(len(t) != 2 or t[0] not in FAMILIES for t in chosen):
+            p.error(f"--trials: expected family:trial pairs with a family of {', '.join(FAMILIES)}, got {args.trials!r}")
+        sim = {family: simulated_rows(family, args.subjects, args.seed, [t for f, t in chosen if f == family])
+               for family in FAMILIES if any(f == family for f, _ in chosen)}
     print("The cluster's rigid rotation on its bone since the posture of least flexion (RMS over the trial, deg), "
           "and what a line in flexion through the two postures leaves:\n")
     print("| trial | segment | rotation (deg) | left by the line (deg) | share left |")
@@ -126,7 +147,9 @@ def main() -> None:
         print(f"| {name} | {seg} | {total:.1f} | {left:.1f} | {left / total:.2f} |")
     print()
     summary("bone truth", bone)
-    summary(f"project simulator ({args.subjects} subjects, {args.trials})", sim)
+    for family, rows in sim.items():
+        trials = ", ".join(t for f, t in chosen if f == family)
+        summary(f"{family} simulator ({args.subjects} subjects; {trials})", rows)
 
 
 if __name__ == "__main__":
