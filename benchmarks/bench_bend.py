@@ -28,38 +28,47 @@ import warnings
 from pathlib import Path
 
 import numpy as np
+from _common import cluster_motion
 from bench_bonetruth import DATA, cases
 from scipy.spatial.transform import Rotation
 
 from probskin.simulate import SimOptions, Subject
 from probskin.simulate.modal import ModalOptions, ModalSubject
 
-#: Each family's subject, drawn without marker noise, and its record of a trial (the true knee
-#: angles, frames and knee centre beside the markers).
+
+def _project_record(subject, trial, rng):
+    rec = subject.record(trial, rng)
+    frames = {"thigh": rec.R_lab_thigh, "shank": rec.R_lab_shank}
+    return rec.angles, rec.trial, rec.kjc_lab, frames, {seg: subject.cluster_labels(seg) for seg in frames}
+
+
+def _modal_record(subject, trial, rng):
+    rec = subject.motion_record(trial, rng)
+    frames = {"thigh": rec["R_lab_thigh"], "shank": rec["R_lab_shank"]}
+    return rec["truth"], rec["trial"], rec["kjc_lab"], frames, subject.cluster_labels
+
+
+#: Each family's subject, drawn without marker noise, and one of its trials as (true knee angles,
+#: markers, knee centre, true anatomical frames by segment, cluster labels by segment): the two
+#: families' records spell them differently.
 FAMILIES = {
-    "project": (lambda rng: Subject.random(rng, SimOptions(noise_mm=0.0)),
-                lambda subject, trial, rng: vars(subject.record(trial, rng))),
-    "modal": (lambda rng: ModalSubject.random(rng, ModalOptions(noise_mm=0.0)),
-              lambda subject, trial, rng: subject.motion_record(trial, rng)),
+    "project": (lambda rng: Subject.random(rng, SimOptions(noise_mm=0.0)), _project_record),
+    "modal": (lambda rng: ModalSubject.random(rng, ModalOptions(noise_mm=0.0)), _modal_record),
 }
 
 
 def rigid_motion(markers: np.ndarray, reference: int) -> np.ndarray:
     """Each frame's rotation vector (rad) of a cluster relative to frame ``reference``, shape (n, 3);
-    NaN where fewer than three markers are seen in both.
+    NaN where fewer than three markers are seen in both (:func:`_common.cluster_motion`).
 
     Parameters
     ----------
     markers : ndarray, shape (n_frames, n_markers, 3)
         In a frame fixed to the bone; NaN = gap.
     """
-    first = markers[reference]
-    out = np.full((markers.shape[0], 3), np.nan)
-    for t, now in enumerate(markers):
-        seen = np.all(np.isfinite(now), axis=1) & np.all(np.isfinite(first), axis=1)
-        if seen.sum() >= 3:
-            turn, _ = Rotation.align_vectors(now[seen] - now[seen].mean(axis=0), first[seen] - first[seen].mean(axis=0))
-            out[t] = turn.as_rotvec()
+    fit = cluster_motion(markers, reference)
+    out = np.full((fit.R.shape[0], 3), np.nan)
+    out[fit.valid] = Rotation.from_matrix(fit.R[fit.valid]).as_rotvec()
     return out
 
 
@@ -101,16 +110,14 @@ def simulated_rows(family: str, n: int, seed: int, trials: list[str]) -> list[tu
         rng = np.random.default_rng(child)
         subject = draw(rng)
         for trial in trials:
-            rec = record(subject, trial, rng)
-            flexion = rec["truth" if "truth" in rec else "angles"][:, 0]
+            angles, markers, kjc, frames, clusters = record(subject, trial, rng)
+            flexion = angles[:, 0]
             extended, flexed = postures(flexion)
-            labels = rec["trial"].labels
-            for seg in ("thigh", "shank"):
-                names = (subject.cluster_labels(seg) if family == "project" else subject.cluster_labels[seg])
-                columns = [labels.index(x) for x in names]
-                lab = rec["trial"].positions_m[:, columns] - rec["kjc_lab"][:, None]
-                markers = np.einsum("nji,nmj->nmi", rec[f"R_lab_{seg}"], lab)  # into the true bone-fixed frame
-                rows.append((f"subject {k} {trial}", seg, *bend(rigid_motion(markers, extended), flexion,
+            for seg, R in frames.items():
+                columns = [markers.labels.index(x) for x in clusters[seg]]
+                lab = markers.positions_m[:, columns] - kjc[:, None]
+                bone = np.einsum("nji,nmj->nmi", R, lab)  # into the true anatomical frame, fixed to the bone
+                rows.append((f"subject {k} {trial}", seg, *bend(rigid_motion(bone, extended), flexion,
                                                                extended, flexed)))
     return rows
 

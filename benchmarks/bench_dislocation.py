@@ -44,16 +44,15 @@ from pathlib import Path
 
 import bonetruth_fit as bf
 import numpy as np
+from _common import cluster_motion
 from bench_bonetruth import DATA, cases
 from scipy.optimize import minimize
-from scipy.spatial.transform import Rotation
 from scipy.special import gammaln, logsumexp
-from scipy.stats import t as student_t
 
 from probskin import conventions as cv
 from probskin.estimation import estimate
 from probskin.inference import discrepancy as dsc
-from probskin.inference.amplitude import LOG_GRID, PART_INPUTS
+from probskin.inference.amplitude import LOG_GRID
 
 #: Joint draws of the two amplitudes each left-out trial's linearised band mixes over.
 N_AMPLITUDE_DRAWS = 64
@@ -84,23 +83,17 @@ def measure(case, prior: dsc.DiscrepancyPrior) -> dict:
 def predicted(prior: dsc.DiscrepancyPrior, cal, angles: np.ndarray, rate2: np.ndarray, part: str) -> np.ndarray:
     """The mean over frames of E|v_k − ω_k × c_k|² under ``prior`` (amplitude 1), one posture
     ``cal``, per segment (thigh, shank), m²: the part of the discrepancy ``part`` (see
-    :func:`probskin.inference.amplitude.mismatch_covariance`).
+    :func:`bonetruth_fit.component_variances`).
 
     ``angles`` (n, 3) rad are where the frames are, ``rate2`` (n, 2) the squared rates of the
     prior's inputs, (rad/s)²."""
-    pinned = np.asarray(cal.angles, float)
-    q2 = np.stack([bf.pinned_distance2(angles[:, i], pinned[None, i], np.ones((len(angles), 1)), ell)
-                   for i, ell in zip(dsc.INPUT_INDEX, prior.length_scale)], axis=1)
-    dist2 = (q2 + rate2 * prior.lag_s**2) * np.array(PART_INPUTS[part])  # (n, inputs)
-    floor = float(part != "fixed")
-    rot, tr = np.asarray(prior.rotation_rate), np.asarray(prior.translation_rate)
+    pinned = np.asarray(cal.angles, float)[None]
+    rotation, translation = bf.component_variances(prior, angles, pinned, np.ones((len(angles), 1)), rate2, part)
     out = []
     for k, seg in enumerate(cv.SEGMENTS):
         centroid = np.asarray(cal.local[seg], float).mean(axis=0)
-        var_rot = dist2 @ rot[k] ** 2 + floor * np.asarray(prior.floor_rotation)[k] ** 2  # (n, 3)
-        var_tr = dist2 @ tr[k] ** 2 + floor * float(np.asarray(prior.floor_translation)[k]) ** 2  # (n,)
         lever2 = np.sum(centroid**2) - centroid**2  # |ω_a e_a × c|² per unit ω_a²
-        out.append(float(np.mean(3 * var_tr + var_rot @ lever2)))
+        out.append(float(np.mean(3 * translation[:, k] + rotation[:, k] @ lever2)))
     return np.array(out)
 
 
@@ -115,8 +108,8 @@ def _log_evidence(r: dict, log_kappa: float, log_nu: float) -> np.ndarray:
 
 
 def _log_hyperprior(prior: dsc.DiscrepancyPrior) -> np.ndarray:
-    lp = student_t.logpdf(GRID / prior.amplitude_sd, prior.amplitude_nu)
-    lp = lp - logsumexp(lp)
+    """Both amplitudes' hyperprior on the joint grid, (G, G)."""
+    lp = bf.log_hyperprior(GRID, prior.amplitude_sd, prior.amplitude_nu)
     return lp[:, None] + lp[None, :]
 
 
@@ -144,9 +137,7 @@ def amplitude_draws(r: dict, prior: dsc.DiscrepancyPrior, theta: np.ndarray, n: 
 def bands(d, prior: dsc.DiscrepancyPrior, amplitudes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Coverage (3,) and mean width (3,) deg of a linearised band mixed over joint ``amplitudes``
     (2, n)."""
-    (th, sh), (th_fixed, sh_fixed) = bf.segment_parts(d, prior, "scaled"), bf.segment_parts(d, prior, "fixed")
-    a = amplitudes[:, :, None, None]
-    v = d.markers_sd**2 + a[0] ** 2 * th + a[1] ** 2 * sh + th_fixed + sh_fixed
+    v = bf.amplitude_variance(d, prior, amplitudes[0], amplitudes[1])
     return bf.mixture_coverage(v, d.err), np.rad2deg(bf.mixture_width(v)).mean(axis=0)
 
 
@@ -165,15 +156,9 @@ def bone_parts(case) -> dict:
     out = {}
     for seg, bone in (("thigh", thigh), ("shank", shank)):
         markers = np.stack(list(bone.markers_bone_m.values()), axis=1)  # (n_frames, markers, 3), bone frame
-        first = markers[f0]
-        offset = np.full((frames.size, 3), np.nan)
-        for i, t in enumerate(frames):
-            seen = np.all(np.isfinite(markers[t]), axis=1) & np.all(np.isfinite(first), axis=1)
-            if seen.sum() >= 3:
-                c0, ct = first[seen].mean(axis=0), markers[t][seen].mean(axis=0)
-                turn, _ = Rotation.align_vectors(markers[t][seen] - ct, first[seen] - c0)
-                offset[i] = bone.R_lab_bone[t] @ (turn.apply(centre[seg] - c0) + ct - centre[seg])
-        out[seg] = offset
+        fit = cluster_motion(markers, f0)
+        carried = fit.R[frames] @ centre[seg] + fit.t[frames]  # the knee centre the cluster carries; NaN: unseen
+        out[seg] = np.einsum("nij,nj->ni", bone.R_lab_bone[frames], carried - centre[seg])
     out["knee"] = thigh.to_lab(centre["thigh"])[frames] - shank.to_lab(centre["shank"])[frames]
     return out
 

@@ -159,24 +159,36 @@ def band_variance(d: Linearised, prior: dsc.DiscrepancyPrior) -> np.ndarray:
     return d.markers_sd**2 + th + sh
 
 
-def segment_parts(d: Linearised, prior: dsc.DiscrepancyPrior, part: str = "all") -> tuple[np.ndarray, np.ndarray]:
-    """Each segment's share of the discrepancy's linearised variance of each angle, thigh and shank,
-    each (n, 3) rad², with amplitude 1: all of it, the part the amplitude scales ("scaled": the
-    flexion input and the floor) or the rest ("fixed": the internal-rotation input), as
-    :func:`probskin.inference.discrepancy.draw_perturbations` draws them."""
+def component_variances(prior: dsc.DiscrepancyPrior, angles: np.ndarray, posture_angles: np.ndarray,
+                        weights: np.ndarray, rate2: np.ndarray, part: str = "all") -> tuple[np.ndarray, np.ndarray]:
+    """Each cluster's rigid motion on its bone under ``prior`` (amplitude 1), frame by frame, as
+    :func:`probskin.inference.discrepancy.draw_perturbations` draws it: the variance of the rotation
+    about each segment axis, (n, 2, 3) rad², and of the translation along each axis, (n, 2) m²,
+    thigh then shank. ``part``: all of it, the part the amplitude scales ("scaled": the flexion
+    input and the floor) or the rest ("fixed": the internal-rotation input).
+
+    ``angles`` (n, 3) rad are where the frames are, pinned at ``posture_angles`` (P, 3) rad with
+    the shape model's ``weights`` (n, P); ``rate2`` (n, 2) the squared rates of the prior's inputs,
+    (rad/s)²."""
     rot, tr = np.asarray(prior.rotation_rate), np.asarray(prior.translation_rate)
     # the effective distance of :func:`probskin.inference.discrepancy.effective_distance`
-    q2 = np.stack([pinned_distance2(d.map_angles[:, i], d.posture_angles[:, i], d.weights, ell)
+    q2 = np.stack([pinned_distance2(angles[:, i], posture_angles[:, i], weights, ell)
                    for i, ell in zip(dsc.INPUT_INDEX, prior.length_scale)], axis=1)
-    inputs = np.array(PART_INPUTS[part])
-    dist2 = (q2 + d.rate2 * prior.lag_s**2) * inputs                # (n, 2)
+    dist2 = (q2 + rate2 * prior.lag_s**2) * np.array(PART_INPUTS[part])  # (n, 2)
     floor = float(part != "fixed")
-    sd_rot2 = np.einsum("kia,ni->nka", rot**2, dist2) + floor * np.asarray(prior.floor_rotation)[None] ** 2
-    sd_tr2 = (np.einsum("ki,ni->nk", tr**2, dist2)[:, :, None]
-              + floor * np.asarray(prior.floor_translation)[None, :, None] ** 2)
-    n = dist2.shape[0]
-    comp = np.concatenate([sd_rot2[:, 0], np.broadcast_to(sd_tr2[:, 0], (n, 3)),
-                           sd_rot2[:, 1], np.broadcast_to(sd_tr2[:, 1], (n, 3))], axis=1)  # the order of J
+    rotation = np.einsum("kia,ni->nka", rot**2, dist2) + floor * np.asarray(prior.floor_rotation)[None] ** 2
+    translation = np.einsum("ki,ni->nk", tr**2, dist2) + floor * np.asarray(prior.floor_translation)[None] ** 2
+    return rotation, translation
+
+
+def segment_parts(d: Linearised, prior: dsc.DiscrepancyPrior, part: str = "all") -> tuple[np.ndarray, np.ndarray]:
+    """Each segment's share of the discrepancy's linearised variance of each angle, thigh and shank,
+    each (n, 3) rad², with amplitude 1: the ``part`` of :func:`component_variances` through the
+    angle effect J."""
+    rotation, translation = component_variances(prior, d.map_angles, d.posture_angles, d.weights, d.rate2, part)
+    n = rotation.shape[0]
+    comp = np.concatenate([rotation[:, 0], np.broadcast_to(translation[:, :1], (n, 3)),
+                           rotation[:, 1], np.broadcast_to(translation[:, 1:], (n, 3))], axis=1)  # the order of J
     part = d.J**2 * comp[:, None, :]
     return part[:, :, :6].sum(axis=-1), part[:, :, 6:].sum(axis=-1)
 
@@ -197,12 +209,18 @@ def amplitude_nodes(d: Linearised, prior: dsc.DiscrepancyPrior) -> np.ndarray:
     return amplitude_posterior(prior, d.calibrations).quantiles(q)
 
 
+def amplitude_variance(d: Linearised, prior: dsc.DiscrepancyPrior, thigh, shank) -> np.ndarray:
+    """The linearised band's variance at each segment's amplitude, ``thigh`` and ``shank`` arrays
+    that broadcast against each other, shape (*their broadcast shape, n, 3) rad²."""
+    (th, sh), (th_fixed, sh_fixed) = segment_parts(d, prior, "scaled"), segment_parts(d, prior, "fixed")
+    thigh, shank = (np.asarray(a, float)[..., None, None] for a in (thigh, shank))
+    return d.markers_sd**2 + thigh**2 * th + shank**2 * sh + th_fixed + sh_fixed
+
+
 def _mixture_variance(d: Linearised, prior: dsc.DiscrepancyPrior) -> np.ndarray:
     """The band's variance at every pair of amplitude nodes, (K, K, n, 3) rad²."""
-    (th, sh), (th_fixed, sh_fixed) = segment_parts(d, prior, "scaled"), segment_parts(d, prior, "fixed")
     a = amplitude_nodes(d, prior)
-    return (d.markers_sd**2 + a[0][:, None, None, None] ** 2 * th + a[1][None, :, None, None] ** 2 * sh
-            + th_fixed + sh_fixed)
+    return amplitude_variance(d, prior, a[0][:, None], a[1][None, :])
 
 
 def trial_loglik(d: Linearised, prior: dsc.DiscrepancyPrior) -> float:
@@ -312,14 +330,18 @@ def _mismatch_nll(log_kappa: np.ndarray, s: float, evidence: list[MismatchEviden
     exp(``log_kappa``), log a integrated over the amplitude's hyperprior (Student-t, scale s, ν
     degrees of freedom) on the grid :data:`probskin.inference.amplitude.LOG_GRID`, as the sampler
     evaluates it."""
-    u = LOG_GRID
-    if s == 0:
-        log_prior = np.where(u == 0.0, 0.0, -np.inf)
-    else:
-        log_prior = student_t.logpdf(u / s, nu)
-        log_prior = log_prior - logsumexp(log_prior)
+    log_prior = log_hyperprior(LOG_GRID, s, nu)
     kappa = np.exp(log_kappa)
-    return -float(sum(logsumexp(e.log_likelihood(kappa, u) + log_prior, axis=1).sum() for e in evidence))
+    return -float(sum(logsumexp(e.log_likelihood(kappa, LOG_GRID) + log_prior, axis=1).sum() for e in evidence))
+
+
+def log_hyperprior(grid: np.ndarray, s: float, nu: float) -> np.ndarray:
+    """The amplitude's hyperprior on ``grid`` (nodes of log a): Student-t with scale ``s`` and ``nu``
+    degrees of freedom, normalised over the grid; ``s`` 0 puts all of it at log a = 0."""
+    if s == 0:
+        return np.where(grid == 0.0, 0.0, -np.inf)
+    log_prior = student_t.logpdf(grid / s, nu)
+    return log_prior - logsumexp(log_prior)
 
 
 def mismatch_hyper(data: list[Linearised], prior: dsc.DiscrepancyPrior) -> tuple[np.ndarray, float]:
